@@ -1,0 +1,134 @@
+"""The small typed interfaces the orchestrator depends on, and the errors devices raise.
+
+A hand and a sensor board each have an explicit lifecycle::
+
+    created --connect()--> connected --activate()--> active --deactivate()--> connected
+    any --close()--> closed
+
+Every error names the device and the port so the operator knows which cable to check.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+
+@runtime_checkable
+class Clock(Protocol):
+    """The one clock: monotonic seconds. Implementations live in ``orchestrator.control.clock``."""
+
+    def now(self) -> float:
+        """Seconds on a monotonic time line."""
+        ...
+
+    def sleep_until(self, deadline: float) -> None:
+        """Block (real clock) or jump (virtual clock) until ``now() >= deadline``."""
+        ...
+
+    @property
+    def is_virtual(self) -> bool:
+        """True when time only moves when somebody sleeps on it (dry runs)."""
+        ...
+
+
+class DeviceError(Exception):
+    """A device failed; the message names the device, the port and how to check it."""
+
+    def __init__(self, device: str, port: str, message: str) -> None:
+        self.device = device
+        self.port = port
+        self.detail = message
+        super().__init__(f"{device} on {port}: {message}")
+
+
+class DeviceTimeoutError(DeviceError):
+    """The device did not answer within its timeout (after the retries)."""
+
+
+class DeviceLostError(DeviceError):
+    """The port vanished or closed under us (cable pulled, emulator gone)."""
+
+
+class FrameError(ValueError):
+    """A codec could not decode bytes into a frame (bad checksum, bad length, ...)."""
+
+
+@dataclass(frozen=True, slots=True)
+class HandLimits:
+    """Position limits as read from the device (parameter 11), in wire ticks."""
+
+    q_min: int = 0
+    q_max: int = 19000
+
+
+@dataclass(frozen=True, slots=True)
+class HandState:
+    """One reading of the hand: measured closure, motor current, when it was read."""
+
+    q_output: int
+    current_ma: int
+    host_time: float
+
+
+@dataclass(frozen=True, slots=True)
+class SensorSample:
+    """One frame from the sensor board. ``raw`` holds the ADC counts (0..1023) per channel:
+    FSR1, FSR2, FSR3 and, when the board streams it, the load cell as a fourth channel."""
+
+    raw: tuple[int, ...]
+    seq: int
+    board_time_us: int
+    host_time: float
+
+
+@dataclass(frozen=True, slots=True)
+class BoardStats:
+    """Counters the watchdog and the operator display read."""
+
+    frames: int = 0
+    dropped: int = 0  # sequence gaps
+    corrupt: int = 0  # frames with a bad checksum or shape, never passed on
+
+
+class Hand(Protocol):
+    """A SoftHand as the orchestrator sees it."""
+
+    device: str
+    port: str
+
+    def connect(self) -> None: ...
+    def activate(self) -> None: ...
+    def set_reference(self, q_ref: int) -> None: ...
+    def read_state(self) -> HandState: ...
+    def open(self) -> None:
+        """Send q_ref = 0 now. Must be safe to call from any thread, at any time."""
+        ...
+
+    def deactivate(self) -> None: ...
+    @property
+    def limits(self) -> HandLimits: ...
+    def close(self) -> None: ...
+
+
+class SensorBoard(Protocol):
+    """The FSR board as the orchestrator sees it."""
+
+    device: str
+    port: str
+
+    def connect(self) -> None: ...
+    def poll(self) -> None:
+        """Parse whatever bytes are waiting, without blocking (used on the virtual clock)."""
+        ...
+
+    def latest(self) -> SensorSample | None: ...
+    @property
+    def rate_hz(self) -> float: ...
+    def heartbeat_age(self) -> float:
+        """Seconds since the last good frame arrived (inf before the first)."""
+        ...
+
+    @property
+    def stats(self) -> BoardStats: ...
+    def close(self) -> None: ...

@@ -1,0 +1,72 @@
+"""The ``handshake`` command: one sub-command per job, each in ``orchestrator.commands.<name>``.
+
+Each command module defines ``configure(parser)`` and ``run(args) -> int``. Modules are
+imported lazily so ``handshake --help`` is instant and a broken optional piece cannot stop
+the emergency-relevant commands from starting.
+
+Exit codes: 0 done, 1 failed, 2 bad input (protocol, participant id, arguments),
+3 emergency stop (``x``), 130 interrupted (Ctrl-C / SIGTERM).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from orchestrator import __version__
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "dry-run": ("dry_run", "run a protocol on the simulated rig (emulated devices, participant)"),
+    "run": ("run", "run a protocol on the real rig"),
+    "resume": ("resume", "continue an interrupted session at the interrupted trial"),
+    "validate": ("validate", "check protocol files without opening any port"),
+    "schema": ("schema", "print the JSON Schema of the protocol format"),
+    "diagram": ("diagram", "print the state machine of a protocol (mermaid or dot)"),
+    "analyze": ("analyze", "turn recordings into the report, tables and figures"),
+    "calibrate": ("calibrate", "fit the FSR cubic or the force map from recordings"),
+    "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
+    "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
+    "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command configured."""
+    parser = argparse.ArgumentParser(
+        prog="handshake",
+        description="Closed-loop human-robot handshake studies: calibrate, run, dry-run, analyse.",
+        epilog="Exit codes: 0 ok, 1 failure, 2 bad input, 3 emergency stop, 130 interrupted.",
+    )
+    parser.add_argument("--version", action="version", version=f"handshake {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module_name, help_text) in COMMANDS.items():
+        sp = sub.add_parser(name, help=help_text, description=help_text)
+        try:
+            module = importlib.import_module(f"orchestrator.commands.{module_name}")
+        except ModuleNotFoundError as exc:  # a command not built yet must not break the others
+            if exc.name != f"orchestrator.commands.{module_name}":
+                raise
+            sp.set_defaults(_missing=name)
+            continue
+        module.configure(sp)
+        sp.set_defaults(_run=module.run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``handshake`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if getattr(args, "_missing", None):
+        print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
+        return 1
+    return int(args._run(args) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
