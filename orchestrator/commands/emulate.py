@@ -1,0 +1,37 @@
+"""``handshake emulate qb-hand|fsr-board``: serve an emulated device on a pseudo-terminal.
+
+The first line of output is the device path (e.g. ``/dev/pts/7``) so scripts can read it;
+the emulator serves until Ctrl-C or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the emulate options."""
+    sub = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
+    qb = sub.add_parser("qb-hand", help="a SoftHand speaking the legacy qbrobotics protocol")
+    qb.add_argument("--id", type=int, default=1, help="device id (default 1)")
+    qb.add_argument("--q-max", type=int, default=19000, help="upper position limit (ticks)")
+    qb.add_argument("--speed", type=float, default=None, help="max closing speed, ticks/s")
+    fsr = sub.add_parser("fsr-board", help="the Arduino FSR board streaming framed samples")
+    fsr.add_argument("--rate", type=float, default=100.0, help="sample rate in Hz (default 100)")
+    fsr.add_argument(
+        "--counts",
+        default="0,0,0",
+        help="constant ADC counts per channel, comma separated (default 0,0,0)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Serve the chosen emulator until stopped."""
+    if args.device == "qb-hand":
+        from hardware.qb.emulator import serve_pty
+
+        return serve_pty(device_id=args.id, q_max=args.q_max, speed=args.speed)
+    from hardware.fsr.emulator import serve_pty as serve_fsr
+
+    counts = tuple(int(c) for c in args.counts.split(","))
+    return serve_fsr(rate_hz=args.rate, counts=counts)

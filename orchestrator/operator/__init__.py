@@ -1,0 +1,1 @@
+"""The operator terminal: display, key reader, prompts, and the one input interface."""
