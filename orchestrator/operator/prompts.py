@@ -1,0 +1,168 @@
+"""The Likert questionnaire of the user study (SPEC §3 item 6) as a pure state machine.
+
+The orchestrator feeds it the operator's ``answer``/``correct``/``confirm`` events and shows
+``text()`` and ``answers`` on the panel. Nothing here does I/O, so a test can walk through a
+whole questionnaire without a terminal. An invalid action never raises: it is ignored and
+``message`` says why, so a stray key cannot crash a trial.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+
+@dataclass(frozen=True, slots=True)
+class Question:
+    """One Likert item: its id (the responses.csv column), text and the labels of 1 and max."""
+
+    id: str
+    text: str
+    low: str
+    high: str
+
+
+# SPEC §3 item 6 (thesis ch. 6): the five questions and what 1 and 7 mean.
+DEFAULT_QUESTIONS: tuple[Question, ...] = (
+    Question("Q1", "Quality of the handshake", "very poor", "very good"),
+    Question("Q2", "Human-likeness of the handshake", "very robot-like", "very human-like"),
+    Question("Q3", "Responsiveness of the robot", "not responsive at all", "very responsive"),
+    Question("Q4", "Who was the leader", "I was the leader", "the robot was the leader"),
+    Question(
+        "Q5",
+        "Personality of the robot",
+        "shy, hesitant, introvert",
+        "confident, secure, extrovert",
+    ),
+)
+
+
+def as_question(item: Question | Mapping[str, Any]) -> Question:
+    """A Question from a Question or a protocol mapping ``{id, text, low, high}``."""
+    if isinstance(item, Question):
+        return item
+    return Question(str(item["id"]), str(item["text"]), str(item["low"]), str(item["high"]))
+
+
+class Questionnaire:
+    """Answers to ``questions`` on a 1..``scale`` scale, correctable until confirmed.
+
+    The cursor ``index`` is the question being asked; ``answer`` fills it and moves on,
+    ``correct`` goes back one and clears that answer, ``confirm`` is accepted only once every
+    question has an answer and makes the questionnaire ``complete`` (read-only from then on).
+    """
+
+    def __init__(
+        self,
+        questions: Iterable[Question | Mapping[str, Any]] = DEFAULT_QUESTIONS,
+        scale: int = 7,
+    ) -> None:
+        self.questions: tuple[Question, ...] = tuple(as_question(q) for q in questions)
+        if not self.questions:
+            raise ValueError("a questionnaire needs at least one question")
+        if scale < 2:
+            raise ValueError(f"scale must be at least 2, got {scale}")
+        self.scale = scale
+        self._answers: list[int | None] = [None] * len(self.questions)
+        self.index = 0
+        self.complete = False
+        self.message: str | None = None
+
+    @property
+    def answers(self) -> tuple[int | None, ...]:
+        """The answers so far, None where a question is not answered yet."""
+        return tuple(self._answers)
+
+    @property
+    def current(self) -> Question | None:
+        """The question being asked, or None when all are answered."""
+        return self.questions[self.index] if self.index < len(self.questions) else None
+
+    @property
+    def awaiting_confirm(self) -> bool:
+        """True when every question has an answer and the operator must confirm."""
+        return not self.complete and self.index >= len(self.questions)
+
+    def answer(self, k: Any) -> bool:
+        """Record ``k`` for the current question and move on; False (with a message) if invalid."""
+        if self.complete:
+            return self._refuse("questionnaire already confirmed")
+        if self.awaiting_confirm:
+            return self._refuse("all answered: confirm, or correct to change the last answer")
+        value = _as_int(k)
+        if value is None or not 1 <= value <= self.scale:
+            return self._refuse(f"ignored {k!r}: answers are 1..{self.scale}")
+        self._answers[self.index] = value
+        self.index += 1
+        self.message = None
+        return True
+
+    def correct(self) -> bool:
+        """Go back one question and clear its answer; False (with a message) if at the start."""
+        if self.complete:
+            return self._refuse("questionnaire already confirmed")
+        if self.index == 0:
+            return self._refuse("nothing to correct")
+        self.index -= 1
+        self._answers[self.index] = None
+        self.message = None
+        return True
+
+    def confirm(self) -> bool:
+        """Accept the answers; False (with a message) while a question is unanswered."""
+        if self.complete:
+            return self._refuse("questionnaire already confirmed")
+        if not self.awaiting_confirm:
+            missing = len(self.questions) - self.index
+            return self._refuse(f"{missing} question(s) still to answer")
+        self.complete = True
+        self.message = None
+        return True
+
+    def as_dict(self) -> dict[str, int | None]:
+        """Answers by question id (the responses.csv columns)."""
+        return {q.id: a for q, a in zip(self.questions, self._answers, strict=True)}
+
+    def text(self) -> str:
+        """The current question with its scale labels, or the confirm prompt."""
+        if self.complete:
+            return "Answers confirmed."
+        q = self.current
+        if q is None:
+            given = "  ".join(f"{qid}={a}" for qid, a in self.as_dict().items())
+            return f"{given}\nEnter/c confirm · Backspace correct"
+        n = len(self.questions)
+        return (
+            f"{q.id} ({self.index + 1}/{n}): {q.text}\n"
+            f"1 = {q.low} … {self.scale} = {q.high}"
+        )
+
+    def keys(self) -> tuple[tuple[str, str], ...]:
+        """The keys that work now, for the panel's key line."""
+        if self.complete:
+            return ()
+        keys: list[tuple[str, str]] = []
+        if self.current is not None:
+            keys.append((f"1-{self.scale}", "answer"))
+        if self.index > 0:
+            keys.append(("Bksp", "correct"))
+        if self.awaiting_confirm:
+            keys.append(("Enter/c", "confirm"))
+        return tuple(keys)
+
+    def _refuse(self, why: str) -> bool:
+        self.message = why
+        return False
+
+
+def _as_int(k: Any) -> int | None:
+    """An int from an int or a one-digit key string; None for anything else (bools included)."""
+    if isinstance(k, bool):
+        return None
+    if isinstance(k, int):
+        return k
+    if isinstance(k, str) and k.strip().isdigit():
+        return int(k.strip())
+    return None
+
