@@ -1,0 +1,229 @@
+"""The fixed-rate control loop: one thread owns the hardware (ARCHITECTURE principle 3).
+
+Deadlines are absolute (``t0 + k/rate``) so nothing drifts; a tick that starts after its next
+deadline skips the deadlines it missed (counted, never bunched). On every way out -- normal
+end, stop(), a trip, a device error, an exception, KeyboardInterrupt -- the hand is opened
+before ``run`` returns or re-raises.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from array import array
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hardware.base import Clock, DeviceError, Hand, SensorBoard
+from orchestrator.control.delay import DelayLine
+from orchestrator.control.modes import Command, ControlMode, TickInputs
+from orchestrator.control.safety import SafetyEnvelope, Trip
+from orchestrator.control.sensor_chain import SensorChain
+
+_NO_RAW = (0, 0, 0)
+
+
+@dataclass(slots=True)
+class TickRecord:
+    """What one tick saw and sent; ``q_ref`` is the command that left the envelope."""
+
+    inputs: TickInputs
+    q_ref: int
+    F_r: float | None
+    trip: Trip | None
+    late_s: float
+
+
+@dataclass
+class LoopResult:
+    """How a run ended."""
+
+    reason: str
+    ticks: int
+    trip: Trip | None
+    error: BaseException | None = None
+
+
+@dataclass
+class LoopStats:
+    """Timing of a run. ``lateness_s`` holds every tick's start minus its deadline."""
+
+    ticks: int = 0
+    late_ticks: int = 0  # started more than ``late_tolerance_s`` after the deadline
+    missed: int = 0  # deadlines skipped because a tick started after the next one
+    max_late_s: float = 0.0
+    open_errors: int = 0
+    drift_s: float = 0.0  # lateness of the last tick: grows with the run if the loop drifts
+    lateness_s: array = field(default_factory=lambda: array("d"))
+
+    def percentile(self, p: float) -> float:
+        """Lateness percentile in seconds (nan before the first tick)."""
+        if not self.lateness_s:
+            return math.nan
+        return float(np.percentile(np.frombuffer(self.lateness_s, dtype=np.float64), p))
+
+
+class ControlLoop:
+    """Read sensors, check safety, run the active mode, command the hand, log -- at a fixed rate."""
+
+    def __init__(
+        self,
+        *,
+        clock: Clock,
+        rate_hz: float,
+        hand: Hand,
+        board: SensorBoard,
+        chain: SensorChain,
+        delay: DelayLine,
+        envelope: SafetyEnvelope,
+        mode: ControlMode,
+        on_tick: Callable[[TickRecord], None] | None = None,
+        late_tolerance_s: float | None = None,
+        reraise: bool = True,
+    ) -> None:
+        if not (math.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"loop rate must be > 0 Hz, got {rate_hz!r}")
+        self.clock = clock
+        self.rate_hz = float(rate_hz)
+        self.period_s = 1.0 / self.rate_hz
+        self.hand = hand
+        self.board = board
+        self.chain = chain
+        self.delay = delay
+        self.envelope = envelope
+        self.on_tick = on_tick
+        self.late_tolerance_s = (
+            0.25 * self.period_s if late_tolerance_s is None else float(late_tolerance_s)
+        )
+        self.reraise = reraise
+        self.stats = LoopStats()
+        self.result: LoopResult | None = None
+        self._mode = mode
+        self._next_mode: ControlMode | None = None
+        self._stop_reason: str | None = None
+        self._stop_lock = threading.Lock()
+
+    @property
+    def mode(self) -> ControlMode:
+        """The mode the last tick ran."""
+        return self._mode
+
+    def set_mode(self, mode: ControlMode) -> None:
+        """Swap the active mode; takes effect at the next tick. Safe from any thread."""
+        self._next_mode = mode
+
+    def stop(self, reason: str) -> None:
+        """Ask the loop to end after the current tick (first reason wins). Thread-safe."""
+        with self._stop_lock:
+            if self._stop_reason is None:
+                self._stop_reason = reason
+
+    # ------------------------------------------------------------------------------------
+    def run(self, *, max_ticks: int | None = None) -> LoopResult:
+        """Run until stop(), a trip, an error or ``max_ticks``; the hand is open on return."""
+        clock, st, rate = self.clock, self.stats, self.rate_hz
+        k = 0
+        t0 = clock.now()
+        last_seq: int | None = None
+        reason = "max ticks"
+        error: BaseException | None = None
+        try:
+            while True:
+                if self._stop_reason is not None:
+                    reason = self._stop_reason
+                    break
+                if max_ticks is not None and st.ticks >= max_ticks:
+                    break
+                deadline = t0 + k / rate
+                clock.sleep_until(deadline)
+                now = clock.now()
+                late = now - deadline
+                if late >= self.period_s:  # skip what we missed instead of bunching ticks
+                    k_now = math.floor((now - t0) * rate)
+                    if k_now > k:
+                        st.missed += k_now - k
+                        k = k_now
+                        deadline = t0 + k / rate
+                        late = now - deadline
+                k += 1
+                st.ticks += 1
+                st.lateness_s.append(late)
+                st.drift_s = late
+                if late > st.max_late_s:
+                    st.max_late_s = late
+                if late > self.late_tolerance_s:
+                    st.late_ticks += 1
+                if self._next_mode is not None:
+                    self._mode, self._next_mode = self._next_mode, None
+                try:
+                    last_seq, trip = self._tick(now, late, last_seq)
+                except DeviceError as exc:
+                    why = f"{exc.device} on {exc.port} failed: {exc.detail}"
+                    self.envelope.trip(why, "loop", now)
+                    reason, error = why, exc
+                    break
+                if trip is not None:
+                    reason = f"{trip.source}: {trip.reason}"
+                    break
+        except KeyboardInterrupt:
+            self.envelope.trip("interrupted (Ctrl-C)", "operator", clock.now())
+            self._open()
+            self.result = LoopResult("interrupted", st.ticks, self.envelope.tripped)
+            raise
+        except BaseException as exc:  # a mode or on_tick failed: open, record, re-raise
+            self.envelope.trip(f"{type(exc).__name__}: {exc}", "loop", clock.now())
+            self._open()
+            self.result = LoopResult(
+                f"error: {type(exc).__name__}: {exc}", st.ticks, self.envelope.tripped, exc
+            )
+            if self.reraise:
+                raise
+            return self.result
+        self._open()
+        self.result = LoopResult(reason, st.ticks, self.envelope.tripped, error)
+        return self.result
+
+    def _tick(
+        self, now: float, late: float, last_seq: int | None
+    ) -> tuple[int | None, Trip | None]:
+        board, env = self.board, self.envelope
+        board.poll()  # cheap no-op when the board has its own reader thread
+        sample = board.latest()
+        state = self.hand.read_state()
+        reading = self.chain.evaluate(sample.raw if sample is not None else _NO_RAW)
+        if sample is not None and sample.seq != last_seq:
+            # the sample's own time stamp, so late or uneven frames are delayed correctly
+            self.delay.push(sample.host_time, reading.F_h)
+            last_seq = sample.seq
+        inputs = TickInputs(
+            now,
+            sample,
+            reading.fsr_n,
+            reading.F_h,
+            self.delay.value_at(now),
+            reading.contact,
+            state.q_output,
+            state.current_ma,
+        )
+        trip = env.check(inputs, board.heartbeat_age())
+        wanted = Command(0.0) if trip is not None else self._mode.step(inputs)
+        with env.lock:
+            q = env.command(wanted, now)
+            self.hand.set_reference(q)
+        trip = env.tripped
+        if self.on_tick is not None:
+            self.on_tick(TickRecord(inputs, q, wanted.F_r, trip, late))
+        return last_seq, trip
+
+    def _open(self) -> None:
+        """Open the hand; failures are swallowed and counted (we are already on the way out)."""
+        got = self.envelope.lock.acquire(timeout=1.0)  # never let a stuck holder keep it closed
+        try:
+            self.hand.open()
+        except Exception:  # noqa: BLE001 - counted; the caller reports why the run ended
+            self.stats.open_errors += 1
+        finally:
+            if got:
+                self.envelope.lock.release()
