@@ -1,0 +1,152 @@
+/*
+ * harness.c: run the fsr_board firmware in simavr with UART0 on a pseudo-terminal.
+ *
+ *   harness [--realtime] firmware.elf
+ *
+ * - an ATmega328P at 16 MHz, VCC = AVCC = AREF = 5000 mV (simavr's default is 3300 mV);
+ * - UART0 bridged to a pty by simavr's uart_pty part; the slave path is printed on a line of
+ *   its own ("/dev/pts/N") so the caller does not need the shared simavr-uart0 symlink;
+ * - ADC inputs from stdin lines "<channel> <millivolts>" (e.g. "0 2500"), answered on every
+ *   conversion through ADC_IRQ_OUT_TRIGGER;
+ * - --realtime: a 1 ms cycle timer sleeps while simulated time is ahead of the wall clock
+ *   (simavr only paces itself on SLEEP, and Arduino busy-waits, so it would otherwise run
+ *   several times faster than real time);
+ * - SIGINT/SIGTERM stop the run; the pty thread then gets ~200 ms to drain its FIFO.
+ *
+ * Test-only code linked against simavr (GPL-3); it is not part of the released Python package.
+ */
+#define _GNU_SOURCE
+#include <errno.h>
+#include <pthread.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+#include <unistd.h>
+
+#include "avr_adc.h"
+#include "sim_avr.h"
+#include "sim_elf.h"
+#include "sim_time.h"
+#include "uart_pty.h"
+
+#define N_CHANNELS 8
+
+static volatile sig_atomic_t stop_requested = 0;
+static volatile int millivolts[N_CHANNELS];
+static avr_irq_t *adc_irq_base;
+static struct timespec wall_start;
+static avr_t *avr;
+static uart_pty_t uart_pty;
+
+static void on_signal(int sig) {
+	(void)sig;
+	stop_requested = 1;
+}
+
+static double wall_seconds(void) {
+	struct timespec now;
+	clock_gettime(CLOCK_MONOTONIC, &now);
+	return (double)(now.tv_sec - wall_start.tv_sec) + 1e-9 * (double)(now.tv_nsec - wall_start.tv_nsec);
+}
+
+/* The ADC asks which voltage sits on the selected input: answer from the stdin table. */
+static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
+	(void)irq;
+	(void)param;
+	union {
+		avr_adc_mux_t mux;
+		uint32_t v;
+	} e = {.v = value};
+	if (e.mux.kind == ADC_MUX_SINGLE && e.mux.src < N_CHANNELS)
+		avr_raise_irq(adc_irq_base + ADC_IRQ_ADC0 + e.mux.src, (uint32_t)millivolts[e.mux.src]);
+}
+
+/* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
+static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
+	(void)param;
+	double ahead = (double)when / (double)a->frequency - wall_seconds();
+	if (ahead > 0) {
+		struct timespec ts = {.tv_sec = (time_t)ahead, .tv_nsec = (long)((ahead - (time_t)ahead) * 1e9)};
+		nanosleep(&ts, NULL);
+	}
+	return when + a->frequency / 1000;
+}
+
+static void *read_stdin(void *arg) {
+	(void)arg;
+	char line[128];
+	while (fgets(line, sizeof line, stdin)) {
+		int channel, mv;
+		if (strncmp(line, "quit", 4) == 0) break;
+		if (sscanf(line, "%d %d", &channel, &mv) == 2 && channel >= 0 && channel < N_CHANNELS) {
+			if (mv < 0) mv = 0;
+			if (mv > 5000) mv = 5000;
+			millivolts[channel] = mv;
+		} else {
+			fprintf(stderr, "harness: ignored input line: %s", line);
+		}
+	}
+	stop_requested = 1; /* stdin closed (the test went away) or "quit": end the run */
+	return NULL;
+}
+
+int main(int argc, char **argv) {
+	int realtime = 0;
+	const char *elf = NULL;
+	for (int i = 1; i < argc; i++) {
+		if (strcmp(argv[i], "--realtime") == 0) realtime = 1;
+		else elf = argv[i];
+	}
+	if (!elf) {
+		fprintf(stderr, "usage: %s [--realtime] firmware.elf\n", argv[0]);
+		return 2;
+	}
+	struct sigaction sa;
+	memset(&sa, 0, sizeof sa);
+	sa.sa_handler = on_signal;
+	sigaction(SIGINT, &sa, NULL); /* uart_pty_stop() and Ctrl-C send SIGINT: must not kill us */
+	sigaction(SIGTERM, &sa, NULL);
+
+	elf_firmware_t fw;
+	memset(&fw, 0, sizeof fw);
+	if (elf_read_firmware(elf, &fw) != 0) {
+		fprintf(stderr, "harness: cannot read %s\n", elf);
+		return 1;
+	}
+	avr = avr_make_mcu_by_name("atmega328p");
+	if (!avr) {
+		fprintf(stderr, "harness: simavr has no atmega328p\n");
+		return 1;
+	}
+	avr_init(avr);
+	fw.frequency = 16000000;
+	strcpy(fw.mmcu, "atmega328p");
+	avr_load_firmware(avr, &fw);
+	avr->frequency = 16000000;
+	avr->vcc = avr->avcc = avr->aref = 5000;
+
+	adc_irq_base = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
+	avr_irq_register_notify(adc_irq_base + ADC_IRQ_OUT_TRIGGER, on_adc_trigger, NULL);
+
+	uart_pty_init(avr, &uart_pty);
+	uart_pty_connect(&uart_pty, '0');
+	printf("%s\n", uart_pty.pty.slavename);
+	fflush(stdout);
+
+	pthread_t input_thread;
+	pthread_create(&input_thread, NULL, read_stdin, NULL);
+	pthread_detach(input_thread);
+
+	clock_gettime(CLOCK_MONOTONIC, &wall_start);
+	if (realtime) avr_cycle_timer_register(avr, avr->frequency / 1000, pace, NULL);
+
+	int state = cpu_Running;
+	while (!stop_requested && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
+
+	struct timespec drain = {.tv_sec = 0, .tv_nsec = 200 * 1000 * 1000};
+	nanosleep(&drain, NULL); /* let the pty thread flush what the firmware already sent */
+	fflush(stdout);
+	return state == cpu_Crashed ? 1 : 0;
+}
