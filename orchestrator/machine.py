@@ -1,0 +1,167 @@
+"""The hierarchical state machine of a run, built from the frozen schedule.
+
+Phases are compound states, trials are compound states inside them, and each trial walks
+``ready -> running [-> questions] -> (next trial)``; ``running -> suspended -> ready`` redoes a
+trial after the operator confirms. ``emergency`` is reachable from every state and leads to the
+final ``aborted``; the end of the last trial leads to the final ``completed``.
+
+The machine only decides; it does no I/O. Its single callback reports each state change to
+whoever runs it (the orchestrator swaps the loop's control mode and writes the journal after the
+trigger returns). Built with ``transitions``: ``queued=True``, ``auto_transitions=False``, ``.`` as
+the separator, no thread-based timeouts (timeouts are driven from the loop's clock).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from transitions.extensions import HierarchicalMachine
+from transitions.extensions.nesting import NestedState
+
+SEP = "."
+SETUP = "setup"
+EMERGENCY = "emergency"
+ABORTED = "aborted"
+COMPLETED = "completed"
+FINAL_STATES = frozenset({ABORTED, COMPLETED})
+
+
+class _State(NestedState):
+    separator = SEP
+
+
+class _Machine(HierarchicalMachine):
+    state_cls = _State
+
+
+@dataclass(frozen=True, slots=True)
+class TrialNode:
+    """Where a trial sits in the machine."""
+
+    index: int  # 1-based over the whole protocol
+    phase: str
+    kind: str
+    questions: bool  # a questionnaire follows the trial (user study)
+
+    @property
+    def state(self) -> str:
+        return f"{self.phase}{SEP}t{self.index:02d}"
+
+
+def trial_nodes(schedule: Sequence[Any]) -> list[TrialNode]:
+    """One node per planned trial (objects with ``index``, ``phase_name`` and ``kind``)."""
+    return [
+        TrialNode(int(p.index), str(p.phase_name), str(p.kind), p.kind == "user_study")
+        for p in schedule
+    ]
+
+
+def machine_definition(nodes: Sequence[TrialNode]) -> tuple[list[dict], list[dict]]:
+    """States and transitions (the ``transitions`` library's dict form) for these trials."""
+    phases: dict[str, list[dict]] = {}
+    for node in nodes:
+        children = ["ready", "running", "suspended"]
+        if node.questions:
+            children.insert(2, "questions")
+        phases.setdefault(node.phase, []).append(
+            {"name": f"t{node.index:02d}", "children": children, "initial": "ready"}
+        )
+    states: list[dict] = [{"name": SETUP}]
+    for phase, trials in phases.items():
+        states.append({"name": phase, "children": trials, "initial": trials[0]["name"]})
+    states += [{"name": EMERGENCY}, {"name": ABORTED, "final": True},
+               {"name": COMPLETED, "final": True}]
+
+    transitions: list[dict] = []
+    first = f"{nodes[0].state}{SEP}ready" if nodes else COMPLETED
+    transitions.append({"trigger": "go", "source": SETUP, "dest": first})
+    for k, node in enumerate(nodes):
+        nxt = f"{nodes[k + 1].state}{SEP}ready" if k + 1 < len(nodes) else COMPLETED
+        s = node.state
+        transitions.append({"trigger": "begin", "source": f"{s}{SEP}ready",
+                            "dest": f"{s}{SEP}running"})
+        if node.questions:
+            transitions.append({"trigger": "finish", "source": f"{s}{SEP}running",
+                                "dest": f"{s}{SEP}questions"})
+            transitions.append({"trigger": "answered", "source": f"{s}{SEP}questions",
+                                "dest": nxt})
+        else:
+            transitions.append({"trigger": "finish", "source": f"{s}{SEP}running", "dest": nxt})
+        transitions.append({"trigger": "suspend", "source": f"{s}{SEP}running",
+                            "dest": f"{s}{SEP}suspended"})
+        transitions.append({"trigger": "retry", "source": f"{s}{SEP}suspended",
+                            "dest": f"{s}{SEP}ready"})
+    live = [st["name"] for st in states if st["name"] not in FINAL_STATES]
+    transitions.append({"trigger": "emergency", "source": live, "dest": EMERGENCY})
+    transitions.append({"trigger": "halt", "source": EMERGENCY, "dest": ABORTED})
+    return states, transitions
+
+
+class RunModel:
+    """The model the machine drives; ``on_change(old, new, event)`` hears every change."""
+
+    state: str
+
+    def __init__(self, on_change: Callable[[str, str, str], None] | None = None) -> None:
+        self._on_change = on_change
+
+    def _changed(self, event: Any) -> None:
+        if self._on_change is not None:
+            self._on_change(event.transition.source, event.transition.dest, event.event.name)
+
+
+def build_machine(
+    schedule: Sequence[Any],
+    model: RunModel,
+    initial: str = SETUP,
+) -> HierarchicalMachine:
+    """The run's machine over ``model``; ``initial`` may be a trial's ``ready`` (resume)."""
+    states, transitions = machine_definition(trial_nodes(schedule))
+    return _Machine(
+        model=model,
+        states=states,
+        transitions=transitions,
+        initial=initial,
+        auto_transitions=False,
+        queued=True,
+        send_event=True,
+        after_state_change="_changed",
+        model_attribute="state",
+    )
+
+
+def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
+    """The machine as Mermaid or Graphviz dot source (``transitions``' own diagram support)."""
+    from transitions.extensions import HierarchicalGraphMachine
+
+    graph_state = HierarchicalGraphMachine.state_cls
+
+    class _GState(graph_state):  # type: ignore[misc, valid-type]
+        separator = SEP
+
+    class _GMachine(HierarchicalGraphMachine):
+        state_cls = _GState
+
+    states, transitions = machine_definition(trial_nodes(schedule))
+    engine = "mermaid" if fmt == "mermaid" else "graphviz"
+    m = _GMachine(
+        states=states,
+        transitions=transitions,
+        initial=SETUP,
+        auto_transitions=False,
+        title=title,
+        graph_engine=engine,
+        show_state_attributes=False,
+    )
+    graph = m.get_graph()
+    return graph.draw(None) if engine == "mermaid" else graph.source
+
+
+def trial_state(state: str) -> tuple[str, int, str] | None:
+    """Split ``phase.tNN.sub`` into (phase, NN, sub); None outside trials."""
+    parts = state.split(SEP)
+    if len(parts) == 3 and parts[1].startswith("t") and parts[1][1:].isdigit():
+        return parts[0], int(parts[1][1:]), parts[2]
+    return None

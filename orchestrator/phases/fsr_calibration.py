@@ -1,0 +1,46 @@
+"""FSR calibration (thesis 2.2.1): a subject grasps and releases the sensorized palm while
+FSR1, FSR2 and the load cell are recorded together; ``handshake calibrate fsr`` fits the cubic.
+
+The load cell is either a fourth board channel (converted with ``newton_per_count``) or a
+separate file named in the protocol, aligned offline.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from orchestrator.control.modes import OpenHand
+from orchestrator.phases.base import TrialHandler
+
+
+class FsrCalibration(TrialHandler):
+    """One recording run of ``duration_s`` with the hand open."""
+
+    extra_columns = ("load_cell_N",)
+
+    @property
+    def total_s(self) -> float:
+        return float(self.spec.duration_s)
+
+    def start(self, t: float):
+        self.t_start = t
+        cell = self.spec.load_cell
+        if getattr(cell, "file", None):
+            self.ctx.note("machine", "load_cell_file", file=cell.file)
+        return OpenHand()
+
+    def on_tick(self, rec: Any) -> str | None:
+        if rec.inputs.t - self.t_start >= self.total_s - 1e-9:
+            return "finish"
+        return None
+
+    def extra(self, rec: Any) -> tuple[Any, ...]:
+        cell = self.spec.load_cell
+        channel = getattr(cell, "channel", None)
+        sample = rec.inputs.sample
+        if channel is None or sample is None or len(sample.raw) <= channel:
+            return ("",)
+        return (round(sample.raw[channel] * float(cell.newton_per_count), 4),)
+
+    def status(self) -> str:
+        return "recording palm"

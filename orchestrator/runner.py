@@ -1,0 +1,573 @@
+"""The orchestrator: one run of a protocol, from the first trial to a closed session folder.
+
+It owns the control loop (the one thread that touches the hardware), the state machine (which
+only decides), the session files and the operator input. Every tick the loop calls
+``Orchestrator._on_tick`` in its own thread: the row is logged, operator events are applied,
+the active trial handler is consulted, and machine triggers fire. State changes are applied
+after a trigger returns — the machine's callback only records them.
+
+Every way out — the normal end, ``x``, Ctrl-C, SIGTERM, an exception, a device fault — ends in
+``_finish``: the hand is opened (again), the session's manifest gets its status and reason, and
+the journal says who ended the run.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from collections import deque
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from hardware.base import Clock, DeviceError, Hand, SensorBoard
+from hardware.fsr.model import FsrConversion, OriginCubic
+from orchestrator.control.controllers import controller_from_spec
+from orchestrator.control.delay import DelayLine
+from orchestrator.control.force_map import ForceMap
+from orchestrator.control.loop import ControlLoop, TickRecord
+from orchestrator.control.modes import ControlMode, OpenHand
+from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
+from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.machine import (
+    COMPLETED,
+    EMERGENCY,
+    FINAL_STATES,
+    SETUP,
+    RunModel,
+    build_machine,
+    trial_state,
+)
+from orchestrator.operator.inputs import OperatorEvent, OperatorInput
+from orchestrator.operator.prompts import Questionnaire
+from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.phases.base import TrialHandler
+from orchestrator.phases.calibrate_q0 import CalibrateQ0
+from orchestrator.phases.delay_preference import DelayPreference
+from orchestrator.phases.fsr_calibration import FsrCalibration
+from orchestrator.phases.pseudorandom import PseudorandomTrial
+from orchestrator.phases.step import StepTrial
+from orchestrator.phases.user_study import UserStudyTrial
+
+HANDLERS: dict[str, type[TrialHandler]] = {
+    "calibrate_q0": CalibrateQ0,
+    "step": StepTrial,
+    "pseudorandom": PseudorandomTrial,
+    "delay_preference": DelayPreference,
+    "fsr_calibration": FsrCalibration,
+    "user_study": UserStudyTrial,
+}
+
+EXIT_OK, EXIT_FAILED, EXIT_EMERGENCY, EXIT_INTERRUPTED = 0, 1, 3, 130
+OPEN_WAIT_S = 2.0  # how long the end of a run waits for the hand to report itself open
+OPEN_Q = 500  # ticks: "open enough" to deactivate the motor
+
+
+@dataclass(frozen=True)
+class RunOutcome:
+    """How a run ended."""
+
+    status: str  # completed | aborted
+    reason: str
+    exit_code: int
+    session_path: Path
+
+
+def q0_store_path(sessions_root: Path, participant: str) -> Path:
+    """Where a participant's q0 is kept between sessions."""
+    return Path(sessions_root) / participant / "q0.json"
+
+
+def load_stored_q0(sessions_root: Path, participant: str) -> int | None:
+    """The q0 calibrated in an earlier session of this participant, if any."""
+    path = q0_store_path(sessions_root, participant)
+    try:
+        return int(json.loads(path.read_text())["q0"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+class Orchestrator:
+    """Runs the trials of a frozen schedule on a hand and a sensor board."""
+
+    def __init__(
+        self,
+        *,
+        protocol: Any,
+        session: Any,
+        schedule: Sequence[Any],
+        clock: Clock,
+        hand: Hand,
+        board: SensorBoard,
+        inputs: OperatorInput,
+        participant: str,
+        sessions_root: Path,
+        q0: int | None = None,
+        box: SnapshotBox | None = None,
+        agent: Any = None,
+        start_index: int | None = None,
+    ) -> None:
+        self.protocol = protocol
+        self.session = session
+        self.schedule = list(schedule)
+        self.clock = clock
+        self.hand = hand
+        self.board = board
+        self.inputs = inputs
+        self.participant = participant
+        self.sessions_root = Path(sessions_root)
+        self.q0 = q0
+        self.box = box
+        self.agent = agent
+        self.start_index = start_index
+
+        cal = protocol.calibration
+        self.chain = SensorChain(
+            FsrConversion(rm_ohm=cal.fsr.rm_ohm, noise_counts=cal.fsr.noise_counts),
+            OriginCubic(*cal.fsr.cubic),
+            contact_threshold_n=cal.contact_threshold_n,
+        )
+        self.force_map = ForceMap(OriginCubic(*cal.force_map))
+        self.delay = DelayLine(protocol.delay_s)
+        s = protocol.safety
+        self.envelope = SafetyEnvelope(
+            SafetyLimits(
+                q_max=s.q_max,
+                f_max_n=s.f_max_n,
+                rate_limit_ticks_per_s=s.rate_limit_ticks_per_s,
+                f_h_trip_n=s.f_h_trip_n,
+                current_trip_ma=s.current_trip_ma,
+                sensor_watchdog_s=s.sensor_watchdog_s,
+            ),
+            hand.limits,
+        )
+        if q0 is not None:
+            self.envelope.set_participant(q0, self.force_map)
+        self._controllers = {
+            name: controller_from_spec(name, _spec_mapping(spec))
+            for name, spec in protocol.controllers.items()
+        }
+        self._phase_specs = {p.name: p for p in protocol.phases}
+        self._plans = {int(p.index): p for p in self.schedule}
+
+        self.loop = ControlLoop(
+            clock=clock,
+            rate_hz=protocol.rate_hz,
+            hand=hand,
+            board=board,
+            chain=self.chain,
+            delay=self.delay,
+            envelope=self.envelope,
+            mode=OpenHand(),
+            on_tick=self._on_tick,
+        )
+        self.model = RunModel(self._record_change)
+        initial = SETUP
+        if start_index is not None:
+            plan = self._plans[start_index]
+            initial = f"{plan.phase_name}.t{int(plan.index):02d}.ready"
+        self.machine = build_machine(self.schedule, self.model, initial=initial)
+
+        self._changes: list[tuple[str, str, str]] = []
+        self._journal: list[tuple[str, str, dict[str, Any]]] = []
+        self.handler: TrialHandler | None = None
+        self.writer: Any = None
+        self.questionnaire: Questionnaire | None = None
+        self.plan: Any = None
+        self.paused = False
+        self.completed_trials: list[int] = list(session.manifest.get("completed_trials", []))
+        self._end_reason: str | None = None
+        self._end_source = "machine"
+        self._exit_code = EXIT_OK
+        self._stop_lock = threading.Lock()
+        self._trace: deque[tuple[float, float, float]] = deque(maxlen=200)
+        self._snapshot_every = max(1, int(protocol.rate_hz // 20))
+        self._ticks = 0
+        self._state_since = 0.0
+        self.last_record: TickRecord | None = None
+
+    # ------------------------------------------------------------------ context for handlers
+    def set_mode(self, mode: ControlMode) -> None:
+        """Swap the loop's control mode (takes effect next tick)."""
+        self.loop.set_mode(mode)
+
+    def set_delay(self, seconds: float) -> None:
+        """Move the sensorimotor delay live."""
+        self.delay.tau_s = seconds
+
+    def note(self, source: str, event: str, **details: Any) -> None:
+        """Queue a journal line (written after the current tick's decisions)."""
+        self._journal.append((source, event, details))
+
+    def update_manifest(self, **changes: Any) -> None:
+        """Change the manifest (atomically replaced)."""
+        self.session.update_manifest(**changes)
+
+    def controller(self, name: str) -> Any:
+        """The controller object named in the protocol."""
+        return self._controllers[name]
+
+    def require_q0(self) -> int:
+        """The participant's q0; a clear failure when there is none."""
+        if self.q0 is None:
+            self.fail("no q0 for this participant: run a calibrate_q0 phase first")
+            return 0
+        return self.q0
+
+    def q0_for(self, controller: str) -> int:
+        """q0 for a controller (P does not use it)."""
+        if getattr(self._controllers[controller], "k", None) is not None:
+            return self.q0 or 0
+        return self.require_q0()
+
+    def set_q0(self, q0: int, how: str) -> None:
+        """Keep q0 for this run, this session and the participant's later sessions."""
+        self.q0 = int(q0)
+        self.envelope.set_participant(self.q0, self.force_map)
+        self.note("operator" if how == "manual" else "loop", "q0_calibrated", q0=self.q0,
+                  method=how)
+        self.session.update_manifest(q0=self.q0)
+        path = q0_store_path(self.sessions_root, self.participant)
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"q0": self.q0, "method": how,
+                                   "session": str(self.session.path),
+                                   "utc": _utc()}) + "\n")
+        tmp.replace(path)
+
+    def fail(self, reason: str) -> None:
+        """End the run as aborted because of ``reason`` (a fault found by the logic)."""
+        self._stop("loop", reason, EXIT_FAILED)
+
+    # ------------------------------------------------------------------ the run
+    def run(self) -> RunOutcome:
+        """Run until the schedule is done or something stops it; always ends in ``_finish``."""
+        self.inputs.on_emergency(self._emergency)
+        self.session.journal("machine", "run_started", state=self.model.state,
+                             start_index=self.start_index)
+        self.session.update_manifest(status="running")
+        if self.model.state == SETUP:
+            self._fire("go")
+        else:
+            self._changes.append(("resume", self.model.state, "resume"))
+        self._apply_changes(self.clock.now())
+        result = None
+        try:
+            result = self.loop.run()
+        except KeyboardInterrupt:
+            self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
+        except BaseException as exc:  # the outcome is recorded; then the error goes on
+            self._stop("loop", f"exception: {type(exc).__name__}: {exc}", EXIT_FAILED)
+            self._finish(None)
+            raise
+        return self._finish(result)
+
+    def _emergency(self, reason: str, source: str) -> None:
+        """The ``x`` path, from any thread: open the hand now, then stop the loop."""
+        with self.envelope.lock:
+            self.envelope.trip(reason, source, self.clock.now())
+            try:
+                self.hand.open()
+            except DeviceError:
+                pass  # the loop's exit path tries again and records the failure
+        code = EXIT_INTERRUPTED if "interrupt" in reason or "SIGTERM" in reason else (
+            EXIT_EMERGENCY)
+        self._stop(source, reason, code)
+
+    def _stop(self, source: str, reason: str, code: int) -> None:
+        with self._stop_lock:
+            if self._end_reason is None:
+                self._end_reason = reason
+                self._end_source = source
+                self._exit_code = code
+        self.loop.stop(reason)
+
+    # ------------------------------------------------------------------ per tick
+    def _on_tick(self, rec: TickRecord) -> None:
+        self.last_record = rec
+        t = rec.inputs.t
+        if self.writer is not None:
+            self.writer.write(rec, phase=self.plan.phase_name, trial=self.plan.index,
+                              controller=self.handler.controller if self.handler else None,
+                              extra=self.handler.extra(rec) if self.handler else ())
+        if rec.trip is not None:
+            self._stop(rec.trip.source, rec.trip.reason,
+                       EXIT_EMERGENCY if rec.trip.source == "operator" else EXIT_FAILED)
+            return
+        if self.agent is not None:
+            self.agent.on_tick(self, rec)
+        for event in self.inputs.drain():
+            self._on_event(event, t)
+        if self.handler is not None and self._sub() == "running":
+            trigger = self.handler.on_tick(rec)
+            if trigger:
+                self._fire(trigger)
+        self._apply_changes(t)
+        if self._journal:
+            self._flush_journal()
+        self._ticks += 1
+        if self.box is not None and self._ticks % self._snapshot_every == 0:
+            self._publish(rec)
+        if self.model.state in FINAL_STATES:
+            self._stop("machine", "completed" if self.model.state == COMPLETED else
+                       (self._end_reason or "aborted"), self._exit_code)
+
+    def _sub(self) -> str | None:
+        parts = trial_state(self.model.state)
+        return parts[2] if parts else None
+
+    def _on_event(self, event: OperatorEvent, t: float) -> None:
+        sub = self._sub()
+        if event.kind == "note":
+            self.note(event.source, "operator_note", text=str(event.value))
+            return
+        if event.kind == "pause":
+            self.paused = True
+            self.note(event.source, "paused")
+            return
+        if event.kind == "resume":
+            self.paused = False
+            self.note(event.source, "resumed")
+            return
+        if event.kind == "quit":
+            self._stop(event.source, "operator ended the run", EXIT_EMERGENCY)
+            return
+        if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
+            self.note(event.source, "trial_start_requested")
+            self._fire("begin")
+        elif sub == "running" and self.handler is not None:
+            trigger = self.handler.on_event(event, t)
+            if trigger:
+                self._fire(trigger)
+        elif sub == "questions" and self.questionnaire is not None:
+            self._on_answer(event)
+        elif sub == "suspended" and event.kind == "confirm":
+            self.note(event.source, "suspension_confirmed")
+            self._fire("retry")
+
+    def _on_answer(self, event: OperatorEvent) -> None:
+        q = self.questionnaire
+        assert q is not None
+        if event.kind == "answer":
+            q.answer(int(event.value))
+        elif event.kind == "correct":
+            q.correct()
+        elif event.kind == "confirm" and q.complete:
+            q.confirm()
+            answers = dict(zip([x.id for x in self._questions()], q.answers, strict=True))
+            self.session.append_response(self.plan.index, self.plan.controller, answers)
+            self.note(event.source, "questionnaire_answered", trial=self.plan.index,
+                      controller=self.plan.controller, **answers)
+            self._trial_done(self.plan)
+            self._fire("answered")
+
+    def _questions(self) -> Sequence[Any]:
+        return self._phase_specs[self.plan.phase_name].questions
+
+    def _fire(self, trigger: str) -> None:
+        try:
+            getattr(self.model, trigger)()
+        except Exception as exc:  # a trigger not valid here is the operator's slip, not a fault
+            from transitions import MachineError
+
+            if not isinstance(exc, MachineError):
+                raise
+            self.note("machine", "ignored_trigger", trigger=trigger, state=self.model.state)
+
+    def _record_change(self, source: str, dest: str, event: str) -> None:
+        self._changes.append((source, dest, event))
+
+    # ------------------------------------------------------------------ state changes
+    def _apply_changes(self, t: float) -> None:
+        while self._changes:
+            source, dest, event = self._changes.pop(0)
+            self._enter(source, dest, event, t)
+
+    def _enter(self, source: str, state: str, event: str, t: float) -> None:
+        self.note("machine", "state", source=source, dest=state, trigger=event)
+        self._state_since = t
+        left = trial_state(source) if source not in ("resume",) else None
+        if left is not None and left[2] == "running":
+            self._close_trial(t, completed=event == "finish")
+        if state == EMERGENCY:
+            self.set_mode(OpenHand())
+            self._fire("halt")
+            return
+        if state in FINAL_STATES:
+            self.set_mode(OpenHand())
+            return
+        parts = trial_state(state)
+        if parts is None:
+            return
+        _phase, index, sub = parts
+        self.plan = self._plans[index]
+        if sub == "ready":
+            self.set_mode(OpenHand())
+            self.questionnaire = None
+        elif sub == "running":
+            self._open_trial(t)
+        elif sub == "questions":
+            self.set_mode(OpenHand())
+            self.questionnaire = Questionnaire(self._questions())
+        elif sub == "suspended":
+            self.set_mode(OpenHand())
+        if self.agent is not None:
+            self.agent.on_state(self, state, self.plan)
+
+    def _open_trial(self, t: float) -> None:
+        spec = self._phase_specs[self.plan.phase_name]
+        handler = HANDLERS[self.plan.kind](self, self.plan, spec)
+        self.handler = handler
+        mode = handler.start(t)
+        self.writer = self.session.trial_writer(
+            int(self.plan.index), self.plan.phase_name, handler.controller,
+            extra_columns=handler.extra_columns,
+        )
+        self.set_mode(mode)
+        self.note("machine", "trial_started", trial=self.plan.index, phase=self.plan.phase_name,
+                  kind=self.plan.kind, controller=handler.controller)
+
+    def _close_trial(self, t: float, completed: bool) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+        handler, self.handler = self.handler, None
+        if handler is None:
+            return
+        details = dict(handler.outcome.details)
+        self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
+                  duration_s=round(t - handler.t_start, 4), **details)
+        if completed and not getattr(self.plan, "kind", "") == "user_study":
+            self._trial_done(self.plan)
+
+    def _trial_done(self, plan: Any) -> None:
+        if int(plan.index) not in self.completed_trials:
+            self.completed_trials.append(int(plan.index))
+        self.session.update_manifest(completed_trials=self.completed_trials)
+
+    def _flush_journal(self) -> None:
+        pending, self._journal = self._journal, []
+        for source, event, details in pending:
+            self.session.journal(source, event, **details)
+
+    # ------------------------------------------------------------------ display
+    def _publish(self, rec: TickRecord) -> None:
+        inp = rec.inputs
+        f_r = rec.F_r if rec.F_r is not None else 0.0
+        self._trace.append((inp.t, inp.F_h, f_r))
+        plan = self.plan
+        handler = self.handler
+        sub = self._sub()
+        path: list[str] = []
+        if plan is not None:
+            path = [plan.phase_name, f"trial {plan.index}/{len(self.schedule)}"]
+            if handler is not None and handler.controller:
+                path.append(handler.controller)
+            path.append(handler.status() if (handler and sub == "running") else (sub or ""))
+        total = handler.total_s if (handler and sub == "running") else None
+        elapsed = inp.t - (handler.t_start if handler else self._state_since)
+        keys = _keys_for(sub, handler, self.questionnaire)
+        stats = self.board.stats
+        warnings = []
+        if self.loop.stats.late_ticks:
+            warnings.append(f"{self.loop.stats.late_ticks} late ticks")
+        if stats.dropped or stats.corrupt:
+            warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
+        if inp.F_h > 0.8 * self.protocol.safety.f_h_trip_n:
+            warnings.append("F_h near its limit")
+        q = self.questionnaire
+        self.box.value = Snapshot(
+            t=inp.t, state_path=tuple(path), phase=plan.phase_name if plan else "",
+            trial_index=int(plan.index) if plan else 0, trial_count=len(self.schedule),
+            controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
+            q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
+            contact=inp.contact,
+            handshakes=getattr(getattr(handler, "handshakes", None), "count", 0),
+            phase_elapsed_s=elapsed, phase_total_s=total, delay_s=self.delay.tau_s,
+            late_ticks=self.loop.stats.late_ticks, dropped_frames=stats.dropped,
+            corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,
+            prompt=q.text() if q is not None else None,
+            answers=tuple(q.answers) if q is not None else (),
+            trace=tuple(self._trace),
+        )
+
+    # ------------------------------------------------------------------ the end
+    def _finish(self, result: Any) -> RunOutcome:
+        if result is not None and getattr(result, "error", None) is not None and (
+            self._end_reason is None
+        ):
+            err = result.error
+            self._stop("loop", f"exception: {type(err).__name__}: {err}", EXIT_FAILED)
+        if result is not None and getattr(result, "trip", None) is not None and (
+            self._end_reason is None
+        ):
+            trip = result.trip
+            self._stop(trip.source, trip.reason,
+                       EXIT_EMERGENCY if trip.source == "operator" else EXIT_FAILED)
+        t = self.clock.now()
+        if self.model.state not in FINAL_STATES:
+            self._fire("emergency")
+            self._apply_changes(t)
+        if self.writer is not None:
+            self._close_trial(t, completed=False)
+        completed = self.model.state == COMPLETED and self._exit_code == EXIT_OK
+        reason = "completed" if completed else (self._end_reason or "aborted")
+        opened = self._open_and_release()
+        status = "completed" if completed else "aborted"
+        self.note(self._end_source, "run_ended", status=status, reason=reason,
+                  hand_opened=opened, ticks=self.loop.stats.ticks,
+                  late_ticks=self.loop.stats.late_ticks)
+        self._flush_journal()
+        self.session.update_manifest(status=status, reason=reason, ended_utc=_utc(),
+                                     exit_code=self._exit_code if not completed else 0,
+                                     hand_opened=opened)
+        if self.box is not None:
+            self.box.value = Snapshot(t=t, status=status, message=reason)
+        return RunOutcome(status, reason, EXIT_OK if completed else (
+            self._exit_code or EXIT_FAILED), Path(self.session.path))
+
+    def _open_and_release(self) -> bool:
+        """Open the hand and wait (on the clock) until it says it is open; then deactivate."""
+        opened = False
+        try:
+            self.hand.open()
+            deadline = self.clock.now() + OPEN_WAIT_S
+            while self.clock.now() < deadline:
+                if self.hand.read_state().q_output <= OPEN_Q:
+                    opened = True
+                    break
+                self.clock.sleep_until(self.clock.now() + 0.01)
+            self.hand.open()
+        except DeviceError as exc:
+            self.note("safety", "open_failed", error=str(exc))
+        try:
+            self.hand.deactivate()
+        except DeviceError:
+            pass
+        return opened
+
+
+def _keys_for(sub: str | None, handler: TrialHandler | None,
+              q: Questionnaire | None) -> tuple[tuple[str, str], ...]:
+    keys: list[tuple[str, str]] = [("x", "EMERGENCY STOP (opens the hand)")]
+    if sub == "ready":
+        keys.append(("Enter", "start the trial"))
+        keys.append(("p / r", "pause / resume"))
+    elif sub == "running" and handler is not None:
+        keys.extend(handler.keys)
+    elif sub == "questions":
+        keys += [("1-7", "answer"), ("Backspace", "correct"), ("Enter", "confirm")]
+    elif sub == "suspended":
+        keys.append(("c", "confirm: participant ready, redo the trial"))
+    keys.append(("o", "operator note"))
+    return tuple(keys)
+
+
+def _spec_mapping(spec: Any) -> dict[str, Any]:
+    return {k: getattr(spec, k) for k in ("preset", "w", "F_int", "k")
+            if getattr(spec, k, None) is not None}
+
+
+def _utc() -> str:
+    return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
