@@ -1,0 +1,369 @@
+"""A SoftHand answering byte for byte as the legacy (6.x) firmware does.
+
+``QbDeviceEmulator.feed(bytes) -> bytes`` is the whole device: it parses requests with the
+firmware's receive rules (reference/qb-protocol.md §2.2, §6) and drives a
+``hardware.sim.registry.HandPhysics`` (usually :class:`hardware.sim.motor.MotorPlant`) on the
+clock it was given. Transports: the ``qbsim://`` pyserial URL (in process) and
+:func:`serve_pty` (``handshake emulate qb-hand``, out of process).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import struct
+import sys
+import threading
+import time
+import tty
+from dataclasses import dataclass
+
+from hardware.base import Clock, FrameError
+from hardware.qb import codec
+from hardware.sim.registry import HandPhysics
+
+FIRMWARE_NAME = "SoftHand-emulator"
+FIRMWARE_VERSION = "v6.1.0-sim"
+STATE_ON = 0x01  # bit 0 = motor 1
+
+
+class PerfClock:
+    """Wall time for the emulator's standalone modes only (hardware may not import
+    orchestrator); everything else gets its clock from the caller."""
+
+    is_virtual = False
+
+    def __init__(self) -> None:
+        self._t0 = time.perf_counter()
+
+    def now(self) -> float:
+        """Seconds since this clock was made."""
+        return time.perf_counter() - self._t0
+
+    def sleep_until(self, deadline: float) -> None:
+        """Sleep until ``now() >= deadline``."""
+        remaining = deadline - self.now()
+        if remaining > 0:
+            time.sleep(remaining)
+
+
+@dataclass
+class EmulatorStats:
+    """What the device did with the bytes it got."""
+
+    requests: int = 0
+    replies: int = 0
+    ignored: int = 0  # frames for another id, unknown commands, malformed payloads
+
+
+class QbDeviceEmulator:
+    """The device side of one SoftHand on one serial line."""
+
+    def __init__(
+        self,
+        physics: HandPhysics,
+        clock: Clock,
+        device_id: int = 1,
+        q_limits: tuple[int, int] = (0, 19000),
+        res: int = 3,
+        *,
+        use_limits: bool = True,
+        current_limit_ma: int = 750,
+        serial_number: int | None = None,
+    ) -> None:
+        self.physics = physics
+        self.clock = clock
+        self.device_id = device_id
+        self.q_limits = (int(q_limits[0]), int(q_limits[1]))
+        self.res = (res, res, res)
+        self.use_limits = use_limits
+        self.current_limit_ma = current_limit_ma
+        self.serial_number = serial_number  # stored only; the legacy ping carries none
+        self.onoff = 0
+        self.refs = [0, 0]
+        self.control_mode = 0  # 0 position
+        self.decoder = codec.FrameDecoder(device_side=True)
+        self.stats = EmulatorStats()
+        self._lock = threading.Lock()
+        self._handlers = {
+            codec.CMD_PING: self._ping,
+            codec.CMD_SET_ZEROS: self._ack,
+            codec.CMD_STORE_PARAMS: self._ack,
+            codec.CMD_STORE_DEFAULT_PARAMS: self._ack,
+            codec.CMD_RESTORE_PARAMS: self._ack,
+            codec.CMD_INIT_MEM: self._init_mem,
+            codec.CMD_GET_INFO: self._get_info,
+            codec.CMD_GET_PARAM_LIST: self._param_list,
+            codec.CMD_HAND_CALIBRATE: self._hand_calibrate,
+            codec.CMD_ACTIVATE: self._activate,
+            codec.CMD_GET_ACTIVATE: self._get_activate,
+            codec.CMD_SET_INPUTS: self._set_inputs,
+            codec.CMD_GET_INPUTS: self._get_inputs,
+            codec.CMD_GET_MEASUREMENTS: self._get_measurements,
+            codec.CMD_GET_CURRENTS: self._get_currents,
+            codec.CMD_GET_CURR_AND_MEAS: self._get_curr_and_meas,
+            codec.CMD_GET_EMG: self._zeros(2),
+            codec.CMD_GET_VELOCITIES: self._zeros(3),
+            codec.CMD_GET_ACCEL: self._zeros(3),
+            codec.CMD_GET_JOYSTICK: self._zeros(2),
+            codec.CMD_SET_BAUDRATE: self._silent,
+        }
+        # startup activation is off on a SoftHand: the motor is unpowered until activated
+        set_enabled = getattr(physics, "set_enabled", None)
+        if set_enabled is not None:
+            set_enabled(False, clock.now())
+
+    @property
+    def active(self) -> bool:
+        """Motor 1 on."""
+        return bool(self.onoff & STATE_ON)
+
+    def feed(self, data: bytes) -> bytes:
+        """Bytes in from the host -> bytes the device sends back (maybe none)."""
+        with self._lock:
+            out = bytearray()
+            for item in self.decoder.feed(data):
+                if isinstance(item, codec.InfoQuery):
+                    out += self._info_text()
+                    continue
+                self.stats.requests += 1
+                if item.device_id not in (self.device_id, codec.BROADCAST_ID):
+                    self.stats.ignored += 1  # UNLOAD: someone else's frame
+                    continue
+                handler = self._handlers.get(item.command)
+                if handler is None:
+                    self.stats.ignored += 1  # unknown command: silence
+                    continue
+                try:
+                    answer = handler(item)
+                except FrameError:
+                    self.stats.ignored += 1  # payload of the wrong size
+                    continue
+                if answer:
+                    self.stats.replies += 1
+                    out += answer
+            return bytes(out)
+
+    # -- physics ----------------------------------------------------------------------------
+
+    def _measure(self) -> tuple[int, int]:
+        return self.physics.measure(self.clock.now())
+
+    def _clamp(self, q: int) -> int:
+        if self.use_limits and self.control_mode == 0:
+            return max(self.q_limits[0], min(self.q_limits[1], q))
+        return q
+
+    def _push_reference(self) -> None:
+        if self.active:
+            self.physics.set_reference(self.refs[0], self.clock.now())
+
+    # -- commands ---------------------------------------------------------------------------
+
+    def _ping(self, frame: codec.Frame) -> bytes:
+        return codec.reply(codec.CMD_PING, b"", self.device_id)
+
+    def _ack(self, frame: codec.Frame) -> bytes:
+        return codec.legacy_ack(True, self.device_id)
+
+    def _silent(self, frame: codec.Frame) -> bytes:
+        return b""
+
+    def _zeros(self, n: int):
+        def handler(frame: codec.Frame) -> bytes:
+            return codec.reply_int16(frame.command, (0,) * n, self.device_id)
+
+        return handler
+
+    def _init_mem(self, frame: codec.Frame) -> bytes:
+        self.q_limits, self.res, self.use_limits = (0, 19000), (3, 3, 3), True
+        self.current_limit_ma = 750
+        return codec.legacy_ack(True, self.device_id)
+
+    def _activate(self, frame: codec.Frame) -> bytes:
+        if len(frame.payload) != 1:
+            raise FrameError("activate takes one byte")
+        state = frame.payload[0]
+        t = self.clock.now()
+        was_on = self.active
+        self.onoff = state
+        if self.active and not was_on:
+            # FW: copy the measured position into the reference so the hand does not jump
+            q, _ = self.physics.measure(t)
+            self.refs[0] = self._clamp(q)
+            set_enabled = getattr(self.physics, "set_enabled", None)
+            if set_enabled is not None:
+                set_enabled(True, t)
+            self.physics.set_reference(self.refs[0], t)
+        elif was_on and not self.active:
+            set_enabled = getattr(self.physics, "set_enabled", None)
+            if set_enabled is not None:
+                set_enabled(False, t)
+            else:  # physics without power switch: hold where it is
+                self.physics.set_reference(self.physics.measure(t)[0], t)
+        return b""
+
+    def _get_activate(self, frame: codec.Frame) -> bytes:
+        return codec.reply(codec.CMD_GET_ACTIVATE, bytes((self.onoff,)), self.device_id)
+
+    def _set_inputs(self, frame: codec.Frame) -> bytes:
+        r1, r2 = codec.parse_int16_request(frame, 2)
+        self.refs = [self._clamp(r1), self._clamp(r2)]
+        self._push_reference()
+        return b""
+
+    def _get_inputs(self, frame: codec.Frame) -> bytes:
+        return codec.reply_int16(codec.CMD_GET_INPUTS, tuple(self.refs), self.device_id)
+
+    def _get_measurements(self, frame: codec.Frame) -> bytes:
+        q, _ = self._measure()
+        return codec.reply_int16(codec.CMD_GET_MEASUREMENTS, (q, 0, 0), self.device_id)
+
+    def _get_currents(self, frame: codec.Frame) -> bytes:
+        _, i = self._measure()
+        return codec.reply_int16(codec.CMD_GET_CURRENTS, (i, 0), self.device_id)
+
+    def _get_curr_and_meas(self, frame: codec.Frame) -> bytes:
+        q, i = self._measure()
+        return codec.reply_int16(codec.CMD_GET_CURR_AND_MEAS, (i, 0, q, 0, 0), self.device_id)
+
+    def _hand_calibrate(self, frame: codec.Frame) -> bytes:
+        speed, reps = codec.parse_int16_request(frame, 2)
+        if (speed, reps) == (-1, -1):
+            return b""
+        return codec.legacy_ack(True, self.device_id)
+
+    def _param_list(self, frame: codec.Frame) -> bytes:
+        if len(frame.payload) < 2:
+            raise FrameError("param list needs an index")
+        index = struct.unpack(">H", frame.payload[:2])[0]
+        if index == 0:
+            return self.param_list_packet()
+        self._set_param(index, frame.payload[2:])
+        return b""  # legacy: a set has no reply
+
+    def _set_param(self, index: int, raw: bytes) -> None:
+        try:
+            if index == codec.PARAM_POS_LIMITS:
+                lo, hi = struct.unpack(">2i", raw[:8])
+                self.q_limits = (lo, hi)
+            elif index == codec.PARAM_RESOLUTIONS:
+                self.res = tuple(raw[:3])  # type: ignore[assignment]
+            elif index == codec.PARAM_POS_LIMIT_ENABLE:
+                self.use_limits = bool(raw[0])
+            elif index == codec.PARAM_ID:
+                self.device_id = raw[0]
+            elif index == codec.PARAM_CURRENT_LIMIT:
+                self.current_limit_ma = struct.unpack(">h", raw[:2])[0]
+            elif index == codec.PARAM_CONTROL_MODE:
+                self.control_mode = raw[0]
+        except (struct.error, IndexError) as exc:
+            raise FrameError(f"parameter {index}: short value") from exc
+
+    def param_list_packet(self) -> bytes:
+        """The long packet the legacy firmware sends for the whole list (LEN wrapped)."""
+        slot = codec.encode_param_slot
+        slots = [
+            slot(2, (self.device_id,), "1 - ID:"),
+            slot(7, (0.04, 0.0, 0.06), "2 - Pos. PID [P, I, D]:"),
+            slot(7, (0.0, 0.0, 0.0), "3 - Curr. PID [P, I, D]:"),
+            slot(0, (0,), "4 - Startup activation:"),
+            slot(0, (0,), "5 - Input mode:"),
+            slot(0, (self.control_mode,), "6 - Control mode:"),
+            slot(2, self.res, "7 - Resolutions:"),
+            slot(3, (0, 0, 0), "8 - Measurement Offsets:"),
+            slot(7, (1.0, 1.0, 1.0), "9 - Multipliers:"),
+            slot(0, (int(self.use_limits),), "10 - Pos. limit active:"),
+            slot(5, self.q_limits, "11 - Pos. limits [inf, sup]:"),
+            slot(5, (0, 0), "12 - Max steps [neg, pos]:"),
+            slot(3, (self.current_limit_ma,), "13 - Current limit:"),
+        ]
+        menus = [b"0 -> USB\r\n1 -> Handle\r\n", b"0 -> Position\r\n1 -> PWM\r\n"]
+        return codec.encode_param_list(slots, menus, self.device_id)
+
+    def _info_text(self) -> bytes:
+        q, i = self._measure()
+        lines = [
+            "",
+            f"Firmware version: {FIRMWARE_NAME} {FIRMWARE_VERSION}",
+            "",
+            "DEVICE INFO",
+            f"ID: {self.device_id}",
+            "",
+            "MOTOR 1 INFO",
+            f"Motor reference - Position: {self.refs[0]}",
+            f"Motor enabled: {'YES' if self.active else 'NO'}",
+            "",
+            "MEASUREMENTS INFO",
+            f"Sensor value: {q}, 0, 0",
+            f"Current: {i}",
+            "",
+        ]
+        return "\r\n".join(lines).encode("ascii")
+
+    def _get_info(self, frame: codec.Frame) -> bytes:
+        return self._info_text()  # legacy: raw ASCII, no framing
+
+
+# ------------------------------------------------------------------------------- standalone
+
+
+def standalone(
+    device_id: int = 1, q_max: int = 19000, speed: float | None = None
+) -> QbDeviceEmulator:
+    """A fresh SoftHand with its own motor on wall time (``qbsim://``, the pty server)."""
+    from hardware.sim.motor import MotorPlant
+
+    kwargs = {} if speed is None else {"speed_ticks_per_s": float(speed)}
+    clock = PerfClock()
+    plant = MotorPlant(q_max=q_max, t_start=0.0, **kwargs)
+    return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max))
+
+
+def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None:
+    """Answer requests arriving on ``fd`` (a pty master) until ``stop`` is set."""
+    while not stop.is_set():
+        ready, _, _ = select.select([fd], [], [], 0.05)
+        if not ready:
+            continue
+        try:
+            data = os.read(fd, 4096)
+        except OSError:  # EIO: nobody has the other side open right now
+            stop.wait(0.01)
+            continue
+        if not data:
+            continue
+        out = emulator.feed(data)
+        while out:
+            n = os.write(fd, out)
+            out = out[n:]
+
+
+def serve_pty(device_id: int = 1, q_max: int = 19000, speed: float | None = None) -> int:
+    """Serve a standalone SoftHand on a new pseudo-terminal until SIGINT/SIGTERM.
+
+    The first line printed is the device path for the driver to open.
+    """
+    master, slave = os.openpty()
+    tty.setraw(slave)  # no echo, no line discipline: the wire is binary
+    emulator = standalone(device_id, q_max, speed)
+    stop = threading.Event()
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, on_signal)
+    signal.signal(signal.SIGTERM, on_signal)
+    print(os.ttyname(slave), flush=True)
+    print(
+        f"qb SoftHand emulator: id {device_id}, limits [0, {q_max}]; Ctrl-C stops",
+        file=sys.stderr,
+        flush=True,
+    )
+    try:
+        serve_fd(master, emulator, stop)
+    finally:
+        os.close(master)
+        os.close(slave)
+    return 0

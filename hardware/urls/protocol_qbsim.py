@@ -1,0 +1,153 @@
+"""pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000]``: an in-process SoftHand.
+
+``qbsim://NAME`` answers from the rig registered as NAME in :mod:`hardware.sim.registry`
+(its ``hand`` physics and its ``clock``); the device state (activation, references,
+parameters) lives as long as the rig, so closing and reopening the port is like replugging
+the USB cable of a powered hand. ``qbsim://`` with no name is a fresh standalone hand on
+wall time. Replies are ready as soon as the request is written; ``read`` returns what is
+there and never waits (nothing else can arrive, and a virtual clock would never move).
+"""
+
+from __future__ import annotations
+
+import threading
+import urllib.parse
+
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+from hardware.qb.emulator import QbDeviceEmulator, standalone
+from hardware.sim import registry
+
+_EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
+_EMULATORS_LOCK = threading.Lock()
+
+
+def _options(url: str) -> tuple[str, dict[str, str]]:
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme != "qbsim":
+        raise SerialException(f"expected qbsim://[NAME][?id=N], got {url!r}")
+    name = (parts.netloc + parts.path).strip("/")
+    opts = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query).items()}
+    unknown = set(opts) - {"id", "q_max", "speed"}
+    if unknown:
+        raise SerialException(f"{url}: unknown option(s) {', '.join(sorted(unknown))}")
+    return name, opts
+
+
+def emulator_for(url: str) -> QbDeviceEmulator:
+    """The device behind a ``qbsim://`` URL (shared per rig and id; tests inspect it)."""
+    name, opts = _options(url)
+    try:
+        device_id = int(opts.get("id", 1))
+        q_max = int(opts.get("q_max", 19000))
+        speed = float(opts["speed"]) if "speed" in opts else None
+    except ValueError as exc:
+        raise SerialException(f"{url}: {exc}") from None
+    if not name:
+        return standalone(device_id, q_max, speed)
+    rig = registry.lookup(name)
+    if rig.hand is None:
+        raise SerialException(f"{url}: rig {name!r} has no hand physics")
+    with _EMULATORS_LOCK:
+        known = _EMULATORS.get((name, device_id))
+        if known is not None and known[0] is rig:
+            return known[1]
+        emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id, q_limits=(0, q_max))
+        _EMULATORS[(name, device_id)] = (rig, emu)
+        return emu
+
+
+class Serial(SerialBase):
+    """An emulated SoftHand port (see the module docstring)."""
+
+    def open(self) -> None:
+        """Find the device behind the URL and start with empty buffers."""
+        if self.is_open:
+            raise SerialException("Port is already open.")
+        if self._port is None:
+            raise SerialException("Port must be configured before it can be used.")
+        self.emulator = emulator_for(self.port)
+        self._rx = bytearray()
+        self._lock = threading.Lock()
+        self.is_open = True
+
+    def close(self) -> None:
+        """Close the port (the device keeps its state)."""
+        self.is_open = False
+
+    def from_url(self, url: str) -> str:
+        """Validate the URL (pyserial calls this through ``serial_for_url``)."""
+        _options(url)
+        return url
+
+    def _reconfigure_port(self) -> None:
+        """Baud rate and framing mean nothing to an in-process device."""
+
+    @property
+    def in_waiting(self) -> int:
+        """Reply bytes ready to read."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        return len(self._rx)
+
+    def read(self, size: int = 1) -> bytes:
+        """Up to ``size`` reply bytes, at once (never blocks)."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        with self._lock:
+            data = bytes(self._rx[:size])
+            del self._rx[:size]
+        return data
+
+    def write(self, data: bytes) -> int:
+        """Hand the bytes to the device; its reply is readable when this returns."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        data = bytes(data)
+        answer = self.emulator.feed(data)
+        if answer:
+            with self._lock:
+                self._rx += answer
+        return len(data)
+
+    def reset_input_buffer(self) -> None:
+        """Drop unread reply bytes."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        with self._lock:
+            self._rx.clear()
+
+    def reset_output_buffer(self) -> None:
+        """Nothing is ever pending on the way out."""
+        if not self.is_open:
+            raise PortNotOpenError()
+
+    @property
+    def out_waiting(self) -> int:
+        """Always 0: writes are delivered at once."""
+        return 0
+
+    def _update_break_state(self) -> None:
+        pass
+
+    def _update_rts_state(self) -> None:
+        pass
+
+    def _update_dtr_state(self) -> None:
+        pass
+
+    @property
+    def cts(self) -> bool:
+        return True
+
+    @property
+    def dsr(self) -> bool:
+        return True
+
+    @property
+    def ri(self) -> bool:
+        return False
+
+    @property
+    def cd(self) -> bool:
+        return True
