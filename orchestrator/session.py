@@ -1,0 +1,316 @@
+"""The session folder: manifest (replaced atomically), trial CSVs (written through), journal.
+
+Layout (docs/design.md "Session folder")::
+
+    sessions/<participant>/<UTC yyyymmddTHHMMSSZ>-<protocol name>/
+        manifest.json  protocol.yaml  journal.jsonl  responses.csv  NN-<phase>[-<ctrl>].csv
+
+Nothing here overwrites data: a session folder that exists is refused, and a trial redone on
+resume moves the earlier file aside as ``...-interrupted-K.csv``.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import re
+import shutil
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from hardware.base import Clock
+from orchestrator import __version__
+from orchestrator.control.clock import MonotonicClock
+from orchestrator.control.loop import TickRecord
+
+PARTICIPANT_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
+PROTOCOL_NAME_RE = re.compile(r"^[a-z0-9_-]+$")
+TRIAL_COLUMNS: list[str] = [
+    "FSR1", "FSR2", "FSR3", "q_output", "q_ref",  # the thesis format: first five, in order
+    "t", "F_h", "contact", "F_r", "current_mA",
+    "FSR1_raw", "FSR2_raw", "FSR3_raw", "seq", "phase", "trial", "controller",
+]  # fmt: skip
+RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5", "time_utc"]
+JOURNAL_SOURCES = frozenset({"operator", "loop", "safety", "machine", "timer"})
+FLUSH_INTERVAL_S = 0.1
+
+
+def utc_now() -> datetime:
+    """Wall-clock UTC, for human-readable stamps only (run time comes from the clock)."""
+    return datetime.now(UTC)
+
+
+def _iso(dt: datetime) -> str:
+    return dt.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
+
+
+def _fsync_dir(path: Path) -> None:
+    try:
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write_json(path: Path, data: Mapping[str, Any]) -> None:
+    """Write temp, fsync, rename: a reader sees the old manifest or the new one, never half."""
+    fd, tmp = tempfile.mkstemp(prefix=".manifest-", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(data, f, indent=2, sort_keys=False, default=str)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    _fsync_dir(path.parent)
+
+
+def _fmt(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return int(value)
+    return value
+
+
+class TrialWriter:
+    """One trial CSV: header, then rows appended and flushed at least every 100 ms of clock time."""
+
+    def __init__(
+        self,
+        path: Path,
+        columns: Sequence[str],
+        *,
+        clock: Clock,
+        flush_interval_s: float = FLUSH_INTERVAL_S,
+    ) -> None:
+        self.path = path
+        self.columns = list(columns)
+        self._clock = clock
+        self._flush_interval_s = flush_interval_s
+        self._file = open(path, "x", newline="", encoding="utf-8")  # noqa: SIM115 - long-lived
+        self._csv = csv.writer(self._file, lineterminator="\n")
+        self._csv.writerow(self.columns)
+        self._file.flush()
+        self._last_flush = clock.now()
+        self.rows = 0
+
+    def write(
+        self,
+        rec: TickRecord,
+        *,
+        phase: str,
+        trial: int,
+        controller: str | None,
+        extra: Sequence[Any] = (),
+    ) -> None:
+        """Append one loop tick in the ``TRIAL_COLUMNS`` order, then ``extra``."""
+        inp = rec.inputs
+        f1, f2, f3 = inp.fsr_n
+        s = inp.sample
+        if s is not None:
+            raw = s.raw
+            r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq
+        else:
+            r1 = r2 = r3 = seq = ""
+        self.write_row(
+            [
+                f1, f2, f3, inp.q_output, rec.q_ref,
+                inp.t, inp.F_h, int(inp.contact), "" if rec.F_r is None else rec.F_r,
+                inp.current_ma, r1, r2, r3, seq, phase, trial, controller or "", *extra,
+            ]
+        )  # fmt: skip
+
+    def write_row(self, values: Sequence[Any]) -> None:
+        """Append a row as given (``None`` -> empty, ``bool`` -> 0/1)."""
+        if len(values) != len(self.columns):
+            raise ValueError(
+                f"{self.path.name}: row has {len(values)} values for {len(self.columns)} columns"
+            )
+        self._csv.writerow([_fmt(v) for v in values])
+        self.rows += 1
+        now = self._clock.now()
+        if now - self._last_flush >= self._flush_interval_s:
+            self._file.flush()
+            self._last_flush = now
+
+    def flush(self) -> None:
+        """Push buffered rows to the OS now."""
+        self._file.flush()
+        self._last_flush = self._clock.now()
+
+    def close(self) -> None:
+        """Flush, fsync and close (idempotent)."""
+        if self._file.closed:
+            return
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self._file.close()
+
+    def __enter__(self) -> TrialWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Session:
+    """A session folder being written. Make one with :meth:`create` or :meth:`open_existing`."""
+
+    def __init__(
+        self,
+        path: Path,
+        manifest: dict[str, Any],
+        *,
+        clock: Clock,
+        utc: Callable[[], datetime] = utc_now,
+    ) -> None:
+        self.path = path
+        self.manifest = manifest
+        self.clock = clock
+        self._utc = utc
+        self._journal = open(path / "journal.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+
+    # -- making and opening ----------------------------------------------------------------
+    @classmethod
+    def create(
+        cls,
+        root: Path,
+        participant: str,
+        protocol_name: str,
+        protocol_path: Path,
+        *,
+        clock: Clock,
+        utc: datetime | None = None,
+        utc_source: Callable[[], datetime] = utc_now,
+    ) -> Session:
+        """Make ``root/<participant>/<UTC>-<protocol>/``; refuses one that exists."""
+        if not PARTICIPANT_RE.match(participant):
+            raise ValueError(
+                f"participant id {participant!r} is not valid: use 1-32 letters, digits, "
+                "'-' or '_', starting with a letter or digit"
+            )
+        if not PROTOCOL_NAME_RE.match(protocol_name):
+            raise ValueError(f"protocol name {protocol_name!r} is not valid: use [a-z0-9_-]+")
+        protocol_path = Path(protocol_path)
+        started = utc or utc_source()
+        stamp = started.astimezone(UTC).strftime("%Y%m%dT%H%M%SZ")
+        path = Path(root) / participant / f"{stamp}-{protocol_name}"
+        if path.exists():
+            raise ValueError(f"session folder {path} already exists; refusing to write into it")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.mkdir()  # raises if another process made it in the meantime
+        shutil.copyfile(protocol_path, path / "protocol.yaml")
+        digest = hashlib.sha256((path / "protocol.yaml").read_bytes()).hexdigest()
+        manifest: dict[str, Any] = {
+            "participant": participant,
+            "protocol_name": protocol_name,
+            "protocol_file": str(protocol_path),
+            "protocol_sha256": digest,
+            "software_version": __version__,
+            "seed": None,
+            "schedule": [],
+            "q0": None,
+            "hardware": {},
+            "started_utc": _iso(started),
+            "ended_utc": None,
+            "status": "running",
+            "reason": None,
+            "resumes": 0,
+            "checklist": {},
+        }
+        _atomic_write_json(path / "manifest.json", manifest)
+        session = cls(path, manifest, clock=clock, utc=utc_source)
+        session.journal("machine", "session_created", participant=participant)
+        return session
+
+    @classmethod
+    def open_existing(
+        cls,
+        path: Path,
+        *,
+        clock: Clock | None = None,
+        utc: Callable[[], datetime] = utc_now,
+    ) -> Session:
+        """Open a session folder to resume it: the journal and responses are appended to."""
+        path = Path(path)
+        manifest_path = path / "manifest.json"
+        if not manifest_path.is_file():
+            raise ValueError(f"{path} is not a session folder (no manifest.json)")
+        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+        return cls(path, manifest, clock=clock or MonotonicClock(), utc=utc)
+
+    # -- writing ---------------------------------------------------------------------------
+    def update_manifest(self, **changes: Any) -> None:
+        """Apply ``changes`` and replace manifest.json atomically."""
+        self.manifest.update(changes)
+        _atomic_write_json(self.path / "manifest.json", self.manifest)
+
+    def journal(self, source: str, event: str, **details: Any) -> None:
+        """Append one event line (``t`` from the run's clock, ``utc`` wall time) and flush."""
+        if source not in JOURNAL_SOURCES:
+            raise ValueError(f"journal source must be one of {sorted(JOURNAL_SOURCES)}: {source!r}")
+        line = {"t": self.clock.now(), "utc": _iso(self._utc()), "source": source, "event": event}
+        line.update(details)
+        self._journal.write(json.dumps(line, default=str) + "\n")
+        self._journal.flush()
+
+    def trial_path(self, index: int, phase: str, controller: str | None = None) -> Path:
+        """``NN-<phase>[-<controller>].csv`` in this session."""
+        name = f"{index:02d}-{phase}" + (f"-{controller}" if controller else "")
+        return self.path / f"{name}.csv"
+
+    def trial_writer(
+        self,
+        index: int,
+        phase: str,
+        controller: str | None = None,
+        extra_columns: Sequence[str] = (),
+    ) -> TrialWriter:
+        """A writer for trial ``index``; an earlier file (a redone trial) is moved aside."""
+        path = self.trial_path(index, phase, controller)
+        if path.exists():
+            k = 1
+            while (aside := path.with_name(f"{path.stem}-interrupted-{k}.csv")).exists():
+                k += 1
+            os.rename(path, aside)
+            self.journal("machine", "trial_file_moved_aside", file=path.name, to=aside.name)
+        return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns], clock=self.clock)
+
+    def append_response(self, trial: int, controller: str, answers: Mapping[str, int]) -> None:
+        """Append one questionnaire (Q1..Q5 on the 7-point scale) to responses.csv, fsynced."""
+        questions = RESPONSE_COLUMNS[3:8]
+        if set(answers) != set(questions):
+            raise ValueError(f"answers must cover exactly {questions}, got {sorted(answers)}")
+        for q in questions:
+            a = answers[q]
+            if isinstance(a, bool) or not isinstance(a, int) or not 1 <= a <= 7:
+                raise ValueError(f"answer {q}={a!r} is not an integer from 1 to 7")
+        path = self.path / "responses.csv"
+        new = not path.exists()
+        with open(path, "a", newline="", encoding="utf-8") as f:
+            w = csv.writer(f, lineterminator="\n")
+            if new:
+                w.writerow(RESPONSE_COLUMNS)
+            row = [self.manifest["participant"], trial, controller]
+            w.writerow([*row, *(answers[q] for q in questions), _iso(self._utc())])
+            f.flush()
+            os.fsync(f.fileno())
+
+    def close(self) -> None:
+        """Close the journal (idempotent)."""
+        if not self._journal.closed:
+            self._journal.flush()
+            os.fsync(self._journal.fileno())
+            self._journal.close()
