@@ -274,6 +274,21 @@ class FrameDecoder:
     def feed(self, data: bytes | bytearray) -> list[Frame | InfoQuery]:
         """Append ``data``; return every complete good frame (and info queries, device side)."""
         buf = self._buf
+        # fast path: exactly one good frame (the driver reads header, then LEN bytes)
+        if not buf:
+            whole = data
+        elif len(buf) == 4:
+            whole = bytes(buf) + data
+        else:
+            whole = None
+        if whole is not None and len(whole) >= 6 and whole[0] == 0x3A and whole[1] == 0x3A:
+            length = whole[3]
+            if MIN_LEN <= length <= MAX_LEN and len(whole) == 4 + length:
+                body = whole[4:-1]
+                if checksum(body) == whole[-1]:
+                    buf.clear()
+                    self.stats.frames += 1
+                    return [Frame(whole[2], body[0], bytes(body[1:]))]
         buf += data
         out: list[Frame | InfoQuery] = []
         stats = self.stats
@@ -511,8 +526,11 @@ def reply(cmd: int, payload: bytes = b"", device_id: int = 1) -> bytes:
 
 def reply_int16(cmd: int, values: tuple[int, ...], device_id: int = 1) -> bytes:
     """A data reply of int16 values, each clipped to the int16 range as the device's are."""
-    clipped = tuple(max(-32768, min(32767, int(v))) for v in values)
-    return encode(cmd, pack_int16(*clipped), device_id)
+    try:
+        payload = struct.pack(f">{len(values)}h", *values)
+    except struct.error:
+        payload = pack_int16(*(max(-32768, min(32767, int(v))) for v in values))
+    return encode(cmd, payload, device_id)
 
 
 def parse_int16_request(frame: Frame, count: int) -> tuple[int, ...]:

@@ -1,0 +1,333 @@
+"""The SoftHand over pyserial: the legacy (6.x) protocol, timeouts and retries as
+reference/qb-protocol.md §4 recommends, and a reference that never leaves the device's limits.
+
+The same class drives the real hand (``/dev/ttyUSB0``), the in-process emulator
+(``qbsim://NAME``) and the pty emulator (``handshake emulate qb-hand``). One thread (the
+control loop) asks and reads; :meth:`SoftHand.open` may be called from any other thread at
+any time: writes share a lock so frames never interleave, and ``open`` never waits for a reply.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import serial
+
+from hardware.base import (
+    Clock,
+    DeviceError,
+    DeviceLostError,
+    DeviceTimeoutError,
+    FrameError,
+    HandLimits,
+    HandState,
+)
+from hardware.qb import codec
+from hardware.sim import registry as _registry  # teaches pyserial qbsim:// (no other effect)
+
+del _registry
+
+_CHECK = "check the hand's power supply and USB cable, its device id, and `handshake ports`"
+
+
+class SoftHand:
+    """A qbrobotics SoftHand (Research) speaking the legacy dialect; implements ``Hand``."""
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        clock: Clock,
+        device_id: int = 1,
+        baudrate: int = 2_000_000,
+        timeout_s: float = 0.05,
+        retries: int = 2,
+        device: str = "SoftHand",
+    ) -> None:
+        self.device = device
+        self.port = url
+        self.clock = clock
+        self.device_id = device_id
+        self.baudrate = baudrate
+        self.timeout_s = timeout_s
+        self.retries = retries
+        self.clamps = 0  # references clamped into the limits
+        self.timeouts = 0  # requests that went unanswered (before or without a retry)
+        self.resolutions: tuple[int, ...] = ()
+        self.firmware = "unknown"
+        self.serial_number: int | None = None
+        self._limits: HandLimits | None = None
+        self._ser: serial.SerialBase | None = None
+        self._lost: str | None = None
+        self._write_lock = threading.Lock()
+        self._decoder = codec.FrameDecoder()
+        # fixed frames, encoded once: this runs at up to 1 kHz
+        self._req_curr_and_meas = codec.get_curr_and_meas(device_id)
+        self._req_get_activate = codec.get_activate(device_id)
+        self._req_ping = codec.ping(device_id)
+        self._ref_frames: dict[int, bytes] = {}
+
+    # -- lifecycle --------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Open the port, find the hand (ping) and read its limits and resolution."""
+        self.close()
+        try:
+            ser = serial.serial_for_url(
+                self.port,
+                baudrate=self.baudrate,
+                bytesize=serial.EIGHTBITS,
+                parity=serial.PARITY_NONE,
+                stopbits=serial.STOPBITS_ONE,
+                timeout=self.timeout_s,
+                write_timeout=max(self.timeout_s, 0.1),
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            msg = f"cannot open the port ({exc}); {_CHECK}"
+            raise DeviceError(self.device, self.port, msg) from exc
+        try:
+            ser.set_low_latency_mode(True)  # FTDI latency timer 16 ms -> 1 ms
+        except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
+            pass  # not a real serial port (pty, emulator) or not Linux: nothing to tune
+        self._ser = ser
+        self._lost = None
+        self._decoder.reset()
+        try:
+            ser.reset_input_buffer()
+        except (serial.SerialException, OSError) as exc:
+            self._fail(exc)
+        ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING, "ping")
+        self.serial_number = codec.decode_ping(ping) if len(ping.payload) == 4 else None
+        params = self._read_param_list()
+        lo, hi = params.position_limits
+        lo, hi = max(lo, -32768), min(hi, 32767)  # SET_INPUTS carries int16
+        if lo >= hi:
+            raise DeviceError(self.device, self.port, f"implausible position limits [{lo}, {hi}]")
+        self._limits = HandLimits(lo, hi)
+        self.resolutions = params.resolutions
+        self.firmware = self._read_firmware()
+
+    def activate(self) -> None:
+        """Switch the motor on and confirm it with get-activate (bit 0 = on)."""
+        self._switch(True)
+
+    def deactivate(self) -> None:
+        """Switch the motor off and confirm it."""
+        self._switch(False)
+
+    def close(self) -> None:
+        """Close the port (idempotent; never raises)."""
+        ser, self._ser = self._ser, None
+        if ser is not None:
+            try:
+                ser.close()
+            except (serial.SerialException, OSError):
+                pass
+
+    # -- the loop's calls -------------------------------------------------------------------
+
+    def set_reference(self, q_ref: int) -> None:
+        """Send SET_INPUTS(q_ref, 0), clamped into the limits read from the device."""
+        limits = self._limits
+        if limits is None or self._ser is None:
+            raise DeviceError(self.device, self.port, "set_reference before connect()")
+        q = int(round(q_ref))
+        if q < limits.q_min:
+            q = limits.q_min
+            self.clamps += 1
+        elif q > limits.q_max:
+            q = limits.q_max
+            self.clamps += 1
+        frame = self._ref_frames.get(q)
+        if frame is None:
+            frame = codec.set_inputs(q, 0, self.device_id)
+            if len(self._ref_frames) < 65536:
+                self._ref_frames[q] = frame
+        self._write(frame)
+
+    def read_state(self) -> HandState:
+        """GET_CURR_AND_MEAS -> measured closure (ticks) and motor current (mA)."""
+        f = self._ask(
+            self._req_curr_and_meas,
+            lambda f: f.command == codec.CMD_GET_CURR_AND_MEAS and len(f.payload) == 10,
+            "get currents and measurements",
+        )
+        currents, positions = codec.decode_curr_and_meas(f)
+        return HandState(positions[0], currents[0], self.clock.now())
+
+    def open(self) -> None:
+        """Send q_ref = 0 (fully open) now; safe from any thread, a no-op when not connected."""
+        if self._ser is None or self._limits is None:
+            return
+        self.set_reference(0)
+
+    def read_inputs(self) -> tuple[int, int]:
+        """The references the device holds (after its own clamping)."""
+        f = self._ask(
+            codec.get_inputs(self.device_id),
+            lambda f: f.command == codec.CMD_GET_INPUTS and len(f.payload) == 4,
+            "get inputs",
+        )
+        return codec.decode_inputs(f)
+
+    # -- properties -------------------------------------------------------------------------
+
+    @property
+    def limits(self) -> HandLimits:
+        """Position limits read from the device (parameter 11)."""
+        if self._limits is None:
+            raise DeviceError(self.device, self.port, "limits unknown before connect()")
+        return self._limits
+
+    @property
+    def identity(self) -> str:
+        """One line for the session manifest."""
+        lim = f"[{self._limits.q_min}, {self._limits.q_max}]" if self._limits else "unknown"
+        sn = f", S/N {self.serial_number}" if self.serial_number is not None else ""
+        res = "/".join(map(str, self.resolutions)) or "?"
+        return (
+            f"{self.device} id {self.device_id} at {self.port} ({self.baudrate} baud): "
+            f"firmware {self.firmware}{sn}; limits {lim} ticks, res {res}"
+        )
+
+    # -- transport --------------------------------------------------------------------------
+
+    def _fail(self, exc: BaseException) -> None:
+        self._lost = str(exc) or type(exc).__name__
+        raise DeviceLostError(
+            self.device, self.port, f"the port went away ({self._lost}); {_CHECK}"
+        ) from exc
+
+    def _port(self) -> serial.SerialBase:
+        ser = self._ser
+        if ser is None:
+            raise DeviceError(self.device, self.port, "not connected (call connect())")
+        if self._lost is not None:
+            raise DeviceLostError(self.device, self.port, f"lost earlier ({self._lost})")
+        return ser
+
+    def _write(self, frame: bytes) -> None:
+        ser = self._port()
+        try:
+            with self._write_lock:
+                ser.write(frame)
+        except serial.SerialTimeoutException as exc:
+            raise DeviceTimeoutError(
+                self.device, self.port, f"write timed out ({exc}); {_CHECK}"
+            ) from exc
+        except (serial.SerialException, OSError) as exc:
+            self._fail(exc)
+
+    def _read_frame(self, accept) -> codec.Frame | None:
+        """Read exactly what the decoder needs until ``accept(frame)``; None on timeout."""
+        ser = self._port()
+        dec = self._decoder
+        # serial timeouts are wall time (pyserial's own); bound the whole wait by one timeout
+        deadline = time.perf_counter() + self.timeout_s
+        try:
+            while True:
+                data = ser.read(dec.needed())
+                if data:
+                    for f in dec.feed(data):
+                        if f.device_id == self.device_id and accept(f):
+                            return f
+                    if time.perf_counter() < deadline:
+                        continue
+                return None
+        except (serial.SerialException, OSError) as exc:
+            self._fail(exc)
+        return None  # unreachable: _fail raises
+
+    def _ask(self, request: bytes, accept, what: str) -> codec.Frame:
+        """Send ``request`` and return the accepted reply, retrying ``retries`` times."""
+        ser = self._port()
+        for _attempt in range(self.retries + 1):
+            try:
+                if ser.in_waiting:  # stale bytes (a late reply) would answer the wrong question
+                    ser.reset_input_buffer()
+                    self._decoder.reset()
+            except (serial.SerialException, OSError) as exc:
+                self._fail(exc)
+            self._write(request)
+            f = self._read_frame(accept)
+            if f is not None:
+                return f
+            self.timeouts += 1
+            self._decoder.reset()
+        raise DeviceTimeoutError(
+            self.device,
+            self.port,
+            f"no answer to {what} from id {self.device_id} within {self.timeout_s * 1000:.0f} ms"
+            f" ({self.retries + 1} attempts at {self.baudrate} baud); {_CHECK}",
+        )
+
+    def _read_quiet(self, request: bytes) -> bytes:
+        """Send ``request`` and read until the line goes quiet (unframed or long replies)."""
+        ser = self._port()
+        try:
+            ser.reset_input_buffer()
+            self._decoder.reset()
+            self._write(request)
+            data = bytearray(ser.read(4))
+            while data:
+                chunk = ser.read(max(ser.in_waiting, 1024))
+                if not chunk:
+                    break
+                data += chunk
+        except (serial.SerialException, OSError) as exc:
+            self._fail(exc)
+        return bytes(data)
+
+    def _read_param_list(self) -> codec.ParamList:
+        request = codec.get_param_list(self.device_id)
+        problem = "no answer"
+        for _attempt in range(self.retries + 1):
+            packet = self._read_quiet(request)
+            if packet:
+                try:
+                    return codec.parse_param_list(packet)
+                except FrameError as exc:
+                    problem = str(exc)
+            self.timeouts += 1
+        raise DeviceTimeoutError(
+            self.device,
+            self.port,
+            f"could not read the parameter list ({problem}; {self.retries + 1} attempts); "
+            f"{_CHECK}",
+        )
+
+    def _read_firmware(self) -> str:
+        """The "Firmware version:" line of GET_INFO (best effort: identity only)."""
+        try:
+            text = self._read_quiet(codec.get_info(0, self.device_id)).decode("ascii", "replace")
+        except DeviceLostError:
+            raise
+        except DeviceError:
+            return "unknown"
+        for line in text.splitlines():
+            if line.startswith("Firmware version:"):
+                return line.split(":", 1)[1].strip()
+        return "unknown"
+
+    def _switch(self, on: bool) -> None:
+        frame = codec.activate(on, self.device_id)
+        state = 0
+        for _attempt in range(self.retries + 1):
+            self._write(frame)
+            f = self._ask(
+                self._req_get_activate,
+                lambda f: f.command == codec.CMD_GET_ACTIVATE and len(f.payload) == 1,
+                "get activate",
+            )
+            state = codec.decode_activate(f)
+            if bool(state & 1) == on:
+                return
+            # the device may need a moment; API7 spaces commands by 1 ms
+            self.clock.sleep_until(self.clock.now() + 0.001)
+        raise DeviceError(
+            self.device,
+            self.port,
+            f"motor did not switch {'on' if on else 'off'} (get-activate says 0x{state:02X}); "
+            f"{_CHECK}",
+        )
