@@ -1,0 +1,31 @@
+"""``handshake diagram FILE``: the protocol's state machine as Mermaid or Graphviz dot."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the diagram options."""
+    parser.add_argument("protocol", help="protocol YAML file")
+    parser.add_argument("--format", choices=("mermaid", "dot"), default="mermaid",
+                        help="mermaid (paste into Markdown) or dot (render with Graphviz)")
+    parser.add_argument("--participant", default="P00",
+                        help="participant id used to draw the schedule (default P00)")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the diagram of the protocol's machine."""
+    from orchestrator.launch import LaunchError, load_checked_protocol
+    from orchestrator.machine import diagram
+    from orchestrator.schedule import build_schedule
+
+    try:
+        protocol = load_checked_protocol(args.protocol)
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    schedule = build_schedule(protocol, args.participant)
+    print(diagram(schedule.trials, protocol.name, args.format))
+    return 0

@@ -1,0 +1,54 @@
+"""``handshake dry-run PROTOCOL``: the whole protocol on the simulated rig.
+
+The production drivers talk, byte for byte, to in-process emulated devices (``qbsim://``,
+``fsrsim://``) whose physics is a simulated participant's hand; a simulated operator presses
+the keys. On the virtual clock (default) it runs as fast as the CPU allows; ``--realtime``
+paces it at wall-clock speed with the live panel and the keyboard. A real session folder is
+written; its path is the last line printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the dry-run options."""
+    parser.add_argument("protocol", help="protocol YAML file, e.g. protocols/user_study.yaml")
+    parser.add_argument("--participant", default="sim01",
+                        help="pseudonymous participant id (default sim01)")
+    parser.add_argument("--seed", type=int, default=None,
+                        help="seed for the simulated participant and the schedule "
+                             "(default: the protocol's)")
+    parser.add_argument("--sessions", type=Path, default=Path("sessions"),
+                        help="where session folders go (default ./sessions)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="pace at wall-clock speed, with the live panel and the keyboard")
+    parser.add_argument("--operator", choices=("simulated", "keyboard"), default=None,
+                        help="who presses the keys (default: simulated; keyboard with "
+                             "--realtime on a terminal lets you play the operator)")
+    parser.add_argument("--quiet", action="store_true", help="print only the session path")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the protocol on the simulated rig."""
+    from orchestrator.launch import LaunchError, prepare_new, report
+    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+
+    clock = clock_for(args.realtime)
+    try:
+        prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
+                               seed=args.seed, mode="dry-run")
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    rig = build_sim_rig(prepared, clock, seed=args.seed)
+    try:
+        outcome = run_prepared(prepared, rig, clock, args)
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    report(outcome)
+    return outcome.exit_code

@@ -1,0 +1,64 @@
+"""``handshake resume SESSION_DIR``: continue an interrupted session.
+
+After a crash, a power loss or an abort, the run continues at the interrupted trial with the
+same frozen schedule: completed trials are kept, the interrupted one is redone (its partial
+CSV is kept aside, never overwritten), and the resume is recorded in the journal and manifest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the resume options."""
+    parser.add_argument("session", type=Path, help="the session folder to continue")
+    parser.add_argument("--dry-run", action="store_true",
+                        help="continue on the simulated rig (for sessions made by dry-run)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="with --dry-run: pace at wall-clock speed")
+    parser.add_argument("--hand", help="hand port or URL (real rig; default: the protocol's)")
+    parser.add_argument("--sensors", help="sensor board port or URL (real rig)")
+    parser.add_argument("--quiet", action="store_true", help="print only the session path")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Reopen the session and run its remaining trials."""
+    from orchestrator.launch import LaunchError, prepare_resume, report
+
+    dry = args.dry_run or _was_dry_run(args.session)
+    from orchestrator.simrig import clock_for
+
+    clock = clock_for(args.realtime or not dry)
+    try:
+        prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    args.sessions = Path(args.session).resolve().parent.parent
+    try:
+        if dry:
+            from orchestrator.simrig import build_sim_rig, run_prepared
+
+            rig = build_sim_rig(prepared, clock)
+            outcome = run_prepared(prepared, rig, clock, args)
+        else:
+            from orchestrator.commands.run import run_on_rig
+
+            outcome = run_on_rig(prepared, clock, args)
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    report(outcome)
+    return outcome.exit_code
+
+
+def _was_dry_run(session: Path) -> bool:
+    import json
+
+    try:
+        return json.loads((Path(session) / "manifest.json").read_text()).get("mode") == "dry-run"
+    except (OSError, ValueError):
+        return False

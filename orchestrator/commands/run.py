@@ -1,0 +1,61 @@
+"""``handshake run PROTOCOL --participant ID``: a session on the real rig.
+
+Validates the protocol before any port opens, asks the operator to confirm the pre-run
+checklist (stored in the manifest), refuses to start when the hand or the board does not
+answer (naming which and how to check it), then runs with the live panel; ``x`` stops it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the run options."""
+    parser.add_argument("protocol", help="protocol YAML file, e.g. protocols/user_study.yaml")
+    parser.add_argument("--participant", required=True, help="pseudonymous participant id")
+    parser.add_argument("--hand", help="SoftHand port or URL, e.g. /dev/ttyUSB0 "
+                                       "(default: the protocol's hardware.hand.url)")
+    parser.add_argument("--sensors", help="sensor board port or URL, e.g. /dev/ttyACM0 "
+                                          "(default: the protocol's hardware.sensors.url)")
+    parser.add_argument("--sessions", type=Path, default=Path("sessions"),
+                        help="where session folders go (default ./sessions)")
+    parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the protocol on the real rig."""
+    from orchestrator.control.clock import MonotonicClock
+    from orchestrator.launch import LaunchError, prepare_new, report
+
+    clock = MonotonicClock()
+    try:
+        prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
+                               seed=args.seed, mode="run")
+        outcome = run_on_rig(prepared, clock, args)
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        return exc.exit_code
+    report(outcome)
+    return outcome.exit_code
+
+
+def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
+    """Open the real devices and run, with the checklist, the live panel and the keys."""
+    from orchestrator.launch import execute
+    from orchestrator.operator.inputs import OperatorInput
+    from orchestrator.operator.snapshot import SnapshotBox
+    from orchestrator.rig import open_devices, operator_terminal, run_checklist
+
+    hw = prepared.protocol.hardware
+    hand, board = open_devices(hw, clock, hand_url=getattr(args, "hand", None),
+                               sensors_url=getattr(args, "sensors", None))
+    inputs = OperatorInput()
+    box = SnapshotBox()
+    run_checklist(prepared.session, skip=False)
+    return execute(prepared, clock=clock, hand=hand, board=board,
+                   sessions_root=args.sessions, inputs=inputs, box=box,
+                   around=lambda orch: operator_terminal(inputs, box))

@@ -1,0 +1,241 @@
+"""Starting a run: load and check the protocol, freeze the schedule, create (or reopen) the
+session folder, connect the devices, install the signal handlers, run, and report.
+
+Shared by ``handshake run``, ``handshake dry-run`` and ``handshake resume`` so the three paths
+differ only in where the hand, the board and the operator come from.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+import uuid
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hardware.base import Clock, DeviceError
+from orchestrator import __version__
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.runner import Orchestrator, RunOutcome, load_stored_q0
+
+EXIT_BAD_INPUT = 2
+
+
+class LaunchError(Exception):
+    """Bad input found before any device moved; ``exit_code`` says how to leave."""
+
+    def __init__(self, message: str, exit_code: int = EXIT_BAD_INPUT) -> None:
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+@dataclass
+class Prepared:
+    """A session ready to run."""
+
+    protocol: Any
+    session: Any
+    schedule: list[Any]
+    participant: str
+    seed: int | None
+    start_index: int | None = None
+    q0: int | None = None
+    extra_manifest: dict[str, Any] = field(default_factory=dict)
+
+
+def load_checked_protocol(path: str | Path) -> Any:
+    """The validated protocol, or LaunchError with every problem, one per line."""
+    from orchestrator.protocol import ProtocolError, load_protocol
+
+    try:
+        return load_protocol(path)
+    except ProtocolError as exc:
+        lines = [f"{p.file}:{p.line}:{p.col}: {p.message}" for p in exc.problems]
+        raise LaunchError("\n".join(lines) or str(exc)) from None
+    except OSError as exc:
+        raise LaunchError(f"{path}: cannot read the protocol: {exc.strerror or exc}") from None
+
+
+def check_participant(participant: str) -> str:
+    """A pseudonymous participant id, or LaunchError saying what is allowed."""
+    from orchestrator.session import PARTICIPANT_RE
+
+    if not PARTICIPANT_RE.fullmatch(participant or ""):
+        raise LaunchError(
+            f"participant id {participant!r} refused: use a pseudonym of 1-32 letters, digits, "
+            "'_' or '-' (no names, no spaces)"
+        )
+    return participant
+
+
+def prepare_new(
+    protocol_path: str | Path,
+    participant: str,
+    sessions_root: Path,
+    clock: Clock,
+    seed: int | None = None,
+    mode: str = "run",
+) -> Prepared:
+    """Validate everything, then create the session and store what reproduces it."""
+    from orchestrator.schedule import build_schedule
+    from orchestrator.session import Session
+
+    protocol = load_checked_protocol(protocol_path)
+    check_participant(participant)
+    schedule = build_schedule(protocol, participant, seed_override=seed)
+    q0 = load_stored_q0(sessions_root, participant)
+    needs_q0 = any(p.kind in ("user_study", "delay_preference") for p in schedule.trials)
+    has_cal = any(p.kind == "calibrate_q0" for p in schedule.trials)
+    if needs_q0 and not has_cal and q0 is None:
+        raise LaunchError(
+            f"{protocol.path}: the protocol runs controllers but has no calibrate_q0 phase, and "
+            f"participant {participant} has no stored q0 ({sessions_root}/{participant}/q0.json); "
+            "run protocols/calibrate_q0.yaml first or add a calibrate_q0 phase"
+        )
+    Path(sessions_root).mkdir(parents=True, exist_ok=True)
+    session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
+                             clock=clock)
+    session.update_manifest(
+        participant=participant,
+        protocol_name=protocol.name,
+        protocol_file=str(protocol.path),
+        protocol_sha256=protocol.sha256,
+        software_version=__version__,
+        seed=schedule.seed,
+        schedule=schedule.to_json(),
+        q0=q0,
+        mode=mode,
+        completed_trials=[],
+        resumes=[],
+        status="created",
+    )
+    session.journal("machine", "session_created", protocol=protocol.name,
+                    sha256=protocol.sha256, seed=schedule.seed, trials=len(schedule.trials),
+                    mode=mode)
+    return Prepared(protocol, session, list(schedule.trials), participant, schedule.seed, None, q0)
+
+
+def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
+    """Reopen an interrupted session at its first unfinished trial, schedule unchanged."""
+    from orchestrator.schedule import Schedule
+    from orchestrator.session import Session
+
+    session_dir = Path(session_dir)
+    if not (session_dir / "manifest.json").is_file():
+        raise LaunchError(f"{session_dir}: not a session folder (no manifest.json)")
+    session = Session.open_existing(session_dir, clock=clock)
+    m = session.manifest
+    protocol = load_checked_protocol(session_dir / "protocol.yaml")
+    if protocol.sha256 != m.get("protocol_sha256"):
+        raise LaunchError(f"{session_dir}/protocol.yaml: its SHA-256 no longer matches the "
+                          "manifest; the session's protocol copy was changed", 1)
+    schedule = Schedule.from_json(m["schedule"])
+    done = set(m.get("completed_trials", []))
+    remaining = [p for p in schedule.trials if int(p.index) not in done]
+    if not remaining:
+        raise LaunchError(f"{session_dir}: every trial is already completed; nothing to resume", 0)
+    start = int(remaining[0].index)
+    resumes = list(m.get("resumes", []))
+    resumes.append({"at_trial": start, "previous_status": m.get("status"),
+                    "previous_reason": m.get("reason"), "mode": mode})
+    session.update_manifest(resumes=resumes, status="resuming", reason=None)
+    session.journal("operator", "resumed", at_trial=start, previous_status=m.get("status"),
+                    previous_reason=m.get("reason"))
+    return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
+                    start, m.get("q0"))
+
+
+@contextmanager
+def signals_to_emergency(inputs: OperatorInput) -> Iterator[None]:
+    """Ctrl-C and SIGTERM take the emergency path (open the hand first), from a helper
+    thread so the handler never waits on a lock the interrupted main thread holds."""
+
+    def handler(signum: int, _frame: Any) -> None:
+        name = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "interrupted (SIGTERM)"
+        threading.Thread(target=inputs.emergency, args=(name, "operator"), daemon=True).start()
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def execute(
+    prepared: Prepared,
+    *,
+    clock: Clock,
+    hand: Any,
+    board: Any,
+    sessions_root: Path,
+    inputs: OperatorInput | None = None,
+    box: SnapshotBox | None = None,
+    agent: Any = None,
+    hardware_identity: dict[str, Any] | None = None,
+    around: Callable[[Orchestrator], Any] | None = None,
+) -> RunOutcome:
+    """Connect the devices, run the orchestrator, and always leave a closed session."""
+    inputs = inputs or OperatorInput()
+    session = prepared.session
+    try:
+        hand.connect()
+        board.connect()
+        hand.activate()
+    except DeviceError as exc:
+        session.journal("safety", "device_not_ready", device=exc.device, port=exc.port,
+                        error=str(exc))
+        session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
+        _close_quietly(hand, board)
+        raise LaunchError(f"{exc}\n  check the cable and the port with `handshake ports`; "
+                          f"for the hand also its power supply", 1) from None
+    identity = dict(hardware_identity or {})
+    identity.setdefault("hand", getattr(hand, "identity", hand.port))
+    identity.setdefault("sensors", getattr(board, "identity", board.port))
+    identity["hand_limits"] = [hand.limits.q_min, hand.limits.q_max]
+    session.update_manifest(hardware=identity, started_utc=session.manifest.get("started_utc"))
+    orch = Orchestrator(
+        protocol=prepared.protocol, session=session, schedule=prepared.schedule, clock=clock,
+        hand=hand, board=board, inputs=inputs, participant=prepared.participant,
+        sessions_root=sessions_root, q0=prepared.q0, box=box, agent=agent,
+        start_index=prepared.start_index,
+    )
+    ctx = around(orch) if around is not None else None
+    try:
+        with signals_to_emergency(inputs):
+            if ctx is not None:
+                with ctx:
+                    return orch.run()
+            return orch.run()
+    finally:
+        _close_quietly(hand, board)
+
+
+def _close_quietly(*devices: Any) -> None:
+    for dev in devices:
+        try:
+            dev.close()
+        except Exception:  # closing after a fault must not hide the fault
+            pass
+
+
+def unique_rig_name() -> str:
+    """A fresh name for an in-process simulated rig."""
+    return f"dry-{uuid.uuid4().hex[:8]}"
+
+
+def report(outcome: RunOutcome) -> None:
+    """Tell the operator how the run ended and where the data is (the path is the last line)."""
+    if outcome.status != "completed":
+        print(f"run {outcome.status}: {outcome.reason}", file=sys.stderr)
+        print(f"every file recorded so far is kept; continue with: handshake resume "
+              f"{outcome.session_path}", file=sys.stderr)
+    print(outcome.session_path, flush=True)

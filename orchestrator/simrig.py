@@ -1,0 +1,154 @@
+"""The simulated rig for dry runs: a simulated participant's world behind emulated ports, the
+production drivers in front of them, and the simulated operator.
+
+Used by ``handshake dry-run`` and ``handshake resume --dry-run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import zlib
+from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+from hardware.base import Clock
+from orchestrator.control.clock import MonotonicClock, VirtualClock
+from orchestrator.launch import Prepared, execute, unique_rig_name
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.runner import RunOutcome
+from orchestrator.simulated_operator import SimulatedOperator
+
+
+@dataclass
+class SimRigParts:
+    """Everything a dry run plugs together."""
+
+    name: str
+    world: Any
+    participant: Any
+    hand: Any
+    board: Any
+
+
+def clock_for(realtime: bool) -> Clock:
+    """The wall clock for ``--realtime``, else a virtual clock."""
+    return MonotonicClock() if realtime else VirtualClock()
+
+
+def participant_seed(participant: str, seed: int | None) -> int:
+    """The simulated participant's seed: stable for an id, changed by ``--seed``."""
+    return zlib.crc32(participant.encode()) ^ (seed or 0)
+
+
+def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None) -> SimRigParts:
+    """Register a simulated world and open the production drivers on its emulated ports."""
+    from hardware.fsr.driver import FsrBoard
+    from hardware.qb.driver import SoftHand
+    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+    from hardware.sim.world import SimWorld
+
+    protocol = prepared.protocol
+    hw = protocol.hardware
+    profile = ParticipantProfile.draw(prepared.participant, participant_seed(
+        prepared.participant, seed if seed is not None else prepared.seed))
+    participant = SimulatedParticipant(profile)
+    world = SimWorld(clock, participant, channels=hw.sensors.channels)
+    name = unique_rig_name()
+    world.register(name)
+    hand = SoftHand(f"qbsim://{name}?id={hw.hand.id}", clock=clock, device_id=hw.hand.id,
+                    timeout_s=hw.hand.timeout_s, retries=hw.hand.retries)
+    board = FsrBoard(f"fsrsim://{name}?rate={hw.sensors.rate_hz:g}", clock=clock,
+                     rate_hz=hw.sensors.rate_hz, channels=hw.sensors.channels)
+    return SimRigParts(name, world, participant, hand, board)
+
+
+def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
+                 args: argparse.Namespace) -> RunOutcome:
+    """Run on the simulated rig, with the live panel and keyboard when asked for."""
+    from hardware.sim import registry
+
+    inputs = OperatorInput()
+    realtime = bool(getattr(args, "realtime", False))
+    keyboard = getattr(args, "operator", None) == "keyboard"
+    interactive = realtime and sys.stdin.isatty()
+    agent = None if keyboard else SimulatedOperator(rig.participant)
+    if keyboard and agent is None:
+        agent = _ParticipantOnly(rig.participant)
+    box = SnapshotBox() if realtime else None
+    identity = {"hand": f"emulated SoftHand ({rig.name})",
+                "sensors": f"emulated FSR board ({rig.name})",
+                "participant_profile": _profile_dict(rig.participant)}
+
+    def around(orch: Any) -> Any:
+        return _operator_terminal(inputs, box, interactive, realtime, orch,
+                                  quiet=bool(getattr(args, "quiet", False)))
+
+    try:
+        return execute(prepared, clock=clock, hand=rig.hand, board=rig.board,
+                       sessions_root=args.sessions if hasattr(args, "sessions") else
+                       prepared.session.path.parent.parent,
+                       inputs=inputs, box=box, agent=agent, hardware_identity=identity,
+                       around=around)
+    finally:
+        registry.unregister(rig.name)
+
+
+class _ParticipantOnly:
+    """With a human operator in a dry run, the participant still needs its task updates."""
+
+    def __init__(self, participant: Any) -> None:
+        self.participant = participant
+
+    def on_state(self, orch: Any, state: str, plan: Any) -> None:
+        from orchestrator.machine import trial_state
+
+        parts = trial_state(state)
+        t = orch.clock.now()
+        if parts and parts[2] == "running":
+            ctrl = orch.handler.controller if orch.handler else None
+            self.participant.set_task(plan.kind, t, controller=ctrl)
+        else:
+            self.participant.set_task("idle", t)
+
+    def on_tick(self, orch: Any, rec: Any) -> None:
+        return None
+
+
+def _profile_dict(participant: Any) -> dict[str, Any]:
+    profile = getattr(participant, "profile", None)
+    if profile is None:
+        return {}
+    try:
+        from dataclasses import asdict
+
+        return {k: v for k, v in asdict(profile).items() if isinstance(v, int | float | str)}
+    except TypeError:
+        return {}
+
+
+@contextmanager
+def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interactive: bool,
+                       realtime: bool, orch: Any, quiet: bool):
+    """The live panel and the key reader while the run lasts (restored on every exit)."""
+    with ExitStack() as stack:
+        if realtime and box is not None:
+            from orchestrator.operator.display import LiveDisplay
+
+            display = LiveDisplay(box)
+            display.start()
+            stack.callback(display.stop)
+        elif not quiet:
+            from orchestrator.progress import TrialProgress
+
+            progress = TrialProgress(orch)
+            stack.enter_context(progress)
+        if interactive:
+            from orchestrator.operator.keys import KeyReader
+
+            reader = KeyReader(inputs)
+            reader.start()
+            stack.callback(reader.stop)
+        yield

@@ -1,0 +1,133 @@
+"""The dry run's operator: presses the keys a person at the rig would, through the same
+``OperatorInput`` as the keyboard, deciding from the simulated participant's wishes.
+
+It starts each trial after a short pause, jogs the hand closed for q0 in coarse then fine steps,
+moves the delay slider the way the participant asks, ends a user-study trial when the
+participant has made their handshakes, types the participant's Likert answers (once with a slip
+that it corrects, as operators do), and confirms suspensions.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from orchestrator.machine import trial_state
+
+SOURCE = "simulated-operator"
+
+
+class SimulatedOperator:
+    """Drives a run from the simulated participant's decisions, on the run's clock."""
+
+    def __init__(
+        self,
+        participant: Any,
+        *,
+        start_pause_s: float = 0.5,
+        jog_interval_s: float = 0.3,
+        answer_interval_s: float = 0.3,
+        slider_interval_s: float = 0.5,
+        slip_once: bool = True,
+    ) -> None:
+        self.participant = participant
+        self.start_pause_s = start_pause_s
+        self.jog_interval_s = jog_interval_s
+        self.answer_interval_s = answer_interval_s
+        self.slider_interval_s = slider_interval_s
+        self._slip_pending = slip_once
+        self._due = 0.0
+        self._sub: str | None = None
+        self._kind: str | None = None
+        self._answers: list[int] = []
+        self._typed = 0
+        self._slipped = False
+        self._jog_stage = "coarse"
+
+    # Called by the orchestrator after each state change.
+    def on_state(self, orch: Any, state: str, plan: Any) -> None:
+        """Note the new state and tell the participant what is happening."""
+        t = orch.clock.now()
+        parts = trial_state(state)
+        self._sub = parts[2] if parts else None
+        self._kind = getattr(plan, "kind", None)
+        self._due = t + self.start_pause_s
+        if self._sub == "running":
+            handler = orch.handler
+            controller = handler.controller if handler is not None else None
+            self.participant.set_task(self._kind, t, controller=controller)
+            self._jog_stage = "coarse"
+        elif self._sub == "questions":
+            answers = self.participant.likert(plan.controller)
+            self._answers = [int(answers[k]) for k in sorted(answers)]
+            self._typed = 0
+            self._slipped = False
+            self.participant.set_task("idle", t)
+        else:
+            self.participant.set_task("idle", t)
+
+    def on_tick(self, orch: Any, rec: Any) -> None:
+        """Maybe press a key this tick."""
+        t = rec.inputs.t
+        if t < self._due:
+            return
+        send = orch.inputs.send
+        if self._sub == "ready":
+            send("start", source=SOURCE)
+            self._due = t + 1.0  # one press; the machine may ignore it while paused
+        elif self._sub == "running":
+            self._running(orch, rec, send)
+        elif self._sub == "questions":
+            self._questions(t, send)
+        elif self._sub == "suspended":
+            send("confirm", source=SOURCE)
+            self._due = t + 1.0
+
+    def _running(self, orch: Any, rec: Any, send: Any) -> None:
+        t = rec.inputs.t
+        kind = self._kind
+        if kind == "calibrate_q0" and orch.handler is not None and (
+            orch.handler.mode_name == "manual"
+        ):
+            spec = orch.handler.spec
+            if self._jog_stage == "coarse":
+                if rec.inputs.contact:
+                    send("jog", -float(spec.coarse_step), source=SOURCE)
+                    self._jog_stage = "fine"
+                    self._due = t + 3 * self.jog_interval_s
+                else:
+                    send("jog", float(spec.coarse_step), source=SOURCE)
+                    self._due = t + self.jog_interval_s
+            elif rec.inputs.contact:
+                send("confirm", source=SOURCE)
+                self._due = t + 1.0
+            else:
+                send("jog", float(spec.fine_step), source=SOURCE)
+                self._due = t + self.jog_interval_s
+        elif kind == "delay_preference":
+            current = orch.delay.tau_s
+            move = self.participant.delay_slider(current)
+            if move:
+                send("delay", move * float(orch.handler.spec.step_s), source=SOURCE)
+            elif self.participant.satisfied_with_delay(current):
+                send("confirm", source=SOURCE)
+            self._due = t + self.slider_interval_s
+        elif kind == "user_study":
+            if self.participant.wants_trial_end(t):
+                send("end_trial", source=SOURCE)
+                self._due = t + 1.0
+
+    def _questions(self, t: float, send: Any) -> None:
+        self._due = t + self.answer_interval_s
+        if self._typed < len(self._answers):
+            if self._slip_pending and self._typed == 1 and not self._slipped:
+                wrong = 7 if self._answers[1] != 7 else 1
+                send("answer", wrong, source=SOURCE)
+                send("correct", source=SOURCE)
+                self._slipped = True
+                self._slip_pending = False
+                return
+            send("answer", self._answers[self._typed], source=SOURCE)
+            self._typed += 1
+        else:
+            send("confirm", source=SOURCE)
+            self._due = t + 1.0
