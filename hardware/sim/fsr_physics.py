@@ -12,8 +12,9 @@ Model (documented for the tests and the analysis):
   ``F_palm`` up to the ADC's quantisation (about 1 % at 2 N, far less above).
 - Saturation: an FSR 402 stops responding near 20-25 N (reference/hardware-safety.md §1.1).
   Each sensor's gram-force is clipped at ``saturation_gf`` (1600 gf of the maker's fit, about
-  790 counts); with the default shares the estimate of F_h is exact up to about 55 N and flat
-  above. The load cell does not saturate below its full scale.
+  790 counts). With the default shares the estimate of F_h is exact up to about 55 N (the
+  first sensor saturates), reads low above, and is flat at about 61 N once both sensors are
+  clipped. The load cell does not saturate below its full scale (1023 counts).
 
 Only the tables are built with numpy; the per-sample path is plain Python.
 """

@@ -11,10 +11,13 @@ The physics (thesis 2.3, 4.5-4.6, and the model of the palm):
   the robot's force on the hand is 0; past it ``F_r = force_map^-1(q - q0)`` with ``q`` the
   measured closure. The motor's current rises with ``F_r`` (its ``load`` callback);
 - the participant's squeeze responds to the felt ``F_r`` (``SimulatedParticipant``);
-- the palm sensors see ``F_palm = squeeze + palm_coupling * F_r``: the robot's fingers
-  press the hand onto the palm, so a passive hand still reads once the hand closes past q0.
-  This is the force the orchestrator's F_h estimates (``true_F_h``); ``palm_coupling`` is kept
-  small (0.1) so the follower's loop gain ``w_h + palm_coupling`` stays below 1;
+- the palm sensors see ``F_palm = squeeze + press``: the robot's fingers press the hand
+  onto the palm, ``press = palm_coupling * F_r + palm_preload_n * min(1, (q - q0) /
+  preload_ticks)`` past q0 (0 before). The preload is the soft tissue's first, steep
+  resistance: a passive hand reads contact within a few tens of ticks past q0, so the
+  automatic q0 calibration lands close to q0. ``F_palm`` is what the orchestrator's F_h
+  estimates (``true_F_h``); ``palm_coupling`` is kept small (0.1) so the follower's loop gain
+  ``w_h + palm_coupling`` stays below 1;
 - ``F_palm`` reaches the ADC through the inverse sensor chain (``fsr_physics``); a 4th
   channel, when asked for, is the sensorized palm's load cell reading ``F_palm``.
 """
@@ -49,6 +52,8 @@ class SimWorld:
         *,
         q_max: int = 19000,
         palm_coupling: float = 0.1,
+        palm_preload_n: float = 0.5,
+        preload_ticks: float = 50.0,
         contact_threshold_n: float = 0.1,
         adc_noise_counts: float = 0.0,
         saturation_gf: float = 1600.0,
@@ -60,6 +65,8 @@ class SimWorld:
         self.channels = int(channels)
         self.load_cell = load_cell
         self.palm_coupling = float(palm_coupling)
+        self.palm_preload_n = float(palm_preload_n)
+        self._preload_per_tick = self.palm_preload_n / max(float(preload_ticks), 1e-9)
         self.contact_threshold_n = float(contact_threshold_n)
         self.adc_noise_counts = float(adc_noise_counts)
         self.q0 = float(participant.profile.q0)
@@ -95,6 +102,13 @@ class SimWorld:
             return 0.0
         return self._fr_of(d)
 
+    def palm_press(self, q: float, F_r: float) -> float:
+        """What the robot's closure at ``q`` puts on the palm sensors (N), hand in."""
+        d = q - self.q0
+        if d <= 0.0:
+            return 0.0
+        return self.palm_coupling * F_r + min(self.palm_preload_n, self._preload_per_tick * d)
+
     def _load(self, q: float, t: float) -> float:
         """The motor's load callback: the force the hand's fingers push against."""
         return self.robot_force(q, self.participant.hand_in(t))
@@ -108,6 +122,7 @@ class SimWorld:
         motor = self.motor
         dt = self._dt
         c = self.palm_coupling
+        preload, per_tick = self.palm_preload_n, self._preload_per_tick
         fr_of = self._fr_of
         q0 = self.q0
         for k in range(self._k + 1, k_target + 1):
@@ -115,13 +130,17 @@ class SimWorld:
             q = motor.position(tk)
             hand_in = p.hand_in(tk)
             d = q - q0
-            fr = fr_of(d) if hand_in and d > 0.0 else 0.0
+            if hand_in and d > 0.0:
+                fr = fr_of(d)
+                press = c * fr + (preload if per_tick * d >= preload else per_tick * d)
+            else:
+                fr = press = 0.0
             squeeze = p.step(tk, fr, hand_in)
             self._q = q
             self._in = hand_in
             self._F_r = fr
             self._squeeze = squeeze
-            self._F_palm = squeeze + c * fr if hand_in else 0.0
+            self._F_palm = squeeze + press if hand_in else 0.0
         self._k = k_target
 
     def set_task(self, kind: str, t: float, controller: str | None = None) -> None:
