@@ -1,0 +1,25 @@
+"""``handshake schema [--out FILE]``: the JSON Schema (Draft 2020-12) of the protocol format,
+for editors (e.g. the YAML language server's ``# yaml-language-server: $schema=...``)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the schema options."""
+    parser.add_argument("--out", metavar="FILE", help="write to FILE instead of stdout")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print or write the schema."""
+    from orchestrator.protocol import json_schema
+
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    if args.out:
+        Path(args.out).write_text(text, encoding="utf-8")
+    else:
+        print(text, end="")
+    return 0

@@ -1,0 +1,180 @@
+"""Seeded randomisation and the frozen trial schedule of a session (pure: no I/O).
+
+The schedule is computed once, before trial 1, stored in the session manifest
+(:meth:`Schedule.to_json`) and reloaded on resume (:meth:`Schedule.from_json`), so a resumed
+session never re-draws anything.
+
+Seeds:
+
+- pseudorandom levels use the phase's own ``seed`` directly: the same order for everybody;
+- the user-study order uses ``participant_seed(phase.seed or 0, participant)`` (thesis: three
+  shuffled blocks seeded per participant), or the caller's ``seed_override`` (``--seed N``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from orchestrator.protocol import Protocol
+
+PARTICIPANT_ID = re.compile(r"[A-Za-z0-9_-]{1,32}")
+
+
+def pseudorandom_levels(count: int, q_min: int, q_max: int, seed: int) -> list[int]:
+    """``count`` distinct integer levels in ``[q_min, q_max]``, in the order ``seed`` gives."""
+    if not q_min <= q_max:
+        raise ValueError(f"q_min {q_min} is above q_max {q_max}")
+    if not 0 < count <= q_max - q_min + 1:
+        raise ValueError(f"cannot draw {count} distinct levels from {q_min}..{q_max}")
+    rng = np.random.default_rng(seed)
+    return [int(q) for q in rng.choice(np.arange(q_min, q_max + 1), size=count, replace=False)]
+
+
+def study_order(
+    controllers: Sequence[str], repetitions: int, order: str, seed: int | None
+) -> list[str]:
+    """The user-study trial order: ``blocks`` (each repetition a shuffled block of all the
+    controllers, the thesis's design), ``shuffled`` (all trials shuffled together) or
+    ``fixed`` (the listed order, repeated)."""
+    names = list(controllers)
+    if order == "fixed":
+        return names * repetitions
+    if seed is None:
+        raise ValueError(f"order {order!r} needs a seed")
+    rng = np.random.default_rng(seed)
+    if order == "blocks":
+        return [str(c) for _ in range(repetitions) for c in rng.permutation(names)]
+    if order == "shuffled":
+        return [str(c) for c in rng.permutation(names * repetitions)]
+    raise ValueError(f"unknown order {order!r}; allowed: blocks, shuffled, fixed")
+
+
+def participant_seed(base_seed: int, participant_id: str) -> int:
+    """A stable 63-bit seed for one participant (SHA-256, so the same on every machine)."""
+    digest = hashlib.sha256(f"{int(base_seed)}:{participant_id}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+@dataclass(frozen=True, slots=True)
+class TrialPlan:
+    """One planned trial. ``index`` is 1-based across the whole protocol; ``hold_s`` is the
+    time per level (step, pseudorandom), the run length (fsr_calibration), or None."""
+
+    index: int
+    phase_name: str
+    kind: str
+    controller: str | None
+    levels: tuple[int, ...]
+    hold_s: float | None
+    repetition: int
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict (keys as in docs/design.md's manifest ``schedule``)."""
+        return {
+            "index": self.index,
+            "phase": self.phase_name,
+            "kind": self.kind,
+            "controller": self.controller,
+            "levels": list(self.levels),
+            "hold_s": self.hold_s,
+            "repetition": self.repetition,
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> TrialPlan:
+        """The inverse of :meth:`to_json`."""
+        hold = d.get("hold_s")
+        return cls(
+            index=int(d["index"]),
+            phase_name=str(d["phase"]),
+            kind=str(d["kind"]),
+            controller=None if d.get("controller") is None else str(d["controller"]),
+            levels=tuple(int(q) for q in d.get("levels") or ()),
+            hold_s=None if hold is None else float(hold),
+            repetition=int(d.get("repetition", 1)),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class Schedule:
+    """The frozen trials of one session. ``seed`` is the user-study order seed actually used
+    (None without a user study); ``seeds`` gives it per user-study phase."""
+
+    participant_id: str
+    protocol_name: str
+    seed: int | None
+    seeds: dict[str, int]
+    trials: tuple[TrialPlan, ...]
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-ready dict for the session manifest."""
+        return {
+            "participant": self.participant_id,
+            "protocol_name": self.protocol_name,
+            "seed": self.seed,
+            "seeds": dict(self.seeds),
+            "trials": [t.to_json() for t in self.trials],
+        }
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Schedule:
+        """The inverse of :meth:`to_json` (also accepts a bare list of trials)."""
+        if isinstance(d, list):
+            d = {"trials": d}
+        return cls(
+            participant_id=str(d.get("participant", "")),
+            protocol_name=str(d.get("protocol_name", "")),
+            seed=None if d.get("seed") is None else int(d["seed"]),
+            seeds={str(k): int(v) for k, v in (d.get("seeds") or {}).items()},
+            trials=tuple(TrialPlan.from_json(t) for t in d["trials"]),
+        )
+
+
+def build_schedule(
+    protocol: Protocol, participant_id: str, seed_override: int | None = None
+) -> Schedule:
+    """Freeze every trial of ``protocol`` for ``participant_id``. Phases without trials
+    (calibrate_q0, delay_preference) get one plan each, since each writes a trial file."""
+    if not PARTICIPANT_ID.fullmatch(participant_id):
+        raise ValueError(f"participant id {participant_id!r}: allowed 1-32 of A-Z a-z 0-9 _ -")
+    plans: list[TrialPlan] = []
+    seeds: dict[str, int] = {}
+
+    def add(phase: Any, controller: str | None = None, levels: Sequence[int] = (),
+            hold_s: float | None = None, repetition: int = 1) -> None:
+        plans.append(TrialPlan(len(plans) + 1, phase.name, phase.kind, controller,
+                               tuple(int(q) for q in levels), hold_s, repetition))
+
+    for ph in protocol.phases:
+        if ph.kind == "step":
+            for r in range(1, ph.repeats + 1):
+                add(ph, levels=ph.levels, hold_s=ph.hold_s, repetition=r)
+        elif ph.kind == "pseudorandom":
+            levels = pseudorandom_levels(ph.count, ph.q_min, ph.q_max, ph.seed)
+            for r in range(1, ph.repeats + 1):
+                add(ph, levels=levels, hold_s=ph.hold_s, repetition=r)
+        elif ph.kind == "fsr_calibration":
+            for r in range(1, ph.runs + 1):
+                add(ph, hold_s=ph.duration_s, repetition=r)
+        elif ph.kind == "delay_preference":
+            add(ph, controller=ph.controller)
+        elif ph.kind == "user_study":
+            seed = seed_override
+            if seed is None:
+                seed = participant_seed(ph.seed or 0, participant_id)
+            seeds[ph.name] = seed
+            count: dict[str, int] = {}
+            for c in study_order(ph.controllers, ph.repetitions, ph.order, seed):
+                count[c] = count.get(c, 0) + 1
+                add(ph, controller=c, repetition=count[c])
+        else:  # calibrate_q0
+            add(ph)
+    first = next(iter(seeds.values()), None)
+    return Schedule(participant_id, protocol.name, first, seeds, tuple(plans))

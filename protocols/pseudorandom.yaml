@@ -1,0 +1,25 @@
+# Pseudorandom trials (thesis 4.3): 44 distinct references in the admissible range, in the
+# order a fixed seed gives -- the same for every participant -- each held 3 s (2 min 12 s),
+# five trials per participant. The levels are written into the session before trial 1.
+
+name: pseudorandom
+description: 44 distinct seeded levels in 4000..17000 ticks, 3 s each, 5 repeats.
+
+hardware:
+  hand:    {url: "qbsim://rig"}
+  sensors: {url: "fsrsim://rig", rate_hz: 100}
+
+rate_hz: 100
+
+safety:
+  q_max: 19000          # q_max of the phase must be at or below this
+
+phases:
+  - kind: pseudorandom
+    count: 44           # distinct levels, no repeats within a trial
+    q_min: 4000         # admissible range, ticks
+    q_max: 17000
+    hold_s: 3.0
+    repeats: 5
+    seed: 44            # required: it fixes the order for everybody
+    rest_s: 1.0
