@@ -1,0 +1,205 @@
+"""Frames of the sensor board (firmware/README.md): pure, standard library only.
+
+Every frame is one ASCII line ``$<body>*<crc>\\n``; ``crc`` is CRC-16/CCITT-FALSE (poly 0x1021,
+init 0xFFFF; ``binascii.crc_hqx(body, 0xFFFF)``) of the body bytes, as four upper-case hex
+digits. The body is a kind letter and comma-separated fields:
+
+==========  ================================================  =========================
+kind        fields                                            when
+==========  ================================================  =========================
+``D``       seq, t_us, a0, a1, a2 [, a3]                      each sample
+``B``       ``fsr_board``, version, rate_hz, channels         at reset and on ``V``
+``P``       t_us, seq                                         reply to ``P``
+``R``       rate_hz                                           reply to ``R<hz>``
+``S``       0 or 1                                            reply to ``S0`` / ``S1``
+``C``       channels (3 or 4)                                 reply to ``C3`` / ``C4``
+``E``       what was refused (``rate``, ``command``, ...)     a refused command
+==========  ================================================  =========================
+
+``seq`` and ``t_us`` are the board's unsigned 32-bit counters (``t_us`` is ``micros()``, which
+wraps after 71.6 min); readings are 10-bit counts. Host commands are plain lines
+(``R100\\n``, ``S1\\n``, ``C4\\n``, ``P\\n``, ``V\\n``) without a checksum: the board answers
+every accepted one, so the host sees whether it arrived.
+"""
+
+from __future__ import annotations
+
+import binascii
+from dataclasses import dataclass
+
+from hardware.base import FrameError
+
+U32 = 1 << 32
+ADC_MAX = 1023
+MAX_LINE = 96  # longest valid frame is ~56 bytes; a longer line without '\n' is garbage
+BOARD_NAME = "fsr_board"
+_HEX = frozenset(b"0123456789ABCDEF")
+_REPLY_KINDS = frozenset("PRSCE")
+_REPLY_FIELDS = {"P": 2, "R": 1, "S": 1, "C": 1, "E": 1}
+
+
+@dataclass(frozen=True, slots=True)
+class DataFrame:
+    """One sample: board sequence number, board time (us, 32-bit), ADC counts per channel."""
+
+    seq: int
+    t_us: int
+    raw: tuple[int, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Banner:
+    """The board's greeting at reset: firmware version, sample rate, channel count."""
+
+    version: str
+    rate_hz: int
+    channels: int
+
+
+@dataclass(frozen=True, slots=True)
+class Reply:
+    """An answer to a command: ``kind`` is the command letter (or ``E``), ``fields`` its values."""
+
+    kind: str
+    fields: tuple[str, ...]
+
+
+Frame = DataFrame | Banner | Reply
+
+
+def crc16(body: bytes) -> int:
+    """CRC-16/CCITT-FALSE of ``body`` (what the firmware's ``_crc_xmodem_update`` from 0xFFFF
+    computes)."""
+    return binascii.crc_hqx(body, 0xFFFF)
+
+
+def _frame(body: bytes) -> bytes:
+    return b"$%s*%04X\n" % (body, binascii.crc_hqx(body, 0xFFFF))
+
+
+def encode_data(seq: int, t_us: int, raw: tuple[int, ...] | list[int]) -> bytes:
+    """The bytes of one sample frame, as the firmware sends them."""
+    if not 0 <= seq < U32 or not 0 <= t_us < U32:
+        raise FrameError(f"seq {seq} or t_us {t_us} outside 32 bits")
+    if len(raw) not in (3, 4) or any(not 0 <= a <= ADC_MAX for a in raw):
+        raise FrameError(f"readings {raw!r}: need 3 or 4 counts in 0..{ADC_MAX}")
+    return _frame(b"D,%d,%d," % (seq, t_us) + b",".join(b"%d" % a for a in raw))
+
+
+def encode_banner(version: str, rate_hz: int, channels: int) -> bytes:
+    """The reset banner."""
+    return _frame(b"B,%s,%s,%d,%d" % (BOARD_NAME.encode(), version.encode("ascii"), rate_hz,
+                                      channels))
+
+
+def encode_reply(kind: str, *fields: object) -> bytes:
+    """A command reply such as ``$R,100*....``."""
+    if kind not in _REPLY_KINDS:
+        raise FrameError(f"unknown reply kind {kind!r}")
+    return _frame(",".join([kind, *(str(f) for f in fields)]).encode("ascii"))
+
+
+def encode_command(letter: str, value: int | None = None) -> bytes:
+    """A host command line: ``R100\\n``, ``S1\\n``, ``C4\\n``, ``P\\n``, ``V\\n``."""
+    if letter not in ("R", "S", "C", "P", "V"):
+        raise FrameError(f"unknown command {letter!r}")
+    return f"{letter}{'' if value is None else int(value)}\n".encode("ascii")
+
+
+def _uint(field: bytes, limit: int) -> int:
+    if not field.isdigit() or len(field) > 10:  # bytes.isdigit: ASCII digits only, no sign
+        raise FrameError(f"not an unsigned number: {field!r}")
+    value = int(field)
+    if value >= limit:
+        raise FrameError(f"{value} out of range")
+    return value
+
+
+def decode_line(line: bytes) -> Frame:
+    """Decode one line (``\\n`` optional); raise FrameError unless it is a valid frame."""
+    if line.endswith(b"\n"):
+        line = line[:-1]
+    if line.endswith(b"\r"):
+        line = line[:-1]
+    if len(line) < 8 or line[0] != 0x24 or line[-5] != 0x2A:  # '$' ... '*XXXX'
+        raise FrameError(f"not a frame: {line[:MAX_LINE]!r}")
+    body, crc_hex = line[1:-5], line[-4:]
+    if not _HEX.issuperset(crc_hex):
+        raise FrameError(f"bad checksum digits {crc_hex!r}")
+    if int(crc_hex, 16) != binascii.crc_hqx(body, 0xFFFF):
+        raise FrameError(f"checksum mismatch in {line!r}")
+    fields = body.split(b",")
+    kind = fields[0]
+    if kind == b"D":
+        if len(fields) not in (6, 7):
+            raise FrameError(f"sample with {len(fields) - 3} readings")
+        return DataFrame(
+            _uint(fields[1], U32),
+            _uint(fields[2], U32),
+            tuple(_uint(f, ADC_MAX + 1) for f in fields[3:]),
+        )
+    if kind == b"B":
+        if len(fields) != 5 or fields[1] != BOARD_NAME.encode():
+            raise FrameError(f"bad banner {body!r}")
+        channels = _uint(fields[4], 5)
+        if channels not in (3, 4):
+            raise FrameError(f"banner with {channels} channels")
+        return Banner(fields[2].decode("ascii", "replace"), _uint(fields[3], 100_000), channels)
+    name = kind.decode("ascii", "replace")
+    if name not in _REPLY_KINDS or len(fields) - 1 != _REPLY_FIELDS[name]:
+        raise FrameError(f"unknown frame {body!r}")
+    if name != "E":
+        for f in fields[1:]:
+            _uint(f, U32)
+    return Reply(name, tuple(f.decode("ascii", "replace") for f in fields[1:]))
+
+
+class FrameDecoder:
+    """Incremental decoder: feed it bytes as they arrive, get the valid frames back.
+
+    A line that is not a valid frame is dropped and counted in ``corrupt``; decoding restarts
+    at the last ``$`` of a line, so a frame glued to garbage (or to a truncated frame) is still
+    found. Never raises.
+    """
+
+    __slots__ = ("_buf", "corrupt")
+
+    def __init__(self) -> None:
+        self._buf = b""
+        self.corrupt = 0
+
+    def reset(self) -> None:
+        """Forget any partial line (e.g. after the board reset)."""
+        self._buf = b""
+
+    def feed(self, data: bytes) -> list[Frame]:
+        """Decode every complete line in ``data`` (plus what was left from the last call)."""
+        buf = self._buf + data if self._buf else data
+        frames: list[Frame] = []
+        start = 0
+        while True:
+            end = buf.find(b"\n", start)
+            if end < 0:
+                break
+            line = buf[start:end]
+            start = end + 1
+            if not line or line == b"\r":
+                continue
+            dollar = line.rfind(b"$")
+            if dollar < 0:
+                self.corrupt += 1
+                continue
+            try:
+                frames.append(decode_line(line[dollar:]))
+            except FrameError:
+                self.corrupt += 1
+                continue
+            if dollar > 0:
+                self.corrupt += 1  # a torn frame or noise glued in front of a good one
+        rest = buf[start:]
+        if len(rest) > MAX_LINE:  # no newline for too long: keep only a possible frame start
+            self.corrupt += 1
+            dollar = rest.rfind(b"$")
+            rest = rest[dollar:] if dollar >= 0 and len(rest) - dollar <= MAX_LINE else b""
+        self._buf = rest
+        return frames

@@ -1,0 +1,414 @@
+"""The sensor-board driver: a pyserial port carrying the frames of hardware/fsr/codec.py.
+
+``FsrBoard`` implements ``hardware.base.SensorBoard``. ``connect()`` waits for the banner the
+board sends at reset (an Uno resets when its port opens), falls back to stop + ping when no
+banner comes (a board that did not reset), sets channels and rate and starts streaming.
+Samples then arrive through a reader thread (real clock) or through ``poll()`` called by the
+loop (virtual clock, never blocks). Every frame is checked; corrupt ones are counted, never
+passed on; sequence gaps are counted as dropped. A port that vanishes becomes a
+``DeviceLostError``, raised to whoever calls ``poll()``/``latest()`` next.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+import threading
+from collections.abc import Callable
+
+import serial
+from serial.serialutil import Timeout
+
+from hardware.base import (
+    BoardStats,
+    Clock,
+    DeviceError,
+    DeviceLostError,
+    DeviceTimeoutError,
+    SensorSample,
+)
+from hardware.fsr import codec
+
+READ_CHUNK = 4096
+THREAD_READ_TIMEOUT_S = 0.05  # how long close() may wait for the reader thread to notice
+SYNC_READ_TIMEOUT_S = 0.01  # blocking read slice while connect() waits in synchronous mode
+
+
+class FsrBoard:
+    """The FSR board on ``url`` (a device path, or ``fsrsim://NAME`` for the emulator)."""
+
+    def __init__(
+        self,
+        url: str,
+        *,
+        clock: Clock,
+        baudrate: int = 115200,
+        rate_hz: float = 100.0,
+        channels: int = 3,
+        threaded: bool | None = None,
+        banner_timeout_s: float = 3.0,
+        reply_timeout_s: float = 0.5,
+        device: str = "FSR board",
+        history: int = 8192,
+    ) -> None:
+        if channels not in (3, 4):
+            raise ValueError(f"channels must be 3 or 4, not {channels}")
+        self.device = device
+        self.port = url
+        self.clock = clock
+        self.baudrate = baudrate
+        self.channels = channels
+        self.threaded = (not clock.is_virtual) if threaded is None else threaded
+        self.banner_timeout_s = banner_timeout_s
+        self.reply_timeout_s = reply_timeout_s
+        self.banner: codec.Banner | None = None
+        self.board_resets = 0  # banners seen after connect (brown-out, watchdog, re-plug)
+        self._want_rate = self._check_rate(rate_hz)
+        self._rate = float(self._want_rate)
+        self._serial: serial.SerialBase | None = None
+        self._decoder = codec.FrameDecoder()
+        self._cond = threading.Condition()
+        self._write_lock = threading.Lock()
+        self._replies: dict[str, codec.Reply] = {}
+        self._recent: collections.deque[SensorSample] = collections.deque(maxlen=history)
+        self._latest: SensorSample | None = None
+        self._last_seq: int | None = None
+        self._last_t_raw = 0
+        self._t_epoch = 0
+        self._drained_seq: int | None = None
+        self._frames = 0
+        self._dropped = 0
+        self._corrupt_base = 0
+        self._last_frame_time = -math.inf
+        self._configured = False
+        self._error: DeviceError | None = None
+        self._thread: threading.Thread | None = None
+        self._stopping = False
+
+    # -- lifecycle ----------------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Open the port, sync with the board, configure it and start streaming."""
+        try:
+            self._serial = serial.serial_for_url(
+                self.port, baudrate=self.baudrate, timeout=SYNC_READ_TIMEOUT_S
+            )
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise DeviceError(
+                self.device,
+                self.port,
+                f"cannot open the port ({exc}); check the USB cable, the port name "
+                "(`handshake ports`) and that no other program (a serial monitor) holds it",
+            ) from exc
+        try:
+            self._sync()
+            self._configure()
+        except BaseException:
+            self._close_port()
+            raise
+        self._reset_counters()
+        if self.threaded:
+            self._serial.timeout = THREAD_READ_TIMEOUT_S
+            self._stopping = False
+            self._thread = threading.Thread(
+                target=self._reader, name=f"{self.device} reader", daemon=True
+            )
+            self._thread.start()
+        else:
+            self._serial.timeout = 0
+
+    def _sync(self) -> None:
+        if self._await(lambda: self.banner is not None, self.banner_timeout_s):
+            return
+        # No banner: the board did not reset (reset disabled, or the simulator was already up).
+        self._send(codec.encode_command("S", 0))
+        if self._request("P", timeout_s=self.reply_timeout_s) is None:
+            raise DeviceTimeoutError(
+                self.device,
+                self.port,
+                f"no banner within {self.banner_timeout_s:g} s and no answer to a ping; check "
+                f"that the board runs the fsr_board sketch, the baud rate ({self.baudrate}), "
+                "the USB cable and the port name",
+            )
+
+    def _configure(self) -> None:
+        board_channels = self.banner.channels if self.banner else None
+        if board_channels != self.channels:
+            self._request("C", self.channels, required=True)
+        reply = self._request("R", self._want_rate, required=True)
+        self._rate = float(reply.fields[0])
+        self._request("S", 1, required=True)
+        self._configured = True
+
+    def _reset_counters(self) -> None:
+        with self._cond:
+            self._frames = 0
+            self._dropped = 0
+            self._corrupt_base = self._decoder.corrupt
+            self._last_seq = None
+
+    def close(self) -> None:
+        """Stop the reader, ask the board to stop streaming (best effort), close the port."""
+        self._stopping = True
+        if self._thread is not None:
+            self._thread.join(timeout=1.0)
+            self._thread = None
+        if self._serial is not None and self._error is None:
+            try:
+                self._send(codec.encode_command("S", 0))
+            except DeviceError:
+                pass
+        self._close_port()
+
+    def _close_port(self) -> None:
+        if self._serial is not None:
+            try:
+                self._serial.close()
+            except (serial.SerialException, OSError):
+                pass
+            self._serial = None
+
+    def __enter__(self) -> FsrBoard:
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- reading ------------------------------------------------------------------------------
+
+    def poll(self) -> None:
+        """Parse whatever bytes are waiting, without blocking (synchronous mode); in threaded
+        mode only raise the reader's stored error."""
+        if self._error is not None:
+            raise self._error
+        if self.threaded:
+            return
+        self._read_once()
+
+    def _read_once(self) -> None:
+        port = self._serial
+        if port is None:
+            raise DeviceError(self.device, self.port, "not connected; call connect() first")
+        try:
+            data = port.read(READ_CHUNK)
+        except (serial.SerialException, OSError) as exc:
+            self._error = self._lost(exc)
+            raise self._error from exc
+        if data:
+            self._ingest(data)
+
+    def _reader(self) -> None:
+        port = self._serial
+        while not self._stopping and port is not None:
+            try:
+                data = port.read(max(1, port.in_waiting))
+            except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
+                if not self._stopping:
+                    with self._cond:
+                        self._error = self._lost(exc)
+                        self._cond.notify_all()
+                return
+            if data:
+                self._ingest(data)
+
+    def _lost(self, exc: BaseException) -> DeviceLostError:
+        return DeviceLostError(
+            self.device,
+            self.port,
+            f"the port went away ({exc}); check the USB cable and that the board is powered",
+        )
+
+    def _ingest(self, data: bytes) -> None:
+        frames = self._decoder.feed(data)
+        if not frames:
+            return
+        now = self.clock.now()
+        with self._cond:
+            for frame in frames:
+                if type(frame) is codec.DataFrame:
+                    self._accept(frame, now)
+                elif type(frame) is codec.Reply:
+                    self._replies[frame.kind] = frame
+                else:
+                    self._on_banner(frame)
+            self._cond.notify_all()
+
+    def _accept(self, frame: codec.DataFrame, now: float) -> None:
+        seq, t_raw = frame.seq, frame.t_us
+        last = self._last_seq
+        if last is not None:
+            gap = (seq - last - 1) % codec.U32
+            if gap < codec.U32 // 2:
+                self._dropped += gap
+            else:
+                return  # an old or repeated sequence number: not a new sample
+        if t_raw < self._last_t_raw and self._last_t_raw - t_raw > codec.U32 // 2:
+            self._t_epoch += codec.U32  # micros() wrapped (every 71.6 min)
+        self._last_t_raw = t_raw
+        self._last_seq = seq
+        self._frames += 1
+        self._last_frame_time = now
+        sample = SensorSample(frame.raw, seq, self._t_epoch + t_raw, now)
+        self._latest = sample
+        self._recent.append(sample)
+
+    def _on_banner(self, banner: codec.Banner) -> None:
+        self.banner = banner
+        self._last_seq = None
+        self._last_t_raw = 0
+        self._t_epoch = 0
+        if self._configured:  # the board reset under us: it is back at its defaults
+            self.board_resets += 1
+            if banner.channels != self.channels:
+                self._send(codec.encode_command("C", self.channels))
+            self._send(codec.encode_command("R", self._want_rate))
+            self._send(codec.encode_command("S", 1))
+
+    def latest(self) -> SensorSample | None:
+        """The newest good sample (None before the first)."""
+        if self._error is not None:
+            raise self._error
+        return self._latest
+
+    def samples_since(self, seq: int | None) -> list[SensorSample]:
+        """Kept samples newer than sequence number ``seq`` (all kept ones for None), oldest
+        first; up to ``history`` are kept."""
+        if self._error is not None:
+            raise self._error
+        with self._cond:
+            if seq is None:
+                return list(self._recent)
+            out: list[SensorSample] = []
+            for sample in reversed(self._recent):
+                if sample.seq <= seq:
+                    break
+                out.append(sample)
+        out.reverse()
+        return out
+
+    def drain(self) -> list[SensorSample]:
+        """Every sample since the previous ``drain()`` (FSR calibration wants them all)."""
+        samples = self.samples_since(self._drained_seq)
+        if samples:
+            self._drained_seq = samples[-1].seq
+        return samples
+
+    def wait_for_sample(self, after_seq: int | None, timeout_s: float) -> SensorSample | None:
+        """Threaded mode: block until a sample newer than ``after_seq`` arrives (None on
+        timeout). Synchronous mode: poll once and return the latest if it is newer."""
+        if not self.threaded:
+            self.poll()
+            s = self._latest
+            return s if s is not None and (after_seq is None or s.seq != after_seq) else None
+
+        def fresh() -> bool:
+            s = self._latest
+            return self._error is not None or (
+                s is not None and (after_seq is None or s.seq != after_seq)
+            )
+
+        with self._cond:
+            self._cond.wait_for(fresh, timeout_s)
+        if self._error is not None:
+            raise self._error
+        s = self._latest
+        return s if s is not None and (after_seq is None or s.seq != after_seq) else None
+
+    # -- state --------------------------------------------------------------------------------
+
+    @property
+    def rate_hz(self) -> float:
+        """The sample rate the board confirmed."""
+        return self._rate
+
+    @property
+    def stats(self) -> BoardStats:
+        """Good frames, sequence gaps and corrupt frames since connect."""
+        return BoardStats(self._frames, self._dropped, self._decoder.corrupt - self._corrupt_base)
+
+    def heartbeat_age(self) -> float:
+        """Seconds since the last good sample arrived (inf before the first)."""
+        return self.clock.now() - self._last_frame_time
+
+    # -- commands -----------------------------------------------------------------------------
+
+    def set_rate(self, rate_hz: float) -> float:
+        """Ask the board for a new sample rate (whole Hz, 1..200); return the confirmed one."""
+        self._want_rate = self._check_rate(rate_hz)
+        reply = self._request("R", self._want_rate, required=True)
+        self._rate = float(reply.fields[0])
+        return self._rate
+
+    def ping(self) -> float:
+        """Round trip of a ping in seconds on the driver's clock."""
+        start = self.clock.now()
+        self._request("P", required=True)
+        return self.clock.now() - start
+
+    @staticmethod
+    def _check_rate(rate_hz: float) -> int:
+        rate = round(rate_hz)
+        if not 1 <= rate <= 200:
+            raise ValueError(f"rate {rate_hz} Hz outside the board's 1..200 Hz")
+        return rate
+
+    def _send(self, data: bytes) -> None:
+        port = self._serial
+        if port is None:
+            raise DeviceError(self.device, self.port, "not connected; call connect() first")
+        try:
+            with self._write_lock:
+                port.write(data)
+        except (serial.SerialException, OSError) as exc:
+            self._error = self._lost(exc)
+            raise self._error from exc
+
+    def _request(
+        self,
+        letter: str,
+        value: int | None = None,
+        *,
+        required: bool = False,
+        timeout_s: float | None = None,
+    ) -> codec.Reply | None:
+        """Send a command and wait for its reply (or the board's refusal)."""
+        with self._cond:
+            self._replies.pop(letter, None)
+            self._replies.pop("E", None)
+        command = codec.encode_command(letter, value)
+        self._send(command)
+        timeout_s = self.reply_timeout_s if timeout_s is None else timeout_s
+        self._await(lambda: letter in self._replies or "E" in self._replies, timeout_s)
+        with self._cond:
+            reply = self._replies.pop(letter, None)
+            refusal = self._replies.pop("E", None)
+        if reply is not None:
+            return reply
+        if refusal is not None:
+            raise DeviceError(
+                self.device, self.port, f"board refused {command!r}: {refusal.fields[0]}"
+            )
+        if required:
+            raise DeviceTimeoutError(
+                self.device,
+                self.port,
+                f"no answer to {command!r} within {timeout_s:g} s; check the USB cable",
+            )
+        return None
+
+    def _await(self, done: Callable[[], bool], timeout_s: float) -> bool:
+        """Wait until ``done()`` (serial timeouts are wall time, as pyserial's)."""
+        if self._thread is not None:
+            with self._cond:
+                ok = self._cond.wait_for(lambda: done() or self._error is not None, timeout_s)
+            if self._error is not None:
+                raise self._error
+            return ok
+        timeout = Timeout(timeout_s)
+        while True:
+            self._read_once()
+            if done():
+                return True
+            if timeout.expired():
+                return False

@@ -1,0 +1,272 @@
+"""An emulated sensor board that sends the same bytes as firmware/fsr_board/fsr_board.ino.
+
+``FsrBoardEmulator`` is the board's behaviour on a clock: a banner at reset, one sample frame per
+period on absolute deadlines (board time = clock time since reset), answers to commands. It is
+reached in process through ``fsrsim://NAME`` (hardware/urls/protocol_fsrsim.py) and out of
+process on a pseudo-terminal with ``serve_pty`` (``handshake emulate fsr-board``).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import sys
+import threading
+import tty
+from dataclasses import dataclass
+
+from hardware.base import Clock
+from hardware.fsr import codec
+from hardware.sim.registry import SensorPhysics
+
+FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
+MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz
+MAX_COMMAND = 15  # the firmware's command buffer (16 bytes with the terminator)
+
+
+@dataclass(frozen=True, slots=True)
+class ConstantCounts:
+    """Sensor physics that always reads the same counts (``fsrsim://`` without a rig name)."""
+
+    counts: tuple[int, ...] = (0, 0, 0)
+
+    def adc_counts(self, t: float) -> tuple[int, ...]:
+        """The fixed counts, whatever the time."""
+        return self.counts
+
+
+class FsrBoardEmulator:
+    """The board's frames on ``clock``: call ``reset()`` when the port opens (the Uno resets on
+    DTR), ``write()`` host bytes, ``read()`` whatever the board has sent by ``clock.now()``.
+
+    ``rate_hz``/``channels`` are the power-on defaults (the firmware's are 100 Hz, 3). If the
+    reader falls more than ``max_backlog_s`` behind, older samples are skipped but still
+    numbered, as a full serial buffer would lose them, so the driver counts them as dropped.
+    Thread-safe: a reader thread and a writer may share it.
+    """
+
+    def __init__(
+        self,
+        physics: SensorPhysics,
+        clock: Clock,
+        rate_hz: float = 100,
+        channels: int = 3,
+        *,
+        max_backlog_s: float = 1.0,
+    ) -> None:
+        if channels not in (3, 4):
+            raise ValueError(f"channels must be 3 or 4, not {channels}")
+        self.physics = physics
+        self.clock = clock
+        self.default_rate_hz = max(1, min(MAX_RATE_HZ, round(rate_hz)))
+        self.default_channels = channels
+        self.max_backlog_us = int(max_backlog_s * 1e6)
+        self._lock = threading.Lock()
+        self._out = bytearray()
+        self._cmd = bytearray()
+        self._cmd_overflow = False
+        self._boot_t = clock.now()
+        self._set_power_on_state()
+
+    def _set_power_on_state(self) -> None:
+        self.rate_hz = self.default_rate_hz
+        self.channels = self.default_channels
+        self.streaming = True
+        self.seq = 0
+        self._period_us = 1_000_000 // self.rate_hz
+        self._next_due_us = 0
+
+    # -- board time ---------------------------------------------------------------------------
+
+    def _now_us(self) -> int:
+        return int((self.clock.now() - self._boot_t) * 1e6)
+
+    def next_frame_time(self) -> float | None:
+        """Clock time of the next sample frame, or None when not streaming."""
+        if not self.streaming:
+            return None
+        return self._boot_t + self._next_due_us / 1e6
+
+    def _advance(self) -> None:
+        """Send every sample whose deadline has passed (caller holds the lock)."""
+        if not self.streaming:
+            return
+        now_us = self._now_us()
+        due, period = self._next_due_us, self._period_us
+        if now_us - due > self.max_backlog_us:
+            skipped = (now_us - self.max_backlog_us - due) // period + 1
+            self.seq = (self.seq + skipped) % codec.U32
+            due += skipped * period
+        out, sense, boot, channels = self._out, self.physics.adc_counts, self._boot_t, self.channels
+        while due <= now_us:
+            raw = sense(boot + due / 1e6)[:channels]
+            out += codec.encode_data(self.seq, due % codec.U32, raw)
+            self.seq = (self.seq + 1) % codec.U32
+            due += period
+        self._next_due_us = due
+
+    # -- the port's two directions -------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Power-on / DTR reset: forget the state, send the banner, stream at the defaults."""
+        with self._lock:
+            self._boot_t = self.clock.now()
+            self._out.clear()
+            self._cmd.clear()
+            self._cmd_overflow = False
+            self._set_power_on_state()
+            self._out += codec.encode_banner(FIRMWARE_VERSION, self.rate_hz, self.channels)
+
+    def in_waiting(self) -> int:
+        """Bytes the board has sent by now and nobody has read."""
+        with self._lock:
+            self._advance()
+            return len(self._out)
+
+    def read(self, size: int) -> bytes:
+        """Up to ``size`` of the bytes sent by now."""
+        with self._lock:
+            self._advance()
+            data = bytes(self._out[:size])
+            del self._out[:size]
+            return data
+
+    def discard_output(self) -> None:
+        """Drop everything sent so far (the host flushed its input buffer)."""
+        with self._lock:
+            self._advance()
+            self._out.clear()
+
+    def write(self, data: bytes) -> None:
+        """Host bytes: each complete command line is answered at the current clock time."""
+        with self._lock:
+            self._advance()  # samples due before the command go out before its reply
+            for byte in data:
+                if byte in (0x0A, 0x0D):
+                    if self._cmd_overflow:
+                        self._out += codec.encode_reply("E", "long")
+                    elif self._cmd:
+                        self._handle(bytes(self._cmd))
+                    self._cmd.clear()
+                    self._cmd_overflow = False
+                elif len(self._cmd) < MAX_COMMAND:
+                    self._cmd.append(byte)
+                else:
+                    self._cmd_overflow = True
+
+    def _handle(self, cmd: bytes) -> None:
+        letter, arg = cmd[:1], cmd[1:]
+        value = int(arg) if arg.isdigit() and len(arg) <= 6 else None
+        reply = codec.encode_reply
+        if letter == b"R":
+            if value is None or not 1 <= value <= MAX_RATE_HZ:
+                self._out += reply("E", "rate")
+                return
+            self.rate_hz = value
+            self._period_us = 1_000_000 // value
+            self._next_due_us = self._now_us()
+            self._out += reply("R", value)
+        elif letter == b"S":
+            if value not in (0, 1):
+                self._out += reply("E", "stream")
+                return
+            self.streaming = value == 1
+            self._next_due_us = self._now_us()
+            self._out += reply("S", value)
+        elif letter == b"C":
+            if value not in (3, 4):
+                self._out += reply("E", "channels")
+                return
+            self.channels = value
+            self._out += reply("C", value)
+        elif letter == b"P":
+            self._out += reply("P", self._now_us() % codec.U32, self.seq)
+        elif letter == b"V":
+            self._out += codec.encode_banner(FIRMWARE_VERSION, self.rate_hz, self.channels)
+        else:
+            self._out += reply("E", "command")
+
+
+# -- out of process: the board on a pseudo-terminal -------------------------------------------
+
+
+def _real_clock() -> Clock:
+    # The one real clock lives with the orchestrator; only this process entry point needs it.
+    from orchestrator.control.clock import MonotonicClock
+
+    return MonotonicClock()
+
+
+def serve_pty(
+    rate_hz: float,
+    counts: tuple[int, ...],
+    *,
+    clock: Clock | None = None,
+    boot_delay_s: float = 0.1,
+    out=None,
+) -> int:
+    """Serve an emulated board on a new pty until SIGINT/SIGTERM; the first output line is the
+    device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
+    ``boot_delay_s`` later (the real bootloader waits ~1.5 s) and is silent while nobody has the
+    port open."""
+    clock = clock or _real_clock()
+    out = out or sys.stdout
+    if len(counts) not in (3, 4):
+        print(f"need 3 or 4 counts, got {counts!r}", file=sys.stderr)
+        return 2
+    board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts))
+    master, slave = os.openpty()
+    tty.setraw(slave)
+    path = os.ttyname(slave)
+    os.close(slave)  # hold no slave fd, so POLLHUP tells us when the host closes the port
+    os.set_blocking(master, False)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(path, file=out, flush=True)
+    poller = select.poll()
+    poller.register(master, select.POLLIN)
+    pending = b""
+    boot_at: float | None = None  # clock time the pending reset completes
+    host_open = False
+    try:
+        while not stop.is_set():
+            now = clock.now()
+            events = dict(poller.poll(0))
+            hung_up = bool(events.get(master, 0) & select.POLLHUP)
+            if hung_up:
+                if host_open:  # port closed: the board loses its host and will reset on reopen
+                    host_open, boot_at, pending = False, None, b""
+                clock.sleep_until(now + 0.01)
+                continue
+            if not host_open:
+                host_open, boot_at = True, now + boot_delay_s
+            if boot_at is not None:
+                if now < boot_at:
+                    clock.sleep_until(min(boot_at, now + 0.01))
+                    continue
+                board.reset()
+                boot_at = None
+            if events.get(master, 0) & select.POLLIN:
+                try:
+                    board.write(os.read(master, 4096))
+                except OSError:
+                    continue
+            pending += board.read(1 << 16)
+            if pending:
+                try:
+                    pending = pending[os.write(master, pending):]
+                except BlockingIOError:
+                    pass
+                except OSError:
+                    continue
+                pending = pending[-4096:]  # the host stopped reading: the oldest bytes are lost
+            due = board.next_frame_time()
+            wait = 0.05 if due is None else max(0.0, min(0.05, due - clock.now()))
+            if wait > 0:
+                poller.poll(wait * 1000)
+    finally:
+        os.close(master)
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return 0

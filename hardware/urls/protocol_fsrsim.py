@@ -1,0 +1,117 @@
+"""pyserial handler for ``fsrsim://NAME?rate=100&channels=3``: an emulated sensor board in process.
+
+``NAME`` is a rig in ``hardware.sim.registry``: the board samples its ``sensors`` physics on its
+clock. Without a name (``fsrsim://?counts=0,0,0``) the board reads constant counts on a real
+clock. Opening the port resets the board (banner first), as the Uno's DTR reset does. A read
+returns every byte the board has sent by ``clock.now()``; on a virtual clock it never blocks,
+on a real one it waits for the next frame up to the port's timeout.
+"""
+
+from __future__ import annotations
+
+import urllib.parse
+
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator, _real_clock
+from hardware.sim import registry
+
+_USAGE = "expected fsrsim://[NAME][?rate=HZ&channels=3|4&counts=A0,A1,A2[,A3]]"
+
+
+class Serial(SerialBase):
+    """The port side of an ``FsrBoardEmulator``."""
+
+    def open(self) -> None:
+        """Find the rig, reset the board (it sends its banner)."""
+        if self.is_open:
+            raise SerialException("Port is already open.")
+        if self._port is None:
+            raise SerialException("Port must be configured before it can be used.")
+        self.board = self._board_from_url(self.port)
+        self.board.reset()
+        self.is_open = True
+
+    def _board_from_url(self, url: str) -> FsrBoardEmulator:
+        parts = urllib.parse.urlsplit(url)
+        if parts.scheme != "fsrsim":
+            raise SerialException(f"{_USAGE}: not starting with fsrsim:// ({url!r})")
+        try:
+            options = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query, True).items()}
+            unknown = set(options) - {"rate", "channels", "counts"}
+            if unknown:
+                raise ValueError(f"unknown option {sorted(unknown)[0]!r}")
+            rate = float(options.get("rate", 100))
+            counts = tuple(int(c) for c in options.get("counts", "0,0,0").split(","))
+            channels = int(options.get("channels", len(counts)))
+        except ValueError as exc:
+            raise SerialException(f"{_USAGE}: {exc}") from None
+        name = parts.netloc
+        if name:
+            rig = registry.lookup(name)
+            physics = rig.sensors if rig.sensors is not None else ConstantCounts(counts)
+            clock = rig.clock
+        else:
+            physics, clock = ConstantCounts(counts), _real_clock()
+        try:
+            return FsrBoardEmulator(physics, clock, rate, channels)
+        except ValueError as exc:
+            raise SerialException(f"{_USAGE}: {exc}") from None
+
+    def close(self) -> None:
+        """Close the port (the board keeps nothing)."""
+        self.is_open = False
+
+    def _reconfigure_port(self) -> None:
+        """Baud rate and framing do not matter in process."""
+
+    @property
+    def in_waiting(self) -> int:
+        """Bytes the board has sent by now."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        return self.board.in_waiting()
+
+    def read(self, size: int = 1) -> bytes:
+        """What the board has sent by now; on a real clock wait for more up to the timeout."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        board = self.board
+        clock = board.clock
+        data = board.read(size)
+        if len(data) >= size or self._timeout == 0 or clock.is_virtual:
+            return data
+        end = None if self._timeout is None else clock.now() + self._timeout
+        while len(data) < size and self.is_open:
+            now = clock.now()
+            if end is not None and now >= end:
+                break
+            due = board.next_frame_time()
+            wake = end if due is None else due if end is None else min(due, end)
+            # a reply to a write from another thread must not wait for the next frame
+            wake = now + 0.005 if wake is None else min(wake, now + 0.005)
+            clock.sleep_until(max(wake, now))
+            data += board.read(size - len(data))
+        return data
+
+    def write(self, data: bytes) -> int:
+        """Commands to the board, answered at once."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        data = bytes(data)
+        self.board.write(data)
+        return len(data)
+
+    def reset_input_buffer(self) -> None:
+        """Drop what the board has sent so far."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        self.board.discard_output()
+
+    def reset_output_buffer(self) -> None:
+        """Nothing is ever waiting to go out."""
+
+    @property
+    def out_waiting(self) -> int:
+        """Always 0: writes are delivered at once."""
+        return 0
