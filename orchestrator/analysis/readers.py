@@ -1,0 +1,254 @@
+"""Readers of the recording formats: session trial CSVs, the original ROS rig's files,
+questionnaire answers, manifests and journals.
+
+Numbers are parsed by ``np.loadtxt`` straight from the file (its C parser is the fast path);
+only when that fails, or a cheap shape check disagrees, does a line-by-line scan run to name
+the offending line. A torn last row (a line without its newline, as after a crash) is dropped
+with a warning.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from orchestrator.analysis.errors import AnalysisInputError
+
+try:  # the writer's own list of columns, when the writer is installed
+    from orchestrator.session import TRIAL_COLUMNS as _WRITER_COLUMNS
+except ImportError:  # mirror docs/design.md ("Trial CSV")
+    _WRITER_COLUMNS = (
+        "FSR1,FSR2,FSR3,q_output,q_ref,t,F_h,contact,F_r,current_mA,"
+        "FSR1_raw,FSR2_raw,FSR3_raw,seq,phase,trial,controller"
+    ).split(",")
+
+TRIAL_COLUMNS: tuple[str, ...] = tuple(_WRITER_COLUMNS)
+FIRST_FIVE = ("FSR1", "FSR2", "FSR3", "q_output", "q_ref")
+LEGACY_COLUMNS = ("FSR1", "FSR2", "FSR3", "q_ref", "current")
+#: numeric columns analysis uses when present; the rest (strings, F_r which may be empty) are
+#: not parsed as numbers
+NUMERIC_WANTED = (
+    "FSR1", "FSR2", "FSR3", "q_output", "q_ref", "t", "F_h", "contact",
+    "FSR1_raw", "FSR2_raw", "FSR3_raw", "load_cell_N", "delay_s",
+)
+SESSION_REQUIRED = ("FSR1", "FSR2", "q_ref", "t", "F_h", "contact")
+STRING_COLUMNS = ("phase", "trial", "controller")
+QUESTION_COLUMNS = ("Q1", "Q2", "Q3", "Q4", "Q5")
+RESPONSE_COLUMNS = ("participant", "trial", "controller", *QUESTION_COLUMNS, "time_utc")
+
+SESSION = "session"
+LEGACY = "legacy-ros"
+
+
+class TornRowWarning(UserWarning):
+    """A last row without its newline was dropped (the file was cut mid-write)."""
+
+
+@dataclass
+class SessionTable:
+    """A session trial CSV: numeric columns by header name, and the first row's strings."""
+
+    path: Path
+    columns: dict[str, np.ndarray]
+    strings: dict[str, str]
+    n_rows: int
+
+
+def _first_line(data: bytes) -> str:
+    end = data.find(b"\n")
+    return (data if end < 0 else data[:end]).decode("utf-8", "replace").strip()
+
+
+def is_number(text: str) -> bool:
+    """True when ``float(text)`` succeeds."""
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def sniff_format(path: Path, data: bytes | None = None) -> str:
+    """``session`` (header starting FSR1,FSR2,FSR3) or ``legacy-ros`` (5 numbers a line)."""
+    data = path.read_bytes() if data is None else data
+    if not data.strip():
+        raise AnalysisInputError(path, 1, "empty file")
+    first = _first_line(data.lstrip(b"\r\n"))
+    fields = [f.strip() for f in first.split(",")]
+    if tuple(fields[:3]) == FIRST_FIVE[:3]:
+        return SESSION
+    if len(fields) == 5 and all(is_number(f) for f in fields):
+        return LEGACY
+    raise AnalysisInputError(
+        path, 1, "neither a session trial CSV (header FSR1,FSR2,FSR3,q_output,q_ref,...) nor "
+        f"an original-rig file (5 numbers separated by ', '): {first[:60]!r}"
+    )
+
+
+def _drop_torn_row(path: Path, data: bytes, n_fields: int, wanted: list[int]) -> bytes:
+    """Drop a last line that lacks its newline and is incomplete; keep it if it is whole."""
+    if data.endswith(b"\n"):
+        return data
+    cut = data.rfind(b"\n") + 1
+    last = data[cut:].decode("utf-8", "replace").rstrip("\r")
+    fields = last.split(",")
+    if len(fields) == n_fields and all(is_number(fields[i]) for i in wanted):
+        return data + b"\n"
+    line = data.count(b"\n", 0, cut) + 1
+    warnings.warn(f"{path}:{line}: torn last row dropped ({last[:40]!r})", TornRowWarning,
+                  stacklevel=3)
+    return data[:cut]
+
+
+def _scan_for_error(path: Path, data: bytes, names: list[str], wanted: list[int],
+                    skip: int) -> None:
+    """The slow path: find and report the first bad line (raises), or return if none."""
+    n_fields = len(names)
+    for lineno, raw in enumerate(data.decode("utf-8", "replace").splitlines(), start=1):
+        if lineno <= skip or not raw.strip():
+            continue
+        fields = raw.split(",")
+        if len(fields) != n_fields:
+            raise AnalysisInputError(
+                path, lineno, f"expected {n_fields} fields, found {len(fields)}"
+            )
+        for i in wanted:
+            if not is_number(fields[i]):
+                raise AnalysisInputError(
+                    path, lineno, f"column {names[i]!r}: {fields[i].strip()!r} is not a number"
+                )
+
+
+def _loadtxt(path: Path, data: bytes, names: list[str], wanted: list[int], skip: int,
+             trusted: bool) -> np.ndarray:
+    """Parse ``wanted`` columns; on failure point at the line (or re-raise if none found)."""
+    if not trusted:
+        _scan_for_error(path, data, names, wanted, skip)
+    try:
+        source = str(path) if trusted else data.decode("utf-8").splitlines()
+        return np.loadtxt(source, delimiter=",", comments=None, skiprows=skip,
+                          usecols=wanted, ndmin=2, dtype=np.float64)
+    except ValueError as exc:
+        _scan_for_error(path, data, names, wanted, skip)
+        raise AnalysisInputError(path, None, f"cannot parse: {exc}") from exc
+
+
+def read_legacy(path: Path, data: bytes | None = None) -> np.ndarray:
+    """An original-rig file as an ``(n, 5)`` array: FSR1, FSR2, FSR3, q_ref, current."""
+    raw = path.read_bytes() if data is None else data
+    if not raw.strip():
+        raise AnalysisInputError(path, 1, "empty file")
+    names = list(LEGACY_COLUMNS)
+    wanted = list(range(5))
+    fixed = _drop_torn_row(path, raw, 5, wanted)
+    n_lines = fixed.count(b"\n")
+    # cheap shape check: every line carries exactly four separators
+    trusted = fixed is raw and fixed.count(b",") == 4 * n_lines
+    if n_lines == 0:
+        raise AnalysisInputError(path, 1, "no complete row")
+    return _loadtxt(path, fixed, names, wanted, 0, trusted)
+
+
+def read_session_trial(path: Path, data: bytes | None = None,
+                       required: tuple[str, ...] = SESSION_REQUIRED) -> SessionTable:
+    """A session trial CSV, read by header name (column order after the first five is free)."""
+    raw = path.read_bytes() if data is None else data
+    if not raw.strip():
+        raise AnalysisInputError(path, 1, "empty file")
+    names = [n.strip() for n in _first_line(raw).split(",")]
+    missing = [c for c in required if c not in names]
+    if missing:
+        raise AnalysisInputError(
+            path, 1, f"missing column {', '.join(map(repr, missing))} (header: {','.join(names)})"
+        )
+    if tuple(names[:5]) != FIRST_FIVE:
+        raise AnalysisInputError(path, 1, f"the first five columns must be {','.join(FIRST_FIVE)}")
+    present = [n for n in NUMERIC_WANTED if n in names]
+    wanted = [names.index(n) for n in present]
+    fixed = _drop_torn_row(path, raw, len(names), wanted)
+    n_rows = fixed.count(b"\n") - 1
+    if n_rows <= 0:
+        return SessionTable(path, {n: np.empty(0) for n in present}, {}, 0)
+    values = _loadtxt(path, fixed, names, wanted, 1, fixed is raw)
+    columns = {n: values[:, i] for i, n in enumerate(present)}
+    second = fixed.split(b"\n", 2)[1].decode("utf-8", "replace")
+    row = next(csv.reader([second]))
+    strings = {n: row[names.index(n)].strip() for n in STRING_COLUMNS
+               if n in names and names.index(n) < len(row)}
+    return SessionTable(path, columns, strings, len(values))
+
+
+@dataclass(frozen=True)
+class Response:
+    """One questionnaire answer set (a row of responses.csv)."""
+
+    participant: str
+    trial: int
+    controller: str
+    answers: dict[str, float]
+
+
+def read_responses(path: Path) -> list[Response]:
+    """``responses.csv``: participant,trial,controller,Q1..Q5,time_utc."""
+    text = path.read_text(encoding="utf-8")
+    if not text.strip():
+        raise AnalysisInputError(path, 1, "empty file")
+    rows = list(csv.reader(text.splitlines()))
+    header = [h.strip() for h in rows[0]]
+    missing = [c for c in ("participant", "controller", *QUESTION_COLUMNS) if c not in header]
+    if missing:
+        raise AnalysisInputError(path, 1, f"missing column {', '.join(map(repr, missing))}")
+    questions = [q for q in header if q.startswith("Q") and q[1:].isdigit()]
+    out: list[Response] = []
+    last = len(rows)
+    for lineno, row in enumerate(rows[1:], start=2):
+        if not any(cell.strip() for cell in row):
+            continue
+        if len(row) != len(header):
+            if lineno == last and not text.endswith("\n"):
+                warnings.warn(f"{path}:{lineno}: torn last row dropped", TornRowWarning,
+                              stacklevel=2)
+                continue
+            raise AnalysisInputError(path, lineno, f"expected {len(header)} fields, "
+                                     f"found {len(row)}")
+        rec = dict(zip(header, (c.strip() for c in row), strict=True))
+        answers: dict[str, float] = {}
+        for q in questions:
+            if not is_number(rec[q]):
+                raise AnalysisInputError(path, lineno, f"column {q!r}: {rec[q]!r} is not a number")
+            answers[q] = float(rec[q])
+        trial = int(float(rec["trial"])) if is_number(rec.get("trial", "")) else -1
+        out.append(Response(rec["participant"], trial, rec["controller"], answers))
+    return out
+
+
+def read_manifest(path: Path) -> dict:
+    """``manifest.json`` as a dict (a clear error if it is not JSON)."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise AnalysisInputError(path, exc.lineno, f"not valid JSON: {exc.msg}") from exc
+
+
+def read_journal(path: Path) -> list[dict]:
+    """``journal.jsonl``: one event a line; a torn last line is dropped with a warning."""
+    text = path.read_text(encoding="utf-8")
+    lines = text.splitlines()
+    events: list[dict] = []
+    for lineno, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            events.append(json.loads(line))
+        except json.JSONDecodeError as exc:
+            if lineno == len(lines) and not text.endswith("\n"):
+                warnings.warn(f"{path}:{lineno}: torn last line dropped", TornRowWarning,
+                              stacklevel=2)
+                break
+            raise AnalysisInputError(path, lineno, f"not valid JSON: {exc.msg}") from exc
+    return events

@@ -1,0 +1,145 @@
+"""The statistics of chapter 6: F_h between controllers, the questionnaire, the preferred
+delay. Tests come from scipy.stats; this module only picks them and lays out the results."""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Iterable
+
+import numpy as np
+from scipy import stats
+
+from orchestrator.analysis.dataset import Session
+from orchestrator.analysis.handshakes import TrialHandshakes
+from orchestrator.analysis.readers import Response
+
+
+def participant_force(items: Iterable[TrialHandshakes]) -> dict[str, dict[str, float]]:
+    """controller -> participant -> mean F_h over all in-contact samples."""
+    sums: dict[tuple[str, str], list[float]] = {}
+    for h in items:
+        acc = sums.setdefault((h.trial.controller, h.trial.participant), [0.0, 0.0])
+        acc[0] += h.force_sum
+        acc[1] += h.n_contact
+    out: dict[str, dict[str, float]] = {}
+    for (c, p), (s, n) in sorted(sums.items()):
+        if n:
+            out.setdefault(c, {})[p] = s / n
+    return out
+
+
+def compare_force(items: list[TrialHandshakes], a: str, b: str) -> dict:
+    """F_h under controller ``a`` vs ``b`` (thesis 6.1.1 uses a t-test).
+
+    Paired t-test on per-participant means when every participant has both controllers
+    (the within-subject design); otherwise Welch's t-test (unequal variances) on
+    per-participant means, or on per-handshake means when a side has fewer than two
+    participants. Effect size: Cohen's d_z (paired) or d with the mean of the two variances.
+    """
+    by = participant_force(items)
+    pa, pb = by.get(a, {}), by.get(b, {})
+    hs_a = np.concatenate([h.mean_force_n for h in items if h.trial.controller == a] or [[]])
+    hs_b = np.concatenate([h.mean_force_n for h in items if h.trial.controller == b] or [[]])
+    out: dict = {"a": a, "b": b}
+    everyone = set(pa) | set(pb)
+    if len(everyone) >= 2 and set(pa) == set(pb):
+        keys = sorted(everyone)
+        xa, xb = np.array([pa[k] for k in keys]), np.array([pb[k] for k in keys])
+        res = stats.ttest_rel(xa, xb)
+        diff = xa - xb
+        d = float(diff.mean() / diff.std(ddof=1)) if diff.std(ddof=1) > 0 else float("nan")
+        out.update(test="paired t-test (scipy.stats.ttest_rel)", unit="participant mean",
+                   why="every participant has both controllers", effect="Cohen's d_z")
+    else:
+        if len(pa) >= 2 and len(pb) >= 2:
+            xa, xb, unit = np.array(list(pa.values())), np.array(list(pb.values())), \
+                "participant mean"
+        else:
+            xa, xb, unit = hs_a, hs_b, "handshake mean"
+        if len(xa) < 2 or len(xb) < 2:
+            return {**out, "test": "none", "why": "fewer than two values on a side",
+                    "n_a": len(xa), "n_b": len(xb)}
+        res = stats.ttest_ind(xa, xb, equal_var=False)
+        pooled = np.sqrt((xa.var(ddof=1) + xb.var(ddof=1)) / 2.0)
+        d = float((xa.mean() - xb.mean()) / pooled) if pooled > 0 else float("nan")
+        out.update(test="Welch's t-test (scipy.stats.ttest_ind, equal_var=False)", unit=unit,
+                   why="not every participant has both controllers", effect="Cohen's d")
+    out.update(
+        n_a=len(xa), n_b=len(xb), mean_a=float(xa.mean()), sd_a=float(xa.std(ddof=1)),
+        mean_b=float(xb.mean()), sd_b=float(xb.std(ddof=1)), t=float(res.statistic),
+        df=float(res.df), p=float(res.pvalue), effect_size=d,
+        handshake_mean_a=float(hs_a.mean()) if len(hs_a) else float("nan"),
+        handshake_sd_a=float(hs_a.std(ddof=1)) if len(hs_a) > 1 else float("nan"),
+        handshake_mean_b=float(hs_b.mean()) if len(hs_b) else float("nan"),
+        handshake_sd_b=float(hs_b.std(ddof=1)) if len(hs_b) > 1 else float("nan"),
+    )
+    return out
+
+
+def questionnaire_means(responses: list[Response]) -> dict[str, dict[str, dict[str, float]]]:
+    """question -> controller -> participant -> mean answer (over the repetitions)."""
+    cells: dict[tuple[str, str, str], list[float]] = {}
+    for r in responses:
+        for q, v in r.answers.items():
+            cells.setdefault((q, r.controller, r.participant), []).append(v)
+    out: dict[str, dict[str, dict[str, float]]] = {}
+    for (q, c, p), vals in sorted(cells.items()):
+        out.setdefault(q, {}).setdefault(c, {})[p] = float(np.mean(vals))
+    return out
+
+
+def questionnaire(responses: list[Response]) -> dict:
+    """M and SD per controller and question; paired t-tests over all controller pairs with
+    Bonferroni correction (p times the number of pairs, capped at 1)."""
+    means = questionnaire_means(responses)
+    descriptive, tests = [], []
+    for q, by_c in means.items():
+        controllers = sorted(by_c)
+        for c in controllers:
+            vals = np.array(list(by_c[c].values()))
+            n = len(vals)
+            sd = float(vals.std(ddof=1)) if n > 1 else float("nan")
+            half = float(stats.t.ppf(0.975, n - 1) * sd / np.sqrt(n)) if n > 1 else float("nan")
+            descriptive.append({"question": q, "controller": c, "n": n, "M": float(vals.mean()),
+                                "SD": sd, "ci95_half_width": half})
+        pairs = list(itertools.combinations(controllers, 2))
+        for a, b in pairs:
+            common = sorted(set(by_c[a]) & set(by_c[b]))
+            row = {"question": q, "a": a, "b": b, "n": len(common), "m_pairs": len(pairs)}
+            if len(common) < 2:
+                tests.append({**row, "t": float("nan"), "df": float("nan"),
+                              "p": float("nan"), "p_bonferroni": float("nan")})
+                continue
+            xa = np.array([by_c[a][k] for k in common])
+            xb = np.array([by_c[b][k] for k in common])
+            res = stats.ttest_rel(xa, xb)
+            p = float(res.pvalue)
+            tests.append({**row, "t": float(res.statistic), "df": float(res.df), "p": p,
+                          "p_bonferroni": min(1.0, p * len(pairs)) if np.isfinite(p) else p})
+    return {"means": means, "descriptive": descriptive, "tests": tests}
+
+
+def stars(p: float) -> str:
+    """``***`` p < .001, ``**`` p < .01, ``*`` p < .05, else empty."""
+    if not np.isfinite(p):
+        return ""
+    return "***" if p < 0.001 else "**" if p < 0.01 else "*" if p < 0.05 else ""
+
+
+def preferred_delays(sessions: list[Session]) -> dict:
+    """Per participant the preferred delay: the last journal ``delay_chosen`` event's
+    ``delay_s``, else the manifest's ``preferred_delay_s``; and the mean over participants."""
+    per: dict[str, dict] = {}
+    for s in sessions:
+        chosen = [e for e in s.journal if e.get("event") == "delay_chosen" and "delay_s" in e]
+        if chosen:
+            per[s.participant] = {"delay_s": float(chosen[-1]["delay_s"]), "source": "journal",
+                                  "session": str(s.path)}
+        elif isinstance(s.manifest.get("preferred_delay_s"), int | float):
+            per[s.participant] = {"delay_s": float(s.manifest["preferred_delay_s"]),
+                                  "source": "manifest", "session": str(s.path)}
+    values = np.array([v["delay_s"] for v in per.values()])
+    return {"by_participant": per,
+            "mean_s": float(values.mean()) if len(values) else float("nan"),
+            "sd_s": float(values.std(ddof=1)) if len(values) > 1 else float("nan"),
+            "n": len(values)}

@@ -1,0 +1,82 @@
+"""``handshake calibrate fsr FILE...`` and ``handshake calibrate force-map SESSION...``: fit
+the cubic through the origin and print the YAML snippet for a protocol."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import warnings
+from pathlib import Path
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the two calibrations."""
+    sub = parser.add_subparsers(dest="what", metavar="WHAT", required=True)
+    fsr = sub.add_parser("fsr", help="FSR sum (gram-force) -> load-cell force in N (2.6)")
+    fsr.add_argument("files", nargs="+", type=Path, metavar="FILE",
+                     help="CSVs with load_cell_N and FSR1_raw,FSR2_raw (or fsr_sum, FSR1,FSR2)")
+    fsr.add_argument("--rm-ohm", type=float, default=3300.0, help="divider resistor (ohm)")
+    fsr.add_argument("--noise-counts", type=int, default=3, help="counts read as 0")
+    fm = sub.add_parser("force-map", help="F_r (N) -> q_ref - q0 (ticks) from pseudorandom "
+                        "sessions (4.5)")
+    fm.add_argument("files", nargs="+", type=Path, metavar="SESSION",
+                    help="session folders (or their trial CSVs) with pseudorandom trials")
+    fm.add_argument("--tw", type=float, default=1.0, help="transient window TW (s)")
+    for p in (fsr, fm):
+        p.add_argument("--plot", type=Path, default=None,
+                       help="residual plot path (default: <what>_fit.png beside the first input)")
+
+
+def _yaml(key: str, coefficients: list[float]) -> str:
+    a3, a2, a1 = coefficients
+    return f"calibration: {{{key}: [{a3:.6g}, {a2:.6g}, {a1:.6g}]}}"
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit, print, plot; exit 2 on bad input."""
+    import numpy as np
+
+    from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
+    from orchestrator.analysis import dataset, fits, plots, transient
+    from orchestrator.analysis.errors import AnalysisInputError
+
+    first = args.files[0].resolve()
+    base = first if first.is_dir() else first.parent
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            if args.what == "fsr":
+                conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
+                pts = [fits.fsr_calibration_points(f, conv) for f in args.files]
+                x = np.concatenate([p[0] for p in pts])
+                y = np.concatenate([p[1] for p in pts])
+                key, ref = "fsr", THESIS_FSR_CUBIC
+                labels = ("FSR1 + FSR2 (gram-force)", "load-cell force (N)",
+                          "FSR calibration: cubic through the origin (2.6)")
+            else:
+                data = dataset.load(args.files, "session", progress=dataset.rich_progress())
+                holds = [h for t in data.trials if t.kind == "pseudorandom"
+                         for h in transient.find_holds(t)]
+                if not holds:
+                    raise AnalysisInputError(args.files[0], None, "no pseudorandom trials found")
+                x, y = fits.force_map_points([transient.step_means(holds, "pseudorandom",
+                                                                   args.tw)])
+                key, ref = "force_map", THESIS_FORCE_MAP
+                labels = ("force $F_h \\approx F_r$ (N)", "$q_{ref} - q_0$ (ticks)",
+                          "Force map: cubic through the origin (4.5)")
+            fit = fits.fit_origin_cubic(x, y)
+        except (AnalysisInputError, ValueError) as exc:
+            print(f"handshake calibrate: {exc}", file=sys.stderr)
+            return 2
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    plot = args.plot or base / f"{key}_fit.png"
+    plots.cubic_fit(fit, plot, xlabel=labels[0], ylabel=labels[1], title=labels[2],
+                    reference=ref, reference_label="thesis")
+    a3, a2, a1 = fit.coefficients
+    print(f"points: {len(fit.x)}")
+    print(f"a3 = {a3:.6g}\na2 = {a2:.6g}\na1 = {a1:.6g}")
+    print(f"R^2 = {fit.r2:.5f}  RMSE = {fit.rmse:.4g}")
+    print(f"residual plot: {plot}")
+    print(_yaml(key, fit.coefficients))
+    return 0
