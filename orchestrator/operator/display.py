@@ -15,6 +15,7 @@ import argparse
 import math
 import threading
 from collections.abc import Callable, Sequence
+from itertools import groupby
 
 import numpy as np
 from rich.console import Console, Group, RenderableType
@@ -174,8 +175,9 @@ def _plot(
         level = top * (PLOT_ROWS - 1 - r) / (PLOT_ROWS - 1)
         label = f"{level:4.0f} ┤" if r in (0, PLOT_ROWS - 1) else "     │"
         line = Text(label.ljust(label_w), style="dim")
-        for c in range(cols):
-            line.append(grid[r][c], style=styles[r][c] or None)
+        # one append per run of equal style: a frame costs a few ms, not one call per cell
+        for style, run in groupby(zip(styles[r], grid[r], strict=True), key=lambda sc: sc[0]):
+            line.append("".join(ch for _, ch in run), style=style or None)
         lines.append(_one_line(line))
     axis = Text(" " * label_w + f"-{window_s:g} s".ljust(cols - 3) + "now", style="dim")
     lines.append(_one_line(axis))
