@@ -106,6 +106,15 @@ def encode_command(letter: str, value: int | None = None) -> bytes:
     return f"{letter}{'' if value is None else int(value)}\n".encode("ascii")
 
 
+def encode(frame: Frame) -> bytes:
+    """The bytes of any frame (the inverse of ``decode_line``)."""
+    if isinstance(frame, DataFrame):
+        return encode_data(frame.seq, frame.t_us, frame.raw)
+    if isinstance(frame, Banner):
+        return encode_banner(frame.version, frame.rate_hz, frame.channels)
+    return encode_reply(frame.kind, *frame.fields)
+
+
 def _uint(field: bytes, limit: int) -> int:
     if not field.isdigit() or len(field) > 10:  # bytes.isdigit: ASCII digits only, no sign
         raise FrameError(f"not an unsigned number: {field!r}")

@@ -1,0 +1,104 @@
+"""Shared fixtures: the firmware build, and the simulated Arduino (simavr harness on a pty)."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import re
+import selectors
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from orchestrator.control.clock import MonotonicClock
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def load_firmware_build():
+    """firmware/build.py as a module (firmware/ is not a Python package)."""
+    spec = importlib.util.spec_from_file_location("firmware_build", ROOT / "firmware" / "build.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("firmware_build", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+def read_line_matching(stream, pattern: str, timeout_s: float) -> str:
+    """Read ``stream`` (a text pipe) until a line matches ``pattern``; fail after the timeout."""
+    clock = MonotonicClock()
+    end = clock.now() + timeout_s
+    seen: list[str] = []
+    with selectors.DefaultSelector() as sel:
+        sel.register(stream, selectors.EVENT_READ)
+        while clock.now() < end:
+            if not sel.select(timeout=end - clock.now()):
+                break
+            line = stream.readline()
+            if not line:
+                break
+            seen.append(line.rstrip("\n"))
+            if re.fullmatch(pattern, seen[-1]):
+                return seen[-1]
+    raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s; got {seen!r}")
+
+
+def stop_process(proc: subprocess.Popen, timeout_s: float = 2.0) -> int:
+    """SIGTERM, then SIGKILL if it lingers; return the exit code."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            return proc.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+    return proc.wait()
+
+
+@pytest.fixture(scope="session")
+def avr_firmware() -> tuple[Path, Path]:
+    """(fsr_board.elf, harness): built once per session; skips where the AVR tools are missing."""
+    build = load_firmware_build()
+    reason = build.missing_tools()
+    if reason:
+        pytest.skip(f"simavr firmware tests need the AVR toolchain: {reason}")
+    return build.build_firmware(), build.build_harness()
+
+
+class SimulatedArduino:
+    """The real sketch in simavr; ``path`` is its UART's pty, ``set_mv`` drives the ADC pins."""
+
+    def __init__(self, proc: subprocess.Popen, path: str) -> None:
+        self.proc = proc
+        self.path = path
+
+    def set_mv(self, channel: int, millivolts: int) -> None:
+        """Put ``millivolts`` on analog input ``channel`` from the next conversion on."""
+        self.proc.stdin.write(f"{channel} {millivolts}\n")
+        self.proc.stdin.flush()
+
+
+@pytest.fixture
+def simavr(avr_firmware) -> Iterator:
+    """Factory: ``simavr(realtime=True)`` starts a harness; all are stopped at teardown."""
+    elf, harness = avr_firmware
+    started: list[subprocess.Popen] = []
+
+    def start(realtime: bool = True) -> SimulatedArduino:
+        args = [str(harness), *(["--realtime"] if realtime else []), str(elf)]
+        proc = subprocess.Popen(
+            args,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env={**os.environ, "SIMAVR_UART_XTERM": "0"},
+        )
+        started.append(proc)
+        return SimulatedArduino(proc, read_line_matching(proc.stdout, r"/dev/pts/\d+", 5.0))
+
+    yield start
+    for proc in started:
+        stop_process(proc)
