@@ -240,11 +240,11 @@ class FrameDecoder:
     """Incremental decoder: feed bytes, get complete checked frames.
 
     Resynchronisation: anything before ``::`` is skipped; a header with LEN <= 1 or > 128 is
-    dropped and the search restarts after its ``::``; a frame with a bad checksum is counted
-    and never returned. On the host (``device_side=False``) the search restarts one byte after
-    the bad frame's header, so a good frame that a truncated one swallowed is still found; on
-    the device side the whole frame is consumed as the firmware does, and the raw
-    ``?\\r\\n`` info query is reported as :class:`InfoQuery`.
+    dropped and a frame with a bad checksum is counted; neither is ever returned. On the host
+    (``device_side=False``) the search restarts one byte after the dropped header, so a good
+    frame that a truncated one swallowed (or a run of ``:::``) is still found. On the device
+    side the dropped bytes are consumed as the firmware's receive state machine does, and the
+    raw ``?\\r\\n`` info query is reported as :class:`InfoQuery`.
     """
 
     def __init__(self, *, device_side: bool = False) -> None:
@@ -323,7 +323,7 @@ class FrameDecoder:
             length = buf[3]
             if length < MIN_LEN or length > MAX_LEN:
                 stats.bad_length += 1
-                del buf[:2]
+                del buf[: 4 if self._device_side else 1]  # host: ':::' may hide the real header
                 continue
             end = 4 + length
             if len(buf) < end:
@@ -331,7 +331,7 @@ class FrameDecoder:
             body = buf[4 : end - 1]
             if checksum(body) != buf[end - 1]:
                 stats.bad_checksum += 1
-                del buf[: end if self._device_side else 2]
+                del buf[: end if self._device_side else 1]
                 continue
             out.append(Frame(buf[2], body[0], bytes(body[1:])))
             stats.frames += 1
