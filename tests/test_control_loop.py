@@ -104,17 +104,23 @@ def test_virtual_clock_ticks_on_absolute_deadlines_and_opens_at_the_end():
 def test_slow_ticks_skip_missed_deadlines_instead_of_bunching():
     clock = VirtualClock()
 
+    recs = []
+
     def slow(rec):
+        recs.append(rec)
         if 10 <= loop.stats.ticks < 13:
             clock.advance(0.035)  # 3.5 periods of extra work
 
     loop, _ = _loop(clock, FakeHand(clock), FakeBoard(clock), OpenHand(), on_tick=slow)
     loop.run(max_ticks=30)
     # ticks at 0.09, 0.12, 0.16 each overran 35 ms: deadlines 0.10-0.11, 0.13-0.15, 0.17-0.18
-    # are skipped (2 + 3 + 2), and the ticks that follow start 5, 0, 5 ms late -- none bunched.
+    # are skipped (2 + 3 + 2); the late ticks start on the next grid slot, none bunched.
     assert loop.stats.missed == 7 and loop.stats.ticks == 30
-    assert loop.stats.late_ticks == 2
-    assert max(loop.stats.lateness_s) == pytest.approx(0.005, abs=1e-9)
+    assert loop.stats.late_ticks == 3
+    assert max(loop.stats.lateness_s) == pytest.approx(0.03, abs=1e-9)  # raw, before skipping
+    starts = [r.inputs.t for r in recs]
+    assert min(b - a for a, b in zip(starts, starts[1:], strict=False)) >= 0.005 - 1e-9
+    assert loop.stats.drift_s == pytest.approx(0.0, abs=1e-9)
 
 
 def test_controller_mode_closes_on_the_delayed_force():

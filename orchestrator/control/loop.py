@@ -48,14 +48,15 @@ class LoopResult:
 
 @dataclass
 class LoopStats:
-    """Timing of a run. ``lateness_s`` holds every tick's start minus its deadline."""
+    """Timing of a run. ``lateness_s`` holds every tick's start minus the deadline it was
+    waiting for (before any missed deadlines are skipped)."""
 
     ticks: int = 0
     late_ticks: int = 0  # started more than ``late_tolerance_s`` after the deadline
     missed: int = 0  # deadlines skipped because a tick started after the next one
     max_late_s: float = 0.0
     open_errors: int = 0
-    drift_s: float = 0.0  # lateness of the last tick: grows with the run if the loop drifts
+    drift_s: float = 0.0  # last tick's start minus its grid slot: grows if the loop drifts
     lateness_s: array = field(default_factory=lambda: array("d"))
 
     def percentile(self, p: float) -> float:
@@ -139,18 +140,16 @@ class ControlLoop:
                 deadline = t0 + k / rate
                 clock.sleep_until(deadline)
                 now = clock.now()
-                late = now - deadline
+                late = now - deadline  # recorded raw: a stall shows in full
                 if late >= self.period_s:  # skip what we missed instead of bunching ticks
-                    k_now = math.floor((now - t0) * rate)
+                    k_now = math.floor((now - t0) * rate + 1e-9)
                     if k_now > k:
                         st.missed += k_now - k
                         k = k_now
-                        deadline = t0 + k / rate
-                        late = now - deadline
+                st.drift_s = now - (t0 + k / rate)
                 k += 1
                 st.ticks += 1
                 st.lateness_s.append(late)
-                st.drift_s = late
                 if late > st.max_late_s:
                     st.max_late_s = late
                 if late > self.late_tolerance_s:
