@@ -75,7 +75,8 @@ class FsrBoard:
         self._last_seq: int | None = None
         self._last_t_raw = 0
         self._t_epoch = 0
-        self._drained_seq: int | None = None
+        self._accepted = 0  # samples ever accepted: drain()'s cursor survives board resets
+        self._drained = 0
         self._frames = 0
         self._dropped = 0
         self._corrupt_base = 0
@@ -146,6 +147,9 @@ class FsrBoard:
             self._dropped = 0
             self._corrupt_base = self._decoder.corrupt
             self._last_seq = None
+            self._recent.clear()  # samples from before the board was configured are not ours
+            self._latest = None
+            self._drained = self._accepted
 
     def close(self) -> None:
         """Stop the reader, ask the board to stop streaming (best effort), close the port."""
@@ -252,6 +256,7 @@ class FsrBoard:
         sample = SensorSample(frame.raw, seq, self._t_epoch + t_raw, now)
         self._latest = sample
         self._recent.append(sample)
+        self._accepted += 1
 
     def _on_banner(self, banner: codec.Banner) -> None:
         self.banner = banner
@@ -273,7 +278,7 @@ class FsrBoard:
 
     def samples_since(self, seq: int | None) -> list[SensorSample]:
         """Kept samples newer than sequence number ``seq`` (all kept ones for None), oldest
-        first; up to ``history`` are kept."""
+        first; up to ``history`` are kept. Sequence numbers restart when the board resets."""
         if self._error is not None:
             raise self._error
         with self._cond:
@@ -288,11 +293,14 @@ class FsrBoard:
         return out
 
     def drain(self) -> list[SensorSample]:
-        """Every sample since the previous ``drain()`` (FSR calibration wants them all)."""
-        samples = self.samples_since(self._drained_seq)
-        if samples:
-            self._drained_seq = samples[-1].seq
-        return samples
+        """Every sample since the previous ``drain()`` (FSR calibration wants them all), up to
+        ``history`` of them."""
+        if self._error is not None:
+            raise self._error
+        with self._cond:
+            new = min(self._accepted - self._drained, len(self._recent))
+            self._drained = self._accepted
+            return list(self._recent)[len(self._recent) - new :] if new else []
 
     def wait_for_sample(self, after_seq: int | None, timeout_s: float) -> SensorSample | None:
         """Threaded mode: block until a sample newer than ``after_seq`` arrives (None on

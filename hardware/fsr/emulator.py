@@ -80,7 +80,7 @@ class FsrBoardEmulator:
     # -- board time ---------------------------------------------------------------------------
 
     def _now_us(self) -> int:
-        return int((self.clock.now() - self._boot_t) * 1e6)
+        return round((self.clock.now() - self._boot_t) * 1e6)
 
     def next_frame_time(self) -> float | None:
         """Clock time of the next sample frame, or None when not streaming."""
