@@ -15,6 +15,7 @@ from orchestrator.control.sensor_chain import SensorChain
 
 CHAIN = SensorChain()
 INVERSE = InverseFsrChain(FsrConversion(), THESIS_FSR_CUBIC)
+FORCE_MAP_TABLE = TabulatedInverse(THESIS_FORCE_MAP, 19000.0, 1.0)
 
 
 def forward_by_hand(counts: tuple[int, int, int]) -> float:
@@ -70,8 +71,7 @@ def test_fsr3_is_a_contact_sensor_outside_the_force_sum():
 @settings(max_examples=200, deadline=None)
 @given(y=st.floats(0.0, 19000.0))
 def test_tabulated_inverse_of_force_map_agrees_with_the_iterative_inverse(y):
-    table = TabulatedInverse(THESIS_FORCE_MAP, 19000.0, 1.0)
-    assert table(y) == pytest.approx(THESIS_FORCE_MAP.inverse(y, hi=300.0), abs=1e-3)
+    assert FORCE_MAP_TABLE(y) == pytest.approx(THESIS_FORCE_MAP.inverse(y, hi=300.0), abs=1e-3)
 
 
 def test_tabulated_inverse_beyond_its_table_still_inverts():

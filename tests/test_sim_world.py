@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -126,8 +128,9 @@ def test_mirroring_in_a_step_trial_lags_by_the_reaction_time_then_tracks_the_fel
 def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_predicts():
     means = {}
     for name, F_r in (("C2", 17.4), ("C3", 34.2)):
-        world = make_world("P09", 3)
-        prof = world.participant.profile
+        # one F_int_h for every handshake, so the law can be checked handshake by handshake
+        prof = dataclasses.replace(ParticipantProfile.draw("P09", 3), grip_cv=0.0)
+        world = SimWorld(VirtualClock(), SimulatedParticipant(prof))
         world.set_task("user_study", 0.0, name)
         tr = run_closed_loop(world, name, world.participant.wants_trial_end)
         # the settled part of each handshake: from 1.2 s in (closing + reaction + grip lag)

@@ -4,10 +4,13 @@ The grip follows the thesis's consensus hypothesis (ch. 5): a first-order respon
 
     target = w_h * F_felt(t - reaction) + (1 - w_h) * F_int_h
 
-where ``F_felt`` is the robot's force on the hand. In step, pseudorandom trials the
-participant is told to squeeze back with the force they feel, so the target is
-``mirror_gain * F_felt``; in the q0 calibration the hand lies still (no squeeze); in the FSR
-calibration they grasp and release the sensorized palm at levels of their own choosing.
+where ``F_int_h`` is the participant's intrinsic grip, drawn afresh (``grip_cv``) for each
+handshake since no two handshakes are alike, and ``F_felt`` is the robot's force on the hand.
+In step and pseudorandom trials the participant is told to squeeze back with the force they
+feel, so the target is ``mirror_gain * F_felt``; in the q0 calibration the hand lies still
+(no squeeze); in the FSR calibration they grasp and release the sensorized palm at levels of
+their own choosing. In the user study and the delay test they make handshakes: hand in for
+about 2.2 s, out for a gap, about 8 per user-study trial.
 
 Noise is signal dependent (a relative tremor, an Ornstein-Uhlenbeck process of time constant
 ``noise_tau_s``): a still hand reads 0, a firm grip wavers by a few percent.
@@ -49,8 +52,9 @@ class ParticipantProfile:
     seed: int = 0
     hand_size: int = 3
     q0: int = 10000  # where the robot hand meets this hand (the thesis's map by hand size)
-    F_int: float = 17.0  # intrinsic grip force F_int_h
-    w_h: float = 0.4  # consensus weight: how much they mirror the felt force
+    F_int: float = 24.0  # intrinsic grip force F_int_h (mean over handshakes)
+    grip_cv: float = 0.35  # spread of F_int_h from one handshake to the next
+    w_h: float = 0.5  # consensus weight: how much they mirror the felt force
     mirror_gain: float = 0.9  # how hard they squeeze back when told to mirror
     reaction_s: float = 0.3  # delay before the felt force shapes the grip
     grip_tau_s: float = 0.2  # time constant of the grip response
@@ -62,6 +66,7 @@ class ParticipantProfile:
     handshakes_per_trial: float = 8.0
     preferred_delay_s: float = 0.12
     delay_jnd_s: float = 0.015  # a delay this close to the preferred one feels right
+    delay_judge_s: float = 0.8  # handshake time a delay must be felt before judging it
     fsr1_share: float = 0.55  # of the FSR1 + FSR2 gram-force sum, where the palm presses
     fsr3_share: float = 0.2  # FSR3, at the palm's edge, relative to the same sum
     grasp_range_n: tuple[float, float] = (3.0, 45.0)  # FSR calibration grasp levels
@@ -80,8 +85,8 @@ class ParticipantProfile:
             seed=seed,
             hand_size=hand_size,
             q0=HAND_SIZE_Q0[hand_size],
-            F_int=_clip(r.gauss(17.0, 5.0), 5.0, 35.0),
-            w_h=_clip(r.gauss(0.4, 0.12), 0.1, 0.75),
+            F_int=_clip(r.gauss(24.0, 6.0), 8.0, 45.0),
+            w_h=_clip(r.gauss(0.5, 0.12), 0.15, 0.8),
             mirror_gain=_clip(r.gauss(0.9, 0.08), 0.6, 1.2),
             reaction_s=r.uniform(0.2, 0.4),
             grip_tau_s=_clip(r.gauss(0.2, 0.05), 0.08, 0.4),
@@ -104,7 +109,7 @@ class _Segment:
 
     start: float
     end: float
-    level: float = 0.0  # grasp force (FSR calibration only)
+    level: float = 0.0  # this handshake's F_int_h, or the grasp force (FSR calibration)
 
 
 @dataclass(slots=True)
@@ -138,6 +143,9 @@ class SimulatedParticipant:
         self._grip = 0.0
         self._noise = 0.0
         self._now = -math.inf
+        self._in_time = 0.0  # total hand-in time, for judging a delay only once felt
+        self._delay_seen: float | None = None
+        self._delay_seen_at = 0.0
         self._log: list[tuple[float, float]] = []  # handshakes of finished tasks
         self._task = _Task("idle", 0.0, None)
 
@@ -191,8 +199,8 @@ class SimulatedParticipant:
                 segs.append(_Segment(start, end, level))
             else:
                 start = last_end + self._duration(p.gap_mean_s, 0.3)
-                segs.append(_Segment(start, start + self._duration(p.handshake_mean_s,
-                                                                   p.handshake_cv)))
+                end = start + self._duration(p.handshake_mean_s, p.handshake_cv)
+                segs.append(_Segment(start, end, self._duration(p.F_int, p.grip_cv)))
 
     def _segment_at(self, t: float) -> _Segment | None:
         task = self._task
@@ -236,16 +244,22 @@ class SimulatedParticipant:
         kind = self._task.kind
         if hand_in is None:
             hand_in = self.hand_in(t)
-        if not hand_in or kind == "calibrate_q0":
-            self._grip = 0.0  # hand out, or lying still for the q0 calibration
+        if not hand_in:
+            self._grip = 0.0
+            return 0.0
+        self._in_time += self.step_s
+        if kind == "calibrate_q0":
+            self._grip = 0.0  # lying still while the operator closes the hand
             return 0.0
         p = self.profile
         if kind in _MIRROR_TASKS:
             target = p.mirror_gain * felt
-        elif kind == "fsr_calibration":
-            target = self._segment_at(t).level  # type: ignore[union-attr]
         else:
-            target = p.w_h * felt + (1.0 - p.w_h) * p.F_int
+            level = self._segment_at(t).level  # type: ignore[union-attr]
+            if kind == "fsr_calibration":
+                target = level
+            else:
+                target = p.w_h * felt + (1.0 - p.w_h) * level
         self._grip += (target - self._grip) * self._alpha
         squeeze = self._grip * (1.0 + noise)
         return squeeze if squeeze > 0.0 else 0.0
@@ -299,14 +313,23 @@ class SimulatedParticipant:
             for i, q in enumerate(_likert.QUESTIONS)
         }
 
+    def _has_felt(self, delay_s: float) -> bool:
+        """Whether this delay has been felt for ``delay_judge_s`` of handshaking since it was
+        first put to the participant (a new value starts the count again)."""
+        if delay_s != self._delay_seen:
+            self._delay_seen, self._delay_seen_at = delay_s, self._in_time
+        return self._in_time - self._delay_seen_at >= self.profile.delay_judge_s
+
     def satisfied_with_delay(self, current_delay_s: float) -> bool:
-        """True when ``current_delay_s`` feels like the preferred delay."""
+        """True when ``current_delay_s``, once felt, feels like the preferred delay."""
         p = self.profile
-        return abs(current_delay_s - p.preferred_delay_s) <= p.delay_jnd_s
+        felt = self._has_felt(current_delay_s)
+        return felt and abs(current_delay_s - p.preferred_delay_s) <= p.delay_jnd_s
 
     def delay_slider(self, current_delay_s: float) -> int:
-        """Which way they would move the slider: +1 longer, -1 shorter, 0 leave it."""
-        if self.satisfied_with_delay(current_delay_s):
+        """Which way they would move the slider: +1 longer, -1 shorter, 0 leave it (it feels
+        right, or they have not shaken hands long enough with it to tell yet)."""
+        if not self._has_felt(current_delay_s) or self.satisfied_with_delay(current_delay_s):
             return 0
         p = self.profile
         diff = p.preferred_delay_s - current_delay_s
