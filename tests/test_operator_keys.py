@@ -257,3 +257,61 @@ def test_key_help_always_starts_with_the_emergency_stop():
         ("c/Enter", "confirm"),
     )
     assert "x" not in DEFAULT_KEYMAP and "X" not in DEFAULT_KEYMAP
+
+
+_CHILD = """
+import fcntl, sys, termios, time
+fcntl.ioctl(0, termios.TIOCSCTTY, 0)  # the pty becomes our controlling terminal
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.operator.keys import KeyReader
+KeyReader(OperatorInput()).start()  # sys.stdin; never stopped: atexit must restore
+if sys.argv[1] == "raise":
+    print("ready", flush=True)
+    time.sleep(0.5)  # long enough for the parent to see cbreak mode
+    raise RuntimeError("crash in the main thread")
+try:
+    print("ready", flush=True)
+    while True:
+        time.sleep(0.01)
+except KeyboardInterrupt:
+    print("sigint", flush=True)
+    raise SystemExit(130)
+"""
+
+
+def _run_child(mode: str, pty_pair, send: bytes | None):
+    import subprocess
+    import sys
+
+    master, slave = pty_pair
+    before = termios.tcgetattr(slave)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _CHILD, mode],
+        stdin=slave,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+    try:
+        assert proc.stdout.readline() == b"ready\n"
+        assert not termios.tcgetattr(slave)[3] & termios.ECHO  # in cbreak while it runs
+        if send:
+            os.write(master, send)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return proc.returncode, out, err, before, termios.tcgetattr(slave)
+
+
+def test_ctrl_c_in_cbreak_mode_is_sigint_and_atexit_restores_the_terminal(pty):
+    code, out, err, before, after = _run_child("wait", pty, b"\x03")
+    assert code == 130 and out == b"sigint\n", err
+    assert after == before
+    assert after[3] & termios.ECHO
+
+
+def test_a_crash_in_the_main_thread_still_restores_the_terminal(pty):
+    code, out, err, before, after = _run_child("raise", pty, None)
+    assert code == 1 and b"crash in the main thread" in err
+    assert after == before
