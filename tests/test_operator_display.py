@@ -257,3 +257,31 @@ def test_x_acts_within_20_ms_while_the_display_is_frozen():
         display.stop()
         os.close(master)
         os.close(slave)
+
+
+def test_a_note_being_typed_is_echoed_on_the_panel():
+    master, slave = os.openpty()
+    out = io.StringIO()
+    console = Console(file=out, force_terminal=True, width=80, height=24)
+    box = SnapshotBox()
+    box.value = sample_snapshot()
+    inputs = OperatorInput()
+    try:
+        with KeyReader(inputs, stream=slave) as reader:
+            display = LiveDisplay(box, console=console, refresh_hz=100, note_text=lambda: (
+                reader.note_text
+            )).start()
+            os.write(master, b"ohand slipped")
+            deadline = time.monotonic() + 2
+            while "hand slipped" not in out.getvalue() and time.monotonic() < deadline:
+                time.sleep(0.01)
+            os.write(master, b"\r")
+            deadline = time.monotonic() + 2
+            while not (events := inputs.drain()) and time.monotonic() < deadline:
+                time.sleep(0.01)
+            assert display.stop()
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert "note: hand slipped" in out.getvalue()
+    assert [(e.kind, e.value) for e in events] == [("note", "hand slipped")]

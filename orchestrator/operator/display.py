@@ -12,6 +12,7 @@ representative snapshot (the user guide's screenshot).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import threading
 from collections.abc import Callable, Sequence
@@ -260,6 +261,8 @@ class LiveDisplay:
 
     ``renderer`` (terminal) and ``formatter`` (plain lines) are hooks: a test injects a renderer
     that blocks to show that the writer of ``box.value`` never waits for the display.
+    ``note_text`` (e.g. ``KeyReader``'s property) echoes a note while the operator types it,
+    in place of the snapshot's message.
     """
 
     def __init__(
@@ -271,6 +274,7 @@ class LiveDisplay:
         renderer: Callable[[Snapshot], RenderableType] = render,
         formatter: Callable[[Snapshot], str] = plain_line,
         plain: bool | None = None,
+        note_text: Callable[[], str | None] | None = None,
     ) -> None:
         if refresh_hz <= 0:
             raise ValueError("refresh_hz must be positive")
@@ -279,6 +283,7 @@ class LiveDisplay:
         self.period_s = 1.0 / refresh_hz
         self.renderer = renderer
         self.formatter = formatter
+        self.note_text = note_text
         self.plain = (not self.console.is_terminal) if plain is None else plain
         self.frames = 0  # panels drawn or lines printed
         self.error: BaseException | None = None
@@ -320,6 +325,15 @@ class LiveDisplay:
 
         return run
 
+    def _note(self) -> str | None:
+        return self.note_text() if self.note_text is not None else None
+
+    @staticmethod
+    def _with_note(snap: Snapshot, note: str | None) -> Snapshot:
+        if note is None:
+            return snap
+        return dataclasses.replace(snap, message=f"note: {note}▏  (Enter stores it, Esc cancels)")
+
     def _run_live(self) -> None:
         with Live(
             console=self.console,
@@ -328,13 +342,13 @@ class LiveDisplay:
             redirect_stderr=False,
             vertical_overflow="crop",
         ) as live:
-            shown: Snapshot | None = None
+            shown: tuple[Snapshot, str | None] | None = None
             while True:
                 stopping = self._stop.is_set()
-                snap = self.box.value
-                if snap is not shown:
-                    live.update(self.renderer(snap), refresh=True)
-                    shown = snap
+                snap, note = self.box.value, self._note()
+                if shown is None or snap is not shown[0] or note != shown[1]:
+                    live.update(self.renderer(self._with_note(snap, note)), refresh=True)
+                    shown = (snap, note)
                     self.frames += 1
                 if stopping:
                     return
@@ -345,7 +359,7 @@ class LiveDisplay:
         last_t = -math.inf
         while True:
             stopping = self._stop.is_set()
-            snap = self.box.value
+            snap = self._with_note(self.box.value, self._note())
             key = (snap.state_path, snap.status, snap.prompt, snap.answers, snap.message)
             if snap.t < last_t:  # a new run on a fresh clock
                 last_t = -math.inf
