@@ -205,7 +205,9 @@ class KeyReader:
         if os.isatty(self._fd):
             self._saved = termios.tcgetattr(self._fd)
             atexit.register(self.restore_terminal)
-            tty.setcbreak(self._fd)  # clears ECHO and ICANON, keeps ISIG: Ctrl-C is SIGINT
+            # clears ECHO and ICANON, keeps ISIG (Ctrl-C stays SIGINT); TCSAFLUSH drops keys
+            # typed before the run started, so a stray Enter cannot start a phase
+            tty.setcbreak(self._fd, termios.TCSAFLUSH)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="key-reader", daemon=True)
         self._thread.start()
