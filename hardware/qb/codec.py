@@ -271,6 +271,15 @@ class FrameDecoder:
             return 1
         return max(1, 4 + length - len(buf))
 
+    def give_up_partial(self) -> list[Frame | InfoQuery]:
+        """The line went quiet inside a frame: its header was probably garbage. Drop one byte
+        and parse the rest (a real reply it swallowed comes out)."""
+        if not self._buf:
+            return []
+        del self._buf[:1]
+        self.stats.skipped_bytes += 1
+        return self.feed(b"")
+
     def feed(self, data: bytes | bytearray) -> list[Frame | InfoQuery]:
         """Append ``data``; return every complete good frame (and info queries, device side)."""
         buf = self._buf

@@ -234,6 +234,11 @@ class SoftHand:
                             return f
                     if time.perf_counter() < deadline:
                         continue
+                # quiet inside a frame: a garbage header may have swallowed the reply
+                while dec.buffered:
+                    for f in dec.give_up_partial():
+                        if f.device_id == self.device_id and accept(f):
+                            return f
                 return None
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
