@@ -28,22 +28,27 @@ def load_firmware_build():
 
 
 def read_line_matching(stream, pattern: str, timeout_s: float) -> str:
-    """Read ``stream`` (a text pipe) until a line matches ``pattern``; fail after the timeout."""
+    """Read a subprocess pipe until a line matches ``pattern``; fail after the timeout.
+
+    Reads the file descriptor directly: a buffered readline() would hide lines from select().
+    """
     clock = MonotonicClock()
     end = clock.now() + timeout_s
-    seen: list[str] = []
+    fd = stream.fileno()
+    buf = b""
     with selectors.DefaultSelector() as sel:
-        sel.register(stream, selectors.EVENT_READ)
+        sel.register(fd, selectors.EVENT_READ)
         while clock.now() < end:
             if not sel.select(timeout=end - clock.now()):
                 break
-            line = stream.readline()
-            if not line:
+            chunk = os.read(fd, 4096)
+            if not chunk:
                 break
-            seen.append(line.rstrip("\n"))
-            if re.fullmatch(pattern, seen[-1]):
-                return seen[-1]
-    raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s; got {seen!r}")
+            buf += chunk
+            for line in buf.decode(errors="replace").splitlines():
+                if re.fullmatch(pattern, line):
+                    return line
+    raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s; got {buf!r}")
 
 
 def stop_process(proc: subprocess.Popen, timeout_s: float = 2.0) -> int:

@@ -1,0 +1,87 @@
+"""The real sketch, built with avr-gcc against Debian's Arduino core, run in simavr, driven
+through the real FsrBoard driver (reference/hardware-safety.md §2.4)."""
+
+from __future__ import annotations
+
+import itertools
+
+import pytest
+
+from hardware.base import DeviceError
+from hardware.fsr.driver import FsrBoard
+from orchestrator.control.clock import MonotonicClock
+from tests.conftest import load_firmware_build
+
+pytestmark = pytest.mark.avr
+
+
+def expected_counts(mv: int) -> int:
+    return mv * 1023 // 5000
+
+
+def collect(board: FsrBoard, clock: MonotonicClock, seconds: float) -> list:
+    board.drain()
+    end = clock.now() + seconds
+    while clock.now() < end:
+        board.poll()
+        clock.sleep_until(min(end, clock.now() + 0.01))
+    return board.drain()
+
+
+def test_the_build_is_cached_by_source_hash(avr_firmware):
+    elf, harness = avr_firmware
+    build = load_firmware_build()
+    before = elf.stat().st_mtime_ns, harness.stat().st_mtime_ns
+    assert build.build_firmware() == elf and build.build_harness() == harness
+    assert (elf.stat().st_mtime_ns, harness.stat().st_mtime_ns) == before
+
+
+def test_paced_frames_arrive_at_the_set_rate_and_a_rate_change_takes_effect(simavr):
+    arduino = simavr(realtime=True)
+    clock = MonotonicClock()
+    board = FsrBoard(arduino.path, clock=clock, banner_timeout_s=1.0)
+    board.connect()
+    assert board.banner is not None and board.banner.version == "1.0.0"
+    samples = collect(board, clock, 0.6)
+    arrived = (samples[-1].host_time - samples[0].host_time) / (len(samples) - 1)
+    assert arrived == pytest.approx(0.010, rel=0.05)  # 100 Hz +- 5 % on the host's clock
+    steps = [b.board_time_us - a.board_time_us for a, b in itertools.pairwise(samples)]
+    assert all(9_900 <= s <= 10_100 for s in steps)  # micros() deadlines, not loop timing
+
+    assert board.set_rate(40) == 40.0
+    collect(board, clock, 0.05)  # let the frames of the old rate go by
+    slower = collect(board, clock, 0.5)
+    arrived = (slower[-1].host_time - slower[0].host_time) / (len(slower) - 1)
+    assert arrived == pytest.approx(0.025, rel=0.05)
+    assert board.ping() < 0.1
+    assert board.stats.dropped == 0 and board.stats.corrupt == 0
+    board.close()
+
+
+def test_injected_millivolts_come_back_as_counts(simavr):
+    arduino = simavr(realtime=False)  # free-running: assert on board time, not wall time
+    for channel, mv in enumerate((1000, 2500, 4990, 3300)):
+        arduino.set_mv(channel, mv)
+    clock = MonotonicClock()
+    board = FsrBoard(arduino.path, clock=clock, channels=4, banner_timeout_s=1.0)
+    board.connect()
+    samples = collect(board, clock, 0.2)
+    last = samples[-1].raw
+    for channel, mv in enumerate((1000, 2500, 4990, 3300)):
+        assert abs(last[channel] - expected_counts(mv)) <= 1
+    arduino.set_mv(1, 120)  # a change shows up in a later sample
+    samples = collect(board, clock, 0.2)
+    assert abs(samples[-1].raw[1] - expected_counts(120)) <= 1
+    steps = {b.board_time_us - a.board_time_us for a, b in itertools.pairwise(samples)}
+    assert min(steps) >= 9_900 and max(steps) <= 10_100
+    board.close()
+
+
+def test_refused_commands_are_reported_by_the_board(simavr):
+    arduino = simavr(realtime=False)
+    board = FsrBoard(arduino.path, clock=MonotonicClock(), threaded=False, banner_timeout_s=1.0)
+    board.connect()
+    with pytest.raises(DeviceError, match="refused.*rate"):
+        board._request("R", 0, required=True)  # past the driver's own range check
+    assert board.set_rate(200) == 200.0
+    board.close()
