@@ -189,3 +189,19 @@ def test_a_world_on_its_own_motor_keeps_that_motor_and_plugs_in_the_load():
 def test_fewer_than_three_channels_is_refused():
     with pytest.raises(ValueError, match="3 FSR channels"):
         make_world("P12", 3, channels=2)
+
+
+def test_a_task_set_on_the_participant_leaves_the_past_under_the_old_task():
+    world = make_world("P14", 3)
+    q0 = world.participant.profile.q0
+    world.set_task("step", 0.0)
+    world.set_reference(q0 + 2000, 0.0)
+    world.participant.set_task("idle", 5.0)  # straight to the participant, world still at 0
+    assert world.true_F_h(5.0) > 5.0  # integrated up to 5 s with the hand in
+    assert world.true_F_h(5.01) == 0.0  # then the hand is out
+
+
+def test_a_participant_lives_in_one_world_only():
+    world = make_world("P15", 3)
+    with pytest.raises(ValueError, match="already lives"):
+        SimWorld(VirtualClock(), world.participant)

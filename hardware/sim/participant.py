@@ -22,9 +22,12 @@ The participant advances only when ``SimWorld`` steps it, on the world's fixed g
 
 from __future__ import annotations
 
+import functools
 import math
 import random
+import threading
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from hardware.sim import likert as _likert
@@ -42,6 +45,18 @@ _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
 
 def _clip(x: float, lo: float, hi: float) -> float:
     return min(hi, max(lo, x))
+
+
+def _locked(method):
+    """Run under the participant's lock: the operator asks from another thread than the one
+    the emulators step the world from."""
+
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        with self._lock:
+            return method(self, *args, **kwargs)
+
+    return wrapper
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,6 +163,16 @@ class SimulatedParticipant:
         self._delay_seen_at = 0.0
         self._log: list[tuple[float, float]] = []  # handshakes of finished tasks
         self._task = _Task("idle", 0.0, None)
+        self._lock = threading.RLock()
+        self._advance_world: Callable[[float], None] | None = None
+
+    def bind(self, advance_world: Callable[[float], None]) -> threading.RLock:
+        """Called by ``SimWorld``: ``set_task`` first brings the world up to its time (so the
+        past is integrated under the old task); returns the lock the world must share."""
+        if self._advance_world is not None:
+            raise ValueError("this participant already lives in a SimWorld")
+        self._advance_world = advance_world
+        return self._lock
 
     # -- the task the simulated operator sets ------------------------------------------------
 
@@ -156,10 +181,13 @@ class SimulatedParticipant:
         """The kind of task the participant is doing now."""
         return self._task.kind
 
+    @_locked
     def set_task(self, kind: str, t: float, controller: str | None = None) -> None:
         """From ``t`` on, do ``kind`` (one of TASKS); ``controller`` names the user-study one."""
         if kind not in TASKS:
             raise ValueError(f"unknown task {kind!r}; known: {sorted(TASKS)}")
+        if self._advance_world is not None:
+            self._advance_world(t)
         self._close_task(t)
         planned = None
         if kind == "user_study":
@@ -239,8 +267,6 @@ class SimulatedParticipant:
         self._now = t
         self._felt.append(F_felt)
         felt = self._felt[0]  # what the hand felt one reaction time ago
-        noise = self._noise_a * self._noise + self._noise_b * self._rng_noise.gauss(0.0, 1.0)
-        self._noise = noise
         kind = self._task.kind
         if hand_in is None:
             hand_in = self.hand_in(t)
@@ -261,6 +287,9 @@ class SimulatedParticipant:
             else:
                 target = p.w_h * felt + (1.0 - p.w_h) * level
         self._grip += (target - self._grip) * self._alpha
+        # the tremor only evolves while gripping: nothing to waver with an empty hand
+        noise = self._noise_a * self._noise + self._noise_b * self._rng_noise.gauss(0.0, 1.0)
+        self._noise = noise
         squeeze = self._grip * (1.0 + noise)
         return squeeze if squeeze > 0.0 else 0.0
 
@@ -274,16 +303,19 @@ class SimulatedParticipant:
         return [s for s in task.segments if s.end <= t]
 
     @property
+    @_locked
     def handshakes_done(self) -> int:
         """Handshakes finished in the current task, as of the last time the participant saw."""
         return len(self._finished(self._now))
 
+    @_locked
     def handshake_log(self, t: float) -> list[tuple[float, float]]:
         """(start, end) of every handshake finished by ``t``, over all tasks so far."""
         return [s for s in self._log if s[1] <= t] + [
             (s.start, s.end) for s in self._finished(t)
         ]
 
+    @_locked
     def wants_trial_end(self, t: float) -> bool:
         """True once a user-study trial's planned handshakes are done and the hand is out."""
         self._now = max(self._now, t)
@@ -298,6 +330,7 @@ class SimulatedParticipant:
         """How many handshakes the participant means to make in this user-study trial."""
         return self._task.planned
 
+    @_locked
     def likert(self, controller: str | None = None) -> dict[str, int]:
         """Answers Q1..Q5 (1..7) after a trial with ``controller`` (the task's by default)."""
         controller = controller if controller is not None else self._task.controller
@@ -320,12 +353,14 @@ class SimulatedParticipant:
             self._delay_seen, self._delay_seen_at = delay_s, self._in_time
         return self._in_time - self._delay_seen_at >= self.profile.delay_judge_s
 
+    @_locked
     def satisfied_with_delay(self, current_delay_s: float) -> bool:
         """True when ``current_delay_s``, once felt, feels like the preferred delay."""
         p = self.profile
         felt = self._has_felt(current_delay_s)
         return felt and abs(current_delay_s - p.preferred_delay_s) <= p.delay_jnd_s
 
+    @_locked
     def delay_slider(self, current_delay_s: float) -> int:
         """Which way they would move the slider: +1 longer, -1 shorter, 0 leave it (it feels
         right, or they have not shaken hands long enough with it to tell yet)."""

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import math
 import random
-import threading
 
 from hardware.base import Clock
 from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion, OriginCubic
@@ -83,7 +82,8 @@ class SimWorld:
         )
         self._dt = participant.step_s
         self._k = math.floor(t0 / self._dt + 1e-9)
-        self._lock = threading.RLock()
+        # one lock for world and participant: emulators and operator may be on other threads
+        self._lock = participant.bind(self._advance)
         # state at grid point k
         self._q = 0.0
         self._in = False
@@ -144,10 +144,9 @@ class SimWorld:
         self._k = k_target
 
     def set_task(self, kind: str, t: float, controller: str | None = None) -> None:
-        """Bring the world up to ``t`` under the old task, then give the participant ``kind``."""
-        with self._lock:
-            self._advance(t)
-            self.participant.set_task(kind, t, controller)
+        """Give the participant ``kind`` from ``t`` on (the same as ``participant.set_task``: the
+        world is first brought up to ``t`` under the old task)."""
+        self.participant.set_task(kind, t, controller)
 
     # -- HandPhysics -----------------------------------------------------------------------
 
