@@ -15,6 +15,7 @@ import struct
 from dataclasses import dataclass, field
 from functools import reduce
 from operator import xor
+from typing import NamedTuple
 
 from hardware.base import FrameError
 
@@ -96,8 +97,9 @@ def encode(cmd: int, payload: bytes = b"", device_id: int = 1) -> bytes:
     length = len(payload) + 2
     if length > 255:
         raise ValueError(f"payload of {len(payload)} bytes does not fit a frame")
-    body = bytes((cmd,)) + payload
-    return HEADER + bytes((device_id, length)) + body + bytes((checksum(body),))
+    return b"".join(
+        (HEADER, bytes((device_id, length, cmd)), payload, bytes((reduce(xor, payload, cmd),)))
+    )
 
 
 def pack_int16(*values: int) -> bytes:
@@ -207,9 +209,10 @@ def set_baudrate(divider: int, device_id: int = 1) -> bytes:
 # --------------------------------------------------------------------------- frames
 
 
-@dataclass(frozen=True, slots=True)
-class Frame:
-    """One checked frame: the byte at offset 4 (command, or ACK value on legacy ACKs)."""
+class Frame(NamedTuple):
+    """One checked frame: the byte at offset 4 (command, or ACK value on legacy ACKs).
+
+    A NamedTuple rather than a frozen dataclass: made once per reply at up to 1 kHz."""
 
     device_id: int
     command: int
