@@ -7,9 +7,13 @@ trial CSVs. One call analyses one format; mixing them is an error naming both fi
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
 import re
 import sys
-from collections.abc import Callable, Iterable
+import warnings
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -86,14 +90,14 @@ def legacy_trial(path: Path, data: bytes | None = None) -> Trial:
     arr = readers.read_legacy(path, data)
     # A separator row is all zero; no in-contact row can have FSR1..3 all zero (contact 2.1),
     # but we test the full row as documented.
-    contact = np.any(arr != 0.0, axis=1)
+    contact = np.count_nonzero(arr, axis=1) > 0
     m = LEGACY_NAME.match(path.name)
     participant = m["participant"] if m else path.stem
     index = int(m["rep"]) if m else 0
     folder = path.parent.name
     controller = f"C{folder}" if folder.isdigit() else folder
     return Trial(path, readers.LEGACY, participant, "user_study", controller, index,
-                 arr[:, 0] + arr[:, 1], contact, LEGACY_RATE_HZ, q_ref=arr[:, 3])
+                 arr[:, 0] + arr[:, 1], contact, LEGACY_RATE_HZ)
 
 
 def session_trial(path: Path, session: Session | None, data: bytes | None = None) -> Trial:
@@ -121,6 +125,29 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
     return Trial(path, readers.SESSION, participant or path.parent.name, kind, controller, index,
                  cols["F_h"], cols["contact"] > 0.5, 1.0 / dt if dt > 0 else 100.0, t=t,
                  q_ref=cols["q_ref"], q0=_q0(manifest), columns=cols)
+
+
+def _legacy_with_warnings(path: Path) -> tuple[Trial, list[str]]:
+    """``legacy_trial`` returning its warnings, so they survive a worker process."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        trial = legacy_trial(path)
+    return trial, [str(w.message) for w in caught]
+
+
+#: below this many files a worker pool costs more than it saves
+POOL_MIN_FILES = 32
+
+
+def _map_legacy(paths: list[Path]) -> Iterator[tuple[Trial, list[str]]]:
+    """Parse original-rig files, on all cores when there are many (np.loadtxt holds the GIL,
+    so threads would not help). Workers are forked before any progress thread starts."""
+    cores = os.cpu_count() or 1
+    if len(paths) < POOL_MIN_FILES or cores < 2 or "fork" not in mp.get_all_start_methods():
+        yield from map(_legacy_with_warnings, paths)
+        return
+    with ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork")) as pool:
+        yield from pool.map(_legacy_with_warnings, paths, chunksize=4)
 
 
 def _session_files(folder: Path) -> list[Path]:
@@ -179,12 +206,11 @@ def load(paths: Iterable[Path], fmt: str = "auto",
             )
         return sessions[folder]
 
-    trials: list[Trial] = []
     first: tuple[Path, str] | None = None
-    wrap = progress or (lambda it: it)
-    for path, folder in wrap(files):
-        data = path.read_bytes()
-        found = readers.sniff_format(path, data)
+    for path, _ in files:  # formats first: a mixed call fails before any parsing
+        with path.open("rb") as fh:
+            head = fh.read(4096)
+        found = readers.sniff_format(path, head)
         if fmt != "auto" and found != fmt:
             raise AnalysisInputError(path, 1, f"is a {found} file, but --format {fmt} was given")
         if first is None:
@@ -194,11 +220,17 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                 path, 1, f"mixed formats in one call: this is {found}, but {first[0]} is "
                 f"{first[1]}; analyse them separately"
             )
-        if found == readers.LEGACY:
-            trials.append(legacy_trial(path, data))
-            continue
-        session = session_of(folder) if folder is not None else None
-        trials.append(session_trial(path, session, data))
+    wrap = progress or (lambda it: it)
+    trials: list[Trial] = []
+    if first is not None and first[1] == readers.LEGACY:
+        for trial, caught in wrap(_map_legacy([p for p, _ in files])):
+            for message in caught:
+                warnings.warn(message, readers.TornRowWarning, stacklevel=2)
+            trials.append(trial)
+    else:
+        for path, folder in wrap(files):
+            session = session_of(folder) if folder is not None else None
+            trials.append(session_trial(path, session))
     for folder in folders:
         session_of(folder)
     responses = [r for f in response_files for r in readers.read_responses(f)]

@@ -14,3 +14,6 @@ class AnalysisInputError(ValueError):
         self.detail = message
         where = f"{self.path}:{line}" if line is not None else f"{self.path}"
         super().__init__(f"{where}: {message}")
+
+    def __reduce__(self):  # survive a worker process
+        return (type(self), (self.path, self.line, self.detail))

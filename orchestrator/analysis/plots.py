@@ -48,7 +48,8 @@ def trial_trace(holds: list[Hold], tw_s: float, path: Path, pdf: bool = False) -
                    label=f"dropped transient (TW = {tw_s:g} s)" if i == 0 else None)
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
+    ax.legend(h1 + h2, l1 + l2, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=3,
+              fontsize=8)
     ax.set_title(f"{trial.kind} trial, participant {trial.participant} ({trial.path.name})")
     return _save(fig, path, pdf)
 
@@ -93,8 +94,8 @@ def step_average(means: StepMeans, path: Path, pdf: bool = False) -> list[Path]:
     ax.set_title(f"{means.kind}: participant average per step (4.4)")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
-    ncol = 2 if len(participants) > 6 else 1
-    ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=ncol, loc="upper left")
+    ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=min(6, len(h1 + h2)), loc="upper center",
+              bbox_to_anchor=(0.5, -0.14))
     return _save(fig, path, pdf)
 
 

@@ -124,18 +124,22 @@ def _scan_for_error(path: Path, data: bytes, names: list[str], wanted: list[int]
                 )
 
 
-def _loadtxt(path: Path, data: bytes, names: list[str], wanted: list[int], skip: int,
+def _loadtxt(path: Path, data: bytes, names: list[str], wanted: list[int] | None, skip: int,
              trusted: bool) -> np.ndarray:
-    """Parse ``wanted`` columns; on failure point at the line (or re-raise if none found)."""
+    """Parse ``wanted`` columns (all when None); on failure point at the line."""
+    index = list(range(len(names))) if wanted is None else wanted
     if not trusted:
-        _scan_for_error(path, data, names, wanted, skip)
+        _scan_for_error(path, data, names, index, skip)
     try:
         source = str(path) if trusted else data.decode("utf-8").splitlines()
-        return np.loadtxt(source, delimiter=",", comments=None, skiprows=skip,
-                          usecols=wanted, ndmin=2, dtype=np.float64)
+        values = np.loadtxt(source, delimiter=",", comments=None, skiprows=skip,
+                            usecols=wanted, ndmin=2, dtype=np.float64)
     except ValueError as exc:
-        _scan_for_error(path, data, names, wanted, skip)
+        _scan_for_error(path, data, names, index, skip)
         raise AnalysisInputError(path, None, f"cannot parse: {exc}") from exc
+    if values.shape[1] != len(index):  # every row agreed on a wrong width
+        _scan_for_error(path, data, names, index, skip)
+    return values
 
 
 def read_legacy(path: Path, data: bytes | None = None) -> np.ndarray:
@@ -144,14 +148,11 @@ def read_legacy(path: Path, data: bytes | None = None) -> np.ndarray:
     if not raw.strip():
         raise AnalysisInputError(path, 1, "empty file")
     names = list(LEGACY_COLUMNS)
-    wanted = list(range(5))
-    fixed = _drop_torn_row(path, raw, 5, wanted)
-    n_lines = fixed.count(b"\n")
-    # cheap shape check: every line carries exactly four separators
-    trusted = fixed is raw and fixed.count(b",") == 4 * n_lines
-    if n_lines == 0:
+    fixed = _drop_torn_row(path, raw, 5, list(range(5)))
+    if not fixed.strip():
         raise AnalysisInputError(path, 1, "no complete row")
-    return _loadtxt(path, fixed, names, wanted, 0, trusted)
+    # without usecols, loadtxt itself refuses rows whose width differs from the first's
+    return _loadtxt(path, fixed, names, None, 0, fixed is raw)
 
 
 def read_session_trial(path: Path, data: bytes | None = None,
