@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from hardware.fsr.model import THESIS_FORCE_MAP, FsrConversion, OriginCubic
@@ -37,6 +37,7 @@ def test_chain_applies_maker_conversion_then_thesis_cubic():
 
 
 @given(counts, counts, counts)
+@example(194, 529, 0)  # a rounding tie that no choice of FSR2 alone can fix
 def test_chain_fsr1_plus_fsr2_is_exactly_f_h(a, b, c):
     r = SensorChain().evaluate((a, b, c))
     assert r.fsr_n[0] + r.fsr_n[1] == r.F_h

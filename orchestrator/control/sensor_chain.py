@@ -26,14 +26,15 @@ class ChainReading:
 def _split_exact(F_h: float, g1: float, g2: float, scale: float) -> tuple[float, float]:
     """FSR1, FSR2 in newtons with ``FSR1 + FSR2 == F_h`` bit for bit (the rig's file meaning)."""
     f1 = g1 * scale
-    f2 = F_h - f1
-    # a + (b - a) can miss b by an ulp; nudge f2 until the float sum is exact.
-    for _ in range(4):
-        s = f1 + f2
-        if s == F_h:
-            break
-        f2 = math.nextafter(f2, -math.inf if s > F_h else math.inf)
-    return f1, f2
+    # a + (b - a) can miss b by an ulp, and a tie can skip it for every f2; nudging f1 by
+    # an ulp or two changes the rounding, so a few tries always find an exact pair.
+    for _ in range(8):
+        f2 = F_h - f1
+        for cand in (f2, math.nextafter(f2, math.inf), math.nextafter(f2, -math.inf)):
+            if f1 + cand == F_h:
+                return f1, cand
+        f1 = math.nextafter(f1, -math.inf)
+    return F_h - f2, f2  # unreachable in practice; keeps the sum as close as floats allow
 
 
 class SensorChain:
