@@ -107,7 +107,8 @@ def build_firmware(force: bool = False) -> Path:
         raise BuildError(reason)
     elf = BUILD_DIR / "fsr_board.elf"
     sources = [SKETCH, *_core_sources()]
-    digest = _digest(sources + sorted(VARIANT_DIR.glob("*.h")), MCU_FLAGS + COMMON_FLAGS + CXX_FLAGS)
+    headers = sorted(CORE_DIR.glob("*.h")) + sorted(VARIANT_DIR.glob("*.h"))
+    digest = _digest(sources + headers, MCU_FLAGS + COMMON_FLAGS + CXX_FLAGS)
     if not force and _cached(elf, digest):
         return elf
     obj_dir = BUILD_DIR / "obj"

@@ -98,16 +98,19 @@ def test_random_bytes_never_raise_and_yield_only_frames_present_in_them(noise):
 
 
 def _damage(draw, line: bytes) -> bytes:
+    """Damage inside the frame proper: touching only its '\\n' can leave a valid frame that the
+    next line's leading newline terminates."""
     kind = draw(st.sampled_from(["flip", "truncate", "insert", "drop"]))
+    last = len(line) - 2  # the last byte before the newline
     if kind == "flip":
         i = draw(st.integers(0, len(line) - 1))
         return line[:i] + bytes([line[i] ^ (1 << draw(st.integers(0, 7)))]) + line[i + 1 :]
     if kind == "truncate":
-        return line[: draw(st.integers(0, len(line) - 1))]
+        return line[: draw(st.integers(0, last))]
     if kind == "insert":
-        i = draw(st.integers(1, len(line) - 1))
+        i = draw(st.integers(1, last))
         return line[:i] + draw(st.binary(min_size=1, max_size=12)) + line[i:]
-    i = draw(st.integers(0, len(line) - 1))
+    i = draw(st.integers(0, last))
     return line[:i] + line[i + 1 :]
 
 

@@ -32,6 +32,7 @@ from hardware.fsr import codec
 READ_CHUNK = 4096
 THREAD_READ_TIMEOUT_S = 0.05  # how long close() may wait for the reader thread to notice
 SYNC_READ_TIMEOUT_S = 0.01  # blocking read slice while connect() waits in synchronous mode
+WRITE_TIMEOUT_S = 1.0
 
 
 class FsrBoard:
@@ -92,7 +93,10 @@ class FsrBoard:
         """Open the port, sync with the board, configure it and start streaming."""
         try:
             self._serial = serial.serial_for_url(
-                self.port, baudrate=self.baudrate, timeout=SYNC_READ_TIMEOUT_S
+                self.port,
+                baudrate=self.baudrate,
+                timeout=SYNC_READ_TIMEOUT_S,
+                write_timeout=WRITE_TIMEOUT_S,  # a board that stops reading must not hang us
             )
         except (serial.SerialException, OSError, ValueError) as exc:
             raise DeviceError(
