@@ -227,13 +227,11 @@ class Session:
             "ended_utc": None,
             "status": "running",
             "reason": None,
-            "resumes": 0,
+            "resumes": [],  # one entry per resume: {at_trial, previous_status, ...}
             "checklist": {},
         }
         _atomic_write_json(path / "manifest.json", manifest)
-        session = cls(path, manifest, clock=clock, utc=utc_source)
-        session.journal("machine", "session_created", participant=participant)
-        return session
+        return cls(path, manifest, clock=clock, utc=utc_source)
 
     @classmethod
     def open_existing(

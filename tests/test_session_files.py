@@ -61,12 +61,13 @@ def test_manifest_update_replaces_atomically_without_leftovers(tmp_path, protoco
     assert json.loads((s.path / "manifest.json").read_text())["q0"] == 9000
     assert sorted(p.name for p in s.path.iterdir()) == ["journal.jsonl", "manifest.json",
                                                         "protocol.yaml"]
-    r = Session.open_existing(s.path, clock=VirtualClock())
+    r = Session.open_existing(s.path, clock=VirtualClock(2.5), utc=lambda: WHEN)
     assert r.manifest["status"] == "completed"
     r.journal("operator", "resumed", note="after a cable check")
     lines = [json.loads(x) for x in (s.path / "journal.jsonl").read_text().splitlines()]
-    assert [x["event"] for x in lines] == ["session_created", "resumed"]
-    assert lines[1]["source"] == "operator" and lines[1]["note"] == "after a cable check"
+    assert [x["event"] for x in lines] == ["resumed"]
+    assert lines[0]["source"] == "operator" and lines[0]["note"] == "after a cable check"
+    assert lines[0]["utc"] == "2026-03-04T05:06:07.000Z" and lines[0]["t"] == 2.5
     with pytest.raises(ValueError, match="journal source"):
         r.journal("nobody", "x")
 
