@@ -109,3 +109,25 @@ def test_many_legacy_files_load_the_same_through_the_worker_pool(tmp_path):
     for a, b in zip(pooled.trials, serial, strict=True):
         np.testing.assert_array_equal(a.F_h, b.F_h)
         np.testing.assert_array_equal(a.contact, b.contact)
+
+
+@pytest.mark.slow  # two interpreter start-ups with scipy and matplotlib
+def test_a_progress_bar_shows_on_a_terminal_and_not_in_a_pipe(tmp_path):
+    import subprocess
+    import sys
+
+    import pexpect
+
+    root = tmp_path / "rec"
+    write_legacy_study(root, ["1", "2"], repetitions=1, rows=(20, 40), seed=2)
+    cmd = [sys.executable, "-m", "orchestrator", "analyze", str(root), "--no-figures",
+           "--out", str(tmp_path / "out")]
+    child = pexpect.spawn(cmd[0], cmd[1:], encoding="utf-8", timeout=60,
+                          dimensions=(40, 120))
+    child.expect(pexpect.EOF)
+    child.close()
+    assert child.exitstatus == 0
+    assert "reading recordings" in child.before
+    piped = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert piped.returncode == 0
+    assert "reading recordings" not in piped.stderr

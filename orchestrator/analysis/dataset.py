@@ -7,12 +7,13 @@ trial CSVs. One call analyses one format; mixing them is an error naming both fi
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
 import re
 import sys
 import warnings
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -139,15 +140,13 @@ def _legacy_with_warnings(path: Path) -> tuple[Trial, list[str]]:
 POOL_MIN_FILES = 32
 
 
-def _map_legacy(paths: list[Path]) -> Iterator[tuple[Trial, list[str]]]:
-    """Parse original-rig files, on all cores when there are many (np.loadtxt holds the GIL,
-    so threads would not help). Workers are forked before any progress thread starts."""
+def _legacy_pool(n_files: int) -> ProcessPoolExecutor | contextlib.nullcontext:
+    """A worker pool for many original-rig files (np.loadtxt holds the GIL, so threads would
+    not help), or a null context when the files are few or there is one core."""
     cores = os.cpu_count() or 1
-    if len(paths) < POOL_MIN_FILES or cores < 2 or "fork" not in mp.get_all_start_methods():
-        yield from map(_legacy_with_warnings, paths)
-        return
-    with ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork")) as pool:
-        yield from pool.map(_legacy_with_warnings, paths, chunksize=4)
+    if n_files < POOL_MIN_FILES or cores < 2 or "fork" not in mp.get_all_start_methods():
+        return contextlib.nullcontext()
+    return ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork"))
 
 
 def _session_files(folder: Path) -> list[Path]:
@@ -189,7 +188,7 @@ def discover(
 
 
 def load(paths: Iterable[Path], fmt: str = "auto",
-         progress: Callable[[Iterable], Iterable] | None = None) -> Dataset:
+         progress: Callable[[Iterable, int], Iterable] | None = None) -> Dataset:
     """Read every trial under ``paths``; ``fmt`` is auto, session or legacy-ros."""
     paths = list(paths)
     files, response_files, folders = discover(paths)
@@ -220,15 +219,20 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                 path, 1, f"mixed formats in one call: this is {found}, but {first[0]} is "
                 f"{first[1]}; analyse them separately"
             )
-    wrap = progress or (lambda it: it)
+    wrap = progress or (lambda it, total: it)
     trials: list[Trial] = []
     if first is not None and first[1] == readers.LEGACY:
-        for trial, caught in wrap(_map_legacy([p for p, _ in files])):
-            for message in caught:
-                warnings.warn(message, readers.TornRowWarning, stacklevel=2)
-            trials.append(trial)
+        paths_ = [p for p, _ in files]
+        with _legacy_pool(len(paths_)) as pool:
+            # pool.map submits (forks) at once, before a progress thread starts
+            results = (pool.map(_legacy_with_warnings, paths_, chunksize=4) if pool
+                       else map(_legacy_with_warnings, paths_))
+            for trial, caught in wrap(results, len(paths_)):
+                for message in caught:
+                    warnings.warn(message, readers.TornRowWarning, stacklevel=2)
+                trials.append(trial)
     else:
-        for path, folder in wrap(files):
+        for path, folder in wrap(files, len(files)):
             session = session_of(folder) if folder is not None else None
             trials.append(session_trial(path, session))
     for folder in folders:
@@ -238,16 +242,16 @@ def load(paths: Iterable[Path], fmt: str = "auto",
     return Dataset(source, trials, list(sessions.values()), responses)
 
 
-def rich_progress(description: str = "reading recordings") -> Callable[[Iterable], Iterable]:
+def rich_progress(description: str = "reading recordings") -> Callable[[Iterable, int],
+                                                                      Iterable]:
     """A progress wrapper: a rich bar on a terminal's stderr, nothing otherwise."""
-    def wrap(items: Iterable) -> Iterable:
-        items = list(items)
-        if not sys.stderr.isatty() or len(items) < 2:
+    def wrap(items: Iterable, total: int) -> Iterable:
+        if not sys.stderr.isatty() or total < 2:
             yield from items
             return
         from rich.console import Console
         from rich.progress import track
 
-        yield from track(items, description=description, console=Console(stderr=True),
-                         transient=True)
+        yield from track(items, total=total, description=description,
+                         console=Console(stderr=True), transient=True)
     return wrap
