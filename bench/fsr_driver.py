@@ -2,10 +2,10 @@
 
     python bench/fsr_driver.py [--ticks 50000] [--frames 2000]
 
-1. Dry run: one 100 Hz loop tick = advance the virtual clock 10 ms, ``poll()``, ``latest()``
-   through ``fsrsim://`` (emulator encodes, driver decodes and checks). Baseline in the same run:
-   the bare codec work for one frame (encode + incremental decode). The speed-up over real time
-   is 10 ms / tick cost; the issue wants > 500x.
+1. Dry run (CPU time per tick): one 100 Hz loop tick = advance the virtual clock 10 ms,
+   ``poll()``, ``latest()`` through ``fsrsim://`` (emulator encodes, driver decodes and
+   checks). Baseline in the same run: the bare codec work for one frame (encode + incremental
+   decode). The speed-up over real time is 10 ms / tick cost; the issue wants > 500x.
 2. Pty delivery: another process writes frames to a raw pty as a board would; the threaded driver's
    ``host_time`` minus the write time, p50/p99/max. Baseline in the same run: the same board
    process read by a bare select() + read() loop (the OS's own wake-up cost).
@@ -19,6 +19,7 @@ import select
 import statistics
 import subprocess
 import sys
+import time
 import timeit
 import tty
 from pathlib import Path
@@ -44,14 +45,15 @@ def dry_run_tick_us(ticks: int) -> tuple[float, float]:
         board.poll()
         board.latest()
 
-    tick_s = timeit.timeit(tick, number=ticks) / ticks
+    # CPU time, not wall time: other processes on a shared machine must not inflate the figure
+    tick_s = timeit.timeit(tick, number=ticks, timer=time.process_time) / ticks
     board.close()
     decoder, seq = codec.FrameDecoder(), iter(range(10**9))
 
     def bare() -> None:
         decoder.feed(codec.encode_data(next(seq), 123_456_789, (100, 400, 900)))
 
-    bare_s = timeit.timeit(bare, number=ticks) / ticks
+    bare_s = timeit.timeit(bare, number=ticks, timer=time.process_time) / ticks
     return tick_s * 1e6, bare_s * 1e6
 
 

@@ -81,9 +81,11 @@ def encode_data(seq: int, t_us: int, raw: tuple[int, ...] | list[int]) -> bytes:
     """The bytes of one sample frame, as the firmware sends them."""
     if not 0 <= seq < U32 or not 0 <= t_us < U32:
         raise FrameError(f"seq {seq} or t_us {t_us} outside 32 bits")
-    if len(raw) not in (3, 4) or any(not 0 <= a <= ADC_MAX for a in raw):
+    n = len(raw)
+    if (n != 3 and n != 4) or min(raw) < 0 or max(raw) > ADC_MAX:
         raise FrameError(f"readings {raw!r}: need 3 or 4 counts in 0..{ADC_MAX}")
-    return _frame(b"D,%d,%d," % (seq, t_us) + b",".join(b"%d" % a for a in raw))
+    body = (b"D,%d,%d,%d,%d,%d" if n == 3 else b"D,%d,%d,%d,%d,%d,%d") % (seq, t_us, *raw)
+    return b"$%s*%04X\n" % (body, binascii.crc_hqx(body, 0xFFFF))
 
 
 def encode_banner(version: str, rate_hz: int, channels: int) -> bytes:
@@ -130,7 +132,7 @@ def decode_line(line: bytes) -> Frame:
         line = line[:-1]
     if line.endswith(b"\r"):
         line = line[:-1]
-    if len(line) < 8 or line[0] != 0x24 or line[-5] != 0x2A:  # '$' ... '*XXXX'
+    if not 8 <= len(line) <= MAX_LINE or line[0] != 0x24 or line[-5] != 0x2A:  # '$'...'*XXXX'
         raise FrameError(f"not a frame: {line[:MAX_LINE]!r}")
     body, crc_hex = line[1:-5], line[-4:]
     if not _HEX.issuperset(crc_hex):
@@ -140,13 +142,16 @@ def decode_line(line: bytes) -> Frame:
     fields = body.split(b",")
     kind = fields[0]
     if kind == b"D":
-        if len(fields) not in (6, 7):
-            raise FrameError(f"sample with {len(fields) - 3} readings")
-        return DataFrame(
-            _uint(fields[1], U32),
-            _uint(fields[2], U32),
-            tuple(_uint(f, ADC_MAX + 1) for f in fields[3:]),
-        )
+        numbers = fields[1:]
+        if len(numbers) not in (5, 6):
+            raise FrameError(f"sample with {len(numbers) - 2} readings")
+        # bytes.isdigit is ASCII-only and rejects signs, spaces and '_' that int() would take
+        if b"" in numbers or not b"".join(numbers).isdigit():
+            raise FrameError(f"not unsigned numbers: {body!r}")
+        seq, t_us, *raw = map(int, numbers)
+        if seq >= U32 or t_us >= U32 or max(raw) > ADC_MAX:
+            raise FrameError(f"value out of range in {body!r}")
+        return DataFrame(seq, t_us, tuple(raw))
     if kind == b"B":
         if len(fields) != 5 or fields[1] != BOARD_NAME.encode():
             raise FrameError(f"bad banner {body!r}")
