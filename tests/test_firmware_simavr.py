@@ -8,6 +8,7 @@ import itertools
 import pytest
 
 from hardware.base import DeviceError
+from hardware.fsr import codec
 from hardware.fsr.driver import FsrBoard
 from orchestrator.control.clock import MonotonicClock
 from tests.conftest import load_firmware_build
@@ -85,3 +86,55 @@ def test_refused_commands_are_reported_by_the_board(simavr):
         board._request("R", 0, required=True)  # past the driver's own range check
     assert board.set_rate(200) == 200.0
     board.close()
+
+
+COMMAND_SCRIPT = [b"V", b"R50", b"C4", b"V", b"X", b"R0", b"R201", b"S2", b"C5", b"P", b"S0", b"S1",
+                  b"C3", b"R100", b"R" + b"9" * 20]
+
+
+def replies_to_script(port, wait_s: float) -> tuple[list, list[int]]:
+    """Send each command, collect frames until its reply: (replies, channel counts seen)."""
+    clock = MonotonicClock()
+    decoder = codec.FrameDecoder()
+    replies, widths = [], []
+    for command in COMMAND_SCRIPT:
+        port.write(command + b"\n")
+        end = clock.now() + wait_s
+        reply = None
+        while reply is None and clock.now() < end:
+            for frame in decoder.feed(port.read(port.in_waiting or 1)):
+                if isinstance(frame, codec.DataFrame):
+                    widths.append(len(frame.raw))
+                elif isinstance(frame, codec.Banner) and command != b"V":
+                    continue  # the reset banner, whenever the port let it through
+                elif reply is None:
+                    reply = frame
+        if isinstance(reply, codec.Reply) and reply.kind == "P":
+            reply = codec.Reply("P", ("<t_us>", "<seq>"))  # times differ; the shape must not
+        replies.append(reply)
+    return replies, widths
+
+
+def test_the_python_emulator_answers_commands_exactly_as_the_firmware_does(simavr):
+    import serial
+
+    from hardware.fsr.emulator import ConstantCounts
+    from hardware.sim import registry
+    from orchestrator.control.clock import VirtualClock
+
+    arduino = simavr(realtime=False)
+    with serial.Serial(arduino.path, 115200, timeout=0.05) as port:
+        firmware, firmware_widths = replies_to_script(port, wait_s=1.0)
+    clock = VirtualClock()
+    registry.register("equivalence", registry.SimRig(clock, sensors=ConstantCounts((1, 2, 3, 4))))
+    try:
+        with serial.serial_for_url("fsrsim://equivalence", timeout=0) as port:
+            clock.advance(0.05)
+            emulated, _ = replies_to_script(port, wait_s=0.01)
+    finally:
+        registry.unregister("equivalence")
+    assert None not in firmware
+    assert firmware == emulated
+    assert firmware[0] == codec.Banner("1.0.0", 100, 3)
+    assert firmware[3] == codec.Banner("1.0.0", 50, 4)  # the banner tells the current settings
+    assert 4 in firmware_widths and 3 in firmware_widths  # C4 / C3 changed the frames
