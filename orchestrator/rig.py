@@ -53,17 +53,21 @@ def run_checklist(session: Any, *, skip: bool, stream_in: Any = None) -> Checkli
 
 
 @contextmanager
-def operator_terminal(inputs: OperatorInput, box: SnapshotBox) -> Iterator[None]:
-    """Live panel and key reader for the length of a run; the terminal is restored after."""
+def operator_terminal(inputs: OperatorInput, box: SnapshotBox, keys: bool | None = None
+                      ) -> Iterator[None]:
+    """Live panel and key reader for the length of a run; the terminal is restored after.
+
+    ``keys`` defaults to "stdin is a terminal"."""
     from orchestrator.operator.display import LiveDisplay
     from orchestrator.operator.keys import KeyReader
 
     with ExitStack() as stack:
-        display = LiveDisplay(box)
-        display.start()
-        stack.callback(display.stop)
-        if sys.stdin.isatty():
-            reader = KeyReader(inputs)
+        reader = None
+        if keys if keys is not None else sys.stdin.isatty():
+            reader = KeyReader(inputs, box=box)
             reader.start()
             stack.callback(reader.stop)
+        display = LiveDisplay(box, note_text=reader.note_text if reader else None)
+        display.start()
+        stack.callback(display.stop)
         yield

@@ -50,6 +50,7 @@ from orchestrator.phases.fsr_calibration import FsrCalibration
 from orchestrator.phases.pseudorandom import PseudorandomTrial
 from orchestrator.phases.step import StepTrial
 from orchestrator.phases.user_study import UserStudyTrial
+from orchestrator.session import JOURNAL_SOURCES
 
 HANDLERS: dict[str, type[TrialHandler]] = {
     "calibrate_q0": CalibrateQ0,
@@ -198,7 +199,12 @@ class Orchestrator:
         self.delay.tau_s = seconds
 
     def note(self, source: str, event: str, **details: Any) -> None:
-        """Queue a journal line (written after the current tick's decisions)."""
+        """Queue a journal line (written after the current tick's decisions). A script or the
+        dry run's simulated operator acting for the operator is journaled as ``operator``
+        with ``by`` naming it."""
+        if source not in JOURNAL_SOURCES:
+            details = {"by": source, **details}
+            source = "operator"
         self._journal.append((source, event, details))
 
     def update_manifest(self, **changes: Any) -> None:
@@ -353,17 +359,18 @@ class Orchestrator:
             q.answer(int(event.value))
         elif event.kind == "correct":
             q.correct()
-        elif event.kind == "confirm" and q.complete:
-            q.confirm()
-            answers = dict(zip([x.id for x in self._questions()], q.answers, strict=True))
+        elif event.kind == "confirm" and q.confirm():
+            answers = {k: int(v) for k, v in q.as_dict().items() if v is not None}
             self.session.append_response(self.plan.index, self.plan.controller, answers)
             self.note(event.source, "questionnaire_answered", trial=self.plan.index,
                       controller=self.plan.controller, **answers)
             self._trial_done(self.plan)
             self._fire("answered")
 
-    def _questions(self) -> Sequence[Any]:
-        return self._phase_specs[self.plan.phase_name].questions
+    def _questions(self) -> list[dict[str, Any]]:
+        spec = self._phase_specs[self.plan.phase_name]
+        return [{"id": q.id, "text": q.text, "low": q.low, "high": q.high}
+                for q in spec.questions]
 
     def _fire(self, trigger: str) -> None:
         try:
@@ -385,7 +392,7 @@ class Orchestrator:
             self._enter(source, dest, event, t)
 
     def _enter(self, source: str, state: str, event: str, t: float) -> None:
-        self.note("machine", "state", source=source, dest=state, trigger=event)
+        self.note("machine", "state", src=source, dest=state, trigger=event)
         self._state_since = t
         left = trial_state(source) if source not in ("resume",) else None
         if left is not None and left[2] == "running":
@@ -556,8 +563,8 @@ def _keys_for(sub: str | None, handler: TrialHandler | None,
         keys.append(("p / r", "pause / resume"))
     elif sub == "running" and handler is not None:
         keys.extend(handler.keys)
-    elif sub == "questions":
-        keys += [("1-7", "answer"), ("Backspace", "correct"), ("Enter", "confirm")]
+    elif sub == "questions" and q is not None:
+        keys.extend(q.keys())
     elif sub == "suspended":
         keys.append(("c", "confirm: participant ready, redo the trial"))
     keys.append(("o", "operator note"))

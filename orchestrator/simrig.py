@@ -9,7 +9,8 @@ from __future__ import annotations
 import argparse
 import sys
 import zlib
-from contextlib import ExitStack, contextmanager
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -131,24 +132,17 @@ def _profile_dict(participant: Any) -> dict[str, Any]:
 
 @contextmanager
 def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interactive: bool,
-                       realtime: bool, orch: Any, quiet: bool):
-    """The live panel and the key reader while the run lasts (restored on every exit)."""
-    with ExitStack() as stack:
-        if realtime and box is not None:
-            from orchestrator.operator.display import LiveDisplay
+                       realtime: bool, orch: Any, quiet: bool) -> Iterator[None]:
+    """The live panel and keys for ``--realtime``; a progress bar for fast runs."""
+    from orchestrator.rig import operator_terminal
 
-            display = LiveDisplay(box)
-            display.start()
-            stack.callback(display.stop)
-        elif not quiet:
-            from orchestrator.progress import TrialProgress
+    if realtime and box is not None:
+        with operator_terminal(inputs, box, keys=interactive):
+            yield
+    elif not quiet:
+        from orchestrator.progress import TrialProgress
 
-            progress = TrialProgress(orch)
-            stack.enter_context(progress)
-        if interactive:
-            from orchestrator.operator.keys import KeyReader
-
-            reader = KeyReader(inputs)
-            reader.start()
-            stack.callback(reader.stop)
+        with TrialProgress(orch):
+            yield
+    else:
         yield

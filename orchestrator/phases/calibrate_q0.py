@@ -36,7 +36,8 @@ class CalibrateQ0(TrialHandler):
         if self.mode_name == "hand_size":
             return HoldPosition(0)
         if self.mode_name == "auto":
-            return Ramp(self.q, float(self.spec.q_limit), float(self.spec.auto_speed_ticks_per_s), t)
+            speed = float(self.spec.auto_speed_ticks_per_s)
+            return Ramp(self.q, float(self.spec.q_limit), speed, t)
         return HoldPosition(self.q)
 
     def on_tick(self, rec: Any) -> str | None:
