@@ -44,11 +44,11 @@ def bare_loop(seconds: float) -> tuple[float, float]:
     from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import VirtualClock
+    from orchestrator.control.controllers import PRESETS
     from orchestrator.control.delay import DelayLine
     from orchestrator.control.force_map import ForceMap
     from orchestrator.control.loop import ControlLoop
     from orchestrator.control.modes import ControllerMode
-    from orchestrator.control.controllers import PRESETS
     from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
     from orchestrator.control.sensor_chain import SensorChain
 
