@@ -159,12 +159,15 @@ def test_calibrate_fsr_recovers_the_cubic_and_prints_yaml(study, tmp_path, capsy
     plot = tmp_path / "fsr.png"
     assert main(["calibrate", "fsr", str(path), "--plot", str(plot)]) == 0
     out = capsys.readouterr().out
-    line = next(ln for ln in out.splitlines() if ln.startswith("calibration:"))
+    line = next(ln for ln in out.splitlines() if ln.startswith("calibration: {fsr: {cubic:"))
     coeffs = [float(v) for v in line.split("[")[1].rstrip("]}").split(",")]
     fitted = OriginCubic(*coeffs)
     for x in np.linspace(200, 2000, 10):
         assert fitted(x) == pytest.approx(TRUE_FSR_CUBIC(x), rel=0.02)
     assert "R^2" in out and plot.stat().st_size > 10_000
+    import yaml
+
+    assert yaml.safe_load(line)["calibration"]["fsr"]["cubic"] == pytest.approx(coeffs)
 
 
 def test_calibrate_fsr_accepts_a_plain_sum_and_load_cell_csv(tmp_path, capsys):
@@ -175,7 +178,7 @@ def test_calibrate_fsr_accepts_a_plain_sum_and_load_cell_csv(tmp_path, capsys):
                                                                                 strict=True)))
     assert main(["calibrate", "fsr", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "calibration: {fsr: [2.5e-09, -1.6e-05, 0.045]}" in out
+    assert "calibration: {fsr: {cubic: [2.5e-09, -1.6e-05, 0.045]}}" in out
     assert (tmp_path / "fsr_fit.png").exists()
 
 

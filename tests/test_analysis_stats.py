@@ -125,3 +125,15 @@ def test_responses_csv_is_read_by_header(tmp_path):
     (r,) = read_responses(path)
     assert (r.participant, r.trial, r.controller) == ("P01", 3, "C4")
     assert r.answers == {"Q1": 5, "Q2": 6, "Q3": 7, "Q4": 2, "Q5": 4}
+
+
+def test_identical_paired_differences_are_reported_as_undefined_not_as_huge_t():
+    rs = []
+    for p, base in enumerate([2.0, 4.0, 5.0]):
+        for k in range(3):  # means like 4.333.. whose differences differ by rounding noise
+            a = {f"Q{q}": base + (1 if k == 0 else 0) for q in range(1, 6)}
+            b = {f"Q{q}": base for q in range(1, 6)}
+            rs += [Response(f"P{p}", k, "C1", a), Response(f"P{p}", k, "C2", b)]
+    (test, *_) = [t for t in stats.questionnaire(rs)["tests"] if t["question"] == "Q1"]
+    assert test["t"] == float("inf")
+    assert np.isnan(test["p"]) and "undefined" in test["note"]

@@ -83,7 +83,10 @@ def fsr_calibration_points(path: Path, conversion: FsrConversion) -> tuple[np.nd
     Raw counts (``FSR1_raw``, ``FSR2_raw``) are converted with ``conversion``; otherwise an
     FSR-sum column or ``FSR1``/``FSR2`` columns are taken to be gram-force already.
     """
-    text = path.read_text(encoding="utf-8")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise AnalysisInputError(path, None, exc.strerror or "cannot read") from exc
     if not text.strip():
         raise AnalysisInputError(path, 1, "empty file")
     lines = text.splitlines()

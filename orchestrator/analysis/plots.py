@@ -75,11 +75,11 @@ def step_average(means: StepMeans, path: Path, pdf: bool = False) -> list[Path]:
     """Fig. 4.7: each participant's mean F_h per step, and the average over participants."""
     fig, ax = plt.subplots(figsize=(9, 4.5))
     participants = sorted({r["participant"] for r in means.rows})
-    cmap = plt.get_cmap("tab20")
+    cmap = plt.get_cmap("tab10")
     for i, p in enumerate(participants):
         rows = [r for r in means.rows if r["participant"] == p]
         ax.plot([r["step"] + 1 for r in rows], [r["mean_force_n"] for r in rows], "o",
-                ms=3, color=cmap(i % 20), alpha=0.7, label=f"participant {p}")
+                ms=3, color=cmap(i % 10), alpha=0.8, label=f"participant {p}")
     steps = [a["step"] + 1 for a in means.average]
     ax.errorbar(steps, [a["mean_force_n"] for a in means.average],
                 yerr=[0 if not np.isfinite(a["sd_force_n"]) else a["sd_force_n"]

@@ -34,7 +34,7 @@ LEGACY_COLUMNS = ("FSR1", "FSR2", "FSR3", "q_ref", "current")
 #: not parsed as numbers
 NUMERIC_WANTED = (
     "FSR1", "FSR2", "FSR3", "q_output", "q_ref", "t", "F_h", "contact",
-    "FSR1_raw", "FSR2_raw", "FSR3_raw", "load_cell_N", "delay_s",
+    "FSR1_raw", "FSR2_raw", "FSR3_raw", "load_cell_N", "delay_s", "level",
 )
 SESSION_REQUIRED = ("FSR1", "FSR2", "q_ref", "t", "F_h", "contact")
 STRING_COLUMNS = ("phase", "trial", "controller")

@@ -185,7 +185,9 @@ def write_figures(res: Results, out: Path, pdf: bool = False) -> dict[str, Path]
 
 def _fmt(v) -> str:
     if isinstance(v, float):
-        return "" if not math.isfinite(v) else f"{v:.4g}"
+        if not math.isfinite(v):
+            return ""
+        return f"{v:.0f}" if v.is_integer() and abs(v) < 1e9 else f"{v:.4g}"
     return "" if v is None else str(v)
 
 
@@ -196,17 +198,17 @@ def markdown_table(rows: list[dict], columns: list[str] | None = None) -> str:
     columns = columns or list(dict.fromkeys(k for r in rows for k in r))
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     lines += ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
-    return "\n".join(lines) + "\n"
+    return "\n" + "\n".join(lines) + "\n\n"
 
 
 def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
     """``report.md``: the summary tables, links to every table and figure."""
     s = res.summary
     h = s["handshakes"]
-    parts = ["# Handshake analysis\n",
+    parts = ["# Handshake analysis\n\n",
              f"Source format: `{s['source']}`; trials read: {s['trials']}; "
              f"transient window TW = {s['tw_s']:g} s.\n",
-             "## Handshakes (6.1.1)\n",
+             "\n## Handshakes (6.1.1)\n\n",
              f"{h['count']} handshakes in {h['n_trials']} trials "
              f"({_fmt(h['per_trial'])} per trial), mean duration {_fmt(h['mean_duration_s'])} s, "
              f"mean F_h over in-contact samples {_fmt(h['mean_force_n'])} N.\n",
@@ -245,7 +247,7 @@ def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
                   "\n### Paired t-tests, Bonferroni-corrected\n",
                   markdown_table(res.tables["questionnaire_tests"],
                                  ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
-                                  "stars"])]
+                                  "stars", "note"])]
     if "delay_preference" in s:
         d = s["delay_preference"]
         parts += ["\n## Delay preference (4.3.3)\n",

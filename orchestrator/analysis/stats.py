@@ -112,6 +112,15 @@ def questionnaire(responses: list[Response]) -> dict:
                 continue
             xa = np.array([by_c[a][k] for k in common])
             xb = np.array([by_c[b][k] for k in common])
+            diff = np.round(xa - xb, 9)
+            if np.ptp(diff) == 0.0:
+                # every participant's difference is the same: sd = 0 and the t-test is
+                # undefined (scipy would report a t near 1e15 from rounding noise)
+                t = float(np.sign(diff[0]) * np.inf) if diff[0] else float("nan")
+                tests.append({**row, "t": t, "df": float(len(common) - 1), "p": float("nan"),
+                              "p_bonferroni": float("nan"),
+                              "note": "all paired differences equal: t-test undefined"})
+                continue
             res = stats.ttest_rel(xa, xb)
             p = float(res.pvalue)
             tests.append({**row, "t": float(res.statistic), "df": float(res.df), "p": p,

@@ -1,7 +1,8 @@
 """The transient filter of step and pseudorandom trials (4.2.2, 4.3.2), and the per-step
 participant averages (4.4).
 
-A hold is found from q_ref: a plateau of constant q_ref lasting at least ``min_plateau_s``;
+A hold is found from the commanded ``level`` column when the trial has one, else from q_ref:
+a plateau of constant q_ref lasting at least ``min_plateau_s``;
 the hold starts where q_ref left the previous plateau (the rate-limited ramp belongs to the
 transient) and ends where it leaves its own. Holds at q_ref = 0 (start and end) are no steps.
 """
@@ -35,11 +36,24 @@ class Hold:
 
 
 def find_holds(trial: Trial, min_plateau_s: float = 0.5) -> list[Hold]:
-    """The holds of a step or pseudorandom trial (see module docstring)."""
+    """The holds of a step or pseudorandom trial (see module docstring).
+
+    When the trial CSV carries the commanded ``level`` (the session writer adds it), holds
+    are its runs: two levels above the participant's ceiling are clamped to the same q_ref
+    and would merge if found from q_ref alone. A hold's ``level`` is the q_ref it reached.
+    """
     if trial.q_ref is None or len(trial.q_ref) < 2:
         return []
     q = trial.q_ref
     t = trial.t if trial.t is not None else np.arange(len(q)) / trial.rate_hz
+    commanded = trial.columns.get("level")
+    if commanded is not None and len(commanded) == len(q):
+        change = np.flatnonzero(commanded[1:] != commanded[:-1]) + 1
+        bounds = np.concatenate(([0], change, [len(q)]))
+        return [Hold(trial, k, float(q[b - 1]), float(t[a]), t[a:b] - t[a], trial.F_h[a:b])
+                for k, (a, b) in enumerate(
+                    (a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True)
+                    if commanded[a] != 0.0)]
     same = np.concatenate(([True], q[1:] == q[:-1]))
     # plateau = a run of samples equal to their predecessor, plus the sample opening it
     starts, stops = runs(same)

@@ -28,8 +28,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _yaml(key: str, coefficients: list[float]) -> str:
+    """The protocol snippet: ``fsr`` nests under ``cubic`` (it also holds rm_ohm, ...)."""
     a3, a2, a1 = coefficients
-    return f"calibration: {{{key}: [{a3:.6g}, {a2:.6g}, {a1:.6g}]}}"
+    values = f"[{a3:.6g}, {a2:.6g}, {a1:.6g}]"
+    return (f"calibration: {{fsr: {{cubic: {values}}}}}" if key == "fsr"
+            else f"calibration: {{{key}: {values}}}")
 
 
 def run(args: argparse.Namespace) -> int:
