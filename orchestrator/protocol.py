@@ -702,15 +702,13 @@ def _show(x: Any) -> str:
     return f"{kind} ({text[:40]}{'...' if len(text) > 40 else ''})"
 
 
-_SCALAR_LOADER = yaml.SafeLoader("")
-
-
 def _key_of(node: yaml.Node) -> str | None:
     """The normalised (stringified) key a key node constructs to; None if not a scalar."""
     if not isinstance(node, yaml.ScalarNode):
         return None
     try:
-        return str(_SCALAR_LOADER.construct_object(node))
+        # a throwaway constructor: SafeConstructor caches every node it builds
+        return str(yaml.constructor.SafeConstructor().construct_object(node))
     except Exception:  # e.g. an int beyond Python's digit limit; the constructor reports it
         return node.value
 
@@ -747,20 +745,24 @@ class _Doc:
         return Problem(self.filename, line, col, message)
 
 
-def _structure_problems(doc: _Doc) -> list[Problem]:
-    """Duplicate keys, alias cycles and non-scalar keys, each node visited once."""
+def _structure_problems(doc: _Doc) -> tuple[list[Problem], bool]:
+    """Duplicate keys, alias cycles and non-scalar keys, each node visited once; the flag says
+    whether the tree cannot be constructed (a cycle or a non-scalar key)."""
     problems: list[Problem] = []
+    fatal = False
     done: set[int] = set()
     on_path: set[int] = set()
 
-    def at(node: yaml.Node, msg: str) -> None:
+    def at(node: yaml.Node, msg: str, is_fatal: bool = False) -> None:
+        nonlocal fatal
+        fatal = fatal or is_fatal
         m = node.start_mark
         problems.append(Problem(doc.filename, m.line + 1, m.column + 1, msg))
 
     def walk(node: yaml.Node, path: Path_) -> None:
         if id(node) in on_path:
             at(node, f"{_label(path)} refers to itself through an alias; allowed: "
-                     "aliases of values that do not contain themselves")
+                     "aliases of values that do not contain themselves", True)
             return
         if id(node) in done or isinstance(node, yaml.ScalarNode):
             return
@@ -770,7 +772,8 @@ def _structure_problems(doc: _Doc) -> list[Problem]:
             for k, v in node.value:
                 name = _key_of(k)
                 if name is None:
-                    at(k, f"a key in {_label(path)} is a {k.id}; allowed: plain names as keys")
+                    at(k, f"a key in {_label(path)} is a {k.id}; allowed: plain names as keys",
+                       True)
                     walk(v, path)
                     continue
                 if name in seen and name != "<<":
@@ -786,7 +789,7 @@ def _structure_problems(doc: _Doc) -> list[Problem]:
         done.add(id(node))
 
     walk(doc.root, ())
-    return problems
+    return problems, fatal
 
 
 def _yaml_problem(filename: str, exc: yaml.MarkedYAMLError) -> Problem:
@@ -805,21 +808,39 @@ def _yaml_problem(filename: str, exc: yaml.MarkedYAMLError) -> Problem:
     return Problem(filename, line, col, f"YAML syntax: {what}{context}; allowed: {allowed}")
 
 
-def _normalise(x: Any, path: Path_, doc: _Doc, problems: list[Problem]) -> Any:
+def _reader_problem(filename: str, text: str, exc: yaml.reader.ReaderError) -> Problem:
+    """A character YAML does not allow (control characters, ...), at its position."""
+    pos = min(max(exc.position, 0), len(text))
+    line = text.count("\n", 0, pos) + 1
+    col = pos - (text.rfind("\n", 0, pos) + 1) + 1
+    return Problem(filename, line, col, f"the character {exc.character!r} is not allowed in "
+                   "YAML; allowed: printable text (tabs only inside quoted values)")
+
+
+def _normalise(x: Any, path: Path_, doc: _Doc, problems: list[Problem],
+               memo: dict[int, Any] | None = None) -> Any:
     """YAML data -> JSON-like data: keys become strings, tuples lists (sets and dates stay,
-    so the schema reports their type)."""
+    so the schema reports their type). Shared (aliased) values are converted once, so an
+    alias bomb costs its size on disk, not its expanded size."""
+    memo = {} if memo is None else memo
+    if isinstance(x, dict | list | tuple) and id(x) in memo:
+        return memo[id(x)]
     if isinstance(x, dict):
         out: dict[str, Any] = {}
+        memo[id(x)] = out
         for k, v in x.items():
             name = str(k)
             if name in out:
                 problems.append(doc.problem((*path, name), f"key '{name}' in {_label(path)} is "
                                             "written twice in different forms; allowed: each "
                                             "key once", key=True))
-            out[name] = _normalise(v, (*path, name), doc, problems)
+            out[name] = _normalise(v, (*path, name), doc, problems, memo)
         return out
     if isinstance(x, list | tuple):
-        return [_normalise(v, (*path, i), doc, problems) for i, v in enumerate(x)]
+        items: list[Any] = []
+        memo[id(x)] = items
+        items.extend(_normalise(v, (*path, i), doc, problems, memo) for i, v in enumerate(x))
+        return items
     return x
 
 
@@ -995,9 +1016,10 @@ def _semantic_problems(doc: _Doc, data: Any) -> list[Problem]:
         name = ph.get("name", ph["kind"])
         if isinstance(name, str):
             if name in names:
-                add(doc.problem((*p, "name") if "name" in ph else (*p, "kind"),
-                                f"phases[{i}] is named '{name}' like phases[{names[name]}]; "
-                                "allowed: unique phase names (add name: to one of them)"))
+                add(doc.problem((*p, "name") if "name" in ph else (*p, "kind"), key=True,
+                                message=f"phases[{i}] is named '{name}' like "
+                                f"phases[{names[name]}]; allowed: unique phase names (add name: "
+                                "to one of them)"))
             names.setdefault(name, i)
         out.extend(_phase_problems(doc, p, ph, q_max, defined, data))
     return out
@@ -1264,12 +1286,17 @@ def _build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol
 
 def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | None]:
     """Every problem in ``text``, and the normalised data when there are none."""
-    loader = yaml.SafeLoader(text)
+    try:
+        loader = yaml.SafeLoader(text)
+    except yaml.reader.ReaderError as exc:
+        return [_reader_problem(filename, text, exc)], None
     try:
         try:
             root = loader.get_single_node()
         except yaml.MarkedYAMLError as exc:
             return [_yaml_problem(filename, exc)], None
+        except yaml.reader.ReaderError as exc:
+            return [_reader_problem(filename, text, exc)], None
         except RecursionError:
             return [Problem(filename, 1, 1, "YAML nested too deeply; allowed: the shallow "
                             "structure of `handshake schema`")], None
@@ -1277,9 +1304,9 @@ def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | 
             return [Problem(filename, 1, 1, "the file is empty; allowed: a mapping with at "
                             "least name: and phases:")], None
         doc = _Doc(filename, root)
-        problems = _structure_problems(doc)
-        if any("refers to itself" in p.message for p in problems):
-            return problems, None
+        problems, fatal = _structure_problems(doc)
+        if fatal:
+            return problems, None  # construction would recurse forever or fail on the keys
         try:
             raw = loader.construct_document(root)
         except yaml.MarkedYAMLError as exc:

@@ -1,0 +1,5 @@
+# expect 3:1: duplicate key 'name'
+name: bad
+name: worse
+phases:
+  - kind: step

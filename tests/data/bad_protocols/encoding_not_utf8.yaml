@@ -1,0 +1,5 @@
+# expect 3:17: not UTF-8
+name: bad
+description: café
+phases:
+  - kind: step

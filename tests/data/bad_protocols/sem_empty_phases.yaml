@@ -1,0 +1,3 @@
+# expect 3:9: phases is empty
+name: bad
+phases: []

@@ -1,0 +1,3 @@
+# expect 2:1: lacks the key 'phases'
+name: bad
+description: nothing to do

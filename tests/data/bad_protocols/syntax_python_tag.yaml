@@ -1,0 +1,3 @@
+# expect 2:7: no tags
+name: !!python/object:os.system bad
+phases: []

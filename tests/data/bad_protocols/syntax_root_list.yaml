@@ -1,0 +1,3 @@
+# expect 2:1: allowed: a mapping
+- kind: step
+- kind: pseudorandom

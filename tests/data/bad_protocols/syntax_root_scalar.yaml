@@ -1,0 +1,2 @@
+# expect 2:1: allowed: a mapping
+just some text

@@ -1,0 +1,5 @@
+# expect 3:14: undefined alias
+name: bad
+description: *nowhere
+phases:
+  - kind: step

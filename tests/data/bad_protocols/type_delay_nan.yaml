@@ -1,0 +1,5 @@
+# expect 5:10: not a finite number
+name: bad
+phases:
+  - kind: step
+delay_s: .nan

@@ -1,0 +1,4 @@
+# expect 2:7: name is an integer
+name: 12
+phases:
+  - kind: step

@@ -1,0 +1,6 @@
+# expect 6:3: unknown key 'threshold'
+name: bad
+phases:
+  - kind: step
+calibration:
+  threshold: 0.1

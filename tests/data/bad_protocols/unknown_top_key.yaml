@@ -1,0 +1,5 @@
+# expect 5:1: unknown key 'phase'
+name: bad
+phases:
+  - kind: step
+phase: step
