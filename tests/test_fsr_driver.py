@@ -175,3 +175,13 @@ def test_threaded_mode_on_a_real_clock_fills_latest_by_itself():
 
 def test_constant_counts_physics_ignores_time():
     assert ConstantCounts((1, 2, 3)).adc_counts(123.0) == (1, 2, 3)
+
+
+def test_board_time_keeps_increasing_when_micros_wraps_after_71_minutes(rig):
+    board = FsrBoard("fsrsim://fsr-test", clock=rig, rate_hz=1)
+    board.connect()
+    samples = run_ticks(board, rig, 4400.0, dt=1.0)
+    board.close()
+    times = [s.board_time_us for s in samples]
+    assert all(b - a == 1_000_000 for a, b in itertools.pairwise(times))
+    assert times[-1] > 2**32  # past the 32-bit micros() wrap at 4294.97 s
