@@ -5,6 +5,7 @@ is valid -- then it satisfies every rule, re-checked here independently of the v
 from __future__ import annotations
 
 import os
+import re
 import string
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,7 @@ PROTOCOLS = Path(__file__).parent.parent / "protocols"
 SEEDS_TEXT = [p.read_text() for p in sorted(PROTOCOLS.glob("*.yaml"))]
 SEEDS_DATA = [yaml.safe_load(t) for t in SEEDS_TEXT]
 
+YAML_LINE_BREAKS = re.compile("\r\n|[\n\r\x85\u2028\u2029]")
 SLOW_EXAMPLES = 1000 if os.environ.get("HANDSHAKE_CI_SCALE") == "ci" else 10_000
 
 # --- strategies ------------------------------------------------------------------------------
@@ -159,7 +161,7 @@ def protocol_is_sane(p: Protocol) -> None:
 
 def check(text: str) -> None:
     problems = validate_text(text, "fuzz.yaml")
-    lines = text.count("\n") + text.count("\r") + 2
+    lines = len(YAML_LINE_BREAKS.split(text)) + 1  # YAML counts NEL, LS and PS as breaks too
     for pr in problems:
         assert isinstance(pr, Problem)
         assert 1 <= pr.line <= lines and pr.col >= 1, pr
