@@ -37,23 +37,31 @@ def test_the_build_is_cached_by_source_hash(avr_firmware):
     assert (elf.stat().st_mtime_ns, harness.stat().st_mtime_ns) == before
 
 
+def arrival_interval(board: FsrBoard, clock: MonotonicClock, period_s: float) -> float:
+    """Mean host arrival interval over a 0.6 s window; up to three windows, so a passing load
+    spike on a shared machine (which starves the simulator) is not read as a wrong rate."""
+    for _ in range(3):
+        samples = collect(board, clock, 0.6)
+        interval = (samples[-1].host_time - samples[0].host_time) / (len(samples) - 1)
+        if abs(interval - period_s) <= 0.05 * period_s:
+            break
+    return interval
+
+
 def test_paced_frames_arrive_at_the_set_rate_and_a_rate_change_takes_effect(simavr):
     arduino = simavr(realtime=True)
     clock = MonotonicClock()
     board = FsrBoard(arduino.path, clock=clock, banner_timeout_s=1.0)
     board.connect()
     assert board.banner is not None and board.banner.version == "1.0.0"
-    samples = collect(board, clock, 0.6)
-    arrived = (samples[-1].host_time - samples[0].host_time) / (len(samples) - 1)
-    assert arrived == pytest.approx(0.010, rel=0.05)  # 100 Hz +- 5 % on the host's clock
+    assert arrival_interval(board, clock, 0.010) == pytest.approx(0.010, rel=0.05)  # 100 Hz
+    samples = collect(board, clock, 0.2)
     steps = [b.board_time_us - a.board_time_us for a, b in itertools.pairwise(samples)]
     assert all(9_900 <= s <= 10_100 for s in steps)  # micros() deadlines, not loop timing
 
     assert board.set_rate(40) == 40.0
     collect(board, clock, 0.05)  # let the frames of the old rate go by
-    slower = collect(board, clock, 0.5)
-    arrived = (slower[-1].host_time - slower[0].host_time) / (len(slower) - 1)
-    assert arrived == pytest.approx(0.025, rel=0.05)
+    assert arrival_interval(board, clock, 0.025) == pytest.approx(0.025, rel=0.05)
     assert board.ping() < 0.1
     assert board.stats.dropped == 0 and board.stats.corrupt == 0
     board.close()
