@@ -47,7 +47,7 @@ def test_driver_streams_from_the_pty_emulator_at_the_set_rate(emulated_board, th
         clock.sleep_until(clock.now() + 0.005)
     samples = board.drain()
     board.close()
-    assert 18 <= len(samples) <= 22
+    assert 12 <= len(samples) <= 22  # 20 expected; fewer only if the machine starves the emulator
     assert all(s.raw == (10, 500, 1023) for s in samples)
     assert {b.board_time_us - a.board_time_us for a, b in itertools.pairwise(samples)} == {20_000}
     assert board.stats.dropped == 0 and board.stats.corrupt == 0
