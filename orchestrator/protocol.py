@@ -15,6 +15,7 @@ Nothing here touches hardware: the loader never imports ``serial``.
 from __future__ import annotations
 
 import copy
+import difflib
 import hashlib
 import math
 from collections.abc import Iterator
@@ -884,9 +885,12 @@ def _explain(doc: _Doc, err: ValidationError) -> Iterator[Problem]:
         return
     if kw == "additionalProperties":
         allowed = ", ".join(sch.get("properties", {}))
-        for extra in sorted(set(inst) - set(sch.get("properties", {}))):
-            yield doc.problem((*path, extra), f"unknown key '{extra}' in {where}; allowed: "
-                              f"{allowed}", key=True)
+        known = list(sch.get("properties", {}))
+        for extra in sorted(set(inst) - set(known)):
+            close = difflib.get_close_matches(extra, known, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            yield doc.problem((*path, extra), f"unknown key '{extra}' in {where}{hint}; "
+                              f"allowed: {allowed}", key=True)
         return
     if kw == "required":
         for missing in err.validator_value:

@@ -112,3 +112,15 @@ def test_huge_integers_and_non_finite_numbers_are_problems_not_crashes():
 def test_the_position_of_a_missing_key_is_the_mapping_that_lacks_it():
     (p,) = validate_text("name: x\nphases:\n  - repeats: 2\n", "m.yaml")
     assert (p.line, p.col) == (3, 5) and "lacks the key 'kind'" in p.message
+
+
+def test_an_unknown_key_suggests_the_nearest_allowed_one():
+    (p,) = validate_text("name: x\nphases: [{kind: step, hold: 3}]\n", "t.yaml")
+    assert "unknown key 'hold' in phases[0] (did you mean 'hold_s'?)" in p.message
+
+
+def test_validate_exits_2_for_a_missing_file(tmp_path, capsys):
+    from orchestrator.cli import main
+
+    assert main(["validate", str(tmp_path / "missing.yaml")]) == 2
+    assert f"{tmp_path / 'missing.yaml'}:1:1: cannot read the file" in capsys.readouterr().err
