@@ -185,3 +185,14 @@ def test_board_time_keeps_increasing_when_micros_wraps_after_71_minutes(rig):
     times = [s.board_time_us for s in samples]
     assert all(b - a == 1_000_000 for a, b in itertools.pairwise(times))
     assert times[-1] > 2**32  # past the 32-bit micros() wrap at 4294.97 s
+
+
+def test_a_closed_board_can_connect_again(rig):
+    board = FsrBoard("fsrsim://fsr-test", clock=rig, rate_hz=20)
+    board.connect()
+    run_ticks(board, rig, 0.2)
+    board.close()
+    board.connect()  # the port reopens, the emulated board resets and greets again
+    assert board.banner is not None and board.rate_hz == 20.0
+    assert len(run_ticks(board, rig, 0.5)) == 10
+    board.close()

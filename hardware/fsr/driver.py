@@ -91,6 +91,8 @@ class FsrBoard:
 
     def connect(self) -> None:
         """Open the port, sync with the board, configure it and start streaming."""
+        self.banner, self._error, self._configured = None, None, False  # a fresh start
+        self._decoder.reset()
         try:
             self._serial = serial.serial_for_url(
                 self.port,
