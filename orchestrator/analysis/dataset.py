@@ -88,17 +88,19 @@ def _kind(text: str) -> str:
 
 def legacy_trial(path: Path, data: bytes | None = None) -> Trial:
     """An original-rig file: F_h = FSR1 + FSR2, all-zero rows separate handshakes."""
-    arr = readers.read_legacy(path, data)
-    # A separator row is all zero; no in-contact row can have FSR1..3 all zero (contact 2.1),
-    # but we test the full row as documented.
-    contact = np.count_nonzero(arr, axis=1) > 0
+    cols = readers.read_legacy(path, data)
+    # A separator row is all zero (no in-contact row can have FSR1..3 all zero, 2.1, but the
+    # documented rule is tested in full)
+    contact = cols["FSR1"] != 0
+    for name in ("FSR2", "FSR3", "q_ref", "current"):
+        contact |= cols[name] != 0
     m = LEGACY_NAME.match(path.name)
     participant = m["participant"] if m else path.stem
     index = int(m["rep"]) if m else 0
     folder = path.parent.name
     controller = f"C{folder}" if folder.isdigit() else folder
     return Trial(path, readers.LEGACY, participant, "user_study", controller, index,
-                 arr[:, 0] + arr[:, 1], contact, LEGACY_RATE_HZ)
+                 cols["FSR1"] + cols["FSR2"], contact, LEGACY_RATE_HZ)
 
 
 def session_trial(path: Path, session: Session | None, data: bytes | None = None) -> Trial:
@@ -144,7 +146,10 @@ def _legacy_pool(n_files: int) -> ProcessPoolExecutor | contextlib.nullcontext:
     """A worker pool for many original-rig files (np.loadtxt holds the GIL, so threads would
     not help), or a null context when the files are few or there is one core."""
     cores = os.cpu_count() or 1
-    if n_files < POOL_MIN_FILES or cores < 2 or "fork" not in mp.get_all_start_methods():
+    # workers only pay when a core is idle; on a busy machine they just add pickling
+    idle = cores - os.getloadavg()[0] if hasattr(os, "getloadavg") else cores
+    if (n_files < POOL_MIN_FILES or cores < 2 or idle < 1.0
+            or "fork" not in mp.get_all_start_methods()):
         return contextlib.nullcontext()
     return ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork"))
 

@@ -142,17 +142,47 @@ def _loadtxt(path: Path, data: bytes, names: list[str], wanted: list[int] | None
     return values
 
 
-def read_legacy(path: Path, data: bytes | None = None) -> np.ndarray:
-    """An original-rig file as an ``(n, 5)`` array: FSR1, FSR2, FSR3, q_ref, current."""
+_LEGACY_INT_TAIL = np.dtype([("FSR1", "f8"), ("FSR2", "f8"), ("FSR3", "f8"), ("q_ref", "i8"),
+                             ("current", "i8")])
+
+
+def _ends_with_newline(path: Path) -> bool:
+    """True when the file's last byte is a newline (no torn row): one byte read, not all."""
+    with path.open("rb") as fh:
+        fh.seek(0, 2)
+        if fh.tell() == 0:
+            return False
+        fh.seek(-1, 2)
+        return fh.read(1) == b"\n"
+
+
+def read_legacy(path: Path, data: bytes | None = None) -> dict[str, np.ndarray]:
+    """An original-rig file as columns FSR1, FSR2, FSR3, q_ref, current (1-D arrays)."""
+    names = list(LEGACY_COLUMNS)
+    if data is None and _ends_with_newline(path):
+        # the fast path: np.loadtxt reads the file itself (the bytes are read only on error),
+        # q_ref and current first as integers (ticks, mA: parsing ints is cheaper), else floats
+        for dtype in (_LEGACY_INT_TAIL, np.float64):
+            try:
+                values = np.loadtxt(str(path), delimiter=",", comments=None, ndmin=1,
+                                    dtype=dtype)
+            except ValueError:
+                continue
+            if dtype is np.float64:
+                if values.ndim == 2 and values.shape[1] == len(names) and len(values):
+                    return {n: values[:, i] for i, n in enumerate(names)}
+                break
+            if values.ndim == 1 and len(values):
+                return {n: values[n] for n in names}  # field views, no copy
     raw = path.read_bytes() if data is None else data
     if not raw.strip():
         raise AnalysisInputError(path, 1, "empty file")
-    names = list(LEGACY_COLUMNS)
     fixed = _drop_torn_row(path, raw, 5, list(range(5)))
     if not fixed.strip():
         raise AnalysisInputError(path, 1, "no complete row")
     # without usecols, loadtxt itself refuses rows whose width differs from the first's
-    return _loadtxt(path, fixed, names, None, 0, fixed is raw)
+    values = _loadtxt(path, fixed, names, None, 0, fixed is raw)
+    return {n: values[:, i] for i, n in enumerate(names)}
 
 
 def read_session_trial(path: Path, data: bytes | None = None,
