@@ -14,8 +14,9 @@ from orchestrator.cli import main
 ROOT = Path(__file__).resolve().parent.parent
 
 
-def _dry_run(tmp_path: Path, name: str, keep: tuple[str, ...], **phase_changes) -> Path:
-    protocol = yaml.safe_load((ROOT / "protocols" / "full_study.yaml").read_text())
+def _dry_run(tmp_path: Path, name: str, keep: tuple[str, ...], base: str = "full_study.yaml",
+             **phase_changes) -> Path:
+    protocol = yaml.safe_load((ROOT / "protocols" / base).read_text())
     protocol["name"] = name
     protocol["phases"] = [p for p in protocol["phases"] if p["kind"] in keep]
     for p in protocol["phases"]:
@@ -64,3 +65,18 @@ def test_pseudorandom_dry_run_gives_44_holds_and_a_force_map(tmp_path):
     fit = res.force_map
     assert fit is not None and fit.r2 > 0.98
     assert fit.cubic.is_increasing_on(0.0, 40.0)
+
+
+@pytest.mark.slow  # one dry run of the FSR calibration (about 5 s)
+def test_calibrate_fsr_on_a_dry_run_recovers_the_simulators_cubic(tmp_path, capsys):
+    from hardware.fsr.model import THESIS_FSR_CUBIC, OriginCubic
+
+    folder = _dry_run(tmp_path, "short_fsr", ("fsr_calibration",), "fsr_calibration.yaml",
+                      fsr_calibration={"runs": 2})
+    capsys.readouterr()
+    assert main(["calibrate", "fsr", str(folder), "--plot", str(tmp_path / "fsr.png")]) == 0
+    line = next(ln for ln in capsys.readouterr().out.splitlines()
+                if ln.startswith("calibration: {fsr: {cubic:"))
+    fitted = OriginCubic(*yaml.safe_load(line)["calibration"]["fsr"]["cubic"])
+    for x in (200.0, 800.0, 1500.0, 2000.0):  # gram-force sums the grasps span
+        assert fitted(x) == pytest.approx(THESIS_FSR_CUBIC(x), rel=0.02)

@@ -14,7 +14,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="what", metavar="WHAT", required=True)
     fsr = sub.add_parser("fsr", help="FSR sum (gram-force) -> load-cell force in N (2.6)")
     fsr.add_argument("files", nargs="+", type=Path, metavar="FILE",
-                     help="CSVs with load_cell_N and FSR1_raw,FSR2_raw (or fsr_sum, FSR1,FSR2)")
+                     help="CSVs with load_cell_N and FSR1_raw,FSR2_raw (or fsr_sum, FSR1,FSR2), "
+                     "or session folders holding FSR calibration trials")
     fsr.add_argument("--rm-ohm", type=float, default=3300.0, help="divider resistor (ohm)")
     fsr.add_argument("--noise-counts", type=int, default=3, help="counts read as 0")
     fm = sub.add_parser("force-map", help="F_r (N) -> q_ref - q0 (ticks) from pseudorandom "
@@ -50,7 +51,12 @@ def run(args: argparse.Namespace) -> int:
         try:
             if args.what == "fsr":
                 conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
-                pts = [fits.fsr_calibration_points(f, conv) for f in args.files]
+                files = [g for f in args.files for g in (
+                    sorted(f.rglob("*-fsr_calibration*.csv")) if f.is_dir() else [f])]
+                if not files:
+                    raise AnalysisInputError(args.files[0], None,
+                                             "no FSR calibration trials found")
+                pts = [fits.fsr_calibration_points(f, conv) for f in files]
                 x = np.concatenate([p[0] for p in pts])
                 y = np.concatenate([p[1] for p in pts])
                 key, ref = "fsr", THESIS_FSR_CUBIC
