@@ -98,6 +98,14 @@ def test_analyze_json_on_a_legacy_folder(study, tmp_path, capsys):
     assert (tmp_path / "out" / "figures" / "handshakes.pdf").exists()
 
 
+def test_compare_adds_pairs_to_the_default_c2_c3(study, tmp_path, capsys):
+    root, _ = study
+    assert main(["analyze", str(root), "--json", "--no-figures", "--out", str(tmp_path),
+                 "--compare", "C1,C4", "--compare", "C2,C3"]) == 0
+    pairs = [(c["a"], c["b"]) for c in json.loads(capsys.readouterr().out)["force_comparison"]]
+    assert pairs == [("C2", "C3"), ("C1", "C4")]
+
+
 def test_many_legacy_files_load_the_same_through_the_worker_pool(tmp_path):
     root = tmp_path / "rec"
     write_legacy_study(root, [str(i) for i in range(8)], repetitions=1, rows=(20, 60), seed=9)

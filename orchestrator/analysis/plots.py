@@ -183,5 +183,7 @@ def questionnaire_bars(result: dict, path: Path, pdf: bool = False) -> list[Path
             level += 0.6
         ax.set_ylim(0, max(8.0, level + 0.3))
     axes[0][0].set_ylabel("mean answer (1-7 Likert), 95 % CI")
-    fig.suptitle("Questionnaire by controller (paired t-tests, Bonferroni)", fontsize=10)
+    n = max((d["n"] for d in result["descriptive"]), default=0)
+    fig.suptitle(f"Questionnaire by controller: M and 95 % CI over {n} participants; "
+                 "brackets: paired t-tests, Bonferroni-corrected", fontsize=10)
     return _save(fig, path, pdf)

@@ -75,9 +75,9 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     ]
 
     controllers = set(summary["handshakes"]["by_controller"])
-    pairs = list(compare or [])
-    if not pairs and {"C2", "C3"} <= controllers:
-        pairs = [("C2", "C3")]
+    # C2 vs C3 (the thesis's comparison) whenever both exist, plus any pair asked for
+    pairs = [("C2", "C3")] if {"C2", "C3"} <= controllers else []
+    pairs += [p for p in (compare or []) if p not in pairs]
     comparisons = [stats.compare_force(hs, a, b) for a, b in pairs]
     summary["force_comparison"] = comparisons
     tables["force_comparison"] = comparisons

@@ -23,7 +23,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--tw", type=float, default=1.0,
                         help="transient window TW in seconds (default 1.0)")
     parser.add_argument("--compare", action="append", default=[], metavar="A,B",
-                        help="compare F_h between two controllers (repeatable; default C2,C3)")
+                        help="also compare F_h between two controllers (repeatable; "
+                        "C2,C3 is always compared when present)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
 
 
