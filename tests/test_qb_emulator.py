@@ -156,7 +156,7 @@ def test_current_rises_with_the_force_on_the_hand() -> None:
     idle = measure(emu)[1]
     squeeze["n"] = 30.0
     clock.advance(0.01)
-    assert measure(emu)[1] >= idle + 200
+    assert measure(emu)[1] == idle + round(30.0 * emu.physics.ma_per_newton)
 
 
 def test_frames_split_across_writes_are_assembled() -> None:

@@ -12,6 +12,10 @@ world plugs in there)::
 
     current = idle + ma_per_newton * load(q, t) + ma_per_tick_per_s * |dq/dt|   (<= limit)
 
+The real mA-per-newton of a SoftHand is not documented (reference/qb-protocol.md: current
+meaning UNCONFIRMED); 5 mA/N keeps the model force of the thesis's widest pseudorandom
+closures (about 100 N past q0) under the device's 750 mA limit, as the original rig ran them.
+
 Stable API (``hardware/sim/world.py`` builds on it): the constructor's keyword arguments,
 ``set_reference(q_ref, t)``, ``position(t)``, ``velocity(t)``, ``measure(t)``,
 ``set_enabled(on, t)``, ``reference``, ``enabled``, ``load``. Units: wire ticks, seconds, mA, N.
@@ -34,10 +38,10 @@ class MotorPlant:
         speed_ticks_per_s: float = 20000.0,
         kp: float = 40.0,
         current_idle_ma: float = 40.0,
-        ma_per_newton: float = 8.0,
+        ma_per_newton: float = 5.0,
         load: LoadFn | None = None,
         *,
-        ma_per_tick_per_s: float = 0.004,
+        ma_per_tick_per_s: float = 0.002,
         current_limit_ma: float = 750.0,
         step_s: float = 0.0005,
         q_start: float = 0.0,
