@@ -1,7 +1,7 @@
 /*
  * harness.c: run the fsr_board firmware in simavr with UART0 on a pseudo-terminal.
  *
- *   harness [--realtime] firmware.elf
+ *   harness [--realtime] [--no-reset-on-open] firmware.elf
  *
  * - an ATmega328P at 16 MHz, VCC = AVCC = AREF = 5000 mV (simavr's default is 3300 mV);
  * - UART0 bridged to a pty by simavr's uart_pty part; the slave path is printed on a line of
@@ -11,17 +11,24 @@
  * - --realtime: a 1 ms cycle timer sleeps while simulated time is ahead of the wall clock
  *   (simavr only paces itself on SLEEP, and Arduino busy-waits, so it would otherwise run
  *   several times faster than real time);
+ * - like an Uno's DTR auto-reset, the AVR is reset when the host opens the pty (seen as the
+ *   master's POLLHUP clearing), after a 20 ms "bootloader" pause, so every open gets a fresh
+ *   banner after pyserial has flushed its input. While no host has the port open the AVR is
+ *   paused and stale output is discarded, as an Uno's USB bridge drops bytes nobody reads.
+ *   --no-reset-on-open turns all that off (the AVR runs from the start);
  * - SIGINT/SIGTERM stop the run; the pty thread then gets ~200 ms to drain its FIFO.
  *
  * Test-only code linked against simavr (GPL-3); it is not part of the released Python package.
  */
 #define _GNU_SOURCE
 #include <errno.h>
+#include <poll.h>
 #include <pthread.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <termios.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -31,9 +38,14 @@
 #include "sim_time.h"
 #include "uart_pty.h"
 
+DEFINE_FIFO(uint8_t, uart_pty_fifo); /* the FIFO helpers, to drop output nobody will read */
+
 #define N_CHANNELS 8
 
 static volatile sig_atomic_t stop_requested = 0;
+static volatile int reset_requested = 0;
+static volatile int port_open = 1; /* cleared by watch_open() until a host opens the pty */
+static avr_cycle_count_t cycle_base = 0; /* simulated cycle at the last (re)start */
 static volatile int millivolts[N_CHANNELS];
 static avr_irq_t *adc_irq_base;
 static struct timespec wall_start;
@@ -66,7 +78,7 @@ static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
 /* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
 static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)param;
-	double ahead = (double)when / (double)a->frequency - wall_seconds();
+	double ahead = (double)(when - cycle_base) / (double)a->frequency - wall_seconds();
 	if (ahead > 0) {
 		struct timespec ts = {.tv_sec = (time_t)ahead, .tv_nsec = (long)((ahead - (time_t)ahead) * 1e9)};
 		nanosleep(&ts, NULL);
@@ -92,15 +104,39 @@ static void *read_stdin(void *arg) {
 	return NULL;
 }
 
+/* Watch the pty master: POLLHUP while no host has the slave open; its end is a port open. */
+static void *watch_open(void *arg) {
+	(void)arg;
+	int was_open = 0;
+	while (!stop_requested) {
+		struct pollfd p = {.fd = uart_pty.pty.s, .events = 0};
+		poll(&p, 1, 0);
+		int open_now = !(p.revents & POLLHUP);
+		if (open_now && !was_open) {
+			struct timespec boot = {.tv_sec = 0, .tv_nsec = 20 * 1000 * 1000};
+			nanosleep(&boot, NULL);
+			reset_requested = 1;
+			port_open = 1;
+		} else if (!open_now) {
+			port_open = 0;
+		}
+		was_open = open_now;
+		struct timespec tick = {.tv_sec = 0, .tv_nsec = 1000 * 1000};
+		nanosleep(&tick, NULL);
+	}
+	return NULL;
+}
+
 int main(int argc, char **argv) {
-	int realtime = 0;
+	int realtime = 0, reset_on_open = 1;
 	const char *elf = NULL;
 	for (int i = 1; i < argc; i++) {
 		if (strcmp(argv[i], "--realtime") == 0) realtime = 1;
+		else if (strcmp(argv[i], "--no-reset-on-open") == 0) reset_on_open = 0;
 		else elf = argv[i];
 	}
 	if (!elf) {
-		fprintf(stderr, "usage: %s [--realtime] firmware.elf\n", argv[0]);
+		fprintf(stderr, "usage: %s [--realtime] [--no-reset-on-open] firmware.elf\n", argv[0]);
 		return 2;
 	}
 	struct sigaction sa;
@@ -139,11 +175,39 @@ int main(int argc, char **argv) {
 	pthread_create(&input_thread, NULL, read_stdin, NULL);
 	pthread_detach(input_thread);
 
+	pthread_t open_thread;
+	if (reset_on_open) {
+		port_open = 0;
+		pthread_create(&open_thread, NULL, watch_open, NULL);
+		pthread_detach(open_thread);
+	}
+
 	clock_gettime(CLOCK_MONOTONIC, &wall_start);
+	cycle_base = avr->cycle;
 	if (realtime) avr_cycle_timer_register(avr, avr->frequency / 1000, pace, NULL);
 
 	int state = cpu_Running;
-	while (!stop_requested && state != cpu_Done && state != cpu_Crashed) state = avr_run(avr);
+	while (!stop_requested && state != cpu_Done && state != cpu_Crashed) {
+		if (!port_open) { /* nobody listening: hold the AVR, as if unpowered */
+			struct timespec idle = {.tv_sec = 0, .tv_nsec = 1000 * 1000};
+			nanosleep(&idle, NULL);
+			continue;
+		}
+		if (reset_requested) { /* the host opened the port: reboot, as DTR does on an Uno */
+			reset_requested = 0;
+			uart_pty_fifo_reset(&uart_pty.pty.out);
+			tcflush(uart_pty.pty.s, TCOFLUSH);
+			avr_reset(avr);
+			clock_gettime(CLOCK_MONOTONIC, &wall_start);
+			cycle_base = avr->cycle;
+			if (realtime) {
+				avr_cycle_timer_cancel(avr, pace, NULL);
+				avr_cycle_timer_register(avr, avr->frequency / 1000, pace, NULL);
+			}
+			state = cpu_Running;
+		}
+		state = avr_run(avr);
+	}
 
 	struct timespec drain = {.tv_sec = 0, .tv_nsec = 200 * 1000 * 1000};
 	nanosleep(&drain, NULL); /* let the pty thread flush what the firmware already sent */
