@@ -15,6 +15,7 @@ import sys
 import threading
 import tty
 from dataclasses import dataclass
+from typing import TextIO
 
 from hardware.base import Clock
 from hardware.fsr import codec
@@ -204,7 +205,7 @@ def serve_pty(
     *,
     clock: Clock | None = None,
     boot_delay_s: float = 0.1,
-    out=None,
+    out: TextIO | None = None,
 ) -> int:
     """Serve an emulated board on a new pty until SIGINT/SIGTERM; the first output line is the
     device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
