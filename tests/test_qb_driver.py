@@ -175,6 +175,19 @@ def test_killing_the_emulator_mid_stream_raises_within_the_timeout(emulator_proc
         hand.set_reference(0)
 
 
+def test_a_write_to_a_vanished_emulator_is_device_lost_at_once(emulator_process) -> None:
+    proc, path = emulator_process()
+    clock = MonotonicClock()
+    hand = SoftHand(path, clock=clock)
+    hand.connect()
+    proc.kill()
+    proc.wait(timeout=5)
+    t0 = clock.now()
+    with pytest.raises(DeviceLostError, match="went away"):
+        hand.set_reference(100)
+    assert clock.now() - t0 < hand.timeout_s
+
+
 def test_driver_never_sends_a_reference_outside_the_limits_it_read(rig) -> None:
     url, clock, _ = rig
     url += "?q_max=16000"

@@ -4,6 +4,8 @@ follows the reference at bounded speed while the current rises with the force on
 from __future__ import annotations
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hardware.qb import codec
 from hardware.qb.emulator import QbDeviceEmulator
@@ -164,3 +166,33 @@ def test_frames_split_across_writes_are_assembled() -> None:
     data = codec.get_curr_and_meas(1)
     assert emu.feed(data[:3]) == b""
     assert emu.feed(data[3:]).startswith(hx("3A 3A 01 0C 86"))
+
+
+KNOWN = [0, 1, 3, 4, 5, 6, 9, 10, 13, 128, 129, 130, 131, 132, 133, 134, 136, 137, 139, 144, 146]
+
+
+@st.composite
+def wire_chunks(draw) -> bytes:
+    """Random bytes, or a request with a known command, a random payload and a random id."""
+    if draw(st.booleans()):
+        return draw(st.binary(max_size=40))
+    cmd = draw(st.sampled_from(KNOWN))
+    payload = draw(st.binary(max_size=8))
+    return codec.encode(cmd, payload, draw(st.sampled_from([0, 1, 2])))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(wire_chunks(), max_size=12))
+def test_any_bytes_leave_the_device_standing_and_it_only_ever_speaks_as_itself(chunks) -> None:
+    emu, clock, _ = device()
+    replies = 0
+    for chunk in chunks:
+        clock.advance(0.001)
+        out = emu.feed(chunk)  # never raises
+        frames = codec.FrameDecoder().feed(out)
+        assert all(f.device_id == emu.device_id for f in frames)
+        replies += len(frames)
+    assert replies <= emu.stats.requests
+    # still answering: as on the firmware, a torn frame may swallow up to 4 + 128 bytes of
+    # what follows, so the host retries (the driver does the same)
+    assert any(codec.ping(1) in emu.feed(codec.ping(1)) for _ in range(2 + 132 // 6))

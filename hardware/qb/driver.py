@@ -267,14 +267,24 @@ class SoftHand:
             f" ({self.retries + 1} attempts at {self.baudrate} baud); {_CHECK}",
         )
 
-    def _read_quiet(self, request: bytes) -> bytes:
-        """Send ``request`` and read until the line goes quiet (unframed or long replies)."""
+    def _read_quiet(self, request: bytes, first_wait_s: float = 0.25) -> bytes:
+        """Send ``request`` and read until the line goes quiet (unframed or long replies).
+
+        The first byte may take a while (qbAPI waits 200 ms before reading the info text or
+        the parameter list), so the first read waits ``first_wait_s``; after that one quiet
+        ``timeout_s`` ends the reply. Only used while connecting: changing the timeout costs
+        a port reconfiguration.
+        """
         ser = self._port()
         try:
             ser.reset_input_buffer()
             self._decoder.reset()
             self._write(request)
-            data = bytearray(ser.read(4))
+            ser.timeout = max(first_wait_s, self.timeout_s)
+            try:
+                data = bytearray(ser.read(4))
+            finally:
+                ser.timeout = self.timeout_s
             while data:
                 chunk = ser.read(max(ser.in_waiting, 1024))
                 if not chunk:
