@@ -142,6 +142,10 @@ def test_driver_works_unchanged_against_the_pty_emulator_process(emulator_proces
     _, path = emulator_process("--speed", "60000")
     clock = MonotonicClock()
     exercise(SoftHand(path, clock=clock), lambda s: clock.sleep_until(clock.now() + s), 0.45)
+    again = SoftHand(path, clock=clock)  # reopening the port (a resumed session) works too
+    again.connect()
+    assert again.read_state().q_output == 0
+    again.close()
 
 
 def test_emulator_process_exits_0_on_sigterm_and_sigint(emulator_process) -> None:
