@@ -121,6 +121,8 @@ def test_slow_ticks_skip_missed_deadlines_instead_of_bunching():
     starts = [r.inputs.t for r in recs]
     assert min(b - a for a, b in zip(starts, starts[1:], strict=False)) >= 0.005 - 1e-9
     assert loop.stats.drift_s == pytest.approx(0.0, abs=1e-9)
+    logged = [(round(t, 3), round(late, 3), n) for t, late, n in loop.stats.late_events]
+    assert logged == [(0.125, 0.025, 2), (0.16, 0.03, 3), (0.195, 0.025, 2)]
 
 
 def test_controller_mode_closes_on_the_delayed_force():

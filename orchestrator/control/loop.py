@@ -23,6 +23,7 @@ from orchestrator.control.safety import SafetyEnvelope, Trip
 from orchestrator.control.sensor_chain import SensorChain
 
 _NO_RAW = (0, 0, 0)
+MAX_LATE_EVENTS = 10_000
 
 
 @dataclass(slots=True)
@@ -58,6 +59,8 @@ class LoopStats:
     open_errors: int = 0
     drift_s: float = 0.0  # last tick's start minus its grid slot: grows if the loop drifts
     lateness_s: array = field(default_factory=lambda: array("d"))
+    # (tick start, lateness, deadlines skipped) of each late tick, the first MAX_LATE_EVENTS
+    late_events: list[tuple[float, float, int]] = field(default_factory=list)
 
     def percentile(self, p: float) -> float:
         """Lateness percentile in seconds (nan before the first tick)."""
@@ -141,10 +144,12 @@ class ControlLoop:
                 clock.sleep_until(deadline)
                 now = clock.now()
                 late = now - deadline  # recorded raw: a stall shows in full
+                skipped = 0
                 if late >= self.period_s:  # skip what we missed instead of bunching ticks
                     k_now = math.floor((now - t0) * rate + 1e-9)
                     if k_now > k:
-                        st.missed += k_now - k
+                        skipped = k_now - k
+                        st.missed += skipped
                         k = k_now
                 st.drift_s = now - (t0 + k / rate)
                 k += 1
@@ -154,6 +159,8 @@ class ControlLoop:
                     st.max_late_s = late
                 if late > self.late_tolerance_s:
                     st.late_ticks += 1
+                    if len(st.late_events) < MAX_LATE_EVENTS:
+                        st.late_events.append((now, late, skipped))
                 if self._next_mode is not None:
                     self._mode, self._next_mode = self._next_mode, None
                 try:
