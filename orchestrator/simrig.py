@@ -53,8 +53,13 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None) -> 
 
     protocol = prepared.protocol
     hw = protocol.hardware
-    profile = ParticipantProfile.draw(prepared.participant, participant_seed(
-        prepared.participant, seed if seed is not None else prepared.seed))
+    # The simulated person depends on the id and --seed only, so the same participant has the
+    # same hand in every protocol and on resume.
+    if seed is None:
+        seed = int(prepared.session.manifest.get("sim_seed") or 0)
+    prepared.session.update_manifest(sim_seed=seed)
+    profile = ParticipantProfile.draw(prepared.participant,
+                                      participant_seed(prepared.participant, seed))
     participant = SimulatedParticipant(profile)
     world = SimWorld(clock, participant, channels=hw.sensors.channels)
     name = unique_rig_name()

@@ -153,7 +153,8 @@ def test_q0_calibrated_once_is_reused_by_a_later_protocol_without_calibration(se
     q0 = _manifest(sessions["calibrate_q0"])["q0"]
     assert isinstance(q0, int) and 8000 <= q0 <= 13000
     stored = json.loads((sessions["calibrate_q0"].parent / "q0.json").read_text())["q0"]
-    assert _manifest(sessions["delay_preference"])["q0"] == stored
+    assert stored == q0  # the same simulated hand calibrates to the same q0 every session
+    assert _manifest(sessions["delay_preference"])["q0"] == q0
 
 
 def test_delay_preference_records_the_chosen_delay(sessions):
