@@ -91,7 +91,7 @@ DEFAULTS: dict[str, Any] = {
         "rate_limit_ticks_per_s": 40000.0,
         "f_h_trip_n": 80.0,
         "current_trip_ma": 740.0,
-        "sensor_watchdog_s": 0.1,
+        "sensor_watchdog_s": 0.25,
     },
     "controllers": {name: {"preset": name} for name in PRESETS},
     "calibrate_q0": {

@@ -39,7 +39,7 @@ safety:
   rate_limit_ticks_per_s: 40000 # slew limit on q_ref
   f_h_trip_n: 80                # F_h above this opens the hand and aborts
   current_trip_ma: 740          # motor current above this opens the hand and aborts
-  sensor_watchdog_s: 0.1        # no sensor frame for this long opens the hand
+  sensor_watchdog_s: 0.25       # no sensor frame for this long opens the hand (25 frames at 100 Hz)
 
 controllers:                    # the five of chapter 5; custom ones are {w: .., F_int: ..}
   C1: {preset: C1}              # robot follower:      F_r = F_h

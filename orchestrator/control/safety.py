@@ -28,7 +28,7 @@ class SafetyLimits:
     rate_limit_ticks_per_s: float = 40000
     f_h_trip_n: float = 80.0
     current_trip_ma: int = 740
-    sensor_watchdog_s: float = 0.1
+    sensor_watchdog_s: float = 0.25
 
     def __post_init__(self) -> None:
         for field_name in (
