@@ -119,17 +119,9 @@ def build_machine(
 ) -> HierarchicalMachine:
     """The run's machine over ``model``; ``initial`` may be a trial's ``ready`` (resume)."""
     states, transitions = machine_definition(trial_nodes(schedule))
-    return _Machine(
-        model=model,
-        states=states,
-        transitions=transitions,
-        initial=initial,
-        auto_transitions=False,
-        queued=True,
-        send_event=True,
-        after_state_change="_changed",
-        model_attribute="state",
-    )
+    return _Machine(model=model, states=states, transitions=transitions, initial=initial,
+                    auto_transitions=False, queued=True, send_event=True,
+                    after_state_change="_changed", model_attribute="state")
 
 
 def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
@@ -146,15 +138,9 @@ def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
 
     states, transitions = machine_definition(trial_nodes(schedule))
     engine = "mermaid" if fmt == "mermaid" else "graphviz"
-    m = _GMachine(
-        states=states,
-        transitions=transitions,
-        initial=SETUP,
-        auto_transitions=False,
-        title=title,
-        graph_engine=engine,
-        show_state_attributes=False,
-    )
+    m = _GMachine(states=states, transitions=transitions, initial=SETUP,
+                  auto_transitions=False, title=title, graph_engine=engine,
+                  show_state_attributes=False)
     graph = m.get_graph()
     return graph.draw(None) if engine == "mermaid" else graph.source
 

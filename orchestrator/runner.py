@@ -367,10 +367,8 @@ class Orchestrator:
             self._trial_done(self.plan)
             self._fire("answered")
 
-    def _questions(self) -> list[dict[str, Any]]:
-        spec = self._phase_specs[self.plan.phase_name]
-        return [{"id": q.id, "text": q.text, "low": q.low, "high": q.high}
-                for q in spec.questions]
+    def _questions(self) -> Sequence[Any]:
+        return self._phase_specs[self.plan.phase_name].questions
 
     def _fire(self, trigger: str) -> None:
         try:

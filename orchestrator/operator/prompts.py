@@ -9,19 +9,9 @@ whole questionnaire without a terminal. An invalid action never raises: it is ig
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from typing import Any
 
-
-@dataclass(frozen=True, slots=True)
-class Question:
-    """One Likert item: its id (the responses.csv column), text and the labels of 1 and max."""
-
-    id: str
-    text: str
-    low: str
-    high: str
-
+from orchestrator.protocol import Question
 
 # SPEC §3 item 6 (thesis ch. 6): the five questions and what 1 and 7 mean.
 DEFAULT_QUESTIONS: tuple[Question, ...] = (
