@@ -414,7 +414,8 @@ class Orchestrator:
             self._open_trial(t)
         elif sub == "questions":
             self.set_mode(OpenHand())
-            self.questionnaire = Questionnaire(self._questions())
+            spec = self._phase_specs[self.plan.phase_name]
+            self.questionnaire = Questionnaire(spec.questions, scale=spec.scale)
         elif sub == "suspended":
             self.set_mode(OpenHand())
         if self.agent is not None:
