@@ -356,7 +356,7 @@ class Orchestrator:
         q = self.questionnaire
         assert q is not None
         if event.kind == "answer":
-            q.answer(int(event.value))
+            q.answer(event.value)  # the questionnaire refuses '²' and the like; int() raised
         elif event.kind == "correct":
             q.correct()
         elif event.kind == "confirm" and q.confirm():
@@ -475,9 +475,7 @@ class Orchestrator:
         elapsed = inp.t - (handler.t_start if handler else self._state_since)
         keys = _keys_for(sub, handler, self.questionnaire)
         stats = self.board.stats
-        warnings = []
-        if self.loop.stats.late_ticks:
-            warnings.append(f"{self.loop.stats.late_ticks} late ticks")
+        warnings = []  # not late ticks: the panel has a counter for them (it was shown twice)
         if stats.dropped or stats.corrupt:
             warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
         if inp.F_h > 0.8 * self.protocol.safety.f_h_trip_n:
@@ -495,7 +493,7 @@ class Orchestrator:
             corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,
             prompt=q.text() if q is not None else None,
             answers=tuple(q.answers) if q is not None else (),
-            trace=tuple(self._trace),
+            trace=tuple(self._trace), message=q.message if q is not None else None,
         )
 
     # ------------------------------------------------------------------ the end
