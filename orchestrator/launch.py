@@ -182,21 +182,28 @@ def execute(
     agent: Any = None,
     hardware_identity: dict[str, Any] | None = None,
     around: Callable[[Orchestrator], Any] | None = None,
+    before_activate: Callable[[], Any] | None = None,
 ) -> RunOutcome:
-    """Connect the devices, run the orchestrator, and always leave a closed session."""
+    """Connect the devices (refusing to start if one does not answer), let ``before_activate``
+    run (the pre-run checklist), activate the hand, run, and always leave a closed session."""
     inputs = inputs or OperatorInput()
     session = prepared.session
     try:
         hand.connect()
         board.connect()
+        if before_activate is not None:
+            try:
+                before_activate()
+            except BaseException:
+                _close_quietly(hand, board)
+                raise
         hand.activate()
     except DeviceError as exc:
         session.journal("safety", "device_not_ready", device=exc.device, port=exc.port,
                         error=str(exc))
         session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
         _close_quietly(hand, board)
-        raise LaunchError(f"{exc}\n  check the cable and the port with `handshake ports`; "
-                          f"for the hand also its power supply", 1) from None
+        raise LaunchError(f"not started: {exc}", 1) from None
     identity = dict(hardware_identity or {})
     identity.setdefault("hand", getattr(hand, "identity", hand.port))
     identity.setdefault("sensors", getattr(board, "identity", board.port))

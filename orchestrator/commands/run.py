@@ -55,7 +55,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
                                sensors_url=getattr(args, "sensors", None))
     inputs = OperatorInput()
     box = SnapshotBox()
-    run_checklist(prepared.session, skip=False)
     return execute(prepared, clock=clock, hand=hand, board=board,
                    sessions_root=args.sessions, inputs=inputs, box=box,
-                   around=lambda orch: operator_terminal(inputs, box))
+                   around=lambda orch: operator_terminal(inputs, box),
+                   before_activate=lambda: run_checklist(prepared.session, skip=False))
