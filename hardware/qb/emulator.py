@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 from hardware.base import Clock, FrameError
 from hardware.qb import codec
+from hardware.qb.wiretap import WireTap
 from hardware.sim.registry import HandPhysics
 
 FIRMWARE_NAME = "SoftHand-emulator"
@@ -85,6 +86,7 @@ class QbDeviceEmulator:
         self.control_mode = 0  # 0 position
         self.decoder = codec.FrameDecoder(device_side=True)
         self.stats = EmulatorStats()
+        self.tap: WireTap | None = None  # diagnostics: every received frame, time-stamped
         self._lock = threading.Lock()
         self._handlers = {
             codec.CMD_PING: self._ping,
@@ -121,12 +123,18 @@ class QbDeviceEmulator:
 
     def feed(self, data: bytes) -> bytes:
         """Bytes in from the host -> bytes the device sends back (maybe none)."""
+        tap = self.tap
+        t_ns = tap.now_ns() if tap is not None else 0  # stamped on arrival, before the lock
         with self._lock:
             out = bytearray()
             for item in self.decoder.feed(data):
                 if isinstance(item, codec.InfoQuery):
+                    if tap is not None:
+                        tap.record(t_ns, codec.INFO_QUERY)
                     out += self._info_text()
                     continue
+                if tap is not None:
+                    tap.record(t_ns, item.to_bytes())
                 self.stats.requests += 1
                 if item.device_id not in (self.device_id, codec.BROADCAST_ID):
                     self.stats.ignored += 1  # UNLOAD: someone else's frame
@@ -340,14 +348,22 @@ def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None
             out = out[n:]
 
 
-def serve_pty(device_id: int = 1, q_max: int = 19000, speed: float | None = None) -> int:
+def serve_pty(
+    device_id: int = 1,
+    q_max: int = 19000,
+    speed: float | None = None,
+    wiretap: str | None = None,
+) -> int:
     """Serve a standalone SoftHand on a new pseudo-terminal until SIGINT/SIGTERM.
 
-    The first line printed is the device path for the driver to open.
+    The first line printed is the device path for the driver to open. ``wiretap`` names a
+    file that gets one ``<monotonic_ns> <hex>`` line per frame received (see ``wiretap``).
     """
     master, slave = os.openpty()
     tty.setraw(slave)  # no echo, no line discipline: the wire is binary
     emulator = standalone(device_id, q_max, speed)
+    if wiretap:
+        emulator.tap = WireTap(wiretap)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -366,4 +382,6 @@ def serve_pty(device_id: int = 1, q_max: int = 19000, speed: float | None = None
     finally:
         os.close(master)
         os.close(slave)
+        if emulator.tap is not None:
+            emulator.tap.close()
     return 0

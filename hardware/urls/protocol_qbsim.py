@@ -1,4 +1,5 @@
-"""pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000]``: an in-process SoftHand.
+"""pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000&wiretap=PATH]``: an
+in-process SoftHand.
 
 ``qbsim://NAME`` answers from the rig registered as NAME in :mod:`hardware.sim.registry`
 (its ``hand`` physics and its ``clock``); the device state (activation, references,
@@ -6,6 +7,9 @@ parameters) lives as long as the rig, so closing and reopening the port is like 
 the USB cable of a powered hand. ``qbsim://`` with no name is a fresh standalone hand on
 wall time. Replies are ready as soon as the request is written; ``read`` returns what is
 there and never waits (nothing else can arrive, and a virtual clock would never move).
+
+``wiretap=PATH`` (URL-quoted) appends one ``<monotonic_ns> <hex>`` line per frame the device
+receives while this port is open (:mod:`hardware.qb.wiretap`); without it nothing is stamped.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import urllib.parse
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
 from hardware.qb.emulator import QbDeviceEmulator, standalone
+from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
 
 _EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
@@ -28,7 +33,7 @@ def _options(url: str) -> tuple[str, dict[str, str]]:
         raise SerialException(f"expected qbsim://[NAME][?id=N], got {url!r}")
     name = (parts.netloc + parts.path).strip("/")
     opts = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query).items()}
-    unknown = set(opts) - {"id", "q_max", "speed"}
+    unknown = set(opts) - {"id", "q_max", "speed", "wiretap"}
     if unknown:
         raise SerialException(f"{url}: unknown option(s) {', '.join(sorted(unknown))}")
     return name, opts
@@ -67,6 +72,11 @@ class Serial(SerialBase):
         if self._port is None:
             raise SerialException("Port must be configured before it can be used.")
         self.emulator = emulator_for(self.port)
+        self._tap: WireTap | None = None
+        path = _options(self.port)[1].get("wiretap")
+        if path:
+            self._tap = WireTap(path)
+            self.emulator.tap = self._tap
         self._rx = bytearray()
         self._lock = threading.Lock()
         self.is_open = True
@@ -74,6 +84,11 @@ class Serial(SerialBase):
     def close(self) -> None:
         """Close the port (the device keeps its state)."""
         self.is_open = False
+        tap, self._tap = getattr(self, "_tap", None), None
+        if tap is not None:
+            if self.emulator.tap is tap:
+                self.emulator.tap = None
+            tap.close()
 
     def from_url(self, url: str) -> str:
         """Validate the URL (pyserial calls this through ``serial_for_url``)."""

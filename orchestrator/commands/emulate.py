@@ -16,6 +16,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     qb.add_argument("--id", type=int, default=1, help="device id (default 1)")
     qb.add_argument("--q-max", type=int, default=19000, help="upper position limit (ticks)")
     qb.add_argument("--speed", type=float, default=None, help="max closing speed, ticks/s")
+    qb.add_argument("--wiretap", metavar="PATH", default=None,
+                    help="diagnostics: append '<monotonic_ns> <hex>' per received frame to PATH")
     fsr = sub.add_parser("fsr-board", help="the Arduino FSR board streaming framed samples")
     fsr.add_argument("--rate", type=float, default=100.0, help="sample rate in Hz (default 100)")
     fsr.add_argument(
@@ -30,7 +32,8 @@ def run(args: argparse.Namespace) -> int:
     if args.device == "qb-hand":
         from hardware.qb.emulator import serve_pty
 
-        return serve_pty(device_id=args.id, q_max=args.q_max, speed=args.speed)
+        return serve_pty(device_id=args.id, q_max=args.q_max, speed=args.speed,
+                         wiretap=args.wiretap)
     from hardware.fsr.emulator import serve_pty as serve_fsr
 
     counts = tuple(int(c) for c in args.counts.split(","))
