@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import UTC, datetime, timedelta
 
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from orchestrator.operator.checklist import DEFAULT_ITEMS, Checklist
@@ -72,12 +72,15 @@ def test_nothing_changes_after_confirm():
     assert q.keys() == ()
 
 
+@example("²")  # isdigit() is true for it, int() raises: it used to crash the loop
+@example("３")  # a full-width digit: int() takes it, but it is no key of the scale
 @given(st.one_of(st.integers(), st.text(max_size=3), st.none(), st.booleans(), st.floats()))
 def test_invalid_answers_are_ignored_with_a_message(k):
     q = Questionnaire()
     accepted = q.answer(k)
     valid = (not isinstance(k, bool) and isinstance(k, int) and 1 <= k <= 7) or (
-        isinstance(k, str) and k.strip().isdigit() and 1 <= int(k.strip()) <= 7
+        isinstance(k, str) and k.strip().isascii() and k.strip().isdigit()
+        and 1 <= int(k.strip()) <= 7
     )
     assert accepted == valid
     if not valid:

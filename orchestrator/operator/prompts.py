@@ -147,12 +147,17 @@ class Questionnaire:
 
 
 def _as_int(k: Any) -> int | None:
-    """An int from an int or a one-digit key string; None for anything else (bools included)."""
+    """An int from an int or a string of ASCII digits; None for anything else (bools included).
+
+    ``str.isdigit`` is not enough: it is true for '²' or '①', which ``int()`` refuses, and a
+    keyboard layout can send those from the digit row."""
     if isinstance(k, bool):
         return None
     if isinstance(k, int):
         return k
-    if isinstance(k, str) and k.strip().isdigit():
-        return int(k.strip())
+    if isinstance(k, str):
+        text = k.strip()
+        if text.isascii() and text.isdigit():
+            return int(text)
     return None
 
