@@ -162,7 +162,9 @@ def test_sensor_silence_trips_the_watchdog():
     hand = FakeHand(clock)
     loop, _ = _loop(clock, hand, FakeBoard(clock, silent_after=0.5), HoldPosition(100))
     res = loop.run(max_ticks=1000)
-    assert "heartbeat" in res.reason and 0.6 <= res.trip.t <= 0.62 and hand.opens == 1
+    watchdog = SafetyLimits().sensor_watchdog_s
+    assert "heartbeat" in res.reason and hand.opens == 1
+    assert 0.5 + watchdog <= res.trip.t <= 0.5 + watchdog + 0.02
 
 
 def test_operator_trip_from_another_thread_latches_and_stops():
