@@ -180,6 +180,8 @@ class Orchestrator:
         self.paused = False
         self.completed_trials: list[int] = list(session.manifest.get("completed_trials", []))
         self._end_reason: str | None = None
+        self._sensor_lost: str | None = None  # why the sensor heartbeat is stale, while it is
+        self._suspended_by: str | None = None  # what suspended the trial waiting in suspended
         self._end_source = "machine"
         self._exit_code = EXIT_OK
         self._stop_lock = threading.Lock()
@@ -282,6 +284,8 @@ class Orchestrator:
         self._stop(source, reason, code)
 
     def _stop(self, source: str, reason: str, code: int) -> None:
+        if self._suspended_by is not None and self._suspended_by not in reason:
+            reason = f"{reason} (trial {self.plan.index} suspended: {self._suspended_by})"
         with self._stop_lock:
             if self._end_reason is None:
                 self._end_reason = reason
@@ -298,9 +302,15 @@ class Orchestrator:
                               controller=self.handler.controller if self.handler else None,
                               extra=self.handler.extra(rec) if self.handler else ())
         if rec.trip is not None:
-            self._stop(rec.trip.source, rec.trip.reason,
-                       EXIT_EMERGENCY if rec.trip.source == "operator" else EXIT_FAILED)
-            return
+            if not self._sensor_lost_on(rec, t):
+                self._stop(rec.trip.source, rec.trip.reason,
+                           EXIT_EMERGENCY if rec.trip.source == "operator" else EXIT_FAILED)
+                return
+        elif self._sensor_lost is not None and (
+            self.board.heartbeat_age() <= self.protocol.safety.sensor_watchdog_s
+        ):
+            self.note("safety", "sensor_back", was=self._sensor_lost)
+            self._sensor_lost = None
         if self.agent is not None:
             self.agent.on_tick(self, rec)
         for event in self.inputs.drain():
@@ -318,6 +328,29 @@ class Orchestrator:
         if self.model.state in FINAL_STATES:
             self._stop("machine", "completed" if self.model.state == COMPLETED else
                        (self._end_reason or "aborted"), self._exit_code)
+
+    def _sensor_lost_on(self, rec: TickRecord, t: float) -> bool:
+        """A stale sensor heartbeat (the board's port still open) suspends the running trial
+        instead of ending the run: the hand is already open (this tick sent 0, and suspended
+        runs OpenHand), and only the operator's confirmation, once frames flow again, redoes
+        the trial with a fresh envelope. True when the trip was handled so."""
+        trip = rec.trip
+        if trip is None or trip.source != "safety" or not trip.reason.startswith(
+            "sensor heartbeat"
+        ) or self._end_reason is not None:
+            return False
+        with self.envelope.lock:  # the x path trips and opens under this lock
+            if self.envelope.tripped is not trip:
+                return False
+            self.envelope.reset()
+        if self._sensor_lost is None:
+            self._sensor_lost = trip.reason
+            self.note("safety", "sensor_lost", reason=trip.reason, state=self.model.state)
+        if self._sub() == "running":
+            self._suspended_by = trip.reason
+            self.note("safety", "trial_suspended", trial=self.plan.index, reason=trip.reason)
+            self._fire("suspend")
+        return True
 
     def _sub(self) -> str | None:
         parts = trial_state(self.model.state)
@@ -338,6 +371,12 @@ class Orchestrator:
             return
         if event.kind == "quit":
             self._stop(event.source, "operator ended the run", EXIT_EMERGENCY)
+            return
+        if sub in ("ready", "suspended") and event.kind in ("start", "confirm") and (
+            self._sensor_lost is not None
+        ):
+            self.note(event.source, "start_refused", state=sub,
+                      why=f"sensor board still silent ({self._sensor_lost})")
             return
         if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
             self.note(event.source, "trial_start_requested")
@@ -410,6 +449,7 @@ class Orchestrator:
         if sub == "ready":
             self.set_mode(OpenHand())
             self.questionnaire = None
+            self._suspended_by = None
         elif sub == "running":
             self._open_trial(t)
         elif sub == "questions":
@@ -532,23 +572,35 @@ class Orchestrator:
             self._exit_code or EXIT_FAILED), Path(self.session.path))
 
     def _open_and_release(self) -> bool:
-        """Open the hand and wait (on the clock) until it says it is open; then deactivate."""
+        """Open the hand and wait (on the clock) until it says it is open; then deactivate.
+        When the hand fails (port lost, no answer), reconnect once and send the open again."""
         opened = False
         try:
-            self.hand.open()
-            deadline = self.clock.now() + OPEN_WAIT_S
-            while self.clock.now() < deadline:
-                if self.hand.read_state().q_output <= OPEN_Q:
-                    opened = True
-                    break
-                self.clock.sleep_until(self.clock.now() + 0.01)
-            self.hand.open()
+            opened = self._open_and_wait()
         except DeviceError as exc:
             self.note("safety", "open_failed", error=str(exc))
+            try:
+                self.hand.connect()
+                opened = self._open_and_wait()
+                self.note("safety", "reconnected_and_opened", hand_open=opened)
+            except DeviceError as again:
+                self.note("safety", "reconnect_failed", error=str(again))
         try:
             self.hand.deactivate()
         except DeviceError:
             pass
+        return opened
+
+    def _open_and_wait(self) -> bool:
+        self.hand.open()
+        deadline = self.clock.now() + OPEN_WAIT_S
+        opened = False
+        while self.clock.now() < deadline:
+            if self.hand.read_state().q_output <= OPEN_Q:
+                opened = True
+                break
+            self.clock.sleep_until(self.clock.now() + 0.01)
+        self.hand.open()
         return opened
 
 

@@ -221,6 +221,9 @@ class ControlLoop:
         trip = env.tripped
         if self.on_tick is not None:
             self.on_tick(TickRecord(inputs, q, wanted.F_r, trip, late))
+            # on_tick may clear a trip it handled (a sensor loss suspends the trial, the hand
+            # already open): the loop then goes on
+            trip = env.tripped
         return last_seq, trip
 
     def _open(self) -> None:
