@@ -1,0 +1,308 @@
+"""Sensor frame on the host -> the SET_INPUTS frame it causes, through the production code path.
+
+    python bench/latency.py                   # 10 000 samples at 200 Hz (about 55 s)
+    python bench/latency.py --samples 2000    # shorter
+
+Two emulators run as subprocesses on real pseudo-terminals (``handshake emulate fsr-board`` and
+``handshake emulate qb-hand``); the real drivers (threaded ``FsrBoard``, ``SoftHand``) talk to
+them through pyserial on a ``MonotonicClock``. The reaction path is event-driven: wait for the
+board's next sample (``FsrBoard.wait_for_sample``, woken by the reader thread), then run the
+production tick at once (``ControlLoop._tick``: poll, latest, hand.read_state, sensor chain,
+delay line, controller mode, safety envelope, hand.set_reference).
+
+Measured with perf_counter_ns, per sample: from the driver's ``host_time`` of the sample (the
+reader thread stamps it once the frame's bytes are read and checked) to ``set_reference``
+returning (the SET_INPUTS bytes are in the hand's port), p50/p99/max, with a breakdown.
+Beside it, interleaved sample by sample in the same run: the bare pty round trip (write a
+byte, select + read it on the other side) and the ratio. Also printed: the frame's delivery
+(board deadline -> host_time, above the fastest seen) and, for contrast, the sample age at
+write in the fixed-rate ``ControlLoop.run`` the studies use. Target: p99 under 2 ms.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from bench._pty import Emulator, PtyRoundTrip  # noqa: E402
+from hardware.base import HandLimits, HandState  # noqa: E402
+from hardware.fsr import codec as fsr_codec  # noqa: E402
+from hardware.fsr.driver import FsrBoard  # noqa: E402
+from hardware.fsr.emulator import MAX_RATE_HZ  # noqa: E402
+from hardware.qb.driver import SoftHand  # noqa: E402
+from orchestrator.control.clock import MonotonicClock  # noqa: E402
+from orchestrator.control.controllers import PRESETS  # noqa: E402
+from orchestrator.control.delay import DelayLine  # noqa: E402
+from orchestrator.control.force_map import ForceMap  # noqa: E402
+from orchestrator.control.loop import ControlLoop, TickRecord  # noqa: E402
+from orchestrator.control.modes import ControllerMode  # noqa: E402
+from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E402
+from orchestrator.control.sensor_chain import SensorChain  # noqa: E402
+
+TARGET_P99_S = 0.002
+Q0 = 10000  # hand-size class 3
+
+
+class TimedHand:
+    """The real SoftHand, noting when the loop's two calls start and return
+    (perf_counter_ns): four clock reads added to the production path, nothing else."""
+
+    def __init__(self, hand: SoftHand) -> None:
+        self.hand = hand
+        self.device, self.port = hand.device, hand.port
+        self.read_start = self.read_end = self.write_start = self.write_end = 0
+
+    def read_state(self) -> HandState:
+        self.read_start = time.perf_counter_ns()
+        state = self.hand.read_state()
+        self.read_end = time.perf_counter_ns()
+        return state
+
+    def set_reference(self, q_ref: int) -> None:
+        self.write_start = time.perf_counter_ns()
+        self.hand.set_reference(q_ref)
+        self.write_end = time.perf_counter_ns()
+
+    def open(self) -> None:
+        self.hand.open()
+
+    @property
+    def limits(self) -> HandLimits:
+        return self.hand.limits
+
+
+@dataclass
+class LastTick:
+    """What on_tick saw last (the loop hands each record here)."""
+
+    record: TickRecord | None = None
+
+    def __call__(self, record: TickRecord) -> None:
+        self.record = record
+
+
+def clock_offset_ns(clock: MonotonicClock) -> int:
+    """perf_counter_ns() - clock.now() in ns, from the tightest of 200 brackets (< 1 us off),
+    so the driver's host_time can be compared with perf_counter_ns stamps."""
+    best = None
+    pc = time.perf_counter_ns
+    for _ in range(200):
+        a = pc()
+        c = clock.now()
+        b = pc()
+        if best is None or b - a < best[0]:
+            best = (b - a, (a + b) // 2 - round(c * 1e9))
+    return best[1]
+
+
+def build_loop(clock, hand, board, controller: str, on_tick) -> ControlLoop:
+    """The production pieces, as the orchestrator wires them for a user-study trial."""
+    fm = ForceMap()
+    env = SafetyEnvelope(SafetyLimits(), hand.limits)
+    env.set_participant(Q0, fm)
+    return ControlLoop(
+        clock=clock,
+        rate_hz=board.rate_hz,
+        hand=hand,
+        board=board,
+        chain=SensorChain(),
+        delay=DelayLine(0.12),
+        envelope=env,
+        mode=ControllerMode(PRESETS[controller], fm, q0=Q0),
+        on_tick=on_tick,
+    )
+
+
+def react(loop, board, timed, last, clock, samples, warmup, rtt):
+    """Event-driven reaction to ``warmup + samples`` board samples; per sample the stamps (ns)
+    and one interleaved bare pty round trip. Returns a dict of numpy arrays and counters."""
+    off = clock_offset_ns(clock)
+    cols = ("host", "go", "read_start", "read_end", "write_start", "write_end", "board", "rtt")
+    out = {c: np.zeros(samples, dtype=np.int64) for c in cols}
+    pc = time.perf_counter_ns
+    wait_seq = loop_seq = None
+    prev_seq = None
+    unreacted = trips = 0
+    for i in range(warmup + samples):
+        s = board.wait_for_sample(wait_seq, timeout_s=1.0)
+        if s is None:
+            raise RuntimeError("no sample from the board within 1 s")
+        go = pc()
+        loop_seq, trip = loop._tick(clock.now(), 0.0, loop_seq)
+        used = last.record.inputs.sample  # the sample this tick acted on (latest() inside)
+        wait_seq = used.seq
+        if prev_seq is not None and i >= warmup:
+            unreacted += (used.seq - prev_seq - 1) % fsr_codec.U32
+        prev_seq = used.seq
+        if trip is not None:
+            trips += 1
+        rt = rtt.once_ns()  # right after the write: furthest from the next frame
+        if i < warmup:
+            continue
+        k = i - warmup
+        out["host"][k] = off + round(used.host_time * 1e9)
+        out["go"][k] = go
+        out["read_start"][k] = timed.read_start
+        out["read_end"][k] = timed.read_end
+        out["write_start"][k] = timed.write_start
+        out["write_end"][k] = timed.write_end
+        out["board"][k] = used.board_time_us * 1000
+        out["rtt"][k] = rt
+    out["unreacted"] = unreacted
+    out["trips"] = trips
+    out["trip"] = loop.envelope.tripped
+    return out
+
+
+def fixed_rate(clock, timed, board, controller: str, seconds: float):
+    """The studies' fixed-rate ControlLoop.run for ``seconds``: sample age when its SET_INPUTS
+    leaves (on_tick runs right after set_reference), in ns."""
+    off = clock_offset_ns(clock)
+    ages: list[int] = []
+
+    def on_tick(rec: TickRecord) -> None:
+        if rec.inputs.sample is not None:
+            ages.append(timed.write_end - (off + round(rec.inputs.sample.host_time * 1e9)))
+
+    loop = build_loop(clock, timed, board, controller, on_tick)
+    res = loop.run(max_ticks=max(1, int(board.rate_hz * seconds)))
+    return np.array(ages, dtype=np.int64), res, loop.stats
+
+
+def stats_us(ns) -> tuple[float, float, float]:
+    a = np.asarray(ns, dtype=np.float64) / 1e3
+    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
+
+
+def row(name: str, ns) -> tuple[float, float, float]:
+    p50, p99, top = stats_us(ns)
+    print(f"  {name:<44}{p50:9.1f} us{p99:10.1f} us{top:10.1f} us")
+    return p50, p99, top
+
+
+def quietly(fn) -> None:
+    """Best-effort clean-up: a device already gone must not hide why we stopped."""
+    try:
+        fn()
+    except Exception as exc:  # noqa: BLE001 - reported, and the emulators still get stopped
+        print(f"clean-up: {fn.__qualname__}: {exc}", file=sys.stderr)
+
+
+def load() -> str:
+    one, five, fifteen = os.getloadavg()
+    return f"{one:.2f} {five:.2f} {fifteen:.2f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--samples", type=int, default=10_000, help="samples measured (10000)")
+    ap.add_argument("--rate", type=float, default=float(MAX_RATE_HZ),
+                    help=f"board sample rate in Hz (default and maximum {MAX_RATE_HZ})")
+    ap.add_argument("--controller", default="C4", choices=sorted(PRESETS))
+    ap.add_argument("--counts", default="300,250,40",
+                    help="constant FSR counts (default: contact, F_h about 15 N)")
+    ap.add_argument("--loop-seconds", type=float, default=2.0,
+                    help="fixed-rate ControlLoop.run for contrast (0 skips; default 2)")
+    args = ap.parse_args(argv)
+    if args.samples < 1:
+        ap.error("--samples must be >= 1")
+    rate = round(args.rate)
+    if rate > MAX_RATE_HZ:
+        # the firmware's ceiling (115200 baud carries a 4-channel frame at 200 Hz); the
+        # production driver refuses more, so that is the fastest real stream there is
+        print(f"note: --rate {args.rate:g} is above the board's {MAX_RATE_HZ} Hz maximum "
+              f"(firmware and FsrBoard.set_rate); measuring at {MAX_RATE_HZ} Hz")
+        rate = MAX_RATE_HZ
+    rate = max(1, rate)
+    warmup = max(20, rate // 2)  # fills the 120 ms delay line, warms caches and the pty path
+
+    # SIGTERM takes the same way out as Ctrl-C: the finally blocks stop every subprocess
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    load_start = load()
+    clock = MonotonicClock()
+    rtt = PtyRoundTrip()
+    try:
+        with contextlib.ExitStack() as stack:
+            fsr_emu = Emulator("fsr-board", "--rate", str(rate), "--counts", args.counts)
+            hand_path = stack.enter_context(Emulator("qb-hand"))
+            fsr_path = stack.enter_context(fsr_emu)
+            hand = SoftHand(hand_path, clock=clock)
+            stack.callback(quietly, hand.close)
+            hand.connect()
+            hand.activate()
+            stack.callback(quietly, hand.deactivate)
+            stack.callback(quietly, hand.open)
+            board = FsrBoard(fsr_path, clock=clock, rate_hz=rate, threaded=True)
+            stack.callback(quietly, board.close)
+            board.connect()
+            timed = TimedHand(hand)
+            last = LastTick()
+            loop = build_loop(clock, timed, board, args.controller, last)
+            t_start = time.perf_counter()
+            print(f"latency bench: {args.samples} samples at {board.rate_hz:g} Hz "
+                  f"(about {(args.samples + warmup) / board.rate_hz + args.loop_seconds:.0f} s)"
+                  f"; {os.cpu_count()} CPUs, load {load_start} (1/5/15 min)", flush=True)
+            r = react(loop, board, timed, last, clock, args.samples, warmup, rtt)
+            held, sent = hand.read_inputs()[0], last.record.q_ref  # before the loop opens it
+            hand_timeouts = hand.timeouts
+            ages = fixed = None
+            if args.loop_seconds > 0:
+                ages, fixed, fixed_stats = fixed_rate(
+                    clock, timed, board, args.controller, args.loop_seconds
+                )
+            elapsed = time.perf_counter() - t_start
+            board_stats = board.stats
+    except KeyboardInterrupt:
+        print("\ninterrupted: emulators stopped", file=sys.stderr)
+        return 130
+    finally:
+        rtt.close()
+
+    total = r["write_end"] - r["host"]
+    print(f"rig: fsr-board pty {fsr_path} at {board.rate_hz:g} Hz, counts {args.counts} -> "
+          f"{args.controller} (q0 {Q0}) -> qb-hand pty {hand_path}")
+    print("path: FsrBoard reader thread -> wait_for_sample -> ControlLoop._tick "
+          "(read_state, chain, delay, mode, envelope, set_reference)")
+    print(f"reacted to {args.samples} samples after {warmup} warm-up ({elapsed:.1f} s); "
+          f"{r['unreacted']} arrived while busy (not reacted to); driver: "
+          f"{board_stats.dropped} dropped, {board_stats.corrupt} corrupt; "
+          f"envelope trips {r['trips']}{'' if r['trip'] is None else ': ' + r['trip'].reason}")
+    print(f"hand: {hand_timeouts} request timeouts; last SET_INPUTS q_ref {sent}, the hand "
+          f"emulator holds {held}"
+          f"{'' if held == sent else '  (MISMATCH)'}")
+    print(f"\n  {'':<44}{'p50':>12}{'p99':>13}{'max':>13}")
+    t50, t99, tmax = row("sample host_time -> SET_INPUTS written", total)
+    row("  wake: host_time -> tick starts", r["go"] - r["host"])
+    row("  poll + latest", r["read_start"] - r["go"])
+    row("  hand.read_state (round trip to the hand)", r["read_end"] - r["read_start"])
+    row("  chain + delay + mode + envelope", r["write_start"] - r["read_end"])
+    row("  set_reference (SET_INPUTS write)", r["write_end"] - r["write_start"])
+    b50, b99, bmax = row("bare pty round trip (select+read), same run", r["rtt"])
+    print(f"  {'ratio latency / bare pty round trip':<44}{t50 / b50:9.1f} x {t99 / b99:9.1f} x "
+          f"{tmax / bmax:9.1f} x")
+    delivery = (r["host"] - r["board"]) - int((r["host"] - r["board"]).min())
+    row("delivery: board deadline -> host_time, - min", delivery)
+    if ages is not None and len(ages):
+        row("fixed-rate ControlLoop.run, sample age at write", ages)
+        print(f"  ({fixed_stats.ticks} ticks at {board.rate_hz:g} Hz, {fixed_stats.missed} "
+              f"missed, ended: {fixed.reason}; its age adds the phase between board and loop, "
+              "up to one period)")
+    ok = t99 < TARGET_P99_S * 1e6
+    print(f"\nmachine load: {load_start} at start, {load()} at end (1/5/15 min), "
+          f"{os.cpu_count()} CPUs")
+    print(f"p99 {t99 / 1e3:.3f} ms against the 2 ms target: {'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
