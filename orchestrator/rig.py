@@ -3,8 +3,9 @@ checklist, and the operator's terminal (live panel + key reader) around a run.""
 
 from __future__ import annotations
 
+import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from typing import Any
 
@@ -28,24 +29,39 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
     return hand, board
 
 
-def run_checklist(session: Any, *, skip: bool, stream_in: Any = None) -> Checklist:
-    """Ask the operator to confirm each item (Enter = yes, anything else = stop); store it."""
+def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,
+                  stream_in: Any = None, stream_out: Any = None) -> Checklist:
+    """Ask the operator to confirm each item (Enter/y = yes; n, x or anything else = stop)
+    before any device is connected, and store every answer in the manifest.
+
+    ``skip`` records the checklist as skipped with ``skip_reason`` (dry runs only: ``handshake
+    run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``)."""
     from orchestrator.launch import LaunchError
 
     checklist = Checklist()
     if skip:
-        checklist.skip()
+        checklist.skip(skip_reason or "--skip-checklist (dry run)")
+        session.journal("operator", "checklist_skipped", reason=checklist.skipped_reason)
     else:
         stream_in = stream_in or sys.stdin
-        for item in checklist.items:
-            print(f"[ ] {item.text}? (Enter to confirm, n to stop) ", end="", flush=True,
-                  file=sys.stderr)
-            answer = stream_in.readline()
-            if answer == "" or answer.strip().lower() not in ("", "y", "yes", "c"):
+        out = stream_out or sys.stderr
+        print("Before the hand moves, confirm each item:", file=out, flush=True)
+        for n, item in enumerate(checklist.items, start=1):
+            print(f"[{n}/{len(checklist.items)}] {item.text}? (Enter = yes, n = stop) ",
+                  end="", flush=True, file=out)
+            try:
+                answer = stream_in.readline()
+            except KeyboardInterrupt:  # Ctrl-C at the checklist: nothing moved, say so
+                answer = "\x03"
+            word = answer.strip().lower()
+            if answer == "" or word not in ("", "y", "yes", "c"):
+                code = {"x": 3, "\x03": 130}.get(word, 1)
                 session.update_manifest(checklist=checklist.as_manifest(), status="aborted",
                                         reason=f"checklist not confirmed: {item.id}")
-                session.journal("operator", "checklist_refused", item=item.id)
-                raise LaunchError(f"not started: checklist item '{item.text}' not confirmed", 1)
+                session.journal("operator", "checklist_refused", item=item.id,
+                                answer=word[:20] if answer else "EOF")
+                raise LaunchError(f"\nnot started: checklist item '{item.text}' not "
+                                  f"confirmed; the hand was not activated", code)
             checklist.confirm(item.id)
             session.journal("operator", "checklist_confirmed", item=item.id)
     session.update_manifest(checklist=checklist.as_manifest())
@@ -53,21 +69,36 @@ def run_checklist(session: Any, *, skip: bool, stream_in: Any = None) -> Checkli
 
 
 @contextmanager
-def operator_terminal(inputs: OperatorInput, box: SnapshotBox, keys: bool | None = None
-                      ) -> Iterator[None]:
+def operator_terminal(inputs: OperatorInput, box: SnapshotBox, keys: bool | None = None, *,
+                      protocol: Any = None, console: Any = None,
+                      renderer: Callable[[Any], Any] | None = None,
+                      stream: Any = None) -> Iterator[None]:
     """Live panel and key reader for the length of a run; the terminal is restored after.
 
-    ``keys`` defaults to "stdin is a terminal"."""
+    ``keys`` defaults to "stdin is a terminal". With ``protocol`` the jog and delay keys follow
+    each phase's own steps. ``console``, ``renderer`` and ``stream`` (the key reader's input)
+    default to the process's terminal; tests pass a pty and a renderer that freezes."""
     from orchestrator.operator.display import LiveDisplay
-    from orchestrator.operator.keys import KeyReader
+    from orchestrator.operator.keys import KeyReader, phase_keymaps
 
+    stream = stream if stream is not None else sys.stdin
     with ExitStack() as stack:
         reader = None
-        if keys if keys is not None else sys.stdin.isatty():
-            reader = KeyReader(inputs, box=box)
+        if keys if keys is not None else _is_tty(stream):
+            reader = KeyReader(inputs, stream=stream, box=box,
+                               phase_keymaps=phase_keymaps(protocol) if protocol else None)
             reader.start()
             stack.callback(reader.stop)
-        display = LiveDisplay(box, note_text=reader.note_text if reader else None)
+        extra: dict[str, Any] = {} if renderer is None else {"renderer": renderer}
+        display = LiveDisplay(box, console=console,
+                              note_text=(lambda: reader.note_text) if reader else None, **extra)
         display.start()
         stack.callback(display.stop)
         yield
+
+
+def _is_tty(stream: Any) -> bool:
+    try:
+        return os.isatty(stream if isinstance(stream, int) else stream.fileno())
+    except (OSError, ValueError, AttributeError):  # closed or fake stdin: no keys
+        return False

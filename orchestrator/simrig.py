@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import urllib.parse
 import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -44,8 +45,12 @@ def participant_seed(participant: str, seed: int | None) -> int:
     return zlib.crc32(participant.encode()) ^ (seed or 0)
 
 
-def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None) -> SimRigParts:
-    """Register a simulated world and open the production drivers on its emulated ports."""
+def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
+                  wiretap: str | None = None) -> SimRigParts:
+    """Register a simulated world and open the production drivers on its emulated ports.
+
+    ``wiretap`` (a file path) records every frame the emulated hand receives, time-stamped
+    (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
     from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
@@ -64,7 +69,10 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None) -> 
     world = SimWorld(clock, participant, channels=hw.sensors.channels)
     name = unique_rig_name()
     world.register(name)
-    hand = SoftHand(f"qbsim://{name}?id={hw.hand.id}", clock=clock, device_id=hw.hand.id,
+    hand_url = f"qbsim://{name}?id={hw.hand.id}"
+    if wiretap:
+        hand_url += "&wiretap=" + urllib.parse.quote(str(wiretap), safe="")
+    hand = SoftHand(hand_url, clock=clock, device_id=hw.hand.id,
                     timeout_s=hw.hand.timeout_s, retries=hw.hand.retries)
     board = FsrBoard(f"fsrsim://{name}?rate={hw.sensors.rate_hz:g}", clock=clock,
                      rate_hz=hw.sensors.rate_hz, channels=hw.sensors.channels)
@@ -142,7 +150,7 @@ def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interacti
     from orchestrator.rig import operator_terminal
 
     if realtime and box is not None:
-        with operator_terminal(inputs, box, keys=interactive):
+        with operator_terminal(inputs, box, keys=interactive, protocol=orch.protocol):
             yield
     elif not quiet:
         from orchestrator.progress import TrialProgress

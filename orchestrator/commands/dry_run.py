@@ -30,6 +30,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="who presses the keys (default: simulated; keyboard with "
                              "--realtime on a terminal lets you play the operator)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
+    parser.add_argument("--skip-checklist", action="store_true",
+                        help="do not ask the pre-run checklist (--realtime on a terminal asks "
+                             "it; otherwise it is recorded as skipped by the simulated operator)")
+    parser.add_argument("--wiretap", metavar="PATH", default=None,
+                        help="diagnostics: append '<monotonic_ns> <hex>' for every frame the "
+                             "emulated hand receives to PATH")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -44,7 +50,13 @@ def run(args: argparse.Namespace) -> int:
     except LaunchError as exc:
         print(exc, file=sys.stderr)
         return exc.exit_code
-    rig = build_sim_rig(prepared, clock, seed=args.seed)
+    try:
+        _checklist(prepared, args)
+    except LaunchError as exc:
+        print(exc, file=sys.stderr)
+        print(prepared.session.path, flush=True)
+        return exc.exit_code
+    rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
     try:
         outcome = run_prepared(prepared, rig, clock, args)
     except LaunchError as exc:
@@ -52,3 +64,17 @@ def run(args: argparse.Namespace) -> int:
         return exc.exit_code
     report(outcome)
     return outcome.exit_code
+
+
+def _checklist(prepared: object, args: argparse.Namespace) -> None:
+    """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped."""
+    from orchestrator.rig import run_checklist
+
+    session = prepared.session  # type: ignore[attr-defined]
+    if args.skip_checklist:
+        run_checklist(session, skip=True, skip_reason="--skip-checklist (dry run)")
+    elif args.realtime and sys.stdin.isatty():
+        run_checklist(session)
+    else:
+        run_checklist(session, skip=True,
+                      skip_reason="dry run: confirmed by the simulated operator")

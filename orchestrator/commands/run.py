@@ -57,5 +57,5 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     box = SnapshotBox()
     return execute(prepared, clock=clock, hand=hand, board=board,
                    sessions_root=args.sessions, inputs=inputs, box=box,
-                   around=lambda orch: operator_terminal(inputs, box),
+                   around=lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
                    before_activate=lambda: run_checklist(prepared.session, skip=False))

@@ -66,6 +66,25 @@ def make_keymap(
 
 
 DEFAULT_KEYMAP: Mapping[str, Binding] = make_keymap()
+
+
+def phase_keymaps(protocol: Any) -> dict[str, Mapping[str, Binding]]:
+    """One keymap per phase name whose steps differ from the defaults: a calibrate_q0 phase
+    jogs by its own ``coarse_step``/``fine_step``, a delay_preference phase moves the delay by
+    its ``step_s``, so ``]`` closes by what the panel says it does."""
+    maps: dict[str, Mapping[str, Binding]] = {}
+    for phase in getattr(protocol, "phases", ()):
+        coarse = getattr(phase, "coarse_step", None)
+        fine = getattr(phase, "fine_step", None)
+        step_s = getattr(phase, "step_s", None)
+        if coarse is None and fine is None and step_s is None:
+            continue
+        maps[phase.name] = make_keymap(
+            int(coarse) if coarse is not None else 500,
+            int(fine) if fine is not None else 100,
+            float(step_s) if step_s is not None else 0.01,
+        )
+    return maps
 # While a prompt or the questionnaire waits, Enter confirms instead of starting the next step.
 DEFAULT_PROMPT_KEYMAP: Mapping[str, Binding] = {"enter": ("confirm", None)}
 
@@ -167,8 +186,10 @@ class KeyReader:
     """Reads single keys from ``stream`` in a thread and feeds ``inputs``.
 
     ``keymap`` (and ``prompt_keymap`` while a prompt is shown) may be replaced at any time,
-    e.g. with ``make_keymap(coarse_step, fine_step)`` when a phase with other jog steps starts.
-    A prompt is active when ``prompting`` is set or ``box.value.prompt`` is not None.
+    e.g. with ``make_keymap(coarse_step, fine_step)`` when a phase with other jog steps starts;
+    ``phase_keymaps`` (see :func:`phase_keymaps`) does that by itself, picking the map of the
+    phase named in ``box.value.phase``. A prompt is active when ``prompting`` is set or
+    ``box.value.prompt`` is not None.
     """
 
     def __init__(
@@ -180,9 +201,11 @@ class KeyReader:
         prompt_keymap: Mapping[str, Binding] = DEFAULT_PROMPT_KEYMAP,
         box: SnapshotBox | None = None,
         poll_s: float = 0.05,
+        phase_keymaps: Mapping[str, Mapping[str, Binding]] | None = None,
     ) -> None:
         self.inputs = inputs
         self.keymap = keymap
+        self.phase_keymaps = dict(phase_keymaps or {})
         self.prompt_keymap = prompt_keymap
         self.box = box
         self.prompting = False
@@ -300,11 +323,15 @@ class KeyReader:
 
     def _binding(self, key: str) -> Binding | None:
         name = key.lower() if len(key) == 1 else key
-        if self.prompting or (self.box is not None and self.box.value.prompt is not None):
+        snap = self.box.value if self.box is not None else None
+        if self.prompting or (snap is not None and snap.prompt is not None):
             binding = self.prompt_keymap.get(name)
             if binding is not None:
                 return binding
-        return self.keymap.get(name)
+        keymap = self.keymap
+        if snap is not None and self.phase_keymaps:
+            keymap = self.phase_keymaps.get(snap.phase, keymap)
+        return keymap.get(name)
 
     def _edit_note(self, key: str) -> None:
         assert self._note is not None
