@@ -143,3 +143,15 @@ def test_non_finite_force_trips_and_never_reaches_the_hand(bad, where):
     trip = env.check(inp, 0.0)
     assert trip is not None and "non-finite" in trip.reason
     assert env.command(Command(3000, 10.0), 1.01) == 0
+
+
+def test_participant_ceiling_binds_controller_commands_but_not_open_loop_holds():
+    env = SafetyEnvelope(SafetyLimits(q_max=16000, rate_limit_ticks_per_s=1e9),
+                         HandLimits(0, 19000))
+    env.set_participant(10000, ForceMap())
+    ceiling = env.ceiling
+    assert ceiling is not None and ceiling < 15000
+    env.command(Command(0.0), 0.0)  # a run's first command starts from open
+    assert env.command(Command(15000, 30.0), 0.5) == int(ceiling)
+    assert env.command(Command(15000, None, True), 1.0) == 15000
+    assert env.command(Command(18000, None, True), 2.0) == 16000  # protocol q_max still binds

@@ -30,10 +30,16 @@ class TickInputs:
 
 @dataclass(slots=True)
 class Command:
-    """The wanted closure and, when a controller chose it, the target force ``F_r``."""
+    """The wanted closure and, when a controller chose it, the target force ``F_r``.
+
+    ``open_loop`` marks a closure the protocol fixed (step and pseudorandom holds, q0 jogging):
+    the envelope clamps it to the device and protocol limits but not to the participant ceiling
+    ``q0 + force_map(f_max_n)``, because those trials are what the force map is measured from.
+    """
 
     q_ref: float
     F_r: float | None = None
+    open_loop: bool = False
 
 
 class ControlMode(Protocol):
@@ -61,7 +67,7 @@ class HoldPosition:
         self.name = name
 
     def step(self, inp: TickInputs) -> Command:
-        return Command(self.q)
+        return Command(self.q, None, True)
 
 
 class Ramp:
@@ -95,7 +101,7 @@ class Ramp:
         return self.position(t) == self.target_q
 
     def step(self, inp: TickInputs) -> Command:
-        return Command(self.position(inp.t))
+        return Command(self.position(inp.t), None, True)
 
 
 class ControllerMode:

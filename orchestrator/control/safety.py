@@ -1,9 +1,11 @@
 """The safety envelope: every command to the hand passes here (ARCHITECTURE principle 4).
 
 It clamps ``q_ref`` to ``[0, min(device q_max, protocol q_max, participant ceiling)]`` where
-the ceiling is ``q0 + force_map(f_max_n)``, limits the closing rate, and trips on ``F_h``,
-motor current, a stale sensor heartbeat or a non-finite number. A trip latches: from then on
-every command is 0 until a new envelope (a new run) or :meth:`SafetyEnvelope.reset`.
+the ceiling is ``q0 + force_map(f_max_n)`` (controller commands only: an open-loop hold that
+the protocol fixed is clamped to the device and protocol limits), limits the closing rate,
+and trips on ``F_h``, motor current, a stale sensor heartbeat or a non-finite number. A trip
+latches: from then on every command is 0 until a new envelope (a new run) or
+:meth:`SafetyEnvelope.reset`.
 """
 
 from __future__ import annotations
@@ -87,6 +89,7 @@ class SafetyEnvelope:
 
     def _update_upper(self) -> None:
         upper = float(min(self.hand_limits.q_max, self.limits.q_max))
+        self._device_upper = max(0.0, upper)
         if self.ceiling is not None:
             upper = min(upper, self.ceiling)
         self._upper = max(0.0, upper)
@@ -153,7 +156,7 @@ class SafetyEnvelope:
         if self.tripped is not None:
             self._last_q, self._last_t = 0.0, t
             return 0
-        q = min(max(wanted.q_ref, 0.0), self._upper)
+        q = min(max(wanted.q_ref, 0.0), self._device_upper if wanted.open_loop else self._upper)
         if self._last_t is None:
             step = 0.0  # the first command of a run starts from open
         else:
