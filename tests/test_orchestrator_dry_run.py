@@ -89,10 +89,10 @@ def test_step_trial_holds_8000_then_15000_for_3_s_each_and_starts_and_ends_at_0(
         held = [(k, n) for k, n in runs if k != 0]
         assert [k for k, _ in held] == [8000, 15000]
         assert all(abs(n - 300) <= 1 for _, n in held)
-        # the command that left the envelope reached each level (rate-limited ramp at most)
+        # the command that left the envelope is the level itself, after a rate-limited ramp
         for level in (8000, 15000):
             at = [q for q, lv in zip(q_ref, levels, strict=True) if lv == level]
-            assert sum(1 for q in at if q == min(level, max(at))) >= 250
+            assert sum(1 for q in at if q == level) >= 280
 
 
 def test_pseudorandom_levels_are_44_distinct_in_the_seeded_order_for_every_participant(sessions):
