@@ -2,7 +2,9 @@
 
 Prints simulated seconds per wall second (target: >= 500x real time) and, measured in the same
 run, the same figure for the bare control loop over the same emulated devices with no session
-files and no state machine — the ceiling the drivers and emulators allow.
+files and no state machine — the ceiling the drivers and emulators allow — and a breakdown of
+one 10 ms tick into its parts (codecs, motor, world, drivers over the emulated ports, the
+loop's own logic, a trial row), each timed alone, so a reader sees where the time goes.
 
     python bench/dryrun.py [--protocol protocols/user_study.yaml] [--participants N]
 """
@@ -14,6 +16,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,28 +25,40 @@ sys.path.insert(0, str(ROOT))
 from orchestrator.cli import main as handshake  # noqa: E402
 
 TARGET = 500.0
+TICK_S = 0.01  # the protocol's 100 Hz
 
 
-def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float]:
-    """(simulated seconds, wall seconds) of one dry run."""
-    t0 = time.perf_counter()
+def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float, float]:
+    """(simulated seconds, wall seconds, CPU seconds) of one dry run."""
+    t0, c0 = time.perf_counter(), time.process_time()
     code = handshake(["dry-run", str(protocol), "--participant", participant,
                       "--sessions", str(root), "--quiet"])
-    wall = time.perf_counter() - t0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if code != 0:
         raise SystemExit(f"dry run exited with {code}")
     session = next((root / participant).glob("*-*"))
     last = json.loads((session / "journal.jsonl").read_text().splitlines()[-1])
-    return float(last["t"]), wall
+    return float(last["t"]), wall, cpu
+
+
+def _rig(name: str):
+    """A registered simulated world on a virtual clock, mid user-study trial (handshaking)."""
+    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+    from hardware.sim.world import SimWorld
+    from orchestrator.control.clock import VirtualClock
+
+    clock = VirtualClock()
+    participant = SimulatedParticipant(ParticipantProfile.draw("bench", 1))
+    world = SimWorld(clock, participant)
+    world.register(name)
+    participant.set_task("user_study", 0.0, controller="C4")
+    return clock, participant, world
 
 
 def bare_loop(seconds: float) -> tuple[float, float]:
     """(simulated, wall) seconds of the control loop alone over the same emulated rig."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
-    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
-    from hardware.sim.world import SimWorld
-    from orchestrator.control.clock import VirtualClock
     from orchestrator.control.controllers import PRESETS
     from orchestrator.control.delay import DelayLine
     from orchestrator.control.force_map import ForceMap
@@ -52,11 +67,7 @@ def bare_loop(seconds: float) -> tuple[float, float]:
     from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
     from orchestrator.control.sensor_chain import SensorChain
 
-    clock = VirtualClock()
-    participant = SimulatedParticipant(ParticipantProfile.draw("bench", 1))
-    world = SimWorld(clock, participant)
-    world.register("bench")
-    participant.set_task("user_study", 0.0, controller="C4")
+    clock, participant, _world = _rig("bench")
     hand = SoftHand("qbsim://bench", clock=clock)
     board = FsrBoard("fsrsim://bench?rate=100", clock=clock)
     hand.connect()
@@ -75,23 +86,197 @@ def bare_loop(seconds: float) -> tuple[float, float]:
     return clock.now() - t_sim0, wall
 
 
+# -- the parts of one tick, each alone ---------------------------------------------------------
+
+
+def _per_call(fn: Callable[[int], None], n: int) -> float:
+    """Seconds per call of ``fn(k)``, the best of three runs of ``n`` calls (load spikes)."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.perf_counter()
+        for k in range(n):
+            fn(k)
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def _levels(k: int) -> int:
+    """A moving reference: a new closure every 20 ticks, as a controller in a handshake."""
+    return 9000 + (k // 20 % 13) * 500
+
+
+def part_qb_codec() -> Callable[[int], None]:
+    """The SoftHand's bytes of one tick, codec only: SET_INPUTS and GET_CURR_AND_MEAS encoded,
+    parsed device side, the 15-byte reply encoded and parsed host side."""
+    from hardware.qb import codec
+
+    host, device = codec.FrameDecoder(), codec.FrameDecoder(device_side=True)
+    ask = codec.get_curr_and_meas(1)
+
+    def tick(k: int) -> None:
+        (req,) = device.feed(codec.set_inputs(_levels(k), 0, 1))
+        codec.parse_int16_request(req, 2)
+        device.feed(ask)
+        answer = codec.reply_int16(codec.CMD_GET_CURR_AND_MEAS, (120, 0, 9500, 0, 0), 1)
+        host.feed(answer[:4])
+        (f,) = host.feed(answer[4:])
+        codec.decode_curr_and_meas(f)
+
+    return tick
+
+
+def part_fsr_codec() -> Callable[[int], None]:
+    """One sample frame encoded by the board and decoded by the host."""
+    from hardware.fsr import codec
+
+    dec = codec.FrameDecoder()
+
+    def tick(k: int) -> None:
+        dec.feed(codec.encode_data(k, k * 10_000, (400 + k % 7, 380, 120)))
+
+    return tick
+
+
+def part_motor() -> Callable[[int], None]:
+    """The motor plant: a reference and a measurement 10 ms apart."""
+    from hardware.sim.motor import MotorPlant
+
+    m = MotorPlant()
+
+    def tick(k: int) -> None:
+        t = k * TICK_S
+        m.measure(t)
+        m.set_reference(_levels(k), t)
+
+    return tick
+
+
+def part_world() -> Callable[[int], None]:
+    """The whole simulated world (motor, participant, inverse FSR chain) stepped 10 ms."""
+    clock, _p, world = _rig("bench-world")
+
+    def tick(k: int) -> None:
+        clock.sleep_until(k * TICK_S)
+        t = clock.now()
+        world.adc_counts(t)
+        world.measure(t)
+        world.set_reference(_levels(k), t)
+
+    return tick
+
+
+def part_drivers() -> Callable[[int], None]:
+    """Both production drivers over the emulated ports (codecs, emulators and world inside)."""
+    from hardware.fsr.driver import FsrBoard
+    from hardware.qb.driver import SoftHand
+
+    clock, _p, _world = _rig("bench-drivers")
+    hand = SoftHand("qbsim://bench-drivers", clock=clock)
+    board = FsrBoard("fsrsim://bench-drivers?rate=100", clock=clock)
+    hand.connect()
+    board.connect()
+    hand.activate()
+    t0 = clock.now()
+
+    def tick(k: int) -> None:
+        clock.sleep_until(t0 + k * TICK_S)
+        board.poll()
+        board.latest()
+        hand.read_state()
+        hand.set_reference(_levels(k))
+
+    return tick
+
+
+def part_loop_logic() -> Callable[[int], None]:
+    """The loop's own work without devices: sensor chain, delay line, envelope, controller."""
+    from hardware.base import HandLimits, SensorSample
+    from orchestrator.control.controllers import PRESETS
+    from orchestrator.control.delay import DelayLine
+    from orchestrator.control.force_map import ForceMap
+    from orchestrator.control.modes import ControllerMode, TickInputs
+    from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
+    from orchestrator.control.sensor_chain import SensorChain
+
+    chain, delay, fmap = SensorChain(), DelayLine(0.12), ForceMap()
+    env = SafetyEnvelope(SafetyLimits(), HandLimits(0, 19000))
+    env.set_participant(10000, fmap)
+    mode = ControllerMode(PRESETS["C4"], fmap, 10000)
+
+    def tick(k: int) -> None:
+        t = k * TICK_S
+        s = SensorSample((400 + k % 7, 380, 120), k, k * 10_000, t)
+        r = chain.evaluate(s.raw)
+        delay.push(t, r.F_h)
+        inp = TickInputs(t, s, r.fsr_n, r.F_h, delay.value_at(t), r.contact, 9500, 120)
+        env.check(inp, 0.0)
+        env.command(mode.step(inp), t)
+
+    return tick
+
+
+def part_row(folder: Path) -> Callable[[int], None]:
+    """One trial CSV row written (and flushed every 100 ms of clock time) by TrialWriter."""
+    from hardware.base import SensorSample
+    from orchestrator.control.clock import VirtualClock
+    from orchestrator.control.loop import TickRecord
+    from orchestrator.control.modes import TickInputs
+    from orchestrator.session import TRIAL_COLUMNS, TrialWriter
+
+    clock = VirtualClock()
+    writer = TrialWriter(folder / "bench-row.csv", TRIAL_COLUMNS, clock=clock)
+
+    def tick(k: int) -> None:
+        t = k * TICK_S
+        clock.sleep_until(t)
+        s = SensorSample((400 + k % 7, 380, 120), k, k * 10_000, t)
+        inp = TickInputs(t, s, (12.345678901, 10.1234567, 3.3), 22.469135601, 21.9, True,
+                         9512, 131)
+        writer.write(TickRecord(inp, 9600, 19.3456789, None, 0.0), phase="user_study",
+                     trial=3, controller="C4")
+
+    return tick
+
+
+def parts(folder: Path, n: int = 3000) -> list[tuple[str, float]]:
+    """(name, seconds per tick) of each part."""
+    return [
+        ("qb codec (2 requests + 1 reply)", _per_call(part_qb_codec(), n)),
+        ("fsr codec (1 sample frame)", _per_call(part_fsr_codec(), n)),
+        ("motor plant, 10 ms", _per_call(part_motor(), n)),
+        ("world (motor+participant+FSRs), 10 ms", _per_call(part_world(), n)),
+        ("drivers over emulated ports (all above)", _per_call(part_drivers(), n)),
+        ("loop logic (chain, delay, envelope, mode)", _per_call(part_loop_logic(), n)),
+        ("trial CSV row", _per_call(part_row(folder), n)),
+    ]
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--protocol", type=Path, default=ROOT / "protocols" / "user_study.yaml")
     parser.add_argument("--participants", type=int, default=1)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        sim = wall = 0.0
+        sim = wall = cpu = 0.0
         for k in range(args.participants):
-            s, w = dry_run(args.protocol, f"bench{k:02d}", Path(tmp))
-            sim, wall = sim + s, wall + w
+            s, w, c = dry_run(args.protocol, f"bench{k:02d}", Path(tmp))
+            sim, wall, cpu = sim + s, wall + w, cpu + c
+        breakdown = parts(Path(tmp))
     speed = sim / wall
     bsim, bwall = bare_loop(60.0)
     bare = bsim / bwall
-    print(f"user-study dry run: {sim:.0f} simulated s in {wall:.2f} wall s "
-          f"= {speed:.0f}x real time (target {TARGET:.0f}x: {speed / TARGET:.2f} of it)")
+    ticks = sim / TICK_S
+    print(f"user-study dry run: {sim:.0f} simulated s in {wall:.2f} wall s ({cpu:.2f} CPU s) "
+          f"= {speed:.0f}x real time (CPU: {sim / cpu:.0f}x; "
+          f"target {TARGET:.0f}x: {speed / TARGET:.2f} of it)")
     print(f"bare loop over the same emulated rig: {bare:.0f}x real time; "
           f"the dry run runs at {speed / bare:.2f} of the bare loop's speed")
+    tick_us = wall / ticks * 1e6
+    print(f"one 10 ms tick: {tick_us:.1f} us in the dry run, {bwall / (bsim / TICK_S) * 1e6:.1f}"
+          f" us in the bare loop; the {TARGET:.0f}x target is {TICK_S / TARGET * 1e6:.0f} us")
+    for name, per in breakdown:
+        us = per * 1e6
+        print(f"  {name:<44} {us:7.2f} us  ({us / tick_us:5.1%} of a dry-run tick)")
     return 0 if speed >= TARGET else 1
 
 

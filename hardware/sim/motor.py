@@ -5,10 +5,17 @@ becomes a saturated ramp followed by an exponential approach::
 
     dq/dt = clip(kp * (q_ref - q), -speed, +speed)
 
-integrated lazily (only when somebody asks for a time) on a fixed grid of ``step_s``, so the
-same sequence of calls always gives the same numbers. The motor current rises with the force
-on the hand, which a ``load(q, t) -> newtons`` callback supplies (the simulated participant's
-world plugs in there)::
+The motor's position does not depend on its load, so this has a closed form, evaluated
+exactly at any time asked (no integration grid): from a reference change at ``t_s`` with error
+``e_s = q_ref - q(t_s)``, ``|e|`` falls at ``speed`` until it reaches ``speed / kp``, then
+decays as ``exp(-kp * dt)``, and snaps to ``q_ref`` once it is under a hundredth of a tick.
+Every answer is computed from the segment's start, never from the previous answer, so the
+same sequence of calls always gives the same numbers however often the state is asked for.
+Time never goes backwards: a question about a time already passed is answered at the latest
+time asked (``step_s`` is accepted for compatibility and no longer used).
+
+The motor current rises with the force on the hand, which a ``load(q, t) -> newtons`` callback
+supplies (the simulated participant's world plugs in there)::
 
     current = idle + ma_per_newton * load(q, t) + ma_per_tick_per_s * |dq/dt|   (<= limit)
 
@@ -61,53 +68,67 @@ class MotorPlant:
         self.ma_per_newton = float(ma_per_newton)
         self.ma_per_tick_per_s = float(ma_per_tick_per_s)
         self.current_limit_ma = float(current_limit_ma)
-        self.step_s = float(step_s)
+        self.step_s = float(step_s)  # kept for the API; the closed form needs no grid
         self.load: LoadFn = load if load is not None else (lambda q, t: 0.0)
-        self._q = min(max(float(q_start), 0.0), self.q_max)
-        self._v = 0.0
-        self._ref = self._q
+        q = min(max(float(q_start), 0.0), self.q_max)
+        self._ref = q
         self._enabled = True
-        self._k = math.floor(t_start / self.step_s)  # grid index of the state
+        self._t = float(t_start)  # latest time asked: never goes backwards
+        self._sat = self.speed / self.kp  # the error below which the speed is no longer bound
+        self._start_segment(q, float(t_start))
 
     # -- time -------------------------------------------------------------------------------
 
-    def _advance(self, t: float) -> None:
-        """Integrate on the fixed grid up to the last grid point <= t (never backwards)."""
-        k_target = math.floor(t / self.step_s + 1e-9)
-        n = k_target - self._k
-        if n <= 0:
-            return
-        self._k = k_target
-        if not self._enabled:
-            self._v = 0.0
-            return
-        q, ref, kp, vmax, dt = self._q, self._ref, self.kp, self.speed, self.step_s
-        v = 0.0
-        for _ in range(n):
-            e = ref - q
-            if e == 0.0:
-                v = 0.0
-                break  # settled: the remaining steps change nothing
-            v = kp * e
-            if v > vmax:
-                v = vmax
-            elif v < -vmax:
-                v = -vmax
-            dq = v * dt
-            # no overshoot and no endless exponential tail: snap within a hundredth of a tick
-            if abs(dq) >= abs(e) or abs(e - dq) < 0.01:
-                q = ref
+    def _start_segment(self, q: float, t: float) -> None:
+        """From ``t`` on, move from ``q`` towards ``self._ref`` (the closed form's origin)."""
+        self._seg_t, self._seg_q = t, q
+        e = self._ref - q
+        a = abs(e)
+        self._seg_sign = 1.0 if e > 0.0 else -1.0
+        self._seg_err = a
+        self._seg_ramp_s = (a - self._sat) / self.speed if a > self._sat else 0.0
+        self._seg_exp_err = a if a < self._sat else self._sat
+        self._seg_moving = self._enabled and a >= 0.01
+        self._last_q, self._last_v, self._last_at = q, 0.0, t
+
+    def _state(self, t: float) -> tuple[float, float]:
+        """(q, dq/dt) at ``t`` (or at the latest time asked, if ``t`` is earlier)."""
+        if t < self._t:
+            t = self._t
+        else:
+            self._t = t
+        if t == self._last_at:
+            return self._last_q, self._last_v
+        if not self._seg_moving:
+            q, v = self._seg_q, 0.0
+        else:
+            dt = t - self._seg_t
+            ramp = self._seg_ramp_s
+            if dt < ramp:
+                err = self._seg_err - self.speed * dt
+                v = self.speed
             else:
-                q += dq
-        self._q = min(max(q, 0.0), self.q_max)
-        self._v = v
+                err = self._seg_exp_err * math.exp(-self.kp * (dt - ramp))
+                v = self.kp * err
+            if err < 0.01:  # no endless exponential tail: settled exactly
+                q, v = self._ref, 0.0
+                self._seg_t, self._seg_q, self._seg_moving = t, q, False
+            else:
+                sign = self._seg_sign
+                q, v = self._ref - sign * err, sign * v
+        self._last_q, self._last_v, self._last_at = q, v, t
+        return q, v
 
     # -- HandPhysics ------------------------------------------------------------------------
 
     def set_reference(self, q_ref: int | float, t: float) -> None:
         """From ``t`` on, follow ``q_ref`` (ticks; kept within [0, q_max])."""
-        self._advance(t)
-        self._ref = min(max(float(q_ref), 0.0), self.q_max)
+        ref = min(max(float(q_ref), 0.0), self.q_max)
+        if ref == self._ref:
+            return  # the same target: the motion under way goes on unchanged
+        q, _ = self._state(t)
+        self._ref = ref
+        self._start_segment(q, self._t)
 
     def measure(self, t: float) -> tuple[int, int]:
         """(q_output ticks, motor current mA), both rounded as the device reports them."""
@@ -118,30 +139,30 @@ class MotorPlant:
 
     def position(self, t: float) -> float:
         """Closure in ticks at ``t`` (0 open, q_max closed)."""
-        self._advance(t)
-        return self._q
+        return self._state(t)[0]
 
     def velocity(self, t: float) -> float:
-        """dq/dt in ticks/s over the last grid step before ``t``."""
-        self._advance(t)
-        return self._v
+        """dq/dt in ticks/s at ``t``."""
+        return self._state(t)[1]
 
     def current(self, t: float) -> float:
         """Motor current in mA at ``t``: idle + force on the hand + motion, up to the limit."""
-        q = self.position(t)
+        q, v = self._state(t)
         if not self._enabled:
             return 0.0
         force = max(0.0, float(self.load(q, t)))
         ma = self.current_idle_ma + self.ma_per_newton * force
-        ma += self.ma_per_tick_per_s * abs(self._v)
+        ma += self.ma_per_tick_per_s * abs(v)
         return min(ma, self.current_limit_ma)
 
     def set_enabled(self, on: bool, t: float) -> None:
         """Motor power on/off; off holds the closure where it is and draws no current."""
-        self._advance(t)
+        q, _ = self._state(t)
+        on = bool(on)
         if on and not self._enabled:
-            self._ref = self._q
-        self._enabled = bool(on)
+            self._ref = q
+        self._enabled = on
+        self._start_segment(q, self._t)
 
     @property
     def enabled(self) -> bool:
