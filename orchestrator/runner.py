@@ -64,6 +64,8 @@ HANDLERS: dict[str, type[TrialHandler]] = {
 EXIT_OK, EXIT_FAILED, EXIT_EMERGENCY, EXIT_INTERRUPTED = 0, 1, 3, 130
 OPEN_WAIT_S = 2.0  # how long the end of a run waits for the hand to report itself open
 OPEN_Q = 500  # ticks: "open enough" to deactivate the motor
+RECONNECT_S = 2.0  # after a hand fault, how long the end of a run tries to reconnect
+RECONNECT_EVERY_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -579,17 +581,31 @@ class Orchestrator:
             opened = self._open_and_wait()
         except DeviceError as exc:
             self.note("safety", "open_failed", error=str(exc))
-            try:
-                self.hand.connect()
-                opened = self._open_and_wait()
-                self.note("safety", "reconnected_and_opened", hand_open=opened)
-            except DeviceError as again:
-                self.note("safety", "reconnect_failed", error=str(again))
+            opened = self._reconnect_and_open()
         try:
             self.hand.deactivate()
         except DeviceError:
             pass
         return opened
+
+    def _reconnect_and_open(self) -> bool:
+        """Reconnect for up to RECONNECT_S on the clock (a re-plugged USB adapter takes about
+        a second to come back) and send the open again."""
+        deadline = self.clock.now() + RECONNECT_S
+        attempts = 0
+        while True:
+            attempts += 1
+            try:
+                self.hand.connect()
+                opened = self._open_and_wait()
+            except DeviceError as again:
+                if self.clock.now() + RECONNECT_EVERY_S > deadline:
+                    self.note("safety", "reconnect_failed", error=str(again), attempts=attempts)
+                    return False
+                self.clock.sleep_until(self.clock.now() + RECONNECT_EVERY_S)
+                continue
+            self.note("safety", "reconnected_and_opened", hand_open=opened, attempts=attempts)
+            return opened
 
     def _open_and_wait(self) -> bool:
         self.hand.open()

@@ -67,6 +67,7 @@ class SoftHand:
         self._req_get_activate = codec.get_activate(device_id)
         self._req_ping = codec.ping(device_id)
         self._ref_frames: dict[int, bytes] = {}
+        self._open_frame = codec.set_inputs(0, 0, device_id)
 
     # -- lifecycle --------------------------------------------------------------------------
 
@@ -158,7 +159,18 @@ class SoftHand:
 
     def open(self) -> None:
         """Send q_ref = 0 (fully open) now; safe from any thread, a no-op when not connected."""
-        if self._ser is None or self._limits is None:
+        ser = self._ser
+        if ser is None or self._limits is None:
+            return
+        if self._lost is not None:
+            # the emergency path still tries the wire on a port seen lost: the fault may have
+            # been a glitch, and a failed write costs nothing
+            try:
+                with self._write_lock:
+                    ser.write(self._open_frame)
+            except (serial.SerialException, OSError) as exc:
+                raise DeviceLostError(self.device, self.port,
+                                      f"lost earlier ({self._lost}); open not delivered") from exc
             return
         self.set_reference(0)
 
