@@ -1,0 +1,148 @@
+"""The pre-run checklist of ``handshake run`` at the terminal, on emulated devices served on
+pseudo-terminals (``handshake emulate``) — the real ``run`` path, real serial transports.
+
+Refusing an item stops before the hand is activated or sent any reference (the wire tap of the
+emulated hand shows only the connect-time queries); confirming all four stores each with its
+time in the manifest and the run starts; ``--skip-checklist`` is a dry-run option only.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from hardware.qb.wiretap import read_tap
+from tests.conftest import read_line_matching, stop_process
+from tests.terminal_drive import (
+    CMD_ACTIVATE,
+    CMD_SET_INPUTS,
+    Term,
+    check_session_files,
+    echo_restored,
+    last_ref_before,
+    latency_ms,
+    refs,
+    session_dir,
+)
+
+pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC")
+
+PROTOCOL = """\
+name: checklist_run
+phases:
+  - {kind: calibrate_q0, mode: manual, coarse_step: 500, fine_step: 100, q_limit: 15000}
+"""
+ITEMS = ["consent", "emergency_button", "hand_in_place", "calibration"]
+
+
+@pytest.fixture
+def rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
+    """A SoftHand (with a wire tap) and an FSR board, each served on its own pty."""
+    tap = tmp_path / "hand.tap"
+    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
+                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        yield hand_port, board_port, tap
+    finally:
+        stop_process(hand)
+        stop_process(board)
+
+
+def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:
+    protocol = tmp_path / "protocol.yaml"
+    protocol.write_text(PROTOCOL)
+    sessions = tmp_path / "sessions"
+    term = Term(["handshake", "run", str(protocol), "--participant", "P01", "--hand", hand,
+                 "--sensors", board, "--sessions", str(sessions)], cwd=tmp_path)
+    return term, sessions
+
+
+def test_refusing_an_item_stops_before_the_hand_is_activated_or_moved(tmp_path, rig):
+    hand, board, tap = rig
+    term, sessions = run_term(tmp_path, hand, board)
+    try:
+        term.wait_text(r"\[1/4\] Participant's informed consent")
+        term.send("\r")
+        term.wait_text(r"\[2/4\] Hardware emergency button")
+        term.send("y\r")
+        term.wait_text(r"\[3/4\] Participant's hand is in place")
+        term.send("n\r")
+        assert term.exit_code() == 1
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        term.close()
+    assert "not started: checklist item" in term.text
+    manifest = check_session_files(session_dir(sessions))
+    assert manifest["status"] == "aborted"
+    assert manifest["reason"] == "checklist not confirmed: hand_in_place"
+    confirmed = {i["id"]: i["confirmed_utc"] for i in manifest["checklist"]["items"]}
+    assert [bool(confirmed[i]) for i in ITEMS] == [True, True, False, False]
+    frames = [frame for _, frame in read_tap(tap)]
+    assert frames, "the run connected (the devices answer) before asking"
+    commands = {frame[4] for frame in frames if len(frame) > 4}
+    assert CMD_SET_INPUTS not in commands  # no reference was ever sent
+    assert not any(f[4] == CMD_ACTIVATE and f[5] & 1 for f in frames if len(f) > 5)
+
+
+def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tmp_path, rig):
+    hand, board, tap = rig
+    term, sessions = run_term(tmp_path, hand, board)
+    try:
+        for n in range(1, 5):
+            term.wait_text(rf"\[{n}/4\]")
+            term.send("\r")
+        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
+        term.send("\r")
+        term.wait_text(r"manual q=0")
+        term.send("]]")
+        term.wait(lambda: any(q == 1000 for _, q in refs(tap)), "q_ref 1000 on the wire")
+        term.pump(0.3)
+        press = term.press(b"x")
+        assert term.exit_code() == 3
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        term.close()
+    assert last_ref_before(tap, press) == 1000
+    lat = latency_ms(tap, press)
+    print(f"\nx in handshake run over a pty serial link: press -> wire {lat:.2f} ms")
+    assert lat <= 20.0
+    manifest = check_session_files(session_dir(sessions))
+    assert manifest["status"] == "aborted" and manifest["reason"] == "operator pressed x"
+    items = manifest["checklist"]["items"]
+    assert [i["id"] for i in items] == ITEMS and all(i["confirmed_utc"] for i in items)
+    assert manifest["checklist"]["skipped"] is None
+
+
+def test_handshake_run_has_no_skip_checklist_option(tmp_path):
+    protocol = tmp_path / "protocol.yaml"
+    protocol.write_text(PROTOCOL)
+    done = subprocess.run([sys.executable, "-m", "orchestrator", "run", str(protocol),
+                           "--participant", "P01", "--skip-checklist",
+                           "--sessions", str(tmp_path / "s")],
+                          capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
+    assert done.returncode == 2
+    assert "unrecognized arguments: --skip-checklist" in done.stderr
+    assert not (tmp_path / "s").exists()  # refused before any session was made
+
+
+def test_a_dry_run_without_a_terminal_records_the_checklist_as_skipped(tmp_path):
+    protocol = tmp_path / "protocol.yaml"
+    protocol.write_text(PROTOCOL)
+    done = subprocess.run([sys.executable, "-m", "orchestrator", "dry-run", str(protocol),
+                           "--quiet", "--sessions", str(tmp_path / "s")],
+                          capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert done.returncode == 0, done.stderr
+    folder = Path(done.stdout.strip().splitlines()[-1])
+    checklist = json.loads((folder / "manifest.json").read_text())["checklist"]
+    assert checklist["skipped"] == "dry run: confirmed by the simulated operator"
+    assert [i["id"] for i in checklist["items"]] == ITEMS
