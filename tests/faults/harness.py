@@ -188,13 +188,28 @@ def check_files_parse(session: Path, torn_ok: bool = False) -> dict[str, list[di
     return {p.name: csv_rows(p, torn_ok) for p in sorted(session.glob("[0-9][0-9]-*.csv"))}
 
 
-def check_contiguous(rows: list[dict], rate_hz: float, until_t: float) -> None:
-    """One row per tick from the first to ``until_t``: no sample before the fault is missing."""
+def check_contiguous(rows: list[dict], rate_hz: float, until_t: float,
+                     real: bool = False) -> None:
+    """One row per tick from the first to ``until_t``: no sample before the fault is missing.
+    On a virtual clock ticks are exactly one period apart; on a real one (``real``) a loaded
+    host may start a tick late or skip a deadline, so only order and a bound on gaps hold."""
     t = [float(r["t"]) for r in rows]
     assert t, "no rows"
     steps = [b - a for a, b in zip(t, t[1:], strict=False)]
-    assert all(abs(s - 1 / rate_hz) < 1e-6 for s in steps), "a tick is missing from the file"
+    if real:
+        assert all(0 < s < 10 / rate_hz for s in steps), f"a gap of {max(steps):.3f} s"
+    else:
+        assert all(abs(s - 1 / rate_hz) < 1e-6 for s in steps), "a tick is missing"
     assert t[-1] >= until_t - 1 / rate_hz - 1e-9, f"rows end at {t[-1]}, fault at {until_t}"
+
+
+def run_clock_t(session: Path, wall: float) -> float:
+    """``wall`` (time.time()) on the run's clock, from the journal's own t/utc pairs."""
+    from datetime import datetime
+
+    last = journal(session)[-1]
+    utc = datetime.fromisoformat(last["utc"].replace("Z", "+00:00")).timestamp()
+    return wall - (utc - last["t"])
 
 
 def digests(session: Path) -> dict[str, str]:
