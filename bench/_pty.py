@@ -90,14 +90,20 @@ class PtyRoundTrip:
     def __init__(self) -> None:
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)
+        self.path = os.ttyname(self.slave)
 
     def once_ns(self) -> int:
         """One round trip in nanoseconds (perf_counter_ns)."""
         pc = time.perf_counter_ns
         t0 = pc()
         os.write(self.master, b"\x55")
-        if not select.select([self.slave], [], [], 1.0)[0] or os.read(self.slave, 16) != b"\x55":
-            raise RuntimeError("pty round trip returned the wrong bytes")
+        if not select.select([self.slave], [], [], 1.0)[0]:
+            raise RuntimeError(f"bare pty {self.path}: the byte did not come back within 1 s")
+        got = os.read(self.slave, 64)
+        if got != b"\x55":
+            # only another process holding our pty (one reopening a stale path) can do this
+            raise RuntimeError(f"bare pty {self.path}: read {got!r} instead of b'U'; another "
+                               "process has this pty open")
         return pc() - t0
 
     def close(self) -> None:

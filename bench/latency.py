@@ -22,6 +22,7 @@ write in the fixed-rate ``ControlLoop.run`` the studies use. Target: p99 under 2
 from __future__ import annotations
 
 import argparse
+import collections
 import contextlib
 import os
 import signal
@@ -35,7 +36,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench._pty import Emulator, PtyRoundTrip  # noqa: E402
-from hardware.base import HandLimits, HandState  # noqa: E402
+from hardware.base import DeviceError, DeviceTimeoutError, HandLimits, HandState  # noqa: E402
 from hardware.fsr import codec as fsr_codec  # noqa: E402
 from hardware.fsr.driver import FsrBoard  # noqa: E402
 from hardware.fsr.emulator import MAX_RATE_HZ  # noqa: E402
@@ -50,6 +51,7 @@ from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E4
 from orchestrator.control.sensor_chain import SensorChain  # noqa: E402
 
 TARGET_P99_S = 0.002
+FAILED_NS = 1 << 62  # a tick whose device call timed out: later than anything measured
 Q0 = 10000  # hand-size class 3
 
 
@@ -133,34 +135,55 @@ def react(loop, board, timed, last, clock, samples, warmup, rtt):
     wait_seq = loop_seq = None
     prev_seq = None
     unreacted = trips = 0
-    for i in range(warmup + samples):
-        s = board.wait_for_sample(wait_seq, timeout_s=1.0)
-        if s is None:
-            raise RuntimeError("no sample from the board within 1 s")
-        go = pc()
-        loop_seq, trip = loop._tick(clock.now(), 0.0, loop_seq)
-        used = last.record.inputs.sample  # the sample this tick acted on (latest() inside)
-        wait_seq = used.seq
-        if prev_seq is not None and i >= warmup:
-            unreacted += (used.seq - prev_seq - 1) % fsr_codec.U32
-        prev_seq = used.seq
-        if trip is not None:
-            trips += 1
-        rt = rtt.once_ns()  # right after the write: furthest from the next frame
-        if i < warmup:
-            continue
-        k = i - warmup
-        out["host"][k] = off + round(used.host_time * 1e9)
-        out["go"][k] = go
-        out["read_start"][k] = timed.read_start
-        out["read_end"][k] = timed.read_end
-        out["write_start"][k] = timed.write_start
-        out["write_end"][k] = timed.write_end
-        out["board"][k] = used.board_time_us * 1000
-        out["rtt"][k] = rt
+    failed: list[str] = []
+    done, aborted = 0, None
+    try:
+        for i in range(warmup + samples):
+            s = board.wait_for_sample(wait_seq, timeout_s=1.0)
+            if s is None:
+                raise RuntimeError("no sample from the board within 1 s")
+            go = pc()
+            try:
+                loop_seq, trip = loop._tick(clock.now(), 0.0, loop_seq)
+            except DeviceTimeoutError as exc:
+                # the production loop would trip and end the trial here; the bench counts the
+                # sample as never answered (infinitely late) and carries on with the next one
+                wait_seq = s.seq
+                if i >= warmup:
+                    k = i - warmup
+                    failed.append(exc.detail)
+                    out["host"][k], out["write_end"][k] = 0, FAILED_NS
+                    done = k + 1
+                continue
+            used = last.record.inputs.sample  # the sample this tick acted on (latest() inside)
+            wait_seq = used.seq
+            if prev_seq is not None and i >= warmup:
+                unreacted += (used.seq - prev_seq - 1) % fsr_codec.U32
+            prev_seq = used.seq
+            if trip is not None:
+                trips += 1
+            rt = rtt.once_ns()  # right after the write: furthest from the next frame
+            if i < warmup:
+                continue
+            k = i - warmup
+            out["host"][k] = off + round(used.host_time * 1e9)
+            out["go"][k] = go
+            out["read_start"][k] = timed.read_start
+            out["read_end"][k] = timed.read_end
+            out["write_start"][k] = timed.write_start
+            out["write_end"][k] = timed.write_end
+            out["board"][k] = used.board_time_us * 1000
+            out["rtt"][k] = rt
+            done = k + 1
+    except (DeviceError, RuntimeError) as exc:  # a device gone: report what was measured
+        aborted = str(exc)
+    for c in cols:
+        out[c] = out[c][:done]
     out["unreacted"] = unreacted
+    out["failed"] = failed
     out["trips"] = trips
     out["trip"] = loop.envelope.tripped
+    out["aborted"] = aborted
     return out
 
 
@@ -180,14 +203,28 @@ def fixed_rate(clock, timed, board, controller: str, seconds: float):
 
 
 def stats_us(ns) -> tuple[float, float, float]:
-    a = np.asarray(ns, dtype=np.float64) / 1e3
-    return float(np.percentile(a, 50)), float(np.percentile(a, 99)), float(a.max())
+    """p50, p99 (unanswered samples count as infinitely late), max of the answered ones."""
+    a = np.asarray(ns, dtype=np.float64)
+    a = np.where(a >= FAILED_NS / 2, np.inf, a / 1e3)
+    p50, p99 = np.percentile(a, [50, 99], method="higher")  # "higher": inf stays inf
+    finite = a[np.isfinite(a)]
+    return float(p50), float(p99), float(finite.max()) if len(finite) else np.inf
 
 
 def row(name: str, ns) -> tuple[float, float, float]:
     p50, p99, top = stats_us(ns)
     print(f"  {name:<44}{p50:9.1f} us{p99:10.1f} us{top:10.1f} us")
     return p50, p99, top
+
+
+def set_fifo(pid: int, prio: int) -> bool:
+    """SCHED_FIFO for ``pid`` (0: this thread and the threads it starts later)."""
+    try:
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(prio))
+    except (PermissionError, OSError) as exc:
+        print(f"--rt {prio}: {exc}; running SCHED_OTHER")
+        return False
+    return True
 
 
 def quietly(fn) -> None:
@@ -213,6 +250,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="constant FSR counts (default: contact, F_h about 15 N)")
     ap.add_argument("--loop-seconds", type=float, default=2.0,
                     help="fixed-rate ControlLoop.run for contrast (0 skips; default 2)")
+    ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
+                    help="run the bench and both emulators SCHED_FIFO at PRIO (needs root)")
     args = ap.parse_args(argv)
     if args.samples < 1:
         ap.error("--samples must be >= 1")
@@ -228,14 +267,20 @@ def main(argv: list[str] | None = None) -> int:
 
     # SIGTERM takes the same way out as Ctrl-C: the finally blocks stop every subprocess
     signal.signal(signal.SIGTERM, signal.default_int_handler)
+    if args.rt and not set_fifo(0, args.rt):  # before any thread starts: they inherit it
+        args.rt = 0
     load_start = load()
     clock = MonotonicClock()
     rtt = PtyRoundTrip()
     try:
         with contextlib.ExitStack() as stack:
             fsr_emu = Emulator("fsr-board", "--rate", str(rate), "--counts", args.counts)
-            hand_path = stack.enter_context(Emulator("qb-hand"))
+            hand_emu = Emulator("qb-hand")
+            hand_path = stack.enter_context(hand_emu)
             fsr_path = stack.enter_context(fsr_emu)
+            if args.rt:
+                for emu in (hand_emu, fsr_emu):
+                    set_fifo(emu.proc.pid, args.rt)
             hand = SoftHand(hand_path, clock=clock)
             stack.callback(quietly, hand.close)
             hand.connect()
@@ -253,10 +298,12 @@ def main(argv: list[str] | None = None) -> int:
                   f"(about {(args.samples + warmup) / board.rate_hz + args.loop_seconds:.0f} s)"
                   f"; {os.cpu_count()} CPUs, load {load_start} (1/5/15 min)", flush=True)
             r = react(loop, board, timed, last, clock, args.samples, warmup, rtt)
-            held, sent = hand.read_inputs()[0], last.record.q_ref  # before the loop opens it
             hand_timeouts = hand.timeouts
+            held = sent = None
+            if r["aborted"] is None:
+                held, sent = hand.read_inputs()[0], last.record.q_ref  # before the loop opens it
             ages = fixed = None
-            if args.loop_seconds > 0:
+            if args.loop_seconds > 0 and r["aborted"] is None:
                 ages, fixed, fixed_stats = fixed_rate(
                     clock, timed, board, args.controller, args.loop_seconds
                 )
@@ -265,39 +312,54 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("\ninterrupted: emulators stopped", file=sys.stderr)
         return 130
+    except (DeviceError, RuntimeError) as exc:
+        print(f"bench stopped: {exc}", file=sys.stderr)
+        return 2
     finally:
         rtt.close()
 
+    answered = r["write_end"] != FAILED_NS
     total = r["write_end"] - r["host"]
     print(f"rig: fsr-board pty {fsr_path} at {board.rate_hz:g} Hz, counts {args.counts} -> "
-          f"{args.controller} (q0 {Q0}) -> qb-hand pty {hand_path}")
+          f"{args.controller} (q0 {Q0}) -> qb-hand pty {hand_path}"
+          f"{f', SCHED_FIFO {args.rt}' if args.rt else ''}")
     print("path: FsrBoard reader thread -> wait_for_sample -> ControlLoop._tick "
           "(read_state, chain, delay, mode, envelope, set_reference)")
-    print(f"reacted to {args.samples} samples after {warmup} warm-up ({elapsed:.1f} s); "
-          f"{r['unreacted']} arrived while busy (not reacted to); driver: "
+    n = len(r["write_end"])
+    if r["aborted"] is not None:
+        print(f"RUN CUT SHORT after {n} of {args.samples} samples: {r['aborted']}")
+    if n == 0:
+        print("nothing measured: FAIL")
+        return 1
+    print(f"reacted to {n} samples after {warmup} warm-up ({elapsed:.1f} s); "
+          f"{r['unreacted']} arrived while busy or in the same read (superseded); driver: "
           f"{board_stats.dropped} dropped, {board_stats.corrupt} corrupt; "
           f"envelope trips {r['trips']}{'' if r['trip'] is None else ': ' + r['trip'].reason}")
-    print(f"hand: {hand_timeouts} request timeouts; last SET_INPUTS q_ref {sent}, the hand "
-          f"emulator holds {held}"
-          f"{'' if held == sent else '  (MISMATCH)'}")
+    print(f"hand: {hand_timeouts} request timeouts (retried), {len(r['failed'])} ticks failed "
+          f"with DeviceTimeoutError (counted as never answered); last SET_INPUTS q_ref {sent}, "
+          f"the hand emulator holds {held}{'' if held == sent else '  (MISMATCH)'}")
+    for why, n in collections.Counter(r["failed"]).most_common(3):
+        print(f"  {n} x {why[:110]}")
     print(f"\n  {'':<44}{'p50':>12}{'p99':>13}{'max':>13}")
     t50, t99, tmax = row("sample host_time -> SET_INPUTS written", total)
-    row("  wake: host_time -> tick starts", r["go"] - r["host"])
-    row("  poll + latest", r["read_start"] - r["go"])
-    row("  hand.read_state (round trip to the hand)", r["read_end"] - r["read_start"])
-    row("  chain + delay + mode + envelope", r["write_start"] - r["read_end"])
-    row("  set_reference (SET_INPUTS write)", r["write_end"] - r["write_start"])
-    b50, b99, bmax = row("bare pty round trip (select+read), same run", r["rtt"])
+    row("  wake: host_time -> tick starts", (r["go"] - r["host"])[answered])
+    row("  poll + latest", (r["read_start"] - r["go"])[answered])
+    row("  hand.read_state (round trip to the hand)", (r["read_end"] - r["read_start"])[answered])
+    row("  chain + delay + mode + envelope", (r["write_start"] - r["read_end"])[answered])
+    row("  set_reference (SET_INPUTS write)", (r["write_end"] - r["write_start"])[answered])
+    b50, b99, bmax = row("bare pty round trip (select+read), same run", r["rtt"][answered])
     print(f"  {'ratio latency / bare pty round trip':<44}{t50 / b50:9.1f} x {t99 / b99:9.1f} x "
           f"{tmax / bmax:9.1f} x")
-    delivery = (r["host"] - r["board"]) - int((r["host"] - r["board"]).min())
-    row("delivery: board deadline -> host_time, - min", delivery)
+    seen = (r["host"] - r["board"])[answered]
+    row("delivery: board deadline -> host_time, - min", seen - seen.min())
+    print("  (delivery is context, not in the latency: the fsr emulator paces its frames with "
+          "poll() in whole ms, so up to 1 ms of it is the emulator's own lateness)")
     if ages is not None and len(ages):
         row("fixed-rate ControlLoop.run, sample age at write", ages)
         print(f"  ({fixed_stats.ticks} ticks at {board.rate_hz:g} Hz, {fixed_stats.missed} "
               f"missed, ended: {fixed.reason}; its age adds the phase between board and loop, "
               "up to one period)")
-    ok = t99 < TARGET_P99_S * 1e6
+    ok = t99 < TARGET_P99_S * 1e6 and r["aborted"] is None
     print(f"\nmachine load: {load_start} at start, {load()} at end (1/5/15 min), "
           f"{os.cpu_count()} CPUs")
     print(f"p99 {t99 / 1e3:.3f} ms against the 2 ms target: {'PASS' if ok else 'FAIL'}")
