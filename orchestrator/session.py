@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import io
 import json
 import os
 import re
@@ -84,6 +85,18 @@ def _fmt(value: Any) -> Any:
     return value
 
 
+# the numeric columns of TRIAL_COLUMNS, then the text ones (phase, trial, controller, extras)
+_ROW = ",".join(["%s"] * 14) + ",%s\n"
+
+
+def _csv_line(values: Sequence[Any]) -> str:
+    """``values`` as csv.writer writes them (quoted where needed), without the line end."""
+    out = io.StringIO()
+    # the trial file's own line end, so a field holding one is quoted as in a whole row
+    csv.writer(out, lineterminator="\n").writerow([_fmt(v) for v in values])
+    return out.getvalue()[:-1]
+
+
 class TrialWriter:
     """One trial CSV: header, then rows appended and flushed at least every 100 ms of clock time."""
 
@@ -104,6 +117,7 @@ class TrialWriter:
         self._csv.writerow(self.columns)
         self._file.flush()
         self._last_flush = clock.now()
+        self._tails: dict[tuple, str] = {}
         self.rows = 0
 
     def write(
@@ -116,6 +130,9 @@ class TrialWriter:
         extra: Sequence[Any] = (),
     ) -> None:
         """Append one loop tick in the ``TRIAL_COLUMNS`` order, then ``extra``."""
+        if len(self.columns) != len(TRIAL_COLUMNS) + len(extra):
+            raise ValueError(f"{self.path.name}: row has {len(TRIAL_COLUMNS) + len(extra)} "
+                             f"values for {len(self.columns)} columns")
         inp = rec.inputs
         f1, f2, f3 = inp.fsr_n
         s = inp.sample
@@ -124,13 +141,24 @@ class TrialWriter:
             r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq
         else:
             r1 = r2 = r3 = seq = ""
-        self.write_row(
-            [
-                f1, f2, f3, inp.q_output, rec.q_ref,
-                inp.t, inp.F_h, int(inp.contact), "" if rec.F_r is None else rec.F_r,
-                inp.current_ma, r1, r2, r3, seq, phase, trial, controller or "", *extra,
-            ]
-        )  # fmt: skip
+        key = (phase, trial, controller, *extra)
+        tail = self._tails.get(key)
+        if tail is None:  # the text columns, quoted as csv would; the same for a whole trial
+            tail = self._tails[key] = _csv_line([phase, trial, controller or "", *extra])
+            if len(self._tails) > 64:  # extra columns that change every tick: no point keeping
+                self._tails.clear()
+        F_r = rec.F_r
+        # one '%' with str() of each number, which is what csv.writer writes for int and float
+        self._file.write(_ROW % (
+            f1, f2, f3, inp.q_output, rec.q_ref,
+            inp.t, inp.F_h, int(inp.contact), "" if F_r is None else F_r,
+            inp.current_ma, r1, r2, r3, seq, tail,
+        ))  # fmt: skip
+        self.rows += 1
+        now = self._clock.now()
+        if now - self._last_flush >= self._flush_interval_s:
+            self._file.flush()
+            self._last_flush = now
 
     def write_row(self, values: Sequence[Any]) -> None:
         """Append a row as given (``None`` -> empty, ``bool`` -> 0/1)."""
