@@ -1,6 +1,7 @@
 """Sensor frame on the host -> the SET_INPUTS frame it causes, through the production code path.
 
     python bench/latency.py                   # 10 000 samples at 200 Hz (about 55 s)
+    python bench/latency.py --rt 50           # the bench and both emulators SCHED_FIFO
     python bench/latency.py --samples 2000    # shorter
 
 Two emulators run as subprocesses on real pseudo-terminals (``handshake emulate fsr-board`` and
@@ -17,6 +18,9 @@ Beside it, interleaved sample by sample in the same run: the bare pty round trip
 byte, select + read it on the other side) and the ratio. Also printed: the frame's delivery
 (board deadline -> host_time, above the fastest seen) and, for contrast, the sample age at
 write in the fixed-rate ``ControlLoop.run`` the studies use. Target: p99 under 2 ms.
+
+The board streams at most 200 Hz (the firmware's ceiling, which ``FsrBoard.set_rate`` enforces),
+so ``--rate 500`` is measured at 200 Hz with a note; 10 000 samples then take about 52 s.
 """
 
 from __future__ import annotations
@@ -248,8 +252,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--controller", default="C4", choices=sorted(PRESETS))
     ap.add_argument("--counts", default="300,250,40",
                     help="constant FSR counts (default: contact, F_h about 15 N)")
-    ap.add_argument("--loop-seconds", type=float, default=2.0,
-                    help="fixed-rate ControlLoop.run for contrast (0 skips; default 2)")
+    ap.add_argument("--loop-seconds", type=float, default=1.0,
+                    help="fixed-rate ControlLoop.run for contrast (0 skips; default 1)")
     ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
                     help="run the bench and both emulators SCHED_FIFO at PRIO (needs root)")
     args = ap.parse_args(argv)
@@ -263,7 +267,7 @@ def main(argv: list[str] | None = None) -> int:
               f"(firmware and FsrBoard.set_rate); measuring at {MAX_RATE_HZ} Hz")
         rate = MAX_RATE_HZ
     rate = max(1, rate)
-    warmup = max(20, rate // 2)  # fills the 120 ms delay line, warms caches and the pty path
+    warmup = max(30, rate // 4)  # fills the 120 ms delay line, warms caches and the pty path
 
     # SIGTERM takes the same way out as Ctrl-C: the finally blocks stop every subprocess
     signal.signal(signal.SIGTERM, signal.default_int_handler)
@@ -347,6 +351,8 @@ def main(argv: list[str] | None = None) -> int:
     row("  hand.read_state (round trip to the hand)", (r["read_end"] - r["read_start"])[answered])
     row("  chain + delay + mode + envelope", (r["write_start"] - r["read_end"])[answered])
     row("  set_reference (SET_INPUTS write)", (r["write_end"] - r["write_start"])[answered])
+    row("  derived: the same without read_state", (total - r["read_end"] + r["read_start"])[
+        answered])
     b50, b99, bmax = row("bare pty round trip (select+read), same run", r["rtt"][answered])
     print(f"  {'ratio latency / bare pty round trip':<44}{t50 / b50:9.1f} x {t99 / b99:9.1f} x "
           f"{tmax / bmax:9.1f} x")
