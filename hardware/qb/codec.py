@@ -85,6 +85,14 @@ PARAM_TYPES: dict[int, tuple[str, int]] = {
     9: ("s", 1),
 }
 
+# precompiled big-endian int16 formats by count: these run twice per loop tick
+_INT16 = tuple(struct.Struct(f">{n}h") for n in range(9))
+
+
+def _int16_struct(n: int) -> struct.Struct:
+    return _INT16[n] if n < 9 else struct.Struct(f">{n}h")
+
+
 def checksum(body: bytes | bytearray | memoryview) -> int:
     """XOR of the command byte and every payload byte (header, id and LEN excluded)."""
     return reduce(xor, body, 0)
@@ -97,15 +105,13 @@ def encode(cmd: int, payload: bytes = b"", device_id: int = 1) -> bytes:
     length = len(payload) + 2
     if length > 255:
         raise ValueError(f"payload of {len(payload)} bytes does not fit a frame")
-    return b"".join(
-        (HEADER, bytes((device_id, length, cmd)), payload, bytes((reduce(xor, payload, cmd),)))
-    )
+    return b"::%c%c%c%b%c" % (device_id, length, cmd, payload, reduce(xor, payload, cmd))
 
 
 def pack_int16(*values: int) -> bytes:
     """Big-endian signed 16-bit values (ValueError outside -32768..32767)."""
     try:
-        return struct.pack(f">{len(values)}h", *values)
+        return _int16_struct(len(values)).pack(*values)
     except struct.error as exc:
         raise ValueError(f"not int16: {values}") from exc
 
@@ -115,7 +121,7 @@ def unpack_int16(payload: bytes, count: int | None = None) -> tuple[int, ...]:
     n = len(payload) // 2 if count is None else count
     if len(payload) != 2 * n:
         raise FrameError(f"expected {2 * n} payload bytes of int16, got {len(payload)}")
-    return struct.unpack(f">{n}h", payload)
+    return _int16_struct(n).unpack(payload)
 
 
 # --------------------------------------------------------------------------- requests (host)
@@ -413,7 +419,9 @@ def decode_currents(frame: Frame) -> tuple[int, int]:
 
 def decode_curr_and_meas(frame: Frame) -> tuple[tuple[int, int], tuple[int, int, int]]:
     """((current1, current2) mA, (pos1, pos2, pos3) ticks)."""
-    v = unpack_int16(_expect(frame, CMD_GET_CURR_AND_MEAS, 10), 5)
+    if frame.command != CMD_GET_CURR_AND_MEAS or len(frame.payload) != 10:
+        _expect(frame, CMD_GET_CURR_AND_MEAS, 10)  # raises, naming what is wrong
+    v = _INT16[5].unpack(frame.payload)
     return (v[0], v[1]), (v[2], v[3], v[4])
 
 
@@ -539,7 +547,7 @@ def reply(cmd: int, payload: bytes = b"", device_id: int = 1) -> bytes:
 def reply_int16(cmd: int, values: tuple[int, ...], device_id: int = 1) -> bytes:
     """A data reply of int16 values, each clipped to the int16 range as the device's are."""
     try:
-        payload = struct.pack(f">{len(values)}h", *values)
+        payload = _int16_struct(len(values)).pack(*values)
     except struct.error:
         payload = pack_int16(*(max(-32768, min(32767, int(v))) for v in values))
     return encode(cmd, payload, device_id)

@@ -28,6 +28,13 @@ from hardware.sim import registry as _registry  # teaches pyserial qbsim:// (no 
 
 del _registry
 
+CURR_AND_MEAS_REPLY_BYTES = 15  # :: id LEN cmd, 5 int16, checksum
+
+
+def _is_curr_and_meas(f: codec.Frame) -> bool:
+    return f.command == codec.CMD_GET_CURR_AND_MEAS and len(f.payload) == 10
+
+
 _CHECK = "check the hand's power supply and USB cable, its device id, and `handshake ports`"
 
 
@@ -149,11 +156,8 @@ class SoftHand:
 
     def read_state(self) -> HandState:
         """GET_CURR_AND_MEAS -> measured closure (ticks) and motor current (mA)."""
-        f = self._ask(
-            self._req_curr_and_meas,
-            lambda f: f.command == codec.CMD_GET_CURR_AND_MEAS and len(f.payload) == 10,
-            "get currents and measurements",
-        )
+        f = self._ask(self._req_curr_and_meas, _is_curr_and_meas,
+                      "get currents and measurements", CURR_AND_MEAS_REPLY_BYTES)
         currents, positions = codec.decode_curr_and_meas(f)
         return HandState(positions[0], currents[0], self.clock.now())
 
@@ -231,15 +235,20 @@ class SoftHand:
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
 
-    def _read_frame(self, accept) -> codec.Frame | None:
-        """Read exactly what the decoder needs until ``accept(frame)``; None on timeout."""
+    def _read_frame(self, accept, expect: int = 0) -> codec.Frame | None:
+        """Read exactly what the decoder needs until ``accept(frame)``; None on timeout.
+
+        ``expect`` is the length of the awaited reply when it is fixed: the first read asks
+        for all of it at once (never more than the reply, so a good one never waits)."""
         ser = self._port()
         dec = self._decoder
         # serial timeouts are wall time (pyserial's own); bound the whole wait by one timeout
         deadline = time.perf_counter() + self.timeout_s
         try:
+            first = expect if expect and not dec.buffered else 0
             while True:
-                data = ser.read(dec.needed())
+                data = ser.read(first or dec.needed())
+                first = 0
                 if data:
                     for f in dec.feed(data):
                         if f.device_id == self.device_id and accept(f):
@@ -256,8 +265,9 @@ class SoftHand:
             self._fail(exc)
         return None  # unreachable: _fail raises
 
-    def _ask(self, request: bytes, accept, what: str) -> codec.Frame:
-        """Send ``request`` and return the accepted reply, retrying ``retries`` times."""
+    def _ask(self, request: bytes, accept, what: str, expect: int = 0) -> codec.Frame:
+        """Send ``request`` and return the accepted reply, retrying ``retries`` times
+        (``expect``: the reply's length when it is fixed, see ``_read_frame``)."""
         ser = self._port()
         for _attempt in range(self.retries + 1):
             try:
@@ -267,7 +277,7 @@ class SoftHand:
             except (serial.SerialException, OSError) as exc:
                 self._fail(exc)
             self._write(request)
-            f = self._read_frame(accept)
+            f = self._read_frame(accept, expect)
             if f is not None:
                 return f
             self.timeouts += 1

@@ -126,32 +126,33 @@ class QbDeviceEmulator:
         tap = self.tap
         t_ns = tap.now_ns() if tap is not None else 0  # stamped on arrival, before the lock
         with self._lock:
-            out = bytearray()
+            out: list[bytes] = []
+            stats = self.stats
             for item in self.decoder.feed(data):
-                if isinstance(item, codec.InfoQuery):
+                if type(item) is codec.InfoQuery:
                     if tap is not None:
                         tap.record(t_ns, codec.INFO_QUERY)
-                    out += self._info_text()
+                    out.append(self._info_text())
                     continue
                 if tap is not None:
                     tap.record(t_ns, item.to_bytes())
-                self.stats.requests += 1
-                if item.device_id not in (self.device_id, codec.BROADCAST_ID):
-                    self.stats.ignored += 1  # UNLOAD: someone else's frame
+                stats.requests += 1
+                if item.device_id != self.device_id and item.device_id != codec.BROADCAST_ID:
+                    stats.ignored += 1  # UNLOAD: someone else's frame
                     continue
                 handler = self._handlers.get(item.command)
                 if handler is None:
-                    self.stats.ignored += 1  # unknown command: silence
+                    stats.ignored += 1  # unknown command: silence
                     continue
                 try:
                     answer = handler(item)
                 except FrameError:
-                    self.stats.ignored += 1  # payload of the wrong size
+                    stats.ignored += 1  # payload of the wrong size
                     continue
                 if answer:
-                    self.stats.replies += 1
-                    out += answer
-            return bytes(out)
+                    stats.replies += 1
+                    out.append(answer)
+            return b"".join(out)
 
     # -- physics ----------------------------------------------------------------------------
 
@@ -217,8 +218,12 @@ class QbDeviceEmulator:
 
     def _set_inputs(self, frame: codec.Frame) -> bytes:
         r1, r2 = codec.parse_int16_request(frame, 2)
-        self.refs = [self._clamp(r1), self._clamp(r2)]
-        self._push_reference()
+        if self.use_limits and self.control_mode == 0:
+            lo, hi = self.q_limits
+            r1, r2 = max(lo, min(hi, r1)), max(lo, min(hi, r2))  # as _clamp
+        self.refs = [r1, r2]
+        if self.onoff & STATE_ON:
+            self.physics.set_reference(r1, self.clock.now())
         return b""
 
     def _get_inputs(self, frame: codec.Frame) -> bytes:
@@ -233,7 +238,7 @@ class QbDeviceEmulator:
         return codec.reply_int16(codec.CMD_GET_CURRENTS, (i, 0), self.device_id)
 
     def _get_curr_and_meas(self, frame: codec.Frame) -> bytes:
-        q, i = self._measure()
+        q, i = self.physics.measure(self.clock.now())
         return codec.reply_int16(codec.CMD_GET_CURR_AND_MEAS, (i, 0, q, 0, 0), self.device_id)
 
     def _hand_calibrate(self, frame: codec.Frame) -> bytes:
