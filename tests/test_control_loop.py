@@ -179,8 +179,9 @@ def test_operator_trip_from_another_thread_latches_and_stops():
 
     loop, env = _loop(clock, hand, FakeBoard(clock), HoldPosition(4000), on_tick=press_x)
     res = loop.run(max_ticks=1000)
-    assert res.trip.source == "operator" and res.ticks == 22 and hand.sent[-1] == 0
-    assert hand.opens == 3  # the emergency path twice (x held over two ticks), the loop once
+    # the loop sees a trip made during on_tick at once: no further tick is run
+    assert res.trip.source == "operator" and res.ticks == 21
+    assert hand.opens == 2  # the emergency path once, the loop once
 
 
 def test_device_error_trips_names_device_and_opens():

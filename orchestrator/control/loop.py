@@ -24,6 +24,7 @@ from orchestrator.control.sensor_chain import SensorChain
 
 _NO_RAW = (0, 0, 0)
 MAX_LATE_EVENTS = 10_000
+MAX_LATENESS_SAMPLES = 1 << 19  # 4 MB; then every 2nd, 4th, ... tick, so a long run stays flat
 
 
 @dataclass(slots=True)
@@ -49,8 +50,9 @@ class LoopResult:
 
 @dataclass
 class LoopStats:
-    """Timing of a run. ``lateness_s`` holds every tick's start minus the deadline it was
-    waiting for (before any missed deadlines are skipped)."""
+    """Timing of a run. ``lateness_s`` holds each tick's start minus the deadline it was
+    waiting for (before any missed deadlines are skipped): every tick up to
+    ``MAX_LATENESS_SAMPLES``, then an even thinning of the whole run (``lateness_stride``)."""
 
     ticks: int = 0
     late_ticks: int = 0  # started more than ``late_tolerance_s`` after the deadline
@@ -59,6 +61,7 @@ class LoopStats:
     open_errors: int = 0
     drift_s: float = 0.0  # last tick's start minus its grid slot: grows if the loop drifts
     lateness_s: array = field(default_factory=lambda: array("d"))
+    lateness_stride: int = 1  # lateness_s keeps every stride-th tick (doubles when full)
     # (tick start, lateness, deadlines skipped) of each late tick, the first MAX_LATE_EVENTS
     late_events: list[tuple[float, float, int]] = field(default_factory=list)
 
@@ -154,7 +157,11 @@ class ControlLoop:
                 st.drift_s = now - (t0 + k / rate)
                 k += 1
                 st.ticks += 1
-                st.lateness_s.append(late)
+                if st.ticks % st.lateness_stride == 0:
+                    st.lateness_s.append(late)
+                    if len(st.lateness_s) >= MAX_LATENESS_SAMPLES:
+                        del st.lateness_s[1::2]  # thin evenly: percentiles still span the run
+                        st.lateness_stride *= 2
                 if late > st.max_late_s:
                     st.max_late_s = late
                 if late > self.late_tolerance_s:
