@@ -5,8 +5,9 @@ thread at a steady rate, reading ``box.value``. The loop only assigns ``box.valu
 frozen display can never delay it. When stdout is not a terminal (a log file, CI), the display
 prints one plain line per state change and per second of the run instead.
 
-``python -m orchestrator.operator.display --svg docs/panel.svg`` exports the panel for a
-representative snapshot (the user guide's screenshot).
+``python -m orchestrator.operator.display --svg FILE`` exports the panel for a representative
+snapshot; with ``--from-ansi CAPTURE`` it converts a capture of a real terminal instead (the
+user guide's screenshot, ``docs/panel.svg``, is a tmux capture of a realtime dry run).
 """
 
 from __future__ import annotations
@@ -413,14 +414,22 @@ def sample_snapshot() -> Snapshot:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Print the sample panel, or export it as SVG for the docs."""
+    """Print the sample panel, or export it (or a real terminal's capture) as SVG."""
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--svg", help="write the panel as SVG to this file")
+    parser.add_argument("--from-ansi", metavar="FILE",
+                        help="use a capture of a real terminal instead of the sample snapshot "
+                             "(e.g. `tmux capture-pane -e -p -t SESSION > FILE`)")
+    parser.add_argument("--title", default="handshake run", help="the SVG window's title")
     args = parser.parse_args(argv)
     console = Console(record=bool(args.svg), width=80)
-    console.print(render(sample_snapshot()))
+    if args.from_ansi:
+        with open(args.from_ansi, encoding="utf-8") as capture:
+            console.print(Text.from_ansi(capture.read().rstrip("\n")), crop=True)
+    else:
+        console.print(render(sample_snapshot()))
     if args.svg:
-        console.save_svg(args.svg, title="handshake run")
+        console.save_svg(args.svg, title=args.title)
     return 0
 
 
