@@ -32,15 +32,23 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench._pty import Emulator, PtyRoundTrip  # noqa: E402
-from hardware.base import DeviceError, DeviceTimeoutError, HandLimits, HandState  # noqa: E402
+from hardware.base import (  # noqa: E402
+    DeviceError,
+    DeviceTimeoutError,
+    Hand,
+    HandLimits,
+    HandState,
+)
 from hardware.fsr import codec as fsr_codec  # noqa: E402
 from hardware.fsr.driver import FsrBoard  # noqa: E402
 from hardware.fsr.emulator import MAX_RATE_HZ  # noqa: E402
@@ -49,7 +57,7 @@ from orchestrator.control.clock import MonotonicClock  # noqa: E402
 from orchestrator.control.controllers import PRESETS  # noqa: E402
 from orchestrator.control.delay import DelayLine  # noqa: E402
 from orchestrator.control.force_map import ForceMap  # noqa: E402
-from orchestrator.control.loop import ControlLoop, TickRecord  # noqa: E402
+from orchestrator.control.loop import ControlLoop, LoopResult, LoopStats, TickRecord  # noqa: E402
 from orchestrator.control.modes import ControllerMode  # noqa: E402
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E402
 from orchestrator.control.sensor_chain import SensorChain  # noqa: E402
@@ -69,21 +77,25 @@ class TimedHand:
         self.read_start = self.read_end = self.write_start = self.write_end = 0
 
     def read_state(self) -> HandState:
+        """The hand's read_state, stamped."""
         self.read_start = time.perf_counter_ns()
         state = self.hand.read_state()
         self.read_end = time.perf_counter_ns()
         return state
 
     def set_reference(self, q_ref: int) -> None:
+        """The hand's set_reference, stamped."""
         self.write_start = time.perf_counter_ns()
         self.hand.set_reference(q_ref)
         self.write_end = time.perf_counter_ns()
 
     def open(self) -> None:
+        """Open the hand (the loop's way out)."""
         self.hand.open()
 
     @property
     def limits(self) -> HandLimits:
+        """The limits the driver read from the device."""
         return self.hand.limits
 
 
@@ -111,7 +123,10 @@ def clock_offset_ns(clock: MonotonicClock) -> int:
     return best[1]
 
 
-def build_loop(clock, hand, board, controller: str, on_tick) -> ControlLoop:
+def build_loop(
+    clock: MonotonicClock, hand: Hand, board: FsrBoard, controller: str,
+    on_tick: Callable[[TickRecord], None],
+) -> ControlLoop:
     """The production pieces, as the orchestrator wires them for a user-study trial."""
     fm = ForceMap()
     env = SafetyEnvelope(SafetyLimits(), hand.limits)
@@ -129,7 +144,10 @@ def build_loop(clock, hand, board, controller: str, on_tick) -> ControlLoop:
     )
 
 
-def react(loop, board, timed, last, clock, samples, warmup, rtt):
+def react(
+    loop: ControlLoop, board: FsrBoard, timed: TimedHand, last: LastTick,
+    clock: MonotonicClock, samples: int, warmup: int, rtt: PtyRoundTrip,
+) -> dict[str, Any]:
     """Event-driven reaction to ``warmup + samples`` board samples; per sample the stamps (ns)
     and one interleaved bare pty round trip. Returns a dict of numpy arrays and counters."""
     off = clock_offset_ns(clock)
@@ -191,7 +209,9 @@ def react(loop, board, timed, last, clock, samples, warmup, rtt):
     return out
 
 
-def fixed_rate(clock, timed, board, controller: str, seconds: float):
+def fixed_rate(
+    clock: MonotonicClock, timed: TimedHand, board: FsrBoard, controller: str, seconds: float
+) -> tuple[np.ndarray, LoopResult, LoopStats]:
     """The studies' fixed-rate ControlLoop.run for ``seconds``: sample age when its SET_INPUTS
     leaves (on_tick runs right after set_reference), in ns."""
     off = clock_offset_ns(clock)
@@ -206,7 +226,7 @@ def fixed_rate(clock, timed, board, controller: str, seconds: float):
     return np.array(ages, dtype=np.int64), res, loop.stats
 
 
-def stats_us(ns) -> tuple[float, float, float]:
+def stats_us(ns: np.ndarray) -> tuple[float, float, float]:
     """p50, p99 (unanswered samples count as infinitely late), max of the answered ones."""
     a = np.asarray(ns, dtype=np.float64)
     a = np.where(a >= FAILED_NS / 2, np.inf, a / 1e3)
@@ -215,7 +235,7 @@ def stats_us(ns) -> tuple[float, float, float]:
     return float(p50), float(p99), float(finite.max()) if len(finite) else np.inf
 
 
-def row(name: str, ns) -> tuple[float, float, float]:
+def row(name: str, ns: np.ndarray) -> tuple[float, float, float]:
     p50, p99, top = stats_us(ns)
     print(f"  {name:<44}{p50:9.1f} us{p99:10.1f} us{top:10.1f} us")
     return p50, p99, top
@@ -231,7 +251,7 @@ def set_fifo(pid: int, prio: int) -> bool:
     return True
 
 
-def quietly(fn) -> None:
+def quietly(fn: Callable[[], object]) -> None:
     """Best-effort clean-up: a device already gone must not hide why we stopped."""
     try:
         fn()
