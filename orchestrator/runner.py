@@ -190,6 +190,8 @@ class Orchestrator:
         self._trace: deque[tuple[float, float, float]] = deque(maxlen=200)
         self._snapshot_every = max(1, int(protocol.rate_hz // 20))
         self._ticks = 0
+        self._sub_of: str | None = None  # the state _sub last parsed, and its sub-state
+        self._sub_part: str | None = None
         self._state_since = 0.0
         self.last_record: TickRecord | None = None
 
@@ -355,8 +357,11 @@ class Orchestrator:
         return True
 
     def _sub(self) -> str | None:
-        parts = trial_state(self.model.state)
-        return parts[2] if parts else None
+        state = self.model.state
+        if state != self._sub_of:  # asked every tick; parse only when the state changed
+            parts = trial_state(state)
+            self._sub_of, self._sub_part = state, parts[2] if parts else None
+        return self._sub_part
 
     def _on_event(self, event: OperatorEvent, t: float) -> None:
         sub = self._sub()
