@@ -322,8 +322,15 @@ class SimulatedParticipant:
         task = self._task
         if task.kind != "user_study" or task.planned is None:
             return False
-        done = self._finished(t)
-        return len(done) >= task.planned and t >= done[-1].end + _TRIAL_END_LINGER_S
+        # asked every tick: index the time-ordered stretches instead of listing the finished
+        self._extend(task, t)
+        segs, n = task.segments, task.planned
+        if len(segs) < n or segs[n - 1].end > t:
+            return False
+        k = n  # stretches finished by t: segs[:k]
+        while k < len(segs) and segs[k].end <= t:
+            k += 1
+        return t >= segs[k - 1].end + _TRIAL_END_LINGER_S
 
     @property
     def planned_handshakes(self) -> int | None:

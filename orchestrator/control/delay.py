@@ -35,14 +35,16 @@ class DelayLine:
 
     def push(self, t: float, value: float) -> None:
         """Record ``value`` as measured at time ``t`` (any order)."""
-        if self._t and t < self._t[-1]:
-            i = bisect_right(self._t, t)
-            self._t.insert(i, t)
+        ts = self._t
+        if ts and t < ts[-1]:
+            i = bisect_right(ts, t)
+            ts.insert(i, t)
             self._v.insert(i, value)
         else:
-            self._t.append(t)
+            ts.append(t)
             self._v.append(value)
-        self._prune()
+        if len(ts) > 64 and ts[32] < ts[-1] - self._history_s:  # _prune's test, inline: per tick
+            self._prune()
 
     def value_at(self, t: float) -> float:
         """The latest value measured at or before ``t - tau``; 0.0 if there is none."""

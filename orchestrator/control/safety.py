@@ -120,8 +120,11 @@ class SafetyEnvelope:
         t = inp.t
         if self._armed_t is None:
             self._armed_t = t
-        forces = (inp.F_h, inp.F_h_delayed, *inp.fsr_n)
-        if not all(math.isfinite(f) for f in forces):
+        f1, f2, f3 = inp.fsr_n
+        isfinite = math.isfinite
+        if not (isfinite(inp.F_h) and isfinite(inp.F_h_delayed) and isfinite(f1)
+                and isfinite(f2) and isfinite(f3)):  # every tick: no generator
+            forces = (inp.F_h, inp.F_h_delayed, *inp.fsr_n)
             return self.trip(f"non-finite force reading {forces!r}", "safety", t)
         if inp.F_h > lim.f_h_trip_n:
             return self.trip(
