@@ -25,7 +25,9 @@ every accepted one, so the host sees whether it arrived.
 from __future__ import annotations
 
 import binascii
+import re
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hardware.base import FrameError
 
@@ -36,11 +38,18 @@ BOARD_NAME = "fsr_board"
 _HEX = frozenset(b"0123456789ABCDEF")
 _REPLY_KINDS = frozenset("PRSCE")
 _REPLY_FIELDS = {"P": 2, "R": 1, "S": 1, "C": 1, "E": 1}
+# a sample line that is well formed; its checksum and ranges are still to be checked. Bytes
+# patterns: \d is ASCII digits only, as bytes.isdigit. Anything else takes the general path.
+_DATA_LINE = re.compile(
+    rb"\$(D,(\d+),(\d+),(\d+),(\d+),(\d+)(?:,(\d+))?)\*([0-9A-F]{4})\r?\n?"
+)
 
 
-@dataclass(frozen=True, slots=True)
-class DataFrame:
-    """One sample: board sequence number, board time (us, 32-bit), ADC counts per channel."""
+class DataFrame(NamedTuple):
+    """One sample: board sequence number, board time (us, 32-bit), ADC counts per channel.
+
+    A NamedTuple rather than a frozen dataclass: one is made per sample, and building a
+    frozen dataclass costs a setattr per field."""
 
     seq: int
     t_us: int
@@ -128,6 +137,24 @@ def _uint(field: bytes, limit: int) -> int:
 
 def decode_line(line: bytes) -> Frame:
     """Decode one line (``\\n`` optional); raise FrameError unless it is a valid frame."""
+    m = _DATA_LINE.fullmatch(line)
+    if m is not None and m.end(8) <= MAX_LINE:  # the sample, 100 a second: fewer steps
+        body, seq, t_us, a0, a1, a2, a3, crc_hex = m.groups()
+        if int(crc_hex, 16) != binascii.crc_hqx(body, 0xFFFF):
+            raise FrameError(f"checksum mismatch in {line[: m.end(8)]!r}")
+        seq, t_us = int(seq), int(t_us)
+        if a3 is None:
+            raw: tuple[int, ...] = (int(a0), int(a1), int(a2))
+        else:
+            raw = (int(a0), int(a1), int(a2), int(a3))
+        if seq >= U32 or t_us >= U32 or max(raw) > ADC_MAX:
+            raise FrameError(f"value out of range in {body!r}")
+        return DataFrame(seq, t_us, raw)
+    return _decode_general(line)
+
+
+def _decode_general(line: bytes) -> Frame:
+    """decode_line without the fast path for sample lines (every kind, every check)."""
     if line.endswith(b"\n"):
         line = line[:-1]
     if line.endswith(b"\r"):
@@ -188,6 +215,15 @@ class FrameDecoder:
 
     def feed(self, data: bytes) -> list[Frame]:
         """Decode every complete line in ``data`` (plus what was left from the last call)."""
+        if not self._buf and data.find(b"\n") == len(data) - 1 and data[:1] == b"$":
+            # the usual read: exactly one whole line, starting at its '$'
+            line = data[:-1]
+            if line.rfind(b"$") == 0:
+                try:
+                    return [decode_line(line)]
+                except FrameError:
+                    self.corrupt += 1
+                    return []
         buf = self._buf + data if self._buf else data
         frames: list[Frame] = []
         start = 0
