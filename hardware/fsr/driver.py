@@ -242,7 +242,8 @@ class FsrBoard:
                     self._replies[frame.kind] = frame
                 else:
                     self._on_banner(frame)
-            self._cond.notify_all()
+            if self.threaded:  # only then does anyone wait on the condition (synchronous: polls)
+                self._cond.notify_all()
 
     def _accept(self, frame: codec.DataFrame, now: float) -> None:
         seq, t_raw = frame.seq, frame.t_us

@@ -93,7 +93,9 @@ class FsrBoardEmulator:
         """Send every sample whose deadline has passed (caller holds the lock)."""
         if not self.streaming:
             return
-        now_us = self._now_us()
+        now_us = round((self.clock.now() - self._boot_t) * 1e6)  # _now_us, inline: per read
+        if now_us < self._next_due_us:
+            return  # nothing due yet
         due, period = self._next_due_us, self._period_us
         if now_us - due > self.max_backlog_us:
             skipped = (now_us - self.max_backlog_us - due) // period + 1
@@ -129,8 +131,13 @@ class FsrBoardEmulator:
         """Up to ``size`` of the bytes sent by now."""
         with self._lock:
             self._advance()
-            data = bytes(self._out[:size])
-            del self._out[:size]
+            out = self._out
+            if len(out) <= size:  # the usual read: everything sent since the last one
+                data = bytes(out)
+                out.clear()
+                return data
+            data = bytes(out[:size])
+            del out[:size]
             return data
 
     def discard_output(self) -> None:

@@ -9,14 +9,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from hardware.fsr.model import THESIS_FSR_CUBIC, FsrConversion, OriginCubic
 
 
-@dataclass(frozen=True, slots=True)
-class ChainReading:
-    """One evaluated sample: per-sensor force (N), the human force ``F_h`` (N), contact."""
+class ChainReading(NamedTuple):
+    """One evaluated sample: per-sensor force (N), the human force ``F_h`` (N), contact.
+
+    A NamedTuple: one is made every tick, and a frozen dataclass costs a setattr per field."""
 
     fsr_n: tuple[float, float, float]
     F_h: float
