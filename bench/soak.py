@@ -37,6 +37,7 @@ from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
 
 RATE_HZ = 1000
 PAGE = os.sysconf("SC_PAGE_SIZE")
+WARMUP_S = 60.0
 
 
 def rss_mb() -> float:
@@ -68,11 +69,15 @@ class SoakResult:
     rss_mb: list[tuple[float, float]] = field(default_factory=list)  # (simulated s, MB)
     wall_s: float = 0.0
     status: str = ""
+    lateness_kept: int = 0  # samples the loop's lateness record holds at the end
+    lateness_stride: int = 1
 
     @property
     def growth_mb_per_hour(self) -> float:
-        """RSS growth from the first sample after the trial began to the end, per hour."""
-        (t0, m0), (t1, m1) = self.rss_mb[1], self.rss_mb[-1]
+        """RSS growth per simulated hour after the warm-up (WARMUP_S: the driver's bounded
+        sample history fills in 41 s at 200 Hz) to the end."""
+        warm = [p for p in self.rss_mb if p[0] >= WARMUP_S] or self.rss_mb[-2:]
+        (t0, m0), (t1, m1) = warm[0], self.rss_mb[-1]
         return (m1 - m0) / max((t1 - t0) / 3600, 1e-9)
 
 
@@ -85,9 +90,11 @@ class _Sampler(SimulatedOperator):
         self.out = out
         self.next_t = 0.0
         self.writers: list = []
+        self.stats = None
 
     def on_tick(self, orch, rec) -> None:
         t = rec.inputs.t
+        self.stats = orch.loop.stats
         if t >= self.next_t:
             self.out.append((t, rss_mb()))
             self.next_t = t + self.every_s
@@ -133,7 +140,9 @@ def soak(hours: float, root: Path, samples: int = 10) -> SoakResult:
                 last = t
     logged = sum(w.rows for w in agent.writers)
     ticks = int(prepared.session.manifest.get("ticks") or 0) or _ticks(prepared.session.path)
-    return SoakResult(hours, ticks, logged, rows, missing, rss, wall, outcome.status)
+    st = agent.stats
+    return SoakResult(hours, ticks, logged, rows, missing, rss, wall, outcome.status,
+                      len(st.lateness_s), st.lateness_stride)
 
 
 def _ticks(session: Path) -> int:
@@ -157,7 +166,8 @@ def main() -> int:
           f"wall ({sim_s / r.wall_s:.1f}x simulated/wall); status {r.status}")
     print("  RSS MB: " + ", ".join(f"{t / 60:.0f} min {m:.1f}" for t, m in r.rss_mb))
     print(f"  RSS start {r.rss_mb[0][1]:.1f} MB (after setup {r.rss_mb[1][1]:.1f}), end "
-          f"{r.rss_mb[-1][1]:.1f} MB; growth {r.growth_mb_per_hour:+.2f} MB per simulated hour")
+          f"{r.rss_mb[-1][1]:.1f} MB; growth after the first {WARMUP_S:.0f} s "
+          f"{r.growth_mb_per_hour:+.2f} MB per simulated hour")
     print(f"  rows: logged {r.logged}, on disk {r.rows_on_disk}, ticks not one period apart "
           f"{r.missing_ticks}; loop ticks {r.ticks} (the rest at q_ref 0 between trials)")
     ok = r.logged == r.rows_on_disk and r.missing_ticks == 0 and r.status == "completed"
