@@ -303,7 +303,7 @@ class FrameDecoder:
             length = whole[3]
             if MIN_LEN <= length <= MAX_LEN and len(whole) == 4 + length:
                 body = whole[4:-1]
-                if checksum(body) == whole[-1]:
+                if reduce(xor, body, 0) == whole[-1]:  # checksum(), without the call
                     buf.clear()
                     self.stats.frames += 1
                     return [Frame(whole[2], body[0], bytes(body[1:]))]

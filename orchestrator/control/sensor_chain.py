@@ -11,7 +11,7 @@ import math
 from collections.abc import Sequence
 from typing import NamedTuple
 
-from hardware.fsr.model import THESIS_FSR_CUBIC, FsrConversion, OriginCubic
+from hardware.fsr.model import ADC_MAX, THESIS_FSR_CUBIC, FsrConversion, OriginCubic
 
 
 class ChainReading(NamedTuple):
@@ -59,13 +59,22 @@ class SensorChain:
         self.conversion = conversion
         self.cubic = cubic
         self.contact_threshold_n = float(contact_threshold_n)
+        # every count the 10-bit ADC can send, converted once: the same numbers, no call a tick
+        self._gram = tuple(conversion.gram_force(a) for a in range(ADC_MAX + 1))
 
     def evaluate(self, raw: Sequence[int]) -> ChainReading:
         """Evaluate one sample's raw counts ``(FSR1, FSR2, FSR3[, load cell])``."""
         if len(raw) < 3:
             raise ValueError(f"sensor sample needs 3 FSR channels, got {len(raw)}: {tuple(raw)!r}")
-        gram = self.conversion.gram_force
-        g1, g2, g3 = gram(raw[0]), gram(raw[1]), gram(raw[2])
+        a1, a2, a3 = raw[0], raw[1], raw[2]
+        table = self._gram
+        if type(a1) is int and type(a2) is int and type(a3) is int and (
+            0 <= a1 <= ADC_MAX and 0 <= a2 <= ADC_MAX and 0 <= a3 <= ADC_MAX
+        ):
+            g1, g2, g3 = table[a1], table[a2], table[a3]
+        else:  # counts from elsewhere (floats, numpy, out of range): convert each
+            gram = self.conversion.gram_force
+            g1, g2, g3 = gram(a1), gram(a2), gram(a3)
         x = g1 + g2
         if x > 0.0:
             F_h = self.cubic(x)
