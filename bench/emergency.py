@@ -172,7 +172,7 @@ def _frozen_display(box: SnapshotBox):
 
 def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random) -> Press:
     """One run, one press; returns what the wire saw."""
-    participant = f"E{k:04d}"
+    participant = f"E{k:05d}"
     sessions = root / "sessions"
     path = root / f"{PROTOCOL_OF[state]}.yaml"
     if not path.exists():
@@ -268,7 +268,14 @@ def measure(presses: int, seed: int = 1, root: Path | None = None) -> list[Press
     rng.shuffle(plan)
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(root or tmp)
-        return [one_press(base, k, s, c, rng) for k, (s, c) in enumerate(plan)]
+        out = []
+        for k, (s, c) in enumerate(plan):
+            for attempt in range(5):
+                press = one_press(base, k * 10 + attempt, s, c, rng)
+                if press.machine_state not in ("completed", "aborted"):
+                    break  # placed; else the run ended before the press: place it again
+            out.append(press)
+        return out
 
 
 def _row(label: str, values: list[float]) -> str:

@@ -24,6 +24,7 @@ from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.runner import Orchestrator, RunOutcome, load_stored_q0
 
 EXIT_BAD_INPUT = 2
+EMERGENCY_GIL_SLICE_S = 0.0005
 
 
 class LaunchError(Exception):
@@ -170,6 +171,19 @@ def signals_to_emergency(inputs: OperatorInput) -> Iterator[None]:
             signal.signal(s, h)
 
 
+@contextmanager
+def short_gil_slices(seconds: float = EMERGENCY_GIL_SLICE_S) -> Iterator[None]:
+    """A thread that wakes (the key reader on ``x``) waits for the running one to give up
+    the interpreter lock for up to the switch interval, 5 ms by default: shorten it for the
+    length of a run so the emergency path is not queued behind the loop or a stuck display."""
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(min(old, seconds))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(old)
+
+
 def execute(
     prepared: Prepared,
     *,
@@ -217,7 +231,7 @@ def execute(
     )
     ctx = around(orch) if around is not None else None
     try:
-        with signals_to_emergency(inputs):
+        with signals_to_emergency(inputs), short_gil_slices():
             if ctx is not None:
                 with ctx:
                     return orch.run()
