@@ -9,6 +9,7 @@ any time: writes share a lock so frames never interleave, and ``open`` never wai
 
 from __future__ import annotations
 
+import select
 import threading
 import time
 
@@ -89,7 +90,9 @@ class SoftHand:
                 parity=serial.PARITY_NONE,
                 stopbits=serial.STOPBITS_ONE,
                 timeout=self.timeout_s,
-                write_timeout=max(self.timeout_s, 0.1),
+                # non-blocking writes: pyserial 3.5 raises a write timeout after a stall even
+                # when every byte went out; _write finishes a partial write against a deadline
+                write_timeout=0,
             )
         except (serial.SerialException, OSError, ValueError) as exc:
             msg = f"cannot open the port ({exc}); {_CHECK}"
@@ -99,6 +102,7 @@ class SoftHand:
         except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
             pass  # not a real serial port (pty, emulator) or not Linux: nothing to tune
         self._ser = ser
+        self._fd = _fileno(ser)  # None for in-process ports: nothing to wait on
         self._lost = None
         self._decoder.reset()
         try:
@@ -227,13 +231,25 @@ class SoftHand:
         ser = self._port()
         try:
             with self._write_lock:
-                ser.write(frame)
-        except serial.SerialTimeoutException as exc:
-            raise DeviceTimeoutError(
-                self.device, self.port, f"write timed out ({exc}); {_CHECK}"
-            ) from exc
+                self._send(ser, frame)
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
+
+    def _send(self, ser: serial.SerialBase, data: bytes) -> None:
+        """Write ``data`` within one timeout. The port is non-blocking (``write_timeout=0``):
+        pyserial 3.5 reports a timeout after a stall even when every byte went out, and would
+        spin on a full buffer, so writability is awaited here with select()."""
+        deadline = time.perf_counter() + self.timeout_s
+        fd = self._fd
+        while data:
+            if fd is not None:
+                left = deadline - time.perf_counter()
+                if left <= 0 or not select.select([], [fd], [], left)[1]:
+                    raise DeviceTimeoutError(
+                        self.device, self.port,
+                        f"write timed out: {len(data)} bytes not taken in "
+                        f"{self.timeout_s * 1000:.0f} ms; {_CHECK}")
+            data = data[ser.write(data) or 0:]
 
     def _read_frame(self, accept, expect: int = 0) -> codec.Frame | None:
         """Read exactly what the decoder needs until ``accept(frame)``; None on timeout.
@@ -253,7 +269,8 @@ class SoftHand:
                     for f in dec.feed(data):
                         if f.device_id == self.device_id and accept(f):
                             return f
-                    if time.perf_counter() < deadline:
+                    # a stall past the deadline must not throw away a reply already buffered
+                    if time.perf_counter() < deadline or ser.in_waiting:
                         continue
                 # quiet inside a frame: a garbage header may have swallowed the reply
                 while dec.buffered:
@@ -368,3 +385,11 @@ class SoftHand:
             f"motor did not switch {'on' if on else 'off'} (get-activate says 0x{state:02X}); "
             f"{_CHECK}",
         )
+
+
+def _fileno(ser: serial.SerialBase) -> int | None:
+    """The OS file descriptor behind a port, or None for an in-process (URL) port."""
+    try:
+        return ser.fileno()
+    except (AttributeError, OSError, ValueError):
+        return None
