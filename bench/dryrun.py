@@ -28,17 +28,31 @@ TARGET = 500.0
 TICK_S = 0.01  # the protocol's 100 Hz
 
 
-def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float, float]:
-    """(simulated seconds, wall seconds, CPU seconds) of one dry run."""
+def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float, float, float]:
+    """(simulated seconds, wall seconds, CPU seconds, wall seconds before the first tick) of
+    one dry run."""
+    from orchestrator.control.loop import ControlLoop
+
+    started: list[float] = []
+    run = ControlLoop.run
+
+    def timed_run(self, **kwargs):  # note when the loop starts: the rest is setup
+        started.append(time.perf_counter())
+        return run(self, **kwargs)
+
+    ControlLoop.run = timed_run
     t0, c0 = time.perf_counter(), time.process_time()
-    code = handshake(["dry-run", str(protocol), "--participant", participant,
-                      "--sessions", str(root), "--quiet"])
+    try:
+        code = handshake(["dry-run", str(protocol), "--participant", participant,
+                          "--sessions", str(root), "--quiet"])
+    finally:
+        ControlLoop.run = run
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if code != 0:
         raise SystemExit(f"dry run exited with {code}")
     session = next((root / participant).glob("*-*"))
     last = json.loads((session / "journal.jsonl").read_text().splitlines()[-1])
-    return float(last["t"]), wall, cpu
+    return float(last["t"]), wall, cpu, (started[0] - t0 if started else 0.0)
 
 
 def _rig(name: str):
@@ -55,8 +69,8 @@ def _rig(name: str):
     return clock, participant, world
 
 
-def bare_loop(seconds: float) -> tuple[float, float]:
-    """(simulated, wall) seconds of the control loop alone over the same emulated rig."""
+def _bare_loop(name: str):
+    """The control loop alone (C4 in a handshake trial) over a fresh emulated rig."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
     from orchestrator.control.controllers import PRESETS
@@ -67,9 +81,9 @@ def bare_loop(seconds: float) -> tuple[float, float]:
     from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
     from orchestrator.control.sensor_chain import SensorChain
 
-    clock, participant, _world = _rig("bench")
-    hand = SoftHand("qbsim://bench", clock=clock)
-    board = FsrBoard("fsrsim://bench?rate=100", clock=clock)
+    clock, participant, _world = _rig(name)
+    hand = SoftHand(f"qbsim://{name}", clock=clock)
+    board = FsrBoard(f"fsrsim://{name}?rate=100", clock=clock)
     hand.connect()
     board.connect()
     hand.activate()
@@ -79,11 +93,45 @@ def bare_loop(seconds: float) -> tuple[float, float]:
     loop = ControlLoop(clock=clock, rate_hz=100, hand=hand, board=board, chain=SensorChain(),
                        delay=DelayLine(0.12), envelope=envelope,
                        mode=ControllerMode(PRESETS["C4"], fmap, participant.profile.q0))
+    return clock, loop
+
+
+def bare_loop(seconds: float) -> tuple[float, float]:
+    """(simulated, wall) seconds of the control loop alone over the same emulated rig."""
+    clock, loop = _bare_loop("bench")
     t_sim0 = clock.now()
     t0 = time.perf_counter()
     loop.run(max_ticks=int(seconds * 100))
     wall = time.perf_counter() - t0
     return clock.now() - t_sim0, wall
+
+
+def calls_per_tick(ticks: int = 500) -> tuple[float, float]:
+    """(Python-level calls, builtin calls) per bare-loop tick: a count, so load cannot move it."""
+    _clock, loop = _bare_loop("bench-calls")
+    counts = {"call": 0, "c_call": 0}
+
+    def profile(frame, event, arg) -> None:
+        if event in counts:
+            counts[event] += 1
+
+    sys.setprofile(profile)
+    try:
+        loop.run(max_ticks=ticks)
+    finally:
+        sys.setprofile(None)
+    return counts["call"] / ticks, counts["c_call"] / ticks
+
+
+def empty_call_s(n: int = 200_000) -> float:
+    """Seconds per call of a method that does nothing: what one Python call costs here."""
+
+    class Thing:
+        def nothing(self, x: int) -> int:
+            return x
+
+    thing = Thing()
+    return _per_call(thing.nothing, n)
 
 
 # -- the parts of one tick, each alone ---------------------------------------------------------
@@ -251,32 +299,47 @@ def parts(folder: Path, n: int = 3000) -> list[tuple[str, float]]:
     ]
 
 
+MUST_RUN = ("qb codec", "fsr codec", "world", "loop logic", "trial CSV row")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--protocol", type=Path, default=ROOT / "protocols" / "user_study.yaml")
     parser.add_argument("--participants", type=int, default=1)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        sim = wall = cpu = 0.0
+        sim = wall = cpu = setup = 0.0
         for k in range(args.participants):
-            s, w, c = dry_run(args.protocol, f"bench{k:02d}", Path(tmp))
-            sim, wall, cpu = sim + s, wall + w, cpu + c
+            s, w, c, before = dry_run(args.protocol, f"bench{k:02d}", Path(tmp))
+            sim, wall, cpu, setup = sim + s, wall + w, cpu + c, setup + before
         breakdown = parts(Path(tmp))
     speed = sim / wall
     bsim, bwall = bare_loop(60.0)
     bare = bsim / bwall
     ticks = sim / TICK_S
+    py_calls, c_calls = calls_per_tick()
+    call_us = empty_call_s() * 1e6
     print(f"user-study dry run: {sim:.0f} simulated s in {wall:.2f} wall s ({cpu:.2f} CPU s) "
           f"= {speed:.0f}x real time (CPU: {sim / cpu:.0f}x; "
           f"target {TARGET:.0f}x: {speed / TARGET:.2f} of it)")
+    print(f"  of which setup before the first tick: {setup:.2f} s ({setup / wall:.0%}); "
+          f"at {TARGET:.0f}x the whole run would have {sim / TARGET:.2f} s")
     print(f"bare loop over the same emulated rig: {bare:.0f}x real time; "
           f"the dry run runs at {speed / bare:.2f} of the bare loop's speed")
-    tick_us = wall / ticks * 1e6
+    tick_us = (wall - setup) / ticks * 1e6
+    budget_us = TICK_S / TARGET * 1e6
     print(f"one 10 ms tick: {tick_us:.1f} us in the dry run, {bwall / (bsim / TICK_S) * 1e6:.1f}"
-          f" us in the bare loop; the {TARGET:.0f}x target is {TICK_S / TARGET * 1e6:.0f} us")
+          f" us in the bare loop; the {TARGET:.0f}x target is {budget_us:.0f} us")
+    print("the parts of a tick, each timed alone (best of 3):")
     for name, per in breakdown:
         us = per * 1e6
         print(f"  {name:<44} {us:7.2f} us  ({us / tick_us:5.1%} of a dry-run tick)")
+    must = sum(per for name, per in breakdown if name.startswith(MUST_RUN)) * 1e6
+    print(f"  codecs + world + loop logic + row alone: {must:.1f} us = {must / budget_us:.2f} of "
+          f"the {budget_us:.0f} us budget, before any driver, port, emulator or orchestrator")
+    print(f"a bare-loop tick makes {py_calls:.0f} Python calls and {c_calls:.0f} builtin calls; "
+          f"an empty Python call costs {call_us * 1000:.0f} ns here, so the calls alone take "
+          f"{py_calls * call_us:.1f} us")
     return 0 if speed >= TARGET else 1
 
 
