@@ -56,7 +56,7 @@ def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float,
 
 
 def _rig(name: str):
-    """A registered simulated world on a virtual clock, mid user-study trial (handshaking)."""
+    """A registered simulated world on a virtual clock, the participant shaking hands."""
     from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import VirtualClock
@@ -65,7 +65,8 @@ def _rig(name: str):
     participant = SimulatedParticipant(ParticipantProfile.draw("bench", 1))
     world = SimWorld(clock, participant)
     world.register(name)
-    participant.set_task("user_study", 0.0, controller="C4")
+    # handshakes without end (a user-study trial stops after its planned ones): hand in, out
+    participant.set_task("delay_preference", 0.0, controller="C4")
     return clock, participant, world
 
 
@@ -287,16 +288,28 @@ def part_row(folder: Path) -> Callable[[int], None]:
 
 
 def parts(folder: Path, n: int = 3000) -> list[tuple[str, float]]:
-    """(name, seconds per tick) of each part."""
+    """(name, seconds per tick) of each part, and of the last three run one after the other
+    (a loop's tick runs them together: the sum of the parts alone understates it)."""
+    drivers, logic, row = part_drivers(), part_loop_logic(), part_row(folder)
+
+    def together(k: int) -> None:
+        drivers(k)
+        logic(k)
+        row(k)
+
     return [
         ("qb codec (2 requests + 1 reply)", _per_call(part_qb_codec(), n)),
         ("fsr codec (1 sample frame)", _per_call(part_fsr_codec(), n)),
         ("motor plant, 10 ms", _per_call(part_motor(), n)),
         ("world (motor+participant+FSRs), 10 ms", _per_call(part_world(), n)),
-        ("drivers over emulated ports (all above)", _per_call(part_drivers(), n)),
-        ("loop logic (chain, delay, envelope, mode)", _per_call(part_loop_logic(), n)),
-        ("trial CSV row", _per_call(part_row(folder), n)),
+        ("drivers over emulated ports (all above)", _per_call(drivers, n)),
+        ("loop logic (chain, delay, envelope, mode)", _per_call(logic, n)),
+        ("trial CSV row", _per_call(row, n)),
+        (TOGETHER, _per_call(together, n)),
     ]
+
+
+TOGETHER = "drivers + loop logic + row, one after another"
 
 
 MUST_RUN = ("qb codec", "fsr codec", "world", "loop logic", "trial CSV row")
@@ -334,6 +347,9 @@ def main() -> int:
     for name, per in breakdown:
         us = per * 1e6
         print(f"  {name:<44} {us:7.2f} us  ({us / tick_us:5.1%} of a dry-run tick)")
+    alone = sum(per for name, per in breakdown[4:7]) * 1e6
+    print(f"  the last three alone sum to {alone:.1f} us; run together they take "
+          f"{breakdown[7][1] * 1e6 / alone:.2f}x that (caches shared with the rest of a tick)")
     must = sum(per for name, per in breakdown if name.startswith(MUST_RUN)) * 1e6
     print(f"  codecs + world + loop logic + row alone: {must:.1f} us = {must / budget_us:.2f} of "
           f"the {budget_us:.0f} us budget, before any driver, port, emulator or orchestrator")
