@@ -326,3 +326,12 @@ def test_standalone_emulator_starts_unpowered_at_the_open_position() -> None:
     emu = standalone()
     assert not emu.active
     assert emu.physics.measure(emu.clock.now())[0] == 0
+
+
+def test_the_state_reply_length_the_driver_reads_at_once_is_the_device_reply_length() -> None:
+    # read_state asks for this many bytes in its first read: too few costs a second read a
+    # tick, too many would wait a whole timeout for bytes that never come
+    from hardware.qb.driver import CURR_AND_MEAS_REPLY_BYTES
+
+    reply = codec.reply_int16(codec.CMD_GET_CURR_AND_MEAS, (120, 0, 9500, 0, 0), 1)
+    assert CURR_AND_MEAS_REPLY_BYTES == len(reply)

@@ -29,7 +29,7 @@ from hardware.sim import registry as _registry  # teaches pyserial qbsim:// (no 
 
 del _registry
 
-CURR_AND_MEAS_REPLY_BYTES = 15  # :: id LEN cmd, 5 int16, checksum
+CURR_AND_MEAS_REPLY_BYTES = 16  # "::", id, LEN, cmd, 5 int16, checksum
 
 
 def _is_curr_and_meas(f: codec.Frame) -> bool:
