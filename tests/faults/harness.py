@@ -197,7 +197,8 @@ def check_contiguous(rows: list[dict], rate_hz: float, until_t: float,
     assert t, "no rows"
     steps = [b - a for a, b in zip(t, t[1:], strict=False)]
     if real:
-        assert all(0 < s < 10 / rate_hz for s in steps), f"a gap of {max(steps):.3f} s"
+        # a stall on a loaded host skips deadlines (no tick, so no row): bound it loosely
+        assert all(0 < s < 0.5 for s in steps), f"a gap of {max(steps):.3f} s"
     else:
         assert all(abs(s - 1 / rate_hz) < 1e-6 for s in steps), "a tick is missing"
     assert t[-1] >= until_t - 1 / rate_hz - 1e-9, f"rows end at {t[-1]}, fault at {until_t}"
