@@ -132,8 +132,8 @@ class MotorPlant:
 
     def measure(self, t: float) -> tuple[int, int]:
         """(q_output ticks, motor current mA), both rounded as the device reports them."""
-        q = self.position(t)
-        return round(q), round(self.current(t))
+        q, v = self._state(t)
+        return round(q), round(self._current(q, v, t))
 
     # -- more of the state ------------------------------------------------------------------
 
@@ -148,6 +148,9 @@ class MotorPlant:
     def current(self, t: float) -> float:
         """Motor current in mA at ``t``: idle + force on the hand + motion, up to the limit."""
         q, v = self._state(t)
+        return self._current(q, v, t)
+
+    def _current(self, q: float, v: float, t: float) -> float:
         if not self._enabled:
             return 0.0
         force = max(0.0, float(self.load(q, t)))
