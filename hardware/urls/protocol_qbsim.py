@@ -110,8 +110,13 @@ class Serial(SerialBase):
         if not self.is_open:
             raise PortNotOpenError()
         with self._lock:
-            data = bytes(self._rx[:size])
-            del self._rx[:size]
+            rx = self._rx
+            if len(rx) <= size:  # the usual read: the whole reply
+                data = bytes(rx)
+                rx.clear()
+            else:
+                data = bytes(rx[:size])
+                del rx[:size]
         return data
 
     def write(self, data: bytes) -> int:
