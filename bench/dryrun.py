@@ -1,10 +1,17 @@
 """Dry-run speed: a whole user-study dry run for one participant on the virtual clock.
 
-Prints simulated seconds per wall second (target: >= 500x real time) and, measured in the same
-run, the same figure for the bare control loop over the same emulated devices with no session
-files and no state machine — the ceiling the drivers and emulators allow — and a breakdown of
-one 10 ms tick into its parts (codecs, motor, world, drivers over the emulated ports, the
-loop's own logic, a trial row), each timed alone, so a reader sees where the time goes.
+Prints, all measured in the same run:
+
+- simulated seconds per wall second of the dry run (target: >= 500x real time), its CPU time,
+  and the setup before the first tick;
+- the same figure for the bare control loop over the same emulated devices with no session
+  files and no state machine -- the ceiling the drivers and emulators allow;
+- one 10 ms tick broken into its parts, each timed alone (codecs, motor, world, both drivers
+  over the emulated ports, the loop's own logic, a trial row), and three of them run together,
+  which costs more than their sum: in a tick each part runs with the rest of the tick's code
+  and data around it;
+- the Python and builtin calls a bare-loop tick makes (a count: load on the machine cannot
+  move it) and what an empty call costs here.
 
     python bench/dryrun.py [--protocol protocols/user_study.yaml] [--participants N]
 """
