@@ -121,7 +121,7 @@ def unpack_int16(payload: bytes, count: int | None = None) -> tuple[int, ...]:
     n = len(payload) // 2 if count is None else count
     if len(payload) != 2 * n:
         raise FrameError(f"expected {2 * n} payload bytes of int16, got {len(payload)}")
-    return _int16_struct(n).unpack(payload)
+    return (_INT16[n] if n < 9 else _int16_struct(n)).unpack(payload)
 
 
 # --------------------------------------------------------------------------- requests (host)
@@ -546,8 +546,9 @@ def reply(cmd: int, payload: bytes = b"", device_id: int = 1) -> bytes:
 
 def reply_int16(cmd: int, values: tuple[int, ...], device_id: int = 1) -> bytes:
     """A data reply of int16 values, each clipped to the int16 range as the device's are."""
+    n = len(values)
     try:
-        payload = _int16_struct(len(values)).pack(*values)
+        payload = (_INT16[n] if n < 9 else _int16_struct(n)).pack(*values)
     except struct.error:
         payload = pack_int16(*(max(-32768, min(32767, int(v))) for v in values))
     return encode(cmd, payload, device_id)

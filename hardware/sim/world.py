@@ -91,6 +91,7 @@ class SimWorld:
         self._squeeze = 0.0
         self._F_palm = 0.0
         self._counts_k = -1
+        self._t_asked = math.nan  # the time _advance was last called with (nan: never)
         self._counts: tuple[int, ...] = (0,) * self.channels
 
     # -- integration -----------------------------------------------------------------------
@@ -115,6 +116,7 @@ class SimWorld:
 
     def _advance(self, t: float) -> None:
         """Step the world on its grid up to the last grid point <= ``t`` (never backwards)."""
+        self._t_asked = t  # a second question at the same time needs no _advance
         k_target = math.floor(t / self._dt + 1e-9)
         if k_target <= self._k:
             return
@@ -153,13 +155,15 @@ class SimWorld:
     def set_reference(self, q_ref: int, t: float) -> None:
         """The hand's position controller follows ``q_ref`` from ``t`` on."""
         with self._lock:
-            self._advance(t)
+            if t != self._t_asked:  # the emulators ask up to 3 times a tick at the same time
+                self._advance(t)
             self.motor.set_reference(q_ref, t)
 
     def measure(self, t: float) -> tuple[int, int]:
         """(q_output ticks, motor current mA) at ``t``."""
         with self._lock:
-            self._advance(t)
+            if t != self._t_asked:
+                self._advance(t)
             return self.motor.measure(t)
 
     def position(self, t: float) -> float:
@@ -173,7 +177,8 @@ class SimWorld:
     def adc_counts(self, t: float) -> tuple[int, ...]:
         """ADC counts of FSR1, FSR2, FSR3 (and the load cell as a 4th channel) at ``t``."""
         with self._lock:
-            self._advance(t)
+            if t != self._t_asked:
+                self._advance(t)
             if self._counts_k == self._k:  # same grid point: the same reading
                 return self._counts
             prof = self.participant.profile
