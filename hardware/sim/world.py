@@ -112,7 +112,11 @@ class SimWorld:
 
     def _load(self, q: float, t: float) -> float:
         """The motor's load callback: the force the hand's fingers push against."""
-        return self.robot_force(q, self.participant.hand_in(t))
+        hand_in = self.participant.hand_in(t)
+        d = q - self.q0  # robot_force, inline: asked at every measurement
+        if not hand_in or d <= 0.0:
+            return 0.0
+        return self._fr_of(d)
 
     def _advance(self, t: float) -> None:
         """Step the world on its grid up to the last grid point <= ``t`` (never backwards)."""
