@@ -16,7 +16,7 @@ from typing import Protocol, runtime_checkable
 
 @runtime_checkable
 class Clock(Protocol):
-    """The one clock: monotonic seconds. Implementations live in ``orchestrator.control.clock``."""
+    """The one clock: monotonic seconds. Implementations live in ``hardware.clock``."""
 
     def now(self) -> float:
         """Seconds on a monotonic time line."""

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import TextIO
 
 from hardware.base import Clock
+from hardware.clock import MonotonicClock
 from hardware.fsr import codec
 from hardware.sim.registry import SensorPhysics
 
@@ -199,13 +200,6 @@ class FsrBoardEmulator:
 # -- out of process: the board on a pseudo-terminal -------------------------------------------
 
 
-def _real_clock() -> Clock:
-    # The one real clock lives with the orchestrator; only this process entry point needs it.
-    from orchestrator.control.clock import MonotonicClock
-
-    return MonotonicClock()
-
-
 def serve_pty(
     rate_hz: float,
     counts: tuple[int, ...],
@@ -218,7 +212,7 @@ def serve_pty(
     device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
     ``boot_delay_s`` later (the real bootloader waits ~1.5 s) and is silent while nobody has the
     port open."""
-    clock = clock or _real_clock()
+    clock = clock or MonotonicClock()
     out = out or sys.stdout
     if len(counts) not in (3, 4):
         print(f"need 3 or 4 counts, got {counts!r}", file=sys.stderr)

@@ -15,11 +15,11 @@ import signal
 import struct
 import sys
 import threading
-import time
 import tty
 from dataclasses import dataclass
 
 from hardware.base import Clock, FrameError
+from hardware.clock import MonotonicClock
 from hardware.qb import codec
 from hardware.qb.wiretap import WireTap
 from hardware.sim.registry import HandPhysics
@@ -27,26 +27,6 @@ from hardware.sim.registry import HandPhysics
 FIRMWARE_NAME = "SoftHand-emulator"
 FIRMWARE_VERSION = "v6.1.0-sim"
 STATE_ON = 0x01  # bit 0 = motor 1
-
-
-class PerfClock:
-    """Wall time for the emulator's standalone modes only (hardware may not import
-    orchestrator); everything else gets its clock from the caller."""
-
-    is_virtual = False
-
-    def __init__(self) -> None:
-        self._t0 = time.perf_counter()
-
-    def now(self) -> float:
-        """Seconds since this clock was made."""
-        return time.perf_counter() - self._t0
-
-    def sleep_until(self, deadline: float) -> None:
-        """Sleep until ``now() >= deadline``."""
-        remaining = deadline - self.now()
-        if remaining > 0:
-            time.sleep(remaining)
 
 
 @dataclass
@@ -329,7 +309,7 @@ def standalone(
     from hardware.sim.motor import MotorPlant
 
     kwargs = {} if speed is None else {"speed_ticks_per_s": float(speed)}
-    clock = PerfClock()
+    clock = MonotonicClock(spin_s=0.0)  # no spinning: the emulator answers, it does not pace
     plant = MotorPlant(q_max=q_max, t_start=0.0, **kwargs)
     return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max))
 

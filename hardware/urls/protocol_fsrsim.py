@@ -13,7 +13,8 @@ import urllib.parse
 
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
-from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator, _real_clock
+from hardware.clock import MonotonicClock
+from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
 
 _USAGE = "expected fsrsim://[NAME][?rate=HZ&channels=3|4&counts=A0,A1,A2[,A3]]"
@@ -52,7 +53,7 @@ class Serial(SerialBase):
             physics = rig.sensors if rig.sensors is not None else ConstantCounts(counts)
             clock = rig.clock
         else:
-            physics, clock = ConstantCounts(counts), _real_clock()
+            physics, clock = ConstantCounts(counts), MonotonicClock()
         try:
             return FsrBoardEmulator(physics, clock, rate, channels)
         except ValueError as exc:
