@@ -9,23 +9,21 @@ import threading
 import urllib.parse
 
 import serial
-from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+from serial.serialutil import PortNotOpenError, SerialException
 
 from hardware.sim import faults
+from hardware.urls.common import InProcessPort
 
 # What pyserial raises on Linux when a USB serial adapter is unplugged under an open port.
 _GONE = "device reports readiness to read but returned no data (device disconnected?)"
 
 
-class Serial(SerialBase):
+class Serial(InProcessPort):
     """A port that forwards to the plan's inner URL and misbehaves as the plan says."""
 
     def open(self) -> None:
         """Open the inner port, unless the plan says the cable is out."""
-        if self.is_open:
-            raise SerialException("Port is already open.")
-        if self._port is None:
-            raise SerialException("Port must be configured before it can be used.")
+        self._check_can_open()
         name = urllib.parse.urlsplit(self._port).netloc
         try:
             self.plan = faults.lookup(name)
@@ -122,28 +120,3 @@ class Serial(SerialBase):
     def out_waiting(self) -> int:
         """The inner port's."""
         return self.inner.out_waiting
-
-    def _update_break_state(self) -> None:
-        pass
-
-    def _update_rts_state(self) -> None:
-        pass
-
-    def _update_dtr_state(self) -> None:
-        pass
-
-    @property
-    def cts(self) -> bool:
-        return True
-
-    @property
-    def dsr(self) -> bool:
-        return True
-
-    @property
-    def ri(self) -> bool:
-        return False
-
-    @property
-    def cd(self) -> bool:
-        return True

@@ -9,45 +9,34 @@ on a real one it waits for the next frame up to the port's timeout.
 
 from __future__ import annotations
 
-import urllib.parse
-
-from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+from serial.serialutil import PortNotOpenError, SerialException
 
 from hardware.clock import MonotonicClock
 from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
+from hardware.urls.common import InProcessPort, split_url
 
 _USAGE = "expected fsrsim://[NAME][?rate=HZ&channels=3|4&counts=A0,A1,A2[,A3]]"
 
 
-class Serial(SerialBase):
+class Serial(InProcessPort):
     """The port side of an ``FsrBoardEmulator``."""
 
     def open(self) -> None:
         """Find the rig, reset the board (it sends its banner)."""
-        if self.is_open:
-            raise SerialException("Port is already open.")
-        if self._port is None:
-            raise SerialException("Port must be configured before it can be used.")
+        self._check_can_open()
         self.board = self._board_from_url(self.port)
         self.board.reset()
         self.is_open = True
 
     def _board_from_url(self, url: str) -> FsrBoardEmulator:
-        parts = urllib.parse.urlsplit(url)
-        if parts.scheme != "fsrsim":
-            raise SerialException(f"{_USAGE}: not starting with fsrsim:// ({url!r})")
+        name, options = split_url(url, "fsrsim", ("rate", "channels", "counts"), _USAGE)
         try:
-            options = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query, True).items()}
-            unknown = set(options) - {"rate", "channels", "counts"}
-            if unknown:
-                raise ValueError(f"unknown option {sorted(unknown)[0]!r}")
             rate = float(options.get("rate", 100))
             counts = tuple(int(c) for c in options.get("counts", "0,0,0").split(","))
             channels = int(options.get("channels", len(counts)))
         except ValueError as exc:
             raise SerialException(f"{_USAGE}: {exc}") from None
-        name = parts.netloc
         if name:
             rig = registry.lookup(name)
             physics = rig.sensors if rig.sensors is not None else ConstantCounts(counts)
@@ -62,9 +51,6 @@ class Serial(SerialBase):
     def close(self) -> None:
         """Close the port (the board keeps nothing)."""
         self.is_open = False
-
-    def _reconfigure_port(self) -> None:
-        """Baud rate and framing do not matter in process."""
 
     @property
     def in_waiting(self) -> int:

@@ -15,28 +15,23 @@ receives while this port is open (:mod:`hardware.qb.wiretap`); without it nothin
 from __future__ import annotations
 
 import threading
-import urllib.parse
 
-from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+from serial.serialutil import PortNotOpenError, SerialException
 
 from hardware.qb.emulator import QbDeviceEmulator, standalone
 from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
+from hardware.urls.common import InProcessPort, split_url
 
 _EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
 _EMULATORS_LOCK = threading.Lock()
 
 
+_USAGE = "expected qbsim://[NAME][?id=N&q_max=TICKS&speed=TICKS_PER_S&wiretap=PATH]"
+
+
 def _options(url: str) -> tuple[str, dict[str, str]]:
-    parts = urllib.parse.urlsplit(url)
-    if parts.scheme != "qbsim":
-        raise SerialException(f"expected qbsim://[NAME][?id=N], got {url!r}")
-    name = (parts.netloc + parts.path).strip("/")
-    opts = {k: v[-1] for k, v in urllib.parse.parse_qs(parts.query).items()}
-    unknown = set(opts) - {"id", "q_max", "speed", "wiretap"}
-    if unknown:
-        raise SerialException(f"{url}: unknown option(s) {', '.join(sorted(unknown))}")
-    return name, opts
+    return split_url(url, "qbsim", ("id", "q_max", "speed", "wiretap"), _USAGE)
 
 
 def emulator_for(url: str) -> QbDeviceEmulator:
@@ -47,7 +42,7 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         q_max = int(opts.get("q_max", 19000))
         speed = float(opts["speed"]) if "speed" in opts else None
     except ValueError as exc:
-        raise SerialException(f"{url}: {exc}") from None
+        raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
     if not name:
         return standalone(device_id, q_max, speed)
     rig = registry.lookup(name)
@@ -62,15 +57,12 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         return emu
 
 
-class Serial(SerialBase):
+class Serial(InProcessPort):
     """An emulated SoftHand port (see the module docstring)."""
 
     def open(self) -> None:
         """Find the device behind the URL and start with empty buffers."""
-        if self.is_open:
-            raise SerialException("Port is already open.")
-        if self._port is None:
-            raise SerialException("Port must be configured before it can be used.")
+        self._check_can_open()
         self.emulator = emulator_for(self.port)
         self._tap: WireTap | None = None
         path = _options(self.port)[1].get("wiretap")
@@ -94,9 +86,6 @@ class Serial(SerialBase):
         """Validate the URL (pyserial calls this through ``serial_for_url``)."""
         _options(url)
         return url
-
-    def _reconfigure_port(self) -> None:
-        """Baud rate and framing mean nothing to an in-process device."""
 
     @property
     def in_waiting(self) -> int:
@@ -146,28 +135,3 @@ class Serial(SerialBase):
     def out_waiting(self) -> int:
         """Always 0: writes are delivered at once."""
         return 0
-
-    def _update_break_state(self) -> None:
-        pass
-
-    def _update_rts_state(self) -> None:
-        pass
-
-    def _update_dtr_state(self) -> None:
-        pass
-
-    @property
-    def cts(self) -> bool:
-        return True
-
-    @property
-    def dsr(self) -> bool:
-        return True
-
-    @property
-    def ri(self) -> bool:
-        return False
-
-    @property
-    def cd(self) -> bool:
-        return True

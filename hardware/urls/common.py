@@ -1,0 +1,71 @@
+"""What the in-process ports share: their URL's name and options, and a pyserial port base
+whose modem lines are those of a plugged-in USB serial device."""
+
+from __future__ import annotations
+
+import urllib.parse
+from collections.abc import Iterable
+
+from serial.serialutil import SerialBase, SerialException
+
+
+def split_url(
+    url: str, scheme: str, allowed: Iterable[str], usage: str
+) -> tuple[str, dict[str, str]]:
+    """``(NAME, options)`` of ``scheme://NAME?key=value&...``; the last value of a key wins.
+
+    A wrong scheme or an option not in ``allowed`` is a ``SerialException`` that starts with
+    ``usage``, since a typo in a port URL should stop the run, not be ignored.
+    """
+    parts = urllib.parse.urlsplit(url)
+    if parts.scheme != scheme:
+        raise SerialException(f"{usage}: not starting with {scheme}:// ({url!r})")
+    query = urllib.parse.parse_qs(parts.query, keep_blank_values=True)
+    options = {key: values[-1] for key, values in query.items()}
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise SerialException(f"{usage}: unknown option(s) {', '.join(unknown)} in {url!r}")
+    return (parts.netloc + parts.path).strip("/"), options
+
+
+class InProcessPort(SerialBase):
+    """A pyserial port with no wire: fixed modem lines, nothing to reconfigure."""
+
+    def _check_can_open(self) -> None:
+        """pyserial's own preconditions for ``open()``."""
+        if self.is_open:
+            raise SerialException("Port is already open.")
+        if self._port is None:
+            raise SerialException("Port must be configured before it can be used.")
+
+    def _reconfigure_port(self) -> None:
+        """Baud rate and framing mean nothing in process."""
+
+    def _update_break_state(self) -> None:
+        pass
+
+    def _update_rts_state(self) -> None:
+        pass
+
+    def _update_dtr_state(self) -> None:
+        pass
+
+    @property
+    def cts(self) -> bool:
+        """Always asserted."""
+        return True
+
+    @property
+    def dsr(self) -> bool:
+        """Always asserted."""
+        return True
+
+    @property
+    def ri(self) -> bool:
+        """Never ringing."""
+        return False
+
+    @property
+    def cd(self) -> bool:
+        """Always asserted."""
+        return True
