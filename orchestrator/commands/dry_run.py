@@ -13,6 +13,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from orchestrator.commands import refuses_on_launch_error
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the dry-run options."""
@@ -38,30 +40,23 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "emulated hand receives to PATH")
 
 
+@refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(args.realtime)
-    try:
-        prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                               seed=args.seed, mode="dry-run")
-    except LaunchError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
+    prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
+                           seed=args.seed, mode="dry-run")
     try:
         _checklist(prepared, args)
-    except LaunchError as exc:
+    except LaunchError as exc:  # the folder exists by now: say where it is
         print(exc, file=sys.stderr)
         print(prepared.session.path, flush=True)
         return exc.exit_code
     rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
-    try:
-        outcome = run_prepared(prepared, rig, clock, args)
-    except LaunchError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
+    outcome = run_prepared(prepared, rig, clock, args)
     report(outcome)
     return outcome.exit_code
 

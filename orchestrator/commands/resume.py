@@ -8,8 +8,9 @@ CSV is kept aside, never overwritten), and the resume is recorded in the journal
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
+
+from orchestrator.commands import refuses_on_launch_error
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -24,33 +25,25 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
 
 
+@refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
-    from orchestrator.launch import LaunchError, prepare_resume, report
-
-    dry = args.dry_run or _was_dry_run(args.session)
+    from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
+    dry = args.dry_run or _was_dry_run(args.session)
     clock = clock_for(args.realtime or not dry)
-    try:
-        prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
-    except LaunchError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
+    prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
     args.sessions = Path(args.session).resolve().parent.parent
-    try:
-        if dry:
-            from orchestrator.simrig import build_sim_rig, run_prepared
+    if dry:
+        from orchestrator.simrig import build_sim_rig, run_prepared
 
-            rig = build_sim_rig(prepared, clock)
-            outcome = run_prepared(prepared, rig, clock, args)
-        else:
-            from orchestrator.commands.run import run_on_rig
+        rig = build_sim_rig(prepared, clock)
+        outcome = run_prepared(prepared, rig, clock, args)
+    else:
+        from orchestrator.commands.run import run_on_rig
 
-            outcome = run_on_rig(prepared, clock, args)
-    except LaunchError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
+        outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
 

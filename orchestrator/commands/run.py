@@ -8,9 +8,10 @@ answer (naming which and how to check it), then runs with the live panel; ``x`` 
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
+
+from orchestrator.commands import refuses_on_launch_error
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -26,19 +27,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
 
 
+@refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator.control.clock import MonotonicClock
-    from orchestrator.launch import LaunchError, prepare_new, report
+    from orchestrator.launch import prepare_new, report
 
     clock = MonotonicClock()
-    try:
-        prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                               seed=args.seed, mode="run")
-        outcome = run_on_rig(prepared, clock, args)
-    except LaunchError as exc:
-        print(exc, file=sys.stderr)
-        return exc.exit_code
+    prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
+                           seed=args.seed, mode="run")
+    outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
 
