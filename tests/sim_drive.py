@@ -8,9 +8,14 @@ SensorChain, delay F_h by ``delay_s``, command ``q_ref = q0 + force_map(F_r)`` w
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from hardware.fsr.driver import FsrBoard
 from hardware.fsr.model import THESIS_FORCE_MAP
+from hardware.qb.driver import SoftHand
+from hardware.sim import registry
 from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
@@ -39,6 +44,28 @@ class Trace:
 def make_world(participant_id: str = "P01", seed: int = 7, **kwargs) -> SimWorld:
     profile = ParticipantProfile.draw(participant_id, seed)
     return SimWorld(VirtualClock(), SimulatedParticipant(profile), **kwargs)
+
+
+@contextmanager
+def emulated_rig(
+    participant_id: str, seed: int, name: str, *, channels: int = 3
+) -> Iterator[tuple[SimWorld, SoftHand, FsrBoard]]:
+    """A world behind the production drivers on ``qbsim://NAME`` and ``fsrsim://NAME`` at
+    100 Hz, connected with the hand activated; closed and unregistered afterwards."""
+    world = make_world(participant_id, seed, channels=channels)
+    name = world.register(name)
+    hand = SoftHand(f"qbsim://{name}?id=1", clock=world.clock)
+    board = FsrBoard(f"fsrsim://{name}?rate=100&channels={channels}", clock=world.clock,
+                     rate_hz=100, channels=channels)
+    try:
+        hand.connect()
+        hand.activate()
+        board.connect()
+        yield world, hand, board
+    finally:
+        board.close()
+        hand.close()
+        registry.unregister(name)
 
 
 def run_closed_loop(

@@ -5,9 +5,6 @@ from __future__ import annotations
 
 import pytest
 
-from hardware.fsr.driver import FsrBoard
-from hardware.qb.driver import SoftHand
-from hardware.sim import registry
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -15,22 +12,13 @@ from orchestrator.control.loop import ControlLoop
 from orchestrator.control.modes import ControllerMode
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from tests.sim_drive import make_world
+from tests.sim_drive import emulated_rig
 
 
 @pytest.fixture
 def rig():
-    world = make_world("P07", 3)
-    name = world.register("control-loop-emulated")
-    hand = SoftHand(f"qbsim://{name}?id=1", clock=world.clock)
-    board = FsrBoard(f"fsrsim://{name}?rate=100", clock=world.clock, rate_hz=100)
-    hand.connect()
-    hand.activate()
-    board.connect()
-    yield world, hand, board
-    board.close()
-    hand.close()
-    registry.unregister(name)
+    with emulated_rig("P07", 3, "control-loop-emulated") as devices:
+        yield devices
 
 
 def test_c4_handshakes_through_the_emulators_stay_in_the_envelope_and_end_open(rig):

@@ -6,26 +6,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hardware.fsr.driver import FsrBoard
-from hardware.qb.driver import SoftHand
-from hardware.sim import registry
 from orchestrator.control.sensor_chain import SensorChain
-from tests.sim_drive import make_world
+from tests.sim_drive import emulated_rig
 
 
 @pytest.fixture
 def rig():
-    world = make_world("P13", 3, channels=4)
-    name = world.register("sim-world-emulated")
-    hand = SoftHand(f"qbsim://{name}?id=1", clock=world.clock)
-    board = FsrBoard(f"fsrsim://{name}?rate=100&channels=4", clock=world.clock, channels=4)
-    hand.connect()
-    hand.activate()
-    board.connect()
-    yield world, hand, board
-    board.close()
-    hand.close()
-    registry.unregister(name)
+    with emulated_rig("P13", 3, "sim-world-emulated", channels=4) as devices:
+        yield devices
 
 
 def test_drivers_read_the_simulated_forces_closure_and_load_cell(rig):
