@@ -64,6 +64,8 @@ class OperatorInput:
 
     def drain(self) -> list[OperatorEvent]:
         """All events waiting, oldest first (never blocks)."""
+        if self._queue.empty():  # the usual tick: no key pressed, no queue.Empty raised
+            return []
         events: list[OperatorEvent] = []
         while True:
             try:
