@@ -5,6 +5,7 @@ value. The delay moves live in the loop's delay line; the choice is recorded.
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any
 
 from orchestrator.control.modes import ControllerMode
@@ -26,8 +27,9 @@ class DelayPreference(TrialHandler):
     def controller(self) -> str | None:
         return self.spec.controller
 
-    @property
+    @cached_property  # asked every tick; the plan and spec never change in a trial
     def total_s(self) -> float | None:
+        """``max_duration_s`` if the protocol sets one."""
         return getattr(self.spec, "max_duration_s", None)
 
     def start(self, t: float):

@@ -7,6 +7,7 @@ separate file named in the protocol, aligned offline.
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any
 
 from orchestrator.control.modes import OpenHand
@@ -18,8 +19,9 @@ class FsrCalibration(TrialHandler):
 
     extra_columns = ("load_cell_N",)
 
-    @property
+    @cached_property  # asked every tick; the plan and spec never change in a trial
     def total_s(self) -> float:
+        """The recording's ``duration_s``."""
         return float(self.spec.duration_s)
 
     def start(self, t: float):

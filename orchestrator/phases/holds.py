@@ -6,6 +6,7 @@ The trial starts and ends with ``q_ref = 0`` for ``rest_s``, and holds each leve
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any
 
 from orchestrator.control.modes import HoldPosition
@@ -25,8 +26,9 @@ class HoldSequence(TrialHandler):
         self._k = -1  # index of the level being held; -1 = first rest, len = last rest
         self._mode_level: int | None = None
 
-    @property
+    @cached_property  # asked every tick; the plan and spec never change in a trial
     def total_s(self) -> float:
+        """Both rests and every hold."""
         return 2 * self.rest_s + len(self.levels) * self.hold_s
 
     def start(self, t: float):

@@ -6,6 +6,7 @@ The trial ends when the operator ends it, or at ``max_trial_s`` or ``max_handsha
 
 from __future__ import annotations
 
+from functools import cached_property
 from typing import Any
 
 from orchestrator.control.modes import ControllerMode
@@ -21,8 +22,9 @@ class UserStudyTrial(TrialHandler):
         super().__init__(ctx, plan, spec)
         self.handshakes = HandshakeCounter()
 
-    @property
+    @cached_property  # asked every tick; the plan and spec never change in a trial
     def total_s(self) -> float | None:
+        """``max_trial_s``, or None when only the operator or the handshake limit ends it."""
         return float(self.spec.max_trial_s) if self.spec.max_trial_s else None
 
     def start(self, t: float):
