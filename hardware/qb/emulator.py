@@ -144,10 +144,6 @@ class QbDeviceEmulator:
             return max(self.q_limits[0], min(self.q_limits[1], q))
         return q
 
-    def _push_reference(self) -> None:
-        if self.active:
-            self.physics.set_reference(self.refs[0], self.clock.now())
-
     # -- commands ---------------------------------------------------------------------------
 
     def _ping(self, frame: codec.Frame) -> bytes:

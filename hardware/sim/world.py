@@ -103,13 +103,6 @@ class SimWorld:
             return 0.0
         return self._fr_of(d)
 
-    def palm_press(self, q: float, F_r: float) -> float:
-        """What the robot's closure at ``q`` puts on the palm sensors (N), hand in."""
-        d = q - self.q0
-        if d <= 0.0:
-            return 0.0
-        return self.palm_coupling * F_r + min(self.palm_preload_n, self._preload_per_tick * d)
-
     def _load(self, q: float, t: float) -> float:
         """The motor's load callback: the force the hand's fingers push against."""
         hand_in = self.participant.hand_in(t)
