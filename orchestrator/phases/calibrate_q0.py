@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from orchestrator.control.modes import HoldPosition, Ramp
+from orchestrator.control.modes import ControlMode, HoldPosition, Ramp
 from orchestrator.phases.base import TrialHandler
 
 
@@ -31,7 +31,7 @@ class CalibrateQ0(TrialHandler):
                     ("} / {", f"close / open {self.spec.fine_step}"), ("c", "confirm q0"))
         return ()
 
-    def start(self, t: float):
+    def start(self, t: float) -> ControlMode:
         self.t_start = t
         if self.mode_name == "hand_size":
             return HoldPosition(0)

@@ -8,7 +8,7 @@ from __future__ import annotations
 from functools import cached_property
 from typing import Any
 
-from orchestrator.control.modes import ControllerMode
+from orchestrator.control.modes import ControllerMode, ControlMode
 from orchestrator.phases.base import HandshakeCounter, TrialHandler
 
 
@@ -32,7 +32,7 @@ class DelayPreference(TrialHandler):
         """``max_duration_s`` if the protocol sets one."""
         return getattr(self.spec, "max_duration_s", None)
 
-    def start(self, t: float):
+    def start(self, t: float) -> ControlMode:
         self.t_start = t
         self.ctx.set_delay(self.delay_s)
         return ControllerMode(self.ctx.controller(self.spec.controller), self.ctx.force_map,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from functools import cached_property
 from typing import Any
 
-from orchestrator.control.modes import OpenHand
+from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.phases.base import TrialHandler
 
 
@@ -24,7 +24,7 @@ class FsrCalibration(TrialHandler):
         """The recording's ``duration_s``."""
         return float(self.spec.duration_s)
 
-    def start(self, t: float):
+    def start(self, t: float) -> ControlMode:
         self.t_start = t
         cell = self.spec.load_cell
         if getattr(cell, "file", None):

@@ -9,7 +9,7 @@ from __future__ import annotations
 from functools import cached_property
 from typing import Any
 
-from orchestrator.control.modes import HoldPosition
+from orchestrator.control.modes import ControlMode, HoldPosition
 from orchestrator.phases.base import TrialHandler
 
 
@@ -31,7 +31,7 @@ class HoldSequence(TrialHandler):
         """Both rests and every hold."""
         return 2 * self.rest_s + len(self.levels) * self.hold_s
 
-    def start(self, t: float):
+    def start(self, t: float) -> ControlMode:
         self.t_start = t
         self._mode_level = 0
         return HoldPosition(0)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from functools import cached_property
 from typing import Any
 
-from orchestrator.control.modes import ControllerMode
+from orchestrator.control.modes import ControllerMode, ControlMode
 from orchestrator.phases.base import HandshakeCounter, TrialHandler
 
 
@@ -27,7 +27,7 @@ class UserStudyTrial(TrialHandler):
         """``max_trial_s``, or None when only the operator or the handshake limit ends it."""
         return float(self.spec.max_trial_s) if self.spec.max_trial_s else None
 
-    def start(self, t: float):
+    def start(self, t: float) -> ControlMode:
         self.t_start = t
         self.ctx.set_delay(self.ctx.protocol.delay_s)
         return ControllerMode(self.ctx.controller(self.plan.controller), self.ctx.force_map,
