@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from hardware.base import HandLimits
 from orchestrator.control.force_map import ForceMap
@@ -33,17 +33,10 @@ class SafetyLimits:
     sensor_watchdog_s: float = 0.25
 
     def __post_init__(self) -> None:
-        for field_name in (
-            "q_max",
-            "f_max_n",
-            "rate_limit_ticks_per_s",
-            "f_h_trip_n",
-            "current_trip_ma",
-            "sensor_watchdog_s",
-        ):
-            value = getattr(self, field_name)
+        for limit in fields(self):
+            value = getattr(self, limit.name)
             if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"safety limit {field_name} must be > 0, got {value!r}")
+                raise ValueError(f"safety limit {limit.name} must be > 0, got {value!r}")
 
 
 @dataclass(frozen=True)
