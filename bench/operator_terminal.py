@@ -29,6 +29,21 @@ def _pct(values: list[float], q: float) -> float:
     return sorted(values)[min(len(values) - 1, int(q * len(values)))]
 
 
+def _time_presses(
+    master: int, presses: int, got: threading.Event, stamps: list[float]
+) -> list[float]:
+    """Write ``x`` ``presses`` times; seconds from each write to the stamp it caused."""
+    out = []
+    for _ in range(presses):
+        got.clear()
+        t0 = time.perf_counter()
+        os.write(master, b"x")
+        got.wait(1)
+        out.append(stamps[-1] - t0)
+        time.sleep(0.002)
+    return out
+
+
 def bare_pty_latency(presses: int) -> list[float]:
     """A thread in select() reading one byte: write -> read, seconds."""
     master, slave = os.openpty()
@@ -46,14 +61,7 @@ def bare_pty_latency(presses: int) -> list[float]:
 
     th = threading.Thread(target=reader, daemon=True)
     th.start()
-    out = []
-    for _ in range(presses):
-        got.clear()
-        t0 = time.perf_counter()
-        os.write(master, b"x")
-        got.wait(1)
-        out.append(stamps[-1] - t0)
-        time.sleep(0.002)
+    out = _time_presses(master, presses, got, stamps)
     stop = True
     th.join(1)
     os.close(master)
@@ -68,15 +76,8 @@ def keyreader_latency(presses: int) -> list[float]:
     got = threading.Event()
     stamps: list[float] = []
     inputs.on_emergency(lambda reason, source: (stamps.append(time.perf_counter()), got.set()))
-    out = []
     with KeyReader(inputs, stream=slave):
-        for _ in range(presses):
-            got.clear()
-            t0 = time.perf_counter()
-            os.write(master, b"x")
-            got.wait(1)
-            out.append(stamps[-1] - t0)
-            time.sleep(0.002)
+        out = _time_presses(master, presses, got, stamps)
     os.close(master)
     os.close(slave)
     return out
