@@ -12,6 +12,7 @@ from __future__ import annotations
 import select
 import threading
 import time
+from collections.abc import Callable
 
 import serial
 
@@ -251,7 +252,9 @@ class SoftHand:
                         f"{self.timeout_s * 1000:.0f} ms; {_CHECK}")
             data = data[ser.write(data) or 0:]
 
-    def _read_frame(self, accept, expect: int = 0) -> codec.Frame | None:
+    def _read_frame(
+        self, accept: Callable[[codec.Frame], bool], expect: int = 0
+    ) -> codec.Frame | None:
         """Read exactly what the decoder needs until ``accept(frame)``; None on timeout.
 
         ``expect`` is the length of the awaited reply when it is fixed: the first read asks
@@ -282,7 +285,9 @@ class SoftHand:
             self._fail(exc)
         return None  # unreachable: _fail raises
 
-    def _ask(self, request: bytes, accept, what: str, expect: int = 0) -> codec.Frame:
+    def _ask(
+        self, request: bytes, accept: Callable[[codec.Frame], bool], what: str, expect: int = 0
+    ) -> codec.Frame:
         """Send ``request`` and return the accepted reply, retrying ``retries`` times
         (``expect``: the reply's length when it is fixed, see ``_read_frame``)."""
         ser = self._port()
