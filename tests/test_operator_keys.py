@@ -20,8 +20,10 @@ from orchestrator.operator.keys import (
     KeyReader,
     key_help,
     make_keymap,
+    phase_keymaps,
 )
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.protocol import parse_text
 
 
 @pytest.fixture
@@ -315,3 +317,19 @@ def test_a_crash_in_the_main_thread_still_restores_the_terminal(pty):
     code, out, err, before, after = _run_child("raise", pty, None)
     assert code == 1 and b"crash in the main thread" in err
     assert after == before
+
+
+def test_phase_keymaps_take_each_phase_s_own_steps_and_the_defaults_for_the_rest():
+    protocol = parse_text("""\
+name: k
+phases:
+  - {kind: calibrate_q0, mode: manual, coarse_step: 700, fine_step: 70, q_limit: 15000}
+  - {kind: delay_preference, controller: C1, min_s: 0.0, max_s: 0.3, step_s: 0.02, start_s: 0.1}
+  - {kind: user_study, controllers: [C2], repetitions: 1, order: fixed, max_trial_s: 60}
+""")
+    maps = phase_keymaps(protocol)
+    assert set(maps) == {"calibrate_q0", "delay_preference"}  # the study keeps DEFAULT_KEYMAP
+    calibrate, delay = maps["calibrate_q0"], maps["delay_preference"]
+    assert (calibrate["]"], calibrate["{"], calibrate["+"]) == (
+        ("jog", 700), ("jog", -70), DEFAULT_KEYMAP["+"])
+    assert (delay["]"], delay["-"]) == (DEFAULT_KEYMAP["]"], ("delay", -0.02))

@@ -74,17 +74,18 @@ def phase_keymaps(protocol: Any) -> dict[str, Mapping[str, Binding]]:
     its ``step_s``, so ``]`` closes by what the panel says it does."""
     maps: dict[str, Mapping[str, Binding]] = {}
     for phase in getattr(protocol, "phases", ()):
-        coarse = getattr(phase, "coarse_step", None)
-        fine = getattr(phase, "fine_step", None)
-        step_s = getattr(phase, "step_s", None)
-        if coarse is None and fine is None and step_s is None:
-            continue
-        maps[phase.name] = make_keymap(
-            int(coarse) if coarse is not None else 500,
-            int(fine) if fine is not None else 100,
-            float(step_s) if step_s is not None else 0.01,
-        )
+        steps: dict[str, Any] = {}
+        for attr, arg, kind in (("coarse_step", "coarse_step", int),
+                                ("fine_step", "fine_step", int),
+                                ("step_s", "delay_step_s", float)):
+            value = getattr(phase, attr, None)
+            if value is not None:
+                steps[arg] = kind(value)
+        if steps:  # the rest keep make_keymap's defaults
+            maps[phase.name] = make_keymap(**steps)
     return maps
+
+
 # While a prompt or the questionnaire waits, Enter confirms instead of starting the next step.
 DEFAULT_PROMPT_KEYMAP: Mapping[str, Binding] = {"enter": ("confirm", None)}
 
