@@ -40,7 +40,6 @@ class SimulatedOperator:
         self._kind: str | None = None
         self._answers: list[int] = []
         self._typed = 0
-        self._slipped = False
         self._jog_stage = "coarse"
 
     # Called by the orchestrator after each state change.
@@ -60,7 +59,6 @@ class SimulatedOperator:
             answers = self.participant.likert(plan.controller)
             self._answers = [int(answers[k]) for k in sorted(answers)]
             self._typed = 0
-            self._slipped = False
             self.participant.set_task("idle", t)
         else:
             self.participant.set_task("idle", t)
@@ -119,11 +117,10 @@ class SimulatedOperator:
     def _questions(self, t: float, send: Any) -> None:
         self._due = t + self.answer_interval_s
         if self._typed < len(self._answers):
-            if self._slip_pending and self._typed == 1 and not self._slipped:
+            if self._slip_pending and self._typed == 1:  # the one slip of the run
                 wrong = 7 if self._answers[1] != 7 else 1
                 send("answer", wrong, source=SOURCE)
                 send("correct", source=SOURCE)
-                self._slipped = True
                 self._slip_pending = False
                 return
             send("answer", self._answers[self._typed], source=SOURCE)
