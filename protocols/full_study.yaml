@@ -63,8 +63,8 @@ phases:
   # 3. Pseudorandom trials: 44 distinct levels, the same seeded order for everybody.
   - kind: pseudorandom
     count: 44
-    q_min: 4000
-    q_max: 17000
+    q_min: 6000                 # see protocols/pseudorandom.yaml for the range
+    q_max: 15000
     hold_s: 3.0
     repeats: 5
     seed: 44

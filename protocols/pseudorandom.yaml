@@ -17,8 +17,9 @@ safety:
 phases:
   - kind: pseudorandom
     count: 44           # distinct levels, no repeats within a trial
-    q_min: 4000         # admissible range, ticks
-    q_max: 17000
+    q_min: 6000         # admissible range, ticks: from below the smallest q0 (8500) to the
+                        # step trial's top; much past q0 + 3500 the FSRs saturate (~60 N)
+    q_max: 15000
     hold_s: 3.0
     repeats: 5
     seed: 44            # required: it fixes the order for everybody

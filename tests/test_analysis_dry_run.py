@@ -64,7 +64,7 @@ def test_pseudorandom_dry_run_gives_44_holds_and_a_force_map(tmp_path):
     assert 0.3 < res.summary["transient"]["pseudorandom"]["share_removed"] < 1.0
     fit = res.force_map
     assert fit is not None and fit.r2 > 0.98
-    assert fit.cubic.is_increasing_on(0.0, 40.0)
+    assert fit.cubic.is_increasing_on(0.0, float(max(fit.x)))  # over the range it was fitted on
 
 
 @pytest.mark.slow  # one dry run of the FSR calibration (about 5 s)

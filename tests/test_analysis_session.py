@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from hardware.fsr.model import OriginCubic
-from orchestrator.analysis import dataset, handshakes, report, transient
+from orchestrator.analysis import dataset, fits, handshakes, report, transient
 from orchestrator.analysis.dataset import Trial
 from orchestrator.cli import main
 from tests.analysis_data import (
@@ -92,10 +92,12 @@ def test_force_map_fit_recovers_the_true_map_within_5_percent(analysed):
 
 
 def test_force_map_uses_only_steps_at_or_above_each_participants_q0(analysed):
-    means = analysed.step_means["pseudorandom"]
-    eligible = [r for r in means.rows if r["level"] >= r["q0"]]
+    def fitted(r):  # at or above q0, within the sensors' working range
+        return r["level"] >= r["q0"] and r["mean_force_n"] <= fits.FIT_MAX_F_H_N
+
+    eligible = [r for r in analysed.step_means["pseudorandom"].rows if fitted(r)]
     assert len(analysed.force_map.x) == len(eligible) + sum(
-        1 for r in analysed.step_means["step"].rows if r["level"] >= r["q0"])
+        1 for r in analysed.step_means["step"].rows if fitted(r))
     assert np.all(analysed.force_map.y >= 0)
 
 

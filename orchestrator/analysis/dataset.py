@@ -158,6 +158,10 @@ def _session_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.glob("*.csv") if TRIAL_NAME.match(p.name))
 
 
+# Files a session folder or participant folder holds beside the recordings.
+SIDE_FILES = frozenset({"q0.json", "journal.jsonl", "protocol.yaml"})
+
+
 def discover(
     paths: Iterable[Path],
 ) -> tuple[list[tuple[Path, Path | None]], list[Path], list[Path]]:
@@ -168,6 +172,10 @@ def discover(
     for p in map(Path, paths):
         if not p.exists():
             raise AnalysisInputError(p, None, "no such file or folder")
+        if p.is_file() and p.name in SIDE_FILES:
+            continue  # our own non-recording files, e.g. from a glob like sessions/P01/*
+        if p.is_file() and p.name == "manifest.json":
+            p = p.parent  # the whole session it describes
         if p.is_file():
             if p.name == "responses.csv":
                 responses.append(p)

@@ -51,8 +51,15 @@ def fit_origin_cubic(x: np.ndarray, y: np.ndarray) -> CubicFit:
     return CubicFit(cubic, r2, x, y, residuals)
 
 
-def force_map_points(means: list[StepMeans]) -> tuple[np.ndarray, np.ndarray]:
-    """(F_h, q_ref - q0) for every participant and step with q_ref >= q0 (4.5).
+# Two FSR 402s read about 0.2-20 N each (reference/hardware-safety.md §1.1): above this sum
+# F_h is the sensors' saturating part, and a map fitted there would bend on the sensors.
+FIT_MAX_F_H_N = 40.0
+
+
+def force_map_points(means: list[StepMeans], max_force_n: float = FIT_MAX_F_H_N
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """(F_h, q_ref - q0) for every participant and step with q_ref >= q0 (4.5) whose mean F_h
+    is within the sensors' working range (``max_force_n``).
 
     F_h is the participant's mean after the transient filter: the participant squeezes back
     with the force felt, so it stands for F_r.
@@ -60,7 +67,7 @@ def force_map_points(means: list[StepMeans]) -> tuple[np.ndarray, np.ndarray]:
     xs, ys = [], []
     for m in means:
         for r in m.rows:
-            if r["q0"] is None or r["level"] < r["q0"]:
+            if r["q0"] is None or r["level"] < r["q0"] or r["mean_force_n"] > max_force_n:
                 continue
             xs.append(r["mean_force_n"])
             ys.append(r["level"] - r["q0"])

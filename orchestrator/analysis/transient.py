@@ -114,7 +114,8 @@ def transient_analysis(holds: list[Hold], kind: str, tw_s: float = DEFAULT_TW_S,
     levels = [float(np.median([h.level for h in by_step[s]])) for s in steps]
     i_tw = int(np.argmin(np.abs(tws - tw_s)))
     with np.errstate(invalid="ignore", divide="ignore"):
-        shares = 1.0 - curves[:, i_tw] / curves[:, 0]
+        # a step whose F_h does not vary at all (a level short of the hand) has no share
+        shares = np.where(curves[:, 0] > 0, 1.0 - curves[:, i_tw] / curves[:, 0], np.nan)
         mean_curve = np.nanmean(curves, axis=0) if len(steps) else np.full(len(tws), np.nan)
     share = float(np.nanmean(shares)) if np.isfinite(shares).any() else float("nan")
     return TransientResult(kind, tws, steps, levels, curves, mean_curve, tw_s, share, shares)
