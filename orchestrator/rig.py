@@ -37,6 +37,7 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
     ``skip`` records the checklist as skipped with ``skip_reason`` (dry runs only: ``handshake
     run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``)."""
     from orchestrator.launch import LaunchError
+    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
 
     checklist = Checklist()
     if skip:
@@ -55,7 +56,7 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
                 answer = "\x03"
             word = answer.strip().lower()
             if answer == "" or word not in ("", "y", "yes", "c"):
-                code = {"x": 3, "\x03": 130}.get(word, 1)
+                code = {"x": EXIT_EMERGENCY, "\x03": EXIT_INTERRUPTED}.get(word, EXIT_FAILED)
                 session.update_manifest(checklist=checklist.as_manifest(), status="aborted",
                                         reason=f"checklist not confirmed: {item.id}")
                 session.journal("operator", "checklist_refused", item=item.id,
