@@ -116,7 +116,8 @@ def _damage(draw, line: bytes) -> bytes:
 
 @st.composite
 def damaged_streams(draw):
-    """(bytes on the wire, the frames sent intact, the intact frames after the last damage)."""
+    """(bytes on the wire, the frames sent intact, the intact frames after the last damage,
+    every frame sent)."""
     sent = draw(st.lists(data_frames, min_size=2, max_size=25, unique_by=lambda f: f.seq))
     wire, intact, tail = [], [], []
     for frame in sent:
@@ -133,19 +134,21 @@ def damaged_streams(draw):
             tail = []
     good = codec.DataFrame(codec.U32 - 1, 7, (1, 2, 3))  # a final good frame after a newline
     wire.append(b"\n" + codec.encode(good))
-    return b"".join(wire), intact + [good], tail + [good]
+    return b"".join(wire), intact + [good], tail + [good], [*sent, good]
 
 
 @settings(max_examples=300)
 @given(damaged_streams(), st.integers(1, 64))
 def test_damaged_streams_yield_no_corrupt_sample_and_resync_on_the_next_good_frame(case, chunk):
-    wire, intact, tail = case
+    wire, intact, tail, sent = case
     decoder = codec.FrameDecoder()
     got = []
     for i in range(0, len(wire), chunk):
         got += decoder.feed(wire[i : i + chunk])
     data = [f for f in got if isinstance(f, codec.DataFrame)]
-    assert all(f in intact for f in data)  # nothing decoded that was not sent intact
+    # no corrupt sample: every frame decoded is one that was sent, byte for byte (damage that
+    # only added bytes before a frame, e.g. a second '$', leaves the frame itself intact)
+    assert all(f in sent for f in data)
     assert data[-len(tail) :] == tail  # every good frame after the last damage comes through
     if len(data) < len(intact):
         assert decoder.corrupt > 0

@@ -52,7 +52,8 @@ def test_every_participant_gets_the_same_pseudorandom_levels_in_every_repeat(ful
         assert len(trials) == 5 and [t.repetition for t in trials] == [1, 2, 3, 4, 5]
         assert len({t.levels for t in trials}) == 1
         seen.add(trials[0].levels)
-    assert seen == {tuple(pseudorandom_levels(44, 4000, 17000, 44))}
+    (phase,) = (p for p in full_study.phases if p.kind == "pseudorandom")
+    assert seen == {tuple(pseudorandom_levels(44, phase.q_min, phase.q_max, phase.seed))}
 
 
 def test_study_order_is_three_shuffled_blocks_of_the_five():
