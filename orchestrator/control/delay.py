@@ -43,7 +43,7 @@ class DelayLine:
         else:
             ts.append(t)
             self._v.append(value)
-        if len(ts) > 64 and ts[32] < ts[-1] - self._history_s:  # _prune's test, inline: per tick
+        if len(ts) > 64 and ts[32] < ts[-1] - self._history_s:  # a whole block is past history
             self._prune()
 
     def value_at(self, t: float) -> float:
@@ -61,9 +61,7 @@ class DelayLine:
 
     def _prune(self) -> None:
         # Keep one sample older than the horizon: it is the held value at the horizon.
-        cutoff = self._t[-1] - self._history_s
-        if len(self._t) > 64 and self._t[32] < cutoff:
-            i = bisect_right(self._t, cutoff) - 1
-            if i > 0:
-                del self._t[:i]
-                del self._v[:i]
+        i = bisect_right(self._t, self._t[-1] - self._history_s) - 1
+        if i > 0:
+            del self._t[:i]
+            del self._v[:i]
