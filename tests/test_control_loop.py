@@ -154,7 +154,8 @@ def test_safety_trip_ends_run_with_zero_sent_and_hand_open():
     loop, env = _loop(clock, hand, FakeBoard(clock), HoldPosition(8000))
     res = loop.run(max_ticks=100)
     assert res.trip is env.tripped and "current 900 mA" in res.reason and res.ticks == 1
-    assert hand.sent == [0] and hand.opens == 1
+    # the first command starts from open; the over-current read after it opens in the same tick
+    assert hand.sent == [0, 0] and hand.opens == 1
 
 
 def test_sensor_silence_trips_the_watchdog():

@@ -108,6 +108,8 @@ class ControlLoop:
         self.stats = LoopStats()
         self.result: LoopResult | None = None
         self._mode = mode
+        self._q_output = 0  # the hand state read last tick: modes and the envelope see it
+        self._current_ma = 0  # until this tick's read, which follows the command
         self._next_mode: ControlMode | None = None
         self._stop_reason: str | None = None
         self._stop_lock = threading.Lock()
@@ -204,7 +206,6 @@ class ControlLoop:
         board, env = self.board, self.envelope
         board.poll()  # cheap no-op when the board has its own reader thread
         sample = board.latest()
-        state = self.hand.read_state()
         reading = self.chain.evaluate(sample.raw if sample is not None else _NO_RAW)
         if sample is not None and sample.seq != last_seq:
             # the sample's own time stamp, so late or uneven frames are delayed correctly
@@ -217,14 +218,24 @@ class ControlLoop:
             reading.F_h,
             self.delay.value_at(now),
             reading.contact,
-            state.q_output,
-            state.current_ma,
+            self._q_output,
+            self._current_ma,
         )
+        # Sensors, then the command, then the hand's state: the command a frame causes goes out
+        # without waiting for the hand's round trip (bench/latency.py), and the state read right
+        # after it is checked at once (an over-current opens the hand in this same tick).
         trip = env.check(inputs, board.heartbeat_age())
         wanted = Command(0.0) if trip is not None else self._mode.step(inputs)
         with env.lock:
             q = env.command(wanted, now)
             self.hand.set_reference(q)
+        state = self.hand.read_state()
+        inputs.q_output = self._q_output = state.q_output
+        inputs.current_ma = self._current_ma = state.current_ma
+        if trip is None and env.check(inputs, board.heartbeat_age()) is not None:
+            with env.lock:
+                q = env.command(Command(0.0), now)
+                self.hand.set_reference(q)
         trip = env.tripped
         if self.on_tick is not None:
             self.on_tick(TickRecord(inputs, q, wanted.F_r, trip, late))
