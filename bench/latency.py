@@ -8,8 +8,9 @@ Two emulators run as subprocesses on real pseudo-terminals (``handshake emulate 
 ``handshake emulate qb-hand``); the real drivers (threaded ``FsrBoard``, ``SoftHand``) talk to
 them through pyserial on a ``MonotonicClock``. The reaction path is event-driven: wait for the
 board's next sample (``FsrBoard.wait_for_sample``, woken by the reader thread), then run the
-production tick at once (``ControlLoop._tick``: poll, latest, hand.read_state, sensor chain,
-delay line, controller mode, safety envelope, hand.set_reference).
+production tick at once (``ControlLoop._tick``: poll, latest, sensor chain, delay line,
+controller mode, safety envelope, hand.set_reference, then hand.read_state for the log and the
+current check).
 
 Measured with perf_counter_ns, per sample: from the driver's ``host_time`` of the sample (the
 reader thread stamps it once the frame's bytes are read and checked) to ``set_reference``
@@ -348,7 +349,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{args.controller} (q0 {Q0}) -> qb-hand pty {hand_path}"
           f"{f', SCHED_FIFO {args.rt}' if args.rt else ''}")
     print("path: FsrBoard reader thread -> wait_for_sample -> ControlLoop._tick "
-          "(read_state, chain, delay, mode, envelope, set_reference)")
+          "(chain, delay, mode, envelope, set_reference; then read_state)")
     n = len(r["write_end"])
     if r["aborted"] is not None:
         print(f"RUN CUT SHORT after {n} of {args.samples} samples: {r['aborted']}")
@@ -367,12 +368,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"\n  {'':<44}{'p50':>12}{'p99':>13}{'max':>13}")
     t50, t99, tmax = row("sample host_time -> SET_INPUTS written", total)
     row("  wake: host_time -> tick starts", (r["go"] - r["host"])[answered])
-    row("  poll + latest", (r["read_start"] - r["go"])[answered])
-    row("  hand.read_state (round trip to the hand)", (r["read_end"] - r["read_start"])[answered])
-    row("  chain + delay + mode + envelope", (r["write_start"] - r["read_end"])[answered])
+    row("  poll, latest, chain, delay, mode, envelope", (r["write_start"] - r["go"])[answered])
     row("  set_reference (SET_INPUTS write)", (r["write_end"] - r["write_start"])[answered])
-    row("  derived: the same without read_state", (total - r["read_end"] + r["read_start"])[
-        answered])
+    row("  then hand.read_state (after the write)", (r["read_end"] - r["read_start"])[answered])
     b50, b99, bmax = row("bare pty round trip (select+read), same run", r["rtt"][answered])
     print(f"  {'ratio latency / bare pty round trip':<44}{t50 / b50:9.1f} x {t99 / b99:9.1f} x "
           f"{tmax / bmax:9.1f} x")
