@@ -388,6 +388,12 @@ class Orchestrator:
         if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
             self.note(event.source, "trial_start_requested")
             self._fire("begin")
+        elif sub == "running" and event.kind == "suspend":
+            # e.g. the participant pulled out: the hand opens, the trial waits for a confirm
+            self._suspended_by = "operator suspended the trial"
+            self.note(event.source, "trial_suspended", trial=self.plan.index,
+                      reason=self._suspended_by)
+            self._fire("suspend")
         elif sub == "running" and self.handler is not None:
             trigger = self.handler.on_event(event, t)
             if trigger:
@@ -633,6 +639,7 @@ def _keys_for(sub: str | None, handler: TrialHandler | None,
         keys.append(("p / r", "pause / resume"))
     elif sub == "running" and handler is not None:
         keys.extend(handler.keys)
+        keys.append(("s", "suspend the trial (participant pulled out)"))
     elif sub == "questions" and q is not None:
         keys.extend(q.keys())
     elif sub == "suspended":

@@ -80,17 +80,18 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
 
 def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
-                 args: argparse.Namespace) -> RunOutcome:
-    """Run on the simulated rig, with the live panel and keyboard when asked for."""
+                 args: argparse.Namespace, agent: Any = None) -> RunOutcome:
+    """Run on the simulated rig, with the live panel and keyboard when asked for; ``agent``
+    replaces the simulated operator (scripts and tests that press keys of their own)."""
     from hardware.sim import registry
 
     inputs = OperatorInput()
     realtime = bool(getattr(args, "realtime", False))
     keyboard = getattr(args, "operator", None) == "keyboard"
     interactive = realtime and sys.stdin.isatty()
-    agent = None if keyboard else SimulatedOperator(rig.participant)
-    if keyboard and agent is None:
-        agent = _ParticipantOnly(rig.participant)
+    if agent is None:
+        agent = _ParticipantOnly(rig.participant) if keyboard else (
+            SimulatedOperator(rig.participant))
     box = SnapshotBox() if realtime else None
     identity = {"hand": f"emulated SoftHand ({rig.name})",
                 "sensors": f"emulated FSR board ({rig.name})",

@@ -26,6 +26,7 @@ KINDS = frozenset(
         "note",  # value: free text for the journal
         "answer",  # value: int 1..7 for the current Likert question
         "correct",  # go back one Likert question before confirming
+        "suspend",  # the participant pulled out: open the hand, hold the trial for a redo
         "quit",  # end the run normally at the next safe point
     }
 )

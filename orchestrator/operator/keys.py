@@ -61,6 +61,7 @@ def make_keymap(
         "o": (_NOTE, None),
         **{str(k): ("answer", k) for k in range(1, 8)},
         "backspace": ("correct", None),
+        "s": ("suspend", None),
         "q": ("quit", None),
     }
 
@@ -101,6 +102,7 @@ KEY_HELP: Mapping[str, tuple[str, str]] = {
     "note": ("o", "note"),
     "answer": ("1-7", "answer"),
     "correct": ("Bksp", "correct"),
+    "suspend": ("s", "suspend the trial"),
     "quit": ("q", "quit"),
 }
 
