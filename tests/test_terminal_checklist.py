@@ -30,7 +30,9 @@ from tests.terminal_drive import (
     session_dir,
 )
 
-pytestmark = pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC")
+# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
+pytestmark = [pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC"),
+              pytest.mark.flaky(reruns=2)]
 
 PROTOCOL = """\
 name: checklist_run

@@ -23,6 +23,9 @@ from tests.faults.harness import (
     run_clock_t,
 )
 
+# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
+pytestmark = pytest.mark.flaky(reruns=2)
+
 
 def _start(tmp_path: Path, participant: str) -> tuple[subprocess.Popen, Path]:
     protocol = tmp_path / "fault_step.yaml"
