@@ -21,6 +21,7 @@ from tests.conftest import read_line_matching, stop_process
 from tests.terminal_drive import (
     CMD_ACTIVATE,
     CMD_SET_INPUTS,
+    PTY_REALTIME,
     Term,
     check_session_files,
     echo_restored,
@@ -30,9 +31,7 @@ from tests.terminal_drive import (
     session_dir,
 )
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = [pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC"),
-              pytest.mark.flaky(reruns=2)]
+pytestmark = PTY_REALTIME
 
 PROTOCOL = """\
 name: checklist_run

@@ -11,7 +11,6 @@ must put the open command on the wire within 20 ms.
 from __future__ import annotations
 
 import os
-import sys
 import threading
 import time
 from pathlib import Path
@@ -29,11 +28,9 @@ from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.rig import operator_terminal, run_checklist
 from orchestrator.simrig import build_sim_rig
 from orchestrator.simulated_operator import SimulatedOperator
-from tests.terminal_drive import journal, last_ref_before, latency_ms
+from tests.terminal_drive import PTY_REALTIME, journal, last_ref_before, latency_ms
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = [pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC"),
-              pytest.mark.flaky(reruns=2)]
+pytestmark = PTY_REALTIME
 
 PROTOCOL = """\
 name: frozen_display

@@ -8,7 +8,6 @@ stop must put the open command (SET_INPUTS 0) on the wire within 20 ms of the ke
 from __future__ import annotations
 
 import signal
-import sys
 from pathlib import Path
 
 import pandas as pd
@@ -16,6 +15,7 @@ import pytest
 
 from tests.terminal_drive import (
     LATENCIES_MS,
+    PTY_REALTIME,
     Term,
     check_session_files,
     echo_restored,
@@ -26,9 +26,7 @@ from tests.terminal_drive import (
     session_dir,
 )
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = [pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC"),
-              pytest.mark.flaky(reruns=2)]
+pytestmark = PTY_REALTIME
 
 BUDGET_MS = 20.0
 
