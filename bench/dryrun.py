@@ -73,7 +73,7 @@ def _rig(name: str):
     world = SimWorld(clock, participant)
     world.register(name)
     # handshakes without end (a user-study trial stops after its planned ones): hand in, out
-    participant.set_task("delay_preference", 0.0, controller="C4")
+    participant.set_task("handshakes", 0.0, controller="C4")
     return clock, participant, world
 
 

@@ -29,14 +29,14 @@ def run_world(seconds: float) -> tuple[float, list[int]]:
     chain = SensorChain()
     q0 = world.participant.profile.q0
     refs: list[int] = []
-    world.set_task("user_study", 0.0, "C4")
+    world.set_task("handshakes", 0.0, "C4", planned=True)
     n = round(seconds * 100)
     start = time.perf_counter()
     for k in range(1, n + 1):
         t = k * 0.01
         clock.sleep_until(t)
         if world.participant.wants_trial_end(t):
-            world.set_task("user_study", t, "C4")
+            world.set_task("handshakes", t, "C4", planned=True)
         r = chain.evaluate(world.adc_counts(t))
         q_ref = round(q0 + THESIS_FORCE_MAP((17.4 + r.F_h) / 2)) if r.contact else 0
         world.set_reference(q_ref, t)

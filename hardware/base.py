@@ -54,12 +54,15 @@ class FrameError(ValueError):
     """A codec could not decode bytes into a frame (bad checksum, bad length, ...)."""
 
 
+
+DEVICE_Q_MAX = 19000  # the SoftHand's default closure limit (its parameter 11), in ticks
+
 @dataclass(frozen=True, slots=True)
 class HandLimits:
     """Position limits as read from the device (parameter 11), in wire ticks."""
 
     q_min: int = 0
-    q_max: int = 19000
+    q_max: int = DEVICE_Q_MAX
 
 
 @dataclass(frozen=True, slots=True)

@@ -83,6 +83,7 @@ def prepare_new(
     mode: str = "run",
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it."""
+    from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
     from orchestrator.session import Session
 
@@ -90,13 +91,15 @@ def prepare_new(
     check_participant(participant)
     schedule = build_schedule(protocol, participant, seed_override=seed)
     q0 = load_stored_q0(sessions_root, participant)
-    needs_q0 = any(p.kind in ("user_study", "delay_preference") for p in schedule.trials)
-    has_cal = any(p.kind == "calibrate_q0" for p in schedule.trials)
+    kinds = registry().phases
+    needs_q0 = [p.kind for p in schedule.trials if kinds[p.kind].needs_q0]
+    has_cal = any(kinds[p.kind].provides_q0 for p in schedule.trials)
     if needs_q0 and not has_cal and q0 is None:
         raise LaunchError(
-            f"{protocol.path}: the protocol runs controllers but has no calibrate_q0 phase, and "
-            f"participant {participant} has no stored q0 ({sessions_root}/{participant}/q0.json); "
-            "run protocols/calibrate_q0.yaml first or add a calibrate_q0 phase"
+            f"{protocol.path}: the protocol's {needs_q0[0]} phase needs q0 but the protocol does "
+            f"not calibrate it, and participant {participant} has no stored q0 "
+            f"({sessions_root}/{participant}/q0.json); run protocols/calibrate_q0.yaml first or "
+            "add a calibrate_q0 phase"
         )
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,

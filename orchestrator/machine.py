@@ -52,8 +52,11 @@ class TrialNode:
 
 def trial_nodes(schedule: Sequence[Any]) -> list[TrialNode]:
     """One node per planned trial (objects with ``index``, ``phase_name`` and ``kind``)."""
+    from orchestrator.registry import registry  # lazy: keeps the machine importable alone
+
+    kinds = registry().phases
     return [
-        TrialNode(int(p.index), str(p.phase_name), str(p.kind), p.kind == "user_study")
+        TrialNode(int(p.index), str(p.phase_name), str(p.kind), kinds[p.kind].questionnaire)
         for p in schedule
     ]
 

@@ -44,22 +44,8 @@ from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 from orchestrator.phases.base import TrialHandler
-from orchestrator.phases.calibrate_q0 import CalibrateQ0
-from orchestrator.phases.delay_preference import DelayPreference
-from orchestrator.phases.fsr_calibration import FsrCalibration
-from orchestrator.phases.pseudorandom import PseudorandomTrial
-from orchestrator.phases.step import StepTrial
-from orchestrator.phases.user_study import UserStudyTrial
+from orchestrator.registry import registry
 from orchestrator.session import JOURNAL_SOURCES
-
-HANDLERS: dict[str, type[TrialHandler]] = {
-    "calibrate_q0": CalibrateQ0,
-    "step": StepTrial,
-    "pseudorandom": PseudorandomTrial,
-    "delay_preference": DelayPreference,
-    "fsr_calibration": FsrCalibration,
-    "user_study": UserStudyTrial,
-}
 
 EXIT_OK, EXIT_FAILED, EXIT_EMERGENCY, EXIT_INTERRUPTED = 0, 1, 3, 130
 OPEN_WAIT_S = 2.0  # how long the end of a run waits for the hand to report itself open
@@ -148,8 +134,10 @@ class Orchestrator:
         )
         if q0 is not None:
             self.envelope.set_participant(q0, self.force_map)
+        self._kinds = registry().phases
+        types = registry().controllers
         self._controllers = {
-            name: controller_from_spec(name, _spec_mapping(spec))
+            name: controller_from_spec(name, spec.mapping(), types)
             for name, spec in protocol.controllers.items()
         }
         self._phase_specs = {p.name: p for p in protocol.phases}
@@ -230,7 +218,7 @@ class Orchestrator:
 
     def q0_for(self, controller: str) -> int:
         """q0 for a controller (P does not use it)."""
-        if getattr(self._controllers[controller], "k", None) is not None:
+        if not getattr(self._controllers[controller], "uses_q0", True):
             return self.q0 or 0
         return self.require_q0()
 
@@ -476,7 +464,7 @@ class Orchestrator:
 
     def _open_trial(self, t: float) -> None:
         spec = self._phase_specs[self.plan.phase_name]
-        handler = HANDLERS[self.plan.kind](self, self.plan, spec)
+        handler = self._kinds[self.plan.kind].handler(self, self.plan, spec)
         self.handler = handler
         mode = handler.start(t)
         self.writer = self.session.trial_writer(
@@ -497,7 +485,8 @@ class Orchestrator:
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
-        if completed and not getattr(self.plan, "kind", "") == "user_study":
+        if completed and not self._kinds[self.plan.kind].questionnaire:
+            # a trial with a questionnaire is done once it is answered
             self._trial_done(self.plan)
 
     def _trial_done(self, plan: Any) -> None:
@@ -646,11 +635,6 @@ def _keys_for(sub: str | None, handler: TrialHandler | None,
         keys.append(("c", "confirm: participant ready, redo the trial"))
     keys.append(("o", "operator note"))
     return tuple(keys)
-
-
-def _spec_mapping(spec: Any) -> dict[str, Any]:
-    return {k: getattr(spec, k) for k in ("preset", "w", "F_int", "k")
-            if getattr(spec, k, None) is not None}
 
 
 def _utc() -> str:

@@ -138,43 +138,24 @@ class Schedule:
 
 
 def build_schedule(
-    protocol: Protocol, participant_id: str, seed_override: int | None = None
+    protocol: Protocol, participant_id: str, seed_override: int | None = None,
+    controller_order: Sequence[str] | None = None,
 ) -> Schedule:
-    """Freeze every trial of ``protocol`` for ``participant_id``. Phases without trials
-    (calibrate_q0, delay_preference) get one plan each, since each writes a trial file."""
+    """Freeze every trial of ``protocol`` for ``participant_id``: each phase's kind expands it
+    into trials (``PhaseKind.plans``); a phase without repeats still gets one plan, since each
+    trial writes a file. ``controller_order`` is a study's frozen, counterbalanced order."""
+    from orchestrator.phases.kind import PlanContext  # lazy: the phases import this module
+    from orchestrator.registry import registry
+
     if not PARTICIPANT_ID.fullmatch(participant_id):
         raise ValueError(f"participant id {participant_id!r}: allowed 1-32 of A-Z a-z 0-9 _ -")
     plans: list[TrialPlan] = []
     seeds: dict[str, int] = {}
-
-    def add(phase: Any, controller: str | None = None, levels: Sequence[int] = (),
-            hold_s: float | None = None, repetition: int = 1) -> None:
-        plans.append(TrialPlan(len(plans) + 1, phase.name, phase.kind, controller,
-                               tuple(int(q) for q in levels), hold_s, repetition))
-
+    ctx = PlanContext(participant_id, seed_override, participant_seed, seeds, controller_order)
+    kinds = registry().phases
     for ph in protocol.phases:
-        if ph.kind == "step":
-            for r in range(1, ph.repeats + 1):
-                add(ph, levels=ph.levels, hold_s=ph.hold_s, repetition=r)
-        elif ph.kind == "pseudorandom":
-            levels = pseudorandom_levels(ph.count, ph.q_min, ph.q_max, ph.seed)
-            for r in range(1, ph.repeats + 1):
-                add(ph, levels=levels, hold_s=ph.hold_s, repetition=r)
-        elif ph.kind == "fsr_calibration":
-            for r in range(1, ph.runs + 1):
-                add(ph, hold_s=ph.duration_s, repetition=r)
-        elif ph.kind == "delay_preference":
-            add(ph, controller=ph.controller)
-        elif ph.kind == "user_study":
-            seed = seed_override
-            if seed is None:
-                seed = participant_seed(ph.seed or 0, participant_id)
-            seeds[ph.name] = seed
-            count: dict[str, int] = {}
-            for c in study_order(ph.controllers, ph.repetitions, ph.order, seed):
-                count[c] = count.get(c, 0) + 1
-                add(ph, controller=c, repetition=count[c])
-        else:  # calibrate_q0
-            add(ph)
+        for d in kinds[ph.kind].plans(ph, ctx):
+            plans.append(TrialPlan(len(plans) + 1, ph.name, ph.kind, d.controller,
+                                   tuple(int(q) for q in d.levels), d.hold_s, d.repetition))
     first = next(iter(seeds.values()), None)
     return Schedule(participant_id, protocol.name, first, seeds, tuple(plans))

@@ -123,8 +123,9 @@ class _ParticipantOnly:
         parts = trial_state(state)
         t = orch.clock.now()
         if parts and parts[2] == "running":
-            ctrl = orch.handler.controller if orch.handler else None
-            self.participant.set_task(plan.kind, t, controller=ctrl)
+            from orchestrator.simulated_operator import start_participant_task
+
+            start_participant_task(self.participant, orch, plan, t)
         else:
             self.participant.set_task("idle", t)
 

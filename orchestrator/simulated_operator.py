@@ -12,8 +12,19 @@ from __future__ import annotations
 from typing import Any
 
 from orchestrator.machine import trial_state
+from orchestrator.registry import registry
 
 SOURCE = "simulated-operator"
+
+
+def start_participant_task(participant: Any, orch: Any, plan: Any, t: float) -> None:
+    """Tell the simulated participant what the trial that just started asks of them (the
+    behaviour its kind declares, ``PhaseKind.participant``)."""
+    kind = registry().phase(plan.kind)
+    handler = orch.handler
+    controller = handler.controller if handler is not None else None
+    participant.set_task(kind.participant, t, controller=controller,
+                         **kind.participant_task(orch, plan))
 
 
 class SimulatedOperator:
@@ -40,7 +51,18 @@ class SimulatedOperator:
         self._kind: str | None = None
         self._answers: list[int] = []
         self._typed = 0
-        self._jog_stage = "coarse"
+        self._orch: Any = None
+        self._t = 0.0
+        self.memo: dict[str, Any] = {}  # a phase kind's scratch for one trial (operate)
+
+    # The calls a phase kind's ``operate`` makes.
+    def send(self, kind: str, value: Any = None) -> None:
+        """Press a key: an operator event of ``kind`` (and ``value``)."""
+        self._orch.inputs.send(kind, value, source=SOURCE)
+
+    def wait(self, seconds: float) -> None:
+        """Do nothing more until ``seconds`` from now."""
+        self._due = self._t + seconds
 
     # Called by the orchestrator after each state change.
     def on_state(self, orch: Any, state: str, plan: Any) -> None:
@@ -51,10 +73,8 @@ class SimulatedOperator:
         self._kind = getattr(plan, "kind", None)
         self._due = t + self.start_pause_s
         if self._sub == "running":
-            handler = orch.handler
-            controller = handler.controller if handler is not None else None
-            self.participant.set_task(self._kind, t, controller=controller)
-            self._jog_stage = "coarse"
+            start_participant_task(self.participant, orch, plan, t)
+            self.memo = {}
         elif self._sub == "questions":
             answers = self.participant.likert(plan.controller)
             self._answers = [int(answers[k]) for k in sorted(answers)]
@@ -72,47 +92,14 @@ class SimulatedOperator:
         if self._sub == "ready":
             send("start", source=SOURCE)
             self._due = t + 1.0  # one press; the machine may ignore it while paused
-        elif self._sub == "running":
-            self._running(orch, rec, send)
+        elif self._sub == "running" and self._kind is not None:
+            self._orch, self._t = orch, t
+            registry().phase(self._kind).operate(self, orch, rec)
         elif self._sub == "questions":
             self._questions(t, send)
         elif self._sub == "suspended":
             send("confirm", source=SOURCE)
             self._due = t + 1.0
-
-    def _running(self, orch: Any, rec: Any, send: Any) -> None:
-        t = rec.inputs.t
-        kind = self._kind
-        if kind == "calibrate_q0" and orch.handler is not None and (
-            orch.handler.mode_name == "manual"
-        ):
-            spec = orch.handler.spec
-            if self._jog_stage == "coarse":
-                if rec.inputs.contact:
-                    send("jog", -float(spec.coarse_step), source=SOURCE)
-                    self._jog_stage = "fine"
-                    self._due = t + 3 * self.jog_interval_s
-                else:
-                    send("jog", float(spec.coarse_step), source=SOURCE)
-                    self._due = t + self.jog_interval_s
-            elif rec.inputs.contact:
-                send("confirm", source=SOURCE)
-                self._due = t + 1.0
-            else:
-                send("jog", float(spec.fine_step), source=SOURCE)
-                self._due = t + self.jog_interval_s
-        elif kind == "delay_preference":
-            current = orch.delay.tau_s
-            move = self.participant.delay_slider(current)
-            if move:
-                send("delay", move * float(orch.handler.spec.step_s), source=SOURCE)
-            elif self.participant.satisfied_with_delay(current):
-                send("confirm", source=SOURCE)
-            self._due = t + self.slider_interval_s
-        elif kind == "user_study":
-            if self.participant.wants_trial_end(t):
-                send("end_trial", source=SOURCE)
-                self._due = t + 1.0
 
     def _questions(self, t: float, send: Any) -> None:
         self._due = t + self.answer_interval_s

@@ -32,7 +32,7 @@ def test_c4_handshakes_through_the_emulators_stay_in_the_envelope_and_end_open(r
     loop = ControlLoop(clock=clock, rate_hz=100, hand=hand, board=board, chain=SensorChain(),
                        delay=DelayLine(0.12), envelope=env,
                        mode=ControllerMode(PRESETS["C4"], fm, q0=q0), on_tick=recs.append)
-    world.set_task("user_study", clock.now(), "C4")
+    world.set_task("handshakes", clock.now(), "C4", planned=True)
     res = loop.run(max_ticks=3000)  # 30 s of virtual time
     assert res.reason == "max ticks" and res.trip is None, res.reason
     touching = [r for r in recs if r.inputs.contact]

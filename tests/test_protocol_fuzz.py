@@ -134,8 +134,8 @@ def protocol_is_sane(p: Protocol) -> None:
     names = [ph.name for ph in p.phases]
     assert p.phases and len(names) == len(set(names))
     for c in p.controllers.values():
-        shapes = (c.preset is not None, c.w is not None and c.F_int is not None, c.k is not None)
-        assert sum(shapes) == 1
+        shapes = {"preset": {"preset"}, "family": {"w", "F_int"}, "proportional": {"k"}}
+        assert set(c.params) == shapes[c.type]
     for ph in p.phases:
         if ph.kind == "step":
             assert ph.levels and all(0 <= q <= q_max for q in ph.levels)

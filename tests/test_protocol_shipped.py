@@ -11,15 +11,11 @@ import yaml
 from jsonschema import Draft202012Validator
 
 from orchestrator.cli import main
-from orchestrator.protocol import (
-    CalibrateQ0Spec,
-    PseudorandomSpec,
-    StepSpec,
-    UserStudySpec,
-    json_schema,
-    load_protocol,
-    parse_text,
-)
+from orchestrator.phases.calibrate_q0 import CalibrateQ0Spec
+from orchestrator.phases.pseudorandom import PseudorandomSpec
+from orchestrator.phases.step import StepSpec
+from orchestrator.phases.user_study import UserStudySpec
+from orchestrator.protocol import json_schema, load_protocol, parse_text
 
 PROTOCOLS = Path(__file__).parent.parent / "protocols"
 SHIPPED = sorted(PROTOCOLS.glob("*.yaml"))
@@ -80,7 +76,7 @@ def test_user_study_reproduces_the_thesis():
     assert p.calibration.force_map == (0.02, -2.86, 157.2)
     assert p.calibration.fsr.cubic == (2.86e-9, -1.85e-5, 0.049)
     assert p.calibration.q0_by_hand_size == {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000}
-    assert p.controllers["C4"].preset == "C4" and p.controllers["C4"].w is None
+    assert p.controllers["C4"].type == "preset" and p.controllers["C4"].params == {"preset": "C4"}
 
 
 def test_full_study_chains_the_phases_as_the_thesis_did():
@@ -109,8 +105,9 @@ def test_custom_controllers_and_a_load_cell_file_are_typed():
         "phases:\n  - {kind: user_study, controllers: [soft, prop], order: fixed}\n"
         "  - kind: fsr_calibration\n    load_cell: {file: palm.csv, column: F}\n"
     )
-    assert p.controllers["soft"].w == 0.25 and p.controllers["soft"].F_int == 10.0
-    assert p.controllers["prop"].k == 300.0 and p.controllers["prop"].preset is None
+    soft, prop = p.controllers["soft"], p.controllers["prop"]
+    assert (soft.type, soft.params) == ("family", {"w": 0.25, "F_int": 10})
+    assert (prop.type, prop.params) == ("proportional", {"k": 300})
     cell = p.phases[1].load_cell
     assert (cell.channel, cell.file, cell.column, cell.newton_per_count) == (None, "palm.csv",
                                                                             "F", 1.0)

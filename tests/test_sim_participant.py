@@ -43,7 +43,7 @@ def test_handshakes_last_about_2_2_s_and_number_about_8_per_trial():
         world = make_world(pid, STUDY_SEED)
         for controller in ("C1", "C4"):
             t0 = world.clock.now()
-            world.set_task("user_study", t0, controller)
+            world.set_task("handshakes", t0, controller, planned=True)
             tr = run_closed_loop(world, controller, world.participant.wants_trial_end)
             world.set_task("idle", world.clock.now())
             runs = contact_runs(tr)  # as the analysis sees them: runs of contact = 1
@@ -62,7 +62,7 @@ def test_handshakes_last_about_2_2_s_and_number_about_8_per_trial():
 def test_the_participant_wants_the_trial_ended_only_after_its_handshakes():
     world = make_world("P02", STUDY_SEED)
     p = world.participant
-    world.set_task("user_study", 0.0, "C2")
+    world.set_task("handshakes", 0.0, "C2", planned=True)
     tr = run_closed_loop(world, "C2", p.wants_trial_end)
     t_end = tr.t[-1]
     assert p.handshakes_done == p.planned_handshakes
@@ -119,7 +119,7 @@ def test_likert_answers_are_integers_on_the_scale_and_repeatable():
 def test_asking_questions_does_not_change_the_force_trace():
     def trace(ask: bool):
         world = make_world("P04", STUDY_SEED)
-        world.set_task("user_study", 0.0, "C4")
+        world.set_task("handshakes", 0.0, "C4", planned=True)
 
         def until(t: float) -> bool:
             if ask:
@@ -135,7 +135,7 @@ def test_asking_questions_does_not_change_the_force_trace():
 def settle_delay(world, start_s=0.0, step_s=0.01, ask_every_s=0.5, max_s=120.0) -> float:
     """The delay-preference phase as the simulated operator runs it, with C1 in the loop."""
     p = world.participant
-    world.set_task("delay_preference", world.clock.now(), "C1")
+    world.set_task("handshakes", world.clock.now(), "C1")
     delay = start_s
     next_ask = world.clock.now() + ask_every_s
 
@@ -170,7 +170,7 @@ def test_delay_preference_settles_near_each_preferred_delay_and_averages_near_12
 
 def test_the_slider_waits_until_the_delay_is_felt_then_points_towards_the_preferred_one():
     p = SimulatedParticipant(ParticipantProfile(preferred_delay_s=0.12, delay_jnd_s=0.015))
-    p.set_task("delay_preference", 0.0, "C1")
+    p.set_task("handshakes", 0.0, "C1")
 
     def shake(seconds: float) -> None:
         t0 = p._now if p._now > 0 else 0.0

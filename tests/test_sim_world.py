@@ -45,7 +45,7 @@ def settle(world: SimWorld, q_ref: int, seconds: float) -> float:
 def test_same_seed_gives_the_same_trace_and_another_seed_another():
     def trace(seed: int):
         world = make_world("P03", seed)
-        world.set_task("user_study", 0.0, "C4")
+        world.set_task("handshakes", 0.0, "C4", planned=True)
         tr = run_closed_loop(world, "C4", lambda t: t >= 20.0)
         return tr.raw, tr.q, tr.current
 
@@ -60,7 +60,7 @@ def test_the_trace_does_not_depend_on_who_asks_when():
 
     def trace(extra_questions: bool):
         world = make_world("P04", 5)
-        world.set_task("step", 0.0)
+        world.set_task("mirror", 0.0)
         out = []
         for k in range(1, 400):
             t = k * 0.01
@@ -79,7 +79,7 @@ def test_the_trace_does_not_depend_on_who_asks_when():
 def test_passive_hand_reads_contact_only_past_q0():
     world = make_world("P05", 3)
     q0 = world.participant.profile.q0
-    world.set_task("calibrate_q0", 0.0)
+    world.set_task("still", 0.0)
     samples = ramp(world, 0, q0 + 400, ticks_per_s=1000)
     assert all(not chain and not truth for q, chain, truth in samples if q <= q0)
     first = min(q for q, chain, _ in samples if chain)
@@ -90,7 +90,7 @@ def test_passive_hand_reads_contact_only_past_q0():
 def test_past_q0_the_robot_force_follows_the_force_map_and_loads_the_motor():
     world = make_world("P06", 3)
     q0 = world.participant.profile.q0
-    world.set_task("calibrate_q0", 0.0)  # hand in, lying still
+    world.set_task("still", 0.0)  # hand in, lying still
     for F in (5.0, 17.4, 34.2):
         t = settle(world, round(q0 + THESIS_FORCE_MAP(F)), 1.5)
         assert world.true_F_r(t) == pytest.approx(F, abs=0.05)
@@ -113,7 +113,7 @@ def test_hand_out_reads_zero_on_every_channel_even_closed():
 def test_mirroring_in_a_step_trial_lags_by_the_reaction_time_then_tracks_the_felt_force():
     world = make_world("P08", 3)
     prof = world.participant.profile
-    world.set_task("step", 0.0)
+    world.set_task("mirror", 0.0)
     world.set_reference(15000, 0.0)
     ts = np.arange(1, 501) * 0.01
     F_r, squeeze = np.array([(world.true_F_r(t), world.true_squeeze(t)) for t in ts]).T
@@ -131,7 +131,7 @@ def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_p
         # one F_int_h for every handshake, so the law can be checked handshake by handshake
         prof = dataclasses.replace(ParticipantProfile.draw("P09", 3), grip_cv=0.0)
         world = SimWorld(VirtualClock(), SimulatedParticipant(prof))
-        world.set_task("user_study", 0.0, name)
+        world.set_task("handshakes", 0.0, name, planned=True)
         tr = run_closed_loop(world, name, world.participant.wants_trial_end)
         # the settled part of each handshake: from 1.2 s in (closing + reaction + grip lag)
         steady = [
@@ -149,7 +149,7 @@ def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_p
 
 def test_load_cell_channel_lets_the_fsr_calibration_recover_the_thesis_cubic():
     world = make_world("P10", 3, channels=4, load_cell=LoadCell(newton_per_count=0.1))
-    world.set_task("fsr_calibration", 0.0)
+    world.set_task("palm", 0.0)
     conv = FsrConversion()
     xs, loads = [], []
     for k in range(1, 2001):  # 20 s at 100 Hz, as one run of the thesis's calibration
@@ -180,7 +180,7 @@ def test_a_world_on_its_own_motor_keeps_that_motor_and_plugs_in_the_load():
     motor = MotorPlant(speed_ticks_per_s=5000.0)
     profile = ParticipantProfile(q0=9000)
     world = SimWorld(VirtualClock(), SimulatedParticipant(profile), motor=motor)
-    world.set_task("calibrate_q0", 0.0)
+    world.set_task("still", 0.0)
     t = settle(world, 9000 + round(THESIS_FORCE_MAP(10.0)), 3.0)
     assert world.motor is motor
     assert motor.load(motor.position(t), t) == pytest.approx(10.0, abs=0.05)
@@ -194,7 +194,7 @@ def test_fewer_than_three_channels_is_refused():
 def test_a_task_set_on_the_participant_leaves_the_past_under_the_old_task():
     world = make_world("P14", 3)
     q0 = world.participant.profile.q0
-    world.set_task("step", 0.0)
+    world.set_task("mirror", 0.0)
     world.set_reference(q0 + 2000, 0.0)
     world.participant.set_task("idle", 5.0)  # straight to the participant, world still at 0
     assert world.true_F_h(5.0) > 5.0  # integrated up to 5 s with the hand in

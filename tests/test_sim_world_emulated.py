@@ -19,7 +19,7 @@ def rig():
 def test_drivers_read_the_simulated_forces_closure_and_load_cell(rig):
     world, hand, board = rig
     clock, chain = world.clock, SensorChain()
-    world.set_task("step", clock.now())
+    world.set_task("mirror", clock.now())
     rows = []
     t0 = clock.now()
     high = world.participant.profile.q0 + 2000  # ~16 N: inside the FSRs' range for any q0

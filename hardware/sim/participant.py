@@ -34,12 +34,14 @@ from hardware.sim import likert as _likert
 
 HAND_SIZE_Q0: dict[int, int] = {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000}
 
-TASKS = frozenset(
-    {"idle", "calibrate_q0", "step", "pseudorandom", "delay_preference", "fsr_calibration",
-     "user_study"}
-)
-_MIRROR_TASKS = frozenset({"step", "pseudorandom"})
-_HANDSHAKE_TASKS = frozenset({"delay_preference", "user_study"})
+# What the participant can be asked to do (the experiment kinds say which they need):
+# idle (hand out), still (hand in, lying still: q0 calibration), mirror (squeeze back with
+# the force felt: step and pseudorandom holds), handshakes (hand in and out, gripping by the
+# consensus law), palm (grasp and release the sensorized palm), aim (squeeze to a force
+# target the experiment shows, ``set_aim``).
+TASKS = frozenset({"idle", "still", "mirror", "handshakes", "palm", "aim"})
+_MIRROR_TASKS = frozenset({"mirror"})
+_HANDSHAKE_TASKS = frozenset({"handshakes"})
 _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
 
 
@@ -163,6 +165,7 @@ class SimulatedParticipant:
         self._delay_seen_at = 0.0
         self._log: list[tuple[float, float]] = []  # handshakes of finished tasks
         self._task = _Task("idle", 0.0, None)
+        self._aim_n = 0.0
         self._lock = threading.RLock()
         self._advance_world: Callable[[float], None] | None = None
 
@@ -182,19 +185,26 @@ class SimulatedParticipant:
         return self._task.kind
 
     @_locked
-    def set_task(self, kind: str, t: float, controller: str | None = None) -> None:
-        """From ``t`` on, do ``kind`` (one of TASKS); ``controller`` names the user-study one."""
+    def set_task(self, kind: str, t: float, controller: str | None = None,
+                 planned: bool = False) -> None:
+        """From ``t`` on, do ``kind`` (one of TASKS); ``controller`` names the controller felt;
+        ``planned``: a handshakes trial where the participant decides how many to make."""
         if kind not in TASKS:
             raise ValueError(f"unknown task {kind!r}; known: {sorted(TASKS)}")
         if self._advance_world is not None:
             self._advance_world(t)
         self._close_task(t)
-        planned = None
-        if kind == "user_study":
+        count = None
+        if planned and kind in _HANDSHAKE_TASKS:
             mean = self.profile.handshakes_per_trial
-            planned = max(2, round(self._rng_schedule.gauss(mean, 1.5)))
-        self._task = _Task(kind, float(t), controller, planned)
+            count = max(2, round(self._rng_schedule.gauss(mean, 1.5)))
+        self._task = _Task(kind, float(t), controller, count)
         self._now = max(self._now, t)
+
+    @_locked
+    def set_aim(self, target_n: float) -> None:
+        """In an ``aim`` task: the force the participant tries to squeeze from now on."""
+        self._aim_n = max(0.0, float(target_n))
 
     def _close_task(self, t: float) -> None:
         """Keep the finished task's handshakes in the log; one in progress ends at ``t``."""
@@ -220,7 +230,7 @@ class SimulatedParticipant:
             if task.planned is not None and len(segs) >= task.planned:
                 return
             last_end = segs[-1].end if segs else task.t_start
-            if task.kind == "fsr_calibration":
+            if task.kind == "palm":
                 start = last_end + self._rng_schedule.uniform(0.6, 1.2)
                 end = start + self._rng_schedule.uniform(1.5, 2.5)
                 level = self._rng_schedule.uniform(*p.grasp_range_n)
@@ -253,7 +263,7 @@ class SimulatedParticipant:
         kind = self._task.kind
         if kind == "idle":
             return False
-        if kind in _HANDSHAKE_TASKS or kind == "fsr_calibration":
+        if kind in _HANDSHAKE_TASKS or kind == "palm":
             return self._segment_at(t) is not None
         return True
 
@@ -274,15 +284,17 @@ class SimulatedParticipant:
             self._grip = 0.0
             return 0.0
         self._in_time += self.step_s
-        if kind == "calibrate_q0":
+        if kind == "still":
             self._grip = 0.0  # lying still while the operator closes the hand
             return 0.0
         p = self.profile
         if kind in _MIRROR_TASKS:
             target = p.mirror_gain * felt
+        elif kind == "aim":
+            target = self._aim_n
         else:
             level = self._segment_at(t).level  # type: ignore[union-attr]
-            if kind == "fsr_calibration":
+            if kind == "palm":
                 target = level
             else:
                 target = p.w_h * felt + (1.0 - p.w_h) * level
@@ -320,7 +332,7 @@ class SimulatedParticipant:
         """True once a user-study trial's planned handshakes are done and the hand is out."""
         self._now = max(self._now, t)
         task = self._task
-        if task.kind != "user_study" or task.planned is None:
+        if task.planned is None:
             return False
         # asked every tick: index the time-ordered stretches instead of listing the finished
         self._extend(task, t)

@@ -142,10 +142,11 @@ class SimWorld:
             self._F_palm = squeeze + press if hand_in else 0.0
         self._k = k_target
 
-    def set_task(self, kind: str, t: float, controller: str | None = None) -> None:
+    def set_task(self, kind: str, t: float, controller: str | None = None,
+                 planned: bool = False) -> None:
         """Give the participant ``kind`` from ``t`` on (the same as ``participant.set_task``: the
         world is first brought up to ``t`` under the old task)."""
-        self.participant.set_task(kind, t, controller)
+        self.participant.set_task(kind, t, controller, planned)
 
     # -- HandPhysics -----------------------------------------------------------------------
 

@@ -1,31 +1,70 @@
-"""The controller family of chapter 5: ``F_r = w*F_h + (1 - w)*F_int``, and the empirical P.
+"""Controllers: the interface every controller implements, and the chapter-5 family.
 
-Pure: no I/O. ``w`` weighs the extrinsic part (the partner's force), ``F_int`` is the
-robot's intrinsic force. P (5.1) sets a closure directly and ignores ``q0``.
+Pure: no I/O. Each tick in contact a controller gets :class:`ControllerInputs` (the delayed
+``F_h``, contact, the measured closure, the time since this contact began, ``q0``, the force
+map and the closure limit) and returns one number: a target force ``F_r`` in N when its
+``returns`` is ``"force"`` (the force map turns it into a closure), or a closure in ticks when
+it is ``"closure"``. Either way the number passes the safety envelope (``modes.ControllerMode``
+refuses what is not finite or out of range); a controller has no other path to the hand.
+
+The thesis's controllers are the family ``F_r = w*F_h + (1 - w)*F_int`` (C1..C5) and the
+empirical P (``q_ref = k*F_h``, 5.1). Other packages add controller types through the
+``handshake.controllers`` entry points (``orchestrator/registry.py``, docs/plugins.md).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
-from dataclasses import dataclass
-from typing import Any
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal, Protocol
+
+from hardware.base import DEVICE_Q_MAX
+from orchestrator.control.force_map import ForceMap
 
 # C2/C3 intrinsic forces (5.3), (5.4).
 F_INT_LOW_N = 17.4
 F_INT_HIGH_N = 34.2
 # P (5.1): k spans q_ref over [0, q_max] for F_h in [0, 40 N] (the thesis found k empirically
-# and does not print it; 19000 ticks / 40 N is our default, a protocol may set its own).
-P_DEFAULT_K = 19000.0 / 40.0
+# and does not print it; the closure limit over 40 N is our default, a protocol may set its own).
+P_DEFAULT_K = DEVICE_Q_MAX / 40.0
+
+
+@dataclass(slots=True)
+class ControllerInputs:
+    """What a controller sees in one tick of contact (forces in N, closures in ticks).
+
+    One object per mode, updated in place every tick: a controller must not keep it.
+    """
+
+    F_h_delayed: float = 0.0
+    contact: bool = False
+    q_output: int = 0
+    t_contact_s: float = 0.0  # seconds since this contact (handshake) began
+    q0: float = 0.0
+    force_map: ForceMap = field(default_factory=ForceMap)
+    q_max: float = float(DEVICE_Q_MAX)  # the highest closure the envelope allows
+
+
+class ControllerLaw(Protocol):
+    """The interface: a name, what ``step`` returns, whether it needs ``q0``, and ``step``."""
+
+    name: str
+    returns: Literal["force", "closure"]
+    uses_q0: bool
+
+    def step(self, inp: ControllerInputs) -> float: ...
 
 
 @dataclass(frozen=True)
 class Controller:
-    """``F_r = w*F_h + (1 - w)*F_int`` with ``w`` in [0, 1]."""
+    """``F_r = w*F_h + (1 - w)*F_int`` with ``w`` in [0, 1] (C1..C5 and custom weights)."""
 
     name: str
     w: float
     F_int: float
+    returns: ClassVar[Literal["force", "closure"]] = "force"
+    uses_q0: ClassVar[bool] = True
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.w) and 0.0 <= self.w <= 1.0):
@@ -41,13 +80,18 @@ class Controller:
         """The robot's target force for the (delayed) human force ``F_h``."""
         return self.w * F_h + (1.0 - self.w) * self.F_int
 
+    def step(self, inp: ControllerInputs) -> float:
+        return self.w * inp.F_h_delayed + (1.0 - self.w) * self.F_int
+
 
 @dataclass(frozen=True)
 class ProportionalController:
-    """P (5.1): ``q_ref = k*F_h`` in ticks; no force map, no ``q0``."""
+    """P (5.1): ``q_ref = k*F_h`` in ticks, saturating at the closure limit; no ``q0``."""
 
     name: str
     k: float = P_DEFAULT_K
+    returns: ClassVar[Literal["force", "closure"]] = "closure"
+    uses_q0: ClassVar[bool] = False
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.k) and self.k > 0.0):
@@ -56,6 +100,21 @@ class ProportionalController:
     def q_ref(self, F_h: float) -> float:
         """The closure for the (delayed) human force ``F_h``."""
         return self.k * F_h
+
+    def step(self, inp: ControllerInputs) -> float:
+        return min(self.k * inp.F_h_delayed, inp.q_max)
+
+
+@dataclass(frozen=True)
+class ControllerType:
+    """A kind of controller a protocol can name: its parameters' JSON Schema (the properties
+    of the YAML mapping besides ``type``) and how to build one from validated parameters."""
+
+    name: str
+    description: str
+    properties: Mapping[str, Any]
+    build: Callable[[str, Mapping[str, Any]], ControllerLaw]
+    required: tuple[str, ...] = ()
 
 
 PRESETS: dict[str, Controller | ProportionalController] = {
@@ -68,23 +127,59 @@ PRESETS: dict[str, Controller | ProportionalController] = {
 }
 
 
-def controller_from_spec(name: str, spec: Mapping[str, Any]) -> Controller | ProportionalController:
-    """Build a controller from a protocol entry: ``{preset: C4}``, ``{w, F_int}`` or ``{k}``."""
-    keys = set(spec)
-    if keys == {"preset"}:
-        preset = spec["preset"]
-        if preset not in PRESETS:
-            raise ValueError(
-                f"controller {name!r}: unknown preset {preset!r}; known: {', '.join(PRESETS)}"
-            )
-        base = PRESETS[preset]
-        if isinstance(base, Controller):
-            return Controller(name, base.w, base.F_int)
-        return ProportionalController(name, base.k)
-    if keys == {"w", "F_int"}:
-        return Controller(name, float(spec["w"]), float(spec["F_int"]))
-    if keys == {"k"}:
-        return ProportionalController(name, float(spec["k"]))
-    raise ValueError(
-        f"controller {name!r}: expected {{preset}}, {{w, F_int}} or {{k}}, got keys {sorted(keys)}"
-    )
+def _preset(name: str, spec: Mapping[str, Any]) -> ControllerLaw:
+    preset = spec["preset"]
+    if preset not in PRESETS:
+        raise ValueError(
+            f"controller {name!r}: unknown preset {preset!r}; known: {', '.join(PRESETS)}"
+        )
+    base = PRESETS[preset]
+    if isinstance(base, Controller):
+        return Controller(name, base.w, base.F_int)
+    return ProportionalController(name, base.k)
+
+
+FAMILY = ControllerType(
+    "family", "F_r = w*F_h + (1 - w)*F_int (thesis ch. 5)",
+    {"w": {"type": "number", "minimum": 0, "maximum": 1, "description": "weight of F_h"},
+     "F_int": {"type": "number", "minimum": 0, "description": "intrinsic force, N"}},
+    lambda name, p: Controller(name, float(p["w"]), float(p["F_int"])), ("w", "F_int"),
+)
+PROPORTIONAL = ControllerType(
+    "proportional", "q_ref = k*F_h, no force map (thesis 5.1)",
+    {"k": {"type": "number", "exclusiveMinimum": 0, "description": "P: ticks per newton"}},
+    lambda name, p: ProportionalController(name, float(p["k"])), ("k",),
+)
+PRESET = ControllerType(
+    "preset", "one of the thesis's controllers by name",
+    {"preset": {"enum": list(PRESETS)}}, _preset, ("preset",),
+)
+BUILTIN_TYPES = (PRESET, FAMILY, PROPORTIONAL)
+
+
+def shorthand_type(spec: Mapping[str, Any]) -> str | None:
+    """The built-in type a mapping without ``type:`` means: {preset}, {w, F_int} or {k}."""
+    keys = set(spec) - {"type"}
+    for t in BUILTIN_TYPES:
+        if keys == set(t.required):
+            return t.name
+    return None
+
+
+def controller_from_spec(
+    name: str, spec: Mapping[str, Any], types: Mapping[str, ControllerType] | None = None
+) -> ControllerLaw:
+    """Build a controller from a protocol entry: ``{preset: C4}``, ``{w, F_int}``, ``{k}`` or
+    ``{type: NAME, ...}`` with ``NAME`` one of ``types`` (built-in and plug-in types)."""
+    known = {t.name: t for t in BUILTIN_TYPES} if types is None else dict(types)
+    params = {k: v for k, v in spec.items() if k != "type"}
+    type_name = spec.get("type") or shorthand_type(spec)
+    if type_name is None:
+        raise ValueError(
+            f"controller {name!r}: expected {{preset}}, {{w, F_int}}, {{k}} or {{type: ...}}, "
+            f"got keys {sorted(spec)}"
+        )
+    if type_name not in known:
+        raise ValueError(f"controller {name!r}: unknown type {type_name!r}; known: "
+                         f"{', '.join(sorted(known))}")
+    return known[type_name].build(name, params)

@@ -225,7 +225,15 @@ class ControlLoop:
         # without waiting for the hand's round trip (bench/latency.py), and the state read right
         # after it is checked at once (an over-current opens the hand in this same tick).
         trip = env.check(inputs, board.heartbeat_age())
-        wanted = Command(0.0) if trip is not None else self._mode.step(inputs)
+        if trip is not None:
+            wanted = Command(0.0)
+        else:
+            wanted = self._mode.step(inputs)
+            took = self.clock.now() - now
+            if took > env.limits.sensor_watchdog_s:  # a mode that stalls the tick is a fault
+                wanted = Command(0.0, None, False, f"control mode {self._mode.name} took "
+                                 f"{took:.2f} s in one tick (limit: the sensor watchdog, "
+                                 f"{env.limits.sensor_watchdog_s:g} s)")
         with env.lock:
             q = env.command(wanted, now)
             self.hand.set_reference(q)

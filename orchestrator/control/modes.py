@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from hardware.base import SensorSample
-from orchestrator.control.controllers import Controller, ProportionalController
+from orchestrator.control.controllers import ControllerInputs, ControllerLaw
 from orchestrator.control.force_map import ForceMap
 
 
@@ -35,11 +35,14 @@ class Command:
     ``open_loop`` marks a closure the protocol fixed (step and pseudorandom holds, q0 jogging):
     the envelope clamps it to the device and protocol limits but not to the participant ceiling
     ``q0 + force_map(f_max_n)``, because those trials are what the force map is measured from.
+    ``fault`` says why the mode could not give a command (a controller returned nonsense or
+    raised): the envelope trips on it, so the hand opens and the reason is recorded.
     """
 
     q_ref: float
     F_r: float | None = None
     open_loop: bool = False
+    fault: str | None = None
 
 
 class ControlMode(Protocol):
@@ -105,27 +108,56 @@ class Ramp:
 
 
 class ControllerMode:
-    """A chapter-5 controller: in contact, ``F_r = controller(F_h delayed)`` through the force
-    map (or ``k*F_h`` for P); out of contact, back to ``waiting_q``."""
+    """A controller in contact, out of contact back to ``waiting_q``.
+
+    The controller's number is checked before it becomes a command: a force must be finite and
+    in ``[0, f_limit_n]`` (the F_h trip), a closure finite and in ``[0, q_max]``; anything else,
+    or an exception, becomes a :attr:`Command.fault` and the envelope opens the hand.
+    """
 
     def __init__(
         self,
-        controller: Controller | ProportionalController,
+        controller: ControllerLaw,
         force_map: ForceMap,
         q0: float,
         waiting_q: float = 0,
+        f_limit_n: float = 80.0,
+        q_max: float | None = None,
     ) -> None:
         self.controller = controller
         self.force_map = force_map
         self.q0 = float(q0)
         self.waiting_q = float(waiting_q)
         self.name = controller.name
+        self.f_limit_n = float(f_limit_n)
+        self._force = controller.returns == "force"
+        self._inp = ControllerInputs(q0=self.q0, force_map=force_map)
+        if q_max is not None:
+            self._inp.q_max = float(q_max)
+        self._contact_since: float | None = None
 
     def step(self, inp: TickInputs) -> Command:
         if not inp.contact:
+            self._contact_since = None
             return Command(self.waiting_q)
-        c = self.controller
-        if isinstance(c, ProportionalController):
-            return Command(c.q_ref(inp.F_h_delayed))
-        F_r = c.target(inp.F_h_delayed)
-        return Command(self.force_map.q_ref(F_r, self.q0), F_r)
+        if self._contact_since is None:
+            self._contact_since = inp.t
+        c = self._inp
+        c.F_h_delayed = inp.F_h_delayed
+        c.contact = True
+        c.q_output = inp.q_output
+        c.t_contact_s = inp.t - self._contact_since
+        try:
+            value = self.controller.step(c)
+        except Exception as exc:  # a plug-in's bug opens the hand like any other fault
+            return Command(0.0, None, False, f"controller {self.name} raised "
+                           f"{type(exc).__name__}: {str(exc)[:80]}")
+        if self._force:
+            if not (isinstance(value, float | int) and 0.0 <= value <= self.f_limit_n):
+                return Command(0.0, None, False, f"controller {self.name} returned F_r = "
+                               f"{value!r}; allowed: 0 to {self.f_limit_n:g} N")
+            return Command(self.force_map.q_ref(value, self.q0), value)
+        if not (isinstance(value, float | int) and 0.0 <= value <= c.q_max):
+            return Command(0.0, None, False, f"controller {self.name} returned q_ref = "
+                           f"{value!r}; allowed: 0 to {c.q_max:g} ticks")
+        return Command(value)

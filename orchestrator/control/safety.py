@@ -145,6 +145,8 @@ class SafetyEnvelope:
 
         Opening is never slowed: releasing the participant is always the safe direction.
         """
+        if wanted.fault is not None and self.tripped is None:
+            self.trip(wanted.fault, "safety", t)
         if self.tripped is None and not (
             math.isfinite(wanted.q_ref) and (wanted.F_r is None or math.isfinite(wanted.F_r))
         ):

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from orchestrator.protocol import Question
+from orchestrator.phases.user_study import Question
 
 # SPEC §3 item 6 (thesis ch. 6): the five questions and what 1 and 7 mean.
 DEFAULT_QUESTIONS: tuple[Question, ...] = (

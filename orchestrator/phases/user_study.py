@@ -6,11 +6,55 @@ The trial ends when the operator ends it, or at ``max_trial_s`` or ``max_handsha
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any
 
 from orchestrator.control.modes import ControllerMode, ControlMode
 from orchestrator.phases.base import HandshakeCounter, TrialHandler
+from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
+from orchestrator.protocol.fragments import CONTROLLER_NAME, integer, obj, positive
+from orchestrator.protocol.yamldoc import Path_, label
+from orchestrator.schedule import study_order
+
+KIND_NAME = "user_study"
+THESIS_QUESTIONS: list[dict[str, str]] = [
+    {"id": "Q1", "text": "Quality of the handshake", "low": "very poor", "high": "very good"},
+    {"id": "Q2", "text": "Human-likeness of the handshake", "low": "very robot-like",
+     "high": "very human-like"},
+    {"id": "Q3", "text": "Responsiveness of the robot", "low": "not responsive at all",
+     "high": "very responsive"},
+    {"id": "Q4", "text": "Who was the leader", "low": "I was the leader",
+     "high": "the robot was the leader"},
+    {"id": "Q5", "text": "Personality of the robot", "low": "shy, hesitant, introvert",
+     "high": "confident, secure, extrovert"},
+]
+
+
+@dataclass(frozen=True, slots=True)
+class Question:
+    """One Likert item: ``low``/``high`` label the ends of the 1..scale range."""
+
+    id: str
+    text: str
+    low: str
+    high: str
+
+
+@dataclass(frozen=True, slots=True)
+class UserStudySpec:
+    """Controllers x repetitions trials, then the questions after each trial."""
+
+    name: str
+    controllers: tuple[str, ...]
+    repetitions: int
+    order: str  # blocks | shuffled | fixed
+    seed: int | None  # base seed; per participant see schedule.participant_seed
+    max_trial_s: float
+    max_handshakes: int
+    questions: tuple[Question, ...]
+    scale: int
+    kind: str = KIND_NAME
 
 
 class UserStudyTrial(TrialHandler):
@@ -31,7 +75,8 @@ class UserStudyTrial(TrialHandler):
         self.t_start = t
         self.ctx.set_delay(self.ctx.protocol.delay_s)
         return ControllerMode(self.ctx.controller(self.plan.controller), self.ctx.force_map,
-                              self.ctx.q0_for(self.plan.controller), waiting_q=0)
+                              self.ctx.q0_for(self.plan.controller), waiting_q=0,
+                              f_limit_n=self.ctx.protocol.safety.f_h_trip_n)
 
     def on_tick(self, rec: Any) -> str | None:
         if self.handshakes.update(rec.inputs.t, rec.inputs.contact):
@@ -55,3 +100,112 @@ class UserStudyTrial(TrialHandler):
 
     def status(self) -> str:
         return "handshaking" if self.handshakes.in_handshake else "waiting"
+
+
+class UserStudyKind(PhaseKind):
+    """The user study: controllers in a per-participant order, a questionnaire after each."""
+
+    name = KIND_NAME
+    title = "user study (ch. 6)"
+    spec = UserStudySpec
+    defaults = {"controllers": ["C1", "C2", "C3", "C4", "C5"], "repetitions": 3,
+                "order": "blocks", "seed": None, "max_trial_s": 120.0, "max_handshakes": 30,
+                "questions": THESIS_QUESTIONS, "scale": 7}
+    handler = UserStudyTrial
+    questionnaire = True
+    needs_q0 = True
+    participant = "handshakes"
+    analysis_role = "handshakes"
+
+    def properties(self) -> dict[str, Any]:
+        us = self.defaults
+        return {
+            "controllers": {"type": "array", "items": CONTROLLER_NAME, "minItems": 1,
+                            "default": us["controllers"]},
+            "repetitions": integer("times each controller", us["repetitions"], minimum=1,
+                                   maximum=100),
+            "order": {"enum": ["blocks", "shuffled", "fixed"], "default": us["order"]},
+            "seed": {"type": ["integer", "null"], "minimum": 0,
+                     "description": "base seed; null: derived from the participant id"},
+            "max_trial_s": positive("a trial ends at the latest after", us["max_trial_s"]),
+            "max_handshakes": integer("or after this many handshakes", us["max_handshakes"],
+                                      minimum=1),
+            "questions": {
+                "type": "array",
+                "minItems": 1,
+                "default": us["questions"],
+                "items": obj(
+                    {k: {"type": "string", "minLength": 1} for k in ("id", "text", "low",
+                                                                     "high")},
+                    "a Likert item",
+                    ("id", "text", "low", "high"),
+                ),
+            },
+            "scale": integer("answers 1..scale", us["scale"], minimum=2, maximum=11),
+        }
+
+    def check(self, ctx: CheckContext, ph: dict[str, Any], p: Path_) -> None:
+        dflt = self.defaults
+        ctrls = ph.get("controllers", dflt["controllers"])
+        cp: Path_ = (*p, "controllers")
+        if isinstance(ctrls, list):
+            seen: set[str] = set()
+            for j, ref in enumerate(ctrls):
+                where = (*cp, j) if "controllers" in ph else (*p, "kind")
+                ctx.controller(ref, where)
+                if isinstance(ref, str) and ref in seen:
+                    ctx.add(where, f"controller '{ref}' is listed twice in "
+                            f"{label(cp)}; allowed: each once (use repetitions)")
+                if isinstance(ref, str):
+                    seen.add(ref)
+        if ph.get("order", dflt["order"]) == "shuffled" and ph.get("seed") is None:
+            ctx.add((*p, "order"), f"{label(p)} has order: shuffled but no seed; "
+                    "allowed: seed: <integer >= 0> (the per-participant order is "
+                    "derived from it), or order: blocks")
+        qs = ph.get("questions")
+        if isinstance(qs, list):
+            ids: set[str] = set()
+            for j, q in enumerate(qs):
+                qid = q.get("id") if isinstance(q, dict) else None
+                if isinstance(qid, str) and qid in ids:
+                    ctx.add((*p, "questions", j, "id"), f"question id '{qid}' is used "
+                            "twice; allowed: unique ids (Q1..Q5)")
+                if isinstance(qid, str):
+                    ids.add(qid)
+
+    def build(self, values: dict[str, Any]) -> UserStudySpec:
+        v = values
+        return UserStudySpec(
+            name=v["name"], controllers=tuple(v["controllers"]), repetitions=v["repetitions"],
+            order=v["order"], seed=v["seed"], max_trial_s=float(v["max_trial_s"]),
+            max_handshakes=v["max_handshakes"],
+            questions=tuple(Question(**q) for q in v["questions"]), scale=v["scale"],
+        )
+
+    def plans(self, spec: Any, ctx: PlanContext) -> list[PlanDraft]:
+        if ctx.controller_order is not None:  # a study's frozen, counterbalanced order
+            order = [str(c) for c in ctx.controller_order]
+        else:
+            seed = ctx.seed_override
+            if seed is None:
+                seed = ctx.participant_seed(spec.seed or 0, ctx.participant_id)
+            ctx.seeds[spec.name] = seed
+            order = study_order(spec.controllers, spec.repetitions, spec.order, seed)
+        count: dict[str, int] = {}
+        drafts = []
+        for c in order:
+            count[c] = count.get(c, 0) + 1
+            drafts.append(PlanDraft(controller=c, repetition=count[c]))
+        return drafts
+
+    def operate(self, op: Any, orch: Any, rec: Any) -> None:
+        """End the trial once the participant has made the handshakes they meant to."""
+        if op.participant.wants_trial_end(rec.inputs.t):
+            op.send("end_trial")
+            op.wait(1.0)
+
+    def participant_task(self, orch: Any, plan: Any) -> dict[str, Any]:
+        return {"planned": True}
+
+
+KIND = UserStudyKind()

@@ -1,0 +1,129 @@
+"""Protocols as data: a YAML file -> a validated, typed, frozen :class:`Protocol`.
+
+Validation happens before any port opens and reports *every* problem, one line each, as
+``file:line:col: what is wrong; what is allowed`` (1-based positions from ``yaml.compose``
+node marks). Three layers, each catching what the next cannot see:
+
+1. YAML itself (``yamldoc``): syntax, tabs, duplicate keys, alias cycles;
+2. the JSON Schema (``schema``, Draft 2020-12): unknown keys, types, ranges — the core keys
+   plus every registered phase kind's and controller type's fragment;
+3. semantic checks a schema cannot express (``checks``, and each kind's ``check``).
+
+Nothing here touches hardware: the loader never imports ``serial``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from orchestrator.protocol.build import build
+from orchestrator.protocol.checks import semantic_problems
+from orchestrator.protocol.explain import schema_problems
+from orchestrator.protocol.model import (
+    CORE_DEFAULTS,
+    CalibrationSpec,
+    ControllerSpec,
+    FsrSpec,
+    HandPortSpec,
+    HardwareSpec,
+    Protocol,
+    SafetySpec,
+    SensorPortSpec,
+)
+from orchestrator.protocol.problems import Problem, ProtocolError
+from orchestrator.protocol.schema import json_schema, validator
+from orchestrator.protocol.yamldoc import (
+    Doc,
+    normalise,
+    reader_problem,
+    structure_problems,
+    yaml_problem,
+)
+
+__all__ = [
+    "CORE_DEFAULTS", "CalibrationSpec", "ControllerSpec", "FsrSpec", "HandPortSpec",
+    "HardwareSpec", "Problem", "Protocol", "ProtocolError", "SafetySpec", "SensorPortSpec",
+    "json_schema", "load_protocol", "parse_text", "validate_text",
+]
+
+
+
+def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | None]:
+    """Every problem in ``text``, and the normalised data when there are none."""
+    try:
+        loader = yaml.SafeLoader(text)
+    except yaml.reader.ReaderError as exc:
+        return [reader_problem(filename, text, exc)], None
+    try:
+        try:
+            root = loader.get_single_node()
+        except yaml.MarkedYAMLError as exc:
+            return [yaml_problem(filename, exc)], None
+        except yaml.reader.ReaderError as exc:
+            return [reader_problem(filename, text, exc)], None
+        except RecursionError:
+            return [Problem(filename, 1, 1, "YAML nested too deeply; allowed: the shallow "
+                            "structure of `handshake schema`")], None
+        if root is None:
+            return [Problem(filename, 1, 1, "the file is empty; allowed: a mapping with at "
+                            "least name: and phases:")], None
+        doc = Doc(filename, root)
+        problems, fatal = structure_problems(doc)
+        if fatal:
+            return problems, None  # construction would recurse forever or fail on the keys
+        try:
+            raw = loader.construct_document(root)
+        except yaml.MarkedYAMLError as exc:
+            return [*problems, yaml_problem(filename, exc)], None
+        except (ValueError, TypeError, RecursionError, OverflowError) as exc:
+            m = root.start_mark
+            return [*problems, Problem(filename, m.line + 1, m.column + 1,
+                                       f"cannot read a value: {str(exc)[:120]}; allowed: plain "
+                                       "numbers, text, lists and mappings")], None
+    finally:
+        loader.dispose()
+    data = normalise(raw, (), doc, problems)
+    problems.extend(schema_problems(doc, data, validator()))
+    problems.extend(semantic_problems(doc, data))
+    problems = sorted(set(problems), key=lambda p: (p.line, p.col, p.message))
+    return problems, (data if not problems else None)
+
+
+def validate_text(text: str, filename: str) -> list[Problem]:
+    """Every problem in a protocol's text (empty when it is valid). Never raises for bad text."""
+    return _analyse(text, filename)[0]
+
+
+def parse_text(text: str, filename: str = "<protocol>", path: Path | None = None) -> Protocol:
+    """A Protocol from text (raises ProtocolError); ``path`` defaults to ``filename``."""
+    problems, data = _analyse(text, filename)
+    if problems or data is None:
+        raise ProtocolError(problems)
+    sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
+    return build(data, Path(path if path is not None else filename), text, sha)
+
+
+def load_protocol(path: str | Path) -> Protocol:
+    """Read, validate and type a protocol file; raises ProtocolError. Never opens a port."""
+    p = Path(path)
+    name = str(path)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise ProtocolError([Problem(name, 1, 1, f"cannot read the file ({exc.strerror}); "
+                                     "allowed: a readable YAML file")]) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = raw[: exc.start].count(b"\n") + 1
+        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ProtocolError([Problem(name, line, col, "the file is not UTF-8 text; allowed: "
+                                     "UTF-8")]) from None
+    problems, data = _analyse(text, name)
+    if problems or data is None:
+        raise ProtocolError(problems)
+    return build(data, p, text, hashlib.sha256(raw).hexdigest())

@@ -1,0 +1,85 @@
+"""Validated data -> the typed, frozen :class:`Protocol` (defaults applied; each phase built by
+its kind)."""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Any
+
+from orchestrator.control.controllers import shorthand_type
+from orchestrator.protocol.model import (
+    CORE_DEFAULTS,
+    CalibrationSpec,
+    ControllerSpec,
+    FsrSpec,
+    HandPortSpec,
+    HardwareSpec,
+    Protocol,
+    SafetySpec,
+    SensorPortSpec,
+)
+
+
+def merged(defaults: dict[str, Any], given: dict[str, Any] | None) -> dict[str, Any]:
+    out = copy.deepcopy(defaults)
+    out.update(given or {})
+    return out
+
+
+
+def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:
+    kind = c.get("type") or shorthand_type(c) or "preset"
+    return ControllerSpec(name=name, type=kind, params={k: v for k, v in c.items() if k != "type"})
+
+
+def _phase(ph: dict[str, Any]) -> Any:
+    from orchestrator.registry import registry  # lazy: the registry imports the phases
+
+    kind = registry().phase(ph["kind"])
+    v = merged(dict(kind.defaults), ph)
+    v.setdefault("name", kind.name)
+    v.pop("kind")
+    return kind.build(v)
+
+
+def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
+    hw = data.get("hardware") or {}
+    cal = data.get("calibration") or {}
+    hand = merged(CORE_DEFAULTS["hand"], hw.get("hand"))
+    sens = merged(CORE_DEFAULTS["sensors"], hw.get("sensors"))
+    fsr = merged(CORE_DEFAULTS["fsr"], cal.get("fsr"))
+    calib = merged(CORE_DEFAULTS["calibration"], cal)
+    safety = merged(CORE_DEFAULTS["safety"], data.get("safety"))
+    ctrls = data.get("controllers", CORE_DEFAULTS["controllers"])
+    return Protocol(
+        name=data["name"],
+        description=data.get("description", ""),
+        path=path,
+        text=text,
+        sha256=sha256,
+        hardware=HardwareSpec(
+            hand=HandPortSpec(url=hand["url"], id=hand["id"], baudrate=hand["baudrate"],
+                              timeout_s=float(hand["timeout_s"]), retries=hand["retries"]),
+            sensors=SensorPortSpec(url=sens["url"], baudrate=sens["baudrate"],
+                                   rate_hz=float(sens["rate_hz"]), channels=sens["channels"]),
+        ),
+        rate_hz=float(data.get("rate_hz", CORE_DEFAULTS["rate_hz"])),
+        delay_s=float(data.get("delay_s", CORE_DEFAULTS["delay_s"])),
+        calibration=CalibrationSpec(
+            contact_threshold_n=float(calib["contact_threshold_n"]),
+            fsr=FsrSpec(rm_ohm=float(fsr["rm_ohm"]), noise_counts=fsr["noise_counts"],
+                        cubic=tuple(float(c) for c in fsr["cubic"])),  # type: ignore[arg-type]
+            force_map=tuple(float(c) for c in calib["force_map"]),  # type: ignore[arg-type]
+            q0_by_hand_size={int(k): v for k, v in calib["q0_by_hand_size"].items()},
+        ),
+        safety=SafetySpec(
+            q_max=safety["q_max"], f_max_n=float(safety["f_max_n"]),
+            rate_limit_ticks_per_s=float(safety["rate_limit_ticks_per_s"]),
+            f_h_trip_n=float(safety["f_h_trip_n"]),
+            current_trip_ma=float(safety["current_trip_ma"]),
+            sensor_watchdog_s=float(safety["sensor_watchdog_s"]),
+        ),
+        controllers={n: _controller(n, c) for n, c in ctrls.items()},
+        phases=tuple(_phase(ph) for ph in data["phases"]),
+    )

@@ -1,0 +1,137 @@
+"""Semantic checks a schema cannot express: curves that must increase, closures above
+``safety.q_max``, controllers that are not defined, unique phase names. Each phase kind checks
+its own keys (``PhaseKind.check``); this module checks the rest and calls them."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hardware.base import DEVICE_Q_MAX
+from hardware.fsr.model import OriginCubic
+from orchestrator.control.controllers import PRESETS
+from orchestrator.protocol.fragments import is_integer, is_number
+from orchestrator.protocol.model import CORE_DEFAULTS
+from orchestrator.protocol.problems import Problem
+from orchestrator.protocol.yamldoc import Doc, Path_
+
+
+def _num(d: Any, key: str, default: Any = None) -> Any:
+    """``d[key]`` if it is a finite number, ``default`` if absent, None if mistyped."""
+    if not isinstance(d, dict):
+        return default
+    if key not in d:
+        return default
+    v = d[key]
+    return v if is_number(None, v) else None
+
+
+def _sub(d: Any, key: str) -> dict[str, Any]:
+    v = d.get(key) if isinstance(d, dict) else None
+    return v if isinstance(v, dict) else {}
+
+
+def _cubic_of(v: Any) -> OriginCubic | None:
+    if isinstance(v, list) and len(v) == 3 and all(is_number(None, c) for c in v):
+        return OriginCubic(*(float(c) for c in v))
+    return None
+
+
+def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
+    if not isinstance(data, dict):
+        return []
+    out: list[Problem] = []
+    add = out.append
+    safety = _sub(data, "safety")
+    q_max = _num(safety, "q_max", DEVICE_Q_MAX)
+    if not isinstance(q_max, int | float) or not 0 <= q_max <= DEVICE_Q_MAX:
+        q_max = DEVICE_Q_MAX  # reported by the schema; keep checking against the device ceiling
+    f_max = _num(safety, "f_max_n", CORE_DEFAULTS["safety"]["f_max_n"])
+    f_trip = _num(safety, "f_h_trip_n", CORE_DEFAULTS["safety"]["f_h_trip_n"])
+    f_max = f_max if f_max is not None and f_max > 0 else None  # else the schema reports it
+    f_trip = f_trip if f_trip is not None and f_trip > 0 else None
+
+    # calibration curves must be increasing where they are used
+    cal = _sub(data, "calibration")
+    fmap_path: Path_ = ("calibration", "force_map")
+    fmap = _cubic_of(cal.get("force_map", CORE_DEFAULTS["calibration"]["force_map"]))
+    if fmap is not None and isinstance(f_max, int | float) and f_max > 0:
+        if not fmap.is_increasing_on(0.0, float(f_max)):
+            add(doc.problem(fmap_path, f"calibration.force_map is not increasing on 0..{f_max} N "
+                            "(safety.f_max_n); allowed: a3, a2, a1 with a positive slope on that "
+                            "range (thesis: 0.02, -2.86, 157.2)"))
+    cubic_path: Path_ = ("calibration", "fsr", "cubic")
+    cubic = _cubic_of(_sub(cal, "fsr").get("cubic", CORE_DEFAULTS["fsr"]["cubic"]))
+    if cubic is not None and isinstance(f_trip, int | float):
+        turn = _first_turn(cubic)
+        if cubic.a1 <= 0 or (turn is not None and cubic(turn) < f_trip):
+            reach = f" (it turns at F_h = {cubic(turn):.3g} N)" if turn and cubic.a1 > 0 else ""
+            add(doc.problem(cubic_path, f"calibration.fsr.cubic is not increasing up to "
+                            f"safety.f_h_trip_n = {f_trip} N{reach}; allowed: a3, a2, a1 with "
+                            "a1 > 0, increasing up to the trip force (thesis: 2.86e-9, "
+                            "-1.85e-5, 0.049)"))
+    q0s = cal.get("q0_by_hand_size")
+    if isinstance(q0s, dict):
+        for size, q0 in q0s.items():
+            if is_integer(None, q0) and 0 <= q0 <= DEVICE_Q_MAX and q0 > q_max:
+                add(doc.problem(("calibration", "q0_by_hand_size", size),
+                                f"q0 {q0} for hand size {size} is above safety.q_max; allowed: "
+                                f"0 to {q_max}"))
+
+    # controllers
+    ctrl = data.get("controllers") if "controllers" in data else CORE_DEFAULTS["controllers"]
+    defined = set(ctrl) if isinstance(ctrl, dict) else set()
+    for name, c in (ctrl.items() if isinstance(ctrl, dict) else ()):
+        if isinstance(c, dict):
+            out.extend(_controller_problems(doc, name, c, f_max))
+
+    # phases: each kind checks its own
+    from orchestrator.phases.kind import CheckContext  # lazy: the phases import this package
+    from orchestrator.registry import registry
+
+    phases = data.get("phases")
+    if not isinstance(phases, list):
+        return out
+    kinds = registry().phases
+    ctx = CheckContext(doc, data, q_max, f_max, defined, out)
+    names: dict[str, int] = {}
+    for i, ph in enumerate(phases):
+        if not isinstance(ph, dict) or not isinstance(ph.get("kind"), str) or (
+                ph["kind"] not in kinds):
+            continue
+        p: Path_ = ("phases", i)
+        name = ph.get("name", ph["kind"])
+        if isinstance(name, str):
+            if name in names:
+                add(doc.problem((*p, "name") if "name" in ph else (*p, "kind"), key=True,
+                                message=f"phases[{i}] is named '{name}' like "
+                                f"phases[{names[name]}]; allowed: unique phase names (add name: "
+                                "to one of them)"))
+            names.setdefault(name, i)
+        kinds[ph["kind"]].check(ctx, ph, p)
+    return out
+
+
+def _first_turn(c: OriginCubic) -> float | None:
+    """The smallest x > 0 where the cubic's slope is zero, if any."""
+    roots = np.roots([3.0 * c.a3, 2.0 * c.a2, c.a1]) if (c.a3 or c.a2) else np.array([])
+    xs = [float(r.real) for r in roots if abs(r.imag) < 1e-12 and r.real > 0]
+    return min(xs) if xs else None
+
+
+def _controller_problems(doc: Doc, name: str, c: dict, f_max: Any) -> list[Problem]:
+    p: Path_ = ("controllers", name)
+    keys = {k for k in ("preset", "w", "F_int", "k") if k in c}
+    if "type" not in c and keys not in ({"preset"}, {"w", "F_int"}, {"k"}):
+        return [doc.problem(p, f"controller {name} has {', '.join(sorted(keys)) or 'nothing'}; "
+                            "allowed: {preset: P|C1..C5}, {w, F_int} or {k}")]
+    f_int = _num(c, "F_int")
+    if isinstance(c.get("preset"), str) and c["preset"] in PRESETS:
+        f_int = getattr(PRESETS[c["preset"]], "F_int", None)
+    if isinstance(f_int, int | float) and isinstance(f_max, int | float) and f_int > f_max:
+        where = (*p, "F_int") if "F_int" in c else (*p, "preset")
+        return [doc.problem(where, f"controller {name}'s F_int {f_int} N is above "
+                            f"safety.f_max_n {f_max} N; allowed: 0 to {f_max}")]
+    return []
+

@@ -1,0 +1,100 @@
+"""JSON Schema errors turned into problems an operator can act on: what is wrong, where, and
+what is allowed."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Iterator
+from typing import Any
+
+from jsonschema.exceptions import ValidationError
+
+from orchestrator.protocol.problems import Problem
+from orchestrator.protocol.yamldoc import Doc, Path_, label, show
+
+TYPE_WORDS = {"number": "a number", "integer": "a whole number", "string": "text",
+               "array": "a list", "object": "a mapping", "null": "empty", "boolean": "true/false"}
+
+
+def allowed_range(schema: dict[str, Any]) -> str:
+    lo = schema.get("minimum")
+    xlo = schema.get("exclusiveMinimum")
+    hi = schema.get("maximum")
+    if lo is not None and hi is not None:
+        return f"{lo} to {hi}"
+    if xlo is not None:
+        return f"more than {xlo}" + (f", at most {hi}" if hi is not None else "")
+    if lo is not None:
+        return f"at least {lo}"
+    if hi is not None:
+        return f"at most {hi}"
+    return "a number"
+
+
+def schema_problems(doc: Doc, data: Any, validator: Any) -> list[Problem]:
+    """Every schema error in ``data``, explained."""
+    problems: list[Problem] = []
+    for err in validator.iter_errors(data):
+        problems.extend(explain(doc, err))
+    return problems
+
+
+def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
+    path: Path_ = tuple(err.absolute_path)
+    where = label(path)
+    kw, inst, sch = err.validator, err.instance, err.schema
+    if "propertyNames" in err.relative_schema_path:  # inst is the offending key
+        yield doc.problem((*path, inst), f"key '{inst}' in {where} is not allowed; allowed: "
+                          f"names matching {err.validator_value}", key=True)
+        return
+    if kw == "additionalProperties":
+        allowed = ", ".join(sch.get("properties", {}))
+        known = list(sch.get("properties", {}))
+        for extra in sorted(set(inst) - set(known)):
+            close = difflib.get_close_matches(extra, known, n=1)
+            hint = f" (did you mean '{close[0]}'?)" if close else ""
+            yield doc.problem((*path, extra), f"unknown key '{extra}' in {where}{hint}; "
+                              f"allowed: {allowed}", key=True)
+        return
+    if kw == "required":
+        for missing in err.validator_value:
+            if missing not in inst:
+                yield doc.problem(path, f"{where} lacks the key '{missing}'; required: "
+                                  f"{', '.join(err.validator_value)}")
+        return
+    if kw == "type":
+        types = err.validator_value if isinstance(err.validator_value, list) else [
+            err.validator_value]
+        bad = show(inst)
+        if isinstance(inst, float) and not math.isfinite(inst):
+            bad = f"not a finite number ({inst})"
+        want = " or ".join(TYPE_WORDS.get(t, t) for t in types)
+        if "integer" in types and isinstance(inst, int | float) and not isinstance(inst, bool):
+            want += " in " + allowed_range(sch)
+        yield doc.problem(path, f"{where} is {bad}; allowed: {want}")
+        return
+    if kw in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        yield doc.problem(path, f"{where} is {inst}, out of range; allowed: "
+                          f"{allowed_range(sch)}")
+        return
+    if kw in ("enum", "const"):
+        options = err.validator_value if kw == "enum" else [err.validator_value]
+        yield doc.problem(path, f"{where} is {show(inst)}; allowed: "
+                          f"{', '.join(str(o) for o in options)}")
+        return
+    if kw == "pattern":
+        yield doc.problem(path, f"{where} is {show(inst)}; allowed: text matching "
+                          f"{err.validator_value}")
+        return
+    if kw in ("minItems", "minProperties", "minLength"):
+        yield doc.problem(path, f"{where} is empty or too short; allowed: at least "
+                          f"{err.validator_value} item(s)")
+        return
+    if kw == "maxItems":
+        n = err.validator_value
+        allowed = f"exactly {n}" if sch.get("minItems") == n else f"at most {n}"
+        yield doc.problem(path, f"{where} has {len(inst)} items; allowed: {allowed}")
+        return
+    yield doc.problem(path, f"{where}: {err.message}; allowed: see `handshake schema`")
+

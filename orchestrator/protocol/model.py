@@ -1,0 +1,135 @@
+"""The typed protocol: frozen dataclasses for the parts every protocol has, and their defaults
+(the thesis's values). Each phase kind's spec and defaults live in its own module in
+``orchestrator/phases/``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hardware.base import DEVICE_Q_MAX
+from orchestrator.control.controllers import PRESETS
+
+CORE_DEFAULTS: dict[str, Any] = {
+    "description": "",
+    "hand": {"url": "qbsim://rig", "id": 1, "baudrate": 2_000_000, "timeout_s": 0.05, "retries": 2},
+    "sensors": {"url": "fsrsim://rig", "baudrate": 115200, "rate_hz": 100, "channels": 3},
+    "rate_hz": 100,
+    "delay_s": 0.12,
+    "calibration": {
+        "contact_threshold_n": 0.1,
+        "force_map": [0.02, -2.86, 157.2],
+        "q0_by_hand_size": {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000},
+    },
+    "fsr": {"rm_ohm": 3300.0, "noise_counts": 3, "cubic": [2.86e-9, -1.85e-5, 0.049]},
+    "safety": {
+        "q_max": DEVICE_Q_MAX,
+        "f_max_n": 40.0,
+        "rate_limit_ticks_per_s": 40000.0,
+        "f_h_trip_n": 80.0,
+        "current_trip_ma": 740.0,
+        "sensor_watchdog_s": 0.25,
+    },
+    "controllers": {name: {"preset": name} for name in PRESETS},
+}
+
+
+@dataclass(frozen=True, slots=True)
+class HandPortSpec:
+    """Where the SoftHand is and how to talk to it."""
+
+    url: str
+    id: int
+    baudrate: int
+    timeout_s: float
+    retries: int
+
+
+@dataclass(frozen=True, slots=True)
+class SensorPortSpec:
+    """Where the FSR board is; ``channels`` counts the analog channels it streams."""
+
+    url: str
+    baudrate: int
+    rate_hz: float
+    channels: int
+
+
+@dataclass(frozen=True, slots=True)
+class HardwareSpec:
+    hand: HandPortSpec
+    sensors: SensorPortSpec
+
+
+@dataclass(frozen=True, slots=True)
+class FsrSpec:
+    """Per-sensor chain (divider RM, noise floor) and the cubic gram-force sum -> F_h (2.6)."""
+
+    rm_ohm: float
+    noise_counts: int
+    cubic: tuple[float, float, float]
+
+
+@dataclass(frozen=True, slots=True)
+class CalibrationSpec:
+    """Calibration data: contact threshold, FSR chain, force map (4.6) and q0 per hand size."""
+
+    contact_threshold_n: float
+    fsr: FsrSpec
+    force_map: tuple[float, float, float]  # F_r [N] -> q_ref - q0 [ticks]; a3, a2, a1
+    q0_by_hand_size: dict[int, int]
+
+
+@dataclass(frozen=True, slots=True)
+class SafetySpec:
+    """Limits the safety envelope enforces on every command."""
+
+    q_max: int
+    f_max_n: float
+    rate_limit_ticks_per_s: float
+    f_h_trip_n: float
+    current_trip_ma: float
+    sensor_watchdog_s: float
+
+
+
+
+@dataclass(frozen=True, slots=True)
+class ControllerSpec:
+    """A controller the protocol defines: its type (``preset``, ``family``, ``proportional``
+    or a plug-in's) and that type's parameters, as validated by the type's own schema."""
+
+    name: str
+    type: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    def mapping(self) -> dict[str, Any]:
+        """The YAML mapping this spec came from (for ``controller_from_spec``)."""
+        return {"type": self.type, **self.params}
+
+
+@dataclass(frozen=True, slots=True)
+class Protocol:
+    """A validated protocol file, with its exact text and hash for the session manifest."""
+
+    name: str
+    description: str
+    path: Path
+    text: str
+    sha256: str
+    hardware: HardwareSpec
+    rate_hz: float
+    delay_s: float
+    calibration: CalibrationSpec
+    safety: SafetySpec
+    controllers: dict[str, ControllerSpec]
+    phases: tuple[Any, ...]  # each a phase kind's spec (orchestrator/phases/)
+
+    def phase(self, name: str) -> Any:
+        """The phase called ``name`` (KeyError if none)."""
+        for p in self.phases:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+

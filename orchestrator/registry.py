@@ -1,0 +1,189 @@
+"""The one registry of experiment kinds and controller types that everything else reads.
+
+Built-ins first (the six experiments of the thesis, the controller presets, the family and P),
+then every package's ``handshake.phases`` and ``handshake.controllers`` entry points (read with
+``importlib.metadata``). A plug-in that fails to import, takes a name already taken, brings a
+schema that is not valid JSON Schema, or a handler without the methods a trial needs is
+refused with a :class:`PluginError` naming its package — before any protocol is read and so
+before any port opens. docs/plugins.md says how to write one.
+"""
+
+from __future__ import annotations
+
+import importlib
+import re
+from collections.abc import Iterable
+from dataclasses import dataclass
+from functools import lru_cache
+from importlib import metadata
+from typing import Any
+
+from jsonschema import Draft202012Validator
+from jsonschema.exceptions import SchemaError
+
+from orchestrator import __version__
+from orchestrator.control.controllers import BUILTIN_TYPES, ControllerType
+from orchestrator.phases.base import TrialHandler
+from orchestrator.phases.kind import PhaseKind
+
+PHASE_GROUP = "handshake.phases"
+CONTROLLER_GROUP = "handshake.controllers"
+CORE_PACKAGE = "handshake-orchestrator"
+# the built-in experiment kinds, one module each (order: the thesis's)
+BUILTIN_PHASE_MODULES = (
+    "orchestrator.phases.calibrate_q0",
+    "orchestrator.phases.step",
+    "orchestrator.phases.pseudorandom",
+    "orchestrator.phases.delay_preference",
+    "orchestrator.phases.fsr_calibration",
+    "orchestrator.phases.user_study",
+)
+HANDLER_METHODS = ("start", "on_tick", "on_event", "extra", "status")
+_KIND_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
+_TYPE_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
+
+
+class PluginError(Exception):
+    """A plug-in was refused; the message names the package and says what is wrong."""
+
+    def __init__(self, package: str, message: str) -> None:
+        super().__init__(f"plug-in package '{package}': {message}")
+        self.package = package
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One line of ``handshake plugins``."""
+
+    name: str
+    what: str  # "phase kind" or "controller type"
+    package: str
+    version: str
+    description: str
+
+
+class Registry:
+    """The registered phase kinds and controller types, by name."""
+
+    def __init__(self) -> None:
+        self.phases: dict[str, PhaseKind] = {}
+        self.controllers: dict[str, ControllerType] = {}
+        self._controller_source: dict[str, tuple[str, str]] = {}
+
+    def phase(self, name: str) -> PhaseKind:
+        """The kind called ``name`` (KeyError if none)."""
+        return self.phases[name]
+
+    def kinds(self, role: str | None = None) -> tuple[str, ...]:
+        """Every kind's name, or those whose analysis role is ``role``."""
+        return tuple(n for n, k in self.phases.items() if role is None or k.analysis_role == role)
+
+    def entries(self) -> list[Entry]:
+        """What is installed, built-ins first."""
+        out = [Entry(k.name, "phase kind", k.package, k.version, k.title)
+               for k in self.phases.values()]
+        for t in self.controllers.values():
+            package, version = self._controller_source[t.name]
+            out.append(Entry(t.name, "controller type", package, version, t.description))
+        return out
+
+    # -- adding --------------------------------------------------------------------------
+    def add_phase(self, kind: Any, package: str, version: str) -> None:
+        """Check and register one phase kind (an instance or a subclass of PhaseKind)."""
+        if isinstance(kind, type) and issubclass(kind, PhaseKind):
+            kind = kind()
+        if not isinstance(kind, PhaseKind):
+            raise PluginError(package, f"{kind!r} is not a PhaseKind; allowed: a subclass or "
+                              "instance of orchestrator.phases.kind.PhaseKind")
+        name = getattr(kind, "name", None)
+        if not isinstance(name, str) or not _KIND_NAME.match(name):
+            raise PluginError(package, f"phase kind name {name!r} is not allowed; allowed: "
+                              "lower-case letters, digits and '_', starting with a letter")
+        if name in self.phases:
+            other = self.phases[name].package
+            raise PluginError(package, f"phase kind '{name}' is already defined by '{other}'; "
+                              "allowed: a name no other package uses")
+        _check_handler(kind, package)
+        _check_schema(package, f"phase kind '{name}'", kind.properties())
+        kind.package, kind.version = package, version
+        self.phases[name] = kind
+
+    def add_controller(self, ctype: Any, package: str, version: str) -> None:
+        """Check and register one controller type."""
+        if not isinstance(ctype, ControllerType):
+            raise PluginError(package, f"{ctype!r} is not a ControllerType; allowed: an "
+                              "orchestrator.control.controllers.ControllerType")
+        if not _TYPE_NAME.match(ctype.name):
+            raise PluginError(package, f"controller type name {ctype.name!r} is not allowed; "
+                              "allowed: lower-case letters, digits and '_'")
+        if ctype.name in self.controllers:
+            other = self._controller_source[ctype.name][0]
+            raise PluginError(package, f"controller type '{ctype.name}' is already defined by "
+                              f"'{other}'; allowed: a name no other package uses")
+        if not callable(ctype.build):
+            raise PluginError(package, f"controller type '{ctype.name}' has no build function")
+        _check_schema(package, f"controller type '{ctype.name}'", dict(ctype.properties))
+        self.controllers[ctype.name] = ctype
+        self._controller_source[ctype.name] = (package, version)
+
+
+def _check_handler(kind: PhaseKind, package: str) -> None:
+    handler = getattr(kind, "handler", None)
+    if not (isinstance(handler, type) and issubclass(handler, TrialHandler)):
+        raise PluginError(package, f"phase kind '{kind.name}': handler {handler!r} is not a "
+                          "TrialHandler subclass")
+    missing = [m for m in HANDLER_METHODS if not callable(getattr(handler, m, None))]
+    if handler.start is TrialHandler.start:
+        missing.append("start")
+    if missing:
+        raise PluginError(package, f"phase kind '{kind.name}': handler {handler.__name__} lacks "
+                          f"{', '.join(sorted(set(missing)))}; allowed: a TrialHandler that "
+                          "defines start(t) and returns a control mode")
+
+
+def _check_schema(package: str, what: str, properties: dict[str, Any]) -> None:
+    try:
+        Draft202012Validator.check_schema({"type": "object", "properties": properties})
+    except SchemaError as exc:
+        where = "/".join(str(p) for p in exc.path) or "the fragment"
+        raise PluginError(package, f"{what}: its schema is not valid JSON Schema at {where}: "
+                          f"{exc.message[:120]}") from None
+    except Exception as exc:  # a fragment that is not even a mapping of mappings
+        raise PluginError(package, f"{what}: its schema is not valid JSON Schema "
+                          f"({type(exc).__name__}: {str(exc)[:80]})") from None
+
+
+def _entry_points(group: str) -> Iterable[metadata.EntryPoint]:
+    return sorted(metadata.entry_points(group=group), key=lambda ep: ep.name)
+
+
+def _load(ep: metadata.EntryPoint) -> tuple[Any, str, str]:
+    package = ep.dist.name if ep.dist is not None else ep.value.split(":")[0]
+    version = ep.dist.version if ep.dist is not None else ""
+    try:
+        return ep.load(), package, version
+    except Exception as exc:  # any import failure of somebody else's code
+        raise PluginError(package, f"entry point '{ep.group}: {ep.name} = {ep.value}' failed "
+                          f"to import ({type(exc).__name__}: {str(exc)[:120]}); fix or "
+                          "uninstall the package") from None
+
+
+def build_registry(entry_points: bool = True) -> Registry:
+    """A registry of the built-ins and (by default) every installed plug-in."""
+    reg = Registry()
+    for module in BUILTIN_PHASE_MODULES:
+        reg.add_phase(importlib.import_module(module).KIND, CORE_PACKAGE, __version__)
+    for ctype in BUILTIN_TYPES:
+        reg.add_controller(ctype, CORE_PACKAGE, __version__)
+    if entry_points:
+        for ep in _entry_points(PHASE_GROUP):
+            reg.add_phase(*_load(ep))
+        for ep in _entry_points(CONTROLLER_GROUP):
+            reg.add_controller(*_load(ep))
+    return reg
+
+
+@lru_cache(maxsize=1)
+def registry() -> Registry:
+    """The process's registry, built on first use."""
+    return build_registry()
