@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
     "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
+    "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
 }
 
 
@@ -65,7 +66,13 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "_missing", None):
         print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
         return 1
-    return int(args._run(args) or 0)
+    from orchestrator.registry import PluginError
+
+    try:
+        return int(args._run(args) or 0)
+    except PluginError as exc:  # a broken plug-in: refused before any port opens
+        print(f"handshake {args.command}: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -80,7 +80,9 @@ def _q0(manifest: dict) -> float | None:
 
 
 def _kind(text: str) -> str:
-    for k in KINDS:
+    from orchestrator.registry import registry  # every kind, plug-ins' too
+
+    for k in sorted(registry().kinds(), key=len, reverse=True):  # longest first: a prefix
         if text == k or text.startswith(k):
             return k
     return ""

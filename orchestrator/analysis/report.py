@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from orchestrator.analysis import fits, handshakes, stats, transient
+from orchestrator.analysis import fits, handshakes, sections, stats, transient
 from orchestrator.analysis.dataset import Dataset
 
 HANDSHAKE_KINDS = ("user_study",)
@@ -132,6 +132,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         summary["delay_preference"] = delays
         tables["preferred_delay"] = [{"participant": p, **v}
                                      for p, v in delays["by_participant"].items()]
+    sections.add_kind_sections(data.trials, summary, tables)
     res.summary = _clean(summary)
     return res
 
@@ -255,6 +256,7 @@ def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
                   f"n = {d['n']}; thesis: 0.12 s).\n",
                   markdown_table(res.tables["preferred_delay"],
                                  ["participant", "delay_s", "source"])]
+    parts += sections.markdown(s, res.tables, markdown_table)
     parts.append("\n## Figures\n")
     parts += [f"- [{name}]({p.relative_to(out)})\n\n  ![{name}]({p.relative_to(out)})\n"
               for name, p in figures.items()]

@@ -1,0 +1,42 @@
+"""``handshake plugins``: the experiment kinds and controller types this installation knows —
+the built-ins and those of every installed plug-in package (docs/plugins.md)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the plugins options."""
+    parser.description = (
+        "List the phase kinds (usable as `kind:` in a protocol's phases) and controller types "
+        "(usable as `type:` under `controllers:`), built in or added by installed packages "
+        "through the handshake.phases and handshake.controllers entry points. A package that "
+        "fails to load is named, with exit code 2.")
+    parser.add_argument("--json", action="store_true",
+                        help="print the same list as JSON, for scripts")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print what is installed."""
+    from orchestrator.registry import registry
+
+    entries = registry().entries()
+    if args.json:
+        print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
+                           "version": e.version, "description": e.description}
+                          for e in entries], indent=1))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="handshake plug-ins", title_justify="left")
+    for col in ("name", "what", "package", "version"):
+        table.add_column(col, no_wrap=True)  # names must stay whole to be copied
+    table.add_column("description")
+    for e in entries:
+        table.add_row(e.name, e.what, e.package, e.version, e.description)
+    Console(file=sys.stdout, width=max(120, Console().width)).print(table)
+    return 0

@@ -1,0 +1,43 @@
+"""A hostile controller type for the tests: it returns what no controller should, raises, or
+stalls the tick, chosen by its ``behaviour`` parameter. It is installed as a plug-in (a
+``handshake.controllers`` entry point) so it reaches the hand only the way any plug-in can."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+from orchestrator.control.controllers import ControllerInputs, ControllerType
+
+VALUES = {"nan": math.nan, "inf": math.inf, "negative": -25.0, "huge": 1e9}
+
+
+@dataclass
+class Hostile:
+    name: str
+    behaviour: str
+    returns: ClassVar[str] = "force"
+    uses_q0: ClassVar[bool] = True
+    slept: bool = False
+
+    def step(self, inp: ControllerInputs) -> float:
+        if self.behaviour == "raises":
+            raise RuntimeError("the plug-in's own bug")
+        if self.behaviour == "sleeps":
+            if not self.slept:
+                self.slept = True
+                time.sleep(1.0)
+            return 10.0
+        return VALUES[self.behaviour]
+
+
+def _build(name: str, params: Mapping[str, Any]) -> Hostile:
+    return Hostile(name, str(params["behaviour"]))
+
+
+HOSTILE = ControllerType(
+    "hostile", "returns NaN, inf, negative or huge forces, raises, or sleeps 1 s in a tick",
+    {"behaviour": {"enum": [*VALUES, "raises", "sleeps"]}}, _build, ("behaviour",))

@@ -1,0 +1,66 @@
+"""Whatever a plug-in controller returns passes the safety envelope, and it has no other path
+to the hand: NaN, inf, a negative force, a force far above the range, an exception, or a
+one-second stall inside a tick — in every case the hand is opened and the reason recorded."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from tests.plugin_dists import ROOT, handshake, make_dist
+
+PROTOCOL = """\
+name: hostile
+controllers:
+  H: {{type: hostile, behaviour: {behaviour}}}
+phases:
+  - {{kind: calibrate_q0, mode: hand_size, hand_size: 3}}
+  - {{kind: user_study, controllers: [H], repetitions: 1, order: fixed, max_trial_s: 30}}
+"""
+EXPECTED = {
+    "nan": "controller H returned F_r = nan",
+    "inf": "controller H returned F_r = inf",
+    "negative": "controller H returned F_r = -25.0",
+    "huge": "controller H returned F_r = 1000000000.0",
+    "raises": "controller H raised RuntimeError: the plug-in's own bug",
+    "sleeps": "control mode H took 1.0",
+}
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    source = (ROOT / "tests" / "data" / "plugins" / "hostile_controller.py").read_text()
+    return make_dist(tmp_path_factory.mktemp("site"), "hostile-lab",
+                     {"handshake.controllers": {"hostile": "hostile_controller:HOSTILE"}},
+                     {"hostile_controller.py": source})
+
+
+@pytest.mark.parametrize("behaviour", sorted(EXPECTED))
+def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
+    behaviour: str, site: Path, tmp_path: Path
+) -> None:
+    protocol = tmp_path / "hostile.yaml"
+    protocol.write_text(PROTOCOL.format(behaviour=behaviour))
+    args = ["dry-run", str(protocol), "--participant", "H01", "--sessions",
+            str(tmp_path / "s"), "--quiet"]
+    if behaviour == "sleeps":  # a stall is only real on the wall clock
+        args.append("--realtime")
+    proc = handshake(args, pythonpath=site)
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr
+    session = Path(proc.stdout.strip().splitlines()[-1])
+    manifest = json.loads((session / "manifest.json").read_text())
+    assert manifest["status"] == "aborted" and manifest["hand_opened"] is True
+    assert EXPECTED[behaviour] in manifest["reason"], manifest["reason"]
+    ended = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()][-1]
+    assert ended["event"] == "run_ended" and EXPECTED[behaviour] in ended["reason"]
+    assert ended["source"] == "safety"
+    rows = list(csv.DictReader((session / "02-user_study-H.csv").open()))
+    in_contact = [r for r in rows if r["contact"] == "1"]
+    assert in_contact, "the controller never ran"
+    # from the faulty tick on, every command that left the envelope was 0 (open)
+    first = rows.index(in_contact[0])
+    assert all(r["q_ref"] == "0" for r in rows[first:]), [r["q_ref"] for r in rows[first:]][:5]
