@@ -21,8 +21,7 @@ from orchestrator.machine import (
 )
 from orchestrator.protocol import load_protocol
 from orchestrator.schedule import build_schedule
-
-PROTOCOLS = sorted((Path(__file__).resolve().parents[1] / "protocols").glob("*.yaml"))
+from tests.test_protocol_shipped import SHIPPED as PROTOCOLS  # noqa: E402
 
 
 def _schedule(name: str = "full_study.yaml"):

@@ -24,7 +24,9 @@ from orchestrator.protocol import (
 )
 
 PROTOCOLS = Path(__file__).parent.parent / "protocols"
-SEEDS_TEXT = [p.read_text() for p in sorted(PROTOCOLS.glob("*.yaml"))]
+from tests.test_protocol_shipped import SHIPPED  # noqa: E402
+
+SEEDS_TEXT = [p.read_text() for p in SHIPPED]
 SEEDS_DATA = [yaml.safe_load(t) for t in SEEDS_TEXT]
 
 YAML_LINE_BREAKS = re.compile("\r\n|[\n\r\x85\u2028\u2029]")

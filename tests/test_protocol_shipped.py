@@ -18,13 +18,15 @@ from orchestrator.phases.user_study import UserStudySpec
 from orchestrator.protocol import json_schema, load_protocol, parse_text
 
 PROTOCOLS = Path(__file__).parent.parent / "protocols"
-SHIPPED = sorted(PROTOCOLS.glob("*.yaml"))
-EXPECTED = {"calibrate_q0", "step", "pseudorandom", "delay_preference", "fsr_calibration",
-            "user_study", "full_study"}
+# Named, not globbed: a lab's own drafts beside them (protocols/local/, or a copy saved next to
+# the shipped ones) are theirs to break, not the test suite's.
+EXPECTED = ("calibrate_q0", "step", "pseudorandom", "delay_preference", "fsr_calibration",
+            "user_study", "full_study")
+SHIPPED = [PROTOCOLS / f"{name}.yaml" for name in EXPECTED]
 
 
 def test_every_expected_protocol_is_shipped():
-    assert {p.stem for p in SHIPPED} == EXPECTED
+    assert all(p.is_file() for p in SHIPPED)
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])

@@ -14,7 +14,7 @@ if TYPE_CHECKING:
     from orchestrator.control.loop import TickRecord
     from orchestrator.control.modes import ControlMode
     from orchestrator.operator.inputs import OperatorEvent
-    from orchestrator.runner import RunContext
+    from orchestrator.phases.context import RunContext
 
 
 @dataclass
