@@ -59,10 +59,12 @@ DEVICE_Q_MAX = 19000  # the SoftHand's default closure limit (its parameter 11),
 
 @dataclass(frozen=True, slots=True)
 class HandLimits:
-    """Position limits as read from the device (parameter 11), in wire ticks."""
+    """Position limits as read from the device (parameter 11), in wire ticks, and its motor
+    current limit (parameter 13) in mA when it reports one."""
 
     q_min: int = 0
     q_max: int = DEVICE_Q_MAX
+    current_ma: int | None = None
 
 
 @dataclass(frozen=True, slots=True)

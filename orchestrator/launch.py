@@ -208,6 +208,7 @@ def execute(
     try:
         hand.connect()
         board.connect()
+        _check_device_limits(prepared, hand, board)
         if before_activate is not None:
             try:
                 before_activate()
@@ -241,6 +242,20 @@ def execute(
             return orch.run()
     finally:
         _close_quietly(hand, board)
+
+
+def _check_device_limits(prepared: Prepared, hand: Any, board: Any) -> None:
+    """The protocol's current trip must not exceed the hand's own current limit (read at
+    connect): the device would cut the motor before the envelope saw anything."""
+    limit = getattr(hand.limits, "current_ma", None)
+    trip = prepared.protocol.safety.current_trip_ma
+    if limit is not None and limit > 0 and trip > limit:
+        _close_quietly(hand, board)
+        prepared.session.update_manifest(status="aborted", reason="current trip above the "
+                                         "device's current limit")
+        raise LaunchError(
+            f"{prepared.protocol.path}: safety.current_trip_ma {trip:g} mA is above the hand's "
+            f"own current limit of {limit} mA (device parameter 13); allowed: at most {limit}")
 
 
 def _close_quietly(*devices: Any) -> None:

@@ -460,6 +460,12 @@ class ParamList:
         return int(v[0]), int(v[1])
 
     @property
+    def current_limit(self) -> int | None:
+        """Parameter 13: the motor current limit in mA, or None when the device lacks it."""
+        param = self.params.get(PARAM_CURRENT_LIMIT)
+        return int(param.values[0]) if param is not None and param.values else None
+
+    @property
     def resolutions(self) -> tuple[int, ...]:
         """Parameter 7: resolution shift per sensor."""
         return tuple(int(x) for x in self.values(PARAM_RESOLUTIONS))

@@ -117,7 +117,7 @@ class SoftHand:
         lo, hi = max(lo, -32768), min(hi, 32767)  # SET_INPUTS carries int16
         if lo >= hi:
             raise DeviceError(self.device, self.port, f"implausible position limits [{lo}, {hi}]")
-        self._limits = HandLimits(lo, hi)
+        self._limits = HandLimits(lo, hi, params.current_limit)
         self.resolutions = params.resolutions
         self.firmware = self._read_firmware()
 

@@ -20,6 +20,18 @@ from orchestrator.control.modes import Command, TickInputs
 
 TRIP_SOURCES = frozenset({"safety", "operator", "loop"})
 
+# The hard bounds of a protocol's safety block: no protocol may set a limit above these, and
+# the reason is given with the refusal (docs/safety.md, "Limits and their bounds").
+HARD_BOUNDS: dict[str, tuple[float, str]] = {
+    "f_h_trip_n": (140, "the ISO/TS 15066 quasi-static force limit for the hand and fingers"),
+    "current_trip_ma": (750, "the SoftHand's factory motor current limit (device parameter 13); "
+                        "the device's own limit, read at connect, bounds it further"),
+    "sensor_watchdog_s": (1, "a hand that acts on sensor data older than a second is not "
+                          "closed-loop any more"),
+    "rate_limit_ticks_per_s": (40000, "twice the motor's top speed (about 20000 ticks/s): a "
+                               "faster command ramp only saturates the motor"),
+}
+
 
 @dataclass(frozen=True)
 class SafetyLimits:

@@ -52,6 +52,11 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
     f_max = f_max if f_max is not None and f_max > 0 else None  # else the schema reports it
     f_trip = f_trip if f_trip is not None and f_trip > 0 else None
 
+    if f_max is not None and f_trip is not None and f_max >= f_trip:
+        add(doc.problem(("safety", "f_max_n") if "f_max_n" in safety else ("safety",),
+                        f"safety.f_max_n {f_max} N is not below safety.f_h_trip_n {f_trip} N; "
+                        "allowed: a force ceiling below the trip (the ceiling must act first)"))
+
     # calibration curves must be increasing where they are used
     cal = _sub(data, "calibration")
     fmap_path: Path_ = ("calibration", "force_map")

@@ -75,8 +75,9 @@ def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
         yield doc.problem(path, f"{where} is {bad}; allowed: {want}")
         return
     if kw in ("minimum", "maximum", "exclusiveMinimum", "exclusiveMaximum"):
+        why = f" ({sch['x-why']})" if kw == "maximum" and "x-why" in sch else ""
         yield doc.problem(path, f"{where} is {inst}, out of range; allowed: "
-                          f"{allowed_range(sch)}")
+                          f"{allowed_range(sch)}{why}")
         return
     if kw in ("enum", "const"):
         options = err.validator_value if kw == "enum" else [err.validator_value]

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from jsonschema import Draft202012Validator, validators
 
 from orchestrator.control.controllers import PRESETS
+from orchestrator.control.safety import HARD_BOUNDS
 from orchestrator.protocol.fragments import (
     CONTROLLER_NAME,
     NAME,
@@ -25,6 +26,12 @@ from orchestrator.protocol.model import CORE_DEFAULTS
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry
+
+
+def bounded(desc: str, default: float, bound: str) -> dict[str, Any]:
+    """A positive limit no protocol may set above its hard bound; ``x-why`` says why."""
+    top, why = HARD_BOUNDS[bound]
+    return {**positive(desc, default), "maximum": top, "x-why": why}
 
 
 def _phase_schema(kind: Any) -> dict[str, Any]:
@@ -147,14 +154,17 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
             "safety": obj(
                 {
                     "q_max": tick("closure ceiling", saf["q_max"]),
-                    "f_max_n": positive("participant force ceiling", saf["f_max_n"]),
-                    "rate_limit_ticks_per_s": positive("q_ref slew limit",
-                                                        saf["rate_limit_ticks_per_s"]),
-                    "f_h_trip_n": positive("open the hand above this F_h", saf["f_h_trip_n"]),
-                    "current_trip_ma": positive("open the hand above this current",
-                                                 saf["current_trip_ma"]),
-                    "sensor_watchdog_s": positive("open the hand after sensor silence",
-                                                   saf["sensor_watchdog_s"]),
+                    "f_max_n": bounded("participant force ceiling (below f_h_trip_n)",
+                                       saf["f_max_n"], "f_h_trip_n"),
+                    "rate_limit_ticks_per_s": bounded("q_ref slew limit",
+                                                      saf["rate_limit_ticks_per_s"],
+                                                      "rate_limit_ticks_per_s"),
+                    "f_h_trip_n": bounded("open the hand above this F_h", saf["f_h_trip_n"],
+                                          "f_h_trip_n"),
+                    "current_trip_ma": bounded("open the hand above this current",
+                                               saf["current_trip_ma"], "current_trip_ma"),
+                    "sensor_watchdog_s": bounded("open the hand after sensor silence",
+                                                 saf["sensor_watchdog_s"], "sensor_watchdog_s"),
                 },
                 "limits of the safety envelope",
             ),

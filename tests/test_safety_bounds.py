@@ -1,0 +1,72 @@
+"""Every safety limit has a hard bound, refused with file:line:col, the range and why; the
+current trip is also bounded by the hand's own current limit, read at connect."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from orchestrator.cli import main as handshake
+from orchestrator.control.clock import VirtualClock
+from orchestrator.launch import LaunchError, execute, prepare_new
+from orchestrator.protocol import validate_text
+from orchestrator.simrig import build_sim_rig
+
+UNSAFE = """\
+name: unsafe
+safety:
+  f_h_trip_n: 800
+  current_trip_ma: 5000
+  sensor_watchdog_s: 30
+  rate_limit_ticks_per_s: 1000000
+phases:
+  - kind: step
+"""
+
+
+def test_each_limit_above_its_hard_bound_is_refused_with_the_range_and_why() -> None:
+    problems = [str(p) for p in validate_text(UNSAFE, "unsafe.yaml")]
+    assert len(problems) == 4
+    assert problems[0] == ("unsafe.yaml:3:15: safety.f_h_trip_n is 800, out of range; allowed: "
+                           "more than 0, at most 140 (the ISO/TS 15066 quasi-static force limit "
+                           "for the hand and fingers)")
+    assert problems[1].startswith("unsafe.yaml:4:20: safety.current_trip_ma is 5000") and (
+        "at most 750" in problems[1])
+    assert problems[2].startswith("unsafe.yaml:5:22: safety.sensor_watchdog_s is 30") and (
+        "at most 1 (" in problems[2])
+    assert "unsafe.yaml:6:27: safety.rate_limit_ticks_per_s is 1000000" in problems[3]
+
+
+def test_a_force_ceiling_at_or_above_the_trip_is_refused() -> None:
+    text = "name: x\nsafety:\n  f_max_n: 90\n  f_h_trip_n: 80\nphases:\n  - kind: step\n"
+    (problem,) = validate_text(text, "x.yaml")
+    assert str(problem).startswith("x.yaml:3:12: safety.f_max_n 90 N is not below "
+                                   "safety.f_h_trip_n 80 N")
+
+
+def test_a_current_trip_above_the_hands_own_limit_stops_before_activation(
+    tmp_path: Path,
+) -> None:
+    protocol = tmp_path / "p.yaml"
+    protocol.write_text("name: p\nphases:\n  - kind: step\n    repeats: 1\n")
+    clock = VirtualClock()
+    prepared = prepare_new(protocol, "B01", tmp_path / "s", clock, mode="dry-run")
+    rig = build_sim_rig(prepared, clock)
+    from hardware.urls.protocol_qbsim import emulator_for
+
+    emu = emulator_for(rig.hand.port)
+    emu.current_limit_ma = 700  # a hand configured below the protocol's 740 mA trip
+    with pytest.raises(LaunchError, match=r"current_trip_ma 740 mA is above the hand's own "
+                                          r"current limit of 700 mA") as err:
+        execute(prepared, clock=clock, hand=rig.hand, board=rig.board,
+                sessions_root=tmp_path / "s")
+    assert err.value.exit_code == 2
+    assert emu.active is False
+
+
+def test_validate_exits_2_on_an_unsafe_protocol(tmp_path: Path, capsys) -> None:
+    path = tmp_path / "unsafe.yaml"
+    path.write_text(UNSAFE)
+    assert handshake(["validate", str(path)]) == 2
+    assert "at most 140" in capsys.readouterr().err
