@@ -13,6 +13,8 @@ the separator, no thread-based timeouts (timeouts are driven from the loop's clo
 
 from __future__ import annotations
 
+import copy
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -138,14 +140,47 @@ def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
 
     class _GMachine(HierarchicalGraphMachine):
         state_cls = _GState
+        # top to bottom: the trials of a phase stack instead of forming one row thousands of
+        # pixels wide; and no state is drawn as active — a diagram shows no run in progress
+        machine_attributes = {**HierarchicalGraphMachine.machine_attributes, "rankdir": "TB"}
+        style_attributes = copy.deepcopy(HierarchicalGraphMachine.style_attributes)
+        style_attributes["node"]["active"] = dict(style_attributes["node"]["inactive"])
+        style_attributes["graph"]["active"] = dict(style_attributes["graph"]["default"])
 
     states, transitions = machine_definition(trial_nodes(schedule))
     engine = "mermaid" if fmt == "mermaid" else "graphviz"
+    if engine == "graphviz":
+        states, transitions = _flat_trials(states, transitions)
     m = _GMachine(states=states, transitions=transitions, initial=SETUP,
                   auto_transitions=False, title=title, graph_engine=engine,
                   show_state_attributes=False)
     graph = m.get_graph()
     return graph.draw(None) if engine == "mermaid" else graph.source
+
+
+_TRIAL_SUB = re.compile(rf"^(.+){re.escape(SEP)}(t\d+){re.escape(SEP)}(\w+)$")
+
+
+def _flat_trials(states: list[dict], transitions: list[dict]) -> tuple[list[dict], list[dict]]:
+    """The same machine with each trial's sub-states drawn as ``tNN-sub`` inside its phase:
+    Graphviz then stacks a phase's trials in one column instead of a staircase of clusters
+    (a 15-trial study was 8000 points wide)."""
+    flat: list[dict] = []
+    for st in states:
+        trials = st.get("children")
+        if not trials:
+            flat.append(st)
+            continue
+        children = [f"{t['name']}-{sub}" for t in trials for sub in t["children"]]
+        flat.append({"name": st["name"], "children": children, "initial": children[0]})
+
+    def rename(x: Any) -> Any:
+        if isinstance(x, list):
+            return [rename(v) for v in x]
+        return _TRIAL_SUB.sub(rf"\1{SEP}\2-\3", x)
+
+    return flat, [{**t, "source": rename(t["source"]), "dest": rename(t["dest"])}
+                  for t in transitions]
 
 
 def trial_state(state: str) -> tuple[str, int, str] | None:

@@ -45,6 +45,8 @@ class CalibrateQ0(TrialHandler):
         super().__init__(ctx, plan, spec)
         self.q = float(spec.start_q)
         self.mode_name = spec.mode
+        self.contact_seen = False  # manual: a q0 confirmed without contact needs a second c
+        self.unconfirmed: int | None = None
 
     @property
     def keys(self) -> tuple[tuple[str, str], ...]:  # type: ignore[override]
@@ -63,6 +65,7 @@ class CalibrateQ0(TrialHandler):
         return HoldPosition(self.q)
 
     def on_tick(self, rec: Any) -> str | None:
+        self.contact_seen = self.contact_seen or rec.inputs.contact
         if self.mode_name == "hand_size":
             size = self.spec.hand_size
             self._found(int(self.ctx.protocol.calibration.q0_by_hand_size[size]), "hand_size")
@@ -84,7 +87,16 @@ class CalibrateQ0(TrialHandler):
             self.ctx.set_mode(HoldPosition(self.q))
             self.ctx.note("operator", "jog", q=self.q, step=event.value)
         elif event.kind == "confirm":
-            self._found(int(round(self.q)), "manual")
+            q0 = int(round(self.q))
+            if not self.contact_seen and self.unconfirmed != q0:
+                # no sensor ever saw the hands meet: a slip of the key, or a dead sensor
+                self.unconfirmed = q0
+                self.ctx.note("operator", "q0_confirm_without_contact", q=q0,
+                              asked="press c again to keep this q0 although no contact was seen")
+                return None
+            if not self.contact_seen:
+                self.ctx.note("operator", "q0_confirmed_without_contact", q0=q0)
+            self._found(q0, "manual")
             return "finish"
         return None
 
@@ -96,6 +108,8 @@ class CalibrateQ0(TrialHandler):
         self.ctx.set_q0(q0, how)
 
     def status(self) -> str:
+        if self.unconfirmed is not None and self.unconfirmed == round(self.q):
+            return f"no contact seen: c again keeps q0 = {self.unconfirmed}"
         return f"{self.mode_name} q={self.q:.0f}"
 
 

@@ -46,6 +46,7 @@ class PseudorandomKind(PhaseKind):
     defaults = {"count": 44, "q_min": 4000, "q_max": 17000, "hold_s": 3.0, "repeats": 5,
                 "rest_s": 1.0}
     handler = PseudorandomTrial
+    needs_q0 = True  # the force map is fitted on closures shifted by each participant's q0
     participant = "mirror"
     analysis_role = "holds"
 
