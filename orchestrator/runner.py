@@ -395,13 +395,19 @@ class Orchestrator:
     def _on_answer(self, event: OperatorEvent) -> None:
         q = self.questionnaire
         assert q is not None
-        if event.kind == "answer":
-            q.answer(event.value)  # the questionnaire refuses '²' and the like; int() raised
+        if event.kind in ("answer", "answer_number"):
+            # the questionnaire refuses '²' and the like; int() raised
+            q.answer(event.value, whole=event.kind == "answer_number")
         elif event.kind == "correct":
-            q.correct()
-        elif event.kind == "confirm" and q.confirm():
+            cursor = q.index - 1 if q.pending is None else q.index
+            was = q.answers[cursor] if 0 <= cursor < len(q.answers) else None
+            if q.correct() and was is not None:
+                self.note(event.source, "answer_corrected", trial=self.plan.index,
+                          question=q.questions[cursor].id, was=was)
+        elif event.kind == "confirm" and q.confirm() and q.complete:
             answers = {k: int(v) for k, v in q.as_dict().items() if v is not None}
-            self.session.append_response(self.plan.index, self.plan.controller, answers)
+            self.session.append_response(self.plan.index, self.plan.controller, answers,
+                                         [x.id for x in q.questions], q.scale)
             self.note(event.source, "questionnaire_answered", trial=self.plan.index,
                       controller=self.plan.controller, **answers)
             self._trial_done(self.plan)

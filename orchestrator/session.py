@@ -314,21 +314,24 @@ class Session:
             self.journal("machine", "trial_file_moved_aside", file=path.name, to=aside.name)
         return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns], clock=self.clock)
 
-    def append_response(self, trial: int, controller: str, answers: Mapping[str, int]) -> None:
-        """Append one questionnaire (Q1..Q5 on the 7-point scale) to responses.csv, fsynced."""
-        questions = RESPONSE_COLUMNS[3:8]
+    def append_response(self, trial: int, controller: str, answers: Mapping[str, int],
+                        questions: Sequence[str] = tuple(RESPONSE_COLUMNS[3:8]),
+                        scale: int = 7) -> None:
+        """Append one questionnaire to responses.csv (one column per question id, in the
+        protocol's order; answers 1..``scale``), fsynced."""
         if set(answers) != set(questions):
-            raise ValueError(f"answers must cover exactly {questions}, got {sorted(answers)}")
+            raise ValueError(f"answers must cover exactly {list(questions)}, "
+                             f"got {sorted(answers)}")
         for q in questions:
             a = answers[q]
-            if isinstance(a, bool) or not isinstance(a, int) or not 1 <= a <= 7:
-                raise ValueError(f"answer {q}={a!r} is not an integer from 1 to 7")
+            if isinstance(a, bool) or not isinstance(a, int) or not 1 <= a <= scale:
+                raise ValueError(f"answer {q}={a!r} is not an integer from 1 to {scale}")
         path = self.path / "responses.csv"
         new = not path.exists()
         with open(path, "a", newline="", encoding="utf-8") as f:
             w = csv.writer(f, lineterminator="\n")
             if new:
-                w.writerow(RESPONSE_COLUMNS)
+                w.writerow([*RESPONSE_COLUMNS[:3], *questions, RESPONSE_COLUMNS[-1]])
             row = [self.manifest["participant"], trial, controller]
             w.writerow([*row, *(answers[q] for q in questions), _iso(self._utc())])
             f.flush()

@@ -27,6 +27,18 @@ def start_participant_task(participant: Any, orch: Any, plan: Any, t: float) -> 
                          **kind.participant_task(orch, plan))
 
 
+def on_scale(thesis_answers: dict[str, int], count: int, scale: int) -> list[int]:
+    """The simulated participant's answers (the thesis's Q1..Q5 on 7 points) for a
+    questionnaire of ``count`` questions on ``scale`` points: question k takes the tendency of
+    the thesis question in the same place (cycling past the fifth), moved to the scale."""
+    base = [int(thesis_answers[k]) for k in sorted(thesis_answers)]
+    out = []
+    for i in range(count):
+        a = base[i % len(base)]
+        out.append(a if scale == 7 else 1 + round((a - 1) * (scale - 1) / 6))
+    return out
+
+
 class SimulatedOperator:
     """Drives a run from the simulated participant's decisions, on the run's clock."""
 
@@ -51,6 +63,7 @@ class SimulatedOperator:
         self._kind: str | None = None
         self._answers: list[int] = []
         self._typed = 0
+        self._scale = 7
         self._orch: Any = None
         self._t = 0.0
         self.memo: dict[str, Any] = {}  # a phase kind's scratch for one trial (operate)
@@ -76,8 +89,10 @@ class SimulatedOperator:
             start_participant_task(self.participant, orch, plan, t)
             self.memo = {}
         elif self._sub == "questions":
-            answers = self.participant.likert(plan.controller)
-            self._answers = [int(answers[k]) for k in sorted(answers)]
+            spec = orch.protocol.phase(plan.phase_name)
+            self._scale = int(spec.scale)
+            self._answers = on_scale(self.participant.likert(plan.controller),
+                                     len(spec.questions), self._scale)
             self._typed = 0
             self.participant.set_task("idle", t)
         else:
@@ -104,13 +119,14 @@ class SimulatedOperator:
     def _questions(self, t: float, send: Any) -> None:
         self._due = t + self.answer_interval_s
         if self._typed < len(self._answers):
+            kind = "answer" if self._scale <= 9 else "answer_number"  # one key, or typed
             if self._slip_pending and self._typed == 1:  # the one slip of the run
-                wrong = 7 if self._answers[1] != 7 else 1
-                send("answer", wrong, source=SOURCE)
+                wrong = self._scale if self._answers[1] != self._scale else 1
+                send(kind, wrong, source=SOURCE)
                 send("correct", source=SOURCE)
                 self._slip_pending = False
                 return
-            send("answer", self._answers[self._typed], source=SOURCE)
+            send(kind, self._answers[self._typed], source=SOURCE)
             self._typed += 1
         else:
             send("confirm", source=SOURCE)

@@ -52,7 +52,9 @@ def sessions(tmp_path_factory) -> dict[str, Path]:
     for name in ("calibrate_q0", "step", "pseudorandom", "delay_preference",
                  "fsr_calibration", "user_study", "full_study"):
         done[name] = _dry_run(f"{name}.yaml", "P01", root)
-    # a second participant for the "same order for everyone" check
+    # a second participant for the "same order for everyone" check (q0 first: pseudorandom
+    # refuses a participant without one)
+    _dry_run("calibrate_q0.yaml", "P02", root)
     done["pseudorandom_P02"] = _dry_run("pseudorandom.yaml", "P02", root)
     done["user_study_P02"] = _dry_run("user_study.yaml", "P02", root)
     return done

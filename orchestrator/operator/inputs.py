@@ -25,6 +25,7 @@ KINDS = frozenset(
         "resume",
         "note",  # value: free text for the journal
         "answer",  # value: int 1..7 for the current Likert question
+        "answer_number",  # value: a whole Likert answer (a script; 10- and 11-point scales)
         "correct",  # go back one Likert question before confirming
         "suspend",  # the participant pulled out: open the hand, hold the trial for a redo
         "quit",  # end the run normally at the next safe point

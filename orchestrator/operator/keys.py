@@ -59,7 +59,7 @@ def make_keymap(
         "p": ("pause", None),
         "r": ("resume", None),
         "o": (_NOTE, None),
-        **{str(k): ("answer", k) for k in range(1, 8)},
+        **{str(k): ("answer", k) for k in range(10)},  # scales up to 9 points, or 2 digits
         "backspace": ("correct", None),
         "s": ("suspend", None),
         "q": ("quit", None),
@@ -100,7 +100,7 @@ KEY_HELP: Mapping[str, tuple[str, str]] = {
     "pause": ("p", "pause"),
     "resume": ("r", "resume"),
     "note": ("o", "note"),
-    "answer": ("1-7", "answer"),
+    "answer": ("0-9", "answer"),
     "correct": ("Bksp", "correct"),
     "suspend": ("s", "suspend the trial"),
     "quit": ("q", "quit"),

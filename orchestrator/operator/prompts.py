@@ -55,6 +55,7 @@ class Questionnaire:
             raise ValueError(f"scale must be at least 2, got {scale}")
         self.scale = scale
         self._answers: list[int | None] = [None] * len(self.questions)
+        self.pending: int | None = None  # a first digit on a 10- or 11-point scale
         self.index = 0
         self.complete = False
         self.message: str | None = None
@@ -74,14 +75,28 @@ class Questionnaire:
         """True when every question has an answer and the operator must confirm."""
         return not self.complete and self.index >= len(self.questions)
 
-    def answer(self, k: Any) -> bool:
-        """Record ``k`` for the current question and move on; False (with a message) if invalid."""
+    def answer(self, k: Any, whole: bool = False) -> bool:
+        """Record ``k`` for the current question and move on; False (with a message) if invalid.
+
+        On a scale of 10 or 11 points a key gives one digit (``whole=False``): ``1`` waits for
+        a second digit or for Enter (:meth:`confirm`). ``whole=True`` takes ``k`` as the
+        whole answer (a script, the dry run's operator)."""
         if self.complete:
             return self._refuse("questionnaire already confirmed")
         if self.awaiting_confirm:
             return self._refuse("all answered: confirm, or correct to change the last answer")
         value = _as_int(k)
+        if value is not None and not whole and self.scale >= 10 and 0 <= value <= 9:
+            # one key per digit: 1 may begin 10 or 11, so it waits for a second digit or Enter
+            typed = self.pending * 10 + value if self.pending is not None else value
+            if self.pending is None and value * 10 <= self.scale and value != 0:
+                self.pending = value
+                self.message = f"{value}: next digit, or Enter for {value}"
+                return True
+            self.pending = None
+            value = typed
         if value is None or not 1 <= value <= self.scale:
+            self.pending = None
             return self._refuse(f"ignored {k!r}: answers are 1..{self.scale}")
         self._answers[self.index] = value
         self.index += 1
@@ -92,6 +107,10 @@ class Questionnaire:
         """Go back one question and clear its answer; False (with a message) if at the start."""
         if self.complete:
             return self._refuse("questionnaire already confirmed")
+        if self.pending is not None:  # Backspace drops a digit still being typed
+            self.pending = None
+            self.message = None
+            return True
         if self.index == 0:
             return self._refuse("nothing to correct")
         self.index -= 1
@@ -103,6 +122,9 @@ class Questionnaire:
         """Accept the answers; False (with a message) while a question is unanswered."""
         if self.complete:
             return self._refuse("questionnaire already confirmed")
+        if self.pending is not None:  # Enter after a lone first digit: that digit is the answer
+            value, self.pending = self.pending, None
+            return self.answer(value, whole=True)
         if not self.awaiting_confirm:
             missing = len(self.questions) - self.index
             return self._refuse(f"{missing} question(s) still to answer")
@@ -134,7 +156,8 @@ class Questionnaire:
             return ()
         keys: list[tuple[str, str]] = []
         if self.current is not None:
-            keys.append((f"1-{self.scale}", "answer"))
+            keys.append((f"1-{self.scale}" if self.scale <= 9 else "0-9 (1 then Enter = 1)",
+                         "answer"))
         if self.index > 0:
             keys.append(("Bksp", "correct"))
         if self.awaiting_confirm:

@@ -18,6 +18,10 @@ from orchestrator.protocol.yamldoc import Path_, label
 from orchestrator.schedule import study_order
 
 KIND_NAME = "user_study"
+# a question id is a column of responses.csv, beside these
+RESERVED_COLUMNS = frozenset({"participant", "trial", "controller", "time_utc"})
+QUESTION_ID = {"type": "string", "pattern": "^[A-Za-z][A-Za-z0-9_]{0,31}$",
+               "description": "the question's column in responses.csv"}
 THESIS_QUESTIONS: list[dict[str, str]] = [
     {"id": "Q1", "text": "Quality of the handshake", "low": "very poor", "high": "very good"},
     {"id": "Q2", "text": "Human-likeness of the handshake", "low": "very robot-like",
@@ -135,8 +139,8 @@ class UserStudyKind(PhaseKind):
                 "minItems": 1,
                 "default": us["questions"],
                 "items": obj(
-                    {k: {"type": "string", "minLength": 1} for k in ("id", "text", "low",
-                                                                     "high")},
+                    {"id": QUESTION_ID,
+                     **{k: {"type": "string", "minLength": 1} for k in ("text", "low", "high")}},
                     "a Likert item",
                     ("id", "text", "low", "high"),
                 ),
@@ -170,6 +174,10 @@ class UserStudyKind(PhaseKind):
                 if isinstance(qid, str) and qid in ids:
                     ctx.add((*p, "questions", j, "id"), f"question id '{qid}' is used "
                             "twice; allowed: unique ids (Q1..Q5)")
+                elif isinstance(qid, str) and qid in RESERVED_COLUMNS:
+                    ctx.add((*p, "questions", j, "id"), f"question id '{qid}' is a column "
+                            "responses.csv already has; allowed: any other id, e.g. Q1 or "
+                            "comfort")
                 if isinstance(qid, str):
                     ids.add(qid)
 
