@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
     "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
+    "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),
 }
 
 

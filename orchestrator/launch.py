@@ -21,6 +21,7 @@ from hardware.base import Clock, DeviceError
 from orchestrator import __version__
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.provenance import collect as collect_provenance
 from orchestrator.runner import Orchestrator, RunOutcome, load_stored_q0
 
 EXIT_BAD_INPUT = 2
@@ -117,6 +118,7 @@ def prepare_new(
         completed_trials=[],
         resumes=[],
         status="created",
+        provenance=collect_provenance(),  # issue 18: commit, package versions, Python, OS
     )
     session.journal("machine", "session_created", protocol=protocol.name,
                     sha256=protocol.sha256, seed=schedule.seed, trials=len(schedule.trials),
@@ -146,7 +148,8 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     start = int(remaining[0].index)
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": m.get("status"),
-                    "previous_reason": m.get("reason"), "mode": mode})
+                    "previous_reason": m.get("reason"), "mode": mode,
+                    "provenance": collect_provenance()})  # issue 18: the code may differ
     session.update_manifest(resumes=resumes, status="resuming", reason=None)
     session.journal("operator", "resumed", at_trial=start, previous_status=m.get("status"),
                     previous_reason=m.get("reason"))

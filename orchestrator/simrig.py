@@ -20,6 +20,7 @@ from orchestrator.control.clock import MonotonicClock, VirtualClock
 from orchestrator.launch import Prepared, execute, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.realtime import wrap_around
 from orchestrator.runner import RunOutcome
 from orchestrator.simulated_operator import SimulatedOperator
 
@@ -106,7 +107,7 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
                        sessions_root=args.sessions if hasattr(args, "sessions") else
                        prepared.session.path.parent.parent,
                        inputs=inputs, box=box, agent=agent, hardware_identity=identity,
-                       around=around)
+                       around=wrap_around(getattr(args, "realtime_plan", None), around))
     finally:
         registry.unregister(rig.name)
 

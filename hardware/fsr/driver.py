@@ -338,6 +338,13 @@ class FsrBoard:
         return self._rate
 
     @property
+    def reader_thread(self) -> threading.Thread | None:
+        """The thread reading frames (threaded mode, while connected): a caller may raise its
+        priority by its ``native_id``, so the sensors are never starved by the control loop."""
+        t = self._thread
+        return t if t is not None and t.is_alive() else None
+
+    @property
     def stats(self) -> BoardStats:
         """Good frames, sequence gaps and corrupt frames since connect."""
         return BoardStats(self._frames, self._dropped, self._decoder.corrupt - self._corrupt_base)

@@ -25,6 +25,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sessions", type=Path, default=Path("sessions"),
                         help="where session folders go (default ./sessions)")
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
+    from orchestrator.doctor.diagnose import add_force_argument
+    from orchestrator.realtime import add_arguments as add_realtime_arguments
+
+    add_force_argument(parser)
+    add_realtime_arguments(parser)
 
 
 @refuses_on_launch_error
@@ -34,11 +39,36 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.launch import prepare_new, report
 
     clock = MonotonicClock()
+    forced = check_host(args, args.protocol)  # exit 2 here: no folder made, no port opened
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="run")
+    record_host_check(args, prepared.session, forced)
     outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
+
+
+def check_host(args: argparse.Namespace, protocol_path: Any) -> list[str]:
+    """Before anything opens: the real-time permission (``--rt``, the protocol's realtime:)
+    and the doctor's ✗ lines (refused unless ``--force``). Keeps the plan on ``args``."""
+    from orchestrator.doctor.diagnose import preflight
+    from orchestrator.launch import load_checked_protocol
+    from orchestrator.realtime import plan_from_args
+
+    protocol = load_checked_protocol(protocol_path)
+    args.realtime_plan = plan_from_args(args, protocol)
+    plan = args.realtime_plan
+    return preflight(args, protocol, plan.settings if plan is not None else None)
+
+
+def record_host_check(args: argparse.Namespace, session: Any, forced: list[str]) -> None:
+    """What ``check_host`` found, in the manifest: the real-time request, a forced start."""
+    from orchestrator.doctor.diagnose import record_forced
+
+    plan = getattr(args, "realtime_plan", None)
+    if plan is not None:
+        plan.record(session)
+    record_forced(session, forced)
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
@@ -46,6 +76,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     from orchestrator.launch import execute
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.snapshot import SnapshotBox
+    from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
 
     hw = prepared.protocol.hardware
@@ -55,5 +86,6 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     box = SnapshotBox()
     return execute(prepared, clock=clock, hand=hand, board=board,
                    sessions_root=args.sessions, inputs=inputs, box=box,
-                   around=lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
+                   around=wrap_around(getattr(args, "realtime_plan", None), lambda orch:
+                                      operator_terminal(inputs, box, protocol=orch.protocol)),
                    before_activate=lambda: run_checklist(prepared.session, skip=False))

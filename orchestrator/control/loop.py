@@ -113,6 +113,11 @@ class ControlLoop:
         self._next_mode: ControlMode | None = None
         self._stop_reason: str | None = None
         self._stop_lock = threading.Lock()
+        # called with the next deadline just before each sleep: the idle slack where a
+        # real-time run collects garbage (orchestrator.control.gc_pause); ``in_tick`` is True
+        # from a tick's start to its end, so a test can prove nothing ran inside one
+        self.idle: Callable[[float], None] | None = None
+        self.in_tick = False
 
     @property
     def mode(self) -> ControlMode:
@@ -146,8 +151,11 @@ class ControlLoop:
                 if max_ticks is not None and st.ticks >= max_ticks:
                     break
                 deadline = t0 + k / rate
+                if self.idle is not None:
+                    self.idle(deadline)
                 clock.sleep_until(deadline)
                 now = clock.now()
+                self.in_tick = True
                 late = now - deadline  # recorded raw: a stall shows in full
                 skipped = 0
                 if late >= self.period_s:  # skip what we missed instead of bunching ticks
@@ -179,6 +187,8 @@ class ControlLoop:
                     self.envelope.trip(why, "loop", now)
                     reason, error = why, exc
                     break
+                finally:
+                    self.in_tick = False
                 if trip is not None:
                     reason = f"{trip.source}: {trip.reason}"
                     break

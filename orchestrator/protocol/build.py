@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
+from orchestrator.control.realtime import RealtimeSettings  # issue 16
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
     CalibrationSpec,
@@ -82,4 +83,5 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         ),
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
         phases=tuple(_phase(ph) for ph in data["phases"]),
+        realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
     )

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any
 from jsonschema import Draft202012Validator, validators
 
 from orchestrator.control.controllers import PRESETS
+from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA  # issue 16
 from orchestrator.protocol.fragments import (
     CONTROLLER_NAME,
     NAME,
@@ -165,6 +166,7 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
                 "minProperties": 1,
             },
             "phases": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/phase"}},
+            "realtime": REALTIME_SCHEMA,  # issue 16: orchestrator/control/realtime.py
         },
         "$defs": {"phase": phase_dispatch, "controller": controller, **typed, **phases},
     }

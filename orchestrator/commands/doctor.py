@@ -1,0 +1,47 @@
+"""``handshake doctor [--hand PORT] [--sensors PORT] [--protocol FILE] [--json]``: check the
+rig PC before a session, one line per check (✓ fine, ⚠ worse than it should be, ✗ a run would
+fail or miss its timing), each with how to fix it. Exit 0 when nothing is ✗, else 1."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from orchestrator.commands import refuses_on_launch_error
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the doctor options."""
+    parser.add_argument("--hand", help="the SoftHand's port, e.g. /dev/ttyUSB0 "
+                                       "(default: the protocol's, with --protocol)")
+    parser.add_argument("--sensors", help="the sensor board's port, e.g. /dev/ttyACM0")
+    parser.add_argument("--protocol", help="judge the limits and the disk space against this "
+                                           "protocol (its realtime: section, its trial files)")
+    parser.add_argument("--sessions", type=Path, default=Path("sessions"),
+                        help="where the session folders will go (default ./sessions)")
+    parser.add_argument("--probe-seconds", type=float, default=2.0,
+                        help="length of the timer-latency probe (default 2)")
+    parser.add_argument("--json", action="store_true", help="print the checks as JSON")
+
+
+@refuses_on_launch_error
+def run(args: argparse.Namespace) -> int:
+    """Run every check and print them."""
+    from orchestrator.doctor import MARKS, failures
+    from orchestrator.doctor.diagnose import diagnose
+    from orchestrator.launch import load_checked_protocol
+
+    protocol = load_checked_protocol(args.protocol) if args.protocol else None
+    found = diagnose(hand=args.hand, sensors=args.sensors, protocol=protocol,
+                     sessions=args.sessions, probe_s=max(0.05, args.probe_seconds))
+    bad = failures(found)
+    if args.json:
+        print(json.dumps({"ok": not bad, "checks": [c.as_dict() for c in found]}, indent=2))
+    else:
+        for c in found:
+            print(c.line())
+        n_warn = sum(c.status == "warn" for c in found)
+        print(f"\n{len(bad)} {MARKS['fail']}, {n_warn} {MARKS['warn']}: "
+              + ("fix the ✗ lines before a session" if bad else "ready for a session"))
+    return 1 if bad else 0

@@ -1,0 +1,214 @@
+"""Real-time runs: ``--rt PRIO``, ``--rt-optional`` and the protocol's ``realtime:`` section,
+from the command line to the threads of a running session.
+
+Shared by ``run``, ``dry-run``, ``resume`` (and any later command that starts a session):
+
+    add_arguments(parser)                      # --rt, --rt-optional, --lock-memory
+    plan = plan_from_args(args, protocol)      # checks permission: LaunchError (exit 2) before
+                                               # any port opens, or a warning with --rt-optional
+    plan.record(session)                       # what was asked, and any refusal, in the manifest
+    around = wrap_around(plan, around)         # applies it once setup is done (see ``engaged``)
+
+Once the devices are connected and the operator's terminal is up, ``engaged`` puts the loop
+thread (the one that calls ``Orchestrator.run``) on SCHED_FIFO at PRIO, the key reader (which
+carries ``x``) and the sensor reader one above it, keeps the display at normal priority, pins
+the loop to ``cpu``, takes the garbage collector out of the ticks
+(``orchestrator.control.gc_pause``), locks memory when asked, and writes what the kernel
+actually granted (read back per thread) into the manifest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import threading
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager, nullcontext
+from dataclasses import dataclass, field
+from typing import Any
+
+from orchestrator.control import realtime as rt
+from orchestrator.control.gc_pause import Collection, TickCollector
+
+KEY_READER_THREAD = "key-reader"
+DISPLAY_THREAD = "display"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The real-time options of a command that starts a session."""
+    g = parser.add_argument_group("real-time (Linux; docs/rig-pc.md)")
+    g.add_argument("--rt", type=int, metavar="PRIO", default=None,
+                   help="run the control loop SCHED_FIFO at PRIO (1-98; the key and sensor "
+                        "readers one above; overrides the protocol's realtime.priority). "
+                        "Refused with exit 2, before any port opens, without the permission")
+    g.add_argument("--rt-optional", action="store_true",
+                   help="if the OS refuses --rt or the memory lock, run without them and record "
+                        "the refusal in the manifest instead of stopping")
+    g.add_argument("--lock-memory", action="store_true",
+                   help="mlockall(MCL_CURRENT | MCL_FUTURE) once setup is done (as the "
+                        "protocol's realtime.lock_memory)")
+
+
+def settings_from(args: argparse.Namespace, protocol: Any,
+                  use_protocol: bool = True) -> rt.RealtimeSettings:
+    """The protocol's ``realtime:`` settings, overridden by the command line."""
+    base = getattr(protocol, "realtime", None) if use_protocol else None
+    base = base if isinstance(base, rt.RealtimeSettings) else rt.RealtimeSettings()
+    prio = getattr(args, "rt", None)
+    return rt.RealtimeSettings(
+        priority=base.priority if prio is None else int(prio),
+        lock_memory=base.lock_memory or bool(getattr(args, "lock_memory", False)),
+        cpu=base.cpu,
+    )
+
+
+@dataclass
+class RealtimePlan:
+    """What a run will ask the OS for, and what the OS already said it would refuse."""
+
+    settings: rt.RealtimeSettings
+    optional: bool = False
+    refused: list[str] = field(default_factory=list)
+
+    def record(self, session: Any) -> None:
+        """Store the request (and any refusal accepted by --rt-optional) in the manifest."""
+        session.update_manifest(realtime=self.manifest())
+        if self.refused:
+            session.journal("loop", "realtime_refused", problems=self.refused,
+                            optional=self.optional)
+
+    def manifest(self, granted: rt.Granted | None = None) -> dict[str, Any]:
+        """The manifest's ``realtime`` entry."""
+        return {"requested": self.settings.as_dict(), "optional": self.optional,
+                "warnings": list(self.refused),
+                "granted": granted.as_dict() if granted is not None else None}
+
+
+def plan_from_args(args: argparse.Namespace, protocol: Any, *,
+                   use_protocol: bool = True) -> RealtimePlan | None:
+    """Check what the run asks for before anything opens; None when nothing real-time is.
+
+    A refusal raises ``LaunchError`` (exit 2) with the exact way to grant the permission,
+    unless ``--rt-optional``: then it is printed as a warning and kept for the manifest."""
+    from orchestrator.launch import LaunchError
+
+    settings = settings_from(args, protocol, use_protocol)
+    if not settings.wanted:
+        return None
+    optional = bool(getattr(args, "rt_optional", False))
+    problems = rt.permission_problems(settings)
+    plan = RealtimePlan(settings, optional, problems)
+    if problems:
+        fix = rt.grant_fix(settings.priority if any("FIFO" in p for p in problems) else None,
+                           any("mlockall" in p for p in problems))
+        text = "\n".join(f"real-time refused: {p}" for p in problems) + "\n" + fix
+        if not optional:
+            raise LaunchError(f"not started (no port was opened): {text}")
+        import sys
+
+        print(f"warning: {text}\n  running without it (--rt-optional); recorded in the "
+              "manifest", file=sys.stderr)
+    return plan
+
+
+def wrap_around(plan: RealtimePlan | None,
+                around: Callable[[Any], Any] | None) -> Callable[[Any], Any] | None:
+    """``execute``'s ``around`` with the real-time measures applied inside it (after the
+    panel and key reader have started, so their threads can be given their priorities)."""
+    if plan is None:
+        return around
+
+    def wrapped(orch: Any) -> AbstractContextManager[None]:
+        inner = around(orch) if around is not None else None
+        return _both(inner if inner is not None else nullcontext(), plan, orch)
+
+    return wrapped
+
+
+@contextmanager
+def _both(inner: Any, plan: RealtimePlan, orch: Any) -> Iterator[None]:
+    with inner, engaged(plan, orch):
+        yield
+
+
+def reader_threads(orch: Any) -> dict[str, int]:
+    """Native ids of the threads that must never wait for the loop: the key reader (``x``)
+    and the sensor board's reader."""
+    out: dict[str, int] = {}
+    for t in threading.enumerate():
+        if t.name == KEY_READER_THREAD and t.native_id is not None:
+            out["key_reader"] = t.native_id
+    thread = getattr(orch.board, "reader_thread", None)
+    if thread is not None and thread.native_id is not None:
+        out["sensor_reader"] = thread.native_id
+    return out
+
+
+def display_threads() -> list[int]:
+    """Native ids of the live panel's threads (kept at normal priority)."""
+    return [t.native_id for t in threading.enumerate()
+            if t.name == DISPLAY_THREAD and t.native_id is not None]
+
+
+@contextmanager
+def engaged(plan: RealtimePlan, orch: Any) -> Iterator[rt.Granted]:
+    """Apply ``plan`` to the calling (loop) thread and its helpers for the length of a run;
+    everything is undone on the way out, whatever ends the run."""
+    s, g = plan.settings, rt.Granted()
+    me = threading.get_native_id()
+    old_affinity = os.sched_getaffinity(me)
+    loop = orch.loop
+
+    def note(c: Collection) -> None:
+        orch.note("loop", "gc_collect", where=c.where, generation=c.generation,
+                  duration_ms=round(c.duration_s * 1e3, 3), collected=c.collected)
+
+    collector = TickCollector(orch.clock, loop.period_s, on_collect=note,
+                              between_trials=lambda: orch.handler is None)
+
+    def attempt(what: str, fn: Callable[[], None]) -> bool:
+        try:
+            fn()
+            return True
+        except OSError as exc:
+            g.problems.append(f"{what}: {exc.strerror or exc}")
+            return False
+
+    try:
+        if s.priority is not None:
+            top = min(s.priority + 1, rt.fifo_range()[1])
+            attempt(f"loop SCHED_FIFO {s.priority}", lambda: rt.set_fifo(me, s.priority))
+            for role, tid in reader_threads(orch).items():
+                attempt(f"{role} SCHED_FIFO {top}", lambda tid=tid: rt.set_fifo(tid, top))
+                g.note_thread(role, tid)
+            for tid in display_threads():
+                attempt("display SCHED_OTHER", lambda tid=tid: rt.set_normal(tid))
+                g.note_thread("display", tid)
+        g.note_thread("loop", me)
+        if s.cpu and attempt(f"cpu {list(s.cpu)}", lambda: os.sched_setaffinity(me, s.cpu)):
+            g.cpu = sorted(os.sched_getaffinity(me))
+        collector.start()  # setup is done: freeze it, and no automatic collection from here
+        loop.idle = collector.idle
+        if s.lock_memory:
+            g.memory_locked = attempt("mlockall", rt.lock_memory)
+        orch.update_manifest(realtime=plan.manifest(g) | {"gc_frozen": collector.frozen})
+        orch.session.journal("loop", "realtime_engaged", threads=g.threads,
+                             memory_locked=g.memory_locked, gc_frozen=collector.frozen,
+                             problems=g.problems)
+        if g.problems and not plan.optional:
+            orch.fail("real-time not granted: " + "; ".join(g.problems))
+        yield g
+    finally:
+        loop.idle = None
+        collector.stop()
+        if g.memory_locked:
+            rt.unlock_memory()
+        for action in (lambda: os.sched_setaffinity(me, old_affinity),
+                       lambda: rt.set_normal(me)):
+            try:
+                action()
+            except OSError:
+                pass
+        orch.session.journal("loop", "realtime_released", gc_collections=collector.count,
+                             gc_total_ms=round(collector.total_s * 1e3, 3),
+                             gc_max_ms=round(collector.max_s * 1e3, 3))
