@@ -3,6 +3,7 @@ the time until the open command (SET_INPUTS 0) is on the hand's wire.
 
     python bench/emergency.py                  # 200 presses (about 25 s)
     python bench/emergency.py --presses 1000   # the full figure
+    python bench/emergency.py --load 2 --rt 80 # 2 CPU hogs; loop SCHED_FIFO, presser above it
 
 Each press is one short run of the production Orchestrator (simulated participant, emulated
 devices, production drivers, simulated operator) on the virtual clock, so the loop thread runs
@@ -17,7 +18,11 @@ questionnaire, suspended (sensor loss). Conditions, drawn at random per press:
 is stuck in write); ``blocked-read`` (the hand stops answering just before the press, so the
 loop thread sits inside a serial read that is timing out). Baseline, in the same run: the bare
 ``SoftHand.open()`` on the same kind of port with nothing else running. Target: every press
-within 20 ms.
+within 20 ms; with ``--load 2 --rt 80`` (docs/rig-pc.md) the max under 5 ms.
+
+``--load N`` runs N CPU-hog processes throughout. ``--rt PRIO`` runs each press as ``--rt``
+does (``orchestrator.realtime``): the loop thread SCHED_FIFO at PRIO and the presser -- named
+like the key reader it stands for -- one above it, so the product itself gives the priorities.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench._load import add_load_argument, cpu_load  # noqa: E402
 from hardware.fsr.driver import FsrBoard  # noqa: E402
 from hardware.qb import codec  # noqa: E402
 from hardware.qb.driver import SoftHand  # noqa: E402
@@ -43,14 +49,17 @@ from hardware.sim import faults, registry  # noqa: E402
 from hardware.sim.participant import ParticipantProfile, SimulatedParticipant  # noqa: E402
 from hardware.sim.world import SimWorld  # noqa: E402
 from orchestrator.control.clock import VirtualClock  # noqa: E402
+from orchestrator.control.realtime import RealtimeSettings  # noqa: E402
 from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E402
 from orchestrator.operator.inputs import OperatorInput  # noqa: E402
 from orchestrator.operator.snapshot import SnapshotBox  # noqa: E402
+from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around  # noqa: E402
 from orchestrator.simrig import participant_seed  # noqa: E402
 from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
 
 OPEN_FRAME = codec.set_inputs(0, 0, 1)
 TARGET_S = 0.020
+TARGET_LOADED_S = 0.005  # with --load 2 --rt 80 (issue 16)
 STATES = ("ready", "holds", "jogging", "handshakes", "questionnaire", "suspended")
 CONDITIONS = ("normal", "frozen-display", "blocked-read")
 
@@ -170,7 +179,8 @@ def _frozen_display(box: SnapshotBox):
     return thaw
 
 
-def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random) -> Press:
+def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random,
+              prio: int = 0) -> Press:
     """One run, one press; returns what the wire saw."""
     participant = f"E{k:05d}"
     sessions = root / "sessions"
@@ -217,11 +227,12 @@ def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random
         inputs.emergency("operator pressed x", "operator")
         plans["hand"].recover()  # the hand answers again, so the run ends quickly
 
-    thread = threading.Thread(target=presser, daemon=True)
+    thread = threading.Thread(target=presser, daemon=True, name=KEY_READER_THREAD)
     thread.start()
+    plan = RealtimePlan(RealtimeSettings(priority=prio)) if prio else None
     try:
         execute(prepared, clock=clock, hand=hand, board=board, sessions_root=sessions,
-                inputs=inputs, box=box, agent=agent)
+                inputs=inputs, box=box, agent=agent, around=wrap_around(plan, None))
     finally:
         thread.join(5.0)
         registry.unregister(name)
@@ -259,7 +270,8 @@ def baseline(n: int = 200) -> np.ndarray:
     return np.array(out)
 
 
-def measure(presses: int, seed: int = 1, root: Path | None = None) -> list[Press]:
+def measure(presses: int, seed: int = 1, root: Path | None = None,
+            prio: int = 0) -> list[Press]:
     """``presses`` runs, states and conditions drawn at random (every state at least once)."""
     rng = random.Random(seed)
     plan = [(STATES[k % len(STATES)], CONDITIONS[(k // len(STATES)) % len(CONDITIONS)])
@@ -271,7 +283,7 @@ def measure(presses: int, seed: int = 1, root: Path | None = None) -> list[Press
         out = []
         for k, (s, c) in enumerate(plan):
             for attempt in range(5):
-                press = one_press(base, k * 10 + attempt, s, c, rng)
+                press = one_press(base, k * 10 + attempt, s, c, rng, prio)
                 if press.machine_state not in ("completed", "aborted"):
                     break  # placed; else the run ended before the press: place it again
             out.append(press)
@@ -290,14 +302,20 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presses", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
+                    help="each run as --rt PRIO runs it (loop SCHED_FIFO, presser above)")
+    add_load_argument(ap)
     args = ap.parse_args()
     t0 = time.perf_counter()
-    base = baseline()
-    results = measure(args.presses, args.seed)
+    with cpu_load(args.load):
+        base = baseline()
+        results = measure(args.presses, args.seed, prio=args.rt)
     wall = time.perf_counter() - t0
     lat = [r.latency_s for r in results if r.latency_s is not None]
     missing = [r for r in results if r.latency_s is None]
-    print(f"emergency path: {len(results)} presses in {wall:.1f} s (virtual-clock runs)")
+    print(f"emergency path: {len(results)} presses in {wall:.1f} s (virtual-clock runs"
+          f"{f', {args.load} CPU hogs' if args.load else ''}"
+          f"{f', --rt {args.rt}' if args.rt else ''}; {os.cpu_count()} CPUs)")
     states = sorted({r.machine_state.rsplit(".", 1)[-1] for r in results})
     print(f"  machine states at the press: {', '.join(states)}")
     print(_row("all presses", lat))
@@ -316,7 +334,13 @@ def main() -> int:
     within = sum(1 for x in lat if x <= TARGET_S)
     print(f"  within {TARGET_S * 1000:.0f} ms: {within}/{len(results)}"
           + (f"; {len(missing)} presses saw no open frame ({missing[:3]})" if missing else ""))
-    return 0 if within == len(results) else 1
+    ok = within == len(results)
+    if args.load and lat:
+        ok &= max(lat) < TARGET_LOADED_S
+        print(f"  max {max(lat) * 1000:.3f} ms under load (target < "
+              f"{TARGET_LOADED_S * 1000:.0f} ms with --rt: "
+              f"{'ok' if max(lat) < TARGET_LOADED_S else 'MISSED'})")
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
     python bench/latency.py                   # 10 000 samples at 200 Hz (about 55 s)
     python bench/latency.py --rt 50           # the bench and both emulators SCHED_FIFO
     python bench/latency.py --samples 2000    # shorter
+    python bench/latency.py --load 2 --rt 80  # with 2 CPU-hog processes running
 
 Two emulators run as subprocesses on real pseudo-terminals (``handshake emulate fsr-board`` and
 ``handshake emulate qb-hand``); the real drivers (threaded ``FsrBoard``, ``SoftHand``) talk to
@@ -42,6 +43,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench._load import add_load_argument, cpu_load  # noqa: E402
 from bench._pty import Emulator, PtyRoundTrip  # noqa: E402
 from hardware.base import (  # noqa: E402
     DeviceError,
@@ -277,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="fixed-rate ControlLoop.run for contrast (0 skips; default 1)")
     ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
                     help="run the bench and both emulators SCHED_FIFO at PRIO (needs root)")
+    add_load_argument(ap)
     args = ap.parse_args(argv)
     if args.samples < 1:
         ap.error("--samples must be >= 1")
@@ -299,6 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     rtt = PtyRoundTrip()
     try:
         with contextlib.ExitStack() as stack:
+            stack.enter_context(cpu_load(args.load))  # SCHED_OTHER hogs, stopped on the way out
             fsr_emu = Emulator("fsr-board", "--rate", str(rate), "--counts", args.counts)
             hand_emu = Emulator("qb-hand")
             hand_path = stack.enter_context(hand_emu)
@@ -321,7 +325,9 @@ def main(argv: list[str] | None = None) -> int:
             t_start = time.perf_counter()
             print(f"latency bench: {args.samples} samples at {board.rate_hz:g} Hz "
                   f"(about {(args.samples + warmup) / board.rate_hz + args.loop_seconds:.0f} s)"
-                  f"; {os.cpu_count()} CPUs, load {load_start} (1/5/15 min)", flush=True)
+                  f"; {os.cpu_count()} CPUs, load {load_start} (1/5/15 min)"
+                  f"{f', {args.load} CPU hogs' if args.load else ''}"
+                  f"{f', SCHED_FIFO {args.rt}' if args.rt else ''}", flush=True)
             r = react(loop, board, timed, last, clock, args.samples, warmup, rtt)
             hand_timeouts = hand.timeouts
             held = sent = None

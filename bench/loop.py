@@ -2,12 +2,19 @@
 
     python bench/loop.py              # 10 s at 100 Hz and at 1000 Hz (about 50 s in all)
     python bench/loop.py --seconds 2  # shorter
+    python bench/loop.py --load 2 --rt 80 --seconds 5   # 2 CPU hogs: without and with --rt
 
 Every loop does the same realistic per-tick work: FSR chain + delay line + safety envelope +
 C4 controller through the force map + one CSV row to a temp file (small in-bench fakes stand
 in for the hand and the board, so only our code is timed). Printed per rate: tick lateness
 p50/p99/max, missed deadlines, drift; the naive ``time.sleep(period)`` loop doing the same
 work; cyclictest (rt-tests) at 1 kHz when installed; per-tick work median; and the ratios.
+
+``--load N`` starts N CPU-hog processes for the measurement (stopped afterwards) and prints, at
+1 kHz, side by side: the ControlLoop at normal priority, the ControlLoop as ``--rt PRIO`` runs
+it (SCHED_FIFO loop thread, garbage collection only in its idle slack:
+``orchestrator.realtime``), and cyclictest at the same load without and with ``-p PRIO``.
+Targets with ``--rt``: missed deadlines < 0.5 %, p99 lateness <= 2x cyclictest's at PRIO.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -27,11 +35,14 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench._load import add_load_argument, cpu_load  # noqa: E402
 from hardware.base import HandLimits, HandState, SensorSample  # noqa: E402
+from orchestrator.control import realtime as rt  # noqa: E402
 from orchestrator.control.clock import MonotonicClock  # noqa: E402
 from orchestrator.control.controllers import PRESETS  # noqa: E402
 from orchestrator.control.delay import DelayLine  # noqa: E402
 from orchestrator.control.force_map import ForceMap  # noqa: E402
+from orchestrator.control.gc_pause import TickCollector  # noqa: E402
 from orchestrator.control.loop import ControlLoop, TickRecord  # noqa: E402
 from orchestrator.control.modes import ControllerMode, TickInputs  # noqa: E402
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E402
@@ -127,6 +138,83 @@ def run_control_loop(rate, seconds, tmpdir):
         "deadlines": loop.stats.ticks + loop.stats.missed,
         "drift": loop.stats.drift_s,
     }
+
+
+def run_rt_loop(rate, seconds, tmpdir, prio):
+    """The ControlLoop as ``--rt PRIO`` runs it, on a thread of its own: SCHED_FIFO, setup
+    frozen and garbage collected only in the loop's idle slack (orchestrator.realtime)."""
+    out: dict = {}
+
+    def body() -> None:
+        try:
+            rt.set_fifo(0, prio)
+        except OSError as exc:
+            out["error"] = f"SCHED_FIFO {prio} refused ({exc.strerror})"
+            return
+        clock = MonotonicClock()
+        loop, writer = build(clock, rate, tmpdir, f"rt-{rate:g}")
+        gc_ = TickCollector(clock, loop.period_s)
+        gc_.start()
+        loop.idle = gc_.idle
+        try:
+            loop.run(max_ticks=int(rate * seconds))
+        finally:
+            gc_.stop()
+            writer.close()
+        late = np.frombuffer(loop.stats.lateness_s, dtype=np.float64)
+        out.update(p50=pct(late, 50), p99=pct(late, 99), max=float(late.max()),
+                   missed=loop.stats.missed, deadlines=loop.stats.ticks + loop.stats.missed,
+                   drift=loop.stats.drift_s, gc=gc_.count, gc_max=gc_.max_s)
+
+    t = threading.Thread(target=body, name="rt-loop")
+    t.start()
+    t.join()
+    return out
+
+
+def under_load(n, seconds, prio) -> bool:
+    """Side by side at 1 kHz with ``n`` CPU hogs: without and with --rt, and cyclictest."""
+    print(f"\n1 kHz for {seconds:g} s each, with {n} CPU hogs on {os.cpu_count()} CPUs "
+          f"(load {' '.join(f'{x:.2f}' for x in os.getloadavg())} before)")
+    with tempfile.TemporaryDirectory() as d, cpu_load(n):
+        tmp = Path(d)
+        rows = [("ControlLoop", run_control_loop(1000.0, seconds, tmp)),
+                (f"ControlLoop --rt {prio}", run_rt_loop(1000.0, seconds, tmp, prio))]
+        ct_plain = run_cyclictest(seconds)
+        ct_rt = run_cyclictest(seconds, prio)
+    print(f"{'':26}{'missed':>18}{'p50 late':>12}{'p99 late':>12}{'max late':>12}")
+    for name, r in rows:
+        if "error" in r:
+            print(f"{name:26}{r['error']}")
+            continue
+        miss = f"{r['missed']} ({100 * r['missed'] / r['deadlines']:.2f}%)"
+        gc_ = f"   gc {r['gc']}x, max {r['gc_max'] * 1e6:.0f} us, between ticks" if (
+            "gc" in r) else ""
+        print(f"{name:26}{miss:>18}{us(r['p50']):>12}{us(r['p99']):>12}{us(r['max']):>12}{gc_}")
+    for name, ct in (("cyclictest", ct_plain), (f"cyclictest -p {prio}", ct_rt)):
+        if ct is None or "error" in ct:
+            print(f"{name:26}{'not installed' if ct is None else ct['error']}")
+            continue
+        miss = f"({ct['missed_pct']:.2f}%)"
+        print(f"{name:26}{miss:>18}{us(ct['p50']):>12}{us(ct['p99']):>12}{us(ct['max']):>12}")
+    plain, rtr = rows[0][1], rows[1][1]
+    if "error" in rtr:
+        return False
+    miss_pct = 100 * rtr["missed"] / rtr["deadlines"]
+    ok = miss_pct < 0.5
+    print(f"\nwith --rt {prio}: missed {miss_pct:.3f}% (target < 0.5%: "
+          f"{'ok' if ok else 'MISSED'}); without: "
+          f"{100 * plain['missed'] / plain['deadlines']:.3f}%")
+    if ct_rt and "p99" in ct_rt and ct_rt["p99"] > 0:
+        ratio = rtr["p99"] / ct_rt["p99"]
+        plain_ratio = plain["p99"] / ct_plain["p99"] if ct_plain and ct_plain.get("p99") else (
+            math.nan)
+        ok &= ratio <= 2.0
+        print(f"ControlLoop --rt p99 / cyclictest -p {prio} p99 = {ratio:.2f} (target <= 2: "
+              f"{'ok' if ratio <= 2 else 'MISSED'}); without --rt / cyclictest: "
+              f"{plain_ratio:.2f}")
+    print(f"p99 lateness without / with --rt: {plain['p99'] / max(rtr['p99'], 1e-9):.1f}x")
+    return ok
 
 
 def run_naive_loop(rate, seconds, tmpdir):
@@ -248,7 +336,10 @@ def main(argv=None) -> int:
     ap.add_argument("--rates", default="100,1000", help="loop rates in Hz (default 100,1000)")
     ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
                     help="run loops SCHED_FIFO at PRIO (and cyclictest -p PRIO); needs root")
+    add_load_argument(ap)
     args = ap.parse_args(argv)
+    if args.load:
+        return 0 if under_load(args.load, args.seconds, args.rt or 80) else 1
     rates = [float(r) for r in args.rates.split(",")]
     if args.rt:
         try:
