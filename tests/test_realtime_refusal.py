@@ -102,3 +102,27 @@ def test_rt_optional_runs_and_records_the_refusal(tmp_path):
     events = [json.loads(x)["event"] for x in (session / "journal.jsonl").read_text().split("\n")
               if x]
     assert "realtime_refused" in events
+
+
+def test_resume_takes_rt_and_a_refusal_leaves_the_session_untouched(tmp_path):
+    from orchestrator.cli import main
+
+    assert main(["dry-run", str(ROOT / "protocols/step.yaml"), "--participant", "rs01",
+                 "--sessions", str(tmp_path), "--quiet"]) == 0
+    session = next(tmp_path.glob("rs01/*step"))
+    mpath = session / "manifest.json"
+    m = json.loads(mpath.read_text())
+    m.update(completed_trials=[1, 2], status="aborted", reason="test: cut short")
+    mpath.write_text(json.dumps(m))
+    before = mpath.read_bytes()
+    proc = handshake("resume", str(session), "--dry-run", "--rt", "80", "--quiet", cwd=tmp_path)
+    assert proc.returncode == 2 and "SCHED_FIFO 80 refused" in proc.stderr
+    assert mpath.read_bytes() == before  # refused before prepare_resume touched anything
+    from tests.realtime_drive import skip_without_fifo
+
+    skip_without_fifo()
+    assert main(["resume", str(session), "--dry-run", "--rt", "80", "--quiet"]) == 0
+    m = json.loads(mpath.read_text())
+    assert m["status"] == "completed"
+    assert m["realtime"]["granted"]["threads"]["loop"]["policy"] == "SCHED_FIFO"
+    assert m["resumes"][-1]["provenance"]["python"]["version"]

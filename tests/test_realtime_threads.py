@@ -116,3 +116,19 @@ def test_memory_lock_is_granted_and_released(tmp_path):
     assert after == 0
     m = json.loads((outcome.session_path / "manifest.json").read_text())
     assert m["realtime"]["granted"]["memory_locked"] is True
+
+
+def test_a_priority_lost_after_the_check_aborts_the_run_with_the_hand_open(tmp_path,
+                                                                            monkeypatch):
+    skip_without_fifo()
+
+    def refuse(tid, prio):
+        raise PermissionError(1, "Operation not permitted")
+
+    monkeypatch.setattr(rt, "set_fifo", refuse)  # granted at the check, refused at the start
+    outcome = realtime_dry_run(tmp_path, step_protocol(tmp_path, 0.2), lambda o, r: None)
+    assert outcome.status == "aborted" and outcome.exit_code == 1
+    assert "real-time not granted" in outcome.reason
+    m = json.loads((outcome.session_path / "manifest.json").read_text())
+    assert m["hand_opened"] is True
+    assert m["realtime"]["granted"]["problems"]

@@ -38,23 +38,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wiretap", metavar="PATH", default=None,
                         help="diagnostics: append '<monotonic_ns> <hex>' for every frame the "
                              "emulated hand receives to PATH")
-    from orchestrator.realtime import add_arguments as add_realtime_arguments
+    from orchestrator import preflight
 
-    add_realtime_arguments(parser)
+    preflight.add_arguments(parser, real_rig=False)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
+    from orchestrator import preflight
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(args.realtime)
-    plan = realtime_plan(args, args.protocol)  # a refusal: exit 2, before any folder or port
+    # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
+    preflight.check_host(args, args.protocol, real_rig=False)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="dry-run")
-    if plan is not None:
-        plan.record(prepared.session)
+    preflight.record(args, prepared.session, [])
     try:
         _checklist(prepared, args)
     except LaunchError as exc:  # the folder exists by now: say where it is
@@ -65,17 +66,6 @@ def run(args: argparse.Namespace) -> int:
     outcome = run_prepared(prepared, rig, clock, args)
     report(outcome)
     return outcome.exit_code
-
-
-def realtime_plan(args: argparse.Namespace, protocol_path: object) -> object:
-    """The real-time plan of a dry run, kept on ``args``: ``--rt`` always; the protocol's
-    ``realtime:`` section only with ``--realtime`` (a virtual-clock run does not need it)."""
-    from orchestrator.launch import load_checked_protocol
-    from orchestrator.realtime import plan_from_args
-
-    protocol = load_checked_protocol(protocol_path)  # type: ignore[arg-type]
-    args.realtime_plan = plan_from_args(args, protocol, use_protocol=bool(args.realtime))
-    return args.realtime_plan
 
 
 def _checklist(prepared: object, args: argparse.Namespace) -> None:

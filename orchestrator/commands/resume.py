@@ -23,11 +23,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand", help="hand port or URL (real rig; default: the protocol's)")
     parser.add_argument("--sensors", help="sensor board port or URL (real rig)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
-    from orchestrator.doctor.diagnose import add_force_argument
-    from orchestrator.realtime import add_arguments as add_realtime_arguments
+    from orchestrator import preflight
 
-    add_force_argument(parser)
-    add_realtime_arguments(parser)
+    preflight.add_arguments(parser, real_rig=True)
 
 
 @refuses_on_launch_error
@@ -40,9 +38,9 @@ def run(args: argparse.Namespace) -> int:
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
-    from orchestrator.commands.run import record_host_check
+    from orchestrator import preflight
 
-    record_host_check(args, prepared.session, forced)
+    preflight.record(args, prepared.session, forced)
     args.sessions = Path(args.session).resolve().parent.parent
     if dry:
         from orchestrator.simrig import build_sim_rig, run_prepared
@@ -62,14 +60,9 @@ def _check_host(args: argparse.Namespace, dry: bool) -> list[str]:
     protocol_copy = Path(args.session) / "protocol.yaml"
     if not protocol_copy.is_file():
         return []  # prepare_resume says what is wrong with the folder
-    if dry:
-        from orchestrator.commands.dry_run import realtime_plan
+    from orchestrator import preflight
 
-        realtime_plan(args, protocol_copy)
-        return []
-    from orchestrator.commands.run import check_host
-
-    return check_host(args, protocol_copy)
+    return preflight.check_host(args, protocol_copy, real_rig=not dry)
 
 
 def _was_dry_run(session: Path) -> bool:

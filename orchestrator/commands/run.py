@@ -25,50 +25,27 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sessions", type=Path, default=Path("sessions"),
                         help="where session folders go (default ./sessions)")
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
-    from orchestrator.doctor.diagnose import add_force_argument
-    from orchestrator.realtime import add_arguments as add_realtime_arguments
+    from orchestrator import preflight
 
-    add_force_argument(parser)
-    add_realtime_arguments(parser)
+    preflight.add_arguments(parser, real_rig=True)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
+    from orchestrator import preflight
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.launch import prepare_new, report
 
     clock = MonotonicClock()
-    forced = check_host(args, args.protocol)  # exit 2 here: no folder made, no port opened
+    # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
+    forced = preflight.check_host(args, args.protocol, real_rig=True)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="run")
-    record_host_check(args, prepared.session, forced)
+    preflight.record(args, prepared.session, forced)
     outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
-
-
-def check_host(args: argparse.Namespace, protocol_path: Any) -> list[str]:
-    """Before anything opens: the real-time permission (``--rt``, the protocol's realtime:)
-    and the doctor's ✗ lines (refused unless ``--force``). Keeps the plan on ``args``."""
-    from orchestrator.doctor.diagnose import preflight
-    from orchestrator.launch import load_checked_protocol
-    from orchestrator.realtime import plan_from_args
-
-    protocol = load_checked_protocol(protocol_path)
-    args.realtime_plan = plan_from_args(args, protocol)
-    plan = args.realtime_plan
-    return preflight(args, protocol, plan.settings if plan is not None else None)
-
-
-def record_host_check(args: argparse.Namespace, session: Any, forced: list[str]) -> None:
-    """What ``check_host`` found, in the manifest: the real-time request, a forced start."""
-    from orchestrator.doctor.diagnose import record_forced
-
-    plan = getattr(args, "realtime_plan", None)
-    if plan is not None:
-        plan.record(session)
-    record_forced(session, forced)
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
