@@ -191,3 +191,20 @@ def test_run_refuses_on_a_doctor_failure_unless_forced(tmp_path, capsys, force):
     manifest = next((tmp_path / "s").glob("p01/*/manifest.json"))
     m = json.loads(manifest.read_text())
     assert any("hand port" in line for line in m["forced"]["doctor_failures"])
+
+
+def test_a_pseudo_terminal_is_not_held_by_its_emulator(tmp_path):
+    import pty
+
+    master, slave = pty.openpty()
+    try:
+        port = os.ttyname(slave)
+        other = tmp_path / "proc" / "4321"
+        (other / "fd").mkdir(parents=True)
+        os.symlink(port, other / "fd" / "5")  # the emulator holds the other end, by design
+        found = run(tmp_path, host(tmp_path), hand=port, sensors=port)
+        assert by_name(found, "hand port").status == OK
+        assert by_name(found, "hand port group").status == OK
+    finally:
+        os.close(master)
+        os.close(slave)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import grp
 import os
+import stat
 import sys
 from importlib import metadata
 from pathlib import Path
@@ -21,11 +22,22 @@ UNTIMED_TRIAL_S = 120.0  # a trial with no fixed length (questions, q0, delay pr
 UDEV_RULE = ('ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", '
              'ATTR{latency_timer}="1"')
 MIN_PYTHON = (3, 11)
+PTY_MAJORS = range(136, 144)  # Unix98 pty slaves (Documentation/admin-guide/devices.txt)
 
 
 def is_device_path(port: str | None) -> bool:
     """A device node, not an emulator URL (``qbsim://``, ``fsrsim://``, ``loop://``)."""
     return bool(port) and "://" not in str(port)
+
+
+def is_pseudo_terminal(port: str) -> bool:
+    """A pty (``handshake emulate`` serves one): its other end is always held, by design."""
+    try:
+        st = os.stat(port)
+    except OSError:
+        return False
+    return os.path.realpath(port).startswith("/dev/pts/") or (
+        stat.S_ISCHR(st.st_mode) and os.major(st.st_rdev) in PTY_MAJORS)
 
 
 def _group_name(gid: int) -> str:
@@ -40,6 +52,8 @@ def check_group(host: Host, role: str, port: str | None) -> Check:
     name = f"{role} port group"
     if host.euid == 0:
         return Check(name, OK, "running as root")
+    if is_device_path(port) and is_pseudo_terminal(port):  # type: ignore[arg-type]
+        return Check(name, OK, f"{port} is a pseudo-terminal (an emulator): yours")
     if is_device_path(port) and Path(port).exists():  # type: ignore[arg-type]
         gid = os.stat(port).st_gid  # type: ignore[arg-type]
         group = _group_name(gid)
@@ -96,6 +110,8 @@ def check_port(host: Host, role: str, port: str | None) -> Check:
     if not Path(port).exists():
         return Check(name, FAIL, f"{port} does not exist",
                      "plug the device in, or find its name with `handshake ports`")
+    if is_pseudo_terminal(port):
+        return Check(name, OK, f"{port} is a pseudo-terminal (an emulator holds its other end)")
     held = holders(host, port)
     if held:
         who = ", ".join(f"pid {p} ({c})" for p, c in held)
