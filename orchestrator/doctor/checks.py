@@ -17,7 +17,7 @@ from orchestrator.doctor.probe import ProbeResult
 
 SERIAL_GROUPS = ("dialout", "uucp")
 GOOD_CLOCKSOURCES = ("tsc", "kvm-clock", "arch_sys_counter", "hyperv_clocksource_tsc_page")
-ROW_BYTES = 200  # a trial CSV row, rounded up (tests/data trial files average ~150)
+ROW_BYTES = 200  # a trial CSV row is 60-120 bytes; 200 leaves room for a kind's extra columns
 UNTIMED_TRIAL_S = 120.0  # a trial with no fixed length (questions, q0, delay preference)
 UDEV_RULE = ('ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", '
              'ATTR{latency_timer}="1"')
