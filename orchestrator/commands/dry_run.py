@@ -38,17 +38,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wiretap", metavar="PATH", default=None,
                         help="diagnostics: append '<monotonic_ns> <hex>' for every frame the "
                              "emulated hand receives to PATH")
+    from orchestrator import preflight
+
+    preflight.add_arguments(parser, real_rig=False)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
+    from orchestrator import preflight
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(args.realtime)
+    # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
+    preflight.check_host(args, args.protocol, real_rig=False)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="dry-run")
+    preflight.record(args, prepared.session, [])
     try:
         _checklist(prepared, args)
     except LaunchError as exc:  # the folder exists by now: say where it is

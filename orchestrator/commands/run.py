@@ -25,17 +25,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sessions", type=Path, default=Path("sessions"),
                         help="where session folders go (default ./sessions)")
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
+    from orchestrator import preflight
+
+    preflight.add_arguments(parser, real_rig=True)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
+    from orchestrator import preflight
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.launch import prepare_new, report
 
     clock = MonotonicClock()
+    # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
+    forced = preflight.check_host(args, args.protocol, real_rig=True)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="run")
+    preflight.record(args, prepared.session, forced)
     outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
@@ -46,6 +53,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     from orchestrator.launch import execute
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.snapshot import SnapshotBox
+    from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
 
     hw = prepared.protocol.hardware
@@ -55,5 +63,6 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     box = SnapshotBox()
     return execute(prepared, clock=clock, hand=hand, board=board,
                    sessions_root=args.sessions, inputs=inputs, box=box,
-                   around=lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
+                   around=wrap_around(getattr(args, "realtime_plan", None), lambda orch:
+                                      operator_terminal(inputs, box, protocol=orch.protocol)),
                    before_activate=lambda: run_checklist(prepared.session, skip=False))

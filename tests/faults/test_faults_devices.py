@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from hardware.sim.faults import OverCurrent, Squeeze
-from orchestrator import runner
+from orchestrator.registry import registry
 from orchestrator.phases.step import StepTrial
 from tests.faults.harness import (
     FaultAt,
@@ -131,14 +131,15 @@ class _BrokenStep(StepTrial):
 
 
 def test_exception_inside_a_phase_aborts_with_its_name_and_opens(tmp_path, monkeypatch):
-    monkeypatch.setitem(runner.HANDLERS, "step", _BrokenStep)
+    step = registry().phase("step")
+    monkeypatch.setattr(step, "handler", _BrokenStep)
     rig = run_faulty(tmp_path, [])
     assert isinstance(rig.error, RuntimeError)  # the error still reaches the caller
     m = _aborted(rig, "exception: RuntimeError: bug in the step phase")
     assert m["hand_opened"] is True
     rows = _trial_rows(rig, 1)
     check_contiguous(rows, RATE, float(rows[0]["t"]) + 0.5)
-    monkeypatch.setitem(runner.HANDLERS, "step", StepTrial)
+    monkeypatch.setattr(step, "handler", StepTrial)
     resume_completes(rig.session, interrupted=1)
 
 
