@@ -8,8 +8,8 @@ from __future__ import annotations
 import pytest
 
 from hardware.sim.faults import OverCurrent, Squeeze
-from orchestrator.registry import registry
 from orchestrator.phases.step import StepTrial
+from orchestrator.registry import registry
 from tests.faults.harness import (
     FaultAt,
     check_contiguous,
