@@ -78,7 +78,7 @@ def test_panel_fits_80_by_24_whatever_the_snapshot_holds(name):
 def test_panel_shows_the_state_path_values_and_time():
     text = "\n".join(_text(render(sample_snapshot())))
     s = sample_snapshot()
-    assert "user_study › trial 7/15 › C4 › handshaking" in text
+    assert "study › trial 7/15 › C4 › handshaking" in text
     assert f"F_h  {s.F_h:4.1f} N" in text
     assert f"target F_r  {s.F_r:4.1f} N" in text
     assert "q_ref 10870" in text and "q_output 10690" in text
@@ -102,7 +102,7 @@ def test_questionnaire_prompt_and_answers_so_far_are_shown():
     assert "Q3 (3/5): Responsiveness of the robot" in text
     assert "1 = not responsive at all … 7 = very responsive" in text
     assert "Q1 6  Q2 2  Q3 _  Q4 _  Q5 _" in text
-    assert "1-7" in text and "Bksp" in text
+    assert "0-9" in text and "Bksp" in text
 
 
 def test_emergency_key_is_listed_even_when_the_snapshot_forgets_it():

@@ -386,8 +386,8 @@ def sample_snapshot() -> Snapshot:
     trace = tuple((t0 + t, float(h), float(r)) for t, h, r in zip(ts, f_h, f_r, strict=True))
     return Snapshot(
         t=t0 + 6,
-        state_path=("user_study", "trial 7/15", "C4", "handshaking"),
-        phase="user_study",
+        state_path=("study", "trial 7/15", "C4", "handshaking"),  # a phase named study
+        phase="study",
         trial_index=7,
         trial_count=15,
         controller="C4",
