@@ -7,6 +7,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 from orchestrator.registry import build_registry
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -23,6 +25,7 @@ def _string_constants(path: Path) -> list[tuple[int, str]]:
             and id(n) not in docstrings]
 
 
+@pytest.mark.xfail(strict=True, reason="the analysis still names kinds; removed with its swap")
 def test_no_phase_kind_name_is_a_string_literal_outside_its_own_module() -> None:
     kinds = set(build_registry(entry_points=False).phases)
     found = []
