@@ -11,7 +11,7 @@ import signal
 import sys
 import threading
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -82,8 +82,12 @@ def prepare_new(
     clock: Clock,
     seed: int | None = None,
     mode: str = "run",
+    info: Mapping[str, str] | None = None,
 ) -> Prepared:
-    """Validate everything, then create the session and store what reproduces it."""
+    """Validate everything, then create the session and store what reproduces it.
+    ``info``: the protocol's participant information as typed (a dry run makes up what is
+    missing)."""
+    from orchestrator.participant_info import InfoError, collect
     from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
     from orchestrator.session import Session
@@ -91,6 +95,11 @@ def prepare_new(
     protocol = load_checked_protocol(protocol_path)
     check_participant(participant)
     schedule = build_schedule(protocol, participant, seed_override=seed)
+    try:
+        participant_info = collect(protocol.participant_info, info or {}, participant,
+                                   simulate=mode == "dry-run")
+    except InfoError as exc:
+        raise LaunchError(f"{protocol.path}: {exc}") from None
     q0 = load_stored_q0(sessions_root, participant)
     kinds = registry().phases
     needs_q0 = [p.kind for p in schedule.trials if kinds[p.kind].needs_q0]
@@ -119,6 +128,7 @@ def prepare_new(
         resumes=[],
         status="created",
         provenance=collect_provenance(),  # issue 18: commit, package versions, Python, OS
+        participant_info=participant_info,
     )
     session.journal("machine", "session_created", protocol=protocol.name,
                     sha256=protocol.sha256, seed=schedule.seed, trials=len(schedule.trials),

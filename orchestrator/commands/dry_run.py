@@ -32,6 +32,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="who presses the keys (default: simulated; keyboard with "
                              "--realtime on a terminal lets you play the operator)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
+    parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
+                        help="participant information the protocol asks for; what is not given "
+                             "is made up for the simulated participant")
     parser.add_argument("--skip-checklist", action="store_true",
                         help="do not ask the pre-run checklist (--realtime on a terminal asks "
                              "it; otherwise it is recorded as skipped by the simulated operator)")
@@ -53,8 +56,14 @@ def run(args: argparse.Namespace) -> int:
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)
+    from orchestrator.participant_info import InfoError, parse_assignments
+
+    try:
+        info = parse_assignments(args.info)
+    except InfoError as exc:
+        raise LaunchError(str(exc)) from None
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="dry-run")
+                           seed=args.seed, mode="dry-run", info=info)
     preflight.record(args, prepared.session, [])
     try:
         _checklist(prepared, args)

@@ -25,6 +25,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sessions", type=Path, default=Path("sessions"),
                         help="where session folders go (default ./sessions)")
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
+    parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
+                        help="participant information the protocol asks for (participant_info:"
+                             "), e.g. --info handedness=right; asked at the terminal if missing")
     from orchestrator import preflight
 
     preflight.add_arguments(parser, real_rig=True)
@@ -41,11 +44,31 @@ def run(args: argparse.Namespace) -> int:
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
     forced = preflight.check_host(args, args.protocol, real_rig=True)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="run")
+                           seed=args.seed, mode="run", info=_info(args))
     preflight.record(args, prepared.session, forced)
     outcome = run_on_rig(prepared, clock, args)
     report(outcome)
     return outcome.exit_code
+
+
+def _info(args: argparse.Namespace) -> dict[str, str]:
+    """``--info`` values, and at a terminal the protocol's missing fields asked one by one."""
+    import sys
+
+    from orchestrator.launch import LaunchError, load_checked_protocol
+    from orchestrator.participant_info import InfoError, parse_assignments
+
+    try:
+        given = parse_assignments(args.info)
+    except InfoError as exc:
+        raise LaunchError(str(exc)) from None
+    if not sys.stdin.isatty():
+        return given
+    for field in load_checked_protocol(args.protocol).participant_info:
+        if field.id not in given:
+            hint = f" [{' / '.join(field.choices)}]" if field.choices else ""
+            given[field.id] = input(f"{field.label}{hint}: ")
+    return given
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:

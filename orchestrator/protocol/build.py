@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
+from orchestrator.participant_info import fields_from
 from orchestrator.control.realtime import RealtimeSettings  # issue 16
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
@@ -83,5 +84,6 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         ),
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
         phases=tuple(_phase(ph) for ph in data["phases"]),
+        participant_info=fields_from(data.get("participant_info")),
         realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
     )

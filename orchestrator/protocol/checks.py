@@ -11,6 +11,7 @@ import numpy as np
 from hardware.base import DEVICE_Q_MAX
 from hardware.fsr.model import OriginCubic
 from orchestrator.control.controllers import PRESETS
+from orchestrator.participant_info import field_problems
 from orchestrator.protocol.fragments import is_integer, is_number
 from orchestrator.protocol.model import CORE_DEFAULTS
 from orchestrator.protocol.problems import Problem
@@ -56,6 +57,9 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
         add(doc.problem(("safety", "f_max_n") if "f_max_n" in safety else ("safety",),
                         f"safety.f_max_n {f_max} N is not below safety.f_h_trip_n {f_trip} N; "
                         "allowed: a force ceiling below the trip (the ceiling must act first)"))
+
+    for path, message in field_problems(data.get("participant_info")):
+        add(doc.problem(path, message))
 
     # calibration curves must be increasing where they are used
     cal = _sub(data, "calibration")

@@ -10,6 +10,7 @@ from typing import Any
 
 from hardware.base import DEVICE_Q_MAX
 from orchestrator.control.controllers import PRESETS
+from orchestrator.participant_info import InfoField
 from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
 
 CORE_DEFAULTS: dict[str, Any] = {
@@ -126,6 +127,7 @@ class Protocol:
     safety: SafetySpec
     controllers: dict[str, ControllerSpec]
     phases: tuple[Any, ...]  # each a phase kind's spec (orchestrator/phases/)
+    participant_info: tuple[InfoField, ...] = ()  # asked before the session
     realtime: RealtimeSettings = RealtimeSettings()  # issue 16: the `realtime:` section
 
     def phase(self, name: str) -> Any:

@@ -11,6 +11,7 @@ from jsonschema import Draft202012Validator, validators
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
+from orchestrator.participant_info import SCHEMA as INFO_SCHEMA
 from orchestrator.protocol.fragments import (
     CONTROLLER_NAME,
     NAME,
@@ -176,6 +177,7 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
                 "minProperties": 1,
             },
             "phases": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/phase"}},
+            "participant_info": INFO_SCHEMA,
             "realtime": REALTIME_SCHEMA,  # issue 16: orchestrator/control/realtime.py
         },
         "$defs": {"phase": phase_dispatch, "controller": controller, **typed, **phases},

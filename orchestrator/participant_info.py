@@ -1,0 +1,154 @@
+"""Participant information: the protocol's non-identifying fields (age band, handedness, hand
+length ...), asked before the session and stored in its manifest.
+
+A field is a choice among fixed answers, a number in a range, or short text. Nothing here may
+identify a person: text that looks like a name, an e-mail address or a phone number is
+refused, and the participant id itself stays a pseudonym (``session.PARTICIPANT_RE``).
+Pure: no I/O; the commands ask and pass the answers in.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+SCHEMA: dict[str, Any] = {
+    "type": "array",
+    "description": "non-identifying facts asked before the session, stored in its manifest",
+    "items": {
+        "type": "object",
+        "additionalProperties": False,
+        "required": ["id", "label"],
+        "properties": {
+            "id": {"type": "string", "pattern": "^[a-z][a-z0-9_]{0,31}$"},
+            "label": {"type": "string", "minLength": 1},
+            "choices": {"type": "array", "minItems": 2, "items": {"type": "string",
+                                                                   "minLength": 1}},
+            "min": {"type": "number"},
+            "max": {"type": "number"},
+            "text": {"type": "boolean", "description": "short free text (never a name)"},
+        },
+    },
+}
+_NAME_LIKE = re.compile(r"^[A-ZÀ-Ý][a-zà-ÿ'’]+(?:[ -][A-ZÀ-Ý][a-zà-ÿ'’]+)+$")
+_CONTACT = re.compile(r"@|\d[\d ()+-]{5,}\d")
+MAX_TEXT = 40
+
+
+class InfoError(ValueError):
+    """A value the protocol's participant_info refuses; the message says what and why."""
+
+
+@dataclass(frozen=True, slots=True)
+class InfoField:
+    """One field: exactly one of ``choices``, a numeric range, or ``text``."""
+
+    id: str
+    label: str
+    choices: tuple[str, ...] = ()
+    min: float | None = None
+    max: float | None = None
+    text: bool = False
+
+    def check(self, value: str) -> str | float:
+        """The stored value for ``value`` as typed; InfoError saying why it is refused."""
+        value = value.strip()
+        if self.choices:
+            if value not in self.choices:
+                raise InfoError(f"{self.id}: {value[:40]!r} is not one of "
+                                f"{', '.join(self.choices)}")
+            return value
+        if self.text:
+            if len(value) > MAX_TEXT:
+                raise InfoError(f"{self.id}: at most {MAX_TEXT} characters")
+            if _NAME_LIKE.match(value) or _CONTACT.search(value):
+                raise InfoError(f"{self.id}: {value[:40]!r} looks like a name or contact "
+                                "detail; participant information must not identify anyone")
+            return value
+        try:
+            number = float(value)
+        except ValueError:
+            raise InfoError(f"{self.id}: {value[:40]!r} is not a number") from None
+        lo = -math.inf if self.min is None else self.min
+        hi = math.inf if self.max is None else self.max
+        if not (math.isfinite(number) and lo <= number <= hi):
+            raise InfoError(f"{self.id}: {number:g} is outside {self.min:g}..{self.max:g}"
+                            if self.min is not None and self.max is not None else
+                            f"{self.id}: {number:g} is out of range")
+        return number
+
+    def simulated(self, participant: str) -> str | float:
+        """A stable made-up answer for a dry run's participant."""
+        h = int.from_bytes(hashlib.sha256(f"{participant}:{self.id}".encode()).digest()[:4],
+                           "big")
+        if self.choices:
+            return self.choices[h % len(self.choices)]
+        if self.text:
+            return "(dry run)"
+        lo = self.min if self.min is not None else 0.0
+        hi = self.max if self.max is not None else lo + 10.0
+        return round(lo + (hi - lo) * (h % 1000) / 999, 1)
+
+
+def fields_from(data: Sequence[Mapping[str, Any]] | None) -> tuple[InfoField, ...]:
+    """The protocol's fields (validated data)."""
+    return tuple(InfoField(str(f["id"]), str(f["label"]), tuple(f.get("choices") or ()),
+                           f.get("min"), f.get("max"), bool(f.get("text", False)))
+                 for f in data or ())
+
+
+def field_problems(data: Any) -> list[tuple[tuple[str | int, ...], str]]:
+    """(path, message) for fields that are not exactly one kind, or reuse an id."""
+    out: list[tuple[tuple[str | int, ...], str]] = []
+    seen: set[str] = set()
+    for i, f in enumerate(data if isinstance(data, list) else []):
+        if not isinstance(f, dict):
+            continue
+        kinds = [bool(f.get("choices")), "min" in f or "max" in f, bool(f.get("text"))]
+        if sum(kinds) != 1:
+            out.append((("participant_info", i), f"participant_info[{i}] must be one of: "
+                        "choices: [...], a range (min:, max:), or text: true"))
+        if f.get("id") in seen:
+            out.append((("participant_info", i, "id"), f"participant_info id '{f['id']}' is "
+                        "used twice; allowed: unique ids"))
+        seen.add(str(f.get("id")))
+    return out
+
+
+def parse_assignments(items: Sequence[str]) -> dict[str, str]:
+    """``--info id=value`` options -> {id: value}; InfoError for a malformed one."""
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise InfoError(f"--info {item!r}: expected ID=VALUE, e.g. --info handedness=right")
+        out[key.strip()] = value
+    return out
+
+
+def collect(fields: Sequence[InfoField], given: Mapping[str, str], participant: str,
+            simulate: bool) -> dict[str, str | float]:
+    """Every field's checked value: from ``given``, else simulated (dry run); InfoError for an
+    unknown id, a refused value, or (not simulating) a missing one."""
+    known = {f.id: f for f in fields}
+    unknown = sorted(set(given) - set(known))
+    if unknown:
+        raise InfoError(f"--info {unknown[0]}: the protocol asks for "
+                        f"{', '.join(known) or 'no participant information'}")
+    out: dict[str, str | float] = {}
+    missing = []
+    for f in fields:
+        if f.id in given:
+            out[f.id] = f.check(given[f.id])
+        elif simulate:
+            out[f.id] = f.simulated(participant)
+        else:
+            missing.append(f.id)
+    if missing:
+        raise InfoError(f"participant information missing: {', '.join(missing)}; give it "
+                        f"with --info {missing[0]}=VALUE (one --info per field)")
+    return out
