@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
-from orchestrator.participant_info import fields_from
 from orchestrator.control.realtime import RealtimeSettings  # issue 16
+from orchestrator.participant_info import fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
     CalibrationSpec,

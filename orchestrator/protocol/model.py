@@ -10,8 +10,8 @@ from typing import Any
 
 from hardware.base import DEVICE_Q_MAX
 from orchestrator.control.controllers import PRESETS
-from orchestrator.participant_info import InfoField
 from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
+from orchestrator.participant_info import InfoField
 
 CORE_DEFAULTS: dict[str, Any] = {
     "description": "",
