@@ -19,8 +19,9 @@ from orchestrator.commands import refuses_on_launch_error
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the dry-run options."""
     parser.add_argument("protocol", help="protocol YAML file, e.g. protocols/user_study.yaml")
-    parser.add_argument("--participant", default="sim01",
-                        help="pseudonymous participant id (default sim01)")
+    parser.add_argument("--participant", default=None,
+                        help="pseudonymous participant id (default: the next free simNN in "
+                             "--sessions, so repeated dry runs are new simulated people)")
     parser.add_argument("--seed", type=int, default=None,
                         help="seed for the simulated participant and the schedule "
                              "(default: the protocol's)")
@@ -53,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
+    if args.participant is None:
+        args.participant = next_simulated_id(args.sessions)
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)
@@ -75,6 +78,14 @@ def run(args: argparse.Namespace) -> int:
     outcome = run_prepared(prepared, rig, clock, args)
     report(outcome)
     return outcome.exit_code
+
+
+def next_simulated_id(sessions: Path) -> str:
+    """sim01, sim02, ...: the first one with no folder under ``sessions`` yet."""
+    k = 1
+    while (Path(sessions) / f"sim{k:02d}").exists():
+        k += 1
+    return f"sim{k:02d}"
 
 
 def _checklist(prepared: object, args: argparse.Namespace) -> None:
