@@ -40,12 +40,15 @@ class TrialProgress:
         return self
 
     def _run(self, task: Any) -> None:
-        assert self._progress is not None
         while not self._stop.wait(self.refresh_s):
-            orch = self.orch
-            self._progress.update(task, completed=len(orch.completed_trials),
-                                  description=orch.model.state,
-                                  sim=f"{orch.clock.now():.0f} s")
+            self._update(task)
+        self._update(task)  # the last trial's end too: the bar ends at N/N, not N-1/N
+
+    def _update(self, task: Any) -> None:
+        assert self._progress is not None
+        orch = self.orch
+        self._progress.update(task, completed=len(orch.completed_trials),
+                              description=orch.model.state, sim=f"{orch.clock.now():.0f} s")
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:

@@ -142,6 +142,10 @@ class Orchestrator:
         }
         self._phase_specs = {p.name: p for p in protocol.phases}
         self._plans = {int(p.index): p for p in self.schedule}
+        self._in_phase: dict[int, tuple[int, int]] = {}  # trial index -> (k, n) in its phase
+        for name in {p.phase_name for p in self.schedule}:
+            mine = [int(p.index) for p in self.schedule if p.phase_name == name]
+            self._in_phase.update({i: (k + 1, len(mine)) for k, i in enumerate(mine)})
 
         self.loop = ControlLoop(
             clock=clock,
@@ -182,6 +186,7 @@ class Orchestrator:
         self._sub_part: str | None = None
         self._state_since = 0.0
         self.last_record: TickRecord | None = None
+        self._last_handshakes = 0
 
     # ------------------------------------------------------------------ context for handlers
     def set_mode(self, mode: ControlMode) -> None:
@@ -362,7 +367,7 @@ class Orchestrator:
             return
         if event.kind == "resume":
             self.paused = False
-            self.note(event.source, "resumed")
+            self.note(event.source, "unpaused")  # "resumed" is `handshake resume`'s
             return
         if event.kind == "quit":
             self._stop(event.source, "operator ended the run", EXIT_EMERGENCY)
@@ -488,6 +493,8 @@ class Orchestrator:
         handler, self.handler = self.handler, None
         if handler is None:
             return
+        # the questions screen still shows how many handshakes the trial had
+        self._last_handshakes = getattr(getattr(handler, "handshakes", None), "count", 0)
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
@@ -514,8 +521,9 @@ class Orchestrator:
         handler = self.handler
         sub = self._sub()
         path: list[str] = []
-        if plan is not None:
-            path = [plan.phase_name, f"trial {plan.index}/{len(self.schedule)}"]
+        if plan is not None:  # counted within the phase: a study's q0 trial is not trial 1
+            k, n = self._in_phase[int(plan.index)]
+            path = [plan.phase_name, f"trial {k}/{n}"]
             if handler is not None and handler.controller:
                 path.append(handler.controller)
             path.append(handler.status() if (handler and sub == "running") else (sub or ""))
@@ -531,11 +539,13 @@ class Orchestrator:
         q = self.questionnaire
         self.box.value = Snapshot(
             t=inp.t, state_path=tuple(path), phase=plan.phase_name if plan else "",
-            trial_index=int(plan.index) if plan else 0, trial_count=len(self.schedule),
+            trial_index=self._in_phase[int(plan.index)][0] if plan else 0,
+            trial_count=self._in_phase[int(plan.index)][1] if plan else 0,
             controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
             q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
             contact=inp.contact,
-            handshakes=getattr(getattr(handler, "handshakes", None), "count", 0),
+            handshakes=(getattr(getattr(handler, "handshakes", None), "count", 0) if handler
+                        else self._last_handshakes if sub == "questions" else 0),
             phase_elapsed_s=elapsed, phase_total_s=total, delay_s=self.delay.tau_s,
             late_ticks=self.loop.stats.late_ticks, dropped_frames=stats.dropped,
             corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,

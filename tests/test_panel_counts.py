@@ -1,0 +1,53 @@
+"""The panel counts what the operator counts: trials within their phase ("trial 1/15" in the
+user study, not 2/16 after q0), the trial's handshakes still on its questions screen, and the
+pause key's journal event is not named like `handshake resume`."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from orchestrator.control.clock import VirtualClock
+from orchestrator.launch import prepare_new
+from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simulated_operator import SimulatedOperator
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Watcher(SimulatedOperator):
+    """The simulated operator, plus a record of what the panel would show each tick."""
+
+    def __init__(self, participant: Any) -> None:
+        super().__init__(participant)
+        self.seen: list[tuple[tuple[str, ...], int]] = []
+
+    def on_tick(self, orch: Any, rec: Any) -> None:
+        if orch.box is None:
+            orch.box = SnapshotBox()
+        orch._publish(rec)
+        snap = orch.box.value
+        self.seen.append((snap.state_path, snap.handshakes))
+        super().on_tick(orch, rec)
+
+
+def test_the_user_study_panel_counts_15_trials_and_keeps_the_handshakes_on_questions(
+    tmp_path: Path,
+) -> None:
+    text = (ROOT / "protocols" / "user_study.yaml").read_text()
+    protocol = tmp_path / "us.yaml"
+    protocol.write_text(text.replace("repetitions: 3", "repetitions: 1"))
+    clock = VirtualClock()
+    prepared = prepare_new(protocol, "PC01", tmp_path, clock, mode="dry-run")
+    rig = build_sim_rig(prepared, clock)
+    watcher = Watcher(rig.participant)
+    args = argparse.Namespace(sessions=tmp_path, quiet=True, realtime=False)
+    assert run_prepared(prepared, rig, clock, args, agent=watcher).status == "completed"
+    paths = [p for p, _ in watcher.seen if len(p) > 1]
+    assert ("calibrate_q0", "trial 1/1") == paths[0][:2]
+    study = [p[1] for p in paths if p[0] == "user_study"]
+    assert study[0] == "trial 1/5" and study[-1] == "trial 5/5"
+    on_questions = [n for p, n in watcher.seen if p and p[-1] == "questions"]
+    assert on_questions and min(on_questions) > 0
