@@ -187,6 +187,7 @@ class Orchestrator:
         self._state_since = 0.0
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
+        self._quit = False  # the operator pressed q: the run ends early with exit code 0
 
     # ------------------------------------------------------------------ context for handlers
     def set_mode(self, mode: ControlMode) -> None:
@@ -369,8 +370,9 @@ class Orchestrator:
             self.paused = False
             self.note(event.source, "unpaused")  # "resumed" is `handshake resume`'s
             return
-        if event.kind == "quit":
-            self._stop(event.source, "operator ended the run", EXIT_EMERGENCY)
+        if event.kind == "quit":  # ends the run early, by choice: no emergency, no failure
+            self._quit = True
+            self._stop(event.source, "operator ended the run (q)", EXIT_OK)
             return
         if sub in ("ready", "suspended") and event.kind in ("start", "confirm") and (
             self._sensor_lost is not None
@@ -586,8 +588,9 @@ class Orchestrator:
                                      hand_opened=opened)
         if self.box is not None:
             self.box.value = Snapshot(t=t, status=status, message=reason)
-        return RunOutcome(status, reason, EXIT_OK if completed else (
-            self._exit_code or EXIT_FAILED), Path(self.session.path))
+        code = EXIT_OK if completed or (self._quit and self._exit_code == EXIT_OK) else (
+            self._exit_code or EXIT_FAILED)
+        return RunOutcome(status, reason, code, Path(self.session.path))
 
     def _open_and_release(self) -> bool:
         """Open the hand and wait (on the clock) until it says it is open; then deactivate.
