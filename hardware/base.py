@@ -54,8 +54,11 @@ class FrameError(ValueError):
     """A codec could not decode bytes into a frame (bad checksum, bad length, ...)."""
 
 
+DEVICE_Q_MAX = 19000
+"""The SoftHand's closure limit (thesis 2.2) in wire ticks: its factory position limit
+(parameter 11) and the highest reference any part of the project sends. The one place this
+number is written."""
 
-DEVICE_Q_MAX = 19000  # the SoftHand's default closure limit (its parameter 11), in ticks
 
 @dataclass(frozen=True, slots=True)
 class HandLimits:
@@ -137,3 +140,23 @@ class SensorBoard(Protocol):
     @property
     def stats(self) -> BoardStats: ...
     def close(self) -> None: ...
+
+
+class HandPhysics(Protocol):
+    """What a SoftHand emulator drives: the motor and whatever is in the hand."""
+
+    def set_reference(self, q_ref: int, t: float) -> None:
+        """The reference the device's position controller now follows (already clamped)."""
+        ...
+
+    def measure(self, t: float) -> tuple[int, int]:
+        """(q_output ticks, motor current mA) at time ``t``."""
+        ...
+
+
+class SensorPhysics(Protocol):
+    """What a sensor-board emulator samples: the ADC counts of its channels."""
+
+    def adc_counts(self, t: float) -> tuple[int, ...]:
+        """ADC counts (0..1023) of A0.. at time ``t``."""
+        ...

@@ -20,6 +20,10 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
     """The production drivers for the protocol's hardware (nothing is opened yet)."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
+    from hardware.urls import register as register_url_handlers
+
+    # a protocol may name an emulated port (qbsim://, fsrsim://) or a fault:// drill
+    register_url_handlers()
 
     hand = SoftHand(hand_url or hw.hand.url, clock=clock, device_id=hw.hand.id,
                     baudrate=hw.hand.baudrate, timeout_s=hw.hand.timeout_s,

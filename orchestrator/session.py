@@ -136,6 +136,10 @@ class TrialWriter:
         inp = rec.inputs
         f1, f2, f3 = inp.fsr_n
         s = inp.sample
+        r1: int | str
+        r2: int | str
+        r3: int | str
+        seq: int | str
         if s is not None:
             raw = s.raw
             r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq

@@ -56,6 +56,9 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     from hardware.qb.driver import SoftHand
     from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
     from hardware.sim.world import SimWorld
+    from hardware.urls import register as register_url_handlers
+
+    register_url_handlers()  # qbsim:// and fsrsim:// below
 
     protocol = prepared.protocol
     hw = protocol.hardware

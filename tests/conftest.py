@@ -18,6 +18,15 @@ from orchestrator.control.clock import MonotonicClock
 ROOT = Path(__file__).resolve().parent.parent
 
 
+@pytest.fixture(autouse=True, scope="session")
+def emulated_url_schemes() -> None:
+    """Tests open qbsim://, fsrsim:// and fault:// ports directly, as the simulated rig does
+    after registering them (importing the drivers registers nothing)."""
+    from hardware import urls
+
+    urls.register()
+
+
 def load_firmware_build():
     """firmware/build.py as a module (firmware/ is not a Python package)."""
     spec = importlib.util.spec_from_file_location("firmware_build", ROOT / "firmware" / "build.py")

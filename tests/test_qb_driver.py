@@ -17,9 +17,10 @@ import pytest
 from hardware.base import DeviceError, DeviceLostError, DeviceTimeoutError, HandLimits
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.qb.emulator import QbDeviceEmulator, standalone
+from hardware.qb.emulator import QbDeviceEmulator
 from hardware.sim import registry
 from hardware.sim.motor import MotorPlant
+from hardware.sim.standalone import standalone_hand
 from hardware.urls.protocol_qbsim import emulator_for
 from orchestrator.control.clock import MonotonicClock, VirtualClock
 from tests.conftest import read_line_matching, stop_process
@@ -323,7 +324,7 @@ def test_activation_is_confirmed_with_get_activate(rig) -> None:
 
 
 def test_standalone_emulator_starts_unpowered_at_the_open_position() -> None:
-    emu = standalone()
+    emu = standalone_hand()
     assert not emu.active
     assert emu.physics.measure(emu.clock.now())[0] == 0
 

@@ -4,7 +4,7 @@ import pytest
 import serial
 from serial.serialutil import SerialException
 
-from hardware.sim import registry
+from hardware import urls
 from hardware.urls.common import split_url
 
 
@@ -23,6 +23,6 @@ def test_split_url_refuses_another_scheme_and_unknown_options_naming_the_usage()
 
 @pytest.mark.parametrize("url", ["fsrsim://?ratee=100", "qbsim://?idd=1"])
 def test_both_emulated_ports_refuse_a_misspelt_option(url):
-    registry.install_url_handlers()
+    urls.register()
     with pytest.raises(SerialException, match="unknown option"):
         serial.serial_for_url(url)

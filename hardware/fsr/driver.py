@@ -15,6 +15,7 @@ import collections
 import math
 import threading
 from collections.abc import Callable
+from typing import Literal, overload
 
 import serial
 from serial.serialutil import Timeout
@@ -66,7 +67,7 @@ class FsrBoard:
         self.board_resets = 0  # banners seen after connect (brown-out, watchdog, re-plug)
         self._want_rate = self._check_rate(rate_hz)
         self._rate = float(self._want_rate)
-        self._serial: serial.SerialBase | None = None
+        self._serial: serial.Serial | None = None
         self._decoder = codec.FrameDecoder()
         self._cond = threading.Condition()
         self._write_lock = threading.Lock()
@@ -94,7 +95,8 @@ class FsrBoard:
         self.banner, self._error, self._configured = None, None, False  # a fresh start
         self._decoder.reset()
         try:
-            self._serial = serial.serial_for_url(
+            # every pyserial URL handler (ours included) gives the reading API of serial.Serial
+            self._serial = serial.serial_for_url(  # type: ignore[assignment]
                 self.port,
                 baudrate=self.baudrate,
                 timeout=SYNC_READ_TIMEOUT_S,
@@ -240,7 +242,7 @@ class FsrBoard:
                     self._accept(frame, now)
                 elif type(frame) is codec.Reply:
                     self._replies[frame.kind] = frame
-                else:
+                elif type(frame) is codec.Banner:
                     self._on_banner(frame)
             if self.threaded:  # only then does anyone wait on the condition (synchronous: polls)
                 self._cond.notify_all()
@@ -385,6 +387,26 @@ class FsrBoard:
         except (serial.SerialException, OSError) as exc:
             self._error = self._lost(exc)
             raise self._error from exc
+
+    @overload
+    def _request(
+        self,
+        letter: str,
+        value: int | None = None,
+        *,
+        required: Literal[True],
+        timeout_s: float | None = None,
+    ) -> codec.Reply: ...
+
+    @overload
+    def _request(
+        self,
+        letter: str,
+        value: int | None = None,
+        *,
+        required: bool = False,
+        timeout_s: float | None = None,
+    ) -> codec.Reply | None: ...
 
     def _request(
         self,

@@ -17,10 +17,9 @@ import tty
 from dataclasses import dataclass
 from typing import TextIO
 
-from hardware.base import Clock
+from hardware.base import Clock, SensorPhysics
 from hardware.clock import MonotonicClock
 from hardware.fsr import codec
-from hardware.sim.registry import SensorPhysics
 
 FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
 MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz

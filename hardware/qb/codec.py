@@ -434,7 +434,7 @@ class Param:
 
     index: int
     type_code: int
-    values: tuple
+    values: tuple[int | float | str, ...]
     label: str
 
 
@@ -444,7 +444,7 @@ class ParamList:
 
     params: dict[int, Param] = field(default_factory=dict)
 
-    def values(self, index: int) -> tuple:
+    def values(self, index: int) -> tuple[int | float | str, ...]:
         """Values of parameter ``index``; FrameError naming it if the device lacks it."""
         try:
             return self.params[index].values
@@ -476,14 +476,16 @@ class ParamList:
         return next((p for p in self.params.values() if low in p.label.lower()), None)
 
 
-def _decode_values(type_code: int, count: int, raw: bytes) -> tuple:
+def _decode_values(type_code: int, count: int, raw: bytes) -> tuple[int | float | str, ...]:
     fmt, size = PARAM_TYPES[type_code]
     if fmt == "s":
         return (raw[:count].decode("ascii", "replace"),)
     return struct.unpack(f">{count}{fmt}", raw[: count * size])
 
 
-def encode_param_slot(type_code: int, values: tuple, label: str) -> bytes:
+def encode_param_slot(
+    type_code: int, values: tuple[int | float | str, ...], label: str
+) -> bytes:
     """One 50-byte slot: type, count, big-endian values, NUL-padded ASCII label."""
     fmt, size = PARAM_TYPES[type_code]
     if fmt == "s":

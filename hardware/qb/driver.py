@@ -13,6 +13,7 @@ import select
 import threading
 import time
 from collections.abc import Callable
+from typing import TypeGuard
 
 import serial
 
@@ -26,15 +27,17 @@ from hardware.base import (
     HandState,
 )
 from hardware.qb import codec
-from hardware.sim import registry as _registry  # teaches pyserial qbsim:// (no other effect)
-
-del _registry
 
 CURR_AND_MEAS_REPLY_BYTES = 16  # "::", id, LEN, cmd, 5 int16, checksum
 
 
 def _is_curr_and_meas(f: codec.Frame) -> bool:
     return f.command == codec.CMD_GET_CURR_AND_MEAS and len(f.payload) == 10
+
+
+def _ours(f: codec.Frame | codec.InfoQuery, device_id: int) -> TypeGuard[codec.Frame]:
+    """A frame from our hand (a host never gets an info query; the decoder knows both)."""
+    return isinstance(f, codec.Frame) and f.device_id == device_id
 
 
 _CHECK = "check the hand's power supply and USB cable, its device id, and `handshake ports`"
@@ -67,7 +70,7 @@ class SoftHand:
         self.firmware = "unknown"
         self.serial_number: int | None = None
         self._limits: HandLimits | None = None
-        self._ser: serial.SerialBase | None = None
+        self._ser: serial.Serial | None = None
         self._lost: str | None = None
         self._write_lock = threading.Lock()
         self._decoder = codec.FrameDecoder()
@@ -84,7 +87,8 @@ class SoftHand:
         """Open the port, find the hand (ping) and read its limits and resolution."""
         self.close()
         try:
-            ser = serial.serial_for_url(
+            # every pyserial URL handler (ours included) gives the reading API of serial.Serial
+            ser: serial.Serial = serial.serial_for_url(  # type: ignore[assignment]
                 self.port,
                 baudrate=self.baudrate,
                 bytesize=serial.EIGHTBITS,
@@ -220,7 +224,7 @@ class SoftHand:
             self.device, self.port, f"the port went away ({self._lost}); {_CHECK}"
         ) from exc
 
-    def _port(self) -> serial.SerialBase:
+    def _port(self) -> serial.Serial:
         ser = self._ser
         if ser is None:
             raise DeviceError(self.device, self.port, "not connected (call connect())")
@@ -236,7 +240,7 @@ class SoftHand:
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
 
-    def _send(self, ser: serial.SerialBase, data: bytes) -> None:
+    def _send(self, ser: serial.Serial, data: bytes) -> None:
         """Write ``data`` within one timeout. The port is non-blocking (``write_timeout=0``):
         pyserial 3.5 reports a timeout after a stall even when every byte went out, and would
         spin on a full buffer, so writability is awaited here with select()."""
@@ -270,7 +274,7 @@ class SoftHand:
                 first = 0
                 if data:
                     for f in dec.feed(data):
-                        if f.device_id == self.device_id and accept(f):
+                        if _ours(f, self.device_id) and accept(f):
                             return f
                     # a stall past the deadline must not throw away a reply already buffered
                     if time.perf_counter() < deadline or ser.in_waiting:
@@ -278,7 +282,7 @@ class SoftHand:
                 # quiet inside a frame: a garbage header may have swallowed the reply
                 while dec.buffered:
                     for f in dec.give_up_partial():
-                        if f.device_id == self.device_id and accept(f):
+                        if _ours(f, self.device_id) and accept(f):
                             return f
                 return None
         except (serial.SerialException, OSError) as exc:

@@ -2,9 +2,9 @@
 
 ``QbDeviceEmulator.feed(bytes) -> bytes`` is the whole device: it parses requests with the
 firmware's receive rules (reference/qb-protocol.md §2.2, §6) and drives a
-``hardware.sim.registry.HandPhysics`` (usually :class:`hardware.sim.motor.MotorPlant`) on the
-clock it was given. Transports: the ``qbsim://`` pyserial URL (in process) and
-:func:`serve_pty` (``handshake emulate qb-hand``, out of process).
+``hardware.base.HandPhysics`` (usually :class:`hardware.sim.motor.MotorPlant`, see
+``hardware.sim.standalone``) on the clock it was given. Transports: the ``qbsim://`` pyserial
+URL (in process) and :func:`serve_pty` (``handshake emulate qb-hand``, out of process).
 """
 
 from __future__ import annotations
@@ -18,11 +18,9 @@ import threading
 import tty
 from dataclasses import dataclass
 
-from hardware.base import Clock, FrameError
-from hardware.clock import MonotonicClock
+from hardware.base import DEVICE_Q_MAX, Clock, FrameError, HandPhysics
 from hardware.qb import codec
 from hardware.qb.wiretap import WireTap
-from hardware.sim.registry import HandPhysics
 
 FIRMWARE_NAME = "SoftHand-emulator"
 FIRMWARE_VERSION = "v6.1.0-sim"
@@ -46,7 +44,7 @@ class QbDeviceEmulator:
         physics: HandPhysics,
         clock: Clock,
         device_id: int = 1,
-        q_limits: tuple[int, int] = (0, 19000),
+        q_limits: tuple[int, int] = (0, DEVICE_Q_MAX),
         res: int = 3,
         *,
         use_limits: bool = True,
@@ -109,7 +107,7 @@ class QbDeviceEmulator:
             out: list[bytes] = []
             stats = self.stats
             for item in self.decoder.feed(data):
-                if type(item) is codec.InfoQuery:
+                if isinstance(item, codec.InfoQuery):
                     if tap is not None:
                         tap.record(t_ns, codec.INFO_QUERY)
                     out.append(self._info_text())
@@ -162,7 +160,7 @@ class QbDeviceEmulator:
         return handler
 
     def _init_mem(self, frame: codec.Frame) -> bytes:
-        self.q_limits, self.res, self.use_limits = (0, 19000), (3, 3, 3), True
+        self.q_limits, self.res, self.use_limits = (0, DEVICE_Q_MAX), (3, 3, 3), True
         self.current_limit_ma = 750
         return codec.legacy_ack(True, self.device_id)
 
@@ -295,19 +293,7 @@ class QbDeviceEmulator:
         return self._info_text()  # legacy: raw ASCII, no framing
 
 
-# ------------------------------------------------------------------------------- standalone
-
-
-def standalone(
-    device_id: int = 1, q_max: int = 19000, speed: float | None = None
-) -> QbDeviceEmulator:
-    """A fresh SoftHand with its own motor on wall time (``qbsim://``, the pty server)."""
-    from hardware.sim.motor import MotorPlant
-
-    kwargs = {} if speed is None else {"speed_ticks_per_s": float(speed)}
-    clock = MonotonicClock(spin_s=0.0)  # no spinning: the emulator answers, it does not pace
-    plant = MotorPlant(q_max=q_max, t_start=0.0, **kwargs)
-    return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max))
+# ------------------------------------------------------------------------------- on a pty
 
 
 def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None:
@@ -329,20 +315,16 @@ def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None
             out = out[n:]
 
 
-def serve_pty(
-    device_id: int = 1,
-    q_max: int = 19000,
-    speed: float | None = None,
-    wiretap: str | None = None,
-) -> int:
-    """Serve a standalone SoftHand on a new pseudo-terminal until SIGINT/SIGTERM.
+def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None) -> int:
+    """Serve ``emulator`` (e.g. ``hardware.sim.standalone.standalone_hand()``) on a new
+    pseudo-terminal until SIGINT/SIGTERM.
 
     The first line printed is the device path for the driver to open. ``wiretap`` names a
     file that gets one ``<monotonic_ns> <hex>`` line per frame received (see ``wiretap``).
     """
+    device_id, q_max = emulator.device_id, emulator.q_limits[1]
     master, slave = os.openpty()
     tty.setraw(slave)  # no echo, no line discipline: the wire is binary
-    emulator = standalone(device_id, q_max, speed)
     if wiretap:
         emulator.tap = WireTap(wiretap)
     stop = threading.Event()

@@ -33,15 +33,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from hardware.base import DEVICE_Q_MAX
+
 LoadFn = Callable[[float, float], float]
 
 
 class MotorPlant:
-    """P-controlled motor at bounded speed; implements ``hardware.sim.registry.HandPhysics``."""
+    """P-controlled motor at bounded speed; implements ``hardware.base.HandPhysics``."""
 
     def __init__(
         self,
-        q_max: int = 19000,
+        q_max: int = DEVICE_Q_MAX,
         speed_ticks_per_s: float = 20000.0,
         kp: float = 40.0,
         current_idle_ma: float = 40.0,

@@ -2,39 +2,19 @@
 
 ``serial.serial_for_url("qbsim://NAME?id=1")`` and ``serial.serial_for_url("fsrsim://NAME")``
 give in-process emulated ports whose device emulators are driven by the physics registered
-here under ``NAME``. The production drivers talk to those ports byte for byte, so a dry run
-exercises the real codecs and drivers.
+here under ``NAME``, once ``hardware.urls.register()`` has taught pyserial those schemes
+(importing this module changes nothing in pyserial). The production drivers talk to those
+ports byte for byte, so a dry run exercises the real codecs and drivers.
 """
 
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
-from typing import Protocol
 
 import serial
 
-from hardware.base import Clock
-
-
-class HandPhysics(Protocol):
-    """What the SoftHand emulator drives: the motor and whatever is in the hand."""
-
-    def set_reference(self, q_ref: int, t: float) -> None:
-        """The reference the device's position controller now follows (already clamped)."""
-        ...
-
-    def measure(self, t: float) -> tuple[int, int]:
-        """(q_output ticks, motor current mA) at time ``t``."""
-        ...
-
-
-class SensorPhysics(Protocol):
-    """What the sensor-board emulator samples: the ADC counts of its channels."""
-
-    def adc_counts(self, t: float) -> tuple[int, ...]:
-        """ADC counts (0..1023) of A0.. at time ``t``."""
-        ...
+from hardware.base import Clock, HandPhysics, SensorPhysics
 
 
 @dataclass
@@ -73,12 +53,3 @@ def lookup(name: str) -> SimRig:
                 f"no simulated rig named {name!r} (registered: {known}); "
                 "register one with hardware.sim.registry.register()"
             ) from None
-
-
-def install_url_handlers() -> None:
-    """Teach pyserial the ``qbsim://`` and ``fsrsim://`` schemes (idempotent)."""
-    if "hardware.urls" not in serial.protocol_handler_packages:
-        serial.protocol_handler_packages.append("hardware.urls")
-
-
-install_url_handlers()

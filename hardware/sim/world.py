@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import random
 
-from hardware.base import Clock
+from hardware.base import DEVICE_Q_MAX, Clock
 from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion, OriginCubic
 from hardware.sim import registry
 from hardware.sim.fsr_physics import InverseFsrChain, LoadCell, TabulatedInverse
@@ -49,7 +49,7 @@ class SimWorld:
         channels: int = 3,
         load_cell: LoadCell = LoadCell(),  # noqa: B008 - frozen, immutable
         *,
-        q_max: int = 19000,
+        q_max: int = DEVICE_Q_MAX,
         palm_coupling: float = 0.1,
         palm_preload_n: float = 0.5,
         preload_ticks: float = 50.0,
@@ -181,7 +181,7 @@ class SimWorld:
                 return self._counts
             prof = self.participant.profile
             F = self._F_palm
-            counts = self.fsr.counts(
+            counts: tuple[int, ...] = self.fsr.counts(
                 F, prof.fsr1_share, prof.fsr3_share, self.adc_noise_counts, self._rng_adc
             )
             if self.channels > 3:

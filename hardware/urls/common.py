@@ -5,8 +5,12 @@ from __future__ import annotations
 
 import urllib.parse
 from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
-from serial.serialutil import SerialBase, SerialException
+from serial.serialutil import PortNotOpenError, SerialBase, SerialException
+
+if TYPE_CHECKING:
+    from typing_extensions import Buffer
 
 
 def split_url(
@@ -31,12 +35,23 @@ def split_url(
 class InProcessPort(SerialBase):
     """A pyserial port with no wire: fixed modem lines, nothing to reconfigure."""
 
-    def _check_can_open(self) -> None:
-        """pyserial's own preconditions for ``open()``."""
+    def _check_can_open(self) -> str:
+        """pyserial's own preconditions for ``open()``; the URL to open."""
         if self.is_open:
             raise SerialException("Port is already open.")
-        if self._port is None:
+        url = self.port
+        if url is None:
             raise SerialException("Port must be configured before it can be used.")
+        return url
+
+    def write(self, data: Buffer) -> int:
+        """Send ``data``; the subclass says to whom."""
+        if not self.is_open:
+            raise PortNotOpenError()
+        return self._deliver(bytes(data))
+
+    def _deliver(self, data: bytes) -> int:
+        raise NotImplementedError
 
     def _reconfigure_port(self) -> None:
         """Baud rate and framing mean nothing in process."""

@@ -23,19 +23,19 @@ class Serial(InProcessPort):
 
     def open(self) -> None:
         """Open the inner port, unless the plan says the cable is out."""
-        self._check_can_open()
-        name = urllib.parse.urlsplit(self._port).netloc
+        url = self._check_can_open()
+        name = urllib.parse.urlsplit(url).netloc
         try:
             self.plan = faults.lookup(name)
         except KeyError as exc:
             raise SerialException(str(exc)) from None
         self.plan.tick()
         if self.plan.vanished:
-            raise SerialException(f"could not open port {self._port}: [Errno 2] No such file "
+            raise SerialException(f"could not open port {url}: [Errno 2] No such file "
                                   "or directory")
-        self.inner = serial.serial_for_url(self.plan.inner_url, timeout=self._timeout,
-                                           write_timeout=self._write_timeout,
-                                           baudrate=self._baudrate)
+        self.inner = serial.serial_for_url(self.plan.inner_url, timeout=self.timeout,
+                                           write_timeout=self.write_timeout,
+                                           baudrate=self.baudrate)
         self.plan.opens += 1
         self._dead = False  # a port that saw the cable go stays dead, as a real fd does
         self._wait = threading.Event()
@@ -61,7 +61,7 @@ class Serial(InProcessPort):
         """Pass a changed timeout on (the drivers change it while connecting)."""
         inner = getattr(self, "inner", None)
         if inner is not None and inner.is_open:
-            inner.timeout = self._timeout
+            inner.timeout = self.timeout
 
     def _check(self) -> None:
         if not self.is_open:
@@ -87,16 +87,14 @@ class Serial(InProcessPort):
         if plan.silent:
             if self.inner.in_waiting:
                 self.inner.read(self.inner.in_waiting)  # the device's output is lost
-            if plan.block and self._timeout:
-                self._wait.wait(self._timeout)  # a real read waits its timeout out
+            if plan.block and self.timeout:
+                self._wait.wait(self.timeout)  # a real read waits its timeout out
                 self._check()
             return b""
         return plan.mangle(self.inner.read(size))
 
-    def write(self, data: bytes) -> int:
+    def _deliver(self, data: bytes) -> int:
         """Forward ``data`` (kept in the tap first, so a failed write is seen too)."""
-        if not self.is_open:
-            raise PortNotOpenError()
         plan = self.plan
         plan.tick()
         if plan.vanished or self._dead:
@@ -104,7 +102,8 @@ class Serial(InProcessPort):
             self._dead = True
             raise SerialException("write failed: [Errno 5] Input/output error")
         plan.record(data, delivered=True)
-        return self.inner.write(data)
+        written = self.inner.write(data)
+        return len(data) if written is None else written
 
     def reset_input_buffer(self) -> None:
         """Drop what is waiting."""

@@ -24,8 +24,7 @@ class Serial(InProcessPort):
 
     def open(self) -> None:
         """Find the rig, reset the board (it sends its banner)."""
-        self._check_can_open()
-        self.board = self._board_from_url(self.port)
+        self.board = self._board_from_url(self._check_can_open())
         self.board.reset()
         self.is_open = True
 
@@ -66,9 +65,9 @@ class Serial(InProcessPort):
         board = self.board
         clock = board.clock
         data = board.read(size)
-        if len(data) >= size or self._timeout == 0 or clock.is_virtual:
+        if len(data) >= size or self.timeout == 0 or clock.is_virtual:
             return data
-        end = None if self._timeout is None else clock.now() + self._timeout
+        end = None if self.timeout is None else clock.now() + self.timeout
         while len(data) < size and self.is_open:
             now = clock.now()
             if end is not None and now >= end:
@@ -81,11 +80,8 @@ class Serial(InProcessPort):
             data += board.read(size - len(data))
         return data
 
-    def write(self, data: bytes) -> int:
+    def _deliver(self, data: bytes) -> int:
         """Commands to the board, answered at once."""
-        if not self.is_open:
-            raise PortNotOpenError()
-        data = bytes(data)
         self.board.write(data)
         return len(data)
 

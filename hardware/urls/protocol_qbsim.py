@@ -18,9 +18,11 @@ import threading
 
 from serial.serialutil import PortNotOpenError, SerialException
 
-from hardware.qb.emulator import QbDeviceEmulator, standalone
+from hardware.base import DEVICE_Q_MAX
+from hardware.qb.emulator import QbDeviceEmulator
 from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
+from hardware.sim.standalone import standalone_hand
 from hardware.urls.common import InProcessPort, split_url
 
 _EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
@@ -39,12 +41,12 @@ def emulator_for(url: str) -> QbDeviceEmulator:
     name, opts = _options(url)
     try:
         device_id = int(opts.get("id", 1))
-        q_max = int(opts.get("q_max", 19000))
+        q_max = int(opts.get("q_max", DEVICE_Q_MAX))
         speed = float(opts["speed"]) if "speed" in opts else None
     except ValueError as exc:
         raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
     if not name:
-        return standalone(device_id, q_max, speed)
+        return standalone_hand(device_id, q_max, speed)
     rig = registry.lookup(name)
     if rig.hand is None:
         raise SerialException(f"{url}: rig {name!r} has no hand physics")
@@ -62,10 +64,10 @@ class Serial(InProcessPort):
 
     def open(self) -> None:
         """Find the device behind the URL and start with empty buffers."""
-        self._check_can_open()
-        self.emulator = emulator_for(self.port)
+        url = self._check_can_open()
+        self.emulator = emulator_for(url)
         self._tap: WireTap | None = None
-        path = _options(self.port)[1].get("wiretap")
+        path = _options(url)[1].get("wiretap")
         if path:
             self._tap = WireTap(path)
             self.emulator.tap = self._tap
@@ -108,11 +110,8 @@ class Serial(InProcessPort):
                 del rx[:size]
         return data
 
-    def write(self, data: bytes) -> int:
+    def _deliver(self, data: bytes) -> int:
         """Hand the bytes to the device; its reply is readable when this returns."""
-        if not self.is_open:
-            raise PortNotOpenError()
-        data = bytes(data)
         answer = self.emulator.feed(data)
         if answer:
             with self._lock:

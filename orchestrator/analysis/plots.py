@@ -41,7 +41,8 @@ def trial_trace(holds: list[Hold], tw_s: float, path: Path, pdf: bool = False) -
     ax.set_xlabel("time (s)")
     ax.set_ylabel("human force $F_h$ (N)")
     ax2 = ax.twinx()
-    ax2.plot(t, trial.q_ref, color="tab:orange", lw=1.2, label="$q_{ref}$")
+    if trial.q_ref is not None:  # a legacy file without q_ref still shows its force
+        ax2.plot(t, trial.q_ref, color="tab:orange", lw=1.2, label="$q_{ref}$")
     ax2.set_ylabel("closure reference $q_{ref}$ (ticks)")
     for i, h in enumerate(holds):
         ax.axvspan(h.start_s, h.start_s + tw_s, color="grey", alpha=0.25, lw=0,

@@ -14,6 +14,7 @@ import json
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -162,7 +163,8 @@ def read_legacy(path: Path, data: bytes | None = None) -> dict[str, np.ndarray]:
     if data is None and _ends_with_newline(path):
         # the fast path: np.loadtxt reads the file itself (the bytes are read only on error),
         # q_ref and current first as integers (ticks, mA: parsing ints is cheaper), else floats
-        for dtype in (_LEGACY_INT_TAIL, np.float64):
+        dtypes: tuple[Any, ...] = (_LEGACY_INT_TAIL, np.float64)  # records, then a 2-D array
+        for dtype in dtypes:
             try:
                 values = np.loadtxt(str(path), delimiter=",", comments=None, ndmin=1,
                                     dtype=dtype)

@@ -38,8 +38,9 @@ def compare_force(items: list[TrialHandshakes], a: str, b: str) -> dict:
     """
     by = participant_force(items)
     pa, pb = by.get(a, {}), by.get(b, {})
-    hs_a = np.concatenate([h.mean_force_n for h in items if h.trial.controller == a] or [[]])
-    hs_b = np.concatenate([h.mean_force_n for h in items if h.trial.controller == b] or [[]])
+    empty = [np.empty(0)]
+    hs_a = np.concatenate([h.mean_force_n for h in items if h.trial.controller == a] or empty)
+    hs_b = np.concatenate([h.mean_force_n for h in items if h.trial.controller == b] or empty)
     out: dict = {"a": a, "b": b}
     everyone = set(pa) | set(pb)
     if len(everyone) >= 2 and set(pa) == set(pb):

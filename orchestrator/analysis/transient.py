@@ -10,6 +10,7 @@ transient) and ends where it leaves its own. Holds at q_ref = 0 (start and end) 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -135,7 +136,7 @@ def step_means(holds: list[Hold], kind: str, tw_s: float = DEFAULT_TW_S) -> Step
     cells: dict[tuple[str, int], list[Hold]] = {}
     for h in holds:
         cells.setdefault((h.trial.participant, h.step), []).append(h)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for (participant, step), hs in sorted(cells.items()):
         means = [float(np.mean(r)) for r in (h.after(tw_s) for h in hs) if len(r)]
         if not means:

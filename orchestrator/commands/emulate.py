@@ -8,13 +8,16 @@ from __future__ import annotations
 
 import argparse
 
+from hardware.base import DEVICE_Q_MAX
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the emulate options."""
     sub = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
     qb = sub.add_parser("qb-hand", help="a SoftHand speaking the legacy qbrobotics protocol")
     qb.add_argument("--id", type=int, default=1, help="device id (default 1)")
-    qb.add_argument("--q-max", type=int, default=19000, help="upper position limit (ticks)")
+    qb.add_argument("--q-max", type=int, default=DEVICE_Q_MAX,
+                    help=f"upper position limit (ticks, default {DEVICE_Q_MAX})")
     qb.add_argument("--speed", type=float, default=None, help="max closing speed, ticks/s")
     qb.add_argument("--wiretap", metavar="PATH", default=None,
                     help="diagnostics: append '<monotonic_ns> <hex>' per received frame to PATH")
@@ -31,9 +34,9 @@ def run(args: argparse.Namespace) -> int:
     """Serve the chosen emulator until stopped."""
     if args.device == "qb-hand":
         from hardware.qb.emulator import serve_pty
+        from hardware.sim.standalone import standalone_hand
 
-        return serve_pty(device_id=args.id, q_max=args.q_max, speed=args.speed,
-                         wiretap=args.wiretap)
+        return serve_pty(standalone_hand(args.id, args.q_max, args.speed), wiretap=args.wiretap)
     from hardware.fsr.emulator import serve_pty as serve_fsr
 
     counts = tuple(int(c) for c in args.counts.split(","))

@@ -60,7 +60,7 @@ class LoopStats:
     max_late_s: float = 0.0
     open_errors: int = 0
     drift_s: float = 0.0  # last tick's start minus its grid slot: grows if the loop drifts
-    lateness_s: array = field(default_factory=lambda: array("d"))
+    lateness_s: array[float] = field(default_factory=lambda: array("d"))
     lateness_stride: int = 1  # lateness_s keeps every stride-th tick (doubles when full)
     # (tick start, lateness, deadlines skipped) of each late tick, the first MAX_LATE_EVENTS
     late_events: list[tuple[float, float, int]] = field(default_factory=list)

@@ -14,7 +14,7 @@ import math
 import threading
 from dataclasses import dataclass, fields
 
-from hardware.base import HandLimits
+from hardware.base import DEVICE_Q_MAX, HandLimits
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, TickInputs
 
@@ -37,7 +37,7 @@ HARD_BOUNDS: dict[str, tuple[float, str]] = {
 class SafetyLimits:
     """The protocol's ``safety`` block."""
 
-    q_max: int = 19000
+    q_max: int = DEVICE_Q_MAX
     f_max_n: float = 40.0
     rate_limit_ticks_per_s: float = 40000
     f_h_trip_n: float = 80.0

@@ -1,0 +1,24 @@
+"""A SoftHand on its own: the legacy-protocol emulator driving a bare motor on wall time.
+
+What ``qbsim://`` with no rig name and ``handshake emulate qb-hand`` serve: a powered hand with
+nothing in it, for checking a driver, a cable-free setup or a latency measurement.
+"""
+
+from __future__ import annotations
+
+from hardware.base import DEVICE_Q_MAX
+from hardware.clock import MonotonicClock
+from hardware.qb.emulator import QbDeviceEmulator
+from hardware.sim.motor import MotorPlant
+
+
+def standalone_hand(
+    device_id: int = 1, q_max: int = DEVICE_Q_MAX, speed: float | None = None
+) -> QbDeviceEmulator:
+    """A fresh SoftHand with its own motor on wall time, limits ``[0, q_max]``."""
+    clock = MonotonicClock(spin_s=0.0)  # no spinning: the emulator answers, it does not pace
+    if speed is None:
+        plant = MotorPlant(q_max=q_max, t_start=0.0)
+    else:
+        plant = MotorPlant(q_max=q_max, t_start=0.0, speed_ticks_per_s=float(speed))
+    return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max))
