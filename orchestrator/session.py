@@ -27,7 +27,7 @@ from typing import Any
 from hardware.base import Clock
 from orchestrator import __version__
 from orchestrator.control.clock import MonotonicClock
-from orchestrator.control.loop import TickRecord
+from orchestrator.control.record import TickRecord
 
 PARTICIPANT_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
 PROTOCOL_NAME_RE = re.compile(r"^[a-z0-9_-]+$")

@@ -19,23 +19,13 @@ import numpy as np
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.modes import Command, ControlMode, TickInputs
+from orchestrator.control.record import TickRecord as TickRecord  # re-exported: its old home
 from orchestrator.control.safety import SafetyEnvelope, Trip
 from orchestrator.control.sensor_chain import SensorChain
 
 _NO_RAW = (0, 0, 0)
 MAX_LATE_EVENTS = 10_000
 MAX_LATENESS_SAMPLES = 1 << 19  # 4 MB; then every 2nd, 4th, ... tick, so a long run stays flat
-
-
-@dataclass(slots=True)
-class TickRecord:
-    """What one tick saw and sent; ``q_ref`` is the command that left the envelope."""
-
-    inputs: TickInputs
-    q_ref: int
-    F_r: float | None
-    trip: Trip | None
-    late_s: float
 
 
 @dataclass
