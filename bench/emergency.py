@@ -54,7 +54,7 @@ from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E
 from orchestrator.operator.inputs import OperatorInput  # noqa: E402
 from orchestrator.operator.snapshot import SnapshotBox  # noqa: E402
 from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around  # noqa: E402
-from orchestrator.simrig import participant_seed  # noqa: E402
+from orchestrator.seeds import sim_participant_seed  # noqa: E402
 from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
 
 OPEN_FRAME = codec.set_inputs(0, 0, 1)
@@ -193,7 +193,7 @@ def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random
     clock = VirtualClock()
     prepared = prepare_new(path, participant, sessions, clock, mode="dry-run")
     person = SimulatedParticipant(ParticipantProfile.draw(participant,
-                                                          participant_seed(participant, 0)))
+                                                          sim_participant_seed(participant, 0)))
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
     world.register(name)

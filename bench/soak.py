@@ -32,7 +32,7 @@ from hardware.sim.world import SimWorld  # noqa: E402
 from orchestrator.control.clock import VirtualClock  # noqa: E402
 from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E402
 from orchestrator.operator.inputs import OperatorInput  # noqa: E402
-from orchestrator.simrig import participant_seed  # noqa: E402
+from orchestrator.seeds import sim_participant_seed  # noqa: E402
 from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
 
 RATE_HZ = 1000
@@ -109,7 +109,8 @@ def soak(hours: float, root: Path, samples: int = 10) -> SoakResult:
     path.write_text(protocol_text(hours))
     clock = VirtualClock()
     prepared = prepare_new(path, "SOAK1", root / "sessions", clock, mode="dry-run")
-    person = SimulatedParticipant(ParticipantProfile.draw("SOAK1", participant_seed("SOAK1", 0)))
+    profile = ParticipantProfile.draw("SOAK1", sim_participant_seed("SOAK1", 0))
+    person = SimulatedParticipant(profile)
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
     world.register(name)

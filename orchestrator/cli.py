@@ -4,8 +4,8 @@ Each command module defines ``configure(parser)`` and ``run(args) -> int``. Modu
 imported lazily so ``handshake --help`` is instant and a broken optional piece cannot stop
 the emergency-relevant commands from starting.
 
-Exit codes: 0 done, 1 failed, 2 bad input (protocol, participant id, arguments),
-3 emergency stop (``x``), 130 interrupted (Ctrl-C / SIGTERM).
+Exit codes (``orchestrator.exit_codes.ExitCode``): 0 done, 1 failed, 2 bad input (protocol,
+participant id, arguments), 3 emergency stop (``x``), 130 interrupted (Ctrl-C / SIGTERM).
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import importlib
 import sys
 
 from orchestrator import __version__
+from orchestrator.exit_codes import ExitCode, legend
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -39,7 +40,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="handshake",
         description="Closed-loop human-robot handshake studies: calibrate, run, dry-run, analyse.",
-        epilog="Exit codes: 0 ok, 1 failure, 2 bad input, 3 emergency stop, 130 interrupted.",
+        epilog=f"Exit codes: {legend()}.",
     )
     parser.add_argument("--version", action="version", version=f"handshake {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
@@ -63,17 +64,17 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
-        return 2
+        return ExitCode.BAD_INPUT
     if getattr(args, "_missing", None):
         print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
-        return 1
+        return ExitCode.FAILED
     from orchestrator.registry import PluginError
 
     try:
-        return int(args._run(args) or 0)
+        return ExitCode(args._run(args) or ExitCode.OK)
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -28,8 +28,9 @@ from hardware.base import Clock
 from orchestrator import __version__
 from orchestrator.control.clock import MonotonicClock
 from orchestrator.control.record import TickRecord
+from orchestrator.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE, is_participant_id
 
-PARTICIPANT_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_-]{0,31}$")
+PARTICIPANT_RE = PARTICIPANT_ID  # the rule lives in orchestrator/ids.py (this name: old callers)
 PROTOCOL_NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 TRIAL_COLUMNS: list[str] = [
     "FSR1", "FSR2", "FSR3", "q_output", "q_ref",  # the thesis format: first five, in order
@@ -228,11 +229,9 @@ class Session:
         utc_source: Callable[[], datetime] = utc_now,
     ) -> Session:
         """Make ``root/<participant>/<UTC>-<protocol>/``; refuses one that exists."""
-        if not PARTICIPANT_RE.match(participant):
-            raise ValueError(
-                f"participant id {participant!r} is not valid: use 1-32 letters, digits, "
-                "'-' or '_', starting with a letter or digit"
-            )
+        if not is_participant_id(participant):
+            raise ValueError(f"participant id {participant!r} is not valid: use "
+                             f"{PARTICIPANT_ID_RULE}")
         if not PROTOCOL_NAME_RE.match(protocol_name):
             raise ValueError(f"protocol name {protocol_name!r} is not valid: use [a-z0-9_-]+")
         protocol_path = Path(protocol_path)

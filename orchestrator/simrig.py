@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 import urllib.parse
-import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.realtime import wrap_around
 from orchestrator.runner import RunOutcome
+from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulated_operator import SimulatedOperator
 
 
@@ -39,11 +39,6 @@ class SimRigParts:
 def clock_for(realtime: bool) -> Clock:
     """The wall clock for ``--realtime``, else a virtual clock."""
     return MonotonicClock() if realtime else VirtualClock()
-
-
-def participant_seed(participant: str, seed: int | None) -> int:
-    """The simulated participant's seed: stable for an id, changed by ``--seed``."""
-    return zlib.crc32(participant.encode()) ^ (seed or 0)
 
 
 def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
@@ -68,7 +63,7 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
         seed = int(prepared.session.manifest.get("sim_seed") or 0)
     prepared.session.update_manifest(sim_seed=seed)
     profile = ParticipantProfile.draw(prepared.participant,
-                                      participant_seed(prepared.participant, seed))
+                                      sim_participant_seed(prepared.participant, seed))
     participant = SimulatedParticipant(profile)
     world = SimWorld(clock, participant, channels=hw.sensors.channels)
     name = unique_rig_name()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 from datetime import UTC, datetime
 
 import pytest
@@ -12,7 +13,8 @@ from hardware.base import SensorSample
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.loop import TickRecord
 from orchestrator.control.modes import TickInputs
-from orchestrator.session import PARTICIPANT_RE, TRIAL_COLUMNS, Session
+from orchestrator.ids import is_participant_id
+from orchestrator.session import TRIAL_COLUMNS, Session
 
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=UTC)
 
@@ -49,10 +51,10 @@ def test_refuses_an_existing_folder_and_bad_participant_ids(tmp_path, protocol):
     _make(tmp_path, protocol).close()
     with pytest.raises(ValueError, match="already exists"):
         _make(tmp_path, protocol)
-    for bad in ("", "../x", "a b", "P/1", "-lead"):
-        with pytest.raises(ValueError, match=repr(bad).replace("[", r"\[").replace(".", r"\.")):
+    for bad in ("", "../x", "a b", "P/1", "-lead", "_x", "P01\n", "x" * 33):
+        with pytest.raises(ValueError, match=re.escape(repr(bad))):
             _make(tmp_path, protocol, participant=bad)
-        assert not PARTICIPANT_RE.match(bad)
+        assert not is_participant_id(bad)
 
 
 def test_manifest_update_replaces_atomically_without_leftovers(tmp_path, protocol):

@@ -7,6 +7,8 @@ import functools
 import sys
 from collections.abc import Callable
 
+from orchestrator.exit_codes import ExitCode
+
 Command = Callable[[argparse.Namespace], int]
 
 
@@ -22,6 +24,6 @@ def refuses_on_launch_error(command: Command) -> Command:
             return command(args)
         except LaunchError as exc:
             print(exc, file=sys.stderr)
-            return exc.exit_code
+            return ExitCode(exc.exit_code)
 
     return wrapper

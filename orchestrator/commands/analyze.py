@@ -8,6 +8,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the analyze options."""
@@ -83,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         parts = [p.strip() for p in spec.split(",")]
         if len(parts) != 2 or not all(parts):
             print(f"handshake analyze: --compare wants A,B, got {spec!r}", file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
         pairs.append((parts[0], parts[1]))
     out = args.out or (args.paths[0].resolve().parent / "analysis")
     with warnings.catch_warnings(record=True) as caught:
@@ -92,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
             data = dataset.load(args.paths, args.fmt, progress=dataset.rich_progress())
         except AnalysisInputError as exc:
             print(f"handshake analyze: {exc}", file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     res = report.analyse(data, tw_s=args.tw, compare=pairs)
@@ -105,4 +107,4 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.json_summary(res)))
     else:
         _print_summary(res.summary, out)
-    return 0
+    return ExitCode.OK

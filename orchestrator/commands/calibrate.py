@@ -8,6 +8,8 @@ import sys
 import warnings
 from pathlib import Path
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the two calibrations."""
@@ -76,7 +78,7 @@ def run(args: argparse.Namespace) -> int:
             fit = fits.fit_origin_cubic(x, y)
         except (AnalysisInputError, ValueError) as exc:
             print(f"handshake calibrate: {exc}", file=sys.stderr)
-            return 2
+            return ExitCode.BAD_INPUT
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     plot = args.plot or base / f"{key}_fit.png"
@@ -88,4 +90,4 @@ def run(args: argparse.Namespace) -> int:
     print(f"R^2 = {fit.r2:.5f}  RMSE = {fit.rmse:.4g}")
     print(f"residual plot: {plot}")
     print(_yaml(key, fit.coefficients))
-    return 0
+    return ExitCode.OK

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the diagram options."""
@@ -25,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
         protocol = load_checked_protocol(args.protocol)
     except LaunchError as exc:
         print(exc, file=sys.stderr)
-        return exc.exit_code
+        return ExitCode(exc.exit_code)
     schedule = build_schedule(protocol, args.participant)
     print(diagram(schedule.trials, protocol.name, args.format))
-    return 0
+    return ExitCode.OK

@@ -14,6 +14,7 @@ import sys
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -73,11 +74,11 @@ def run(args: argparse.Namespace) -> int:
     except LaunchError as exc:  # the folder exists by now: say where it is
         print(exc, file=sys.stderr)
         print(prepared.session.path, flush=True)
-        return exc.exit_code
+        return ExitCode(exc.exit_code)
     rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
     outcome = run_prepared(prepared, rig, clock, args)
     report(outcome)
-    return outcome.exit_code
+    return ExitCode(outcome.exit_code)
 
 
 def next_simulated_id(sessions: Path) -> str:

@@ -7,8 +7,10 @@ the emulator serves until Ctrl-C or SIGTERM.
 from __future__ import annotations
 
 import argparse
+import sys
 
 from hardware.base import DEVICE_Q_MAX
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -36,8 +38,16 @@ def run(args: argparse.Namespace) -> int:
         from hardware.qb.emulator import serve_pty
         from hardware.sim.standalone import standalone_hand
 
-        return serve_pty(standalone_hand(args.id, args.q_max, args.speed), wiretap=args.wiretap)
+        return ExitCode(serve_pty(standalone_hand(args.id, args.q_max, args.speed),
+                                  wiretap=args.wiretap))
     from hardware.fsr.emulator import serve_pty as serve_fsr
 
-    counts = tuple(int(c) for c in args.counts.split(","))
-    return serve_fsr(rate_hz=args.rate, counts=counts)
+    try:
+        counts = tuple(int(c) for c in args.counts.split(","))
+    except ValueError:
+        counts = ()
+    if len(counts) not in (3, 4) or not all(0 <= c <= 1023 for c in counts):
+        print(f"handshake emulate fsr-board: --counts {args.counts!r}: give 3 or 4 whole ADC "
+              "counts 0..1023, comma separated (e.g. --counts 0,512,1023)", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    return ExitCode(serve_fsr(rate_hz=args.rate, counts=counts))

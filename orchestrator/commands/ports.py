@@ -9,6 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from hardware.ports import ARDUINO, SOFTHAND, PortGuess, scan
+from orchestrator.exit_codes import ExitCode
 
 _LABEL = {SOFTHAND: "SoftHand", ARDUINO: "Arduino"}
 
@@ -49,4 +50,4 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps([g.to_json() for g in guesses], indent=2))
     else:
         render(guesses, Console())
-    return 0
+    return ExitCode.OK

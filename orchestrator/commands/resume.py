@@ -11,6 +11,7 @@ import argparse
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -52,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
 
         outcome = run_on_rig(prepared, clock, args)
     report(outcome)
-    return outcome.exit_code
+    return ExitCode(outcome.exit_code)
 
 
 def _check_host(args: argparse.Namespace, dry: bool) -> list[str]:

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -48,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     preflight.record(args, prepared.session, forced)
     outcome = run_on_rig(prepared, clock, args)
     report(outcome)
-    return outcome.exit_code
+    return ExitCode(outcome.exit_code)
 
 
 def _info(args: argparse.Namespace) -> dict[str, str]:

@@ -7,6 +7,8 @@ import argparse
 import json
 from pathlib import Path
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the schema options."""
@@ -22,4 +24,4 @@ def run(args: argparse.Namespace) -> int:
         Path(args.out).write_text(text, encoding="utf-8")
     else:
         print(text, end="")
-    return 0
+    return ExitCode.OK

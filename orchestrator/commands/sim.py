@@ -12,6 +12,7 @@ import sys
 
 from orchestrator.control.controllers import PRESETS, Controller
 from orchestrator.control.robot_vs_robot import HANDSHAKE_S, HandResponse, simulate
+from orchestrator.exit_codes import ExitCode
 
 _FORCE_PRESETS = [name for name, c in PRESETS.items() if isinstance(c, Controller)]
 
@@ -81,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         res = simulate(a, b, delay_s=args.delay, seconds=args.seconds, response=response)
     except ValueError as exc:
         print(f"handshake sim robot-vs-robot: {exc}", file=sys.stderr)
-        return 2
+        return ExitCode.BAD_INPUT
     if args.plot:
         _plot(res, a, b, args.plot)
     if args.json:
@@ -98,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
             "b": {"w": b.w, "F_int": b.F_int},
         }
         print(json.dumps(out))
-        return 0
+        return ExitCode.OK
     print(f"hand A: w={a.w:g} F_int={a.F_int:g} N    hand B: w={b.w:g} F_int={b.F_int:g} N")
     print(f"delay {args.delay * 1000:g} ms, handshake {args.seconds:g} s")
     print(f"final      F_A = {res.final_a:8.3f} N   F_B = {res.final_b:8.3f} N")
@@ -111,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"converged (within 1 % / 0.1 N) after {res.settle_s:.3f} s")
     else:
         print("NOT converged within the handshake; try --seconds 2")
-    return 0
+    return ExitCode.OK
 
 
 def _plot(res, a: Controller, b: Controller, path: str) -> None:

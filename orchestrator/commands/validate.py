@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-EXIT_BAD_INPUT = 2
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -35,4 +35,4 @@ def run(args: argparse.Namespace) -> int:
             kinds = ", ".join(ph.name for ph in p.phases)
             print(f"{name}: ok: {p.name}, {len(p.phases)} phase(s) [{kinds}], "
                   f"sha256 {p.sha256[:12]}")
-    return EXIT_BAD_INPUT if bad else 0
+    return ExitCode.BAD_INPUT if bad else ExitCode.OK

@@ -25,7 +25,7 @@ from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import execute, prepare_new, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
-from orchestrator.simrig import participant_seed
+from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulated_operator import SimulatedOperator
 
 STEP = """\
@@ -117,7 +117,7 @@ def run_faulty(tmp_path: Path, at: list[FaultAt], *, protocol: str = STEP,
     clock = VirtualClock()
     prepared = prepare_new(path, participant, sessions, clock, mode="dry-run")
     prepared.session.update_manifest(sim_seed=0)
-    profile = ParticipantProfile.draw(participant, participant_seed(participant, 0))
+    profile = ParticipantProfile.draw(participant, sim_participant_seed(participant, 0))
     person = SimulatedParticipant(profile)
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()

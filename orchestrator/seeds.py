@@ -1,0 +1,28 @@
+"""Every seed the project derives, each named by what it seeds.
+
+Two derivations exist and both are frozen: changing either would change the data of a
+session already recorded (the schedule on resume, the simulated hand of a dry run).
+
+- :func:`schedule_seed` seeds a participant's trial order (the user study's shuffled blocks).
+  SHA-256, so the order is the same on every machine and Python version.
+- :func:`sim_participant_seed` seeds the simulated participant's profile in dry runs
+  (``--seed``). CRC-32 of the id, xor the run's seed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import zlib
+
+
+def schedule_seed(base_seed: int, participant_id: str) -> int:
+    """A stable 63-bit seed for one participant's schedule: the first 8 bytes of
+    ``sha256("<base_seed>:<participant_id>")``, shifted right by one bit."""
+    digest = hashlib.sha256(f"{int(base_seed)}:{participant_id}".encode()).digest()
+    return int.from_bytes(digest[:8], "big") >> 1
+
+
+def sim_participant_seed(participant_id: str, seed: int | None) -> int:
+    """The simulated participant's seed: stable for an id, changed by ``--seed``
+    (``crc32(participant_id) xor seed``; no seed counts as 0)."""
+    return zlib.crc32(participant_id.encode()) ^ (seed or 0)

@@ -1,0 +1,41 @@
+"""One set of exit codes: the enum, what the commands return, and the README's table agree."""
+
+from __future__ import annotations
+
+import ast
+import re
+from pathlib import Path
+
+from orchestrator.cli import main
+from orchestrator.exit_codes import ExitCode
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_codes_are_the_documented_numbers():
+    assert {c.name: int(c) for c in ExitCode} == {
+        "OK": 0, "FAILED": 1, "BAD_INPUT": 2, "EMERGENCY": 3, "INTERRUPTED": 130}
+
+
+def test_the_readme_lists_every_code_with_its_name():
+    text = (ROOT / "README.md").read_text()
+    rows = dict(re.findall(r"^\| (\d+) \| `([A-Z_]+)` \|", text, flags=re.M))
+    assert rows == {str(int(c)): c.name for c in ExitCode}
+
+
+def test_no_command_module_returns_a_bare_integer():
+    offenders = []
+    for path in sorted((ROOT / "orchestrator" / "commands").glob("*.py")) + [
+            ROOT / "orchestrator" / "cli.py"]:
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if (isinstance(node, ast.Return) and isinstance(node.value, ast.Constant)
+                    and type(node.value.value) is int):
+                offenders.append(f"{path.name}:{node.lineno}")
+    assert offenders == []
+
+
+def test_the_cli_returns_the_enum(capsys):
+    assert main([]) is ExitCode.BAD_INPUT
+    code = main(["validate", str(ROOT / "protocols" / "step.yaml")])
+    assert code is ExitCode.OK
+    assert "ok" in capsys.readouterr().out
