@@ -12,10 +12,29 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, settings
 
 from orchestrator.control.clock import MonotonicClock
 
 ROOT = Path(__file__).resolve().parent.parent
+
+# -- hypothesis: one profile per HANDSHAKE_CI_SCALE ---------------------------------------------
+# The long fuzz properties (codecs, protocol loader) take their size from the profile of the
+# scale: ``full`` (unset, a developer's or release run), ``ci`` (.ci/run), ``quick`` (editing).
+# Other property tests keep their own sizes. ``@FUZZ`` applies the loaded scale's profile.
+FUZZ_EXAMPLES = {"full": 10_000, "ci": 1_000, "quick": 300}
+SCALE = os.environ.get("HANDSHAKE_CI_SCALE") or "full"
+if SCALE not in FUZZ_EXAMPLES:
+    raise pytest.UsageError(f"HANDSHAKE_CI_SCALE={SCALE!r}: use one of {', '.join(FUZZ_EXAMPLES)}")
+for _scale, _examples in FUZZ_EXAMPLES.items():
+    settings.register_profile(
+        f"fuzz-{_scale}", max_examples=_examples, deadline=None, database=None,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+settings.register_profile("ci", deadline=None, database=None, print_blob=True)
+settings.register_profile("full", deadline=None)
+settings.register_profile("quick", deadline=None)
+settings.load_profile(SCALE)
+FUZZ = settings.get_profile(f"fuzz-{SCALE}")
 
 
 @pytest.fixture(autouse=True, scope="session")

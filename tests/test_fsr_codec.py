@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from hardware.base import FrameError
 from hardware.fsr import codec
+from tests.conftest import FUZZ
 
 counts = st.integers(0, codec.ADC_MAX)
 u32 = st.integers(0, codec.U32 - 1)
@@ -90,6 +91,8 @@ def test_chunking_does_not_change_what_is_decoded(sent, cuts):
     assert decoder.corrupt == 0
 
 
+@pytest.mark.slow
+@FUZZ
 @given(st.binary(max_size=600))
 def test_random_bytes_never_raise_and_yield_only_frames_present_in_them(noise):
     decoder = codec.FrameDecoder()
@@ -137,7 +140,8 @@ def damaged_streams(draw):
     return b"".join(wire), intact + [good], tail + [good], [*sent, good]
 
 
-@settings(max_examples=300)
+@pytest.mark.slow
+@FUZZ
 @given(damaged_streams(), st.integers(1, 64))
 def test_damaged_streams_yield_no_corrupt_sample_and_resync_on_the_next_good_frame(case, chunk):
     wire, intact, tail, sent = case
@@ -154,6 +158,8 @@ def test_damaged_streams_yield_no_corrupt_sample_and_resync_on_the_next_good_fra
         assert decoder.corrupt > 0
 
 
+@pytest.mark.slow
+@FUZZ
 @given(data_frames, st.data())
 def test_a_single_bit_flip_anywhere_is_always_caught(frame, data):
     line = codec.encode(frame)

@@ -4,7 +4,6 @@ is valid -- then it satisfies every rule, re-checked here independently of the v
 
 from __future__ import annotations
 
-import os
 import re
 import string
 from pathlib import Path
@@ -12,7 +11,7 @@ from typing import Any
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from orchestrator.protocol import (
@@ -22,6 +21,7 @@ from orchestrator.protocol import (
     parse_text,
     validate_text,
 )
+from tests.conftest import FUZZ
 
 PROTOCOLS = Path(__file__).parent.parent / "protocols"
 from tests.test_protocol_shipped import SHIPPED  # noqa: E402
@@ -30,7 +30,6 @@ SEEDS_TEXT = [p.read_text() for p in SHIPPED]
 SEEDS_DATA = [yaml.safe_load(t) for t in SEEDS_TEXT]
 
 YAML_LINE_BREAKS = re.compile("\r\n|[\n\r\x85\u2028\u2029]")
-SLOW_EXAMPLES = 1000 if os.environ.get("HANDSHAKE_CI_SCALE") == "ci" else 10_000
 
 # --- strategies ------------------------------------------------------------------------------
 
@@ -177,20 +176,10 @@ def check(text: str) -> None:
     protocol_is_sane(protocol)
 
 
-FAST = settings(max_examples=300, deadline=None,
-                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
-
-
-@FAST
+@pytest.mark.slow
+@FUZZ
 @given(any_text)
 def test_loader_raises_only_protocol_error_and_accepts_only_sane_protocols(text):
-    check(text)
-
-
-@pytest.mark.slow
-@settings(FAST, max_examples=SLOW_EXAMPLES)
-@given(any_text)
-def test_loader_fuzz_ten_thousand_examples(text):
     check(text)
 
 

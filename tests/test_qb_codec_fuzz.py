@@ -1,22 +1,58 @@
 """Property tests: whatever bytes arrive, the qb decoder raises nothing but FrameError, never
-yields a frame whose checksum is wrong, and finds the next good frame."""
+yields a frame whose checksum is wrong, and finds the next good frame.
+
+The checks judge a decoded frame by the bytes that arrived, with the protocol's rule written
+out here (XOR of the command and payload bytes), never by re-encoding it: ``to_bytes()``
+recomputes the checksum, so it would agree with any frame. The number of examples comes from
+the hypothesis profile of HANDSHAKE_CI_SCALE (tests/conftest.py).
+"""
 
 from __future__ import annotations
 
-import os
+from functools import reduce
+from operator import xor
 
-from hypothesis import HealthCheck, assume, given, settings
+import pytest
+from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from hardware.base import FrameError
 from hardware.qb import codec
+from tests.conftest import FUZZ
 
-# QB_FUZZ_EXAMPLES=20000 for a soak; the default keeps the suite fast
-FUZZ = settings(
-    max_examples=int(os.environ.get("QB_FUZZ_EXAMPLES", "300")),
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow],
-)
+pytestmark = pytest.mark.slow
+
+
+def arrived_checksum_ok(source: bytes, f: codec.Frame) -> bool:
+    """Whether ``source`` holds ``f`` as a whole frame whose checksum byte, as it arrived, is
+    the XOR of its command and payload bytes as they arrived."""
+    head = b"::" + bytes((f.device_id, len(f.payload) + 2, f.command)) + f.payload
+    start = source.find(head)
+    while start >= 0:
+        end = start + len(head)
+        body = source[start + 4 : end]  # command + payload, from the wire
+        if end < len(source) and source[end] == reduce(xor, body, 0):
+            return True
+        start = source.find(head, start + 1)
+    return False
+
+
+def frames_are_sound(frames: list, source: bytes) -> None:
+    """Every frame is a whole frame of the input with the checksum it arrived with correct."""
+    for f in frames:
+        assert isinstance(f, codec.Frame)
+        assert arrived_checksum_ok(source, f), f"{f} passed without a valid checksum in {source!r}"
+
+
+def test_the_soundness_check_rejects_a_frame_whose_checksum_arrived_wrong():
+    wire = bytearray(codec.encode(0x07, b"\x01\x02", 1))
+    good = codec.Frame(1, 0x07, b"\x01\x02")
+    frames_are_sound([good], bytes(wire))
+    wire[-1] ^= 0x01
+    with pytest.raises(AssertionError, match="without a valid checksum"):
+        frames_are_sound([good], bytes(wire))
+    with pytest.raises(AssertionError):
+        frames_are_sound([codec.Frame(2, 0x07, b"\x01\x02")], codec.encode(0x07, b"\x01\x02", 1))
 
 
 @st.composite
@@ -25,15 +61,6 @@ def good_frames(draw) -> bytes:
     payload = draw(st.binary(max_size=20))
     device_id = draw(st.integers(0, 255))
     return codec.encode(cmd, payload, device_id)
-
-
-def frames_are_sound(frames: list, source: bytes) -> None:
-    """Every frame re-encodes to bytes that were in the input, with a valid checksum."""
-    for f in frames:
-        assert isinstance(f, codec.Frame)
-        wire = f.to_bytes()
-        assert wire in source
-        assert codec.checksum(wire[4:-1]) == wire[-1]
 
 
 def feed_in_chunks(dec: codec.FrameDecoder, data: bytes, cuts: list[int]) -> list:
@@ -94,23 +121,35 @@ def test_resynchronises_on_the_next_good_frame_after_garbage(
     assert frame in [f.to_bytes() for f in frames]
 
 
+def no_header_byte(data: bytes) -> bytes:
+    """``data`` without ':' bytes, so noise cannot begin a false frame."""
+    return data.replace(b":", b"")
+
+
 @FUZZ
 @given(st.lists(st.tuples(good_frames(), st.binary(max_size=12), st.booleans()), max_size=10))
 def test_interleaved_good_and_damaged_frames_never_pass_a_bad_checksum(parts) -> None:
+    # Noise without ':' and frames without '::' after their header cannot start a false frame,
+    # so every good frame must come through, and nothing else.
     stream = bytearray()
     sent_good: list[bytes] = []
     for frame, noise, damage in parts:
+        assume(codec.HEADER not in frame[1:])
         if damage:
             bad = bytearray(frame)
-            bad[-1] ^= 0xFF  # checksum wrong by construction
+            bad[-1] ^= 0xFF if bad[-1] ^ 0xFF != ord(":") else 0xFE  # checksum wrong, not ':'
             stream += bad
         else:
             sent_good.append(frame)
             stream += frame
-        stream += noise
+        stream += no_header_byte(noise)
     dec = codec.FrameDecoder()
     frames = dec.feed(bytes(stream))
+    while dec.buffered:  # the line went quiet: what a damaged frame's length still held back
+        frames += dec.give_up_partial()
     frames_are_sound(frames, bytes(stream))
+    assert [f.to_bytes() for f in frames] == sent_good
+    assert dec.stats.bad_checksum == sum(damage for _, _, damage in parts)
 
 
 @FUZZ
