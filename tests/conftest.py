@@ -1,4 +1,6 @@
-"""Shared fixtures: the firmware build, and the simulated Arduino (simavr harness on a pty)."""
+"""Shared fixtures: the firmware build, the simulated Arduino (simavr harness on a pty), the
+hypothesis profiles of each HANDSHAKE_CI_SCALE, and the ``stall_guard`` mark
+(tests/stall_guard.py)."""
 
 from __future__ import annotations
 
@@ -15,6 +17,11 @@ import pytest
 from hypothesis import HealthCheck, settings
 
 from orchestrator.control.clock import MonotonicClock
+from tests.stall_guard import (  # noqa: F401  (hooks: pytest finds them by name here)
+    pytest_configure,
+    pytest_report_teststatus,
+    pytest_runtest_protocol,
+)
 
 ROOT = Path(__file__).resolve().parent.parent
 

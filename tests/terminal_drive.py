@@ -28,9 +28,9 @@ import pytest
 from hardware.qb.wiretap import read_tap
 
 # The marks of every terminal test: Linux ptys and CLOCK_MONOTONIC, and wall-clock budgets
-# (20 ms, 100 ms) on a VM that stalls now and then, so a stalled run is retried.
+# (20 ms, 100 ms) on a VM that stalls now and then: rerun only after a stall its probe saw.
 PTY_REALTIME = [pytest.mark.skipif(sys.platform != "linux", reason="pty and CLOCK_MONOTONIC"),
-                pytest.mark.flaky(reruns=2)]
+                pytest.mark.stall_guard]
 
 OPEN_FRAME = bytes.fromhex("3A 3A 01 06 82 00 00 00 00 82")  # SET_INPUTS(0, 0)
 CMD_ACTIVATE, CMD_SET_INPUTS = 0x80, 0x82

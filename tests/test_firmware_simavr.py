@@ -13,8 +13,8 @@ from hardware.fsr.driver import FsrBoard
 from orchestrator.control.clock import MonotonicClock
 from tests.conftest import load_firmware_build
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = [pytest.mark.avr, pytest.mark.flaky(reruns=2)]
+# wall-clock budgets (20 ms, 100 ms): rerun only after a host stall the probe saw
+pytestmark = [pytest.mark.avr, pytest.mark.stall_guard]
 
 
 def expected_counts(mv: int) -> int:

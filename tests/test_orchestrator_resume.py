@@ -56,7 +56,7 @@ def _utc(s: str) -> float:
     return datetime.fromisoformat(s.replace("Z", "+00:00")).timestamp()
 
 
-@pytest.mark.flaky(reruns=2)  # a 100 ms wall-clock budget on a VM that stalls now and then
+@pytest.mark.stall_guard  # a 100 ms wall-clock budget: rerun only after a host stall
 def test_sigkill_mid_trial_loses_at_most_100_ms_and_resume_completes_the_same_schedule(
     tmp_path: Path,
 ) -> None:

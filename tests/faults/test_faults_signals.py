@@ -23,8 +23,8 @@ from tests.faults.harness import (
     run_clock_t,
 )
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = pytest.mark.flaky(reruns=2)
+# wall-clock budgets (20 ms, 100 ms): rerun only after a host stall the probe saw
+pytestmark = pytest.mark.stall_guard
 
 
 def _start(tmp_path: Path, participant: str) -> tuple[subprocess.Popen, Path]:
