@@ -16,17 +16,14 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from orchestrator.analysis import dataset, report  # noqa: E402
-from tests.analysis_data import format_legacy, legacy_rows  # noqa: E402
+from orchestrator.analysis import dataset, report
+from orchestrator.analysis.synthetic import format_legacy, legacy_rows
 
 
 def generate(root: Path, files: int, rows: int) -> list[Path]:

@@ -26,11 +26,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from hardware import urls
+from orchestrator.cli import main as handshake
+
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
-from orchestrator.cli import main as handshake  # noqa: E402
-
 TARGET = 500.0
 TICK_S = 0.01  # the protocol's 100 Hz
 
@@ -255,7 +254,7 @@ def part_loop_logic() -> Callable[[int], None]:
     from orchestrator.control.sensor_chain import SensorChain
 
     chain, delay, fmap = SensorChain(), DelayLine(0.12), ForceMap()
-    env = SafetyEnvelope(SafetyLimits(), HandLimits(0, 19000))
+    env = SafetyEnvelope(SafetyLimits(), HandLimits())
     env.set_participant(10000, fmap)
     mode = ControllerMode(PRESETS["C4"], fmap, 10000)
 
@@ -323,6 +322,7 @@ MUST_RUN = ("qb codec", "fsr codec", "world", "loop logic", "trial CSV row")
 
 
 def main() -> int:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--protocol", type=Path, default=ROOT / "protocols" / "user_study.yaml")
     parser.add_argument("--participants", type=int, default=1)

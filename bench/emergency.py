@@ -39,23 +39,22 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench._load import add_load_argument, cpu_load  # noqa: E402
-from hardware.fsr.driver import FsrBoard  # noqa: E402
-from hardware.qb import codec  # noqa: E402
-from hardware.qb.driver import SoftHand  # noqa: E402
-from hardware.sim import faults, registry  # noqa: E402
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant  # noqa: E402
-from hardware.sim.world import SimWorld  # noqa: E402
-from orchestrator.control.clock import VirtualClock  # noqa: E402
-from orchestrator.control.realtime import RealtimeSettings  # noqa: E402
-from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E402
-from orchestrator.operator.inputs import OperatorInput  # noqa: E402
-from orchestrator.operator.snapshot import SnapshotBox  # noqa: E402
-from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around  # noqa: E402
-from orchestrator.seeds import sim_participant_seed  # noqa: E402
-from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
+from bench._load import add_load_argument, cpu_load
+from hardware import urls
+from hardware.fsr.driver import FsrBoard
+from hardware.qb import codec
+from hardware.qb.driver import SoftHand
+from hardware.sim import faults, registry
+from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim.world import SimWorld
+from orchestrator.control.clock import VirtualClock
+from orchestrator.control.realtime import RealtimeSettings
+from orchestrator.launch import execute, prepare_new, unique_rig_name
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around
+from orchestrator.seeds import sim_participant_seed
+from orchestrator.simulated_operator import SimulatedOperator
 
 OPEN_FRAME = codec.set_inputs(0, 0, 1)
 TARGET_S = 0.020
@@ -299,6 +298,7 @@ def _row(label: str, values: list[float]) -> str:
 
 
 def main() -> int:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--presses", type=int, default=200)
     ap.add_argument("--seed", type=int, default=1)

@@ -24,13 +24,12 @@ import timeit
 import tty
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from hardware.fsr import codec  # noqa: E402
-from hardware.fsr.driver import FsrBoard  # noqa: E402
-from hardware.fsr.emulator import ConstantCounts  # noqa: E402
-from hardware.sim import registry  # noqa: E402
-from orchestrator.control.clock import MonotonicClock, VirtualClock  # noqa: E402
+from hardware import urls
+from hardware.fsr import codec
+from hardware.fsr.driver import FsrBoard
+from hardware.fsr.emulator import ConstantCounts
+from hardware.sim import registry
+from orchestrator.control.clock import MonotonicClock, VirtualClock
 
 
 def dry_run_tick_us(ticks: int) -> tuple[float, float]:
@@ -139,6 +138,7 @@ def pty_latencies(frames: int) -> tuple[list[float], list[float]]:
 
 
 def main() -> int:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ticks", type=int, default=50_000)
     parser.add_argument("--frames", type=int, default=2000)

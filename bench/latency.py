@@ -36,34 +36,31 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _pty import Emulator, PtyRoundTrip
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench._load import add_load_argument, cpu_load  # noqa: E402
-from bench._pty import Emulator, PtyRoundTrip  # noqa: E402
-from hardware.base import (  # noqa: E402
+from bench._load import add_load_argument, cpu_load
+from hardware.base import (
     DeviceError,
     DeviceTimeoutError,
     Hand,
     HandLimits,
     HandState,
 )
-from hardware.fsr import codec as fsr_codec  # noqa: E402
-from hardware.fsr.driver import FsrBoard  # noqa: E402
-from hardware.fsr.emulator import MAX_RATE_HZ  # noqa: E402
-from hardware.qb.driver import SoftHand  # noqa: E402
-from orchestrator.control.clock import MonotonicClock  # noqa: E402
-from orchestrator.control.controllers import PRESETS  # noqa: E402
-from orchestrator.control.delay import DelayLine  # noqa: E402
-from orchestrator.control.force_map import ForceMap  # noqa: E402
-from orchestrator.control.loop import ControlLoop, LoopResult, LoopStats, TickRecord  # noqa: E402
-from orchestrator.control.modes import ControllerMode  # noqa: E402
-from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E402
-from orchestrator.control.sensor_chain import SensorChain  # noqa: E402
+from hardware.fsr import codec as fsr_codec
+from hardware.fsr.driver import FsrBoard
+from hardware.fsr.emulator import MAX_RATE_HZ
+from hardware.qb.driver import SoftHand
+from orchestrator.control.clock import MonotonicClock
+from orchestrator.control.controllers import PRESETS
+from orchestrator.control.delay import DelayLine
+from orchestrator.control.force_map import ForceMap
+from orchestrator.control.loop import ControlLoop, LoopResult, LoopStats, TickRecord
+from orchestrator.control.modes import ControllerMode
+from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
+from orchestrator.control.sensor_chain import SensorChain
 
 TARGET_P99_S = 0.002
 FAILED_NS = 1 << 62  # a tick whose device call timed out: later than anything measured

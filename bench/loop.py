@@ -25,7 +25,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -33,21 +32,19 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from bench._load import add_load_argument, cpu_load  # noqa: E402
-from hardware.base import HandLimits, HandState, SensorSample  # noqa: E402
-from orchestrator.control import realtime as rt  # noqa: E402
-from orchestrator.control.clock import MonotonicClock  # noqa: E402
-from orchestrator.control.controllers import PRESETS  # noqa: E402
-from orchestrator.control.delay import DelayLine  # noqa: E402
-from orchestrator.control.force_map import ForceMap  # noqa: E402
-from orchestrator.control.gc_pause import TickCollector  # noqa: E402
-from orchestrator.control.loop import ControlLoop, TickRecord  # noqa: E402
-from orchestrator.control.modes import ControllerMode, TickInputs  # noqa: E402
-from orchestrator.control.safety import SafetyEnvelope, SafetyLimits  # noqa: E402
-from orchestrator.control.sensor_chain import SensorChain  # noqa: E402
-from orchestrator.session import TRIAL_COLUMNS, TrialWriter  # noqa: E402
+from bench._load import add_load_argument, cpu_load
+from hardware.base import HandLimits, HandState, SensorSample
+from orchestrator.control import realtime as rt
+from orchestrator.control.clock import MonotonicClock
+from orchestrator.control.controllers import PRESETS
+from orchestrator.control.delay import DelayLine
+from orchestrator.control.force_map import ForceMap
+from orchestrator.control.gc_pause import TickCollector
+from orchestrator.control.loop import ControlLoop, TickRecord
+from orchestrator.control.modes import ControllerMode, TickInputs
+from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
+from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.session import TRIAL_COLUMNS, TrialWriter
 
 
 class BenchHand:
@@ -67,7 +64,7 @@ class BenchHand:
 
     @property
     def limits(self):
-        return HandLimits(0, 19000)
+        return HandLimits()
 
 
 class BenchBoard:

@@ -21,17 +21,15 @@ import statistics
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import serial
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-
-from hardware.qb import codec  # noqa: E402
-from hardware.qb.driver import SoftHand  # noqa: E402
-from hardware.sim import registry  # noqa: E402
-from hardware.sim.motor import MotorPlant  # noqa: E402
-from orchestrator.control.clock import MonotonicClock, VirtualClock  # noqa: E402
+from hardware import urls
+from hardware.qb import codec
+from hardware.qb.driver import SoftHand
+from hardware.sim import registry
+from hardware.sim.motor import MotorPlant
+from orchestrator.control.clock import MonotonicClock, VirtualClock
 
 ECHO = r"""
 import os, sys, tty
@@ -137,6 +135,7 @@ def over_pty(ticks: int) -> None:
 
 
 def main() -> None:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--ticks", type=int, default=20000, help="in-process ticks")
     ap.add_argument("--pty-ticks", type=int, default=3000, help="pty ticks")

@@ -22,18 +22,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hardware.fsr.driver import FsrBoard  # noqa: E402
-from hardware.qb.driver import SoftHand  # noqa: E402
-from hardware.sim import registry  # noqa: E402
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant  # noqa: E402
-from hardware.sim.world import SimWorld  # noqa: E402
-from orchestrator.control.clock import VirtualClock  # noqa: E402
-from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E402
-from orchestrator.operator.inputs import OperatorInput  # noqa: E402
-from orchestrator.seeds import sim_participant_seed  # noqa: E402
-from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
+from hardware import urls
+from hardware.fsr.driver import FsrBoard
+from hardware.qb.driver import SoftHand
+from hardware.sim import registry
+from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim.world import SimWorld
+from orchestrator.control.clock import VirtualClock
+from orchestrator.launch import execute, prepare_new, unique_rig_name
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.seeds import sim_participant_seed
+from orchestrator.simulated_operator import SimulatedOperator
 
 RATE_HZ = 1000
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -157,6 +156,7 @@ def _ticks(session: Path) -> int:
 
 
 def main() -> int:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=0.05, help="simulated hours (default 0.05)")
     args = ap.parse_args()

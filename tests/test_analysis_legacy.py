@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.analysis import dataset, handshakes, readers, report
+from orchestrator.analysis.synthetic import format_legacy, legacy_rows, write_legacy_study
 from orchestrator.cli import main
-from tests.analysis_data import format_legacy, legacy_rows, write_legacy_study
 
 
 @pytest.fixture(scope="module")

@@ -1,7 +1,9 @@
-"""Synthetic recordings with known ground truth, for the analysis tests and the benchmark.
+"""Synthetic recordings with known ground truth: for the analysis tests, the analysis
+benchmark (bench/analysis.py), and for trying ``handshake analyze`` without a rig.
 
 Writes both formats: session folders (docs/design.md "Session folder", "Trial CSV") and the
-original ROS rig's files (SPEC §5). Every generator returns what the analysis must find.
+original ROS rig's files (docs/design.md "Legacy files"). Every generator returns what the
+analysis must find.
 """
 
 from __future__ import annotations
@@ -134,8 +136,9 @@ def step_levels_trial(rng: np.random.Generator, levels: list[float], q0: float,
     for i, goal in enumerate(target_q):
         cur += float(np.clip(goal - cur, -step, step))
         q[i] = cur
-    levels, where = np.unique(q, return_inverse=True)
-    want = np.array([force_map.inverse(v - q0, 200.0) if v > q0 else 0.0 for v in levels])[where]
+    closures, where = np.unique(q, return_inverse=True)
+    want = np.array([force_map.inverse(v - q0, 200.0) if v > q0 else 0.0
+                     for v in closures])[where]
     alpha = 1.0 - np.exp(-1.0 / (RATE_HZ * lag_s))
     F = lfilter([alpha], [1.0, alpha - 1.0], want)  # first-order lag
     F_h = np.abs(F + rng.normal(0, noise_n, len(F)) * (F > 0.05))
