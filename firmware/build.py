@@ -2,7 +2,7 @@
 
 No Arduino IDE needed: Debian's arduino-core-avr ships the core sources, which we compile with
 the sketch into ``firmware/build/fsr_board.elf``. The host-side ``firmware/build/harness`` runs
-that ELF in simavr with UART0 on a pty (reference/hardware-safety.md §2.3-2.4). Outputs are
+that ELF in simavr with UART0 on a pty (docs/hardware.md, "The board in a simulator"). Outputs are
 cached by a hash of every input and flag, so a second call costs one hash.
 
     python firmware/build.py            # build both, print their paths

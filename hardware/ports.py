@@ -1,7 +1,7 @@
 """Which serial port is which: classify pyserial's ``list_ports`` entries.
 
 A SoftHand sits behind an FTDI USB-UART (vendor 0x0403) whose manufacturer string is
-"QB Robotics" (reference/qb-protocol.md §1). The sensor board is an Arduino Uno: vendor 0x2341
+"QB Robotics" (docs/protocol-qb.md §1). The sensor board is an Arduino Uno: vendor 0x2341
 (Arduino LLC) or 0x2A03 (Arduino.org); clones use a CH340 (0x1A86) or an FTDI chip, which is
 why a bare FTDI port without the QB manufacturer string is only a "maybe".
 """

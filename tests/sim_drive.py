@@ -21,7 +21,7 @@ from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
 
-CONTROLLERS = {  # name -> (w, F_int), SPEC §2
+CONTROLLERS = {  # name -> (w, F_int), docs/model.md chapter 5
     "C1": (1.0, 0.0),
     "C2": (0.0, 17.4),
     "C3": (0.0, 34.2),

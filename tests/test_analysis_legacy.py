@@ -1,4 +1,5 @@
-"""The original ROS rig's format (SPEC §5): handshake counts, 1 kHz durations, F_h = FSR1 + FSR2."""
+"""The original ROS rig's format (docs/design.md): handshake counts, 1 kHz durations,
+F_h = FSR1 + FSR2."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """The real sketch, built with avr-gcc against Debian's Arduino core, run in simavr, driven
-through the real FsrBoard driver (reference/hardware-safety.md §2.4)."""
+through the real FsrBoard driver (docs/hardware.md, "The board in a simulator")."""
 
 from __future__ import annotations
 

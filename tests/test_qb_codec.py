@@ -1,4 +1,4 @@
-"""The qb codec against every example frame of reference/qb-protocol.md §3.2, byte for byte."""
+"""The qb codec against every example frame of docs/protocol-qb.md §3, byte for byte."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def one(data: bytes) -> codec.Frame:
     return frames[0]
 
 
-# ------------------------------------------------------------------ requests (§3.2, left side)
+# ------------------------------------------------------- requests (protocol-qb.md §3, left side)
 
 REQUESTS = [
     (codec.ping(1), "3A 3A 01 02 00 00"),
@@ -50,7 +50,7 @@ def test_request_decodes_back_to_itself(encoded: bytes, expected: str) -> None:
     assert one(hx(expected)).to_bytes() == encoded
 
 
-# ------------------------------------------------------------------ replies (§3.2, right side)
+# ------------------------------------------------------ replies (protocol-qb.md §3, right side)
 
 
 def test_ping_legacy_reply_is_the_request_and_has_no_serial() -> None:
@@ -192,7 +192,7 @@ def test_device_side_decoder_reports_the_raw_info_query() -> None:
     assert items[1] == codec.Frame(1, codec.CMD_PING, b"")
 
 
-# ------------------------------------------------------------------ parameter list (§3.4)
+# ------------------------------------------------------------ parameter list (protocol-qb.md §4)
 
 
 def _param_packet(limits=(0, 19000), res=(3, 3, 3), n_extra_menus=1) -> bytes:

@@ -19,7 +19,8 @@ FORCE_MAP_TABLE = TabulatedInverse(THESIS_FORCE_MAP, 19000.0, 1.0)
 
 
 def forward_by_hand(counts: tuple[int, int, int]) -> float:
-    """The forward chain written out from SPEC §2, independent of SensorChain."""
+    """The forward chain written out from docs/model.md (per-sensor conversion), independent
+    of SensorChain."""
     conv = FsrConversion()
     return THESIS_FSR_CUBIC(conv.gram_force(counts[0]) + conv.gram_force(counts[1]))
 

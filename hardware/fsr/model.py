@@ -4,10 +4,10 @@ No I/O, standard library only. The orchestrator's sensor chain uses the forward 
 (ADC counts -> gram-force -> F_h); the simulator uses the inverse (F_h -> counts), so the
 orchestrator's estimate recovers the simulated force.
 
-Divider (reference/hardware-safety.md §1.3): FSR between 5 V and the ADC node, RM to ground,
-``V = Vcc * RM / (RM + R_fsr)``, so ``R_fsr = RM * (1023 / a - 1)`` for ADC count ``a``.
-Maker's conversion (SPEC §2): ``G = 1/R_fsr``; gram-force ``G / 6.42857e-7`` when
-``R_fsr > 600 ohm``, else ``(G - 0.00075) / 3.2639e-7``.
+Divider (docs/hardware.md, "The voltage divider"): FSR between 5 V and the ADC node, RM to
+ground, ``V = Vcc * RM / (RM + R_fsr)``, so ``R_fsr = RM * (1023 / a - 1)`` for ADC count ``a``.
+Maker's conversion (docs/model.md, "Per-sensor conversion"): ``G = 1/R_fsr``; gram-force
+``G / 6.42857e-7`` when ``R_fsr > 600 ohm``, else ``(G - 0.00075) / 3.2639e-7``.
 """
 
 from __future__ import annotations
@@ -117,6 +117,6 @@ class OriginCubic:
         return x
 
 
-# Thesis defaults (SPEC §2).
+# Thesis defaults (docs/model.md: 2.6 and 4.6).
 THESIS_FSR_CUBIC = OriginCubic(2.86e-9, -1.85e-5, 0.049)  # gram-force sum -> F_h [N]
 THESIS_FORCE_MAP = OriginCubic(0.02, -2.86, 157.2)  # F_r [N] -> q_ref - q0 [ticks]

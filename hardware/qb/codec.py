@@ -1,6 +1,6 @@
 """The qbrobotics legacy (6.x) serial protocol as pure byte functions: no I/O, stdlib only.
 
-Frame (both directions, reference/qb-protocol.md §2.1)::
+Frame (both directions, docs/protocol-qb.md §2)::
 
     3A 3A  id  LEN  cmd  payload[LEN-2]  chk        chk = XOR(cmd, *payload)
 
@@ -53,7 +53,7 @@ CMD_SET_INPUTS_ACK = 147
 ACK_OK = 1
 ACK_ERROR = 0
 
-# Parameter ids fixed across firmwares (§3.4); ids >= 14 differ, find those by label.
+# Parameter ids fixed across firmwares (docs/protocol-qb.md §4); ids >= 14 differ: find by label.
 PARAM_ID = 1
 PARAM_POS_PID = 2
 PARAM_CURR_PID = 3

@@ -1,5 +1,5 @@
 """The SoftHand over pyserial: the legacy (6.x) protocol, timeouts and retries as
-reference/qb-protocol.md §4 recommends, and a reference that never leaves the device's limits.
+docs/protocol-qb.md §5 describes, and a reference that never leaves the device's limits.
 
 The same class drives the real hand (``/dev/ttyUSB0``), the in-process emulator
 (``qbsim://NAME``) and the pty emulator (``handshake emulate qb-hand``). One thread (the

@@ -1,7 +1,7 @@
 """A SoftHand answering byte for byte as the legacy (6.x) firmware does.
 
 ``QbDeviceEmulator.feed(bytes) -> bytes`` is the whole device: it parses requests with the
-firmware's receive rules (reference/qb-protocol.md §2.2, §6) and drives a
+firmware's receive rules (docs/protocol-qb.md §2) and drives a
 ``hardware.base.HandPhysics`` (usually :class:`hardware.sim.motor.MotorPlant`, see
 ``hardware.sim.standalone``) on the clock it was given. Transports: the ``qbsim://`` pyserial
 URL (in process) and :func:`serve_pty` (``handshake emulate qb-hand``, out of process).

@@ -10,7 +10,7 @@ Model (documented for the tests and the analysis):
 - Each sensor's gram-force goes through the inverse of the maker's conversion
   (``FsrConversion.counts_for_gram_force``) to an ADC count, so the forward chain recovers
   ``F_palm`` up to the ADC's quantisation (about 1 % at 2 N, far less above).
-- Saturation: an FSR 402 stops responding near 20-25 N (reference/hardware-safety.md §1.1).
+- Saturation: an FSR 402 stops responding near 20-25 N (docs/hardware.md, "The FSR 402").
   Each sensor's gram-force is clipped at ``saturation_gf`` (1600 gf of the maker's fit, about
   790 counts). With the default shares the estimate of F_h is exact up to about 55 N (the
   first sensor saturates), reads low above, and is flat at about 61 N once both sensors are

@@ -19,8 +19,8 @@ supplies (the simulated participant's world plugs in there)::
 
     current = idle + ma_per_newton * load(q, t) + ma_per_tick_per_s * |dq/dt|   (<= limit)
 
-The real mA-per-newton of a SoftHand is not documented (reference/qb-protocol.md: current
-meaning UNCONFIRMED); 5 mA/N keeps the model force of the thesis's widest pseudorandom
+The real mA-per-newton of a SoftHand is not documented (docs/protocol-qb.md gives
+only the mA unit); 5 mA/N keeps the model force of the thesis's widest pseudorandom
 closures (about 100 N past q0) under the device's 750 mA limit, as the original rig ran them.
 
 Stable API (``hardware/sim/world.py`` builds on it): the constructor's keyword arguments,

@@ -51,7 +51,7 @@ def fit_origin_cubic(x: np.ndarray, y: np.ndarray) -> CubicFit:
     return CubicFit(cubic, r2, x, y, residuals)
 
 
-# Two FSR 402s read about 0.2-20 N each (reference/hardware-safety.md §1.1): above this sum
+# Two FSR 402s read about 0.2-20 N each (docs/hardware.md, "The FSR 402"): above this sum
 # F_h is the sensors' saturating part, and a map fitted there would bend on the sensors.
 FIT_MAX_F_H_N = 40.0
 

@@ -1,4 +1,5 @@
-"""The fixed-rate control loop: one thread owns the hardware (ARCHITECTURE principle 3).
+"""The fixed-rate control loop: one thread owns the hardware (docs/architecture.md,
+"The path of one sample").
 
 Deadlines are absolute (``t0 + k/rate``) so nothing drifts; a tick that starts after its next
 deadline skips the deadlines it missed (counted, never bunched). On every way out -- normal

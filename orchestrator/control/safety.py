@@ -1,4 +1,4 @@
-"""The safety envelope: every command to the hand passes here (ARCHITECTURE principle 4).
+"""The safety envelope: every command to the hand passes here (docs/safety.md).
 
 It clamps ``q_ref`` to ``[0, min(device q_max, protocol q_max, participant ceiling)]`` where
 the ceiling is ``q0 + force_map(f_max_n)`` (controller commands only: an open-loop hold that

@@ -1,4 +1,4 @@
-"""The Likert questionnaire of the user study (SPEC §3 item 6) as a pure state machine.
+"""The Likert questionnaire of the user study (thesis ch. 6) as a pure state machine.
 
 The orchestrator feeds it the operator's ``answer``/``correct``/``confirm`` events and shows
 ``text()`` and ``answers`` on the panel. Nothing here does I/O, so a test can walk through a
@@ -13,7 +13,7 @@ from typing import Any
 
 from orchestrator.phases.user_study import Question
 
-# SPEC §3 item 6 (thesis ch. 6): the five questions and what 1 and 7 mean.
+# Thesis ch. 6: the five questions and what 1 and 7 mean.
 DEFAULT_QUESTIONS: tuple[Question, ...] = (
     Question("Q1", "Quality of the handshake", "very poor", "very good"),
     Question("Q2", "Human-likeness of the handshake", "very robot-like", "very human-like"),
