@@ -7,6 +7,8 @@ import argparse
 import json
 import sys
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the plugins options."""
@@ -28,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
                            "version": e.version, "description": e.description}
                           for e in entries], indent=1))
-        return 0
+        return ExitCode.OK
     from rich.console import Console
     from rich.table import Table
 
@@ -39,4 +41,4 @@ def run(args: argparse.Namespace) -> int:
     for e in entries:
         table.add_row(e.name, e.what, e.package, e.version, e.description)
     Console(file=sys.stdout, width=max(120, Console().width)).print(table)
-    return 0
+    return ExitCode.OK
