@@ -20,6 +20,7 @@ actually granted (read back per thread) into the manifest.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import threading
 from collections.abc import Callable, Iterator
@@ -176,13 +177,14 @@ def engaged(plan: RealtimePlan, orch: Any) -> Iterator[rt.Granted]:
 
     try:
         if s.priority is not None:
-            top = min(s.priority + 1, rt.fifo_range()[1])
-            attempt(f"loop SCHED_FIFO {s.priority}", lambda: rt.set_fifo(me, s.priority))
+            prio = s.priority
+            top = min(prio + 1, rt.fifo_range()[1])
+            attempt(f"loop SCHED_FIFO {prio}", functools.partial(rt.set_fifo, me, prio))
             for role, tid in reader_threads(orch).items():
-                attempt(f"{role} SCHED_FIFO {top}", lambda tid=tid: rt.set_fifo(tid, top))
+                attempt(f"{role} SCHED_FIFO {top}", functools.partial(rt.set_fifo, tid, top))
                 g.note_thread(role, tid)
             for tid in display_threads():
-                attempt("display SCHED_OTHER", lambda tid=tid: rt.set_normal(tid))
+                attempt("display SCHED_OTHER", functools.partial(rt.set_normal, tid))
                 g.note_thread("display", tid)
         g.note_thread("loop", me)
         if s.cpu and attempt(f"cpu {list(s.cpu)}", lambda: os.sched_setaffinity(me, s.cpu)):

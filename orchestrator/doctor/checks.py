@@ -78,7 +78,7 @@ def _gid(group: str) -> int | None:
 def holders(host: Host, port: str) -> list[tuple[int, str]]:
     """(pid, command) of the other processes with ``port`` open, from /proc/*/fd."""
     target = os.path.realpath(port)
-    out = []
+    out: list[tuple[int, str]] = []
     try:
         pids = [p for p in os.listdir(host.proc_root) if p.isdigit()]
     except OSError:
@@ -123,9 +123,9 @@ def check_port(host: Host, role: str, port: str | None) -> Check:
 def check_latency_timer(host: Host, port: str | None) -> Check:
     """The FTDI latency timer of the hand's port: 1 ms wanted (16 ms is the driver default)."""
     name = "hand FTDI latency timer"
-    if not is_device_path(port):
+    if port is None or not is_device_path(port):
         return Check(name, OK, "no USB-serial hand port to check")
-    dev = os.path.basename(os.path.realpath(port))  # type: ignore[arg-type]
+    dev = os.path.basename(os.path.realpath(port))
     attr = ("bus", "usb-serial", "devices", dev, "latency_timer")
     value = host.read_sys(*attr)
     if value is None:
@@ -275,7 +275,8 @@ def extras() -> tuple[list[str], list[str]]:
         names = metadata.metadata(DISTRIBUTION).get_all("Provides-Extra") or []
     except metadata.PackageNotFoundError:
         return [], []
-    have, miss = [], []
+    have: list[str] = []
+    miss: list[str] = []
     for extra in names:
         pkgs = [r.split(";")[0].strip() for r in reqs
                 if f'extra == "{extra}"' in r or f"extra == '{extra}'" in r]
