@@ -23,13 +23,21 @@ def test_the_readme_lists_every_code_with_its_name():
     assert rows == {str(int(c)): c.name for c in ExitCode}
 
 
+def _bare_ints(node: ast.expr | None) -> bool:
+    """``0``, ``2`` or ``1 if bad else 0``: an exit code written as a number."""
+    if isinstance(node, ast.Constant):
+        return type(node.value) is int
+    if isinstance(node, ast.IfExp):
+        return _bare_ints(node.body) or _bare_ints(node.orelse)
+    return False
+
+
 def test_no_command_module_returns_a_bare_integer():
     offenders = []
     for path in sorted((ROOT / "orchestrator" / "commands").glob("*.py")) + [
             ROOT / "orchestrator" / "cli.py"]:
         for node in ast.walk(ast.parse(path.read_text(), str(path))):
-            if (isinstance(node, ast.Return) and isinstance(node.value, ast.Constant)
-                    and type(node.value.value) is int):
+            if isinstance(node, ast.Return) and _bare_ints(node.value):
                 offenders.append(f"{path.name}:{node.lineno}")
     assert offenders == []
 

@@ -9,6 +9,7 @@ import json
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -44,4 +45,4 @@ def run(args: argparse.Namespace) -> int:
         n_warn = sum(c.status == "warn" for c in found)
         print(f"\n{len(bad)} {MARKS['fail']}, {n_warn} {MARKS['warn']}: "
               + ("fix the ✗ lines before a session" if bad else "ready for a session"))
-    return 1 if bad else 0
+    return ExitCode.FAILED if bad else ExitCode.OK
