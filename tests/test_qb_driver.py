@@ -111,7 +111,7 @@ def emulator_process() -> Iterator[Callable[..., tuple[subprocess.Popen, str]]]:
 def exercise(hand: SoftHand, settle: Callable[[float], None], move_s: float = 1.2) -> None:
     """The same conversation for every transport: connect, close on 9000, open, switch off."""
     hand.connect()
-    assert hand.limits == HandLimits(0, 19000)
+    assert hand.limits == HandLimits(0, 19000, 750)  # limits (param 11), current (13)
     assert hand.resolutions == (3, 3, 3)
     assert "SoftHand-emulator" in hand.identity and hand.port in hand.identity
     hand.activate()
@@ -198,7 +198,7 @@ def test_driver_never_sends_a_reference_outside_the_limits_it_read(rig) -> None:
     url += "?q_max=16000"
     hand = SoftHand(url, clock=clock)
     hand.connect()
-    assert hand.limits == HandLimits(0, 16000)
+    assert hand.limits == HandLimits(0, 16000, 750)
     emu = emulator_for(url)
     emu.use_limits = False  # the device would no longer save us: the driver must
     hand.activate()
