@@ -22,18 +22,17 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from hardware.fsr.driver import FsrBoard  # noqa: E402
-from hardware.qb.driver import SoftHand  # noqa: E402
-from hardware.sim import registry  # noqa: E402
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant  # noqa: E402
-from hardware.sim.world import SimWorld  # noqa: E402
-from orchestrator.control.clock import VirtualClock  # noqa: E402
-from orchestrator.launch import execute, prepare_new, unique_rig_name  # noqa: E402
-from orchestrator.operator.inputs import OperatorInput  # noqa: E402
-from orchestrator.simrig import participant_seed  # noqa: E402
-from orchestrator.simulated_operator import SimulatedOperator  # noqa: E402
+from hardware import urls
+from hardware.fsr.driver import FsrBoard
+from hardware.qb.driver import SoftHand
+from hardware.sim import registry
+from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim.world import SimWorld
+from orchestrator.control.clock import VirtualClock
+from orchestrator.launch import execute, prepare_new, unique_rig_name
+from orchestrator.operator.inputs import OperatorInput
+from orchestrator.seeds import sim_participant_seed
+from orchestrator.simulated_operator import SimulatedOperator
 
 RATE_HZ = 1000
 PAGE = os.sysconf("SC_PAGE_SIZE")
@@ -109,7 +108,8 @@ def soak(hours: float, root: Path, samples: int = 10) -> SoakResult:
     path.write_text(protocol_text(hours))
     clock = VirtualClock()
     prepared = prepare_new(path, "SOAK1", root / "sessions", clock, mode="dry-run")
-    person = SimulatedParticipant(ParticipantProfile.draw("SOAK1", participant_seed("SOAK1", 0)))
+    profile = ParticipantProfile.draw("SOAK1", sim_participant_seed("SOAK1", 0))
+    person = SimulatedParticipant(profile)
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
     world.register(name)
@@ -156,6 +156,7 @@ def _ticks(session: Path) -> int:
 
 
 def main() -> int:
+    urls.register()  # the emulated ports below (qbsim://, fsrsim://, fault://)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=0.05, help="simulated hours (default 0.05)")
     args = ap.parse_args()

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import sys
 import urllib.parse
-import zlib
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -22,6 +21,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.realtime import wrap_around
 from orchestrator.runner import RunOutcome
+from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulated_operator import SimulatedOperator
 
 
@@ -41,11 +41,6 @@ def clock_for(realtime: bool) -> Clock:
     return MonotonicClock() if realtime else VirtualClock()
 
 
-def participant_seed(participant: str, seed: int | None) -> int:
-    """The simulated participant's seed: stable for an id, changed by ``--seed``."""
-    return zlib.crc32(participant.encode()) ^ (seed or 0)
-
-
 def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
                   wiretap: str | None = None) -> SimRigParts:
     """Register a simulated world and open the production drivers on its emulated ports.
@@ -56,6 +51,9 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     from hardware.qb.driver import SoftHand
     from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
     from hardware.sim.world import SimWorld
+    from hardware.urls import register as register_url_handlers
+
+    register_url_handlers()  # qbsim:// and fsrsim:// below
 
     protocol = prepared.protocol
     hw = protocol.hardware
@@ -65,7 +63,7 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
         seed = int(prepared.session.manifest.get("sim_seed") or 0)
     prepared.session.update_manifest(sim_seed=seed)
     profile = ParticipantProfile.draw(prepared.participant,
-                                      participant_seed(prepared.participant, seed))
+                                      sim_participant_seed(prepared.participant, seed))
     participant = SimulatedParticipant(profile)
     world = SimWorld(clock, participant, channels=hw.sensors.channels)
     name = unique_rig_name()

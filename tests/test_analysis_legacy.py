@@ -1,4 +1,5 @@
-"""The original ROS rig's format (SPEC §5): handshake counts, 1 kHz durations, F_h = FSR1 + FSR2."""
+"""The original ROS rig's format (docs/design.md): handshake counts, 1 kHz durations,
+F_h = FSR1 + FSR2."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.analysis import dataset, handshakes, readers, report
+from orchestrator.analysis.synthetic import format_legacy, legacy_rows, write_legacy_study
 from orchestrator.cli import main
-from tests.analysis_data import format_legacy, legacy_rows, write_legacy_study
 
 
 @pytest.fixture(scope="module")

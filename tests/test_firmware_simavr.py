@@ -1,5 +1,5 @@
 """The real sketch, built with avr-gcc against Debian's Arduino core, run in simavr, driven
-through the real FsrBoard driver (reference/hardware-safety.md §2.4)."""
+through the real FsrBoard driver (docs/hardware.md, "The board in a simulator")."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from hardware.fsr.driver import FsrBoard
 from orchestrator.control.clock import MonotonicClock
 from tests.conftest import load_firmware_build
 
-# wall-clock budgets (20 ms, 100 ms) on a VM that stalls now and then: rerun on a stall
-pytestmark = [pytest.mark.avr, pytest.mark.flaky(reruns=2)]
+# wall-clock budgets (20 ms, 100 ms): rerun only after a host stall the probe saw
+pytestmark = [pytest.mark.avr, pytest.mark.stall_guard]
 
 
 def expected_counts(mv: int) -> int:

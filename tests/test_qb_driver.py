@@ -17,9 +17,10 @@ import pytest
 from hardware.base import DeviceError, DeviceLostError, DeviceTimeoutError, HandLimits
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.qb.emulator import QbDeviceEmulator, standalone
+from hardware.qb.emulator import QbDeviceEmulator
 from hardware.sim import registry
 from hardware.sim.motor import MotorPlant
+from hardware.sim.standalone import standalone_hand
 from hardware.urls.protocol_qbsim import emulator_for
 from orchestrator.control.clock import MonotonicClock, VirtualClock
 from tests.conftest import read_line_matching, stop_process
@@ -110,7 +111,7 @@ def emulator_process() -> Iterator[Callable[..., tuple[subprocess.Popen, str]]]:
 def exercise(hand: SoftHand, settle: Callable[[float], None], move_s: float = 1.2) -> None:
     """The same conversation for every transport: connect, close on 9000, open, switch off."""
     hand.connect()
-    assert hand.limits == HandLimits(0, 19000)
+    assert hand.limits == HandLimits(0, 19000, 750)  # limits (param 11), current (13)
     assert hand.resolutions == (3, 3, 3)
     assert "SoftHand-emulator" in hand.identity and hand.port in hand.identity
     hand.activate()
@@ -197,7 +198,7 @@ def test_driver_never_sends_a_reference_outside_the_limits_it_read(rig) -> None:
     url += "?q_max=16000"
     hand = SoftHand(url, clock=clock)
     hand.connect()
-    assert hand.limits == HandLimits(0, 16000)
+    assert hand.limits == HandLimits(0, 16000, 750)
     emu = emulator_for(url)
     emu.use_limits = False  # the device would no longer save us: the driver must
     hand.activate()
@@ -323,7 +324,7 @@ def test_activation_is_confirmed_with_get_activate(rig) -> None:
 
 
 def test_standalone_emulator_starts_unpowered_at_the_open_position() -> None:
-    emu = standalone()
+    emu = standalone_hand()
     assert not emu.active
     assert emu.physics.measure(emu.clock.now())[0] == 0
 

@@ -1,6 +1,6 @@
 """The qbrobotics legacy (6.x) serial protocol as pure byte functions: no I/O, stdlib only.
 
-Frame (both directions, reference/qb-protocol.md §2.1)::
+Frame (both directions, docs/protocol-qb.md §2)::
 
     3A 3A  id  LEN  cmd  payload[LEN-2]  chk        chk = XOR(cmd, *payload)
 
@@ -53,7 +53,7 @@ CMD_SET_INPUTS_ACK = 147
 ACK_OK = 1
 ACK_ERROR = 0
 
-# Parameter ids fixed across firmwares (§3.4); ids >= 14 differ, find those by label.
+# Parameter ids fixed across firmwares (docs/protocol-qb.md §4); ids >= 14 differ: find by label.
 PARAM_ID = 1
 PARAM_POS_PID = 2
 PARAM_CURR_PID = 3
@@ -434,7 +434,7 @@ class Param:
 
     index: int
     type_code: int
-    values: tuple
+    values: tuple[int | float | str, ...]
     label: str
 
 
@@ -444,7 +444,7 @@ class ParamList:
 
     params: dict[int, Param] = field(default_factory=dict)
 
-    def values(self, index: int) -> tuple:
+    def values(self, index: int) -> tuple[int | float | str, ...]:
         """Values of parameter ``index``; FrameError naming it if the device lacks it."""
         try:
             return self.params[index].values
@@ -476,14 +476,16 @@ class ParamList:
         return next((p for p in self.params.values() if low in p.label.lower()), None)
 
 
-def _decode_values(type_code: int, count: int, raw: bytes) -> tuple:
+def _decode_values(type_code: int, count: int, raw: bytes) -> tuple[int | float | str, ...]:
     fmt, size = PARAM_TYPES[type_code]
     if fmt == "s":
         return (raw[:count].decode("ascii", "replace"),)
     return struct.unpack(f">{count}{fmt}", raw[: count * size])
 
 
-def encode_param_slot(type_code: int, values: tuple, label: str) -> bytes:
+def encode_param_slot(
+    type_code: int, values: tuple[int | float | str, ...], label: str
+) -> bytes:
     """One 50-byte slot: type, count, big-endian values, NUL-padded ASCII label."""
     fmt, size = PARAM_TYPES[type_code]
     if fmt == "s":

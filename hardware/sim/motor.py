@@ -19,8 +19,8 @@ supplies (the simulated participant's world plugs in there)::
 
     current = idle + ma_per_newton * load(q, t) + ma_per_tick_per_s * |dq/dt|   (<= limit)
 
-The real mA-per-newton of a SoftHand is not documented (reference/qb-protocol.md: current
-meaning UNCONFIRMED); 5 mA/N keeps the model force of the thesis's widest pseudorandom
+The real mA-per-newton of a SoftHand is not documented (docs/protocol-qb.md gives
+only the mA unit); 5 mA/N keeps the model force of the thesis's widest pseudorandom
 closures (about 100 N past q0) under the device's 750 mA limit, as the original rig ran them.
 
 Stable API (``hardware/sim/world.py`` builds on it): the constructor's keyword arguments,
@@ -33,15 +33,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from hardware.base import DEVICE_Q_MAX
+
 LoadFn = Callable[[float, float], float]
 
 
 class MotorPlant:
-    """P-controlled motor at bounded speed; implements ``hardware.sim.registry.HandPhysics``."""
+    """P-controlled motor at bounded speed; implements ``hardware.base.HandPhysics``."""
 
     def __init__(
         self,
-        q_max: int = 19000,
+        q_max: int = DEVICE_Q_MAX,
         speed_ticks_per_s: float = 20000.0,
         kp: float = 40.0,
         current_idle_ma: float = 40.0,

@@ -1,4 +1,5 @@
-"""The fixed-rate control loop: one thread owns the hardware (ARCHITECTURE principle 3).
+"""The fixed-rate control loop: one thread owns the hardware (docs/architecture.md,
+"The path of one sample").
 
 Deadlines are absolute (``t0 + k/rate``) so nothing drifts; a tick that starts after its next
 deadline skips the deadlines it missed (counted, never bunched). On every way out -- normal
@@ -19,23 +20,13 @@ import numpy as np
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.modes import Command, ControlMode, TickInputs
+from orchestrator.control.record import TickRecord as TickRecord  # re-exported: its old home
 from orchestrator.control.safety import SafetyEnvelope, Trip
 from orchestrator.control.sensor_chain import SensorChain
 
 _NO_RAW = (0, 0, 0)
 MAX_LATE_EVENTS = 10_000
 MAX_LATENESS_SAMPLES = 1 << 19  # 4 MB; then every 2nd, 4th, ... tick, so a long run stays flat
-
-
-@dataclass(slots=True)
-class TickRecord:
-    """What one tick saw and sent; ``q_ref`` is the command that left the envelope."""
-
-    inputs: TickInputs
-    q_ref: int
-    F_r: float | None
-    trip: Trip | None
-    late_s: float
 
 
 @dataclass
@@ -60,7 +51,7 @@ class LoopStats:
     max_late_s: float = 0.0
     open_errors: int = 0
     drift_s: float = 0.0  # last tick's start minus its grid slot: grows if the loop drifts
-    lateness_s: array = field(default_factory=lambda: array("d"))
+    lateness_s: array[float] = field(default_factory=lambda: array("d"))
     lateness_stride: int = 1  # lateness_s keeps every stride-th tick (doubles when full)
     # (tick start, lateness, deadlines skipped) of each late tick, the first MAX_LATE_EVENTS
     late_events: list[tuple[float, float, int]] = field(default_factory=list)
