@@ -17,7 +17,7 @@ import copy
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from transitions.extensions import HierarchicalMachine
 from transitions.extensions.nesting import NestedState
@@ -143,12 +143,13 @@ def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
         # top to bottom: the trials of a phase stack instead of forming one row thousands of
         # pixels wide; and no state is drawn as active — a diagram shows no run in progress
         machine_attributes = {**HierarchicalGraphMachine.machine_attributes, "rankdir": "TB"}
-        style_attributes = copy.deepcopy(HierarchicalGraphMachine.style_attributes)
+        style_attributes: dict[str, Any] = copy.deepcopy(
+            HierarchicalGraphMachine.style_attributes)  # type: ignore[arg-type]
         style_attributes["node"]["active"] = dict(style_attributes["node"]["inactive"])
         style_attributes["graph"]["active"] = dict(style_attributes["graph"]["default"])
 
     states, transitions = machine_definition(trial_nodes(schedule))
-    engine = "mermaid" if fmt == "mermaid" else "graphviz"
+    engine: Literal["graphviz", "mermaid"] = "mermaid" if fmt == "mermaid" else "graphviz"
     if engine == "graphviz":
         states, transitions = _flat_trials(states, transitions)
     m = _GMachine(states=states, transitions=transitions, initial=SETUP,

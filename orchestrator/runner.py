@@ -516,6 +516,7 @@ class Orchestrator:
 
     # ------------------------------------------------------------------ display
     def _publish(self, rec: TickRecord) -> None:
+        assert self.box is not None  # only called with a panel
         inp = rec.inputs
         f_r = rec.F_r if rec.F_r is not None else 0.0
         self._trace.append((inp.t, inp.F_h, f_r))

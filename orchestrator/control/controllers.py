@@ -49,9 +49,12 @@ class ControllerInputs:
 class ControllerLaw(Protocol):
     """The interface: a name, what ``step`` returns, whether it needs ``q0``, and ``step``."""
 
-    name: str
-    returns: Literal["force", "closure"]
-    uses_q0: bool
+    @property
+    def name(self) -> str: ...
+    @property
+    def returns(self) -> Literal["force", "closure"]: ...
+    @property
+    def uses_q0(self) -> bool: ...
 
     def step(self, inp: ControllerInputs) -> float: ...
 

@@ -119,6 +119,7 @@ class FsrCalibrationKind(PhaseKind):
             sensors = hw.get("sensors") if isinstance(hw, dict) else None
             channels = ctx.num(sensors if isinstance(sensors, dict) else {}, "channels",
                                CORE_DEFAULTS["sensors"]["channels"])
+            assert isinstance(channel, int)  # is_integer above
             if channel < 3:
                 ctx.add((*lcp, "channel"), f"load cell channel {channel} is an FSR "
                         "(channels 0..2); allowed: 3 or above")

@@ -43,10 +43,14 @@ def schema_problems(doc: Doc, data: Any, validator: Any) -> list[Problem]:
 def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
     path: Path_ = tuple(err.absolute_path)
     where = label(path)
-    kw, inst, sch = err.validator, err.instance, err.schema
+    # jsonschema types these as "maybe unset"; an error from iter_errors always has them
+    kw: Any = err.validator
+    inst: Any = err.instance
+    sch: Any = err.schema
+    value: Any = err.validator_value
     if "propertyNames" in err.relative_schema_path:  # inst is the offending key
         yield doc.problem((*path, inst), f"key '{inst}' in {where} is not allowed; allowed: "
-                          f"names matching {err.validator_value}", key=True)
+                          f"names matching {value}", key=True)
         return
     if kw == "additionalProperties":
         allowed = ", ".join(sch.get("properties", {}))
@@ -58,18 +62,18 @@ def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
                               f"allowed: {allowed}", key=True)
         return
     if kw == "required":
-        for missing in err.validator_value:
+        for missing in value:
             if missing not in inst:
                 yield doc.problem(path, f"{where} lacks the key '{missing}'; required: "
-                                  f"{', '.join(err.validator_value)}")
+                                  f"{', '.join(value)}")
         return
     if kw == "type":
-        types = err.validator_value if isinstance(err.validator_value, list) else [
-            err.validator_value]
+        types = value if isinstance(value, list) else [
+            value]
         bad = show(inst)
         if isinstance(inst, float) and not math.isfinite(inst):
             bad = f"not a finite number ({inst})"
-        want = " or ".join(TYPE_WORDS.get(t, t) for t in types)
+        want = " or ".join(TYPE_WORDS.get(str(t), str(t)) for t in types)
         if "integer" in types and isinstance(inst, int | float) and not isinstance(inst, bool):
             want += " in " + allowed_range(sch)
         yield doc.problem(path, f"{where} is {bad}; allowed: {want}")
@@ -80,20 +84,20 @@ def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
                           f"{allowed_range(sch)}{why}")
         return
     if kw in ("enum", "const"):
-        options = err.validator_value if kw == "enum" else [err.validator_value]
+        options = value if kw == "enum" else [value]
         yield doc.problem(path, f"{where} is {show(inst)}; allowed: "
                           f"{', '.join(str(o) for o in options)}")
         return
     if kw == "pattern":
         yield doc.problem(path, f"{where} is {show(inst)}; allowed: text matching "
-                          f"{err.validator_value}")
+                          f"{value}")
         return
     if kw in ("minItems", "minProperties", "minLength"):
         yield doc.problem(path, f"{where} is empty or too short; allowed: at least "
-                          f"{err.validator_value} item(s)")
+                          f"{value} item(s)")
         return
     if kw == "maxItems":
-        n = err.validator_value
+        n = value
         allowed = f"exactly {n}" if sch.get("minItems") == n else f"at most {n}"
         yield doc.problem(path, f"{where} has {len(inst)} items; allowed: {allowed}")
         return

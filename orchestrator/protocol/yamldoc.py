@@ -39,7 +39,7 @@ def key_of(node: yaml.Node) -> str | None:
         return None
     try:
         # a throwaway constructor: SafeConstructor caches every node it builds
-        return str(yaml.constructor.SafeConstructor().constructobj(node))
+        return str(yaml.constructor.SafeConstructor().construct_object(node))
     except Exception:  # e.g. an int beyond Python's digit limit; the constructor reports it
         return node.value
 
