@@ -19,12 +19,13 @@ from typing import Any
 
 from hardware.base import Clock, DeviceError
 from orchestrator import __version__
+from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.provenance import collect as collect_provenance
 from orchestrator.runner import Orchestrator, RunOutcome, load_stored_q0
 
-EXIT_BAD_INPUT = 2
+EXIT_BAD_INPUT = ExitCode.BAD_INPUT
 EMERGENCY_GIL_SLICE_S = 0.0005
 
 

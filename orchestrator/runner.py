@@ -31,6 +31,7 @@ from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
     EMERGENCY,
@@ -47,7 +48,8 @@ from orchestrator.phases.base import TrialHandler
 from orchestrator.registry import registry
 from orchestrator.session import JOURNAL_SOURCES
 
-EXIT_OK, EXIT_FAILED, EXIT_EMERGENCY, EXIT_INTERRUPTED = 0, 1, 3, 130
+EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
+EXIT_EMERGENCY, EXIT_INTERRUPTED = ExitCode.EMERGENCY, ExitCode.INTERRUPTED
 OPEN_WAIT_S = 2.0  # how long the end of a run waits for the hand to report itself open
 OPEN_Q = 500  # ticks: "open enough" to deactivate the motor
 RECONNECT_S = 2.0  # after a hand fault, how long the end of a run tries to reconnect
@@ -281,7 +283,7 @@ class Orchestrator:
             EXIT_EMERGENCY)
         self._stop(source, reason, code)
 
-    def _stop(self, source: str, reason: str, code: int) -> None:
+    def _stop(self, source: str, reason: str, code: ExitCode) -> None:
         if self._suspended_by is not None and self._suspended_by not in reason:
             reason = f"{reason} (trial {self.plan.index} suspended: {self._suspended_by})"
         with self._stop_lock:

@@ -13,53 +13,16 @@ Seeds:
 
 from __future__ import annotations
 
-import hashlib
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from orchestrator.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE
+from orchestrator.seeds import schedule_seed as participant_seed
+from orchestrator.spec.draws import pseudorandom_levels, study_order  # noqa: F401 - re-exported
 
 if TYPE_CHECKING:
     from orchestrator.protocol import Protocol
-
-PARTICIPANT_ID = re.compile(r"[A-Za-z0-9_-]{1,32}")
-
-
-def pseudorandom_levels(count: int, q_min: int, q_max: int, seed: int) -> list[int]:
-    """``count`` distinct integer levels in ``[q_min, q_max]``, in the order ``seed`` gives."""
-    if not q_min <= q_max:
-        raise ValueError(f"q_min {q_min} is above q_max {q_max}")
-    if not 0 < count <= q_max - q_min + 1:
-        raise ValueError(f"cannot draw {count} distinct levels from {q_min}..{q_max}")
-    rng = np.random.default_rng(seed)
-    return [int(q) for q in rng.choice(np.arange(q_min, q_max + 1), size=count, replace=False)]
-
-
-def study_order(
-    controllers: Sequence[str], repetitions: int, order: str, seed: int | None
-) -> list[str]:
-    """The user-study trial order: ``blocks`` (each repetition a shuffled block of all the
-    controllers, the thesis's design), ``shuffled`` (all trials shuffled together) or
-    ``fixed`` (the listed order, repeated)."""
-    names = list(controllers)
-    if order == "fixed":
-        return names * repetitions
-    if seed is None:
-        raise ValueError(f"order {order!r} needs a seed")
-    rng = np.random.default_rng(seed)
-    if order == "blocks":
-        return [str(c) for _ in range(repetitions) for c in rng.permutation(names)]
-    if order == "shuffled":
-        return [str(c) for c in rng.permutation(names * repetitions)]
-    raise ValueError(f"unknown order {order!r}; allowed: blocks, shuffled, fixed")
-
-
-def participant_seed(base_seed: int, participant_id: str) -> int:
-    """A stable 63-bit seed for one participant (SHA-256, so the same on every machine)."""
-    digest = hashlib.sha256(f"{int(base_seed)}:{participant_id}".encode()).digest()
-    return int.from_bytes(digest[:8], "big") >> 1
 
 
 @dataclass(frozen=True, slots=True)
@@ -148,7 +111,7 @@ def build_schedule(
     from orchestrator.registry import registry
 
     if not PARTICIPANT_ID.fullmatch(participant_id):
-        raise ValueError(f"participant id {participant_id!r}: allowed 1-32 of A-Z a-z 0-9 _ -")
+        raise ValueError(f"participant id {participant_id!r}: {PARTICIPANT_ID_RULE}")
     plans: list[TrialPlan] = []
     seeds: dict[str, int] = {}
     ctx = PlanContext(participant_id, seed_override, participant_seed, seeds, controller_order)

@@ -12,8 +12,8 @@ import pytest
 
 from orchestrator.cli import main as handshake
 from orchestrator.operator.prompts import Questionnaire
-from orchestrator.phases.user_study import Question
 from orchestrator.protocol import validate_text
+from orchestrator.spec.questions import Question
 
 
 def _protocol(ids: list[str], scale: int) -> str:

@@ -1,4 +1,4 @@
-"""How a simulated participant answers the five 7-point Likert questions (SPEC §3.6, §4).
+"""How a simulated participant answers the Likert questions of the user study (docs/model.md).
 
 The base means per controller are set so a study of 15 simulated participants shows the
 thesis's pattern (ch. 6.1.2): C4 above C2 on Q1-Q3, C5 above C2 on Q3, C3 above C2 on Q5,

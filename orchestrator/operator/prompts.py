@@ -11,21 +11,10 @@ from __future__ import annotations
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from orchestrator.phases.user_study import Question
+from orchestrator.spec.questions import THESIS_QUESTIONS, Question
 
 # Thesis ch. 6: the five questions and what 1 and 7 mean.
-DEFAULT_QUESTIONS: tuple[Question, ...] = (
-    Question("Q1", "Quality of the handshake", "very poor", "very good"),
-    Question("Q2", "Human-likeness of the handshake", "very robot-like", "very human-like"),
-    Question("Q3", "Responsiveness of the robot", "not responsive at all", "very responsive"),
-    Question("Q4", "Who was the leader", "I was the leader", "the robot was the leader"),
-    Question(
-        "Q5",
-        "Personality of the robot",
-        "shy, hesitant, introvert",
-        "confident, secure, extrovert",
-    ),
-)
+DEFAULT_QUESTIONS: tuple[Question, ...] = tuple(Question(**q) for q in THESIS_QUESTIONS)
 
 
 def as_question(item: Question | Mapping[str, Any]) -> Question:

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from orchestrator.control.loop import TickRecord
     from orchestrator.control.modes import ControlMode
+    from orchestrator.control.record import TickRecord
     from orchestrator.operator.inputs import OperatorEvent
     from orchestrator.phases.context import RunContext
 

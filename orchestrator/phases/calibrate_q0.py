@@ -14,9 +14,9 @@ from typing import Any, Literal
 from orchestrator.control.modes import ControlMode, HoldPosition, Ramp
 from orchestrator.phases.base import TrialHandler
 from orchestrator.phases.kind import CheckContext, PhaseKind
-from orchestrator.protocol.fragments import DEVICE_Q_MAX, integer, is_integer, positive, tick
-from orchestrator.protocol.model import CORE_DEFAULTS
-from orchestrator.protocol.yamldoc import Path_, label
+from orchestrator.spec.defaults import CORE_DEFAULTS
+from orchestrator.spec.fragments import DEVICE_Q_MAX, integer, is_integer, positive, tick
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "calibrate_q0"
 

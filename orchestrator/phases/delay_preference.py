@@ -12,8 +12,8 @@ from typing import Any
 from orchestrator.control.modes import ControllerMode, ControlMode
 from orchestrator.phases.base import HandshakeCounter, TrialHandler
 from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.protocol.fragments import CONTROLLER_NAME, number, positive
-from orchestrator.protocol.yamldoc import Path_, label
+from orchestrator.spec.fragments import CONTROLLER_NAME, number, positive
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "delay_preference"
 

@@ -14,10 +14,9 @@ from typing import Any
 from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.phases.base import TrialHandler
 from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.protocol.build import merged
-from orchestrator.protocol.fragments import integer, is_integer, obj, positive
-from orchestrator.protocol.model import CORE_DEFAULTS
-from orchestrator.protocol.yamldoc import Path_, label
+from orchestrator.spec.defaults import CORE_DEFAULTS, merged
+from orchestrator.spec.fragments import integer, is_integer, obj, positive
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "fsr_calibration"
 LOAD_CELL_DEFAULTS: dict[str, Any] = {"channel": 3, "file": None, "newton_per_count": None,

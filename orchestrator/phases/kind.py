@@ -14,12 +14,12 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
-from orchestrator.protocol.fragments import DEVICE_Q_MAX, is_integer, is_number
-from orchestrator.protocol.yamldoc import Doc, Path_, label
+from orchestrator.spec.fragments import DEVICE_Q_MAX, is_integer, is_number
+from orchestrator.spec.yamldoc import Doc, Path_, label
 
 if TYPE_CHECKING:
     from orchestrator.phases.base import TrialHandler
-    from orchestrator.protocol.problems import Problem
+    from orchestrator.spec.problems import Problem
 
 # What the simulated participant does while a trial of the kind runs.
 Behaviour = Literal["idle", "still", "mirror", "handshakes", "palm", "aim"]

@@ -11,9 +11,9 @@ from typing import Any
 
 from orchestrator.phases.holds import HoldSequence
 from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.protocol.fragments import DEVICE_Q_MAX, integer, number, positive, tick
-from orchestrator.protocol.yamldoc import Path_, label
-from orchestrator.schedule import pseudorandom_levels
+from orchestrator.spec.draws import pseudorandom_levels
+from orchestrator.spec.fragments import DEVICE_Q_MAX, integer, number, positive, tick
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "pseudorandom"
 

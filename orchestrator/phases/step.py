@@ -7,8 +7,8 @@ from typing import Any
 
 from orchestrator.phases.holds import HoldSequence
 from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.protocol.fragments import integer, number, positive, tick
-from orchestrator.protocol.yamldoc import Path_
+from orchestrator.spec.fragments import integer, number, positive, tick
+from orchestrator.spec.yamldoc import Path_
 
 KIND_NAME = "step"
 

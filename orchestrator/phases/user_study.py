@@ -13,36 +13,16 @@ from typing import Any
 from orchestrator.control.modes import ControllerMode, ControlMode
 from orchestrator.phases.base import HandshakeCounter, TrialHandler
 from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.protocol.fragments import CONTROLLER_NAME, integer, obj, positive
-from orchestrator.protocol.yamldoc import Path_, label
-from orchestrator.schedule import study_order
+from orchestrator.spec.draws import study_order
+from orchestrator.spec.fragments import CONTROLLER_NAME, integer, obj, positive
+from orchestrator.spec.questions import THESIS_QUESTIONS, Question
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "user_study"
 # a question id is a column of responses.csv, beside these
 RESERVED_COLUMNS = frozenset({"participant", "trial", "controller", "time_utc"})
 QUESTION_ID = {"type": "string", "pattern": "^[A-Za-z][A-Za-z0-9_]{0,31}$",
                "description": "the question's column in responses.csv"}
-THESIS_QUESTIONS: list[dict[str, str]] = [
-    {"id": "Q1", "text": "Quality of the handshake", "low": "very poor", "high": "very good"},
-    {"id": "Q2", "text": "Human-likeness of the handshake", "low": "very robot-like",
-     "high": "very human-like"},
-    {"id": "Q3", "text": "Responsiveness of the robot", "low": "not responsive at all",
-     "high": "very responsive"},
-    {"id": "Q4", "text": "Who was the leader", "low": "I was the leader",
-     "high": "the robot was the leader"},
-    {"id": "Q5", "text": "Personality of the robot", "low": "shy, hesitant, introvert",
-     "high": "confident, secure, extrovert"},
-]
-
-
-@dataclass(frozen=True, slots=True)
-class Question:
-    """One Likert item: ``low``/``high`` label the ends of the 1..scale range."""
-
-    id: str
-    text: str
-    low: str
-    high: str
 
 
 @dataclass(frozen=True, slots=True)

@@ -34,9 +34,9 @@ from orchestrator.protocol.model import (
     SafetySpec,
     SensorPortSpec,
 )
-from orchestrator.protocol.problems import Problem, ProtocolError
 from orchestrator.protocol.schema import json_schema, validator
-from orchestrator.protocol.yamldoc import (
+from orchestrator.spec.problems import Problem, ProtocolError
+from orchestrator.spec.yamldoc import (
     Doc,
     normalise,
     reader_problem,

@@ -3,7 +3,6 @@ its kind)."""
 
 from __future__ import annotations
 
-import copy
 from pathlib import Path
 from typing import Any
 
@@ -21,13 +20,7 @@ from orchestrator.protocol.model import (
     SafetySpec,
     SensorPortSpec,
 )
-
-
-def merged(defaults: dict[str, Any], given: dict[str, Any] | None) -> dict[str, Any]:
-    out = copy.deepcopy(defaults)
-    out.update(given or {})
-    return out
-
+from orchestrator.spec.defaults import merged
 
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:

@@ -12,10 +12,10 @@ from hardware.base import DEVICE_Q_MAX
 from hardware.fsr.model import OriginCubic
 from orchestrator.control.controllers import PRESETS
 from orchestrator.participant_info import field_problems
-from orchestrator.protocol.fragments import is_integer, is_number
-from orchestrator.protocol.model import CORE_DEFAULTS
-from orchestrator.protocol.problems import Problem
-from orchestrator.protocol.yamldoc import Doc, Path_
+from orchestrator.spec.defaults import CORE_DEFAULTS
+from orchestrator.spec.fragments import is_integer, is_number
+from orchestrator.spec.problems import Problem
+from orchestrator.spec.yamldoc import Doc, Path_
 
 
 def _num(d: Any, key: str, default: Any = None) -> Any:

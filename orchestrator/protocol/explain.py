@@ -10,8 +10,8 @@ from typing import Any
 
 from jsonschema.exceptions import ValidationError
 
-from orchestrator.protocol.problems import Problem
-from orchestrator.protocol.yamldoc import Doc, Path_, label, show
+from orchestrator.spec.problems import Problem
+from orchestrator.spec.yamldoc import Doc, Path_, label, show
 
 TYPE_WORDS = {"number": "a number", "integer": "a whole number", "string": "text",
                "array": "a list", "object": "a mapping", "null": "empty", "boolean": "true/false"}

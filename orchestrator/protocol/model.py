@@ -8,33 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hardware.base import DEVICE_Q_MAX
-from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
 from orchestrator.participant_info import InfoField
-
-CORE_DEFAULTS: dict[str, Any] = {
-    "description": "",
-    "hand": {"url": "qbsim://rig", "id": 1, "baudrate": 2_000_000, "timeout_s": 0.05, "retries": 2},
-    "sensors": {"url": "fsrsim://rig", "baudrate": 115200, "rate_hz": 100, "channels": 3},
-    "rate_hz": 100,
-    "delay_s": 0.12,
-    "calibration": {
-        "contact_threshold_n": 0.1,
-        "force_map": [0.02, -2.86, 157.2],
-        "q0_by_hand_size": {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000},
-    },
-    "fsr": {"rm_ohm": 3300.0, "noise_counts": 3, "cubic": [2.86e-9, -1.85e-5, 0.049]},
-    "safety": {
-        "q_max": DEVICE_Q_MAX,
-        "f_max_n": 40.0,
-        "rate_limit_ticks_per_s": 40000.0,
-        "f_h_trip_n": 80.0,
-        "current_trip_ma": 740.0,
-        "sensor_watchdog_s": 0.25,
-    },
-    "controllers": {name: {"preset": name} for name in PRESETS},
-}
+from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,8 @@ from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
 from orchestrator.participant_info import SCHEMA as INFO_SCHEMA
-from orchestrator.protocol.fragments import (
+from orchestrator.spec.defaults import CORE_DEFAULTS
+from orchestrator.spec.fragments import (
     CONTROLLER_NAME,
     NAME,
     cubic,
@@ -24,7 +25,6 @@ from orchestrator.protocol.fragments import (
     positive,
     tick,
 )
-from orchestrator.protocol.model import CORE_DEFAULTS
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry

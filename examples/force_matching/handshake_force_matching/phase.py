@@ -28,8 +28,8 @@ from orchestrator.phases.kind import (
     PlanDraft,
     ReportSection,
 )
-from orchestrator.protocol.fragments import integer, number, positive
-from orchestrator.protocol.yamldoc import Path_, label
+from orchestrator.spec.fragments import integer, number, positive
+from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "force_matching"
 

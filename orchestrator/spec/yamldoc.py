@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from orchestrator.protocol.problems import Problem
+from orchestrator.spec.problems import Problem
 
 Path_ = tuple[str | int, ...]
 
