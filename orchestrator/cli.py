@@ -32,6 +32,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
     "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
     "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),
+    "study": ("study", "a whole study: roster, counterbalanced orders, progress, one report"),
+    "schedule": ("schedule", "print the frozen trial order a participant will get"),
 }
 
 

@@ -84,10 +84,11 @@ def prepare_new(
     seed: int | None = None,
     mode: str = "run",
     info: Mapping[str, str] | None = None,
+    controller_order: list[str] | None = None,
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it.
     ``info``: the protocol's participant information as typed (a dry run makes up what is
-    missing)."""
+    missing); ``controller_order``: a study's frozen controller order (``build_schedule``)."""
     from orchestrator.participant_info import InfoError, collect
     from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
@@ -95,7 +96,8 @@ def prepare_new(
 
     protocol = load_checked_protocol(protocol_path)
     check_participant(participant)
-    schedule = build_schedule(protocol, participant, seed_override=seed)
+    schedule = build_schedule(protocol, participant, seed_override=seed,
+                              controller_order=controller_order)
     try:
         participant_info = collect(protocol.participant_info, info or {}, participant,
                                    simulate=mode == "dry-run")

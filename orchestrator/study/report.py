@@ -1,0 +1,234 @@
+"""``study analyze``: one report for the whole study, in the order of the thesis's chapter 6.
+
+It takes the completed participants' sessions (withdrawn, incomplete and missing ones are
+listed with the reason and left out), runs the single-session analysis of
+``orchestrator.analysis.report`` on them, and adds what only a study has: the roster, the
+question table (Table 6.1), one table per participant and the order effect.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from orchestrator.analysis import report as single
+from orchestrator.analysis.report import markdown_table
+from orchestrator.study import order_effect
+from orchestrator.study.roster import Study, StudyError, load_study
+from orchestrator.study.state import ParticipantState, participant_states
+
+
+def split(states: list[ParticipantState]) -> tuple[list[ParticipantState], list[dict]]:
+    """(participants analysed, the excluded ones with the reason)."""
+    used, excluded = [], []
+    for s in states:
+        if s.status == "completed":
+            used.append(s)
+            continue
+        why = {"withdrawn": f"withdrawn: {s.note}",
+               "missing data": f"missing data: {s.note}",
+               "not started": "not started"}.get(
+            s.status, f"{s.status}: {s.trials_done}/{s.trials_total} trials"
+            + (f" ({s.note})" if s.note else ""))
+        excluded.append({"participant": s.id, "status": s.status, "reason": why})
+    return used, excluded
+
+
+def _schedule_trials(manifest: dict) -> list[dict]:
+    sched = manifest.get("schedule") or {}
+    return list(sched.get("trials", []) if isinstance(sched, dict) else sched)
+
+
+def _protocol_questions(session_dir: Path) -> tuple[list[Any], int | None]:
+    """The user-study questions and scale of the protocol a session ran."""
+    from orchestrator.protocol import ProtocolError, load_protocol
+
+    try:
+        protocol = load_protocol(session_dir / "protocol.yaml")
+    except ProtocolError:
+        return [], None
+    phase = next((p for p in protocol.phases if p.kind == "user_study"), None)
+    return (list(phase.questions), phase.scale) if phase else ([], None)
+
+
+def order_rows(data: Any, hs: list[Any]) -> list[order_effect.OrderRow]:
+    """Every user-study trial with its position and predecessor, answers and mean F_h."""
+    schedules: dict[str, list[tuple[int, str]]] = {}
+    for s in data.sessions:
+        seq = [(int(t["index"]), str(t["controller"])) for t in _schedule_trials(s.manifest)
+               if t.get("kind") == "user_study"]
+        if seq:
+            schedules[s.participant] = seq
+    answers = {(r.participant, int(r.trial)): dict(r.answers) for r in data.responses}
+    force = {(h.trial.participant, int(h.trial.index)):
+             (h.force_sum / h.n_contact if h.n_contact else float("nan")) for h in hs}
+    return order_effect.trial_rows(schedules, answers, force)
+
+
+def participant_tables(rows: list[order_effect.OrderRow], hs: list[Any],
+                       questions: list[str]) -> dict[str, list[dict]]:
+    """participant -> rows per controller: trials, mean answer per question, handshakes,
+    mean F_h in contact."""
+    count: dict[tuple[str, str], int] = {}
+    for h in hs:
+        key = (h.trial.participant, h.trial.controller)
+        count[key] = count.get(key, 0) + h.count
+    out: dict[str, list[dict]] = {}
+    for p in sorted({r.participant for r in rows}):
+        mine = [r for r in rows if r.participant == p]
+        table = []
+        for c in sorted({r.controller for r in mine}):
+            cell = [r for r in mine if r.controller == c]
+            row: dict[str, Any] = {"controller": c, "trials": len(cell),
+                                   "positions": " ".join(str(r.position) for r in cell)}
+            for q in [*questions, order_effect.FORCE]:
+                vals = [r.outcomes[q] for r in cell if q in r.outcomes]
+                name = "mean_force_n" if q == order_effect.FORCE else q
+                row[name] = float(np.mean(vals)) if vals else float("nan")
+            row["handshakes"] = count.get((p, c), 0)
+            table.append(row)
+        out[p] = table
+    return out
+
+
+def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False,
+                  as_json: bool = False) -> int:
+    """Analyse, write ``report.md``, tables and figures; exit 2 when nothing is usable."""
+    from orchestrator.analysis import dataset
+    from orchestrator.analysis.errors import AnalysisInputError
+
+    study = load_study(study_dir)
+    states = participant_states(study)
+    used, excluded = split(states)
+    if not used:
+        raise StudyError(f"{study.path}: no participant has completed the study yet, nothing "
+                         "to analyse; `handshake study status` says who is next")
+    sessions = [s.sessions[-1].path for s in used]
+    out = Path(out) if out is not None else study.path / "analysis"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            data = dataset.load(sessions, "session", progress=dataset.rich_progress())
+        except AnalysisInputError as exc:
+            raise StudyError(f"handshake study analyze: {exc}") from None
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    res = single.analyse(data)
+    questions, scale = _protocol_questions(sessions[0])
+    qids = [q.id for q in questions] or sorted({k for r in data.responses for k in r.answers})
+    rows = order_rows(data, res.handshakes)
+    effects = order_effect.analyse(rows, [*qids, order_effect.FORCE])
+    per = participant_tables(rows, res.handshakes, qids)
+    roster = [{"participant": s.id, "session": str(s.sessions[-1].path.relative_to(study.path)),
+               "trials": f"{s.trials_done}/{s.trials_total}", "q0": s.q0,
+               "order": " ".join(s.controller_order)} for s in used]
+    tables = res.tables
+    tables["study_participants"] = roster
+    tables["study_excluded"] = excluded
+    tables["questions_table_6_1"] = [{"id": q.id, "text": q.text, "low (1)": q.low,
+                                      f"high ({scale})": q.high} for q in questions]
+    tables["order_effect"] = effects
+    tables["order_trials"] = order_effect.frame(rows).to_dict("records") if rows else []
+    for p, t in per.items():
+        tables[f"participant_{p}"] = t
+    out.mkdir(parents=True, exist_ok=True)
+    single.write_tables(tables, out)
+    figures = single.write_figures(res, out, pdf)
+    if rows:
+        figures["Order effect (position and carry-over)"] = order_effect.plot(
+            rows, [*qids, order_effect.FORCE], effects, out / "figures" / "order_effect", pdf)[0]
+    summary = {"study": str(study.path), "protocol": study.protocol_name,
+               "protocol_sha256": study.protocol_sha256, "design": study.design,
+               "participants_used": [s.id for s in used], "excluded": excluded,
+               "order_effect": effects, **res.summary}
+    summary = single._clean(summary)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
+    path = write_report(study, res, tables, figures, per, out, scale)
+    if as_json:
+        print(json.dumps(summary))
+    else:
+        print(f"{len(used)} participants analysed, {len(excluded)} excluded"
+              + "".join(f"\n  {e['participant']}: {e['reason']}" for e in excluded))
+        for e in effects:
+            if "position_p" in e:
+                print(f"order effect on {e['outcome']}: position p = {e['position_p']:.3g}, "
+                      f"previous controller p = {e.get('previous_p', float('nan')):.3g}")
+        print(f"report: {path}")
+    return 0
+
+
+def _fig(figures: dict[str, Path], key: str, out: Path) -> str:
+    p = figures.get(key)
+    return f"\n![{key}]({p.relative_to(out)})\n" if p is not None else ""
+
+
+def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
+                 figures: dict[str, Path], per: dict[str, list[dict]], out: Path,
+                 scale: int | None) -> Path:
+    """``report.md``: roster, Table 6.1, 6.1.1, 6.1.2, delay, per participant, order effect."""
+    s = res.summary
+    h = s["handshakes"]
+    excluded = tables["study_excluded"]
+    parts = [f"# Study report: {study.path.name}\n\n",
+             f"Protocol `{study.protocol_name}` (SHA-256 `{study.protocol_sha256[:16]}...`), "
+             f"{study.design} design, {len(tables['study_participants'])} participants "
+             f"analysed, {len(excluded)} excluded.\n",
+             "\n## Participants\n", markdown_table(tables["study_participants"]),
+             "\n### Excluded from the analysis\n",
+             markdown_table(excluded, ["participant", "status", "reason"])]
+    if tables["questions_table_6_1"]:
+        parts += [f"\n## Questions (Table 6.1), answered on a 1-{scale} Likert scale\n",
+                  markdown_table(tables["questions_table_6_1"])]
+    parts += ["\n## Handshake statistics (6.1.1)\n\n",
+              f"{h['count']} handshakes in {h['n_trials']} trials, mean duration "
+              f"{single._fmt(h['mean_duration_s'])} s, mean F_h in contact "
+              f"{single._fmt(h['mean_force_n'])} N.\n",
+              markdown_table(tables["handshakes_by_controller"],
+                             ["controller", "count", "n_trials", "per_trial", "mean_duration_s",
+                              "mean_force_n"])]
+    if s["force_comparison"]:
+        parts += ["\n### F_h between controllers (C2 vs C3)\n",
+                  markdown_table(s["force_comparison"],
+                                 ["a", "b", "test", "n_a", "n_b", "mean_a", "sd_a", "mean_b",
+                                  "sd_b", "t", "df", "p", "effect", "effect_size"])]
+    parts.append(_fig(figures, "Handshakes by controller", out))
+    if "questionnaire" in s:
+        parts += ["\n## How the controllers are rated (6.1.2)\n\n### Likert means by "
+                  "controller\n",
+                  markdown_table(s["questionnaire"]["descriptive"],
+                                 ["question", "controller", "n", "M", "SD", "ci95_half_width"]),
+                  "\n### Paired t-tests between all controller pairs, Bonferroni-corrected\n",
+                  markdown_table(tables["questionnaire_tests"],
+                                 ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
+                                  "stars", "note"]),
+                  _fig(figures, "Questionnaire (Fig. 6.3)", out)]
+    if "delay_preference" in s:
+        d = s["delay_preference"]
+        parts += ["\n## Delay preference (4.3.3)\n",
+                  f"Mean preferred delay {single._fmt(d['mean_s'])} s (n = {d['n']}).\n",
+                  markdown_table(tables["preferred_delay"], ["participant", "delay_s"])]
+    parts.append("\n## Per participant\n")
+    for p, t in per.items():
+        parts += [f"\n### {p}\n", markdown_table(t)]
+    parts += ["\n## Order effect\n\n",
+              "Counterbalancing makes order measurable. Per outcome, a linear mixed model "
+              "(statsmodels `mixedlm`, random intercept per participant) "
+              "`y ~ C(controller) + position + C(previous)` over the trials that have a "
+              "predecessor; Wald tests per term. A small p for `position` means answers or "
+              "F_h drift over the session; for `previous`, that the controller just before "
+              "carries over.\n",
+              markdown_table(tables["order_effect"],
+                             ["outcome", "n_participants", "n_trials", "position_slope",
+                              "position_chi2", "position_df", "position_p", "previous_chi2",
+                              "previous_df", "previous_p", "note"]),
+              _fig(figures, "Order effect (position and carry-over)", out)]
+    parts.append("\n## Tables\n")
+    parts += [f"- [{n}](tables/{n}.csv)\n" for n in tables]
+    path = out / "report.md"
+    path.write_text("".join(parts), encoding="utf-8")
+    return path

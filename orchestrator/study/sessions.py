@@ -1,0 +1,135 @@
+"""One participant's session inside a study: start it in the frozen order (or resume the
+interrupted one) through the same ``launch`` paths as ``run``, ``dry-run`` and ``resume``,
+and run it on the simulated rig for the study's dry run."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.study.design import order_sha256
+from orchestrator.study.roster import Study, StudyError
+from orchestrator.study.state import ParticipantState
+
+
+@dataclass
+class Ran:
+    """What one participant's run did (picklable: it comes back from a worker process)."""
+
+    participant: str
+    session: str  # relative to the study folder
+    status: str
+    reason: str
+    exit_code: int
+    trials_done: int
+    sim_s: float
+    resumed: bool
+
+
+def prepare(study: Study, state: ParticipantState, clock: Any, mode: str) -> Any:
+    """A launch.Prepared for ``state``: the interrupted session reopened, or a new session
+    whose user-study order is the participant's frozen one. LaunchError becomes StudyError."""
+    from orchestrator.launch import LaunchError, prepare_new, prepare_resume
+
+    entry = study.participant(state.id)
+    try:
+        if state.resume is not None:
+            prepared = prepare_resume(state.resume, clock, mode)
+        else:
+            prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
+                                   mode=mode, controller_order=entry.order or None)
+            prepared.session.update_manifest(study={
+                "folder": str(study.path.resolve()), "design": study.design,
+                "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})
+    except LaunchError as exc:
+        raise StudyError(str(exc), exc.exit_code) from None
+    return prepared
+
+
+def relative(study: Study, path: Path) -> str:
+    """``path`` relative to the study folder when inside it."""
+    try:
+        return str(Path(path).resolve().relative_to(study.path.resolve()))
+    except ValueError:
+        return str(path)
+
+
+class ReportingOperator(SimulatedOperator):
+    """The simulated operator, telling ``report`` how many trials are done after each state
+    change (the keys it presses are the base class's, so the data is the same)."""
+
+    def __init__(self, participant: Any, report: Callable[[int], None]) -> None:
+        super().__init__(participant)
+        self._report = report
+
+    def on_state(self, orch: Any, state: str, plan: Any) -> None:
+        super().on_state(orch, state, plan)
+        self._report(len(orch.completed_trials))
+
+
+def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
+                  on_trial: Callable[[int], None] | None = None,
+                  on_start: Callable[[str], None] | None = None) -> Ran:
+    """Run (or resume) one participant on the simulated rig, on the virtual clock. The
+    simulated person is seeded from the participant id only, so where and when it runs
+    does not change a byte of the trial files."""
+    from orchestrator.rig import run_checklist
+    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+
+    clock = clock_for(False)
+    prepared = prepare(study, state, clock, "dry-run")
+    session = relative(study, prepared.session.path)
+    if on_start is not None:
+        on_start(session)
+    if state.resume is None:
+        run_checklist(prepared.session, skip=True,
+                      skip_reason="study dry run: confirmed by the simulated operator")
+    rig = build_sim_rig(prepared, clock)
+    agent = ReportingOperator(rig.participant, on_trial) if on_trial is not None else None
+    args = argparse.Namespace(sessions=study.sessions_root, realtime=False, quiet=quiet,
+                              operator=None)
+    outcome = run_prepared(prepared, rig, clock, args, agent=agent)
+    done = len(prepared.session.manifest.get("completed_trials") or [])
+    return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
+               float(clock.now()), state.resume is not None)
+
+
+# --------------------------------------------------------------------------- worker side
+
+_QUEUE: Any = None
+
+
+def worker_init(queue: Any) -> None:
+    """Pool initializer: the queue progress goes back on; Ctrl-C is left to the parent's
+    process group handling (each run opens its hand on SIGINT itself)."""
+    global _QUEUE
+    _QUEUE = queue
+
+
+def worker_run(study_dir: str, state: ParticipantState) -> Ran:
+    """A worker process's job: one participant (its state as the parent, which holds the
+    lock, saw it), reported on the queue as it goes."""
+    from orchestrator.study.roster import load_study
+
+    study = load_study(study_dir)
+    participant = state.id
+    q = _QUEUE
+
+    def started(session: str) -> None:
+        if q is not None:
+            q.put(("started", participant, session, os.getpid()))
+
+    def trial(done: int) -> None:
+        if q is not None:
+            q.put(("trial", participant, done, None))
+
+    try:
+        return run_simulated(study, state, on_trial=trial, on_start=started)
+    except StudyError as exc:
+        return Ran(participant, "", "refused", str(exc), exc.exit_code, state.trials_done, 0.0,
+                   state.resume is not None)
