@@ -217,15 +217,10 @@ def _next(args: argparse.Namespace) -> int:
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     from orchestrator.launch import report
-    from orchestrator.study.sessions import prepare, relative, run_simulated
+    from orchestrator.study.sessions import prepare, relative, run_next_simulated
 
     if args.dry_run:
-        ran = run_simulated(study, state, quiet=False, on_start=lambda session: study.journal(
-            "session_started", participant=state.id, session=session, mode="dry-run",
-            resumed=state.resume is not None))
-        study.journal("session_ended", participant=state.id, session=ran.session,
-                      status=ran.status, reason=ran.reason, exit_code=ran.exit_code,
-                      trials_done=ran.trials_done, mode="dry-run")
+        ran = run_next_simulated(study, state, quiet=False)
         if ran.status != "completed":
             print(f"{state.id}: run {ran.status}: {ran.reason}; every file is kept; "
                   f"`handshake study next {study.path}` resumes it", file=sys.stderr)

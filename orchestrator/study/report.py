@@ -96,6 +96,20 @@ def participant_tables(rows: list[order_effect.OrderRow], hs: list[Any],
     return out
 
 
+def recordings(sessions: list[Path]) -> list[Path]:
+    """The trial files and answers of the sessions; the partial file a resumed trial left
+    (``...-interrupted-K.csv``) is kept on disk but is not a trial of the study."""
+    from orchestrator.analysis.dataset import TRIAL_NAME
+
+    files: list[Path] = []
+    for folder in sessions:
+        files += sorted(f for f in folder.glob("*.csv")
+                        if TRIAL_NAME.match(f.name) and "-interrupted-" not in f.name)
+        if (folder / "responses.csv").is_file():
+            files.append(folder / "responses.csv")
+    return files
+
+
 def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False,
                   as_json: bool = False) -> int:
     """Analyse, write ``report.md``, tables and figures; exit 2 when nothing is usable."""
@@ -113,7 +127,8 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            data = dataset.load(sessions, "session", progress=dataset.rich_progress())
+            data = dataset.load(recordings(sessions), "session",
+                                progress=dataset.rich_progress())
         except AnalysisInputError as exc:
             raise StudyError(f"handshake study analyze: {exc}") from None
     for w in caught:

@@ -74,10 +74,12 @@ class ReportingOperator(SimulatedOperator):
 
 def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                   on_trial: Callable[[int], None] | None = None,
-                  on_start: Callable[[str], None] | None = None) -> Ran:
+                  on_start: Callable[[str], None] | None = None,
+                  agent_factory: Callable[[Any], Any] | None = None) -> Ran:
     """Run (or resume) one participant on the simulated rig, on the virtual clock. The
     simulated person is seeded from the participant id only, so where and when it runs
-    does not change a byte of the trial files."""
+    does not change a byte of the trial files. ``agent_factory(simulated participant)``
+    replaces the simulated operator (scripts that press keys of their own)."""
     from orchestrator.rig import run_checklist
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
@@ -91,12 +93,27 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                       skip_reason="study dry run: confirmed by the simulated operator")
     rig = build_sim_rig(prepared, clock)
     agent = ReportingOperator(rig.participant, on_trial) if on_trial is not None else None
+    if agent_factory is not None:
+        agent = agent_factory(rig.participant)
     args = argparse.Namespace(sessions=study.sessions_root, realtime=False, quiet=quiet,
                               operator=None)
     outcome = run_prepared(prepared, rig, clock, args, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
     return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
                float(clock.now()), state.resume is not None)
+
+
+def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
+                       agent_factory: Callable[[Any], Any] | None = None) -> Ran:
+    """``run_simulated`` with the session's start and end in the study journal."""
+    ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
+                        on_start=lambda session: study.journal(
+                            "session_started", participant=state.id, session=session,
+                            mode="dry-run", resumed=state.resume is not None))
+    study.journal("session_ended", participant=state.id, session=ran.session,
+                  status=ran.status, reason=ran.reason, exit_code=ran.exit_code,
+                  trials_done=ran.trials_done, mode="dry-run")
+    return ran
 
 
 # --------------------------------------------------------------------------- worker side

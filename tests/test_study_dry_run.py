@@ -1,0 +1,45 @@
+"""``study dry-run -j N``: every remaining participant in N worker processes, and each
+participant's trial files byte-identical whatever N is (seeds come from the id, never from
+the worker), in the participant's frozen order."""
+
+from __future__ import annotations
+
+import json
+import os
+
+from orchestrator.cli import main as handshake
+from tests.study_helpers import make_study, status, trial_digests
+
+
+def test_trial_files_are_byte_identical_for_j1_and_j2(tmp_path, capsys):
+    one, _ = make_study(tmp_path, 4, name="one")
+    two, _ = make_study(tmp_path, 4, name="two")
+    assert handshake(["study", "dry-run", str(one), "-j", "1"]) == 0
+    assert handshake(["study", "dry-run", str(two), "-j", "2"]) == 0
+    a, b = trial_digests(one), trial_digests(two)
+    assert sorted(a) == ["P01", "P02", "P03", "P04"]
+    assert all(len(files) == 4 for files in a.values())
+    assert a == b
+    # and the data differ between participants: the seeds really come from the id
+    assert len({files["01-calibrate_q0.csv"] for files in a.values()}) > 1
+    st = status(two, capsys)
+    assert [p["status"] for p in st["participants"]] == ["completed"] * 4
+    for p in st["participants"]:
+        manifest = json.loads((two / p["sessions"][0] / "manifest.json").read_text())
+        ran = [t["controller"] for t in manifest["schedule"]["trials"]
+               if t["kind"] == "user_study"]
+        assert ran == p["controller_order"]
+        assert manifest["study"]["order"] == p["controller_order"]
+    events = [json.loads(x) for x in (two / "journal.jsonl").read_text().splitlines()]
+    assert sorted(e["participant"] for e in events if e["event"] == "session_ended") == [
+        "P01", "P02", "P03", "P04"]
+    workers = {e["worker_pid"] for e in events if e["event"] == "session_started"}
+    assert 1 <= len(workers) <= 2 and os.getpid() not in workers
+
+
+def test_a_second_dry_run_of_a_finished_study_says_so(tmp_path, capsys):
+    folder, _ = make_study(tmp_path, 1)
+    assert handshake(["study", "dry-run", str(folder)]) == 0
+    capsys.readouterr()
+    assert handshake(["study", "dry-run", str(folder), "-j", "2"]) == 0
+    assert "every participant is done" in capsys.readouterr().out
