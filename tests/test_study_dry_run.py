@@ -43,3 +43,43 @@ def test_a_second_dry_run_of_a_finished_study_says_so(tmp_path, capsys):
     capsys.readouterr()
     assert handshake(["study", "dry-run", str(folder), "-j", "2"]) == 0
     assert "every participant is done" in capsys.readouterr().out
+
+
+def test_ctrl_c_aborts_the_running_participants_safely_and_starts_nobody_new(tmp_path, capsys):
+    """SIGINT to the process group (what Ctrl-C sends): the workers' runs take the emergency
+    path, the parent starts nobody else, exits 130 and drops the lock."""
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    folder = tmp_path / "study"
+    assert handshake(["study", "init", str(folder), "--protocol",
+                      str(root / "protocols" / "user_study.yaml"), "--participants", "4"]) == 0
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "study", "dry-run",
+                             str(folder), "-j", "2"], cwd=root, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and proc.poll() is None:
+            if len(list((folder / "sessions").glob("*/*/02-*.csv"))) == 2:
+                break
+            time.sleep(0.05)
+        assert proc.poll() is None, proc.communicate()
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 130, err
+    st = status(folder, capsys)
+    got = {p["id"]: (p["status"], p["note"]) for p in st["participants"]}
+    assert got["P01"] == ("aborted", "interrupted (Ctrl-C)")
+    assert got["P02"] == ("aborted", "interrupted (Ctrl-C)")
+    assert got["P03"][0] == got["P04"][0] == "not started"
+    assert not (folder / "study.lock").exists()
+    for p in ("P01", "P02"):
+        journal = next((folder / "sessions" / p).glob("*/journal.jsonl")).read_text()
+        assert '"interrupted (Ctrl-C)"' in journal

@@ -80,24 +80,28 @@ def dry_run_study(study: Study, todo: list[ParticipantState], jobs: int, *,
     pool = ProcessPoolExecutor(max(1, jobs), mp_context=ctx, initializer=worker_init,
                                initargs=(q,))
     try:
-        futures: dict[Future, ParticipantState] = {
-            pool.submit(worker_run, str(study.path), s): s for s in todo}
-        pending = set(futures)
-        while pending:
+        # at most one participant per worker in flight: after Ctrl-C nobody new is started
+        waiting = list(todo)
+        futures: dict[Future, ParticipantState] = {}
+        pending: set[Future] = set()
+        while waiting or pending:
+            while waiting and len(pending) < max(1, jobs) and not interrupted:
+                st = waiting.pop(0)
+                f = pool.submit(worker_run, str(study.path), st)
+                futures[f] = st
+                pending.add(f)
+            if not pending:
+                break
             try:
                 finished, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
             except KeyboardInterrupt:
                 # each running worker got the same SIGINT and is opening its hand and closing
                 # its session; start nobody new and collect what they record
                 interrupted = True
-                for f in pending:
-                    f.cancel()
                 continue
             drain()
             for f in finished:
                 st = futures[f]
-                if f.cancelled():
-                    continue
                 try:
                     ran = f.result()
                 except (BrokenProcessPool, Exception) as exc:  # noqa: B014 - say which
@@ -108,6 +112,8 @@ def dry_run_study(study: Study, todo: list[ParticipantState], jobs: int, *,
                 study.journal("session_ended", participant=st.id, session=ran.session,
                               status=ran.status, reason=ran.reason, exit_code=ran.exit_code,
                               trials_done=ran.trials_done, mode="dry-run")
+                if ran.exit_code == 130:
+                    interrupted = True
             drain()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)

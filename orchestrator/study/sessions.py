@@ -122,10 +122,14 @@ _QUEUE: Any = None
 
 
 def worker_init(queue: Any) -> None:
-    """Pool initializer: the queue progress goes back on; Ctrl-C is left to the parent's
-    process group handling (each run opens its hand on SIGINT itself)."""
+    """Pool initializer: the queue progress goes back on. Ctrl-C reaches the whole process
+    group: an idle worker ignores it (the parent decides to start nobody new), a running one
+    takes the run's emergency path (``launch.signals_to_emergency``), opening the hand."""
+    import signal
+
     global _QUEUE
     _QUEUE = queue
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 def worker_run(study_dir: str, state: ParticipantState) -> Ran:
