@@ -52,6 +52,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--hand", help="SoftHand port or URL, e.g. /dev/ttyUSB0")
     p.add_argument("--sensors", help="sensor board port or URL, e.g. /dev/ttyACM0")
     p.add_argument("--dry-run", action="store_true", help="on the simulated rig instead")
+    p.add_argument("--realtime", action="store_true",
+                   help="with --dry-run: wall-clock speed, the live panel and the checklist")
     p.add_argument("--participant", help="this participant instead of the next in the roster")
     _accept(p)
     p = sub.add_parser("withdraw", help="mark a participant withdrawn (files are kept)")
@@ -190,6 +192,8 @@ def _next(args: argparse.Namespace) -> int:
                          "`handshake ports` lists them) or --dry-run")
     if args.dry_run and (args.hand or args.sensors):
         raise StudyError("--dry-run runs on the simulated rig: leave out --hand/--sensors")
+    if args.realtime and not args.dry_run:
+        raise StudyError("--realtime paces a dry run; a run on the rig is always real time")
     study = load_study(args.dir)
     if args.participant:
         study.participant(args.participant)  # unknown id: refused here
@@ -220,7 +224,7 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     from orchestrator.study.sessions import prepare, relative, run_next_simulated
 
     if args.dry_run:
-        ran = run_next_simulated(study, state, quiet=False)
+        ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime)
         if ran.status != "completed":
             print(f"{state.id}: run {ran.status}: {ran.reason}; every file is kept; "
                   f"`handshake study next {study.path}` resumes it", file=sys.stderr)

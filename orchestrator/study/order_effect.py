@@ -113,13 +113,15 @@ def analyse(rows: list[OrderRow], outcomes: list[str]) -> list[dict]:
 
 
 def carry_over_deviation(df: pd.DataFrame, outcome: str) -> pd.Series:
-    """Mean of y minus its participant-by-controller mean, by previous controller: what is
-    left for the predecessor once the participant and the current controller are removed."""
+    """Mean of y minus its participant-by-controller mean, by previous controller, in SDs of
+    y: what is left for the predecessor once the participant and the current controller are
+    removed (in SDs, so answers and F_h share one axis)."""
     d = df[df["previous"].notna() & df[outcome].notna()].copy()
     if d.empty:
         return pd.Series(dtype=float)
     d["dev"] = d[outcome] - d.groupby(["participant", "controller"])[outcome].transform("mean")
-    return d.groupby("previous")["dev"].mean()
+    sd = float(d[outcome].std(ddof=1))
+    return d.groupby("previous")["dev"].mean() / (sd if sd > 0 else 1.0)
 
 
 def plot(rows: list[OrderRow], outcomes: list[str], results: list[dict], path: Path,
@@ -170,7 +172,7 @@ def plot(rows: list[OrderRow], outcomes: list[str], results: list[dict], path: P
     axc.axhline(0, color="black", lw=0.8)
     axc.set_xticks(np.arange(len(names)) + width * (len(questions)) / 2, names)
     axc.set_xlabel("controller of the previous trial")
-    axc.set_ylabel("mean deviation from the participant's\nmean for the current controller")
+    axc.set_ylabel("deviation from the participant's mean for\nthe current controller (SDs)")
     axc.set_title("carry-over")
     axc.legend(fontsize=6)
     fig.suptitle("Order effect: linear mixed model per outcome, random intercept per "

@@ -75,27 +75,33 @@ class ReportingOperator(SimulatedOperator):
 def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                   on_trial: Callable[[int], None] | None = None,
                   on_start: Callable[[str], None] | None = None,
-                  agent_factory: Callable[[Any], Any] | None = None) -> Ran:
+                  agent_factory: Callable[[Any], Any] | None = None,
+                  realtime: bool = False) -> Ran:
     """Run (or resume) one participant on the simulated rig, on the virtual clock. The
     simulated person is seeded from the participant id only, so where and when it runs
     does not change a byte of the trial files. ``agent_factory(simulated participant)``
-    replaces the simulated operator (scripts that press keys of their own)."""
+    replaces the simulated operator (scripts that press keys of their own); ``realtime``
+    paces it at wall-clock speed with the live panel (and the checklist at a terminal)."""
+    import sys
+
     from orchestrator.rig import run_checklist
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
-    clock = clock_for(False)
+    clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")
     session = relative(study, prepared.session.path)
     if on_start is not None:
         on_start(session)
-    if state.resume is None:
+    if state.resume is None and realtime and sys.stdin.isatty():
+        run_checklist(prepared.session)
+    elif state.resume is None:
         run_checklist(prepared.session, skip=True,
                       skip_reason="study dry run: confirmed by the simulated operator")
     rig = build_sim_rig(prepared, clock)
     agent = ReportingOperator(rig.participant, on_trial) if on_trial is not None else None
     if agent_factory is not None:
         agent = agent_factory(rig.participant)
-    args = argparse.Namespace(sessions=study.sessions_root, realtime=False, quiet=quiet,
+    args = argparse.Namespace(sessions=study.sessions_root, realtime=realtime, quiet=quiet,
                               operator=None)
     outcome = run_prepared(prepared, rig, clock, args, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
@@ -104,9 +110,11 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
 
 
 def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
-                       agent_factory: Callable[[Any], Any] | None = None) -> Ran:
+                       agent_factory: Callable[[Any], Any] | None = None,
+                       realtime: bool = False) -> Ran:
     """``run_simulated`` with the session's start and end in the study journal."""
     ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
+                        realtime=realtime,
                         on_start=lambda session: study.journal(
                             "session_started", participant=state.id, session=session,
                             mode="dry-run", resumed=state.resume is not None))
