@@ -33,9 +33,10 @@ def digests(folder: Path) -> dict[str, str]:
             for f in sorted((folder / "sessions").glob("*/*/[0-9]*.csv"))}
 
 
-def one(protocol: Path, participants: int, jobs: int, root: Path) -> tuple[float, float, float]:
-    """(wall seconds, simulated seconds, CPU seconds of the workers) of
-    ``study dry-run -j jobs`` on a new study."""
+def one(protocol: Path, participants: int, jobs: int,
+        root: Path) -> tuple[float, float, float, float]:
+    """(wall seconds, simulated seconds, CPU seconds of the workers, CPU seconds of the
+    busiest worker's runs) of ``study dry-run -j jobs`` on a new study."""
     from orchestrator.study.plan import create_study
     from orchestrator.study.pool import dry_run_study, remaining
     from orchestrator.study.state import participant_states
@@ -50,7 +51,10 @@ def one(protocol: Path, participants: int, jobs: int, root: Path) -> tuple[float
     bad = [r for r in result.ran if r.status != "completed"] or result.errors
     if bad or len(result.ran) != participants:
         raise SystemExit(f"-j {jobs}: not every participant completed: {bad}")
-    return wall, result.sim_s, cpu
+    per_worker: dict[int, float] = {}
+    for r in result.ran:
+        per_worker[r.worker_pid] = per_worker.get(r.worker_pid, 0.0) + r.cpu_s
+    return wall, result.sim_s, cpu, max(per_worker.values())
 
 
 def _children_cpu() -> float:
@@ -66,8 +70,8 @@ def main() -> int:
     load0 = os.getloadavg()[0]
     with tempfile.TemporaryDirectory(prefix="bench-study-") as tmp:
         root = Path(tmp)
-        w1, s1, c1 = one(args.protocol, args.participants, 1, root)
-        w2, s2, c2 = one(args.protocol, args.participants, 2, root)
+        w1, s1, c1, b1 = one(args.protocol, args.participants, 1, root)
+        w2, s2, c2, b2 = one(args.protocol, args.participants, 2, root)
         same = digests(root / "j1") == digests(root / "j2")
     load1 = os.getloadavg()[0]
     speedup = w1 / w2
@@ -83,6 +87,10 @@ def main() -> int:
     # the cores the machine actually granted it, which a shared host decides
     print(f"cores granted: {c1 / w1:.2f} (-j 1) vs {c2 / w2:.2f} (-j 2): the speed-up the "
           f"machine allowed was {(c2 / w2) / (c1 / w1):.2f}x")
+    # load-free: the runs' own CPU time, the busiest worker's share being the critical path
+    print(f"critical path (CPU of the busiest worker's runs): {b1:.1f} s (-j 1), {b2:.1f} s "
+          f"(-j 2): the pool's own ceiling is {b1 / b2:.2f}x on two free cores (start-up "
+          "excluded)")
     print(f"trial files identical for -j 1 and -j 2: {'yes' if same else 'NO'}")
     return 0 if same else 1
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,6 +30,8 @@ class Ran:
     trials_done: int
     sim_s: float
     resumed: bool
+    cpu_s: float = 0.0  # CPU time of the run in its process (the bench's load-free figure)
+    worker_pid: int = 0
 
 
 def prepare(study: Study, state: ParticipantState, clock: Any, mode: str) -> Any:
@@ -157,8 +160,11 @@ def worker_run(study_dir: str, state: ParticipantState) -> Ran:
         if q is not None:
             q.put(("trial", participant, done, None))
 
+    cpu0 = time.process_time()
     try:
-        return run_simulated(study, state, on_trial=trial, on_start=started)
+        ran = run_simulated(study, state, on_trial=trial, on_start=started)
+        ran.cpu_s, ran.worker_pid = time.process_time() - cpu0, os.getpid()
+        return ran
     except StudyError as exc:
         return Ran(participant, "", "refused", str(exc), exc.exit_code, state.trials_done, 0.0,
                    state.resume is not None)
