@@ -23,9 +23,19 @@ from typing import Any
 
 from orchestrator.study.roster import StudyError
 
+WORKFLOW = """\
+workflow:
+  handshake study init DIR --protocol protocols/user_study.yaml --participants 10
+  handshake study next DIR --hand /dev/ttyUSB0 --sensors /dev/ttyACM0   (or: study dry-run DIR -j 2)
+  handshake study status DIR
+  handshake study analyze DIR --pdf
+The roster and each participant's frozen order: DIR/study.yaml; events: DIR/journal.jsonl."""
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the study sub-commands."""
+    parser.epilog = WORKFLOW
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     sub = parser.add_subparsers(dest="study_command", metavar="STEP", required=True)
     p = sub.add_parser("init", help="create a study folder: roster, design, frozen orders",
                        description="Create DIR/study.yaml (roster P01..., the design, the "

@@ -242,6 +242,12 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
                               "position_chi2", "position_df", "position_p", "previous_chi2",
                               "previous_df", "previous_p", "note"]),
               _fig(figures, "Order effect (position and carry-over)", out)]
+    shown = {"Handshakes by controller", "Questionnaire (Fig. 6.3)",
+             "Order effect (position and carry-over)"}
+    rest = [k for k in figures if k not in shown]
+    if rest:  # the chapter-4 analyses of step, pseudorandom and force-map trials
+        parts.append("\n## Other figures (chapter 4)\n")
+        parts += [_fig(figures, k, out) for k in rest]
     parts.append("\n## Tables\n")
     parts += [f"- [{n}](tables/{n}.csv)\n" for n in tables]
     path = out / "report.md"
