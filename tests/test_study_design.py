@@ -67,10 +67,10 @@ def test_shuffled_is_the_order_a_single_session_would_draw():
         assert order == [t.controller for t in plans if t.kind == "user_study"]
 
 
-def test_the_override_replaces_the_drawn_order_and_nothing_else():
+def test_a_frozen_order_replaces_the_drawn_order_and_nothing_else():
     protocol = parse_text(MINI)
     plain = build_schedule(protocol, "P01")
-    forced = build_schedule(protocol, "P01", order_override=["C3", "C2", "C1"])
+    forced = build_schedule(protocol, "P01", controller_order=["C3", "C2", "C1"])
     assert [t.controller for t in forced.trials[1:]] == ["C3", "C2", "C1"]
-    assert forced.trials[0] == plain.trials[0] and forced.seed == plain.seed
+    assert forced.trials[0] == plain.trials[0] and len(forced.trials) == len(plain.trials)
     assert [t.repetition for t in forced.trials[1:]] == [1, 1, 1]

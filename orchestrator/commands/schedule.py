@@ -51,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             raise StudyError("give a PROTOCOL file, or --study DIR")
         schedule = build_schedule(protocol, args.participant, seed_override=args.seed,
-                                  order_override=order)
+                                  controller_order=order)
     except (LaunchError, StudyError) as exc:
         print(exc, file=sys.stderr)
         return exc.exit_code
