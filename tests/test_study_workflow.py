@@ -107,3 +107,16 @@ def test_a_deleted_session_folder_is_missing_data_never_completed(tmp_path, caps
     capsys.readouterr()
     assert handshake(["study", "analyze", str(folder), "--out", str(tmp_path / "a")]) == 2
     assert "no participant has completed" in capsys.readouterr().err
+
+
+def test_a_session_run_by_hand_in_another_order_is_flagged(tmp_path, capsys):
+    folder, protocol = make_study(tmp_path, 2)
+    assert handshake(["dry-run", str(protocol), "--participant", "P02", "--sessions",
+                      str(folder / "sessions"), "--quiet"]) == 0
+    st = status(folder, capsys)
+    p02 = st["participants"][1]
+    ran = json.loads((folder / "sessions" / "P02").glob("*/manifest.json").__next__()
+                     .read_text())["schedule"]["trials"]
+    ran = [t["controller"] for t in ran if t["kind"] == "user_study"]
+    assert ran != p02["controller_order"]  # the protocol's own shuffle, not the design's row
+    assert p02["status"] == "completed" and "not the frozen order" in p02["note"]

@@ -28,6 +28,7 @@ class SessionInfo:
     ended_utc: str | None
     reason: str | None
     missing_files: list[str] = field(default_factory=list)
+    order: list[str] = field(default_factory=list)  # the user-study controllers as scheduled
 
     def to_json(self) -> dict[str, Any]:
         return {"path": str(self.path), "status": self.status, "trials_done": self.trials_done,
@@ -73,9 +74,11 @@ def read_session(folder: Path) -> SessionInfo | None:
     missing = [f"trial {i}" for i in done if not any(
         "-interrupted-" not in f.name for f in folder.glob(f"{i:02d}-*.csv"))]
     q0 = m.get("q0")
+    order = [str(t.get("controller")) for t in trials
+             if isinstance(t, dict) and t.get("kind") == "user_study"]
     return SessionInfo(folder, str(m.get("status", "?")), len(done), len(trials),
                        q0 if isinstance(q0, int) else None, m.get("started_utc"),
-                       m.get("ended_utc"), m.get("reason"), missing)
+                       m.get("ended_utc"), m.get("reason"), missing, order)
 
 
 def participant_states(study: Study, *, holding_lock: bool = False) -> list[ParticipantState]:
@@ -114,6 +117,10 @@ def participant_states(study: Study, *, holding_lock: bool = False) -> list[Part
             st.note = last.reason or ("interrupted (the process ended without closing the "
                                       "session)" if last.status in RUNNING_STATES else "")
             st.resume = last.path
+        if last is not None and last.order and p.order and last.order != p.order:
+            # e.g. a session started by hand with `handshake run` into the study's folder
+            st.note = (st.note + "; " if st.note else "") + (
+                f"{last.path.name} ran {' '.join(last.order)}, not the frozen order")
         out.append(st)
     return out
 
