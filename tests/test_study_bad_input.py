@@ -126,3 +126,15 @@ def test_next_without_ports_or_dry_run_says_what_it_needs(tmp_path, capsys):
     folder, _ = make_study(tmp_path)
     err = _refused(["study", "next", str(folder)], folder, capsys)
     assert "--hand PORT --sensors PORT" in err and "--dry-run" in err
+
+
+def test_next_on_the_rig_with_absent_ports_is_refused_before_any_port_opens(tmp_path, capsys):
+    folder, _ = make_study(tmp_path)
+    missing = tmp_path / "no-such-tty"
+    before = tree(folder)
+    capsys.readouterr()
+    assert handshake(["study", "next", str(folder), "--hand", f"{missing}0",
+                      "--sensors", f"{missing}1"]) == 2
+    err = capsys.readouterr().err
+    assert f"{missing}0 does not exist" in err and "no port was opened" in err
+    assert tree(folder) == before

@@ -65,7 +65,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--realtime", action="store_true",
                    help="with --dry-run: wall-clock speed, the live panel and the checklist")
     p.add_argument("--participant", help="this participant instead of the next in the roster")
+    p.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
+                   help="participant information the protocol asks for, as for `run` "
+                   "(asked at the terminal if missing)")
     _accept(p)
+    from orchestrator import preflight
+
+    preflight.add_arguments(p, real_rig=True)
     p = sub.add_parser("withdraw", help="mark a participant withdrawn (files are kept)")
     p.add_argument("dir", type=Path)
     p.add_argument("participant", metavar="ID")
@@ -240,11 +246,18 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
                   f"`handshake study next {study.path}` resumes it", file=sys.stderr)
         print(study.path / ran.session, flush=True)
         return ran.exit_code
-    from orchestrator.commands.run import run_on_rig
+    from orchestrator import preflight
+    from orchestrator.commands.run import _info, run_on_rig
     from orchestrator.control.clock import MonotonicClock
 
     clock = MonotonicClock()
-    prepared = prepare(study, state, clock, "run")
+    protocol_file = state.resume / "protocol.yaml" if state.resume else study.protocol_file
+    # the real-time permission and the doctor, as `run` does: exit 2 before any port opens
+    forced = preflight.check_host(args, protocol_file, real_rig=True)
+    args.protocol = str(protocol_file)
+    info = _info(args) if state.resume is None else None
+    prepared = prepare(study, state, clock, "run", info=info)
+    preflight.record(args, prepared.session, forced)
     session = relative(study, prepared.session.path)
     study.journal("session_started", participant=state.id, session=session, mode="run",
                   resumed=state.resume is not None)

@@ -34,7 +34,8 @@ class Ran:
     worker_pid: int = 0
 
 
-def prepare(study: Study, state: ParticipantState, clock: Any, mode: str) -> Any:
+def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
+            info: dict[str, str] | None = None) -> Any:
     """A launch.Prepared for ``state``: the interrupted session reopened, or a new session
     whose user-study order is the participant's frozen one. LaunchError becomes StudyError."""
     from orchestrator.launch import LaunchError, prepare_new, prepare_resume
@@ -45,7 +46,7 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str) -> Any
             prepared = prepare_resume(state.resume, clock, mode)
         else:
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
-                                   mode=mode, controller_order=entry.order or None)
+                                   mode=mode, info=info, controller_order=entry.order or None)
             prepared.session.update_manifest(study={
                 "folder": str(study.path.resolve()), "design": study.design,
                 "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})
