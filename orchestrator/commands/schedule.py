@@ -72,7 +72,11 @@ def run(args: argparse.Namespace) -> int:
                       levels or "-", "-" if t.hold_s is None else f"{t.hold_s:g}")
     console = Console()
     console.print(table)
-    study_order = [t.controller for t in schedule.trials if t.kind == "user_study"]
+    from orchestrator.registry import registry
+
+    kinds = registry().phases  # the trials a questionnaire follows are the study's
+    study_order = [str(t.controller) for t in schedule.trials
+                   if kinds[t.kind].questionnaire and t.controller]
     if study_order:
         console.print("controller order: " + " ".join(study_order), soft_wrap=True)
     return 0

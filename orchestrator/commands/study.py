@@ -19,9 +19,12 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.study.roster import StudyError
+
+if TYPE_CHECKING:
+    from orchestrator.study.state import ParticipantState
 
 WORKFLOW = """\
 workflow:
@@ -219,6 +222,7 @@ def _next(args: argparse.Namespace) -> int:
     with StudyLock(study, "study next"):
         _checked(study, args)
         states = participant_states(study, holding_lock=True)
+        state: ParticipantState | None
         if args.participant:
             state = next(s for s in states if s.id == args.participant)
             if state.status in ("completed", "withdrawn"):

@@ -31,7 +31,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from orchestrator.schedule import participant_seed, study_order
+from orchestrator.seeds import schedule_seed as participant_seed
+from orchestrator.spec.draws import study_order
 
 DESIGNS = ("williams", "latin", "shuffled")
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -66,7 +67,7 @@ def fit(df: pd.DataFrame, outcome: str) -> dict:
     import statsmodels.formula.api as smf
 
     d = df[df["previous"].notna() & df[outcome].notna()] if outcome in df else df.iloc[:0]
-    base = {"outcome": outcome, "n_trials": int(len(d)),
+    base: dict[str, Any] = {"outcome": outcome, "n_trials": int(len(d)),
             "n_participants": int(d["participant"].nunique()) if len(d) else 0,
             "model": "mixedlm: y ~ C(controller) + position + C(previous), "
                      "random intercept per participant"}

@@ -212,6 +212,8 @@ def load_study(study_dir: str | Path) -> Study:
         problems.append(_at(file, people_n or root, "'participants' must be a list"))
     if problems:
         raise StudyError("\n".join(problems))
+    assert proto_n is not None and design_n is not None  # mappings, checked above
+    assert isinstance(people_n, yaml.SequenceNode)
     proto, design = data["protocol"], data["design"]
     for key in ("file", "sha256"):
         if not isinstance(proto.get(key), str):
@@ -297,7 +299,8 @@ def _participants(file: Path, seq: yaml.SequenceNode, items: list[Any], controll
         if status not in STATUSES:
             problems.append(_at(file, _get(node, "status") or node, f"{pid}: status "
                                 f"{status!r} unknown; allowed: {', '.join(STATUSES)}"))
-        w = item.get("withdrawn") if isinstance(item.get("withdrawn"), dict) else {}
+        w_given = item.get("withdrawn")
+        w = w_given if isinstance(w_given, dict) else {}
         out.append(Participant(pid, [str(c) for c in order], frozen, str(status),
                                w.get("reason"), w.get("utc")))
     return out, unfrozen

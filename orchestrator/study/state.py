@@ -108,7 +108,7 @@ def participant_states(study: Study, *, holding_lock: bool = False) -> list[Part
             st.status = "completed"
         elif gone or (last is not None and last.missing_files):
             st.status = "missing data"
-            st.note = ("session folder deleted: " + ", ".join(gone) if gone else
+            st.note = ("session folder deleted: " + ", ".join(gone) if gone or last is None else
                        f"{last.path.name}: files missing for " + ", ".join(last.missing_files))
         elif last is not None and last.status in RUNNING_STATES and running:
             st.status = "running"
