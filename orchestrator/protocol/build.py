@@ -8,6 +8,7 @@ from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
 from orchestrator.control.realtime import RealtimeSettings  # issue 16
+from orchestrator.lab.settings import build_lsl  # lab (issue 13)
 from orchestrator.participant_info import fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
@@ -79,4 +80,5 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         phases=tuple(_phase(ph) for ph in data["phases"]),
         participant_info=fields_from(data.get("participant_info")),
         realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
+        lsl=build_lsl(data.get("lsl")),  # lab (issue 13)
     )

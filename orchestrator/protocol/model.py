@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
+from orchestrator.lab.settings import LslSettings  # lab (issue 13)
 from orchestrator.participant_info import InfoField
 from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
 
@@ -105,6 +106,7 @@ class Protocol:
     phases: tuple[Any, ...]  # each a phase kind's spec (orchestrator/phases/)
     participant_info: tuple[InfoField, ...] = ()  # asked before the session
     realtime: RealtimeSettings = RealtimeSettings()  # issue 16: the `realtime:` section
+    lsl: LslSettings = LslSettings()  # lab (issue 13): the ``lsl:`` block
 
     def phase(self, name: str) -> Any:
         """The phase called ``name`` (KeyError if none)."""

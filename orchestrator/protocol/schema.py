@@ -11,6 +11,7 @@ from jsonschema import Draft202012Validator, validators
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
+from orchestrator.lab.settings import LSL_SCHEMA  # lab (issue 13)
 from orchestrator.participant_info import SCHEMA as INFO_SCHEMA
 from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import (
@@ -179,6 +180,7 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
             "phases": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/phase"}},
             "participant_info": INFO_SCHEMA,
             "realtime": REALTIME_SCHEMA,  # issue 16: orchestrator/control/realtime.py
+            "lsl": LSL_SCHEMA,  # lab (issue 13)
         },
         "$defs": {"phase": phase_dispatch, "controller": controller, **typed, **phases},
     }
