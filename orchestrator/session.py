@@ -38,7 +38,7 @@ TRIAL_COLUMNS: list[str] = [
     "FSR1_raw", "FSR2_raw", "FSR3_raw", "seq", "phase", "trial", "controller",
 ]  # fmt: skip
 RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5", "time_utc"]
-JOURNAL_SOURCES = frozenset({"operator", "loop", "safety", "machine", "timer"})
+JOURNAL_SOURCES = frozenset({"operator", "loop", "safety", "machine", "timer", "lsl"})
 FLUSH_INTERVAL_S = 0.1
 
 
@@ -214,6 +214,7 @@ class Session:
         self.clock = clock
         self._utc = utc
         self._journal = open(path / "journal.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._listeners: list[Callable[[dict[str, Any]], None]] = []
 
     # -- making and opening ----------------------------------------------------------------
     @classmethod
@@ -294,6 +295,18 @@ class Session:
         line.update(details)
         self._journal.write(json.dumps(line, default=str) + "\n")
         self._journal.flush()
+        for listener in self._listeners:
+            listener(line)
+
+    def add_journal_listener(self, listener: Callable[[dict[str, Any]], None]) -> None:
+        """Call ``listener(line)`` after each journal line is written (in the writer's thread:
+        it must return at once, e.g. by queueing the line; the LSL markers do)."""
+        self._listeners.append(listener)
+
+    def remove_journal_listener(self, listener: Callable[[dict[str, Any]], None]) -> None:
+        """Stop calling ``listener`` (no error when it was not added)."""
+        if listener in self._listeners:
+            self._listeners.remove(listener)
 
     def trial_path(self, index: int, phase: str, controller: str | None = None) -> Path:
         """``NN-<phase>[-<controller>].csv`` in this session."""

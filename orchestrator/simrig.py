@@ -79,10 +79,12 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
 
 def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
-                 args: argparse.Namespace, agent: Any = None) -> RunOutcome:
+                 args: argparse.Namespace, agent: Any = None, lab: Any = None) -> RunOutcome:
     """Run on the simulated rig, with the live panel and keyboard when asked for; ``agent``
-    replaces the simulated operator (scripts and tests that press keys of their own)."""
+    replaces the simulated operator (scripts and tests that press keys of their own); ``lab``
+    taps the run for the LSL streams (``orchestrator.lab.options.lab_streams``)."""
     from hardware.sim import registry
+    from orchestrator.lab.options import compose
 
     inputs = OperatorInput()
     realtime = bool(getattr(args, "realtime", False))
@@ -105,7 +107,8 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
                        sessions_root=args.sessions if hasattr(args, "sessions") else
                        prepared.session.path.parent.parent,
                        inputs=inputs, box=box, agent=agent, hardware_identity=identity,
-                       around=wrap_around(getattr(args, "realtime_plan", None), around))
+                       around=wrap_around(getattr(args, "realtime_plan", None),
+                                          compose(around, lab)))
     finally:
         registry.unregister(rig.name)
 

@@ -15,6 +15,7 @@ from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.exit_codes import ExitCode
+from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -46,17 +47,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from orchestrator import preflight
 
     preflight.add_arguments(parser, real_rig=False)
+    add_lsl_arguments(parser)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator import preflight
+    from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)
+    check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)
@@ -75,8 +79,9 @@ def run(args: argparse.Namespace) -> int:
         print(exc, file=sys.stderr)
         print(prepared.session.path, flush=True)
         return ExitCode(exc.exit_code)
-    rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
-    outcome = run_prepared(prepared, rig, clock, args)
+    with lab_streams(args, prepared, clock, "dry-run") as lab:
+        rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
+        outcome = run_prepared(prepared, rig, clock, args, lab=lab)
     report(outcome)
     return ExitCode(outcome.exit_code)
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.exit_codes import ExitCode
+from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,14 +28,17 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from orchestrator import preflight
 
     preflight.add_arguments(parser, real_rig=True)
+    add_lsl_arguments(parser)
 
 
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
+    from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
+    check_extra(args)
     dry = args.dry_run or _was_dry_run(args.session)
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
@@ -43,15 +47,16 @@ def run(args: argparse.Namespace) -> int:
 
     preflight.record(args, prepared.session, forced)
     args.sessions = Path(args.session).resolve().parent.parent
-    if dry:
-        from orchestrator.simrig import build_sim_rig, run_prepared
+    with lab_streams(args, prepared, clock, "dry-run" if dry else "run") as lab:
+        if dry:
+            from orchestrator.simrig import build_sim_rig, run_prepared
 
-        rig = build_sim_rig(prepared, clock)
-        outcome = run_prepared(prepared, rig, clock, args)
-    else:
-        from orchestrator.commands.run import run_on_rig
+            rig = build_sim_rig(prepared, clock)
+            outcome = run_prepared(prepared, rig, clock, args, lab=lab)
+        else:
+            from orchestrator.commands.run import run_on_rig
 
-        outcome = run_on_rig(prepared, clock, args)
+            outcome = run_on_rig(prepared, clock, args, lab=lab)
     report(outcome)
     return ExitCode(outcome.exit_code)
 

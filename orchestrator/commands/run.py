@@ -13,6 +13,7 @@ from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.exit_codes import ExitCode
+from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -32,6 +33,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from orchestrator import preflight
 
     preflight.add_arguments(parser, real_rig=True)
+    add_lsl_arguments(parser)
 
 
 @refuses_on_launch_error
@@ -39,15 +41,18 @@ def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator import preflight
     from orchestrator.control.clock import MonotonicClock
+    from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import prepare_new, report
 
+    check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
     forced = preflight.check_host(args, args.protocol, real_rig=True)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="run", info=_info(args))
     preflight.record(args, prepared.session, forced)
-    outcome = run_on_rig(prepared, clock, args)
+    with lab_streams(args, prepared, clock, "run") as lab:
+        outcome = run_on_rig(prepared, clock, args, lab=lab)
     report(outcome)
     return ExitCode(outcome.exit_code)
 
@@ -72,8 +77,10 @@ def _info(args: argparse.Namespace) -> dict[str, str]:
     return given
 
 
-def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
-    """Open the real devices and run, with the checklist, the live panel and the keys."""
+def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = None) -> Any:
+    """Open the real devices and run, with the checklist, the live panel and the keys;
+    ``lab`` taps the run for the LSL streams."""
+    from orchestrator.lab.options import compose
     from orchestrator.launch import execute
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.snapshot import SnapshotBox
@@ -87,6 +94,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace) -> Any:
     box = SnapshotBox()
     return execute(prepared, clock=clock, hand=hand, board=board,
                    sessions_root=args.sessions, inputs=inputs, box=box,
-                   around=wrap_around(getattr(args, "realtime_plan", None), lambda orch:
-                                      operator_terminal(inputs, box, protocol=orch.protocol)),
+                   around=wrap_around(getattr(args, "realtime_plan", None), compose(
+                       lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
+                       lab)),
                    before_activate=lambda: run_checklist(prepared.session, skip=False))

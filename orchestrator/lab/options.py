@@ -1,0 +1,137 @@
+"""``--lsl``, ``--lsl-listen`` and ``--lsl-wait`` for ``run``, ``dry-run`` and ``resume``: the
+options, the check that the extra is installed (before any port opens), and the context that
+opens the streams around a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import ExitStack, contextmanager
+from typing import Any
+
+from orchestrator.lab.settings import with_command_line
+
+EXIT_BAD_INPUT = 2
+EXIT_INTERRUPTED = 130
+
+Around = Callable[[Any], Any]
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the LSL options to a command that runs a protocol."""
+    g = parser.add_argument_group("Lab Streaming Layer (needs: pip install "
+                                  "'handshake-orchestrator[lsl]')")
+    g.add_argument("--lsl", action="store_true",
+                   help="publish the streams handshake-sensors, handshake-hand and "
+                        "handshake-markers (as the protocol's lsl: enabled: true)")
+    g.add_argument("--lsl-listen", metavar="NAME", action="append", default=[],
+                   help="record the markers of another LSL stream called NAME into "
+                        "journal.jsonl, with both clocks (repeatable)")
+    g.add_argument("--lsl-wait", metavar="SECONDS", type=float, default=None,
+                   help="before the first trial, wait up to SECONDS for an inlet "
+                        "(LabRecorder) on every outlet (default: the protocol's, else 0)")
+
+
+def check_extra(args: argparse.Namespace) -> None:
+    """Exit 2 with the ``pip install`` to run when LSL is asked for on the command line and
+    ``pylsl`` cannot load liblsl -- before the session folder or any port is opened."""
+    if getattr(args, "lsl", False) or getattr(args, "lsl_listen", None):
+        _require()
+
+
+def _require() -> Any:
+    from orchestrator.lab.lsl import LslMissing, load_pylsl
+    from orchestrator.launch import LaunchError
+
+    try:
+        return load_pylsl()
+    except LslMissing as exc:
+        raise LaunchError(f"not started: {exc}", EXIT_BAD_INPUT) from None
+
+
+@contextmanager
+def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, *,
+                outlet_factory: Callable[[Any], Any] | None = None) -> Iterator[Around | None]:
+    """Open the LSL outlets and listeners the protocol and the options ask for (before the
+    devices connect), yield the ``around`` hook that taps the run, and close them after.
+    Yields None when LSL is off. ``outlet_factory`` replaces ``pylsl.StreamOutlet`` (the
+    tests pass one whose push fails)."""
+    from orchestrator.launch import LaunchError
+
+    settings = with_command_line(getattr(prepared.protocol, "lsl", None) or _off(),
+                                 lsl=bool(getattr(args, "lsl", False)),
+                                 listen=getattr(args, "lsl_listen", None),
+                                 wait_s=getattr(args, "lsl_wait", None))
+    if not settings.wanted:
+        yield None
+        return
+    session = prepared.session
+    try:
+        pylsl = _require()
+    except LaunchError as exc:  # the protocol asked for it: nothing moved, say why
+        session.journal("lsl", "lsl_unavailable", error=str(exc))
+        session.update_manifest(status="aborted", reason=str(exc))
+        raise
+    from orchestrator.lab.lsl import LabStreams
+    from orchestrator.lab.lsl_listen import MarkerListener
+
+    streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,
+                         mode=mode, outlet_factory=outlet_factory)
+    listeners: list[MarkerListener] = []
+    try:
+        if settings.enabled:
+            streams.open()
+            try:
+                streams.wait_for_consumers(settings.wait_for_consumers_s, _tell)
+            except KeyboardInterrupt:
+                session.update_manifest(status="aborted",
+                                        reason="interrupted while waiting for LSL inlets")
+                raise LaunchError("not started: interrupted while waiting for LSL inlets",
+                                  EXIT_INTERRUPTED) from None
+            streams.start_markers()
+        for name in settings.listen:
+            listener = MarkerListener(
+                pylsl, name, lambda m: streams.inbox.append(("lsl", "external_marker", m)),
+                streams.time.from_lsl,
+                lambda n, e: streams.inbox.append(
+                    ("lsl", "lsl_failed", {"stream": n, "error": f"{type(e).__name__}: {e}",
+                                           "effect": "no more markers from it; the run goes "
+                                                     "on"})))
+            listener.start()
+            listeners.append(listener)
+        yield streams.attach
+    finally:
+        for listener in listeners:
+            listener.stop()
+        if settings.enabled:
+            streams.close()
+        else:
+            streams.write_inbox()
+
+
+def compose(around: Around | None, lab: Around | None) -> Around | None:
+    """One ``around`` factory entering ``around(orch)`` and then ``lab(orch)``."""
+    if lab is None:
+        return around
+
+    @contextmanager
+    def both(orch: Any) -> Iterator[None]:
+        with ExitStack() as stack:
+            if around is not None:
+                stack.enter_context(around(orch))
+            stack.enter_context(lab(orch))
+            yield
+
+    return both
+
+
+def _off() -> Any:
+    from orchestrator.lab.settings import LslSettings
+
+    return LslSettings()
+
+
+def _tell(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
