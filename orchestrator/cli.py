@@ -34,6 +34,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),
     "study": ("study", "a whole study: roster, counterbalanced orders, progress, one report"),
     "schedule": ("schedule", "print the frozen trial order a participant will get"),
+    "export": ("export", "write sessions in another format (--to mcap, for Foxglove)"),
 }
 
 

@@ -1,0 +1,201 @@
+"""A session folder as one MCAP file, for Foxglove and the robotics tools that read MCAP.
+
+Topics (JSON messages, each channel with a JSON Schema, so Foxglove opens the file with no
+configuration; docs/lab-integration.md lists every field):
+
+- ``/sensors``: one message per trial-CSV row: FSR1-3 and F_h in N, Contact, the raw counts
+  and the frame's sequence number;
+- ``/hand``: one message per row: q_ref, q_output, motor current, F_r, the controller and the
+  phase's own columns (``extra``);
+- ``/events``: one message per ``journal.jsonl`` line, as written.
+
+The log time of every message is the session clock's ``t`` (the CSV's ``t`` column, the
+journal's ``t``) in nanoseconds. ``manifest.json`` is the file's metadata record
+``manifest`` (one JSON-encoded value per key), ``protocol.yaml`` (and ``responses.csv`` when
+there is one) are attachments.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from orchestrator import __version__
+
+PIP_HINT = "pip install 'handshake-orchestrator[mcap]'  (in a checkout: pip install mcap)"
+NS = 1_000_000_000
+SENSOR_FIELDS = ("FSR1", "FSR2", "FSR3", "F_h", "contact", "FSR1_raw", "FSR2_raw",
+                 "FSR3_raw", "seq")
+HAND_FIELDS = ("q_ref", "q_output", "current_mA", "F_r")
+ROW_FIELDS = ("t", "trial", "phase", "file")  # on both topics, to join them back
+KNOWN = set(SENSOR_FIELDS) | set(HAND_FIELDS) | set(ROW_FIELDS) | {"controller"}
+
+_NUM = {"type": ["number", "null"]}
+_INT = {"type": ["integer", "null"]}
+_ROW = {"t": {"type": "number", "description": "session clock, s"},
+        "trial": {"type": "integer"}, "phase": {"type": "string"},
+        "file": {"type": "string", "description": "the trial CSV the row is from"}}
+
+
+def _schema(title: str, props: dict[str, Any], required: list[str]) -> bytes:
+    return json.dumps({"$schema": "https://json-schema.org/draft/2020-12/schema",
+                       "title": title, "type": "object", "properties": props,
+                       "required": required}).encode()
+
+
+SCHEMAS: dict[str, tuple[str, bytes]] = {
+    "/sensors": ("handshake.Sensors", _schema("handshake.Sensors", {
+        **_ROW,
+        **{k: {**_NUM, "description": "N"} for k in ("FSR1", "FSR2", "FSR3", "F_h")},
+        "contact": {"type": "integer", "description": "1 when an FSR reads at least the "
+                                                     "contact threshold"},
+        **{k: {**_INT, "description": "ADC counts"} for k in ("FSR1_raw", "FSR2_raw",
+                                                              "FSR3_raw")},
+        "seq": _INT,
+    }, ["t", "trial", "FSR1", "FSR2", "FSR3", "F_h"])),
+    "/hand": ("handshake.Hand", _schema("handshake.Hand", {
+        **_ROW,
+        "q_ref": {"type": "integer", "description": "commanded closure, ticks"},
+        "q_output": {"type": "integer", "description": "measured closure, ticks"},
+        "current_mA": {"type": "integer", "description": "motor current, mA"},
+        "F_r": {**_NUM, "description": "the controller's robot force, N (null: none)"},
+        "controller": {"type": ["string", "null"]},
+        "extra": {"type": "object", "description": "the phase's own CSV columns"},
+    }, ["t", "trial", "q_ref", "q_output", "current_mA"])),
+    "/events": ("handshake.Event", _schema("handshake.Event", {
+        "t": {"type": "number", "description": "session clock, s"},
+        "utc": {"type": "string"}, "source": {"type": "string"}, "event": {"type": "string"},
+    }, ["t", "source", "event"])),
+}
+
+
+class ExportError(Exception):
+    """The session cannot be exported; the message says what and where."""
+
+
+@dataclass
+class ExportSummary:
+    """What went into one MCAP file."""
+
+    path: Path
+    rows: int
+    events: int
+
+
+def load_mcap_writer() -> Any:
+    """``mcap.writer``, or ExportError naming the ``pip install``."""
+    try:
+        from mcap import writer
+    except ImportError as exc:
+        raise ExportError(f"--to mcap needs the mcap extra ({exc}); install it with: "
+                          f"{PIP_HINT}") from None
+    return writer
+
+
+def _value(text: str) -> Any:
+    """A CSV cell as the number it holds, None when empty, else the text."""
+    if text == "":
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+def trial_files(session: Path) -> list[Path]:
+    """The trial CSVs (redone trials' earlier files too), in name order."""
+    return sorted(p for p in session.glob("[0-9][0-9]-*.csv"))
+
+
+def rows(session: Path) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
+    """(``/sensors`` message, ``/hand`` message) for every trial row, file by file."""
+    for path in trial_files(session):
+        with open(path, newline="", encoding="utf-8") as f:
+            for rec in csv.DictReader(f):
+                v = {k: _value(x) for k, x in rec.items()}
+                base = {"t": v["t"], "trial": v["trial"], "phase": rec["phase"],
+                        "file": path.name}
+                yield ({**base, **{k: v.get(k) for k in SENSOR_FIELDS}},
+                       {**base, **{k: v.get(k) for k in HAND_FIELDS},
+                        "controller": rec.get("controller") or None,
+                        "extra": {k: x for k, x in v.items() if k not in KNOWN}})
+
+
+def journal(session: Path) -> Iterator[dict[str, Any]]:
+    """The journal lines (a torn last line, from a power loss, is skipped)."""
+    path = session / "journal.jsonl"
+    if not path.is_file():
+        return
+    for line in path.read_text(encoding="utf-8").splitlines():
+        try:
+            yield json.loads(line)
+        except ValueError:
+            continue
+
+
+def export_session(session: Path, out: Path,
+                   progress: Callable[[int], None] | None = None) -> ExportSummary:
+    """Write ``session`` as the MCAP file ``out`` (refused if ``out`` exists)."""
+    session = Path(session)
+    manifest_path = session / "manifest.json"
+    if not manifest_path.is_file():
+        raise ExportError(f"{session}: not a session folder (no manifest.json)")
+    try:
+        manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
+    except ValueError as exc:
+        raise ExportError(f"{manifest_path}: not valid JSON ({exc})") from None
+    writer_mod = load_mcap_writer()
+    n_rows = n_events = 0
+    try:
+        f = open(out, "xb")  # noqa: SIM115 - closed below; "x": never overwrite an export
+    except FileExistsError:
+        raise ExportError(f"{out}: exists; remove it or choose another --out") from None
+    try:
+        w = writer_mod.Writer(f)
+        w.start(profile="", library=f"handshake {__version__}")
+        ch = {}
+        for topic, (name, data) in SCHEMAS.items():
+            sid = w.register_schema(name=name, encoding="jsonschema", data=data)
+            ch[topic] = w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        for sensors, hand in rows(session):
+            t = _ns(sensors["t"])
+            w.add_message(ch["/sensors"], t, _json(sensors), t, n_rows)
+            w.add_message(ch["/hand"], t, _json(hand), t, n_rows)
+            n_rows += 1
+            if progress is not None and n_rows % 1000 == 0:
+                progress(1000)
+        for line in journal(session):
+            t = _ns(line.get("t", 0.0))
+            w.add_message(ch["/events"], t, _json(line), t, n_events)
+            n_events += 1
+        w.add_metadata("manifest", {k: v if isinstance(v, str) else json.dumps(v)
+                                    for k, v in manifest.items()})
+        for name, media in (("protocol.yaml", "application/yaml"),
+                            ("responses.csv", "text/csv")):
+            p = session / name
+            if p.is_file():
+                w.add_attachment(create_time=0, log_time=0, name=name, media_type=media,
+                                 data=p.read_bytes())
+        w.finish()
+    except BaseException:
+        f.close()
+        Path(out).unlink(missing_ok=True)  # no half-written export left behind
+        raise
+    f.close()
+    return ExportSummary(Path(out), n_rows, n_events)
+
+
+def _ns(t: Any) -> int:
+    return max(0, round(float(t) * NS))
+
+
+def _json(d: dict[str, Any]) -> bytes:
+    return json.dumps(d, separators=(",", ":"), default=str).encode()
