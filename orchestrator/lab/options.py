@@ -91,6 +91,10 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
                 raise LaunchError("not started: interrupted while waiting for LSL inlets",
                                   EXIT_INTERRUPTED) from None
             streams.start_markers()
+        if settings.listen:
+            session.journal("lsl", "lsl_listening", streams=list(settings.listen),
+                            lsl_offset_s=streams.time.offset,
+                            virtual_clock=streams.time.virtual)
         for name in settings.listen:
             listener = MarkerListener(
                 pylsl, name, lambda m: streams.inbox.append(("lsl", "external_marker", m)),
