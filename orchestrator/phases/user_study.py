@@ -63,8 +63,11 @@ class UserStudyTrial(TrialHandler):
                               f_limit_n=self.ctx.protocol.safety.f_h_trip_n)
 
     def on_tick(self, rec: Any) -> str | None:
+        was_in = self.handshakes.in_handshake
         if self.handshakes.update(rec.inputs.t, rec.inputs.contact):
             self.ctx.note("loop", "handshake_started", n=self.handshakes.count)
+        elif was_in and not self.handshakes.in_handshake:  # contact gone for longer than gap_s
+            self.ctx.note("loop", "handshake_ended", n=self.handshakes.count)
         elapsed = rec.inputs.t - self.t_start
         if self.total_s is not None and elapsed >= self.total_s:
             return self._end("time limit")
