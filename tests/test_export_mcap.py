@@ -90,3 +90,20 @@ def test_export_refuses_bad_input_with_one_line(session: Path, tmp_path: Path, c
     assert "not a session folder" in capsys.readouterr().err
     assert main(["export", str(session), str(session), "--to", "mcap", "--out",
                  str(out)]) == 2
+
+
+def test_a_row_torn_by_a_power_loss_is_exported_as_far_as_it_goes(session: Path,
+                                                                   tmp_path: Path) -> None:
+    import shutil
+
+    copy = tmp_path / session.name
+    shutil.copytree(session, copy)
+    last = sorted(copy.glob("[0-9][0-9]-*.csv"))[-1]
+    text = last.read_text()
+    last.write_text(text[: text.rstrip("\n").rfind("\n") + 1] + "1.5,2.5,0.0,900,90")
+    out = tmp_path / "torn.mcap"
+    assert main(["export", str(copy), "--to", "mcap", "--out", str(out)]) == 0
+    msgs, _meta, _att = _read(out)
+    rows = sum(len(f.read_text().splitlines()) - 1 for f in copy.glob("[0-9][0-9]-*.csv"))
+    # the torn row has no t: everything before it is there
+    assert sum(1 for topic, *_ in msgs if topic == "/sensors") == rows - 1

@@ -96,9 +96,10 @@ def load_mcap_writer() -> Any:
     return writer
 
 
-def _value(text: str) -> Any:
-    """A CSV cell as the number it holds, None when empty, else the text."""
-    if text == "":
+def _value(text: str | None) -> Any:
+    """A CSV cell as the number it holds, None when empty (or missing: a row torn by a power
+    loss), else the text."""
+    if text is None or text == "":
         return None
     try:
         return int(text)
@@ -120,8 +121,11 @@ def rows(session: Path) -> Iterator[tuple[dict[str, Any], dict[str, Any]]]:
     for path in trial_files(session):
         with open(path, newline="", encoding="utf-8") as f:
             for rec in csv.DictReader(f):
-                v = {k: _value(x) for k, x in rec.items()}
-                base = {"t": v["t"], "trial": v["trial"], "phase": rec["phase"],
+                v = {k: _value(x) for k, x in rec.items() if k is not None}
+                if not isinstance(v.get("t"), float | int):
+                    continue  # a torn last row without its time: nothing to place
+                trial = v.get("trial") if isinstance(v.get("trial"), int) else int(path.name[:2])
+                base = {"t": v["t"], "trial": trial, "phase": rec.get("phase") or "",
                         "file": path.name}
                 yield ({**base, **{k: v.get(k) for k in SENSOR_FIELDS}},
                        {**base, **{k: v.get(k) for k in HAND_FIELDS},
