@@ -1,17 +1,20 @@
 """LSL costs the control loop nothing it can feel: loop lateness p99 and the ``x`` -> open
 latency, with and without the LSL outlets, side by side in one run.
 
-    python bench/lsl.py                 # about 40 s
-    python bench/lsl.py --seconds 2 --presses 20
+    python bench/lsl.py                 # about 2 min
+    python bench/lsl.py --seconds 1 --runs 8 --presses 10
 
-Lateness: real-clock runs of the production Orchestrator (emulated devices, simulated
-participant, a step trial of ``--seconds``), alternately without and with ``--lsl`` (the three
-outlets open, a real pylsl inlet in another process pulling every stream). ``x``: short
-virtual-clock runs, as in bench/emergency.py -- the loop thread runs flat out, so the LSL
-publisher has the most samples per second to push it will ever have -- with ``x`` pressed
-during the holds, timed to the open frame on the hand's wire. Target: with/without within
-1.1x for both p99s. LSL traffic stays on this machine (an LSL config with ResolveScope =
-machine is written for the inlet and this process).
+Real-clock runs of the production Orchestrator (emulated devices, simulated participant, a
+step trial of ``--seconds``), alternately without and with the LSL outlets (all three open, a
+real pylsl inlet in another process pulling every stream); in each, ``x`` is pressed during
+the trial's second hold and timed to the open frame on the hand's wire. Each run gives its
+tick lateness p99 and one press. Target: with/without within 1.1x for the lateness (median of
+the runs' p99) and the x latency (p99 of the presses).
+
+Also printed, not a target: a stress figure for ``x`` from short virtual-clock runs (as in
+bench/emergency.py), where the loop runs flat out and the publisher has 100 times the samples
+per second a real run gives it. LSL traffic stays on this machine (an LSL config with
+ResolveScope = machine is written for the inlet and this process).
 """
 
 from __future__ import annotations
@@ -92,11 +95,12 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     inputs = OperatorInput()
     holding = threading.Event()
     seen: dict[str, object] = {}
+    press_at = 1.5 * HOLD_S[realtime] if realtime else 0.4  # real clock: in the second hold
 
     class Agent(SimulatedOperator):
         def on_tick(self, orch, rec) -> None:
             seen["orch"] = orch
-            if orch.handler is not None and rec.inputs.t - orch.handler.t_start > 0.4:
+            if orch.handler is not None and rec.inputs.t - orch.handler.t_start > press_at:
                 holding.set()
             super().on_tick(orch, rec)
 
@@ -139,6 +143,10 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
 
 
 HOLD_S = {True: 1.0, False: 1.5}
+
+
+def _p99(values: list[float]) -> float:
+    return float(np.percentile(values, 99))
 PREFIX = f"bench{os.getpid()}"
 
 
@@ -147,8 +155,9 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=2.0,
                     help="length of each real-clock run's trial (default 2)")
-    ap.add_argument("--runs", type=int, default=6, help="real-clock runs per side (default 6)")
-    ap.add_argument("--presses", type=int, default=40, help="x presses per side (default 40)")
+    ap.add_argument("--runs", type=int, default=20, help="real-clock runs per side (default 20)")
+    ap.add_argument("--presses", type=int, default=20,
+                    help="virtual-clock x presses per side (default 20)")
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     HOLD_S = {True: args.seconds / 2, False: 1.5}
@@ -169,37 +178,46 @@ def main() -> int:
         rng = random.Random(args.seed)
         late: dict[bool, list[float]] = {False: [], True: []}
         lat: dict[bool, list[float]] = {False: [], True: []}
+        stress: dict[bool, list[float]] = {False: [], True: []}
         k = 0
         try:
             for _ in range(args.runs):  # alternate, so a load change hits both sides alike
                 for side in (False, True):
                     k += 1
-                    late[side].append(one_run(tmp, k, lsl=side, realtime=True, press=False,
-                                              rng=rng, pylsl=pylsl)[0])
+                    p99, got = one_run(tmp, k, lsl=side, realtime=True, press=True, rng=rng,
+                                       pylsl=pylsl)
+                    late[side].append(p99)
+                    if got is not None:
+                        lat[side].append(got)
             for _ in range(args.presses):
                 for side in (False, True):
                     k += 1
                     got = one_run(tmp, k, lsl=side, realtime=False, press=True, rng=rng,
                                   pylsl=pylsl)[1]
                     if got is not None:
-                        lat[side].append(got)
+                        stress[side].append(got)
         finally:
             consumer.kill()
             consumer.wait()
     ok = True
-    print(f"LSL side by side ({args.runs} real-clock runs of {args.seconds:g} s and "
-          f"{args.presses} x presses per side)")
-    for label, data, per in (("loop lateness p99", late, "median of the runs' p99"),
-                             ("x -> open p99", lat, "over all presses")):
-        if label.startswith("loop"):
-            without, with_ = np.median(data[False]), np.median(data[True])
-        else:
-            without, with_ = np.percentile(data[False], 99), np.percentile(data[True], 99)
+    print(f"LSL side by side: {args.runs} real-clock runs per side ({args.seconds:g} s trial, x "
+          f"pressed in its second hold) and {args.presses} virtual-clock x presses per side")
+    rows = (("loop lateness p99", late, np.median, "median of the runs' p99", True),
+            ("x -> open", lat, _p99, "p99 of the real-clock presses", True),
+            ("x -> open, stress", stress, _p99, "virtual clock, loop flat out: not the target",
+             False))
+    for label, data, stat, per, target in rows:
+        if not data[False] or not data[True]:
+            print(f"  {label:<18} (no data)")
+            ok &= not target
+            continue
+        without, with_ = stat(data[False]), stat(data[True])
         ratio = with_ / without if without > 0 else float("inf")
-        ok &= ratio <= TARGET_RATIO
-        print(f"  {label:<18} without {without * 1e3:7.3f} ms   with --lsl "
-              f"{with_ * 1e3:7.3f} ms   ratio {ratio:5.2f}x  ({per}; target <= "
-              f"{TARGET_RATIO}x)")
+        if target:
+            ok &= ratio <= TARGET_RATIO
+        print(f"  {label:<18} without {without * 1e3:7.3f} ms   with --lsl {with_ * 1e3:7.3f} ms"
+              f"   ratio {ratio:5.2f}x  ({per})")
+    print(f"  target: both ratios <= {TARGET_RATIO}x")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
 

@@ -26,6 +26,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from orchestrator import __version__
 
 PIP_HINT = "pip install 'handshake-orchestrator[lsl]'  (in a checkout: pip install pylsl)"
@@ -321,13 +323,13 @@ class LabStreams:
                                {"dropped": self.ticks.dropped,
                                 "why": "the publisher fell behind the loop"}))
             self._warn("dropped", "LSL: the publisher fell behind; samples dropped")
-        if rows:
-            to = self.time.to_lsl
-            self._push("hand", [[r[6], r[7], r[8]] for r in rows], [to(r[0]) for r in rows])
-            sensed = [r for r in rows if r[1]]
-            if sensed:
-                self._push("sensors", [[r[2], r[3], r[4], r[5]] for r in sensed],
-                           [to(r[0]) for r in sensed])
+        if rows:  # one numpy pass: the least time holding the interpreter lock
+            a = np.array(rows, dtype=np.float64)
+            stamps = a[:, 0] + self.time.offset
+            self._push("hand", a[:, 6:9].astype(np.int32), stamps.tolist())
+            new = a[:, 1] != 0
+            if new.any():
+                self._push("sensors", a[new, 2:6].astype(np.float32), stamps[new].tolist())
         for t, text in self.markers.take():
             self._push("markers", [text], self.time.to_lsl(t))
 
