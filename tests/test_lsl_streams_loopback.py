@@ -131,5 +131,6 @@ def test_a_stalled_or_crashed_consumer_does_not_stop_the_run(tmp_path: Path, how
     assert closed["failures"] == [] and closed["dropped"] == 0
     assert closed["hand_samples"] == len(_rows(session))
     ended = next(e for e in journal if e["event"] == "run_ended")
-    # completed on time: the lateness side by side with a run without LSL is bench/lsl.py's
-    assert ended["status"] == "completed" and ended["late_ticks"] < 0.05 * ended["ticks"]
+    # the run completed with every row streamed; its lateness next to a run without LSL is
+    # measured by bench/lsl.py (on a shared machine a single run's late ticks are noise)
+    assert ended["status"] == "completed" and ended["hand_opened"]

@@ -33,7 +33,8 @@ from orchestrator import __version__
 PIP_HINT = "pip install 'handshake-orchestrator[lsl]'  (in a checkout: pip install pylsl)"
 TICK_QUEUE = 8192  # samples: 80 s of a 100 Hz loop the publisher could fall behind by
 MARKER_QUEUE = 4096
-POLL_S = 0.005  # the publisher wakes this often; a marker reaches the network within it
+POLL_S = 0.02  # the publisher wakes this often (a marker reaches the network within it):
+# seldom enough that its wake-ups cost the loop nothing measurable (bench/lsl.py)
 LINGER_S = 0.5  # after the last push, before the outlets close: lets inlets take the tail
 SENSOR_CHANNELS = (("FSR1", "N", "Force"), ("FSR2", "N", "Force"), ("FSR3", "N", "Force"),
                    ("F_h", "N", "Force"))
