@@ -61,8 +61,8 @@ def _protocol(tmp: Path, hold_s: float) -> Path:
 
 
 def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
-            rng: random.Random, pylsl) -> tuple[float, float | None]:
-    """One run; returns (lateness p99 in s, x -> open latency in s or None)."""
+            rng: random.Random, pylsl) -> tuple[float, float | None, float]:
+    """One run: (lateness p99, x -> open latency or None, wall time per tick), seconds."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb import codec
     from hardware.qb.driver import SoftHand
@@ -123,6 +123,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     thread = threading.Thread(target=presser, daemon=True)
     if press:
         thread.start()
+    t_start = time.perf_counter()
     try:
         execute(prepared, clock=clock, hand=hand, board=board, sessions_root=tmp / "s",
                 inputs=inputs, agent=Agent(person), around=around)
@@ -139,7 +140,8 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     if "t" in seen:
         own = [t for t, who in writes if who == seen["ident"] and t >= seen["t"]]
         latency = own[0] - seen["t"] if own else None
-    return p99, latency
+    seen["per_tick"] = (time.perf_counter() - t_start) / max(1, seen["orch"].loop.stats.ticks)
+    return p99, latency, seen["per_tick"]
 
 
 HOLD_S = {True: 1.0, False: 1.5}
@@ -179,12 +181,13 @@ def main() -> int:
         late: dict[bool, list[float]] = {False: [], True: []}
         lat: dict[bool, list[float]] = {False: [], True: []}
         stress: dict[bool, list[float]] = {False: [], True: []}
+        work: dict[bool, list[float]] = {False: [], True: []}
         k = 0
         try:
             for _ in range(args.runs):  # alternate, so a load change hits both sides alike
                 for side in (False, True):
                     k += 1
-                    p99, got = one_run(tmp, k, lsl=side, realtime=True, press=True, rng=rng,
+                    p99, got, _ = one_run(tmp, k, lsl=side, realtime=True, press=True, rng=rng,
                                        pylsl=pylsl)
                     late[side].append(p99)
                     if got is not None:
@@ -192,8 +195,9 @@ def main() -> int:
             for _ in range(args.presses):
                 for side in (False, True):
                     k += 1
-                    got = one_run(tmp, k, lsl=side, realtime=False, press=True, rng=rng,
-                                  pylsl=pylsl)[1]
+                    _, got, per_tick = one_run(tmp, k, lsl=side, realtime=False, press=True,
+                                               rng=rng, pylsl=pylsl)
+                    work[side].append(per_tick)
                     if got is not None:
                         stress[side].append(got)
         finally:
@@ -205,6 +209,8 @@ def main() -> int:
     rows = (("loop lateness p99", late, np.median, "median of the runs' p99", True),
             ("x -> open", lat, _p99, "p99 of the real-clock presses", True),
             ("x -> open, stress", stress, _p99, "virtual clock, loop flat out: not the target",
+             False),
+            ("wall time per tick", work, np.median, "virtual clock, flat out: not the target",
              False))
     for label, data, stat, per, target in rows:
         if not data[False] or not data[True]:
