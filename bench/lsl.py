@@ -1,7 +1,7 @@
 """LSL costs the control loop nothing it can feel: loop lateness p99 and the ``x`` -> open
 latency, with and without the LSL outlets, side by side in one run.
 
-    python bench/lsl.py                 # about 2 min
+    python bench/lsl.py                 # about 3 min
     python bench/lsl.py --seconds 1 --runs 8 --presses 10
 
 Real-clock runs of the production Orchestrator (emulated devices, simulated participant, a
@@ -127,6 +127,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     try:
         execute(prepared, clock=clock, hand=hand, board=board, sessions_root=tmp / "s",
                 inputs=inputs, agent=Agent(person), around=around)
+        seen["wall"] = time.perf_counter() - t_start  # the run only, not opening or closing
     finally:
         if press:
             thread.join(5.0)
@@ -140,8 +141,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     if "t" in seen:
         own = [t for t, who in writes if who == seen["ident"] and t >= seen["t"]]
         latency = own[0] - seen["t"] if own else None
-    seen["per_tick"] = (time.perf_counter() - t_start) / max(1, seen["orch"].loop.stats.ticks)
-    return p99, latency, seen["per_tick"]
+    return p99, latency, float(seen["wall"]) / max(1, seen["orch"].loop.stats.ticks)
 
 
 HOLD_S = {True: 1.0, False: 1.5}
@@ -155,9 +155,9 @@ PREFIX = f"bench{os.getpid()}"
 def main() -> int:
     global HOLD_S
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=2.0,
-                    help="length of each real-clock run's trial (default 2)")
-    ap.add_argument("--runs", type=int, default=20, help="real-clock runs per side (default 20)")
+    ap.add_argument("--seconds", type=float, default=1.0,
+                    help="length of each real-clock run's trial (default 1)")
+    ap.add_argument("--runs", type=int, default=30, help="real-clock runs per side (default 30)")
     ap.add_argument("--presses", type=int, default=20,
                     help="virtual-clock x presses per side (default 20)")
     ap.add_argument("--seed", type=int, default=1)

@@ -179,13 +179,15 @@ class LabStreams:
 
     def __init__(self, pylsl: Any, session: Any, protocol: Any, clock: Any, *,
                  prefix: str = "handshake", mode: str = "run",
-                 outlet_factory: Callable[[Any], Any] | None = None) -> None:
+                 outlet_factory: Callable[[Any], Any] | None = None,
+                 ports: tuple[str | None, str | None] = (None, None)) -> None:
         self.pylsl = pylsl
         self.session = session
         self.protocol = protocol
         self.clock = clock
         self.ids = StreamIds(prefix, session_id(session))
         self.mode = mode
+        self.ports = ports  # --hand / --sensors, when they override the protocol's URLs
         self._make_outlet = outlet_factory or pylsl.StreamOutlet
         self.ticks = Bounded(TICK_QUEUE)
         self.markers = Bounded(MARKER_QUEUE)
@@ -205,8 +207,9 @@ class LabStreams:
         m = self.session.manifest
         meta = {"participant": str(m.get("participant", "")), "session_id": self.ids.session_id,
                 "software_version": __version__, "protocol": self.protocol.name,
-                "mode": self.mode, "hand": f"SoftHand id {hw.hand.id} at {hw.hand.url}",
-                "sensors": f"FSR board at {hw.sensors.url}",
+                "mode": self.mode,
+                "hand": f"SoftHand id {hw.hand.id} at {self.ports[0] or hw.hand.url}",
+                "sensors": f"FSR board at {self.ports[1] or hw.sensors.url}",
                 "clock": "virtual (dry run)" if self.time.virtual else "monotonic"}
         p = self.pylsl
         specs = (

@@ -78,7 +78,8 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
     from orchestrator.lab.lsl_listen import MarkerListener
 
     streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,
-                         mode=mode, outlet_factory=outlet_factory)
+                         mode=mode, outlet_factory=outlet_factory,
+                         ports=(getattr(args, "hand", None), getattr(args, "sensors", None)))
     listeners: list[MarkerListener] = []
     try:
         if settings.enabled:
