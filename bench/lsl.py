@@ -31,9 +31,6 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
-
 LSL_CONFIG = "[ports]\nIPv6 = disable\n[multicast]\nResolveScope = machine\n" \
              "KnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
 TARGET_RATIO = 1.1
@@ -73,7 +70,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     from orchestrator.lab.lsl import LabStreams
     from orchestrator.launch import execute, prepare_new, unique_rig_name
     from orchestrator.operator.inputs import OperatorInput
-    from orchestrator.simrig import participant_seed
+    from orchestrator.seeds import sim_participant_seed
     from orchestrator.simulated_operator import SimulatedOperator
 
     open_frame = codec.set_inputs(0, 0, 1)
@@ -82,7 +79,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     prepared = prepare_new(_protocol(tmp, HOLD_S[realtime]), participant, tmp / "s", clock,
                            mode="dry-run")
     person = SimulatedParticipant(ParticipantProfile.draw(participant,
-                                                          participant_seed(participant, 0)))
+                                                          sim_participant_seed(participant, 0)))
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
     world.register(name)
@@ -163,6 +160,9 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args()
     HOLD_S = {True: args.seconds / 2, False: 1.5}
+    from hardware import urls
+
+    urls.register()  # the emulated ports (qbsim://, fsrsim://, fault://)
     with tempfile.TemporaryDirectory(prefix="bench-lsl-") as tmp_s:
         tmp = Path(tmp_s)
         cfg = tmp / "lsl_api.cfg"

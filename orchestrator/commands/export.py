@@ -11,8 +11,9 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
-EXIT_BAD_INPUT = 2
+from orchestrator.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -27,35 +28,35 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "SESSION/<folder name>.mcap)")
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> ExitCode:
     """Export each session; the written paths are printed, one a line."""
     from orchestrator.lab.export_mcap import ExportError, export_session, load_mcap_writer
 
     if args.out is not None and len(args.sessions) != 1:
         print(f"--out names one file but {len(args.sessions)} sessions were given; drop --out "
               "to write one file per session", file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return ExitCode.BAD_INPUT
     try:
         load_mcap_writer()
     except ExportError as exc:
         print(exc, file=sys.stderr)
-        return EXIT_BAD_INPUT
+        return ExitCode.BAD_INPUT
     for session in args.sessions:
         out = args.out or session / f"{session.resolve().name}.mcap"
         try:
             summary = _export(session, out, export_session)
         except ExportError as exc:
             print(exc, file=sys.stderr)
-            return EXIT_BAD_INPUT
+            return ExitCode.BAD_INPUT
         except OSError as exc:
             print(f"{out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
-            return 1
+            return ExitCode.FAILED
         print(f"{summary.rows} rows, {summary.events} events", file=sys.stderr)
         print(summary.path, flush=True)
-    return 0
+    return ExitCode.OK
 
 
-def _export(session: Path, out: Path, export_session) -> object:
+def _export(session: Path, out: Path, export_session: Any) -> Any:
     """Export with a progress bar over the rows when stderr is a terminal."""
     from rich.console import Console
     from rich.progress import Progress

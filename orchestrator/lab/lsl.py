@@ -198,7 +198,7 @@ class LabStreams:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._drop_reported = False
-        self._controller: dict[int, str | None] = {}
+        self._controller: dict[Any, str | None] = {}  # trial -> its controller
 
     # ------------------------------------------------------------------ opening
     def open(self) -> None:
@@ -337,7 +337,7 @@ class LabStreams:
         for t, text in self.markers.take():
             self._push("markers", [text], self.time.to_lsl(t))
 
-    def _push(self, kind: str, data: list[Any], stamps: Any) -> None:
+    def _push(self, kind: str, data: Any, stamps: Any) -> None:
         o = self.outlets.get(kind)
         if o is None or o.failed is not None:
             return

@@ -11,10 +11,8 @@ from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 from typing import Any
 
-from orchestrator.lab.settings import with_command_line
-
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
+from orchestrator.exit_codes import ExitCode
+from orchestrator.spec.lsl import with_command_line
 
 Around = Callable[[Any], Any]
 
@@ -48,7 +46,7 @@ def _require() -> Any:
     try:
         return load_pylsl()
     except LslMissing as exc:
-        raise LaunchError(f"not started: {exc}", EXIT_BAD_INPUT) from None
+        raise LaunchError(f"not started: {exc}", ExitCode.BAD_INPUT) from None
 
 
 @contextmanager
@@ -90,7 +88,7 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
                 session.update_manifest(status="aborted",
                                         reason="interrupted while waiting for LSL inlets")
                 raise LaunchError("not started: interrupted while waiting for LSL inlets",
-                                  EXIT_INTERRUPTED) from None
+                                  ExitCode.INTERRUPTED) from None
             streams.start_markers()
         if settings.listen:
             session.journal("lsl", "lsl_listening", streams=list(settings.listen),
@@ -133,7 +131,7 @@ def compose(around: Around | None, lab: Around | None) -> Around | None:
 
 
 def _off() -> Any:
-    from orchestrator.lab.settings import LslSettings
+    from orchestrator.spec.lsl import LslSettings
 
     return LslSettings()
 

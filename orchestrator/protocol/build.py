@@ -8,7 +8,6 @@ from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
 from orchestrator.control.realtime import RealtimeSettings  # issue 16
-from orchestrator.lab.settings import build_lsl  # lab (issue 13)
 from orchestrator.participant_info import fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
@@ -22,6 +21,7 @@ from orchestrator.protocol.model import (
     SensorPortSpec,
 )
 from orchestrator.spec.defaults import merged
+from orchestrator.spec.lsl import build_lsl  # lab (issue 13)
 
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:

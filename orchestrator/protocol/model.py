@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
-from orchestrator.lab.settings import LslSettings  # lab (issue 13)
 from orchestrator.participant_info import InfoField
 from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
+from orchestrator.spec.lsl import LslSettings  # lab (issue 13)
 
 
 @dataclass(frozen=True, slots=True)

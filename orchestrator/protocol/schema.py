@@ -11,7 +11,6 @@ from jsonschema import Draft202012Validator, validators
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
-from orchestrator.lab.settings import LSL_SCHEMA  # lab (issue 13)
 from orchestrator.participant_info import SCHEMA as INFO_SCHEMA
 from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import (
@@ -26,6 +25,7 @@ from orchestrator.spec.fragments import (
     positive,
     tick,
 )
+from orchestrator.spec.lsl import LSL_SCHEMA  # lab (issue 13)
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry

@@ -1,4 +1,5 @@
-"""The ``lsl:`` block of a protocol: its JSON Schema fragment and the settings it builds.
+"""The ``lsl:`` block of a protocol (orchestrator/lab/ streams it): its JSON Schema fragment and
+the settings it builds.
 
 Pure data, no ``pylsl`` import: the protocol loader includes it whether or not the extra is
 installed, and ``--lsl`` / ``--lsl-listen`` / ``--lsl-wait`` on the command line override it.
