@@ -21,6 +21,7 @@ from orchestrator.protocol.model import (
     SensorPortSpec,
 )
 from orchestrator.spec.defaults import merged
+from orchestrator.spec.lsl import build_lsl  # lab (issue 13)
 
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:
@@ -79,4 +80,5 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         phases=tuple(_phase(ph) for ph in data["phases"]),
         participant_info=fields_from(data.get("participant_info")),
         realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
+        lsl=build_lsl(data.get("lsl")),  # lab (issue 13)
     )

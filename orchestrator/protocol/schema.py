@@ -25,6 +25,7 @@ from orchestrator.spec.fragments import (
     positive,
     tick,
 )
+from orchestrator.spec.lsl import LSL_SCHEMA  # lab (issue 13)
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry
@@ -179,6 +180,7 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
             "phases": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/phase"}},
             "participant_info": INFO_SCHEMA,
             "realtime": REALTIME_SCHEMA,  # issue 16: orchestrator/control/realtime.py
+            "lsl": LSL_SCHEMA,  # lab (issue 13)
         },
         "$defs": {"phase": phase_dispatch, "controller": controller, **typed, **phases},
     }
