@@ -15,6 +15,8 @@ import json
 import sys
 from pathlib import Path
 
+from orchestrator.exit_codes import ExitCode
+
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the schedule options."""
@@ -57,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         return exc.exit_code
     if args.json:
         print(json.dumps(schedule.to_json()))
-        return 0
+        return ExitCode.OK
     from rich.console import Console
     from rich.table import Table
 
@@ -79,4 +81,4 @@ def run(args: argparse.Namespace) -> int:
                    if kinds[t.kind].questionnaire and t.controller]
     if study_order:
         console.print("controller order: " + " ".join(study_order), soft_wrap=True)
-    return 0
+    return ExitCode.OK

@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.exit_codes import ExitCode
 from orchestrator.study.roster import StudyError
 
 if TYPE_CHECKING:
@@ -122,7 +123,7 @@ def _init(args: argparse.Namespace) -> int:
           f"{study.trials_per_participant} trials each; roster {study.file}")
     print(f"next: handshake study next {study.path} --hand PORT --sensors PORT "
           f"(or: handshake study dry-run {study.path})")
-    return 0
+    return ExitCode.OK
 
 
 def _status(args: argparse.Namespace) -> int:
@@ -136,7 +137,7 @@ def _status(args: argparse.Namespace) -> int:
         print(json.dumps({"study": str(study.path), "protocol": study.protocol_file,
                           "protocol_sha256": study.protocol_sha256, "design": study.design,
                           "participants": [s.to_json() for s in states], "next": step}))
-        return 0
+        return ExitCode.OK
     from rich.console import Console
     from rich.progress_bar import ProgressBar
     from rich.table import Table
@@ -165,7 +166,7 @@ def _status(args: argparse.Namespace) -> int:
                     else ""))
     console.print(grid)
     console.print(step, soft_wrap=True)
-    return 0
+    return ExitCode.OK
 
 
 def _short(utc: str | None) -> str:
@@ -188,7 +189,7 @@ def _withdraw(args: argparse.Namespace) -> int:
         study.journal("withdrawn", participant=p.id, reason=args.reason)
     print(f"{p.id} withdrawn: {args.reason}; every file is kept and the analysis leaves "
           "them out")
-    return 0
+    return ExitCode.OK
 
 
 def _checked(study: Any, args: argparse.Namespace) -> Any:
@@ -235,7 +236,7 @@ def _next(args: argparse.Namespace) -> int:
                 from orchestrator.study.state import next_step
 
                 print(next_step(study, states))
-                return 0
+                return ExitCode.OK
         return _run_one(study, state, args)
 
 
@@ -305,7 +306,7 @@ def _dry_run(args: argparse.Namespace) -> int:
         todo = remaining(states)
         if not todo:
             print(next_step(study, states))
-            return 0
+            return ExitCode.OK
         console = Console(stderr=True)
         with Progress(TextColumn("[bold]{task.description}"), BarColumn(),
                       MofNCompleteColumn(), TextColumn("trials"), TimeElapsedColumn(),
@@ -320,8 +321,8 @@ def _dry_run(args: argparse.Namespace) -> int:
           f"{result.wall_s:.1f} s wall with -j {args.jobs} ({result.sim_s:.0f} s simulated)")
     print(next_step(study, participant_states(study)))
     if result.interrupted:
-        return 130
-    return 1 if bad or result.errors else 0
+        return ExitCode.INTERRUPTED
+    return ExitCode.FAILED if bad or result.errors else ExitCode.OK
 
 
 def _analyze(args: argparse.Namespace) -> int:
