@@ -38,8 +38,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from _load import add_load_argument, cpu_load
 
-from bench._load import add_load_argument, cpu_load
 from hardware import urls
 from hardware.fsr.driver import FsrBoard
 from hardware.qb import codec

@@ -39,9 +39,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from _load import add_load_argument, cpu_load
 from _pty import Emulator, PtyRoundTrip
 
-from bench._load import add_load_argument, cpu_load
 from hardware.base import (
     DeviceError,
     DeviceTimeoutError,

@@ -31,8 +31,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _load import add_load_argument, cpu_load
 
-from bench._load import add_load_argument, cpu_load
 from hardware.base import HandLimits, HandState, SensorSample
 from orchestrator.control import realtime as rt
 from orchestrator.control.clock import MonotonicClock
