@@ -114,6 +114,7 @@ def prepare_new(
             f"({sessions_root}/{participant}/q0.json); run protocols/calibrate_q0.yaml first or "
             "add a calibrate_q0 phase"
         )
+    refuse_without_space(sessions_root, protocol, schedule.trials)
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
@@ -158,6 +159,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     remaining = [p for p in schedule.trials if int(p.index) not in done]
     if not remaining:
         raise LaunchError(f"{session_dir}: every trial is already completed; nothing to resume", 0)
+    refuse_without_space(session_dir, protocol, remaining)
     start = int(remaining[0].index)
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": m.get("status"),
@@ -168,6 +170,16 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
                     previous_reason=m.get("reason"))
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
+
+
+def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any) -> None:
+    """LaunchError (exit 2) when the disk holds less than twice what ``trials`` may write;
+    called before any port opens (``storage.space_problem`` has the estimate)."""
+    from orchestrator.storage import space_problem
+
+    problem = space_problem(sessions_root, protocol, trials)
+    if problem is not None:
+        raise LaunchError(f"not started: {problem}")
 
 
 @contextmanager

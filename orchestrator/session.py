@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock
-from orchestrator import __version__
+from orchestrator import __version__, storage
 from orchestrator.control.clock import MonotonicClock
 from orchestrator.control.record import TickRecord
 from orchestrator.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE, is_participant_id
@@ -65,8 +65,9 @@ def _fsync_dir(path: Path) -> None:
 def _atomic_write_json(path: Path, data: Mapping[str, Any]) -> None:
     """Write temp, fsync, rename: a reader sees the old manifest or the new one, never half."""
     fd, tmp = tempfile.mkstemp(prefix=".manifest-", suffix=".tmp", dir=path.parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
+        with storage.open_text(tmp, "w") as f:
             json.dump(data, f, indent=2, sort_keys=False, default=str)
             f.write("\n")
             f.flush()
@@ -113,7 +114,7 @@ class TrialWriter:
         self.columns = list(columns)
         self._clock = clock
         self._flush_interval_s = flush_interval_s
-        self._file = open(path, "x", newline="", encoding="utf-8")  # noqa: SIM115 - long-lived
+        self._file = storage.open_text(path, "x", newline="")  # long-lived
         self._csv = csv.writer(self._file, lineterminator="\n")
         self._csv.writerow(self.columns)
         self._file.flush()
@@ -187,9 +188,11 @@ class TrialWriter:
         """Flush, fsync and close (idempotent)."""
         if self._file.closed:
             return
-        self._file.flush()
-        os.fsync(self._file.fileno())
-        self._file.close()
+        try:
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        finally:  # a full disk fails the flush: the descriptor is closed all the same
+            self._file.close()
 
     def __enter__(self) -> TrialWriter:
         return self
@@ -213,7 +216,7 @@ class Session:
         self.manifest = manifest
         self.clock = clock
         self._utc = utc
-        self._journal = open(path / "journal.jsonl", "a", encoding="utf-8")  # noqa: SIM115
+        self._journal = storage.open_text(path / "journal.jsonl", "a")
         self._listeners: list[Callable[[dict[str, Any]], None]] = []
 
     # -- making and opening ----------------------------------------------------------------
@@ -344,7 +347,7 @@ class Session:
                 raise ValueError(f"answer {q}={a!r} is not an integer from 1 to {scale}")
         path = self.path / "responses.csv"
         new = not path.exists()
-        with open(path, "a", newline="", encoding="utf-8") as f:
+        with storage.open_text(path, "a", newline="") as f:
             w = csv.writer(f, lineterminator="\n")
             if new:
                 w.writerow([*RESPONSE_COLUMNS[:3], *questions, RESPONSE_COLUMNS[-1]])
@@ -356,6 +359,8 @@ class Session:
     def close(self) -> None:
         """Close the journal (idempotent)."""
         if not self._journal.closed:
-            self._journal.flush()
-            os.fsync(self._journal.fileno())
-            self._journal.close()
+            try:
+                self._journal.flush()
+                os.fsync(self._journal.fileno())
+            finally:
+                self._journal.close()

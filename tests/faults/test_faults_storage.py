@@ -1,0 +1,193 @@
+"""Session storage faults: a disk that fills mid-trial (a real tmpfs the test mounts) and a
+disk that fails after N bytes (``storage.FailingStorage``, like a pulled USB stick). Each
+test checks the exit code, the one-line message, the hand's open command on the wire within
+the tick of the fault, the manifest's status and reason, and that every file parses."""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import io
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from hardware.qb import codec
+from hardware.qb.wiretap import read_tap
+from orchestrator import storage
+from orchestrator.launch import report
+from tests.faults.harness import (
+    FaultAt,
+    check_files_parse,
+    events,
+    manifest,
+    resume_completes,
+    run_faulty,
+)
+
+OPEN_FRAME = codec.set_inputs(0, 0, 1)
+MEASURE = codec.get_curr_and_meas(1)
+REPO = Path(__file__).resolve().parents[2]
+
+
+@contextlib.contextmanager
+def tmpfs(path: Path, size: str) -> Iterator[Path]:
+    """A tmpfs of ``size`` mounted at ``path`` for the test (skipped where it cannot mount)."""
+    path.mkdir()
+    done = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(path)],
+                          capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root): {done.stderr.strip()}")
+    try:
+        yield path
+    finally:
+        subprocess.run(["umount", "-l", str(path)], capture_output=True)
+
+
+def fill(folder: Path) -> Path:
+    """Take every free byte of ``folder``'s filesystem (another program filling the disk)."""
+    filler = folder / "filler.bin"
+    with open(filler, "wb", buffering=0) as f:
+        for chunk in (65536, 4096, 512, 1):
+            try:
+                while True:
+                    f.write(b"\0" * chunk)
+            except OSError as exc:
+                assert exc.errno == errno.ENOSPC
+    return filler
+
+
+def open_follows_the_faulty_tick(frames: list[bytes]) -> int:
+    """Index of the first open command after a closing reference: the frames just before it
+    must be that tick's reference and its measurement (no later tick in between)."""
+    for k, frame in enumerate(frames):
+        if frame == OPEN_FRAME and k >= 2 and frames[k - 1] == MEASURE:
+            ref = frames[k - 2]
+            if ref[4] == codec.CMD_SET_INPUTS and ref != OPEN_FRAME:
+                return k
+    raise AssertionError("no open command right after a tick that held the hand closed")
+
+
+def one_line_report(outcome) -> list[str]:
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        report(outcome)
+    lines = err.getvalue().splitlines()
+    assert "Traceback" not in err.getvalue()
+    return lines
+
+
+def test_a_disk_that_fills_mid_trial_opens_the_hand_at_once_and_records_why(tmp_path):
+    with tmpfs(tmp_path / "disk", "2M") as disk:
+        fault = FaultAt(2, 1.0, lambda rig: rig.extra.update(filler=fill(disk)))
+        rig = run_faulty(disk, [fault])
+        assert rig.error is None, rig.error
+        out = rig.outcome
+        assert out.exit_code == 1
+        assert out.reason.startswith("session storage failed: [Errno 28] No space left on device")
+        lines = one_line_report(out)
+        assert lines[0] == f"run aborted: {out.reason}"
+        # the open went out in the tick whose write failed, before any later reference
+        frames = [e.data for e in rig.hand_plan.tap if e.perf_s >= fault.perf]
+        k = open_follows_the_faulty_tick(frames)
+        assert all(f[4] != codec.CMD_SET_INPUTS or f != OPEN_FRAME for f in frames[:k])
+        m = manifest(rig.session)  # written thanks to the reserve freed at the fault
+        assert m["status"] == "aborted" and m["reason"] == out.reason
+        assert m["exit_code"] == 1 and m["hand_opened"] is True
+        assert events(rig.session, "storage_failed")
+        assert not (rig.session / storage.RESERVE_NAME).exists()
+        files = check_files_parse(rig.session)
+        assert len(files["01-step.csv"]) > 200  # trial 1 complete, trial 2 up to the fault
+        assert files["02-step.csv"]
+        rig.extra["filler"].unlink()  # the operator frees space; the session goes on
+        resume_completes(rig.session, interrupted=2)
+
+
+def test_storage_pulled_out_mid_trial_says_the_manifest_could_not_be_written(tmp_path):
+    disk = storage.FailingStorage.from_url("fault://disk?after=30000&errno=5")
+    storage.inject(disk)
+    try:
+        rig = run_faulty(tmp_path, [])
+    finally:
+        storage.inject(None)
+    assert rig.error is None, rig.error
+    out = rig.outcome
+    assert out.exit_code == 1
+    assert out.reason.startswith("session storage failed: [Errno 5] Input/output error")
+    assert "; the manifest could not be written either ([Errno 5]" in out.reason
+    assert one_line_report(out)[0] == f"run aborted: {out.reason}"
+    after = [e.data for e in rig.hand_plan.tap if e.perf_s >= disk.failed_perf]
+    assert after[0] == OPEN_FRAME  # the first thing on the wire after the failed write
+    m = manifest(rig.session)  # the last manifest that could be written
+    assert m["status"] == "running" and m["reason"] is None
+    files = check_files_parse(rig.session)  # every row accepted before the fault is there
+    assert sum(len(rows) for rows in files.values()) > 0
+
+
+def test_a_full_disk_under_the_command_line_exits_1_with_one_line_and_no_traceback(tmp_path):
+    protocol = REPO / "protocols" / "step.yaml"
+    tap = tmp_path / "hand.tap"
+    code = (
+        "import sys\n"
+        "from orchestrator import storage\n"
+        "storage.inject(storage.FailingStorage.from_url('fault://disk?after=120000'))\n"
+        "from orchestrator.cli import main\n"
+        f"sys.exit(main(['dry-run', {str(protocol)!r}, '--quiet', '--sessions', "
+        f"{str(tmp_path / 's')!r}, '--wiretap', {str(tap)!r}]))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=120, cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert done.returncode == 1, done.stderr
+    assert "Traceback" not in done.stderr
+    first = done.stderr.splitlines()[0]
+    assert first.startswith("run aborted: session storage failed: [Errno 28] No space left "
+                            "on device (")
+    assert first.endswith("; the manifest could not be written either ([Errno 28] No space "
+                          "left on device (" + first.rsplit("(", 1)[1])
+    frames = [f for _, f in read_tap(tap)]
+    k = open_follows_the_faulty_tick(frames)
+    assert frames[k] == OPEN_FRAME
+    folder = Path(done.stdout.strip().splitlines()[-1])
+    m = json.loads((folder / "manifest.json").read_text())
+    assert m["status"] == "running"  # as it was last written; the message says so
+    check_files_parse(folder)
+
+
+def test_too_little_free_space_is_refused_with_exit_2_before_any_port_opens(tmp_path):
+    with tmpfs(tmp_path / "disk", "512k") as disk:
+        tap = tmp_path / "hand.tap"
+        done = subprocess.run(
+            [sys.executable, "-m", "orchestrator", "dry-run", str(REPO / "protocols/step.yaml"),
+             "--sessions", str(disk / "s"), "--wiretap", str(tap)],
+            capture_output=True, text=True, timeout=60, cwd=REPO,
+            env={**os.environ, "PYTHONPATH": str(REPO)})
+        assert done.returncode == 2, done.stderr
+        assert done.stderr.splitlines() == [done.stderr.strip()]
+        assert done.stderr.startswith(f"not started: {disk / 's'}: only ")
+        assert "twice the estimate" in done.stderr
+        assert not tap.exists()  # the emulated hand was never opened
+        assert not (disk / "s").exists()  # and no session folder was made
+
+
+def test_the_estimate_bounds_what_a_shipped_protocol_writes(tmp_path):
+    from orchestrator.launch import load_checked_protocol
+    from orchestrator.schedule import build_schedule
+
+    protocol = load_checked_protocol(REPO / "protocols/step.yaml")
+    trials = build_schedule(protocol, "sim01").trials
+    done = subprocess.run([sys.executable, "-m", "orchestrator", "dry-run",
+                           str(REPO / "protocols/step.yaml"), "--quiet",
+                           "--sessions", str(tmp_path / "s")],
+                          capture_output=True, text=True, timeout=60, cwd=REPO,
+                          env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert done.returncode == 0, done.stderr
+    folder = Path(done.stdout.strip().splitlines()[-1])
+    written = sum(p.stat().st_size for p in folder.iterdir())
+    estimate = storage.estimate_session_bytes(protocol, trials)
+    assert written < estimate < 10 * written + storage.MARGIN_BYTES
+    assert storage.space_problem(tmp_path, protocol, trials) is None
