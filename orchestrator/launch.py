@@ -249,6 +249,9 @@ def execute(
                         error=str(exc))
         session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
         _close_quietly(hand, board)
+        from orchestrator.storage import discard_unstarted
+
+        discard_unstarted(session)  # nothing was recorded: leave no empty session behind
         raise LaunchError(f"not started: {exc}", 1) from None
     identity = dict(hardware_identity or {})
     identity.setdefault("hand", getattr(hand, "identity", hand.port))

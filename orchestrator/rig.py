@@ -34,43 +34,61 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
 
 
 def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,
-                  stream_in: Any = None, stream_out: Any = None) -> Checklist:
-    """Ask the operator to confirm each item (Enter/y = yes; n, x or anything else = stop)
-    before any device is connected, and store every answer in the manifest.
+                  stream_in: Any = None, stream_out: Any = None,
+                  protocol: Any = None) -> Checklist:
+    """Ask the operator to confirm each item, one key each (y/Enter = yes, n = no, x = stop
+    at the key press), before the hand is activated, and store every answer in the manifest.
 
     ``skip`` records the checklist as skipped with ``skip_reason`` (dry runs only: ``handshake
-    run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``)."""
+    run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``, 130
+    for Ctrl-C); the session folder made for the run is removed, as nothing was recorded."""
     from orchestrator.launch import LaunchError
+    from orchestrator.operator.checklist import items_for
+    from orchestrator.operator.checklist_keys import PROMPT, KeyAnswers
     from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
 
-    checklist = Checklist()
+    checklist = Checklist(items_for(protocol))
     if skip:
         checklist.skip(skip_reason or "--skip-checklist (dry run)")
         session.journal("operator", "checklist_skipped", reason=checklist.skipped_reason)
-    else:
-        stream_in = stream_in or sys.stdin
-        out = stream_out or sys.stderr
-        print("Before the hand moves, confirm each item:", file=out, flush=True)
+        session.update_manifest(checklist=checklist.as_manifest())
+        return checklist
+    out = stream_out or sys.stderr
+    print("Before the hand moves, confirm each item:", file=out, flush=True)
+    with KeyAnswers(stream_in if stream_in is not None else sys.stdin) as keys:
         for n, item in enumerate(checklist.items, start=1):
-            print(f"[{n}/{len(checklist.items)}] {item.text}? (Enter = yes, n = stop) ",
-                  end="", flush=True, file=out)
+            print(f"[{n}/{len(checklist.items)}] {item.text}? {PROMPT} ", end="", flush=True,
+                  file=out)
             try:
-                answer = stream_in.readline()
+                answer = keys.ask()
             except KeyboardInterrupt:  # Ctrl-C at the checklist: nothing moved, say so
-                answer = "\x03"
-            word = answer.strip().lower()
-            if answer == "" or word not in ("", "y", "yes", "c"):
-                code = {"x": EXIT_EMERGENCY, "\x03": EXIT_INTERRUPTED}.get(word, EXIT_FAILED)
-                session.update_manifest(checklist=checklist.as_manifest(), status="aborted",
-                                        reason=f"checklist not confirmed: {item.id}")
-                session.journal("operator", "checklist_refused", item=item.id,
-                                answer=word[:20] if answer else "EOF")
-                raise LaunchError(f"\nnot started: checklist item '{item.text}' not "
-                                  f"confirmed; the hand was not activated", code)
+                answer = "ctrl-c"
+            print({"yes": "yes"}.get(answer, answer), file=out, flush=True)
+            if answer != "yes":
+                code = {"x": EXIT_EMERGENCY, "ctrl-c": EXIT_INTERRUPTED}.get(answer, EXIT_FAILED)
+                why = {"x": "x pressed", "ctrl-c": "interrupted (Ctrl-C)"}.get(answer,
+                                                                              "not confirmed")
+                kept = _discard_unstarted(session, item.id, answer)
+                raise LaunchError(f"not started: checklist item '{item.text}' {why}; the hand "
+                                  f"was not activated{kept}", code)
             checklist.confirm(item.id)
             session.journal("operator", "checklist_confirmed", item=item.id)
     session.update_manifest(checklist=checklist.as_manifest())
     return checklist
+
+
+def _discard_unstarted(session: Any, item: str, answer: str) -> str:
+    """Remove the session folder of a run that never started; the tail of the message."""
+    from orchestrator.storage import discard_unstarted
+
+    try:
+        session.journal("operator", "checklist_refused", item=item, answer=answer)
+        session.update_manifest(status="aborted", reason=f"checklist not confirmed: {item}")
+    except OSError:
+        pass
+    if discard_unstarted(session):
+        return "; no session folder was kept"
+    return f"; the session folder is kept: {session.path}"
 
 
 @contextmanager

@@ -237,3 +237,35 @@ def open_text(path: str | Path, mode: str, **kwargs: Any) -> Any:
         raise disk.error(path)
     f = open(path, mode, **kwargs)  # noqa: SIM115 - the caller owns it
     return f if disk is None else _FailingFile(f, disk, path)
+
+
+# ------------------------------------------------------------------------- unstarted runs
+_BORN_WITH = {"manifest.json", "protocol.yaml", "journal.jsonl", RESERVE_NAME}
+
+
+def discard_unstarted(session: Any) -> bool:
+    """Remove a session folder that holds only what ``Session.create`` wrote (a refused
+    checklist, devices that did not answer): no trial file, no answer, no resume. Anything
+    else is recorded data and stays. True when the folder is gone."""
+    folder = Path(session.path)
+    manifest = getattr(session, "manifest", {}) or {}
+    if manifest.get("resumes") or manifest.get("completed_trials"):
+        return False
+    try:
+        names = {p.name for p in folder.iterdir()}
+    except OSError:
+        return False
+    if names - _BORN_WITH - {n for n in names if n.startswith(".manifest-")}:
+        return False
+    close = getattr(session, "close", None)
+    if close is not None:
+        try:
+            close()
+        except OSError:
+            pass
+    shutil.rmtree(folder, ignore_errors=True)
+    try:
+        folder.parent.rmdir()  # the participant's folder, when this was all it held
+    except OSError:
+        pass
+    return not folder.exists()

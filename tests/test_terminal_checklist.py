@@ -68,26 +68,9 @@ def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:
     return term, sessions
 
 
-def test_refusing_an_item_stops_before_the_hand_is_activated_or_moved(tmp_path, rig):
-    hand, board, tap = rig
-    term, sessions = run_term(tmp_path, hand, board)
-    try:
-        term.wait_text(r"\[1/4\] Participant's informed consent")
-        term.send("\r")
-        term.wait_text(r"\[2/4\] Hardware emergency button")
-        term.send("y\r")
-        term.wait_text(r"\[3/4\] Participant's hand is in place")
-        term.send("n\r")
-        assert term.exit_code() == 1
-        assert echo_restored(term.stty_after_exit())
-    finally:
-        term.close()
-    assert "not started: checklist item" in term.text
-    manifest = check_session_files(session_dir(sessions))
-    assert manifest["status"] == "aborted"
-    assert manifest["reason"] == "checklist not confirmed: hand_in_place"
-    confirmed = {i["id"]: i["confirmed_utc"] for i in manifest["checklist"]["items"]}
-    assert [bool(confirmed[i]) for i in ITEMS] == [True, True, False, False]
+def never_activated(tap: Path) -> None:
+    """The devices answered (connect-time queries on the wire), and the hand was never
+    switched on nor sent a reference."""
     frames = [frame for _, frame in read_tap(tap)]
     assert frames, "the run connected (the devices answer) before asking"
     commands = {frame[4] for frame in frames if len(frame) > 4}
@@ -95,13 +78,71 @@ def test_refusing_an_item_stops_before_the_hand_is_activated_or_moved(tmp_path, 
     assert not any(f[4] == CMD_ACTIVATE and f[5] & 1 for f in frames if len(f) > 5)
 
 
+def test_refusing_an_item_with_n_stops_before_the_hand_is_activated_and_keeps_no_folder(
+    tmp_path, rig
+):
+    hand, board, tap = rig
+    term, sessions = run_term(tmp_path, hand, board)
+    try:
+        term.wait_text(r"\[1/4\] Participant's informed consent")
+        term.send("\r")
+        term.wait_text(r"\[2/4\] Hardware emergency button")
+        term.send("y")  # one key, no Enter
+        term.wait_text(r"\[3/4\] Participant's hand is in place")
+        term.send("n")
+        assert term.exit_code() == 1
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        term.close()
+    assert ("not started: checklist item 'Participant's hand is in place inside the robot "
+            "hand' not confirmed; the hand was not activated; no session folder was kept"
+            ) in term.text
+    assert not list(sessions.glob("*/*"))  # nothing was recorded, so nothing is left
+    never_activated(tap)
+
+
+def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
+    hand, board, tap = rig
+    term, sessions = run_term(tmp_path, hand, board)
+    try:
+        term.wait_text(r"\[1/4\] Participant's informed consent")
+        term.send("y")
+        term.wait_text(r"\[2/4\]")
+        term.press(b"x")  # no Enter after it
+        assert term.exit_code() == 3
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        term.close()
+    assert "checklist item 'Hardware emergency button is within reach and was tested just now'" \
+        " x pressed; the hand was not activated" in term.text
+    assert not list(sessions.glob("*/*"))
+    never_activated(tap)
+
+
+def test_the_calibration_item_does_not_ask_for_a_q0_the_protocol_calibrates_later(tmp_path,
+                                                                                   rig):
+    hand, board, _tap = rig
+    term, _sessions = run_term(tmp_path, hand, board)
+    try:
+        for n in range(1, 4):
+            term.wait_text(rf"\[{n}/4\]")
+            term.send("y")
+        term.wait_text(r"\[4/4\] The FSR cubic for this rig is loaded \(q0 is set in this "
+                       r"run's calibrate_q0 phase, after this checklist\)")
+        term.press(b"x")
+        assert term.exit_code() == 3
+    finally:
+        term.close()
+    assert "Calibration is loaded (q0" not in term.text
+
+
 def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tmp_path, rig):
     hand, board, tap = rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        for n in range(1, 5):
+        for n, key in enumerate("\ry\rY", start=1):
             term.wait_text(rf"\[{n}/4\]")
-            term.send("\r")
+            term.send(key)
         term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         term.send("\r")
         term.wait_text(r"manual q=0")

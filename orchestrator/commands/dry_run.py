@@ -75,9 +75,8 @@ def run(args: argparse.Namespace) -> int:
     preflight.record(args, prepared.session, [])
     try:
         _checklist(prepared, args)
-    except LaunchError as exc:  # the folder exists by now: say where it is
+    except LaunchError as exc:  # a folder kept (it had data) is named in the message
         print(exc, file=sys.stderr)
-        print(prepared.session.path, flush=True)
         return ExitCode(exc.exit_code)
     with lab_streams(args, prepared, clock, "dry-run") as lab:
         rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
@@ -102,7 +101,7 @@ def _checklist(prepared: object, args: argparse.Namespace) -> None:
     if args.skip_checklist:
         run_checklist(session, skip=True, skip_reason="--skip-checklist (dry run)")
     elif args.realtime and sys.stdin.isatty():
-        run_checklist(session)
+        run_checklist(session, protocol=prepared.protocol)  # type: ignore[attr-defined]
     else:
         run_checklist(session, skip=True,
                       skip_reason="dry run: confirmed by the simulated operator")

@@ -32,6 +32,21 @@ DEFAULT_ITEMS: tuple[ChecklistItem, ...] = (
 )
 
 
+# When the protocol calibrates q0 itself, q0 cannot be "loaded" before the run: the item asks
+# only for what exists before the hand moves, and the q0 phase's own confirm covers q0.
+CALIBRATED_IN_RUN = ChecklistItem(
+    "calibration", "The FSR cubic for this rig is loaded (q0 is set in this run's calibrate_q0 "
+    "phase, after this checklist)")
+
+
+def items_for(protocol: Any) -> tuple[ChecklistItem, ...]:
+    """The checklist in the order the protocol's phases need it."""
+    kinds = [getattr(p, "kind", None) for p in getattr(protocol, "phases", ())]
+    if "calibrate_q0" in kinds:
+        return tuple(CALIBRATED_IN_RUN if i.id == "calibration" else i for i in DEFAULT_ITEMS)
+    return DEFAULT_ITEMS
+
+
 def _utc_now() -> datetime:
     return datetime.now(UTC)
 
