@@ -13,13 +13,13 @@ import select
 import signal
 import sys
 import threading
-import tty
 from dataclasses import dataclass
 from typing import TextIO
 
 from hardware.base import Clock, SensorPhysics
 from hardware.clock import MonotonicClock
 from hardware.fsr import codec
+from hardware.pty_link import PtyLink
 
 FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
 MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz
@@ -217,16 +217,16 @@ def serve_pty(
         print(f"need 3 or 4 counts, got {counts!r}", file=sys.stderr)
         return 2
     board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts))
-    master, slave = os.openpty()
-    tty.setraw(slave)
-    path = os.ttyname(slave)
-    os.close(slave)  # hold no slave fd, so POLLHUP tells us when the host closes the port
+    link = PtyLink()  # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
+    master, path = link.master, link.path
     os.set_blocking(master, False)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     print(path, file=out, flush=True)
     poller = select.poll()
     poller.register(master, select.POLLIN)
+    if link.watch is not None:
+        poller.register(link.watch, select.POLLIN)
     pending = b""
     boot_at: float | None = None  # clock time the pending reset completes
     host_open = False
@@ -234,11 +234,18 @@ def serve_pty(
         while not stop.is_set():
             now = clock.now()
             events = dict(poller.poll(0))
-            hung_up = bool(events.get(master, 0) & select.POLLHUP)
+            if link.watch is not None and events.get(link.watch, 0) & select.POLLIN:
+                link.update()
+            # the link holds a slave fd itself, so "no host" is its open count, not POLLHUP
+            hung_up = (not link.connected if link.watch is not None else
+                       bool(events.get(master, 0) & select.POLLHUP))
             if hung_up:
                 if host_open:  # port closed: the board loses its host and will reset on reopen
                     host_open, boot_at, pending = False, None, b""
-                clock.sleep_until(now + 0.01)
+                if link.watch is not None:  # wake at once when the next host opens the port
+                    select.select([link.watch], [], [], 0.01)
+                else:
+                    clock.sleep_until(now + 0.01)
                 continue
             if not host_open:
                 host_open, boot_at = True, now + boot_delay_s
@@ -267,7 +274,7 @@ def serve_pty(
             if wait > 0:
                 poller.poll(wait * 1000)
     finally:
-        os.close(master)
+        link.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return 0

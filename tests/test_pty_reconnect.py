@@ -1,0 +1,108 @@
+"""``handshake emulate qb-hand|fsr-board`` takes any number of successive clients, also ones
+that set ``TIOCEXCL`` as qbrobotics' qbAPI does, with emulator and client both running as an
+unprivileged user (root may open an exclusive tty, which is why only this shows the bug)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import read_line_matching, stop_process
+
+REPO = Path(__file__).resolve().parents[1]
+PING = "3A3A01020000"
+
+# One client: open, TIOCEXCL, check a second open is refused while it holds the port, talk,
+# close; N times. Prints one line per connection and "EBUSY k" where the open itself failed.
+# The emulator clears the flag when it sees the close (inotify), so a reopen within the same
+# microsecond could still find it set: the client waits as long as a rerun tool takes.
+CLIENT = r"""
+import errno, fcntl, os, select, sys, termios, time, tty
+path, kind, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
+for i in range(n):
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+    except OSError as exc:
+        print(f"EBUSY {i}" if exc.errno == errno.EBUSY else f"ERROR {i} {exc}", flush=True)
+        sys.exit(1)
+    fcntl.ioctl(fd, termios.TIOCEXCL)
+    tty.setraw(fd)
+    try:
+        os.close(os.open(path, os.O_RDWR | os.O_NOCTTY))
+        held = "shared"
+    except OSError as exc:
+        held = "exclusive" if exc.errno == errno.EBUSY else str(exc)
+    if kind == "qb":
+        os.write(fd, bytes.fromhex("3A3A01020000"))
+    got, end = b"", time.monotonic() + 3.0
+    want = 6 if kind == "qb" else 40
+    while len(got) < want and time.monotonic() < end:
+        if select.select([fd], [], [], 0.1)[0]:
+            got += os.read(fd, 256)
+    os.close(fd)
+    print(i, held, got[:6].hex().upper() if kind == "qb" else len(got), flush=True)
+    time.sleep(0.1)  # a tool being rerun: the emulator lets the next client in on the close
+"""
+
+
+def _unprivileged() -> list[str]:
+    """The command prefix that runs as ``nobody`` (skip the test where that is impossible).
+
+    Where the Python installation is readable by root only, ``nobody`` keeps one capability,
+    CAP_DAC_READ_SEARCH, to read it; the exclusive-tty rule is lifted by CAP_SYS_ADMIN only,
+    so the client and the emulator are as unprivileged as the bug needs."""
+    if sys.platform != "linux":
+        pytest.skip("ptys with TIOCEXCL and inotify: Linux")
+    if os.geteuid() != 0:
+        return []  # already unprivileged
+    setpriv = shutil.which("setpriv")
+    if not setpriv:
+        pytest.skip("running as root without setpriv: cannot drop to an unprivileged user")
+    base = [setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups"]
+    read = ["--inh-caps=+dac_read_search", "--ambient-caps=+dac_read_search"]
+    probe = "import os, serial, rich, transitions; print(os.geteuid())"
+    why = ""
+    for prefix in (base, base + read):
+        done = subprocess.run([*prefix, sys.executable, "-c", probe], capture_output=True,
+                              text=True, cwd="/", env={**os.environ, "PYTHONPATH": str(REPO)})
+        if done.returncode == 0 and done.stdout.strip() == "65534":
+            return prefix
+        why = done.stderr.strip().splitlines()[-1:] or [done.stdout]
+    pytest.skip(f"cannot run this Python as an unprivileged user: {why}")
+
+
+@pytest.mark.parametrize("device,kind", [("qb-hand", "qb"), ("fsr-board", "fsr")])
+def test_twenty_exclusive_clients_in_a_row_each_connect_as_an_unprivileged_user(
+    tmp_path, device, kind
+):
+    prefix = _unprivileged()
+    env = {**os.environ, "PYTHONPATH": str(REPO), "HOME": "/tmp"}
+    client = tmp_path / "client.py"
+    client.write_text(CLIENT)
+    client.chmod(0o644)
+    tmp_path.chmod(0o755)
+    emulator = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate",
+                                 device], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                cwd="/", env=env)
+    try:
+        port = read_line_matching(emulator.stdout, r"/dev/pts/\d+", 10)
+        done = subprocess.run([*prefix, sys.executable, str(client), port, kind, "20"],
+                              capture_output=True, text=True, timeout=120, cwd="/", env=env)
+    finally:
+        stop_process(emulator)
+    lines = done.stdout.splitlines()
+    assert done.returncode == 0, (lines[-3:], done.stderr)
+    assert len(lines) == 20
+    for n, line in enumerate(lines):
+        index, held, answer = line.split()
+        assert int(index) == n
+        assert held == "exclusive"  # the client's TIOCEXCL holds while it has the port
+        if kind == "qb":
+            assert answer == PING  # the hand answered the ping on every connection
+        else:
+            assert int(answer) >= 40  # the board streamed to every connection
