@@ -50,6 +50,10 @@ class DeviceLostError(DeviceError):
     """The port vanished or closed under us (cable pulled, emulator gone)."""
 
 
+class UnsupportedDeviceError(DeviceError):
+    """The device answers but is not one this program may drive (e.g. a two-motor hand)."""
+
+
 class FrameError(ValueError):
     """A codec could not decode bytes into a frame (bad checksum, bad length, ...)."""
 

@@ -1,4 +1,7 @@
-"""A SoftHand answering byte for byte as the legacy (6.x) firmware does.
+"""A SoftHand answering byte for byte as the legacy (6.x) firmware does, or (``firmware=7``)
+as the 7.x firmware's replies are expected by qbrobotics' 7.x host library: the ping carries
+the serial number, GET_INFO is framed, ACKs echo the command and a parameter write is ACKed
+(see :mod:`hardware.qb.firmware`).
 
 ``QbDeviceEmulator.feed(bytes) -> bytes`` is the whole device: it parses requests with the
 firmware's receive rules (docs/protocol-qb.md §2) and drives a
@@ -15,15 +18,17 @@ import signal
 import struct
 import sys
 import threading
-import tty
 from dataclasses import dataclass
 
 from hardware.base import DEVICE_Q_MAX, Clock, FrameError, HandPhysics
+from hardware.pty_link import PtyLink
 from hardware.qb import codec
+from hardware.qb import firmware as _firmware7
 from hardware.qb.wiretap import WireTap
 
 FIRMWARE_NAME = "SoftHand-emulator"
 FIRMWARE_VERSION = "v6.1.0-sim"
+FIRMWARE_VERSIONS = {6: FIRMWARE_VERSION, 7: "v7.2.8-sim"}
 STATE_ON = 0x01  # bit 0 = motor 1
 
 
@@ -50,7 +55,10 @@ class QbDeviceEmulator:
         use_limits: bool = True,
         current_limit_ma: int = 750,
         serial_number: int | None = None,
+        firmware: int = 6,
     ) -> None:
+        if firmware not in FIRMWARE_VERSIONS:
+            raise ValueError(f"firmware must be 6 or 7, got {firmware!r}")
         self.physics = physics
         self.clock = clock
         self.device_id = device_id
@@ -58,7 +66,10 @@ class QbDeviceEmulator:
         self.res = (res, res, res)
         self.use_limits = use_limits
         self.current_limit_ma = current_limit_ma
-        self.serial_number = serial_number  # stored only; the legacy ping carries none
+        self.firmware = firmware
+        if serial_number is None and firmware == 7:
+            serial_number = _firmware7.DEFAULT_SERIAL_7
+        self.serial_number = serial_number  # the 7.x ping carries it; the legacy one does not
         self.onoff = 0
         self.refs = [0, 0]
         self.control_mode = 0  # 0 position
@@ -145,10 +156,18 @@ class QbDeviceEmulator:
     # -- commands ---------------------------------------------------------------------------
 
     def _ping(self, frame: codec.Frame) -> bytes:
+        if self.firmware == 7 and self.serial_number is not None:
+            return _firmware7.ping_reply(self.serial_number, self.device_id)
         return codec.reply(codec.CMD_PING, b"", self.device_id)
 
-    def _ack(self, frame: codec.Frame) -> bytes:
+    def _ok(self, frame: codec.Frame) -> bytes:
+        """ACK OK in this firmware's form."""
+        if self.firmware == 7:
+            return _firmware7.ack(frame.command, True, self.device_id)
         return codec.legacy_ack(True, self.device_id)
+
+    def _ack(self, frame: codec.Frame) -> bytes:
+        return self._ok(frame)
 
     def _silent(self, frame: codec.Frame) -> bytes:
         return b""
@@ -162,7 +181,7 @@ class QbDeviceEmulator:
     def _init_mem(self, frame: codec.Frame) -> bytes:
         self.q_limits, self.res, self.use_limits = (0, DEVICE_Q_MAX), (3, 3, 3), True
         self.current_limit_ma = 750
-        return codec.legacy_ack(True, self.device_id)
+        return self._ok(frame)
 
     def _activate(self, frame: codec.Frame) -> bytes:
         if len(frame.payload) != 1:
@@ -219,7 +238,7 @@ class QbDeviceEmulator:
         speed, reps = codec.parse_int16_request(frame, 2)
         if (speed, reps) == (-1, -1):
             return b""
-        return codec.legacy_ack(True, self.device_id)
+        return self._ok(frame)
 
     def _param_list(self, frame: codec.Frame) -> bytes:
         if len(frame.payload) < 2:
@@ -228,7 +247,7 @@ class QbDeviceEmulator:
         if index == 0:
             return self.param_list_packet()
         self._set_param(index, frame.payload[2:])
-        return b""  # legacy: a set has no reply
+        return self._ok(frame) if self.firmware == 7 else b""  # legacy: a set has no reply
 
     def _set_param(self, index: int, raw: bytes) -> None:
         try:
@@ -273,7 +292,7 @@ class QbDeviceEmulator:
         q, i = self._measure()
         lines = [
             "",
-            f"Firmware version: {FIRMWARE_NAME} {FIRMWARE_VERSION}",
+            f"Firmware version: {FIRMWARE_NAME} {FIRMWARE_VERSIONS[self.firmware]}",
             "",
             "DEVICE INFO",
             f"ID: {self.device_id}",
@@ -290,17 +309,25 @@ class QbDeviceEmulator:
         return "\r\n".join(lines).encode("ascii")
 
     def _get_info(self, frame: codec.Frame) -> bytes:
+        if self.firmware == 7:
+            return _firmware7.info_frame(self._info_text(), self.device_id)
         return self._info_text()  # legacy: raw ASCII, no framing
 
 
 # ------------------------------------------------------------------------------- on a pty
 
 
-def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None:
-    """Answer requests arriving on ``fd`` (a pty master) until ``stop`` is set."""
+def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event,
+             link: PtyLink | None = None) -> None:
+    """Answer requests arriving on ``fd`` (a pty master) until ``stop`` is set; with ``link``,
+    let each new client in after the last one closed (see :mod:`hardware.pty_link`)."""
+    watch = link.watch if link is not None else None
+    fds = [fd] if watch is None else [fd, watch]
     while not stop.is_set():
-        ready, _, _ = select.select([fd], [], [], 0.05)
-        if not ready:
+        ready, _, _ = select.select(fds, [], [], 0.05)
+        if watch is not None and watch in ready:
+            link.update()  # type: ignore[union-attr]
+        if fd not in ready:
             continue
         try:
             data = os.read(fd, 4096)
@@ -319,12 +346,13 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None) -> int:
     """Serve ``emulator`` (e.g. ``hardware.sim.standalone.standalone_hand()``) on a new
     pseudo-terminal until SIGINT/SIGTERM.
 
-    The first line printed is the device path for the driver to open. ``wiretap`` names a
-    file that gets one ``<monotonic_ns> <hex>`` line per frame received (see ``wiretap``).
+    The first line printed is the device path for the driver to open; any number of clients
+    may open it one after another (``TIOCEXCL`` included, see ``hardware.pty_link``).
+    ``wiretap`` names a file that gets one ``<monotonic_ns> <hex>`` line per frame received
+    (see ``wiretap``).
     """
-    device_id, q_max = emulator.device_id, emulator.q_limits[1]
-    master, slave = os.openpty()
-    tty.setraw(slave)  # no echo, no line discipline: the wire is binary
+    device_id, q_max, firmware = emulator.device_id, emulator.q_limits[1], emulator.firmware
+    link = PtyLink()
     if wiretap:
         emulator.tap = WireTap(wiretap)
     stop = threading.Event()
@@ -334,17 +362,18 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(os.ttyname(slave), flush=True)
+    print(link.path, flush=True)
+    sn = f", S/N {emulator.serial_number:010d}" if firmware == 7 else ""
     print(
-        f"qb SoftHand emulator: id {device_id}, limits [0, {q_max}]; Ctrl-C stops",
+        f"qb SoftHand emulator: id {device_id}, limits [0, {q_max}], firmware "
+        f"{FIRMWARE_VERSIONS[firmware]}{sn}; Ctrl-C stops",
         file=sys.stderr,
         flush=True,
     )
     try:
-        serve_fd(master, emulator, stop)
+        serve_fd(link.master, emulator, stop, link)
     finally:
-        os.close(master)
-        os.close(slave)
+        link.close()
         if emulator.tap is not None:
             emulator.tap.close()
     return 0

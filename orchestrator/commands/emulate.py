@@ -21,6 +21,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     qb.add_argument("--q-max", type=int, default=DEVICE_Q_MAX,
                     help=f"upper position limit (ticks, default {DEVICE_Q_MAX})")
     qb.add_argument("--speed", type=float, default=None, help="max closing speed, ticks/s")
+    qb.add_argument("--firmware", type=int, choices=(6, 7), default=6,
+                    help="answer as the legacy 6.x firmware (default) or the 7.x one (its ping "
+                         "carries the serial number, GET_INFO is framed, writes are ACKed)")
+    qb.add_argument("--serial-number", type=int, default=None, metavar="N",
+                    help="the 7.x serial number; its first digits give the device type "
+                         "(default 60010001 = 0060010001, a SoftHand; 60200001 = SoftHand 2)")
     qb.add_argument("--wiretap", metavar="PATH", default=None,
                     help="diagnostics: append '<monotonic_ns> <hex>' per received frame to PATH")
     fsr = sub.add_parser("fsr-board", help="the Arduino FSR board streaming framed samples")
@@ -38,8 +44,9 @@ def run(args: argparse.Namespace) -> int:
         from hardware.qb.emulator import serve_pty
         from hardware.sim.standalone import standalone_hand
 
-        return ExitCode(serve_pty(standalone_hand(args.id, args.q_max, args.speed),
-                                  wiretap=args.wiretap))
+        hand = standalone_hand(args.id, args.q_max, args.speed, firmware=args.firmware,
+                               serial_number=args.serial_number)
+        return ExitCode(serve_pty(hand, wiretap=args.wiretap))
     from hardware.fsr.emulator import serve_pty as serve_fsr
 
     try:
