@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hardware.base import Clock, DeviceError
+from hardware.base import Clock, DeviceError, UnsupportedDeviceError
 from orchestrator import __version__
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
@@ -252,11 +252,14 @@ def execute(
         from orchestrator.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
-        raise LaunchError(f"not started: {exc}", 1) from None
+        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError) else 1
+        raise LaunchError(f"not started: {exc}", code) from None
     identity = dict(hardware_identity or {})
     identity.setdefault("hand", getattr(hand, "identity", hand.port))
     identity.setdefault("sensors", getattr(board, "identity", board.port))
     identity["hand_limits"] = [hand.limits.q_min, hand.limits.q_max]
+    if getattr(hand, "details", None):
+        identity["hand_device"] = hand.details  # firmware version and device type
     session.update_manifest(hardware=identity, started_utc=session.manifest.get("started_utc"))
     orch = Orchestrator(
         protocol=prepared.protocol, session=session, schedule=prepared.schedule, clock=clock,

@@ -25,8 +25,9 @@ from hardware.base import (
     FrameError,
     HandLimits,
     HandState,
+    UnsupportedDeviceError,
 )
-from hardware.qb import codec
+from hardware.qb import codec, firmware
 
 CURR_AND_MEAS_REPLY_BYTES = 16  # "::", id, LEN, cmd, 5 int16, checksum
 
@@ -69,6 +70,7 @@ class SoftHand:
         self.resolutions: tuple[int, ...] = ()
         self.firmware = "unknown"
         self.serial_number: int | None = None
+        self.device_type = firmware.DeviceType(None)
         self._limits: HandLimits | None = None
         self._ser: serial.Serial | None = None
         self._lost: str | None = None
@@ -114,8 +116,13 @@ class SoftHand:
             ser.reset_input_buffer()
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
-        ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING, "ping")
-        self.serial_number = codec.decode_ping(ping) if len(ping.payload) == 4 else None
+        ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING and (
+            len(f.payload) in (0, 4)), "ping")
+        self.device_type = firmware.device_type(ping)  # 6.x: empty; 7.x: the serial number
+        self.serial_number = self.device_type.serial_number
+        refusal = self.device_type.refusal()
+        if refusal is not None:  # never drive a two-motor hand as a one-motor one
+            raise UnsupportedDeviceError(self.device, self.port, refusal)
         params = self._read_param_list()
         lo, hi = params.position_limits
         lo, hi = max(lo, -32768), min(hi, 32767)  # SET_INPUTS carries int16
@@ -196,6 +203,16 @@ class SoftHand:
         )
         return codec.decode_inputs(f)
 
+    def set_parameter(self, index: int, values: bytes) -> None:
+        """Write parameter ``index`` (RAM only until stored). The 7.x firmware ACKs it
+        (cmd 12, data 1), the 6.x one says nothing: both are success; an ACK error is not."""
+        self._write(codec.set_param(index, values, self.device_id))
+        reply = self._read_frame(
+            lambda f: codec.is_ack(f, codec.CMD_GET_PARAM_LIST) is not None)
+        if reply is not None and not codec.is_ack(reply, codec.CMD_GET_PARAM_LIST):
+            raise DeviceError(self.device, self.port,
+                              f"parameter {index} refused (ACK error); {_CHECK}")
+
     # -- properties -------------------------------------------------------------------------
 
     @property
@@ -209,7 +226,8 @@ class SoftHand:
     def identity(self) -> str:
         """One line for the session manifest."""
         lim = f"[{self._limits.q_min}, {self._limits.q_max}]" if self._limits else "unknown"
-        sn = f", S/N {self.serial_number}" if self.serial_number is not None else ""
+        sn = (f", S/N {self.device_type.digits} ({self.device_type.name})"
+              if self.serial_number is not None else "")
         res = "/".join(map(str, self.resolutions)) or "?"
         return (
             f"{self.device} id {self.device_id} at {self.port} ({self.baudrate} baud): "
@@ -360,13 +378,23 @@ class SoftHand:
             f"{_CHECK}",
         )
 
+    @property
+    def details(self) -> dict[str, object]:
+        """What the manifest records about the hand: firmware, device type, serial number."""
+        t = self.device_type
+        return {"firmware": self.firmware, "firmware_family": t.firmware,
+                "device_type": "/".join(t.code) if t.code else None,
+                "device": t.name, "serial_number": t.digits}
+
     def _read_firmware(self) -> str:
-        """The "Firmware version:" line of GET_INFO (best effort: identity only)."""
+        """The "Firmware version:" line of GET_INFO, raw (6.x) or framed (7.x); best effort:
+        identity only."""
         try:
-            text = self._read_quiet(codec.get_info(0, self.device_id)).decode("ascii", "replace")
+            packet = self._read_quiet(codec.get_info(0, self.device_id))
+            text = firmware.info_text(packet)
         except DeviceLostError:
             raise
-        except DeviceError:
+        except (DeviceError, FrameError):
             return "unknown"
         for line in text.splitlines():
             if line.startswith("Firmware version:"):

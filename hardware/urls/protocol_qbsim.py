@@ -29,11 +29,13 @@ _EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
 _EMULATORS_LOCK = threading.Lock()
 
 
-_USAGE = "expected qbsim://[NAME][?id=N&q_max=TICKS&speed=TICKS_PER_S&wiretap=PATH]"
+_USAGE = ("expected qbsim://[NAME][?id=N&q_max=TICKS&speed=TICKS_PER_S&wiretap=PATH"
+          "&firmware=6|7&serial=N]")
 
 
 def _options(url: str) -> tuple[str, dict[str, str]]:
-    return split_url(url, "qbsim", ("id", "q_max", "speed", "wiretap"), _USAGE)
+    return split_url(url, "qbsim", ("id", "q_max", "speed", "wiretap", "firmware",
+                                   "serial"), _USAGE)
 
 
 def emulator_for(url: str) -> QbDeviceEmulator:
@@ -43,10 +45,14 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         device_id = int(opts.get("id", 1))
         q_max = int(opts.get("q_max", DEVICE_Q_MAX))
         speed = float(opts["speed"]) if "speed" in opts else None
+        fw = int(opts.get("firmware", 6))
+        serial = int(opts["serial"]) if "serial" in opts else None
+        if fw not in (6, 7):
+            raise ValueError(f"firmware must be 6 or 7, got {fw}")
     except ValueError as exc:
         raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
     if not name:
-        return standalone_hand(device_id, q_max, speed)
+        return standalone_hand(device_id, q_max, speed, firmware=fw, serial_number=serial)
     rig = registry.lookup(name)
     if rig.hand is None:
         raise SerialException(f"{url}: rig {name!r} has no hand physics")
@@ -54,7 +60,8 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         known = _EMULATORS.get((name, device_id))
         if known is not None and known[0] is rig:
             return known[1]
-        emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id, q_limits=(0, q_max))
+        emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id, q_limits=(0, q_max),
+                               firmware=fw, serial_number=serial)
         _EMULATORS[(name, device_id)] = (rig, emu)
         return emu
 
