@@ -411,6 +411,9 @@ class Orchestrator:
             self.note(event.source, "start_refused", state=sub,
                       why=f"sensor board still silent ({self._sensor_lost})")
             return
+        if sub == "ready" and event.kind in ("start", "confirm") and self.paused:
+            self.note(event.source, "start_refused", state=sub, why="paused: r resumes")
+            return
         if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
             self.note(event.source, "trial_start_requested")
             self._fire("begin")
@@ -566,6 +569,10 @@ class Orchestrator:
         keys = _keys_for(sub, handler, self.questionnaire)
         stats = self.board.stats
         warnings = []  # not late ticks: the panel has a counter for them (it was shown twice)
+        if self.paused:  # say it took effect, and how to leave it: Enter does nothing now
+            warnings.append("PAUSED: r resumes (Enter does not start a trial while paused)")
+            keys = tuple(k for k in keys if k[0] not in ("Enter", "p / r")) + (
+                ("r", "resume"),)
         if stats.dropped or stats.corrupt:
             warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
         if inp.F_h > 0.8 * self.protocol.safety.f_h_trip_n:

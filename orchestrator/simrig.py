@@ -156,10 +156,24 @@ def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interacti
     if realtime and box is not None:
         with operator_terminal(inputs, box, keys=interactive, protocol=orch.protocol):
             yield
-    elif not quiet:
-        from orchestrator.progress import TrialProgress
+        return
+    from contextlib import ExitStack
 
-        with TrialProgress(orch):
-            yield
-    else:
+    with ExitStack() as stack:
+        if _stdin_is_terminal():  # x stops a fast run too; the simulated operator does the rest
+            from orchestrator.operator.keys import KeyReader
+
+            stack.enter_context(KeyReader(inputs, stream=sys.stdin, keymap={},
+                                          prompt_keymap={}))
+        if not quiet:
+            from orchestrator.progress import TrialProgress
+
+            stack.enter_context(TrialProgress(orch))
         yield
+
+
+def _stdin_is_terminal() -> bool:
+    try:
+        return sys.stdin.isatty()
+    except (AttributeError, ValueError):
+        return False

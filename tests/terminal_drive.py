@@ -52,12 +52,14 @@ def refs(tap: Path) -> list[tuple[int, int]]:
 class Term:
     """One run of a command in an 80x24 pseudo-terminal."""
 
-    def __init__(self, command: list[str], cwd: Path, timeout_s: float = 30.0) -> None:
+    def __init__(self, command: list[str], cwd: Path, timeout_s: float = 30.0,
+                 size: tuple[int, int] = (24, 80)) -> None:
         line = shlex.join(command) + "; echo EXIT=$?; stty -a"
-        env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": "80", "LINES": "24"}
+        rows, cols = size
+        env = {**os.environ, "TERM": "xterm-256color", "COLUMNS": str(cols), "LINES": str(rows)}
         env.pop("NO_COLOR", None)
         self.child = pexpect.spawn("bash", ["-c", line], cwd=str(cwd), env=env,
-                                   dimensions=(24, 80), encoding="utf-8",
+                                   dimensions=size, encoding="utf-8",
                                    codec_errors="replace", timeout=timeout_s)
         self.raw = ""
         self.timeout_s = timeout_s

@@ -32,8 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realtime", action="store_true",
                         help="pace at wall-clock speed, with the live panel and the keyboard")
     parser.add_argument("--operator", choices=("simulated", "keyboard"), default=None,
-                        help="who presses the keys (default: simulated; keyboard with "
-                             "--realtime on a terminal lets you play the operator)")
+                        help="who presses the keys (default: simulated; keyboard lets you "
+                             "play the operator at a terminal, and implies --realtime)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
     parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
                         help="participant information the protocol asks for; what is not given "
@@ -61,6 +61,12 @@ def run(args: argparse.Namespace) -> int:
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    if args.operator == "keyboard":  # a human operator needs the panel and real time
+        if not sys.stdin.isatty():
+            raise LaunchError("--operator keyboard needs a terminal to read the keys from "
+                              "(stdin is not one); leave it out to let the simulated operator "
+                              "press them")
+        args.realtime = True
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)

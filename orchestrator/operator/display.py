@@ -232,6 +232,21 @@ def _key_lines(keys: Sequence[tuple[str, str]], inner: int) -> list[RenderableTy
     return [_one_line(t) for t in lines]
 
 
+MIN_COLUMNS, MIN_ROWS = 80, 24  # the panel's size; smaller terminals get small_view
+
+
+def small_view(s: Snapshot, width: int, height: int) -> RenderableType:
+    """What a terminal too small for the panel shows instead of a clipped panel: the warning,
+    the state and values on as many lines as fit, and the emergency key."""
+    lines = [
+        Text(f"⚠ terminal {width}x{height}: the panel needs {MIN_COLUMNS}x{MIN_ROWS}; "
+             "enlarge the window", style="bold yellow"),
+        Text("x = EMERGENCY STOP (opens the hand)", style="bold red"),
+        Text(plain_line(s)),
+    ]
+    return Group(*lines)
+
+
 def plain_line(s: Snapshot) -> str:
     """One log line for a non-terminal stdout."""
     path = " > ".join(p for p in s.state_path if p) or "waiting"
@@ -343,13 +358,19 @@ class LiveDisplay:
             redirect_stderr=False,
             vertical_overflow="crop",
         ) as live:
-            shown: tuple[Snapshot, str | None] | None = None
+            shown: tuple[Snapshot, str | None, bool] | None = None
             while True:
                 stopping = self._stop.is_set()
                 snap, note = self.box.value, self._note()
-                if shown is None or snap is not shown[0] or note != shown[1]:
-                    live.update(self.renderer(self._with_note(snap, note)), refresh=True)
-                    shown = (snap, note)
+                size = self.console.size
+                small = size.width < MIN_COLUMNS or size.height < MIN_ROWS
+                if shown is None or snap is not shown[0] or note != shown[1] or (
+                    small != shown[2]
+                ):
+                    view = self._with_note(snap, note)
+                    live.update(small_view(view, size.width, size.height) if small else
+                                self.renderer(view), refresh=True)
+                    shown = (snap, note, small)
                     self.frames += 1
                 if stopping:
                     return
