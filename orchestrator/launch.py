@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock, DeviceError, UnsupportedDeviceError
+from hardware.swap import SwappedPortsError
 from orchestrator import __version__
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
@@ -252,8 +253,10 @@ def execute(
         from orchestrator.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
-        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError) else 1
-        raise LaunchError(f"not started: {exc}", code) from None
+        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError) else 1
+        hint = (f"; try --hand {board.port} --sensors {hand.port}"
+                if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
+        raise LaunchError(f"not started: {exc}{hint}", code) from None
     identity = dict(hardware_identity or {})
     identity.setdefault("hand", getattr(hand, "identity", hand.port))
     identity.setdefault("sensors", getattr(board, "identity", board.port))

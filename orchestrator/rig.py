@@ -14,6 +14,27 @@ from orchestrator.operator.checklist import Checklist
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 
+SIMULATED_SCHEMES = ("qbsim://", "fsrsim://")
+
+
+def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
+                     command: str = "run") -> None:
+    """LaunchError (exit 2) before anything opens when a device would be the simulated rig's:
+    ``handshake run`` needs the real ports (the shipped protocols name ``qbsim://rig``)."""
+    from orchestrator.launch import LaunchError
+
+    for option, given, url, what in (("--hand", hand_url, hw.hand.url, "hand's"),
+                                     ("--sensors", sensors_url, hw.sensors.url,
+                                      "sensor board's")):
+        chosen = given or url
+        if not chosen or chosen.startswith(SIMULATED_SCHEMES):
+            source = (f"{option} {given}" if given else
+                      f"the protocol's hardware url ({url})" if url else "nothing")
+            raise LaunchError(
+                f"handshake {command} needs the {what} port: {source} is the simulated rig; "
+                f"pass {option} PORT (find it with `handshake ports`), or try the protocol "
+                "on the simulated rig with `handshake dry-run`")
+
 
 def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
                  sensors_url: str | None = None) -> tuple[Any, Any]:

@@ -132,6 +132,7 @@ class FsrBoard:
         # No banner: the board did not reset (reset disabled, or the simulator was already up).
         self._send(codec.encode_command("S", 0))
         if self._request("P", timeout_s=self.reply_timeout_s) is None:
+            self._refuse_if_swapped()
             raise DeviceTimeoutError(
                 self.device,
                 self.port,
@@ -139,6 +140,31 @@ class FsrBoard:
                 f"that the board runs the fsr_board sketch, the baud rate ({self.baudrate}), "
                 "the USB cable and the port name",
             )
+
+    def _refuse_if_swapped(self) -> None:
+        """A silent board: if the port is the SoftHand's (it answers a qb ping, or its USB
+        identity says so), say the ports look swapped."""
+        from hardware import swap
+        from hardware.qb.codec import ping
+
+        clue = None
+        if swap.usb_kind(self.port) == "softhand":
+            clue = "its USB identity is the SoftHand's"
+        else:
+            port = self._serial
+            try:
+                port.reset_input_buffer()
+                port.write(ping(0))  # broadcast: any SoftHand id answers
+                heard = port.read(64)
+            except (serial.SerialException, OSError, AttributeError):
+                heard = b""
+            if swap.sounds_like_softhand(heard):
+                clue = "it answers a SoftHand ping"
+        if clue is not None:
+            raise swap.SwappedPortsError(
+                self.device, self.port,
+                f"this port answers like the SoftHand, not the sensor board ({clue}): the "
+                "ports look swapped")
 
     def _configure(self) -> None:
         board_channels = self.banner.channels if self.banner else None

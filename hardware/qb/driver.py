@@ -17,6 +17,7 @@ from typing import TypeGuard
 
 import serial
 
+from hardware import swap
 from hardware.base import (
     Clock,
     DeviceError,
@@ -29,6 +30,7 @@ from hardware.base import (
 )
 from hardware.qb import codec, firmware
 
+SNIFF_S = 1.8  # after a failed ping: long enough to hear an Arduino's banner after its reset
 CURR_AND_MEAS_REPLY_BYTES = 16  # "::", id, LEN, cmd, 5 int16, checksum
 
 
@@ -116,8 +118,13 @@ class SoftHand:
             ser.reset_input_buffer()
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
-        ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING and (
-            len(f.payload) in (0, 4)), "ping")
+        try:
+            ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING and (
+                len(f.payload) in (0, 4)), "ping")
+        except DeviceTimeoutError as exc:
+            if self._limits is None and self._fd is not None:  # first connect, a real fd
+                self._refuse_if_swapped(exc)
+            raise
         self.device_type = firmware.device_type(ping)  # 6.x: empty; 7.x: the serial number
         self.serial_number = self.device_type.serial_number
         refusal = self.device_type.refusal()
@@ -131,6 +138,28 @@ class SoftHand:
         self._limits = HandLimits(lo, hi, params.current_limit)
         self.resolutions = params.resolutions
         self.firmware = self._read_firmware()
+
+    def _refuse_if_swapped(self, exc: DeviceTimeoutError) -> None:
+        """No answer to ping: if the port talks like the sensor board, say the ports look
+        swapped instead of blaming the hand's power."""
+        clue = None
+        if swap.usb_kind(self.port) == "arduino":
+            clue = "its USB identity is an Arduino's"
+        else:
+            try:  # the board streams on its own: its banner comes within ~1.5 s of a reset
+                ser = self._port()
+                ser.timeout = SNIFF_S
+                heard = ser.read(4096)
+                ser.timeout = self.timeout_s
+            except (serial.SerialException, OSError, DeviceError):
+                heard = b""
+            if swap.sounds_like_sensor_board(heard):
+                clue = "it sends the FSR board's lines ($B,fsr_board / $D,...)"
+        if clue is not None:
+            raise swap.SwappedPortsError(
+                self.device, self.port,
+                f"this port answers like the sensor board, not the SoftHand ({clue}): the "
+                "ports look swapped") from exc
 
     def activate(self) -> None:
         """Switch the motor on and confirm it with get-activate (bit 0 = on)."""

@@ -40,6 +40,14 @@ def run(args: argparse.Namespace) -> int:
 
     check_extra(args)
     dry = args.dry_run or _was_dry_run(args.session)
+    if not dry:
+        from orchestrator.launch import load_checked_protocol
+        from orchestrator.rig import check_real_ports
+
+        protocol = Path(args.session) / "protocol.yaml"
+        if protocol.is_file():  # else prepare_resume says what is missing
+            check_real_ports(load_checked_protocol(protocol).hardware, hand_url=args.hand,
+                             sensors_url=args.sensors, command="resume")
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")

@@ -42,9 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator import preflight
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
-    from orchestrator.launch import prepare_new, report
+    from orchestrator.launch import load_checked_protocol, prepare_new, report
+    from orchestrator.rig import check_real_ports
 
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    check_real_ports(load_checked_protocol(args.protocol).hardware, hand_url=args.hand,
+                     sensors_url=args.sensors)
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
     forced = preflight.check_host(args, args.protocol, real_rig=True)
