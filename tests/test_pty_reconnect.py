@@ -106,3 +106,68 @@ def test_twenty_exclusive_clients_in_a_row_each_connect_as_an_unprivileged_user(
             assert answer == PING  # the hand answered the ping on every connection
         else:
             assert int(answer) >= 40  # the board streamed to every connection
+
+
+def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_hand(tmp_path):
+    """The fault's five checks, all as ``nobody``: the run connects after the reconnects,
+    ``x`` exits 3 with its line, the open is on the wire in time, the manifest says why, and
+    every file parses."""
+    from tests.terminal_drive import (
+        Term,
+        check_session_files,
+        echo_restored,
+        latency_ms,
+        refs,
+        session_dir,
+    )
+
+    prefix = _unprivileged()
+    env = {**os.environ, "PYTHONPATH": str(REPO), "HOME": "/tmp"}
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    for path in (tmp_path, shared):
+        path.chmod(0o777)
+    tap, client = shared / "hand.tap", shared / "client.py"
+    client.write_text(CLIENT)
+    protocol = shared / "protocol.yaml"
+    protocol.write_text("name: reconnect_run\nphases:\n  - {kind: calibrate_q0, mode: manual, "
+                        "coarse_step: 500, fine_step: 100, q_limit: 15000}\n")
+    hand = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
+                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, cwd="/", env=env)
+    board = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate",
+                              "fsr-board"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                             cwd="/", env=env)
+    term = None
+    try:
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        for port, kind in ((hand_port, "qb"), (board_port, "fsr")):
+            done = subprocess.run([*prefix, sys.executable, str(client), port, kind, "20"],
+                                  capture_output=True, text=True, timeout=120, cwd="/", env=env)
+            assert done.returncode == 0, done.stdout[-200:]
+        sessions = shared / "sessions"
+        term = Term([*prefix, sys.executable, "-m", "orchestrator", "run", str(protocol),
+                     "--participant", "P01", "--hand", hand_port, "--sensors", board_port,
+                     "--sessions", str(sessions)], cwd=shared)
+        for n in range(1, 5):
+            term.wait_text(rf"\[{n}/4\]")
+            term.send("y")
+        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
+        term.send("\r")
+        term.wait_text(r"manual q=0")
+        term.send("]]")
+        term.wait(lambda: any(q == 1000 for _, q in refs(tap)), "q_ref 1000 on the wire")
+        press = term.press(b"x")
+        assert term.exit_code() == 3
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        if term is not None:
+            term.close()
+        stop_process(hand)
+        stop_process(board)
+    assert "run aborted: operator pressed x" in term.text
+    assert latency_ms(tap, press) <= 20.0
+    manifest = check_session_files(session_dir(sessions))
+    assert manifest["status"] == "aborted" and manifest["reason"] == "operator pressed x"
+    assert manifest["hand_opened"] is True
