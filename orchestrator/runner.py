@@ -17,14 +17,13 @@ import json
 import threading
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from hardware.fsr.model import FsrConversion, OriginCubic
-from orchestrator import storage
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -47,6 +46,7 @@ from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 from orchestrator.phases.base import TrialHandler
 from orchestrator.registry import registry
+from orchestrator.run_record import RunRecord
 from orchestrator.session import JOURNAL_SOURCES
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
@@ -81,7 +81,7 @@ def load_stored_q0(sessions_root: Path, participant: str) -> int | None:
         return None
 
 
-class Orchestrator:
+class Orchestrator(RunRecord):
     """Runs the trials of a frozen schedule on a hand and a sensor board."""
 
     def __init__(
@@ -191,8 +191,6 @@ class Orchestrator:
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
         self._quit = False  # the operator pressed q: the run ends early with exit code 0
-        self._storage_error: OSError | None = None  # the first failed session write
-        self._reserve: storage.SpaceReserve | None = None
 
     # ------------------------------------------------------------------ context for handlers
     def set_mode(self, mode: ControlMode) -> None:
@@ -255,7 +253,7 @@ class Orchestrator:
     def run(self) -> RunOutcome:
         """Run until the schedule is done or something stops it; always ends in ``_finish``."""
         self.inputs.on_emergency(self._emergency)
-        self._reserve = storage.SpaceReserve(self.session.path)
+        self._hold_reserve()
         try:
             self.session.journal("machine", "run_started", state=self.model.state,
                                  start_index=self.start_index)
@@ -305,23 +303,8 @@ class Orchestrator:
     def _on_tick(self, rec: TickRecord) -> None:
         try:
             self._tick(rec)
-        except OSError as exc:  # a session write failed: a fault (storage.py)
+        except OSError as exc:  # a session write failed: a fault (run_record.py)
             self._storage_failed(exc)
-
-    def _storage_failed(self, exc: OSError) -> None:
-        """Disk full or storage gone: open the hand before anything else, then end the run
-        (``_finish`` frees the reserve and writes what it still can)."""
-        reason = f"session storage failed: {storage.describe(exc)}"
-        with self.envelope.lock:
-            self.envelope.trip(reason, "loop", self.clock.now())
-            try:
-                self.hand.open()
-            except DeviceError:
-                pass  # the loop's exit path tries again and records the failure
-        if self._storage_error is None:
-            self._storage_error = exc
-            self.note("safety", "storage_failed", error=storage.describe(exc))
-        self._stop("loop", reason, EXIT_FAILED)
 
     def _tick(self, rec: TickRecord) -> None:
         self.last_record = rec
@@ -616,53 +599,20 @@ class Orchestrator:
         if self.writer is not None:
             self._safely(lambda: self._close_trial(t, completed=False))
         opened = self._open_and_release()
-        if self._reserve is not None:
-            self._reserve.release()  # room for the last words, after a full disk above all
+        self._release_reserve()  # room for the last words, after a full disk above all
         completed = self.model.state == COMPLETED and self._exit_code == EXIT_OK
         reason = "completed" if completed else (self._end_reason or "aborted")
         code = EXIT_OK if completed or (self._quit and self._exit_code == EXIT_OK) else (
             self._exit_code or EXIT_FAILED)
         self._safely(self._flush_journal)  # what the run queued, before deciding how it ended
-        if self._storage_error is not None:
-            failed = f"session storage failed: {storage.describe(self._storage_error)}"
-            if completed:  # the run went well; its record did not
-                completed, reason, code = False, failed, EXIT_FAILED
-            elif "session storage failed" not in reason:
-                reason = f"{reason}; {failed}"
-                code = code or EXIT_FAILED
+        completed, reason, code = self._judge_storage(completed, reason, code)
         status = "completed" if completed else "aborted"
         self.note(self._end_source, "run_ended", status=status, reason=reason,
                   hand_opened=opened, ticks=self.loop.stats.ticks,
                   late_ticks=self.loop.stats.late_ticks)
         self._safely(self._flush_journal)
-        unwritten = self._safely(lambda: self.session.update_manifest(
-            status=status, reason=reason, ended_utc=_utc(),
-            exit_code=code, hand_opened=opened))
-        if self._storage_error is not None:
-            for path in [*torn, Path(self.session.path) / "journal.jsonl"]:
-                storage.trim_torn_tail(path)
-        if unwritten is not None:
-            reason += (f"; the manifest could not be written either "
-                       f"({storage.describe(unwritten)})")
-            code = code if code != EXIT_OK else EXIT_FAILED
-            status = "aborted"
-        if self.box is not None:  # the last values stay on the panel, with how it ended
-            last = self.box.value
-            self.box.value = (replace(last, t=t, status=status, message=reason, prompt=None)
-                              if last is not None else
-                              Snapshot(t=t, status=status, message=reason))
+        status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path))
-
-    def _safely(self, write: Any) -> OSError | None:
-        """Do one session write on the way out; a failure is kept, never raised (the hand is
-        open by now), and returned."""
-        try:
-            write()
-        except OSError as exc:
-            if self._storage_error is None:
-                self._storage_error = exc
-            return exc
-        return None
 
     def _open_and_release(self) -> bool:
         """Open the hand and wait (on the clock) until it says it is open; then deactivate.
