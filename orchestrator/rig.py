@@ -56,7 +56,7 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
 
 def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,
                   stream_in: Any = None, stream_out: Any = None,
-                  protocol: Any = None) -> Checklist:
+                  protocol: Any = None, late: Any = None) -> Checklist:
     """Ask the operator to confirm each item, one key each (y/Enter = yes, n = no, x = stop
     at the key press), before the hand is activated, and store every answer in the manifest.
 
@@ -68,7 +68,11 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
     from orchestrator.operator.checklist_keys import PROMPT, KeyAnswers
     from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
 
-    checklist = Checklist(items_for(protocol))
+    items = items_for(protocol)
+    if late is not None:  # asked after its phase (operator.late_checklist), not now
+        items = tuple(late.item if i.id == late.item.id else i for i in items)
+    checklist = Checklist(items)
+    asked = [i for i in checklist.items if late is None or i.id != late.item.id]
     if skip:
         checklist.skip(skip_reason or "--skip-checklist (dry run)")
         session.journal("operator", "checklist_skipped", reason=checklist.skipped_reason)
@@ -77,9 +81,8 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
     out = stream_out or sys.stderr
     print("Before the hand moves, confirm each item:", file=out, flush=True)
     with KeyAnswers(stream_in if stream_in is not None else sys.stdin) as keys:
-        for n, item in enumerate(checklist.items, start=1):
-            print(f"[{n}/{len(checklist.items)}] {item.text}? {PROMPT} ", end="", flush=True,
-                  file=out)
+        for n, item in enumerate(asked, start=1):
+            print(f"[{n}/{len(asked)}] {item.text}? {PROMPT} ", end="", flush=True, file=out)
             try:
                 answer = keys.ask()
             except KeyboardInterrupt:  # Ctrl-C at the checklist: nothing moved, say so
@@ -95,6 +98,8 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
             checklist.confirm(item.id)
             session.journal("operator", "checklist_confirmed", item=item.id)
     session.update_manifest(checklist=checklist.as_manifest())
+    if late is not None:
+        late.checklist = checklist
     return checklist
 
 

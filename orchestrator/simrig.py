@@ -79,21 +79,26 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
 
 def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
-                 args: argparse.Namespace, agent: Any = None, lab: Any = None) -> RunOutcome:
+                 args: argparse.Namespace, agent: Any = None, lab: Any = None,
+                 late: Any = None) -> RunOutcome:
     """Run on the simulated rig, with the live panel and keyboard when asked for; ``agent``
     replaces the simulated operator (scripts and tests that press keys of their own); ``lab``
-    taps the run for the LSL streams (``orchestrator.lab.options.lab_streams``)."""
+    taps the run for the LSL streams (``orchestrator.lab.options.lab_streams``); ``late``
+    asks the checklist items that follow a phase (``operator.late_checklist``)."""
     from hardware.sim import registry
     from orchestrator.lab.options import compose
+    from orchestrator.operator.late_checklist import Agents, GatedBox, GatedInput
 
-    inputs = OperatorInput()
+    inputs = GatedInput(late) if late is not None else OperatorInput()
     realtime = bool(getattr(args, "realtime", False))
     keyboard = getattr(args, "operator", None) == "keyboard"
     interactive = realtime and sys.stdin.isatty()
     if agent is None:
         agent = _ParticipantOnly(rig.participant) if keyboard else (
             SimulatedOperator(rig.participant))
-    box = SnapshotBox() if realtime else None
+    if late is not None:
+        agent = Agents(late, agent)
+    box = (GatedBox(late) if late is not None else SnapshotBox()) if realtime else None
     identity = {"hand": f"emulated SoftHand ({rig.name})",
                 "sensors": f"emulated FSR board ({rig.name})",
                 "participant_profile": _profile_dict(rig.participant)}

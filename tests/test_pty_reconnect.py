@@ -150,8 +150,8 @@ def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_h
         term = Term([*prefix, sys.executable, "-m", "orchestrator", "run", str(protocol),
                      "--participant", "P01", "--hand", hand_port, "--sensors", board_port,
                      "--sessions", str(sessions)], cwd=shared)
-        for n in range(1, 5):
-            term.wait_text(rf"\[{n}/4\]")
+        for n in range(1, 4):  # the calibration item follows the q0 phase
+            term.wait_text(rf"\[{n}/3\]")
             term.send("y")
         term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         term.send("\r")

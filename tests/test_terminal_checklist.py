@@ -84,11 +84,11 @@ def test_refusing_an_item_with_n_stops_before_the_hand_is_activated_and_keeps_no
     hand, board, tap = rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        term.wait_text(r"\[1/4\] Participant's informed consent")
+        term.wait_text(r"\[1/3\] Participant's informed consent")
         term.send("\r")
-        term.wait_text(r"\[2/4\] Hardware emergency button")
+        term.wait_text(r"\[2/3\] Hardware emergency button")
         term.send("y")  # one key, no Enter
-        term.wait_text(r"\[3/4\] Participant's hand is in place")
+        term.wait_text(r"\[3/3\] Participant's hand is in place")
         term.send("n")
         assert term.exit_code() == 1
         assert echo_restored(term.stty_after_exit())
@@ -105,9 +105,9 @@ def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
     hand, board, tap = rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        term.wait_text(r"\[1/4\] Participant's informed consent")
+        term.wait_text(r"\[1/3\] Participant's informed consent")
         term.send("y")
-        term.wait_text(r"\[2/4\]")
+        term.wait_text(r"\[2/3\]")
         term.press(b"x")  # no Enter after it
         assert term.exit_code() == 3
         assert echo_restored(term.stty_after_exit())
@@ -119,29 +119,54 @@ def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
     never_activated(tap)
 
 
-def test_the_calibration_item_does_not_ask_for_a_q0_the_protocol_calibrates_later(tmp_path,
-                                                                                   rig):
-    hand, board, _tap = rig
-    term, _sessions = run_term(tmp_path, hand, board)
+def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(tmp_path,
+                                                                                 rig):
+    hand, board, tap = rig
+    protocol = tmp_path / "protocol.yaml"
+    protocol.write_text(PROTOCOL + "  - {kind: step, levels: [3000], hold_s: 2.0, repeats: 1, "
+                        "rest_s: 0.2}\n")
+    sessions = tmp_path / "sessions"
+    term = Term(["handshake", "run", str(protocol), "--participant", "P01", "--hand", hand,
+                 "--sensors", board, "--sessions", str(sessions)], cwd=tmp_path)
     try:
         for n in range(1, 4):
-            term.wait_text(rf"\[{n}/4\]")
+            term.wait_text(rf"\[{n}/3\]")
             term.send("y")
-        term.wait_text(r"\[4/4\] The FSR cubic for this rig is loaded \(q0 is set in this "
-                       r"run's calibrate_q0 phase, after this checklist\)")
-        term.press(b"x")
+        term.wait_text(r"calibrate_q0 › trial 1/2 › ready")
+        assert "Calibration is loaded" not in term.text  # not before q0 exists
+        term.send("\r")
+        term.wait_text(r"manual q=0")
+        term.send("]]")
+        term.wait_text(r"manual q=1000")
+        term.send("c")
+        term.wait_text(r"step › trial 2/2 › ready")
+        term.wait_text(r"Checklist: Calibration is loaded \(q0 = 1000 from the calibrate_q0 "
+                       r"phase")
+        term.send("\r")  # the confirmation: the trial does not start on it
+        term.pump(0.5)
+        assert not any(q == 3000 for _, q in refs(tap))
+        mark = len(term.text)
+        term.wait_text(r"Enter\s+start the trial", since=mark)
+        term.send("\r")
+        term.wait(lambda: any(q == 3000 for _, q in refs(tap)), "the step on the wire")
+        press = term.press(b"x")
         assert term.exit_code() == 3
     finally:
         term.close()
-    assert "Calibration is loaded (q0" not in term.text
+    assert latency_ms(tap, press) <= 20.0
+    manifest = check_session_files(session_dir(sessions))
+    assert manifest["reason"] == "operator pressed x"
+    items = {i["id"]: i["confirmed_utc"] for i in manifest["checklist"]["items"]}
+    assert all(items.values())
+    assert items["calibration"] > items["hand_in_place"]  # confirmed later, after q0
 
 
 def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tmp_path, rig):
     hand, board, tap = rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        for n, key in enumerate("\ry\rY", start=1):
-            term.wait_text(rf"\[{n}/4\]")
+        for n, key in enumerate("\ryY", start=1):
+            term.wait_text(rf"\[{n}/3\]")
             term.send(key)
         term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         term.send("\r")
@@ -161,7 +186,8 @@ def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tm
     manifest = check_session_files(session_dir(sessions))
     assert manifest["status"] == "aborted" and manifest["reason"] == "operator pressed x"
     items = manifest["checklist"]["items"]
-    assert [i["id"] for i in items] == ITEMS and all(i["confirmed_utc"] for i in items)
+    assert [i["id"] for i in items] == ITEMS and all(i["confirmed_utc"] for i in items[:3])
+    assert items[3]["confirmed_utc"] is None  # asked after q0, and this protocol ends there
     assert manifest["checklist"]["skipped"] is None
 
 

@@ -47,8 +47,8 @@ def test_a_7x_softhand_runs_records_its_firmware_and_x_opens_it(tmp_path, rig7):
     hand, board, tap = rig7
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        for n in range(1, 5):
-            term.wait_text(rf"\[{n}/4\]")
+        for n in range(1, 4):  # the calibration item follows the q0 phase
+            term.wait_text(rf"\[{n}/3\]")
             term.send("y")
         term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         term.send("\r")

@@ -102,9 +102,10 @@ def ended_by_x(term: Term, tap: Path, sessions: Path, press_ns: int, name: str,
 def test_keys_jog_confirm_and_the_questionnaire_corrects_before_confirming(tmp_path, terms):
     term, sessions, tap = dry_run(tmp_path, CALIBRATE_THEN_STUDY, "--operator", "keyboard")
     terms.append(term)
-    # the pre-run checklist is asked at the terminal: four Enters
-    for n in range(1, 5):
-        term.wait_text(rf"\[{n}/4\]")
+    # the pre-run checklist is asked at the terminal: three Enters (the calibration item
+    # follows the q0 phase)
+    for n in range(1, 4):
+        term.wait_text(rf"\[{n}/3\]")
         term.send("\r")
     # the panel: state path, F_h, the keys that work now
     mark = len(term.text)
@@ -119,6 +120,10 @@ def test_keys_jog_confirm_and_the_questionnaire_corrects_before_confirming(tmp_p
     assert "close / open 700" in term.text and "close / open 70" in term.text
     term.send("c")
     term.wait_text(r"user_study › trial 2/2 › ready")
+    term.wait_text(r"Checklist: Calibration is loaded \(q0 = 1470 from the calibrate_q0 phase")
+    term.send("\r")  # confirms the item; the trial has not started
+    mark = len(term.text)
+    term.wait_text(r"Enter\s+start the trial", since=mark)
     term.send("\r")
     term.wait_text(r"trial 2/2 › C2 › (waiting|handshaking)")
     term.send("e")  # end the trial: the questionnaire

@@ -80,13 +80,13 @@ def run(args: argparse.Namespace) -> int:
                            seed=args.seed, mode="dry-run", info=info)
     preflight.record(args, prepared.session, [])
     try:
-        _checklist(prepared, args)
+        late = _checklist(prepared, args)
     except LaunchError as exc:  # a folder kept (it had data) is named in the message
         print(exc, file=sys.stderr)
         return ExitCode(exc.exit_code)
     with lab_streams(args, prepared, clock, "dry-run") as lab:
         rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
-        outcome = run_prepared(prepared, rig, clock, args, lab=lab)
+        outcome = run_prepared(prepared, rig, clock, args, lab=lab, late=late)
     report(outcome)
     return ExitCode(outcome.exit_code)
 
@@ -99,15 +99,23 @@ def next_simulated_id(sessions: Path) -> str:
     return f"sim{k:02d}"
 
 
-def _checklist(prepared: object, args: argparse.Namespace) -> None:
-    """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped."""
+def _checklist(prepared: object, args: argparse.Namespace) -> object:
+    """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped.
+    With you as the operator, the items that follow a phase are asked after it: the late
+    part is returned (None when there is none)."""
+    from orchestrator.operator.late_checklist import LateChecklist, defers_calibration
     from orchestrator.rig import run_checklist
 
     session = prepared.session  # type: ignore[attr-defined]
+    protocol = prepared.protocol  # type: ignore[attr-defined]
     if args.skip_checklist:
         run_checklist(session, skip=True, skip_reason="--skip-checklist (dry run)")
     elif args.realtime and sys.stdin.isatty():
-        run_checklist(session, protocol=prepared.protocol)  # type: ignore[attr-defined]
+        late = None
+        if args.operator == "keyboard" and defers_calibration(protocol):
+            late = LateChecklist(session)
+        run_checklist(session, protocol=protocol, late=late)
+        return late
     else:
         run_checklist(session, skip=True,
                       skip_reason="dry run: confirmed by the simulated operator")

@@ -86,6 +86,12 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     from orchestrator.lab.options import compose
     from orchestrator.launch import execute
     from orchestrator.operator.inputs import OperatorInput
+    from orchestrator.operator.late_checklist import (
+        GatedBox,
+        GatedInput,
+        LateChecklist,
+        defers_calibration,
+    )
     from orchestrator.operator.snapshot import SnapshotBox
     from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
@@ -93,12 +99,16 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     hw = prepared.protocol.hardware
     hand, board = open_devices(hw, clock, hand_url=getattr(args, "hand", None),
                                sensors_url=getattr(args, "sensors", None))
-    inputs = OperatorInput()
-    box = SnapshotBox()
+    # a protocol that calibrates q0 asks "calibration is loaded" after that phase
+    late = LateChecklist(prepared.session)
+    late = late if defers_calibration(prepared.protocol) else None
+    inputs, box = ((GatedInput(late), GatedBox(late)) if late is not None else
+                   (OperatorInput(), SnapshotBox()))
     return execute(prepared, clock=clock, hand=hand, board=board,
-                   sessions_root=args.sessions, inputs=inputs, box=box,
+                   sessions_root=args.sessions, inputs=inputs, box=box, agent=late,
                    around=wrap_around(getattr(args, "realtime_plan", None), compose(
                        lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
                        lab)),
                    before_activate=lambda: run_checklist(prepared.session, skip=False,
-                                                         protocol=prepared.protocol))
+                                                         protocol=prepared.protocol,
+                                                         late=late))
