@@ -98,3 +98,15 @@ def test_a_sensor_port_answering_like_the_softhand_says_the_ports_look_swapped(t
     assert frames and codec.CMD_SET_INPUTS not in {f[4] for f in frames}  # never driven
     assert not any(f[4] == codec.CMD_ACTIVATE and f[5] & 1 for f in frames if len(f) > 5)
     assert not list((tmp_path / "s").glob("*/*"))
+
+
+def test_a_port_that_cannot_be_opened_leaves_no_session_folder(tmp_path):
+    done = handshake("run", "protocols/step.yaml", "--participant", "P01",
+                     "--hand", str(tmp_path / "ttyUSB9"), "--sensors", str(tmp_path / "ttyACM9"),
+                     "--sessions", str(tmp_path / "s"))
+    assert done.returncode == 1
+    line = one_line(done)
+    assert line.startswith(f"not started: SoftHand on {tmp_path / 'ttyUSB9'}: cannot open the "
+                           "port (")
+    assert (tmp_path / "s").is_dir()  # the sessions folder itself may stay ...
+    assert not list((tmp_path / "s").iterdir())  # ... but no participant or session in it
