@@ -63,10 +63,8 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
     ``skip`` records the checklist as skipped with ``skip_reason`` (dry runs only: ``handshake
     run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``, 130
     for Ctrl-C); the session folder made for the run is removed, as nothing was recorded."""
-    from orchestrator.launch import LaunchError
     from orchestrator.operator.checklist import items_for
     from orchestrator.operator.checklist_keys import PROMPT, KeyAnswers
-    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
 
     items = items_for(protocol)
     if late is not None:  # asked after its phase (operator.late_checklist), not now
@@ -79,28 +77,41 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
         session.update_manifest(checklist=checklist.as_manifest())
         return checklist
     out = stream_out or sys.stderr
-    print("Before the hand moves, confirm each item:", file=out, flush=True)
-    with KeyAnswers(stream_in if stream_in is not None else sys.stdin) as keys:
-        for n, item in enumerate(asked, start=1):
-            print(f"[{n}/{len(asked)}] {item.text}? {PROMPT} ", end="", flush=True, file=out)
-            try:
+    current = asked[0] if asked else None
+    try:  # Ctrl-C may land anywhere in here (a print, a wait): always the same answer
+        print("Before the hand moves, confirm each item:", file=out, flush=True)
+        with KeyAnswers(stream_in if stream_in is not None else sys.stdin) as keys:
+            for n, item in enumerate(asked, start=1):
+                current = item
+                print(f"[{n}/{len(asked)}] {item.text}? {PROMPT} ", end="", flush=True,
+                      file=out)
                 answer = keys.ask()
-            except KeyboardInterrupt:  # Ctrl-C at the checklist: nothing moved, say so
-                answer = "ctrl-c"
-            print({"yes": "yes"}.get(answer, answer), file=out, flush=True)
-            if answer != "yes":
-                code = {"x": EXIT_EMERGENCY, "ctrl-c": EXIT_INTERRUPTED}.get(answer, EXIT_FAILED)
-                why = {"x": "x pressed", "ctrl-c": "interrupted (Ctrl-C)"}.get(answer,
-                                                                              "not confirmed")
-                kept = _discard_unstarted(session, item.id, answer)
-                raise LaunchError(f"not started: checklist item '{item.text}' {why}; the hand "
-                                  f"was not activated{kept}", code)
-            checklist.confirm(item.id)
-            session.journal("operator", "checklist_confirmed", item=item.id)
+                print(answer, file=out, flush=True)
+                if answer != "yes":
+                    _refuse(session, item, answer)
+                checklist.confirm(item.id)
+                session.journal("operator", "checklist_confirmed", item=item.id)
+    except KeyboardInterrupt:  # nothing moved: say so, like any refusal
+        print(file=out, flush=True)
+        _refuse(session, current, "ctrl-c")
     session.update_manifest(checklist=checklist.as_manifest())
     if late is not None:
         late.checklist = checklist
     return checklist
+
+
+def _refuse(session: Any, item: Any, answer: str) -> None:
+    """End the checklist with ``answer`` at ``item``: LaunchError (1; 3 for x, 130 Ctrl-C)."""
+    from orchestrator.launch import LaunchError
+    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
+
+    code = {"x": EXIT_EMERGENCY, "ctrl-c": EXIT_INTERRUPTED}.get(answer, EXIT_FAILED)
+    why = {"x": "x pressed", "ctrl-c": "interrupted (Ctrl-C)"}.get(answer, "not confirmed")
+    item_id = item.id if item is not None else "checklist"
+    text = item.text if item is not None else "checklist"
+    kept = _discard_unstarted(session, item_id, answer)
+    raise LaunchError(f"not started: checklist item '{text}' {why}; the hand was not "
+                      f"activated{kept}", code)
 
 
 def _discard_unstarted(session: Any, item: str, answer: str) -> str:

@@ -119,6 +119,22 @@ def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
     never_activated(tap)
 
 
+def test_ctrl_c_at_the_checklist_exits_130_and_keeps_no_folder(tmp_path, rig):
+    hand, board, tap = rig
+    term, sessions = run_term(tmp_path, hand, board)
+    try:
+        term.wait_text(r"\[1/3\] Participant's informed consent")
+        term.press(b"\x03")
+        assert term.exit_code() == 130
+        assert echo_restored(term.stty_after_exit())
+    finally:
+        term.close()
+    assert "interrupted (Ctrl-C); the hand was not activated; no session folder was kept" in (
+        term.text)
+    assert not list(sessions.glob("*/*"))
+    never_activated(tap)
+
+
 def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(tmp_path,
                                                                                  rig):
     hand, board, tap = rig
