@@ -64,7 +64,7 @@ def test_a_hand_port_answering_like_the_sensor_board_says_the_ports_look_swapped
     try:
         done = handshake("run", "protocols/step.yaml", "--participant", "P01",
                          "--hand", board_port, "--sensors", hand_port,
-                         "--sessions", str(tmp_path / "s"))
+                         "--sessions", str(tmp_path / "s"), "--force")
     finally:
         stop_process(hand)
         stop_process(board)
@@ -86,7 +86,7 @@ def test_a_sensor_port_answering_like_the_softhand_says_the_ports_look_swapped(t
     try:
         done = handshake("run", "protocols/step.yaml", "--participant", "P01",
                          "--hand", hand_port, "--sensors", other_port,
-                         "--sessions", str(tmp_path / "s"))
+                         "--sessions", str(tmp_path / "s"), "--force")
     finally:
         stop_process(hand)
         stop_process(other)
@@ -103,9 +103,10 @@ def test_a_sensor_port_answering_like_the_softhand_says_the_ports_look_swapped(t
 def test_a_port_that_cannot_be_opened_leaves_no_session_folder(tmp_path):
     done = handshake("run", "protocols/step.yaml", "--participant", "P01",
                      "--hand", str(tmp_path / "ttyUSB9"), "--sensors", str(tmp_path / "ttyACM9"),
-                     "--sessions", str(tmp_path / "s"))
+                     "--sessions", str(tmp_path / "s"), "--force")
     assert done.returncode == 1
-    line = one_line(done)
+    assert "Traceback" not in done.stderr
+    line = done.stderr.strip().splitlines()[-1]  # after the doctor's findings (--force)
     assert line.startswith(f"not started: SoftHand on {tmp_path / 'ttyUSB9'}: cannot open the "
                            "port (")
     assert (tmp_path / "s").is_dir()  # the sessions folder itself may stay ...

@@ -149,7 +149,7 @@ def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_h
         sessions = shared / "sessions"
         term = Term([*prefix, sys.executable, "-m", "orchestrator", "run", str(protocol),
                      "--participant", "P01", "--hand", hand_port, "--sensors", board_port,
-                     "--sessions", str(sessions)], cwd=shared)
+                     "--sessions", str(sessions), "--force"], cwd=shared)
         for n in range(1, 4):  # the calibration item follows the q0 phase
             term.wait_text(rf"\[{n}/3\]")
             term.send("y")

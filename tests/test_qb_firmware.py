@@ -116,7 +116,7 @@ def test_handshake_run_on_a_softhand_2_exits_2_and_never_drives_it(tmp_path):
         done = subprocess.run(
             [sys.executable, "-m", "orchestrator", "run", str(REPO / "protocols/step.yaml"),
              "--participant", "P01", "--hand", hand_port, "--sensors", board_port,
-             "--sessions", str(tmp_path / "s")],
+             "--sessions", str(tmp_path / "s"), "--force"],
             capture_output=True, text=True, timeout=60, cwd=REPO, stdin=subprocess.DEVNULL,
             env={**os.environ, "PYTHONPATH": str(REPO)})
     finally:

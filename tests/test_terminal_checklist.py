@@ -38,6 +38,8 @@ name: checklist_run
 phases:
   - {kind: calibrate_q0, mode: manual, coarse_step: 500, fine_step: 100, q_limit: 15000}
 """
+# this shared, loaded VM fails the doctor's timer check, which is not under test here
+DOCTOR = ["--force"]
 ITEMS = ["consent", "emergency_button", "hand_in_place", "calibration"]
 
 
@@ -64,7 +66,7 @@ def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:
     protocol.write_text(PROTOCOL)
     sessions = tmp_path / "sessions"
     term = Term(["handshake", "run", str(protocol), "--participant", "P01", "--hand", hand,
-                 "--sensors", board, "--sessions", str(sessions)], cwd=tmp_path)
+                 "--sensors", board, "--sessions", str(sessions), *DOCTOR], cwd=tmp_path)
     return term, sessions
 
 
@@ -143,19 +145,21 @@ def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(
                         "rest_s: 0.2}\n")
     sessions = tmp_path / "sessions"
     term = Term(["handshake", "run", str(protocol), "--participant", "P01", "--hand", hand,
-                 "--sensors", board, "--sessions", str(sessions)], cwd=tmp_path)
+                 "--sensors", board, "--sessions", str(sessions), *DOCTOR], cwd=tmp_path)
     try:
         for n in range(1, 4):
             term.wait_text(rf"\[{n}/3\]")
             term.send("y")
-        term.wait_text(r"calibrate_q0 › trial 1/2 › ready")
+        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         assert "Calibration is loaded" not in term.text  # not before q0 exists
         term.send("\r")
         term.wait_text(r"manual q=0")
         term.send("]]")
         term.wait_text(r"manual q=1000")
         term.send("c")
-        term.wait_text(r"step › trial 2/2 › ready")
+        term.wait_text(r"no contact seen: c again keeps q0 = 1000")  # the emulated FSRs read 0
+        term.send("c")
+        term.wait_text(r"step › trial 1/1 › ready")
         term.wait_text(r"Checklist: Calibration is loaded \(q0 = 1000 from the calibrate_q0 "
                        r"phase")
         term.send("\r")  # the confirmation: the trial does not start on it

@@ -78,7 +78,7 @@ def test_keyboard_operator_without_realtime_gets_the_panel_pause_says_so_and_x_s
     assert manifest["mode"] == "dry-run"
     events = [(e["event"], e.get("why")) for e in journal(folder)]
     assert ("start_refused", "paused: r resumes") in events
-    assert [e for e, _ in events].index("paused") < [e for e, _ in events].index("resumed")
+    assert [e for e, _ in events].index("paused") < [e for e, _ in events].index("unpaused")
 
 
 def test_keyboard_operator_without_a_terminal_is_refused_with_exit_2(tmp_path):
