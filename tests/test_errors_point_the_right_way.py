@@ -30,8 +30,13 @@ def emulate(*args: str) -> tuple[subprocess.Popen, str]:
 
 
 def one_line(done: subprocess.CompletedProcess) -> str:
+    """Our message is one line; a forced start's doctor findings (machine-dependent, e.g. the
+    timer check on a loaded VM) come before it and end with the --force warning."""
     assert "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
+    if "warning: started with --force despite the problems above" in lines:
+        lines = lines[lines.index("warning: started with --force despite the problems "
+                                  "above") + 1:]
     assert len(lines) == 1, lines
     return lines[0]
 

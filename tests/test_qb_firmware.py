@@ -124,9 +124,9 @@ def test_handshake_run_on_a_softhand_2_exits_2_and_never_drives_it(tmp_path):
         stop_process(board)
     assert done.returncode == 2, done.stderr
     assert "Traceback" not in done.stderr
-    assert done.stderr.strip().splitlines() == [done.stderr.strip()]
-    assert done.stderr.startswith(f"not started: SoftHand on {hand_port}: SoftHand 2 (two "
-                                  "motors) is not supported yet")
+    line = done.stderr.strip().splitlines()[-1]  # after the doctor's findings, if any (--force)
+    assert line.startswith(f"not started: SoftHand on {hand_port}: SoftHand 2 (two "
+                           "motors) is not supported yet")
     frames = [f for _, f in read_tap(tap)]
     assert frames[0] == codec.ping(1)  # it was asked what it is ...
     assert {f[4] for f in frames} == {codec.CMD_PING}  # ... and nothing else was sent
