@@ -17,6 +17,11 @@ _SENSOR_LINE = re.compile(rb"\$(B,fsr_board,|D,\d+,\d+,\d+,)")
 _QB_PING_REPLY = re.compile(rb"::[\x00-\x7f](\x02\x00\x00|\x06\x00[\s\S]{5})", re.DOTALL)
 
 
+# a SoftHand ping to the broadcast id (any hand answers), spelled out here so the sensor
+# board's driver needs nothing of the hand's codec (docs/protocol-qb.md: `:: id LEN cmd chk`)
+SOFTHAND_PING = bytes.fromhex("3A 3A 00 02 00 00")
+
+
 class SwappedPortsError(DeviceError):
     """The port answers like the other device of the rig."""
 

@@ -145,7 +145,6 @@ class FsrBoard:
         """A silent board: if the port is the SoftHand's (it answers a qb ping, or its USB
         identity says so), say the ports look swapped."""
         from hardware import swap
-        from hardware.qb.codec import ping
 
         clue = None
         if swap.usb_kind(self.port) == "softhand":
@@ -154,7 +153,7 @@ class FsrBoard:
             port = self._serial
             try:
                 port.reset_input_buffer()
-                port.write(ping(0))  # broadcast: any SoftHand id answers
+                port.write(swap.SOFTHAND_PING)  # broadcast: any SoftHand id answers
                 heard = port.read(64)
             except (serial.SerialException, OSError, AttributeError):
                 heard = b""
