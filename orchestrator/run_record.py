@@ -14,9 +14,10 @@ from typing import Any
 
 from hardware.base import DeviceError
 from orchestrator import storage
+from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot
 
-EXIT_OK, EXIT_FAILED = 0, 1
+EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 FAILED = "session storage failed"
 
 
@@ -61,7 +62,8 @@ class RunRecord:
         if self._reserve is not None:
             self._reserve.release()
 
-    def _judge_storage(self, completed: bool, reason: str, code: int) -> tuple[bool, str, int]:
+    def _judge_storage(self, completed: bool, reason: str,
+                       code: ExitCode) -> tuple[bool, str, ExitCode]:
         """How the run ended once storage is counted: a good run whose record failed is a
         failed run; another reason gets the storage failure added."""
         if self._storage_error is None:
@@ -73,8 +75,8 @@ class RunRecord:
             reason = f"{reason}; {failed}"
         return completed, reason, code or EXIT_FAILED  # a run ended by q still failed here
 
-    def _write_end(self, t: float, status: str, reason: str, code: int, opened: bool,
-                   torn: list[Path], ended_utc: str) -> tuple[str, str, int]:
+    def _write_end(self, t: float, status: str, reason: str, code: ExitCode, opened: bool,
+                   torn: list[Path], ended_utc: str) -> tuple[str, str, ExitCode]:
         """The manifest's last update, files cut back to whole lines after a failure, and the
         panel's last frame; what to tell the operator."""
         session = self.session  # type: ignore[attr-defined]

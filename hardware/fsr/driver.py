@@ -152,6 +152,8 @@ class FsrBoard:
         else:
             port = self._serial
             try:
+                if port is None:
+                    raise AttributeError("not open")
                 port.reset_input_buffer()
                 port.write(swap.SOFTHAND_PING)  # broadcast: any SoftHand id answers
                 heard = port.read(64)

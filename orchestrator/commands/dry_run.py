@@ -119,3 +119,4 @@ def _checklist(prepared: object, args: argparse.Namespace) -> object:
     else:
         run_checklist(session, skip=True,
                       skip_reason="dry run: confirmed by the simulated operator")
+    return None

@@ -100,8 +100,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     hand, board = open_devices(hw, clock, hand_url=getattr(args, "hand", None),
                                sensors_url=getattr(args, "sensors", None))
     # a protocol that calibrates q0 asks "calibration is loaded" after that phase
-    late = LateChecklist(prepared.session)
-    late = late if defers_calibration(prepared.protocol) else None
+    late = LateChecklist(prepared.session) if defers_calibration(prepared.protocol) else None
     inputs, box = ((GatedInput(late), GatedBox(late)) if late is not None else
                    (OperatorInput(), SnapshotBox()))
     return execute(prepared, clock=clock, hand=hand, board=board,
