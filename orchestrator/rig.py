@@ -26,12 +26,12 @@ def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
     for option, given, url, what in (("--hand", hand_url, hw.hand.url, "hand's"),
                                      ("--sensors", sensors_url, hw.sensors.url,
                                       "sensor board's")):
-        chosen = given or url
-        if not chosen or chosen.startswith(SIMULATED_SCHEMES):
-            source = (f"{option} {given}" if given else
-                      f"the protocol's hardware url ({url})" if url else "nothing")
+        # an explicit simulated URL is the caller's choice; the protocol's default is not
+        if not given and (not url or url.startswith(SIMULATED_SCHEMES)):
+            source = (f"the protocol's hardware url ({url}) is the simulated rig" if url else
+                      "the protocol names none")
             raise LaunchError(
-                f"handshake {command} needs the {what} port: {source} is the simulated rig; "
+                f"handshake {command} needs the {what} port: {source}; "
                 f"pass {option} PORT (find it with `handshake ports`), or try the protocol "
                 "on the simulated rig with `handshake dry-run`")
 

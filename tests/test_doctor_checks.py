@@ -188,9 +188,9 @@ def test_run_refuses_on_a_doctor_failure_unless_forced(tmp_path, capsys, force):
         assert not (tmp_path / "s").exists()
         return
     assert code == 1  # forced past the doctor, then the port really is missing
-    manifest = next((tmp_path / "s").glob("p01/*/manifest.json"))
-    m = json.loads(manifest.read_text())
-    assert any("hand port" in line for line in m["forced"]["doctor_failures"])
+    assert f"not started: SoftHand on {missing}: cannot open the port" in err
+    # a run that never started keeps no session folder (issue 18: failed port opens)
+    assert not list((tmp_path / "s").glob("p01/*"))
 
 
 def test_a_pseudo_terminal_is_not_held_by_its_emulator(tmp_path):

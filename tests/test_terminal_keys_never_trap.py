@@ -61,7 +61,7 @@ def test_keyboard_operator_without_realtime_gets_the_panel_pause_says_so_and_x_s
         term.wait_text(r"manual q=0")
         term.send("]]")
         term.wait_text(r"manual q=1400")
-        term.pump(0.3)
+        term.wait_text(r"q_ref\s+1400")  # the panel has the value the last frame must keep
         press = term.press(b"x")
         assert term.exit_code() == 3
         assert echo_restored(term.stty_after_exit())
