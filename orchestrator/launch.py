@@ -17,7 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hardware.base import Clock, DeviceError
+from hardware.base import Clock, DeviceError, UnsupportedDeviceError
+from hardware.swap import SwappedPortsError
 from orchestrator import __version__
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
@@ -114,6 +115,7 @@ def prepare_new(
             f"({sessions_root}/{participant}/q0.json); run protocols/calibrate_q0.yaml first or "
             "add a calibrate_q0 phase"
         )
+    refuse_without_space(sessions_root, protocol, schedule.trials)
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
@@ -158,6 +160,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     remaining = [p for p in schedule.trials if int(p.index) not in done]
     if not remaining:
         raise LaunchError(f"{session_dir}: every trial is already completed; nothing to resume", 0)
+    refuse_without_space(session_dir, protocol, remaining)
     start = int(remaining[0].index)
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": m.get("status"),
@@ -168,6 +171,16 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
                     previous_reason=m.get("reason"))
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
+
+
+def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any) -> None:
+    """LaunchError (exit 2) when the disk holds less than twice what ``trials`` may write;
+    called before any port opens (``storage.space_problem`` has the estimate)."""
+    from orchestrator.storage import space_problem
+
+    problem = space_problem(sessions_root, protocol, trials)
+    if problem is not None:
+        raise LaunchError(f"not started: {problem}")
 
 
 @contextmanager
@@ -237,11 +250,19 @@ def execute(
                         error=str(exc))
         session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
         _close_quietly(hand, board)
-        raise LaunchError(f"not started: {exc}", 1) from None
+        from orchestrator.storage import discard_unstarted
+
+        discard_unstarted(session)  # nothing was recorded: leave no empty session behind
+        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError) else 1
+        hint = (f"; try --hand {board.port} --sensors {hand.port}"
+                if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
+        raise LaunchError(f"not started: {exc}{hint}", code) from None
     identity = dict(hardware_identity or {})
     identity.setdefault("hand", getattr(hand, "identity", hand.port))
     identity.setdefault("sensors", getattr(board, "identity", board.port))
     identity["hand_limits"] = [hand.limits.q_min, hand.limits.q_max]
+    if getattr(hand, "details", None):
+        identity["hand_device"] = hand.details  # firmware version and device type
     session.update_manifest(hardware=identity, started_utc=session.manifest.get("started_utc"))
     orch = Orchestrator(
         protocol=prepared.protocol, session=session, schedule=prepared.schedule, clock=clock,

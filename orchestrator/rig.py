@@ -14,6 +14,27 @@ from orchestrator.operator.checklist import Checklist
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 
+SIMULATED_SCHEMES = ("qbsim://", "fsrsim://")
+
+
+def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
+                     command: str = "run") -> None:
+    """LaunchError (exit 2) before anything opens when a device would be the simulated rig's:
+    ``handshake run`` needs the real ports (the shipped protocols name ``qbsim://rig``)."""
+    from orchestrator.launch import LaunchError
+
+    for option, given, url, what in (("--hand", hand_url, hw.hand.url, "hand's"),
+                                     ("--sensors", sensors_url, hw.sensors.url,
+                                      "sensor board's")):
+        # an explicit simulated URL is the caller's choice; the protocol's default is not
+        if not given and (not url or url.startswith(SIMULATED_SCHEMES)):
+            source = (f"the protocol's hardware url ({url}) is the simulated rig" if url else
+                      "the protocol names none")
+            raise LaunchError(
+                f"handshake {command} needs the {what} port: {source}; "
+                f"pass {option} PORT (find it with `handshake ports`), or try the protocol "
+                "on the simulated rig with `handshake dry-run`")
+
 
 def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
                  sensors_url: str | None = None) -> tuple[Any, Any]:
@@ -34,43 +55,77 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
 
 
 def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,
-                  stream_in: Any = None, stream_out: Any = None) -> Checklist:
-    """Ask the operator to confirm each item (Enter/y = yes; n, x or anything else = stop)
-    before any device is connected, and store every answer in the manifest.
+                  stream_in: Any = None, stream_out: Any = None,
+                  protocol: Any = None, late: Any = None) -> Checklist:
+    """Ask the operator to confirm each item, one key each (y/Enter = yes, n = no, x = stop
+    at the key press), before the hand is activated, and store every answer in the manifest.
 
     ``skip`` records the checklist as skipped with ``skip_reason`` (dry runs only: ``handshake
-    run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``)."""
-    from orchestrator.launch import LaunchError
-    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
+    run`` has no way to ask for it). A refusal raises ``LaunchError`` (exit 1; 3 for ``x``, 130
+    for Ctrl-C); the session folder made for the run is removed, as nothing was recorded."""
+    from orchestrator.operator.checklist import items_for
+    from orchestrator.operator.checklist_keys import PROMPT, KeyAnswers
 
-    checklist = Checklist()
+    items = items_for(protocol)
+    if late is not None:  # asked after its phase (operator.late_checklist), not now
+        items = tuple(late.item if i.id == late.item.id else i for i in items)
+    checklist = Checklist(items)
+    asked = [i for i in checklist.items if late is None or i.id != late.item.id]
     if skip:
         checklist.skip(skip_reason or "--skip-checklist (dry run)")
         session.journal("operator", "checklist_skipped", reason=checklist.skipped_reason)
-    else:
-        stream_in = stream_in or sys.stdin
-        out = stream_out or sys.stderr
+        session.update_manifest(checklist=checklist.as_manifest())
+        return checklist
+    out = stream_out or sys.stderr
+    current = asked[0] if asked else None
+    try:  # Ctrl-C may land anywhere in here (a print, a wait): always the same answer
         print("Before the hand moves, confirm each item:", file=out, flush=True)
-        for n, item in enumerate(checklist.items, start=1):
-            print(f"[{n}/{len(checklist.items)}] {item.text}? (Enter = yes, n = stop) ",
-                  end="", flush=True, file=out)
-            try:
-                answer = stream_in.readline()
-            except KeyboardInterrupt:  # Ctrl-C at the checklist: nothing moved, say so
-                answer = "\x03"
-            word = answer.strip().lower()
-            if answer == "" or word not in ("", "y", "yes", "c"):
-                code = {"x": EXIT_EMERGENCY, "\x03": EXIT_INTERRUPTED}.get(word, EXIT_FAILED)
-                session.update_manifest(checklist=checklist.as_manifest(), status="aborted",
-                                        reason=f"checklist not confirmed: {item.id}")
-                session.journal("operator", "checklist_refused", item=item.id,
-                                answer=word[:20] if answer else "EOF")
-                raise LaunchError(f"\nnot started: checklist item '{item.text}' not "
-                                  f"confirmed; the hand was not activated", code)
-            checklist.confirm(item.id)
-            session.journal("operator", "checklist_confirmed", item=item.id)
+        with KeyAnswers(stream_in if stream_in is not None else sys.stdin) as keys:
+            for n, item in enumerate(asked, start=1):
+                current = item
+                print(f"[{n}/{len(asked)}] {item.text}? {PROMPT} ", end="", flush=True,
+                      file=out)
+                answer = keys.ask()
+                print(answer, file=out, flush=True)
+                if answer != "yes":
+                    _refuse(session, item, answer)
+                checklist.confirm(item.id)
+                session.journal("operator", "checklist_confirmed", item=item.id)
+    except KeyboardInterrupt:  # nothing moved: say so, like any refusal
+        print(file=out, flush=True)
+        _refuse(session, current, "ctrl-c")
     session.update_manifest(checklist=checklist.as_manifest())
+    if late is not None:
+        late.checklist = checklist
     return checklist
+
+
+def _refuse(session: Any, item: Any, answer: str) -> None:
+    """End the checklist with ``answer`` at ``item``: LaunchError (1; 3 for x, 130 Ctrl-C)."""
+    from orchestrator.launch import LaunchError
+    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
+
+    code = {"x": EXIT_EMERGENCY, "ctrl-c": EXIT_INTERRUPTED}.get(answer, EXIT_FAILED)
+    why = {"x": "x pressed", "ctrl-c": "interrupted (Ctrl-C)"}.get(answer, "not confirmed")
+    item_id = item.id if item is not None else "checklist"
+    text = item.text if item is not None else "checklist"
+    kept = _discard_unstarted(session, item_id, answer)
+    raise LaunchError(f"not started: checklist item '{text}' {why}; the hand was not "
+                      f"activated{kept}", code)
+
+
+def _discard_unstarted(session: Any, item: str, answer: str) -> str:
+    """Remove the session folder of a run that never started; the tail of the message."""
+    from orchestrator.storage import discard_unstarted
+
+    try:
+        session.journal("operator", "checklist_refused", item=item, answer=answer)
+        session.update_manifest(status="aborted", reason=f"checklist not confirmed: {item}")
+    except OSError:
+        pass
+    if discard_unstarted(session):
+        return "; no session folder was kept"
+    return f"; the session folder is kept: {session.path}"
 
 
 @contextmanager

@@ -46,6 +46,7 @@ from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 from orchestrator.phases.base import TrialHandler
 from orchestrator.registry import registry
+from orchestrator.run_record import RunRecord
 from orchestrator.session import JOURNAL_SOURCES
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
@@ -80,7 +81,7 @@ def load_stored_q0(sessions_root: Path, participant: str) -> int | None:
         return None
 
 
-class Orchestrator:
+class Orchestrator(RunRecord):
     """Runs the trials of a frozen schedule on a hand and a sensor board."""
 
     def __init__(
@@ -252,9 +253,14 @@ class Orchestrator:
     def run(self) -> RunOutcome:
         """Run until the schedule is done or something stops it; always ends in ``_finish``."""
         self.inputs.on_emergency(self._emergency)
-        self.session.journal("machine", "run_started", state=self.model.state,
-                             start_index=self.start_index)
-        self.session.update_manifest(status="running")
+        self._hold_reserve()
+        try:
+            self.session.journal("machine", "run_started", state=self.model.state,
+                                 start_index=self.start_index)
+            self.session.update_manifest(status="running")
+        except OSError as exc:
+            self._storage_failed(exc)
+            return self._finish(None)
         if self.model.state == SETUP:
             self._fire("go")
         else:
@@ -295,6 +301,12 @@ class Orchestrator:
 
     # ------------------------------------------------------------------ per tick
     def _on_tick(self, rec: TickRecord) -> None:
+        try:
+            self._tick(rec)
+        except OSError as exc:  # a session write failed: a fault (run_record.py)
+            self._storage_failed(exc)
+
+    def _tick(self, rec: TickRecord) -> None:
         self.last_record = rec
         t = rec.inputs.t
         if self.writer is not None:
@@ -381,6 +393,9 @@ class Orchestrator:
         ):
             self.note(event.source, "start_refused", state=sub,
                       why=f"sensor board still silent ({self._sensor_lost})")
+            return
+        if sub == "ready" and event.kind in ("start", "confirm") and self.paused:
+            self.note(event.source, "start_refused", state=sub, why="paused: r resumes")
             return
         if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
             self.note(event.source, "trial_start_requested")
@@ -537,6 +552,10 @@ class Orchestrator:
         keys = _keys_for(sub, handler, self.questionnaire)
         stats = self.board.stats
         warnings = []  # not late ticks: the panel has a counter for them (it was shown twice)
+        if self.paused:  # say it took effect, and how to leave it: Enter does nothing now
+            warnings.append("PAUSED: r resumes (Enter does not start a trial while paused)")
+            keys = tuple(k for k in keys if k[0] not in ("Enter", "p / r")) + (
+                ("r", "resume"),)
         if stats.dropped or stats.corrupt:
             warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
         if inp.F_h > 0.8 * self.protocol.safety.f_h_trip_n:
@@ -576,23 +595,23 @@ class Orchestrator:
         if self.model.state not in FINAL_STATES:
             self._fire("emergency")
             self._apply_changes(t)
+        torn = [self.writer.path] if self.writer is not None else []
         if self.writer is not None:
-            self._close_trial(t, completed=False)
+            self._safely(lambda: self._close_trial(t, completed=False))
+        opened = self._open_and_release()
+        self._release_reserve()  # room for the last words, after a full disk above all
         completed = self.model.state == COMPLETED and self._exit_code == EXIT_OK
         reason = "completed" if completed else (self._end_reason or "aborted")
-        opened = self._open_and_release()
+        code = EXIT_OK if completed or (self._quit and self._exit_code == EXIT_OK) else (
+            self._exit_code or EXIT_FAILED)
+        self._safely(self._flush_journal)  # what the run queued, before deciding how it ended
+        completed, reason, code = self._judge_storage(completed, reason, code)
         status = "completed" if completed else "aborted"
         self.note(self._end_source, "run_ended", status=status, reason=reason,
                   hand_opened=opened, ticks=self.loop.stats.ticks,
                   late_ticks=self.loop.stats.late_ticks)
-        self._flush_journal()
-        self.session.update_manifest(status=status, reason=reason, ended_utc=_utc(),
-                                     exit_code=self._exit_code if not completed else 0,
-                                     hand_opened=opened)
-        if self.box is not None:
-            self.box.value = Snapshot(t=t, status=status, message=reason)
-        code = EXIT_OK if completed or (self._quit and self._exit_code == EXIT_OK) else (
-            self._exit_code or EXIT_FAILED)
+        self._safely(self._flush_journal)
+        status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path))
 
     def _open_and_release(self) -> bool:

@@ -17,6 +17,7 @@ from typing import TypeGuard
 
 import serial
 
+from hardware import swap
 from hardware.base import (
     Clock,
     DeviceError,
@@ -25,9 +26,11 @@ from hardware.base import (
     FrameError,
     HandLimits,
     HandState,
+    UnsupportedDeviceError,
 )
-from hardware.qb import codec
+from hardware.qb import codec, firmware
 
+SNIFF_S = 1.8  # after a failed ping: long enough to hear an Arduino's banner after its reset
 CURR_AND_MEAS_REPLY_BYTES = 16  # "::", id, LEN, cmd, 5 int16, checksum
 
 
@@ -69,6 +72,7 @@ class SoftHand:
         self.resolutions: tuple[int, ...] = ()
         self.firmware = "unknown"
         self.serial_number: int | None = None
+        self.device_type = firmware.DeviceType(None)
         self._limits: HandLimits | None = None
         self._ser: serial.Serial | None = None
         self._lost: str | None = None
@@ -114,8 +118,18 @@ class SoftHand:
             ser.reset_input_buffer()
         except (serial.SerialException, OSError) as exc:
             self._fail(exc)
-        ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING, "ping")
-        self.serial_number = codec.decode_ping(ping) if len(ping.payload) == 4 else None
+        try:
+            ping = self._ask(self._req_ping, lambda f: f.command == codec.CMD_PING and (
+                len(f.payload) in (0, 4)), "ping")
+        except DeviceTimeoutError as exc:
+            if self._limits is None and self._fd is not None:  # first connect, a real fd
+                self._refuse_if_swapped(exc)
+            raise
+        self.device_type = firmware.device_type(ping)  # 6.x: empty; 7.x: the serial number
+        self.serial_number = self.device_type.serial_number
+        refusal = self.device_type.refusal()
+        if refusal is not None:  # never drive a two-motor hand as a one-motor one
+            raise UnsupportedDeviceError(self.device, self.port, refusal)
         params = self._read_param_list()
         lo, hi = params.position_limits
         lo, hi = max(lo, -32768), min(hi, 32767)  # SET_INPUTS carries int16
@@ -124,6 +138,28 @@ class SoftHand:
         self._limits = HandLimits(lo, hi, params.current_limit)
         self.resolutions = params.resolutions
         self.firmware = self._read_firmware()
+
+    def _refuse_if_swapped(self, exc: DeviceTimeoutError) -> None:
+        """No answer to ping: if the port talks like the sensor board, say the ports look
+        swapped instead of blaming the hand's power."""
+        clue = None
+        if swap.usb_kind(self.port) == "arduino":
+            clue = "its USB identity is an Arduino's"
+        else:
+            try:  # the board streams on its own: its banner comes within ~1.5 s of a reset
+                ser = self._port()
+                ser.timeout = SNIFF_S
+                heard = ser.read(4096)
+                ser.timeout = self.timeout_s
+            except (serial.SerialException, OSError, DeviceError):
+                heard = b""
+            if swap.sounds_like_sensor_board(heard):
+                clue = "it sends the FSR board's lines ($B,fsr_board / $D,...)"
+        if clue is not None:
+            raise swap.SwappedPortsError(
+                self.device, self.port,
+                f"this port answers like the sensor board, not the SoftHand ({clue}): the "
+                "ports look swapped") from exc
 
     def activate(self) -> None:
         """Switch the motor on and confirm it with get-activate (bit 0 = on)."""
@@ -196,6 +232,16 @@ class SoftHand:
         )
         return codec.decode_inputs(f)
 
+    def set_parameter(self, index: int, values: bytes) -> None:
+        """Write parameter ``index`` (RAM only until stored). The 7.x firmware ACKs it
+        (cmd 12, data 1), the 6.x one says nothing: both are success; an ACK error is not."""
+        self._write(codec.set_param(index, values, self.device_id))
+        reply = self._read_frame(
+            lambda f: codec.is_ack(f, codec.CMD_GET_PARAM_LIST) is not None)
+        if reply is not None and not codec.is_ack(reply, codec.CMD_GET_PARAM_LIST):
+            raise DeviceError(self.device, self.port,
+                              f"parameter {index} refused (ACK error); {_CHECK}")
+
     # -- properties -------------------------------------------------------------------------
 
     @property
@@ -209,7 +255,8 @@ class SoftHand:
     def identity(self) -> str:
         """One line for the session manifest."""
         lim = f"[{self._limits.q_min}, {self._limits.q_max}]" if self._limits else "unknown"
-        sn = f", S/N {self.serial_number}" if self.serial_number is not None else ""
+        sn = (f", S/N {self.device_type.digits} ({self.device_type.name})"
+              if self.serial_number is not None else "")
         res = "/".join(map(str, self.resolutions)) or "?"
         return (
             f"{self.device} id {self.device_id} at {self.port} ({self.baudrate} baud): "
@@ -360,13 +407,23 @@ class SoftHand:
             f"{_CHECK}",
         )
 
+    @property
+    def details(self) -> dict[str, object]:
+        """What the manifest records about the hand: firmware, device type, serial number."""
+        t = self.device_type
+        return {"firmware": self.firmware, "firmware_family": t.firmware,
+                "device_type": "/".join(t.code) if t.code else None,
+                "device": t.name, "serial_number": t.digits}
+
     def _read_firmware(self) -> str:
-        """The "Firmware version:" line of GET_INFO (best effort: identity only)."""
+        """The "Firmware version:" line of GET_INFO, raw (6.x) or framed (7.x); best effort:
+        identity only."""
         try:
-            text = self._read_quiet(codec.get_info(0, self.device_id)).decode("ascii", "replace")
+            packet = self._read_quiet(codec.get_info(0, self.device_id))
+            text = firmware.info_text(packet)
         except DeviceLostError:
             raise
-        except DeviceError:
+        except (DeviceError, FrameError):
             return "unknown"
         for line in text.splitlines():
             if line.startswith("Firmware version:"):

@@ -32,8 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--realtime", action="store_true",
                         help="pace at wall-clock speed, with the live panel and the keyboard")
     parser.add_argument("--operator", choices=("simulated", "keyboard"), default=None,
-                        help="who presses the keys (default: simulated; keyboard with "
-                             "--realtime on a terminal lets you play the operator)")
+                        help="who presses the keys (default: simulated; keyboard lets you "
+                             "play the operator at a terminal, and implies --realtime)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
     parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
                         help="participant information the protocol asks for; what is not given "
@@ -61,6 +61,12 @@ def run(args: argparse.Namespace) -> int:
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    if args.operator == "keyboard":  # a human operator needs the panel and real time
+        if not sys.stdin.isatty():
+            raise LaunchError("--operator keyboard needs a terminal to read the keys from "
+                              "(stdin is not one); leave it out to let the simulated operator "
+                              "press them")
+        args.realtime = True
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)
@@ -74,14 +80,13 @@ def run(args: argparse.Namespace) -> int:
                            seed=args.seed, mode="dry-run", info=info)
     preflight.record(args, prepared.session, [])
     try:
-        _checklist(prepared, args)
-    except LaunchError as exc:  # the folder exists by now: say where it is
+        late = _checklist(prepared, args)
+    except LaunchError as exc:  # a folder kept (it had data) is named in the message
         print(exc, file=sys.stderr)
-        print(prepared.session.path, flush=True)
         return ExitCode(exc.exit_code)
     with lab_streams(args, prepared, clock, "dry-run") as lab:
         rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
-        outcome = run_prepared(prepared, rig, clock, args, lab=lab)
+        outcome = run_prepared(prepared, rig, clock, args, lab=lab, late=late)
     report(outcome)
     return ExitCode(outcome.exit_code)
 
@@ -94,15 +99,24 @@ def next_simulated_id(sessions: Path) -> str:
     return f"sim{k:02d}"
 
 
-def _checklist(prepared: object, args: argparse.Namespace) -> None:
-    """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped."""
+def _checklist(prepared: object, args: argparse.Namespace) -> object:
+    """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped.
+    With you as the operator, the items that follow a phase are asked after it: the late
+    part is returned (None when there is none)."""
+    from orchestrator.operator.late_checklist import LateChecklist, defers_calibration
     from orchestrator.rig import run_checklist
 
     session = prepared.session  # type: ignore[attr-defined]
+    protocol = prepared.protocol  # type: ignore[attr-defined]
     if args.skip_checklist:
         run_checklist(session, skip=True, skip_reason="--skip-checklist (dry run)")
     elif args.realtime and sys.stdin.isatty():
-        run_checklist(session)
+        late = None
+        if args.operator == "keyboard" and defers_calibration(protocol):
+            late = LateChecklist(session)
+        run_checklist(session, protocol=protocol, late=late)
+        return late
     else:
         run_checklist(session, skip=True,
                       skip_reason="dry run: confirmed by the simulated operator")
+    return None

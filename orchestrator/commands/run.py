@@ -42,9 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator import preflight
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
-    from orchestrator.launch import prepare_new, report
+    from orchestrator.launch import load_checked_protocol, prepare_new, report
+    from orchestrator.rig import check_real_ports
 
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    check_real_ports(load_checked_protocol(args.protocol).hardware, hand_url=args.hand,
+                     sensors_url=args.sensors)
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
     forced = preflight.check_host(args, args.protocol, real_rig=True)
@@ -83,6 +86,12 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     from orchestrator.lab.options import compose
     from orchestrator.launch import execute
     from orchestrator.operator.inputs import OperatorInput
+    from orchestrator.operator.late_checklist import (
+        GatedBox,
+        GatedInput,
+        LateChecklist,
+        defers_calibration,
+    )
     from orchestrator.operator.snapshot import SnapshotBox
     from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
@@ -90,11 +99,15 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     hw = prepared.protocol.hardware
     hand, board = open_devices(hw, clock, hand_url=getattr(args, "hand", None),
                                sensors_url=getattr(args, "sensors", None))
-    inputs = OperatorInput()
-    box = SnapshotBox()
+    # a protocol that calibrates q0 asks "calibration is loaded" after that phase
+    late = LateChecklist(prepared.session) if defers_calibration(prepared.protocol) else None
+    inputs, box = ((GatedInput(late), GatedBox(late)) if late is not None else
+                   (OperatorInput(), SnapshotBox()))
     return execute(prepared, clock=clock, hand=hand, board=board,
-                   sessions_root=args.sessions, inputs=inputs, box=box,
+                   sessions_root=args.sessions, inputs=inputs, box=box, agent=late,
                    around=wrap_around(getattr(args, "realtime_plan", None), compose(
                        lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
                        lab)),
-                   before_activate=lambda: run_checklist(prepared.session, skip=False))
+                   before_activate=lambda: run_checklist(prepared.session, skip=False,
+                                                         protocol=prepared.protocol,
+                                                         late=late))
