@@ -23,8 +23,9 @@ from orchestrator import __version__
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.orchestrator import Orchestrator, RunOutcome
 from orchestrator.provenance import collect as collect_provenance
-from orchestrator.runner import Orchestrator, RunOutcome, load_stored_q0
+from orchestrator.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
 EMERGENCY_GIL_SLICE_S = 0.0005

@@ -102,10 +102,11 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
 
 def _refuse(session: Any, item: Any, answer: str) -> None:
     """End the checklist with ``answer`` at ``item``: LaunchError (1; 3 for x, 130 Ctrl-C)."""
+    from orchestrator.exit_codes import ExitCode
     from orchestrator.launch import LaunchError
-    from orchestrator.runner import EXIT_EMERGENCY, EXIT_FAILED, EXIT_INTERRUPTED
 
-    code = {"x": EXIT_EMERGENCY, "ctrl-c": EXIT_INTERRUPTED}.get(answer, EXIT_FAILED)
+    code = {"x": ExitCode.EMERGENCY, "ctrl-c": ExitCode.INTERRUPTED}.get(answer,
+                                                                      ExitCode.FAILED)
     why = {"x": "x pressed", "ctrl-c": "interrupted (Ctrl-C)"}.get(answer, "not confirmed")
     item_id = item.id if item is not None else "checklist"
     text = item.text if item is not None else "checklist"

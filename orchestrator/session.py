@@ -79,6 +79,28 @@ def _atomic_write_json(path: Path, data: Mapping[str, Any]) -> None:
     _fsync_dir(path.parent)
 
 
+def q0_store_path(sessions_root: Path, participant: str) -> Path:
+    """Where a participant's q0 is kept between sessions."""
+    return Path(sessions_root) / participant / "q0.json"
+
+
+def load_stored_q0(sessions_root: Path, participant: str) -> int | None:
+    """The q0 calibrated in an earlier session of this participant, if any."""
+    try:
+        return int(json.loads(q0_store_path(sessions_root, participant).read_text())["q0"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def store_q0(sessions_root: Path, participant: str, q0: int, method: str,
+             session: Path) -> None:
+    """Keep ``q0`` for the participant's later sessions: written whole or not at all
+    (temp file, fsync, rename), so a crash never leaves half a q0 behind."""
+    _atomic_write_json(q0_store_path(sessions_root, participant),
+                       {"q0": int(q0), "method": method, "session": str(session),
+                        "utc": _iso(utc_now())})
+
+
 def _fmt(value: Any) -> Any:
     if value is None:
         return ""

@@ -19,8 +19,8 @@ from orchestrator.control.clock import MonotonicClock, VirtualClock
 from orchestrator.launch import Prepared, execute, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.orchestrator import RunOutcome
 from orchestrator.realtime import wrap_around
-from orchestrator.runner import RunOutcome
 from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulated_operator import SimulatedOperator
 

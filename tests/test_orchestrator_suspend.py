@@ -79,7 +79,7 @@ def test_operator_suspend_opens_the_hand_waits_for_confirm_and_redoes_the_trial(
 
 def test_suspend_is_a_key_the_panel_offers_while_a_trial_runs():
     from orchestrator.operator.keys import DEFAULT_KEYMAP
-    from orchestrator.runner import _keys_for
+    from orchestrator.operator.panel_state import keys_for as _keys_for
 
     assert DEFAULT_KEYMAP["s"] == ("suspend", None)
     keys = dict(_keys_for("running", type("H", (), {"keys": ()})(), None))

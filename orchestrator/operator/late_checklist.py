@@ -45,7 +45,7 @@ class LateChecklist:
         return self.checklist is not None and self.item.id in {
             i.id for i in self.checklist.pending}
 
-    # agent hooks (orchestrator.runner calls them in the loop thread)
+    # agent hooks (orchestrator.orchestrator calls them in the loop thread)
     def on_state(self, orch: Any, state: str, plan: Any) -> None:
         parts = trial_state(state)
         self.q0 = orch.q0

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
 
 
 class RunContext(Protocol):
-    """The run as a trial handler sees it (``orchestrator.runner.Orchestrator``)."""
+    """The run as a trial handler sees it (``orchestrator.orchestrator.Orchestrator``)."""
 
     protocol: ProtocolSpec
     force_map: ForceMap

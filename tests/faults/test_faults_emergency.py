@@ -13,6 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _bench():
+    # the bench is a script: its sibling helpers (_load) import as they do when it runs
+    if str(ROOT / "bench") not in sys.path:
+        sys.path.insert(0, str(ROOT / "bench"))
     spec = importlib.util.spec_from_file_location("bench_emergency", ROOT / "bench" /
                                                   "emergency.py")
     module = importlib.util.module_from_spec(spec)

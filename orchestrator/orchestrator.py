@@ -13,7 +13,6 @@ the journal says who ended the run.
 
 from __future__ import annotations
 
-import json
 import threading
 from collections import deque
 from collections.abc import Sequence
@@ -29,6 +28,7 @@ from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
+from orchestrator.control.release import open_and_release
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
 from orchestrator.exit_codes import ExitCode
@@ -42,19 +42,16 @@ from orchestrator.machine import (
     trial_state,
 )
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
+from orchestrator.operator.panel_state import snapshot
 from orchestrator.operator.prompts import Questionnaire
-from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
 from orchestrator.registry import registry
 from orchestrator.run_record import RunRecord
-from orchestrator.session import JOURNAL_SOURCES
+from orchestrator.session import JOURNAL_SOURCES, store_q0
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 EXIT_EMERGENCY, EXIT_INTERRUPTED = ExitCode.EMERGENCY, ExitCode.INTERRUPTED
-OPEN_WAIT_S = 2.0  # how long the end of a run waits for the hand to report itself open
-OPEN_Q = 500  # ticks: "open enough" to deactivate the motor
-RECONNECT_S = 2.0  # after a hand fault, how long the end of a run tries to reconnect
-RECONNECT_EVERY_S = 0.25
 
 
 @dataclass(frozen=True)
@@ -65,20 +62,6 @@ class RunOutcome:
     reason: str
     exit_code: int
     session_path: Path
-
-
-def q0_store_path(sessions_root: Path, participant: str) -> Path:
-    """Where a participant's q0 is kept between sessions."""
-    return Path(sessions_root) / participant / "q0.json"
-
-
-def load_stored_q0(sessions_root: Path, participant: str) -> int | None:
-    """The q0 calibrated in an earlier session of this participant, if any."""
-    path = q0_store_path(sessions_root, participant)
-    try:
-        return int(json.loads(path.read_text())["q0"])
-    except (OSError, ValueError, KeyError, TypeError):
-        return None
 
 
 class Orchestrator(RunRecord):
@@ -238,12 +221,7 @@ class Orchestrator(RunRecord):
         self.note("operator" if how == "manual" else "loop", "q0_calibrated", q0=self.q0,
                   method=how)
         self.session.update_manifest(q0=self.q0)
-        path = q0_store_path(self.sessions_root, self.participant)
-        tmp = path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"q0": self.q0, "method": how,
-                                   "session": str(self.session.path),
-                                   "utc": _utc()}) + "\n")
-        tmp.replace(path)
+        store_q0(self.sessions_root, self.participant, self.q0, how, self.session.path)
 
     def fail(self, reason: str) -> None:
         """End the run as aborted because of ``reason`` (a fault found by the logic)."""
@@ -534,49 +512,7 @@ class Orchestrator(RunRecord):
     # ------------------------------------------------------------------ display
     def _publish(self, rec: TickRecord) -> None:
         assert self.box is not None  # only called with a panel
-        inp = rec.inputs
-        f_r = rec.F_r if rec.F_r is not None else 0.0
-        self._trace.append((inp.t, inp.F_h, f_r))
-        plan = self.plan
-        handler = self.handler
-        sub = self._sub()
-        path: list[str] = []
-        if plan is not None:  # counted within the phase: a study's q0 trial is not trial 1
-            k, n = self._in_phase[int(plan.index)]
-            path = [plan.phase_name, f"trial {k}/{n}"]
-            if handler is not None and handler.controller:
-                path.append(handler.controller)
-            path.append(handler.status() if (handler and sub == "running") else (sub or ""))
-        total = handler.total_s if (handler and sub == "running") else None
-        elapsed = inp.t - (handler.t_start if handler else self._state_since)
-        keys = _keys_for(sub, handler, self.questionnaire)
-        stats = self.board.stats
-        warnings = []  # not late ticks: the panel has a counter for them (it was shown twice)
-        if self.paused:  # say it took effect, and how to leave it: Enter does nothing now
-            warnings.append("PAUSED: r resumes (Enter does not start a trial while paused)")
-            keys = tuple(k for k in keys if k[0] not in ("Enter", "p / r")) + (
-                ("r", "resume"),)
-        if stats.dropped or stats.corrupt:
-            warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
-        if inp.F_h > 0.8 * self.protocol.safety.f_h_trip_n:
-            warnings.append("F_h near its limit")
-        q = self.questionnaire
-        self.box.value = Snapshot(
-            t=inp.t, state_path=tuple(path), phase=plan.phase_name if plan else "",
-            trial_index=self._in_phase[int(plan.index)][0] if plan else 0,
-            trial_count=self._in_phase[int(plan.index)][1] if plan else 0,
-            controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
-            q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
-            contact=inp.contact,
-            handshakes=(getattr(getattr(handler, "handshakes", None), "count", 0) if handler
-                        else self._last_handshakes if sub == "questions" else 0),
-            phase_elapsed_s=elapsed, phase_total_s=total, delay_s=self.delay.tau_s,
-            late_ticks=self.loop.stats.late_ticks, dropped_frames=stats.dropped,
-            corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,
-            prompt=q.text() if q is not None else None,
-            answers=tuple(q.answers) if q is not None else (),
-            trace=tuple(self._trace), message=q.message if q is not None else None,
-        )
+        self.box.value = snapshot(self, rec)
 
     # ------------------------------------------------------------------ the end
     def _finish(self, result: Any) -> RunOutcome:
@@ -598,7 +534,7 @@ class Orchestrator(RunRecord):
         torn = [self.writer.path] if self.writer is not None else []
         if self.writer is not None:
             self._safely(lambda: self._close_trial(t, completed=False))
-        opened = self._open_and_release()
+        opened = open_and_release(self.hand, self.clock, self.note)
         self._release_reserve()  # room for the last words, after a full disk above all
         completed = self.model.state == COMPLETED and self._exit_code == EXIT_OK
         reason = "completed" if completed else (self._end_reason or "aborted")
@@ -614,68 +550,6 @@ class Orchestrator(RunRecord):
         status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path))
 
-    def _open_and_release(self) -> bool:
-        """Open the hand and wait (on the clock) until it says it is open; then deactivate.
-        When the hand fails (port lost, no answer), reconnect once and send the open again."""
-        opened = False
-        try:
-            opened = self._open_and_wait()
-        except DeviceError as exc:
-            self.note("safety", "open_failed", error=str(exc))
-            opened = self._reconnect_and_open()
-        try:
-            self.hand.deactivate()
-        except DeviceError:
-            pass
-        return opened
-
-    def _reconnect_and_open(self) -> bool:
-        """Reconnect for up to RECONNECT_S on the clock (a re-plugged USB adapter takes about
-        a second to come back) and send the open again."""
-        deadline = self.clock.now() + RECONNECT_S
-        attempts = 0
-        while True:
-            attempts += 1
-            try:
-                self.hand.connect()
-                opened = self._open_and_wait()
-            except DeviceError as again:
-                if self.clock.now() + RECONNECT_EVERY_S > deadline:
-                    self.note("safety", "reconnect_failed", error=str(again), attempts=attempts)
-                    return False
-                self.clock.sleep_until(self.clock.now() + RECONNECT_EVERY_S)
-                continue
-            self.note("safety", "reconnected_and_opened", hand_open=opened, attempts=attempts)
-            return opened
-
-    def _open_and_wait(self) -> bool:
-        self.hand.open()
-        deadline = self.clock.now() + OPEN_WAIT_S
-        opened = False
-        while self.clock.now() < deadline:
-            if self.hand.read_state().q_output <= OPEN_Q:
-                opened = True
-                break
-            self.clock.sleep_until(self.clock.now() + 0.01)
-        self.hand.open()
-        return opened
-
-
-def _keys_for(sub: str | None, handler: TrialHandler | None,
-              q: Questionnaire | None) -> tuple[tuple[str, str], ...]:
-    keys: list[tuple[str, str]] = [("x", "EMERGENCY STOP (opens the hand)")]
-    if sub == "ready":
-        keys.append(("Enter", "start the trial"))
-        keys.append(("p / r", "pause / resume"))
-    elif sub == "running" and handler is not None:
-        keys.extend(handler.keys)
-        keys.append(("s", "suspend the trial (participant pulled out)"))
-    elif sub == "questions" and q is not None:
-        keys.extend(q.keys())
-    elif sub == "suspended":
-        keys.append(("c", "confirm: participant ready, redo the trial"))
-    keys.append(("o", "operator note"))
-    return tuple(keys)
 
 
 def _utc() -> str:
