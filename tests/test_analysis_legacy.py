@@ -11,9 +11,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from orchestrator.analysis import dataset, handshakes, readers, report
+from orchestrator.analysis import dataset, handshakes, readers, report, rules
 from orchestrator.analysis.synthetic import format_legacy, legacy_rows, write_legacy_study
 from orchestrator.cli import main
+
+#: every stretch a handshake, every sample weighted alike: the rules the truth is written in
+RAW = rules.Rules(min_handshake_s=0.0, merge_gap_s=0.0, weight="samples")
+RAW_ARGS = ("--min-handshake-s", "0", "--weight", "samples")
 
 
 @pytest.fixture(scope="module")
@@ -39,7 +43,7 @@ def test_legacy_handshake_counts_durations_and_forces_match_truth(study):
 
 def test_legacy_summary_by_controller_is_the_sum_of_its_files(study):
     root, truth = study
-    res = report.analyse(dataset.load([root]))
+    res = report.analyse(dataset.load([root]), rules_=RAW)
     hs = res.summary["handshakes"]
     assert hs["count"] == sum(t["count"] for t in truth.values())
     for c in ("C1", "C5"):
@@ -85,7 +89,8 @@ def test_legacy_segmentation_counts_any_run_lengths(tmp_path_factory, lengths, l
 
 def test_analyze_json_on_a_legacy_folder(study, tmp_path, capsys):
     root, truth = study
-    assert main(["analyze", str(root), "--json", "--out", str(tmp_path / "out"), "--pdf"]) == 0
+    assert main(["analyze", str(root), "--json", "--out", str(tmp_path / "out"), "--pdf",
+                 *RAW_ARGS]) == 0
     out = json.loads(capsys.readouterr().out)
     hs = out["handshakes"]
     assert hs["count"] == sum(t["count"] for t in truth.values())

@@ -20,11 +20,11 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.analysis import readers
-from orchestrator.analysis.errors import AnalysisInputError
+from orchestrator.analysis import legacy, readers, selection, values
+from orchestrator.analysis.errors import AnalysisInputError, natural_key
 
 LEGACY_RATE_HZ = 1000.0
-LEGACY_NAME = re.compile(r"^id_(?P<participant>.+)_n(?P<rep>\d+)\.csv$")
+LEGACY_NAME = legacy.LEGACY_NAME
 TRIAL_NAME = re.compile(r"^(?P<index>\d+)-(?P<rest>.+)\.csv$")
 KINDS = ("calibrate_q0", "step", "pseudorandom", "delay_preference", "fsr_calibration",
          "user_study")
@@ -47,6 +47,13 @@ class Trial:
     q_ref: np.ndarray | None = None
     q0: float | None = None
     columns: dict[str, np.ndarray] = field(default_factory=dict)
+    experiment: str = ""  # of an original-rig tree: one of legacy.EXPERIMENTS
+    dropped: dict[str, int] = field(default_factory=dict)  # rows dropped (--keep-going)
+    flags: list[str] = field(default_factory=list)  # impossible constant columns
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.F_h)
 
 
 @dataclass
@@ -68,8 +75,26 @@ class Dataset:
 
     source: str
     trials: list[Trial]
-    sessions: list[Session]
+    sessions: list[Session]  # the sessions used
     responses: list[readers.Response]
+    skipped_sessions: list[tuple[Session, str]] = field(default_factory=list)
+    widened: list[str] = field(default_factory=list)  # what widened the session choice
+    unreadable: list[tuple[Path, str]] = field(default_factory=list)  # --keep-going skips
+    inventory: legacy.Inventory | None = None  # an original-rig tree's experiments
+    q0_search_rows: dict[Path, int] = field(default_factory=dict)
+
+
+@dataclass
+class LoadOptions:
+    """How ``load`` reads: format, original-rig controller folders, which sessions."""
+
+    fmt: str = "auto"
+    controller_map: dict[str, str] = field(
+        default_factory=lambda: dict(legacy.DEFAULT_CONTROLLER_MAP))
+    keep_going: bool = False
+    include_aborted: bool = False
+    allow_mixed_protocols: bool = False
+    protocol: str | None = None
 
 
 def _q0(manifest: dict) -> float | None:
@@ -88,9 +113,23 @@ def _kind(text: str) -> str:
     return ""
 
 
-def legacy_trial(path: Path, data: bytes | None = None) -> Trial:
+def _checked(path: Path, cols: dict[str, np.ndarray], keep_going: bool, skip: int
+             ) -> tuple[dict[str, np.ndarray], dict[str, int]]:
+    """Refuse (or, with ``keep_going``, drop) rows with impossible values."""
+    verdict = values.check(cols)
+    if verdict.keep is None:
+        return cols, {}
+    if not keep_going:
+        line = readers.line_of_row(path, verdict.first_row, skip)
+        raise AnalysisInputError(path, line, f"{verdict.first_reason}; fix the file or pass "
+                                 "--keep-going to drop such rows")
+    return {k: v[verdict.keep] for k, v in cols.items()}, verdict.dropped
+
+
+def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | None = None,
+                 experiment: str = legacy.TRIALS, keep_going: bool = False) -> Trial:
     """An original-rig file: F_h = FSR1 + FSR2, all-zero rows separate handshakes."""
-    cols = readers.read_legacy(path, data)
+    cols, dropped = _checked(path, readers.read_legacy(path, data), keep_going, 0)
     # A separator row is all zero (no in-contact row can have FSR1..3 all zero, 2.1, but the
     # documented rule is tested in full)
     contact = cols["FSR1"] != 0
@@ -99,16 +138,22 @@ def legacy_trial(path: Path, data: bytes | None = None) -> Trial:
     m = LEGACY_NAME.match(path.name)
     participant = m["participant"] if m else path.stem
     index = int(m["rep"]) if m else 0
-    folder = path.parent.name
-    controller = f"C{folder}" if folder.isdigit() else folder
-    return Trial(path, readers.LEGACY, participant, "user_study", controller, index,
-                 cols["FSR1"] + cols["FSR2"], contact, LEGACY_RATE_HZ)
+    if controller is None:
+        folder = path.parent.name
+        controller = f"C{folder}" if folder.isdigit() else folder
+    kind = "user_study"
+    if experiment != legacy.TRIALS:  # never pooled with the controllers' trials
+        kind = controller = ""
+    return Trial(path, readers.LEGACY, participant, kind, controller, index,
+                 cols["FSR1"] + cols["FSR2"], contact, LEGACY_RATE_HZ, experiment=experiment,
+                 dropped=dropped, flags=values.impossible_constants(cols, contact))
 
 
-def session_trial(path: Path, session: Session | None, data: bytes | None = None) -> Trial:
+def session_trial(path: Path, session: Session | None, data: bytes | None = None,
+                  keep_going: bool = False) -> Trial:
     """A session trial CSV, its kind and controller from the row, the schedule or the name."""
     table = readers.read_session_trial(path, data)
-    cols = table.columns
+    cols, dropped = _checked(path, table.columns, keep_going, 1)
     m = TRIAL_NAME.match(path.name)
     index = int(m["index"]) if m else -1
     trial_text = table.strings.get("trial", "")
@@ -129,15 +174,23 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
     participant = session.participant if session else table.strings.get("participant", "")
     return Trial(path, readers.SESSION, participant or path.parent.name, kind, controller, index,
                  cols["F_h"], cols["contact"] > 0.5, 1.0 / dt if dt > 0 else 100.0, t=t,
-                 q_ref=cols["q_ref"], q0=_q0(manifest), columns=cols)
+                 q_ref=cols["q_ref"], q0=_q0(manifest), columns=cols, dropped=dropped,
+                 flags=values.impossible_constants(cols, cols["contact"] > 0.5))
 
 
-def _legacy_with_warnings(path: Path) -> tuple[Trial, list[str]]:
-    """``legacy_trial`` returning its warnings, so they survive a worker process."""
+def _legacy_worker(job: tuple[Path, str | None, str, bool]
+                   ) -> tuple[Trial | None, list[str], AnalysisInputError | None]:
+    """``legacy_trial`` returning its warnings and its input error, so that both survive a
+    worker process (and one bad file does not stop the others under --keep-going)."""
+    path, controller, experiment, keep_going = job
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        trial = legacy_trial(path)
-    return trial, [str(w.message) for w in caught]
+        try:
+            trial = legacy_trial(path, controller=controller, experiment=experiment,
+                                 keep_going=keep_going)
+        except AnalysisInputError as exc:
+            return None, [str(w.message) for w in caught], exc
+    return trial, [str(w.message) for w in caught], None
 
 
 #: below this many files a worker pool costs more than it saves
@@ -164,13 +217,23 @@ def _session_files(folder: Path) -> list[Path]:
 SIDE_FILES = frozenset({"q0.json", "journal.jsonl", "protocol.yaml"})
 
 
-def discover(
-    paths: Iterable[Path],
-) -> tuple[list[tuple[Path, Path | None]], list[Path], list[Path]]:
-    """(trial file, its session folder or None) pairs, the responses.csv files, the sessions."""
+@dataclass
+class Found:
+    """What ``discover`` found under the paths."""
+
+    files: list[tuple[Path, Path | None]]  # trial file, its session folder or None
+    responses: list[Path]
+    folders: list[Path]  # session folders
+    others: list[Path]  # other files of an original-rig tree (listed as skipped)
+
+
+def discover(paths: Iterable[Path]) -> Found:
+    """Trial files with their session folders, responses.csv files, session folders, and the
+    other files of an original-rig tree."""
     files: list[tuple[Path, Path | None]] = []
     responses: list[Path] = []
     folders: list[Path] = []
+    others: list[Path] = []
     for p in map(Path, paths):
         if not p.exists():
             raise AnalysisInputError(p, None, "no such file or folder")
@@ -193,38 +256,39 @@ def discover(
             files.extend((f, man.parent) for f in _session_files(man.parent))
             if (man.parent / "responses.csv").exists():
                 responses.append(man.parent / "responses.csv")
-        legacy = sorted(f for f in p.rglob("id_*_n*.csv") if LEGACY_NAME.match(f.name))
-        files.extend((f, None) for f in legacy)
-        if not manifests and not legacy:
+        tree = [] if manifests else sorted(f for f in p.rglob("*") if f.is_file())
+        rig = [f for f in tree if legacy.is_legacy_file(f)]
+        files.extend((f, None) for f in rig)
+        others.extend(f for f in tree if not legacy.is_legacy_file(f))
+        if not manifests and not rig:
+            others.clear()
             files.extend((f, None) for f in sorted(p.glob("*.csv")) if f.name != "responses.csv")
             if (p / "responses.csv").exists():
                 responses.append(p / "responses.csv")
-    return files, responses, list(dict.fromkeys(folders))
+    return Found(files, responses, list(dict.fromkeys(folders)), others)
 
 
-def load(paths: Iterable[Path], fmt: str = "auto",
-         progress: Callable[[Iterable, int], Iterable] | None = None) -> Dataset:
-    """Read every trial under ``paths``; ``fmt`` is auto, session or legacy-ros."""
-    paths = list(paths)
-    files, response_files, folders = discover(paths)
-    if not files and not response_files:
-        raise AnalysisInputError(Path(", ".join(map(str, paths))), None, "no recordings found")
-    sessions: dict[Path, Session] = {}
+def _read_sessions(folders: list[Path]) -> dict[Path, Session]:
+    out = {}
+    for folder in folders:
+        journal = folder / "journal.jsonl"
+        out[folder] = Session(folder, readers.read_manifest(folder / "manifest.json"),
+                              readers.read_journal(journal) if journal.exists() else [])
+    return out
 
-    def session_of(folder: Path) -> Session:
-        if folder not in sessions:
-            journal = folder / "journal.jsonl"
-            sessions[folder] = Session(
-                folder, readers.read_manifest(folder / "manifest.json"),
-                readers.read_journal(journal) if journal.exists() else [],
-            )
-        return sessions[folder]
 
+def _sniff_all(files: list[Path], fmt: str, skip: Callable[[Path, AnalysisInputError], None]
+               ) -> tuple[list[Path], str | None]:
+    """Formats first: a mixed call fails before any parsing. Returns the readable files."""
     first: tuple[Path, str] | None = None
-    for path, _ in files:  # formats first: a mixed call fails before any parsing
-        with path.open("rb") as fh:
-            head = fh.read(4096)
-        found = readers.sniff_format(path, head)
+    ok = []
+    for path in files:
+        try:
+            head = readers.read_head(path)
+            found = readers.sniff_format(path, head)
+        except AnalysisInputError as exc:
+            skip(path, exc)
+            continue
         if fmt != "auto" and found != fmt:
             raise AnalysisInputError(path, 1, f"is a {found} file, but --format {fmt} was given")
         if first is None:
@@ -234,27 +298,77 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                 path, 1, f"mixed formats in one call: this is {found}, but {first[0]} is "
                 f"{first[1]}; analyse them separately"
             )
+        ok.append(path)
+    return ok, first[1] if first else None
+
+
+def load(paths: Iterable[Path], fmt: str = "auto",
+         progress: Callable[[Iterable, int], Iterable] | None = None,
+         options: LoadOptions | None = None) -> Dataset:
+    """Read every trial under ``paths`` (``fmt`` is auto, session or legacy-ros)."""
+    opts = options or LoadOptions(fmt=fmt)
+    paths = list(paths)
+    found = discover(paths)
+    if not found.files and not found.responses:
+        raise AnalysisInputError(Path(", ".join(map(str, paths))), None, "no recordings found")
+    sessions = _read_sessions(found.folders)
+    choice = selection.choose(list(sessions.values()), opts.include_aborted,
+                              opts.allow_mixed_protocols, opts.protocol)
+    used = {s.path for s in choice.used}
+    files = [(p, f) for p, f in found.files if f is None or f in used]
+    response_files = [r for r in found.responses
+                      if r.parent not in sessions or r.parent in used]
+    unreadable: list[tuple[Path, str]] = []
+
+    def skip(path: Path, exc: AnalysisInputError) -> None:
+        if not opts.keep_going:
+            raise exc
+        unreadable.append((path, str(exc)))
+
+    q0_files = [p for p, _ in files if p.name == legacy.Q0_SEARCH_NAME]
+    readable, source = _sniff_all([p for p, _ in files if p.name != legacy.Q0_SEARCH_NAME],
+                                  opts.fmt, skip)
     wrap = progress or (lambda it, total: it)
     trials: list[Trial] = []
-    if first is not None and first[1] == readers.LEGACY:
-        paths_ = [p for p, _ in files]
-        with _legacy_pool(len(paths_)) as pool:
+    inventory = None
+    if source == readers.LEGACY or (source is None and q0_files):
+        inventory = legacy.classify([*readable, *q0_files, *found.others], opts.controller_map)
+        jobs = [(p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials]
+        jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays]
+        with _legacy_pool(len(jobs)) as pool:
             # pool.map submits (forks) at once, before a progress thread starts
-            results = (pool.map(_legacy_with_warnings, paths_, chunksize=4) if pool
-                       else map(_legacy_with_warnings, paths_))
-            for trial, caught in wrap(results, len(paths_)):
+            results = (pool.map(_legacy_worker, jobs, chunksize=4) if pool
+                       else map(_legacy_worker, jobs))
+            for (path, *_), (trial, caught, error) in zip(jobs, wrap(results, len(jobs)),
+                                                          strict=True):
                 for message in caught:
                     warnings.warn(message, readers.TornRowWarning, stacklevel=2)
-                trials.append(trial)
+                if error is not None:
+                    skip(path, error)
+                else:
+                    trials.append(trial)
     else:
-        for path, folder in wrap(files, len(files)):
-            session = session_of(folder) if folder is not None else None
-            trials.append(session_trial(path, session))
-    for folder in folders:
-        session_of(folder)
-    responses = [r for f in response_files for r in readers.read_responses(f)]
-    source = first[1] if first else readers.SESSION
-    return Dataset(source, trials, list(sessions.values()), responses)
+        folder_of = dict(files)
+        for path in wrap(readable, len(readable)):
+            folder = folder_of[path]
+            try:
+                trials.append(session_trial(path, sessions.get(folder) if folder else None,
+                                            keep_going=opts.keep_going))
+            except AnalysisInputError as exc:
+                skip(path, exc)
+    responses = []
+    for f in response_files:
+        try:
+            responses += readers.read_responses(f)
+        except AnalysisInputError as exc:
+            skip(f, exc)
+    trials.sort(key=lambda t: (natural_key(t.participant), t.controller, t.index,
+                               str(t.path)))
+    return Dataset(source or readers.SESSION, trials, choice.used, responses,
+                   skipped_sessions=choice.skipped, widened=choice.widened,
+                   unreadable=unreadable, inventory=inventory,
+                   q0_search_rows={p: readers.count_rows(p) for p in
+                                   (inventory.q0_search if inventory else [])})
 
 
 def rich_progress(description: str = "reading recordings") -> Callable[[Iterable, int],

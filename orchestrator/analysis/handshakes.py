@@ -28,10 +28,22 @@ class TrialHandshakes:
     mean_force_n: np.ndarray
     force_sum: float  # sum of F_h over in-contact samples
     n_contact: int  # in-contact samples
+    # what rules.apply did (defaults: every stretch counted as it was)
+    stretches: int = -1
+    merged: int = 0
+    dropped_short: int = 0
+    uncounted: int = 0  # unterminated last stretches not counted (--count separators)
+    contact_s: float | None = None
+    all_durations_s: np.ndarray | None = None  # every stretch before the rules
 
     @property
     def count(self) -> int:
         return len(self.starts)
+
+    @property
+    def contact_seconds(self) -> float:
+        """Total in-contact time of the samples kept."""
+        return self.n_contact / self.trial.rate_hz if self.contact_s is None else self.contact_s
 
 
 def segment(trial: Trial) -> TrialHandshakes:

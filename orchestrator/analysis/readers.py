@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.analysis.errors import AnalysisInputError
+from orchestrator.analysis.errors import AnalysisInputError, shown
 
 try:  # the writer's own list of columns, when the writer is installed
     from orchestrator.session import TRIAL_COLUMNS as _WRITER_COLUMNS
@@ -60,6 +60,50 @@ class SessionTable:
     n_rows: int
 
 
+def read_bytes(path: Path, limit: int = -1) -> bytes:
+    """The file's bytes (the first ``limit`` when >= 0); an OSError becomes a one-line input
+    error naming the file."""
+    try:
+        with path.open("rb") as fh:
+            return fh.read(limit)
+    except OSError as exc:
+        raise AnalysisInputError(path, None, f"cannot read: {exc.strerror or exc}") from exc
+
+
+def read_head(path: Path) -> bytes:
+    """The first 4 KiB, enough to tell the format."""
+    return read_bytes(path, 4096)
+
+
+def read_text(path: Path) -> str:
+    """The file as UTF-8 text; anything else is an input error, not a traceback."""
+    data = read_bytes(path)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise AnalysisInputError(path, line, "not UTF-8 text (a binary file?): "
+                                 f"{shown(data[exc.start:exc.start + 40])}") from exc
+
+
+def line_of_row(path: Path, row: int, skip: int = 0) -> int:
+    """The 1-based line of data row ``row`` (0-based, blank lines not counted) after ``skip``
+    header lines: the reader's row index made into what an editor shows."""
+    seen = -1
+    for lineno, raw in enumerate(read_bytes(path).splitlines(), start=1):
+        if lineno <= skip or not raw.strip():
+            continue
+        seen += 1
+        if seen == row:
+            return lineno
+    return skip + row + 1
+
+
+def count_rows(path: Path) -> int:
+    """Non-blank lines of a file (the q0 search, which the analysis lists but does not fit)."""
+    return sum(1 for raw in read_bytes(path).splitlines() if raw.strip())
+
+
 def _first_line(data: bytes) -> str:
     end = data.find(b"\n")
     return (data if end < 0 else data[:end]).decode("utf-8", "replace").strip()
@@ -76,7 +120,7 @@ def is_number(text: str) -> bool:
 
 def sniff_format(path: Path, data: bytes | None = None) -> str:
     """``session`` (header starting FSR1,FSR2,FSR3) or ``legacy-ros`` (5 numbers a line)."""
-    data = path.read_bytes() if data is None else data
+    data = read_bytes(path) if data is None else data
     if not data.strip():
         raise AnalysisInputError(path, 1, "empty file")
     first = _first_line(data.lstrip(b"\r\n"))
@@ -87,7 +131,7 @@ def sniff_format(path: Path, data: bytes | None = None) -> str:
         return LEGACY
     raise AnalysisInputError(
         path, 1, "neither a session trial CSV (header FSR1,FSR2,FSR3,q_output,q_ref,...) nor "
-        f"an original-rig file (5 numbers separated by ', '): {first[:60]!r}"
+        f"an original-rig file (5 numbers separated by ', '): {shown(first)}"
     )
 
 
@@ -96,12 +140,12 @@ def _drop_torn_row(path: Path, data: bytes, n_fields: int, wanted: list[int]) ->
     if data.endswith(b"\n"):
         return data
     cut = data.rfind(b"\n") + 1
-    last = data[cut:].decode("utf-8", "replace").rstrip("\r")
+    last = data[cut:].decode("utf-8", "backslashreplace").rstrip("\r")
     fields = last.split(",")
     if len(fields) == n_fields and all(is_number(fields[i]) for i in wanted):
         return data + b"\n"
     line = data.count(b"\n", 0, cut) + 1
-    warnings.warn(f"{path}:{line}: torn last row dropped ({last[:40]!r})", TornRowWarning,
+    warnings.warn(f"{path}:{line}: torn last row dropped ({shown(last)})", TornRowWarning,
                   stacklevel=3)
     return data[:cut]
 
@@ -110,7 +154,8 @@ def _scan_for_error(path: Path, data: bytes, names: list[str], wanted: list[int]
                     skip: int) -> None:
     """The slow path: find and report the first bad line (raises), or return if none."""
     n_fields = len(names)
-    for lineno, raw in enumerate(data.decode("utf-8", "replace").splitlines(), start=1):
+    for lineno, raw in enumerate(data.decode("utf-8", "backslashreplace").splitlines(),
+                                 start=1):
         if lineno <= skip or not raw.strip():
             continue
         fields = raw.split(",")
@@ -121,7 +166,8 @@ def _scan_for_error(path: Path, data: bytes, names: list[str], wanted: list[int]
         for i in wanted:
             if not is_number(fields[i]):
                 raise AnalysisInputError(
-                    path, lineno, f"column {names[i]!r}: {fields[i].strip()!r} is not a number"
+                    path, lineno,
+                    f"column {names[i]!r}: {shown(fields[i].strip())} is not a number"
                 )
 
 
@@ -132,12 +178,12 @@ def _loadtxt(path: Path, data: bytes, names: list[str], wanted: list[int] | None
     if not trusted:
         _scan_for_error(path, data, names, index, skip)
     try:
-        source = str(path) if trusted else data.decode("utf-8").splitlines()
+        source = str(path) if trusted else data.decode("utf-8", "replace").splitlines()
         values = np.loadtxt(source, delimiter=",", comments=None, skiprows=skip,
                             usecols=wanted, ndmin=2, dtype=np.float64)
     except ValueError as exc:
         _scan_for_error(path, data, names, index, skip)
-        raise AnalysisInputError(path, None, f"cannot parse: {exc}") from exc
+        raise AnalysisInputError(path, None, f"cannot parse: {shown(str(exc))}") from exc
     if values.shape[1] != len(index):  # every row agreed on a wrong width
         _scan_for_error(path, data, names, index, skip)
     return values
@@ -149,12 +195,15 @@ _LEGACY_INT_TAIL = np.dtype([("FSR1", "f8"), ("FSR2", "f8"), ("FSR3", "f8"), ("q
 
 def _ends_with_newline(path: Path) -> bool:
     """True when the file's last byte is a newline (no torn row): one byte read, not all."""
-    with path.open("rb") as fh:
-        fh.seek(0, 2)
-        if fh.tell() == 0:
-            return False
-        fh.seek(-1, 2)
-        return fh.read(1) == b"\n"
+    try:
+        with path.open("rb") as fh:
+            fh.seek(0, 2)
+            if fh.tell() == 0:
+                return False
+            fh.seek(-1, 2)
+            return fh.read(1) == b"\n"
+    except OSError:
+        return False  # the slow path names the error
 
 
 def read_legacy(path: Path, data: bytes | None = None) -> dict[str, np.ndarray]:
@@ -176,7 +225,7 @@ def read_legacy(path: Path, data: bytes | None = None) -> dict[str, np.ndarray]:
                 break
             if values.ndim == 1 and len(values):
                 return {n: values[n] for n in names}  # field views, no copy
-    raw = path.read_bytes() if data is None else data
+    raw = read_bytes(path) if data is None else data
     if not raw.strip():
         raise AnalysisInputError(path, 1, "empty file")
     fixed = _drop_torn_row(path, raw, 5, list(range(5)))
@@ -190,7 +239,7 @@ def read_legacy(path: Path, data: bytes | None = None) -> dict[str, np.ndarray]:
 def read_session_trial(path: Path, data: bytes | None = None,
                        required: tuple[str, ...] = SESSION_REQUIRED) -> SessionTable:
     """A session trial CSV, read by header name (column order after the first five is free)."""
-    raw = path.read_bytes() if data is None else data
+    raw = read_bytes(path) if data is None else data
     if not raw.strip():
         raise AnalysisInputError(path, 1, "empty file")
     names = [n.strip() for n in _first_line(raw).split(",")]
@@ -228,7 +277,7 @@ class Response:
 
 def read_responses(path: Path) -> list[Response]:
     """``responses.csv``: participant,trial,controller,Q1..Q5,time_utc."""
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     if not text.strip():
         raise AnalysisInputError(path, 1, "empty file")
     rows = list(csv.reader(text.splitlines()))
@@ -253,7 +302,8 @@ def read_responses(path: Path) -> list[Response]:
         answers: dict[str, float] = {}
         for q in questions:
             if not is_number(rec[q]):
-                raise AnalysisInputError(path, lineno, f"column {q!r}: {rec[q]!r} is not a number")
+                raise AnalysisInputError(path, lineno,
+                                         f"column {q!r}: {shown(rec[q])} is not a number")
             answers[q] = float(rec[q])
         trial = int(float(rec["trial"])) if is_number(rec.get("trial", "")) else -1
         out.append(Response(rec["participant"], trial, rec["controller"], answers))
@@ -263,14 +313,14 @@ def read_responses(path: Path) -> list[Response]:
 def read_manifest(path: Path) -> dict:
     """``manifest.json`` as a dict (a clear error if it is not JSON)."""
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(read_text(path))
     except json.JSONDecodeError as exc:
         raise AnalysisInputError(path, exc.lineno, f"not valid JSON: {exc.msg}") from exc
 
 
 def read_journal(path: Path) -> list[dict]:
     """``journal.jsonl``: one event a line; a torn last line is dropped with a warning."""
-    text = path.read_text(encoding="utf-8")
+    text = read_text(path)
     lines = text.splitlines()
     events: list[dict] = []
     for lineno, line in enumerate(lines, start=1):

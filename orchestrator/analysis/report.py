@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -11,8 +12,20 @@ from pathlib import Path
 import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from orchestrator.analysis import fits, handshakes, sections, stats, transient
+from orchestrator.analysis import (
+    fits,
+    handshakes,
+    likert,
+    ordinal,
+    provenance,
+    readers,
+    rules,
+    sections,
+    stats,
+    transient,
+)
 from orchestrator.analysis.dataset import Dataset
+from orchestrator.analysis.report_text import markdown_table, write_report  # noqa: F401
 
 HANDSHAKE_KINDS = ("user_study",)
 STEP_KINDS = ("step", "pseudorandom")
@@ -47,21 +60,49 @@ def _clean(value):
 
 
 def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
-            compare: list[tuple[str, str]] | None = None) -> Results:
+            compare: list[tuple[str, str]] | None = None,
+            rules_: rules.Rules | None = None) -> Results:
     """Handshakes, transient filter, force map, force between controllers, questionnaire,
-    preferred delays — whatever the data holds."""
+    preferred delays — whatever the data holds; ``summary["absent"]`` says why a part is not."""
+    r = rules_ or rules.Rules()
+    if data.source == readers.LEGACY and r.merge_gap_s > 0:
+        # the original rig wrote one all-zero row between handshakes, whatever the real gap
+        r = dataclasses.replace(r, merge_gap_s=0.0)
     tables: dict[str, list[dict]] = {}
-    summary: dict = {"source": data.source, "trials": len(data.trials), "tw_s": tw_s}
+    absent: dict[str, str] = {}
+    summary: dict = {"source": data.source, "trials": len(data.trials), "tw_s": None,
+                     "rules": r.as_dict(), "absent": absent}
+    tables["sessions"] = provenance.sessions_table(data)
+    tables["skipped_sessions"] = provenance.skipped_sessions_table(data)
+    summary["sessions"] = tables["sessions"]
+    summary["skipped_sessions"] = tables["skipped_sessions"]
+    summary["widened"] = list(data.widened)
+    if data.inventory is not None:
+        tables["read"] = provenance.read_table(data)
+        summary["read"] = tables["read"]
+        summary["controller_map"] = data.inventory.controller_map
+    tables["skipped_files"] = provenance.skipped_files_table(data)
+    tables["dropped_rows"] = provenance.dropped_rows_table(data)
+    tables["flags"] = provenance.flags_table(data)
+    summary["skipped_files"] = tables["skipped_files"]
+    summary["dropped_rows"] = tables["dropped_rows"]
+    summary["flags"] = tables["flags"]
 
-    hs = [handshakes.segment(t) for t in data.trials
-          if t.kind in HANDSHAKE_KINDS or (t.kind == "" and t.controller)]
-    summary["handshakes"] = {**handshakes.summarise(hs),
-                             "by_controller": handshakes.grouped(hs, "controller"),
-                             "by_participant": handshakes.grouped(hs, "participant")}
+    raw = [handshakes.segment(t) for t in data.trials
+           if t.kind in HANDSHAKE_KINDS or (t.kind == "" and t.controller)]
+    hs = [rules.apply(h, r) for h in raw]
+    if not hs:
+        absent["handshakes"] = "no user-study trials among the recordings"
+    summary["handshakes"] = {**rules.summarise(hs, r),
+                             "by_controller": rules.grouped(hs, "controller", r),
+                             "by_participant": rules.grouped(hs, "participant", r),
+                             "fragments": rules.fragments(hs)}
+    if r.recipe == "thesis":
+        summary["handshakes"]["thesis_6_1_1"] = rules.THESIS_6_1_1
     tables["handshakes_by_trial"] = [
         {"file": str(h.trial.path), "participant": h.trial.participant,
          "controller": h.trial.controller, "trial": h.trial.index,
-         **handshakes.summarise([h])} for h in hs
+         **rules.summarise([h], r)} for h in hs
     ]
     tables["handshakes_by_controller"] = [
         {"controller": k, **v} for k, v in summary["handshakes"]["by_controller"].items()]
@@ -73,12 +114,17 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
          "mean_force_n": float(f)}
         for h in hs for i, (d, f) in enumerate(zip(h.durations_s, h.mean_force_n, strict=True))
     ]
+    delay = provenance.delay_test(data, r)
+    if delay is not None:
+        tables["delay_test"], summary["delay_test"] = delay
 
     controllers = set(summary["handshakes"]["by_controller"])
     # C2 vs C3 (the thesis's comparison) whenever both exist, plus any pair asked for
     pairs = [("C2", "C3")] if {"C2", "C3"} <= controllers else []
     pairs += [p for p in (compare or []) if p not in pairs]
     comparisons = [stats.compare_force(hs, a, b) for a, b in pairs]
+    for c in comparisons:
+        c["note"] = stats.force_note(c)
     summary["force_comparison"] = comparisons
     tables["force_comparison"] = comparisons
 
@@ -87,6 +133,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         holds = [h for t in data.trials if t.kind == kind for h in transient.find_holds(t)]
         if not holds:
             continue
+        summary["tw_s"] = tw_s
         tr = transient.transient_analysis(holds, kind, tw_s)
         sm = transient.step_means(holds, kind, tw_s)
         res.holds[kind], res.transients[kind], res.step_means[kind] = holds, tr, sm
@@ -103,23 +150,36 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
                                             (None, tr.mean_curve)])
             for tw, v in zip(tr.tws, curve, strict=True)
         ]
-        tables[f"step_means_{kind}"] = [{**r, "step": r["step"] + 1} for r in sm.rows]
+        tables[f"step_means_{kind}"] = [{**r_, "step": r_["step"] + 1} for r_ in sm.rows]
         tables[f"step_average_{kind}"] = [{**a, "step": a["step"] + 1} for a in sm.average]
-    if res.step_means:
+    if not res.step_means:
+        absent["transient"] = "no step or pseudorandom trials among the recordings"
+        absent["force_map"] = "no step or pseudorandom trials among the recordings"
+    else:
         x, y = fits.force_map_points(list(res.step_means.values()))
+        with_q0 = {s.participant for s in data.sessions if _usable_q0(s.manifest.get("q0"))}
         if len(x) >= 3:
             fit = fits.fit_origin_cubic(x, y)
             res.force_map = fit
             summary["force_map"] = {"cubic": fit.coefficients, "r2": fit.r2, "rmse": fit.rmse,
                                     "points": len(x), "x": "F_h (N)", "y": "q_ref - q0 (ticks)"}
             tables["force_map_points"] = [
-                {"F_h_n": float(a), "q_ref_minus_q0": float(b), "residual": float(r)}
-                for a, b, r in zip(fit.x, fit.y, fit.residuals, strict=True)]
+                {"F_h_n": float(a), "q_ref_minus_q0": float(b), "residual": float(r_)}
+                for a, b, r_ in zip(fit.x, fit.y, fit.residuals, strict=True)]
+        elif not with_q0:
+            absent["force_map"] = ("no session had q0 (run the calibrate_q0 phase, or store "
+                                   "it with the participant), so q_ref - q0 is unknown")
+        else:
+            absent["force_map"] = (f"only {len(x)} step means with q_ref >= q0 and F_h <= "
+                                   f"{fits.FIT_MAX_F_H_N:g} N; a cubic needs 3")
 
     if data.responses:
         q = stats.questionnaire(data.responses)
+        q["ordinal"] = ordinal.questionnaire_ordinal(q["means"])
+        q["scale"] = likert.scale_of(data.sessions)
         res.questionnaire = q
-        summary["questionnaire"] = {"descriptive": q["descriptive"], "tests": q["tests"]}
+        summary["questionnaire"] = {"descriptive": q["descriptive"], "tests": q["tests"],
+                                    "ordinal": q["ordinal"], "scale": q["scale"]}
         tables["questionnaire_participant_means"] = [
             {"question": qq, "controller": c, "participant": p, "mean": v}
             for qq, by_c in q["means"].items() for c, by_p in by_c.items()
@@ -127,14 +187,27 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         tables["questionnaire_descriptive"] = q["descriptive"]
         tables["questionnaire_tests"] = [{**t, "stars": stats.stars(t["p_bonferroni"])}
                                          for t in q["tests"]]
+        tables["questionnaire_friedman"] = q["ordinal"]["friedman"]
+        tables["questionnaire_wilcoxon"] = q["ordinal"]["wilcoxon"]
+    else:
+        absent["questionnaire"] = "no responses.csv among the recordings"
     delays = stats.preferred_delays(data.sessions)
     if delays["n"]:
         summary["delay_preference"] = delays
         tables["preferred_delay"] = [{"participant": p, **v}
                                      for p, v in delays["by_participant"].items()]
+    elif data.source != readers.LEGACY:
+        absent["delay_preference"] = ("no session chose a delay (no delay_chosen event in a "
+                                      "journal, no preferred_delay_s in a manifest)")
     sections.add_kind_sections(data.trials, summary, tables)
     res.summary = _clean(summary)
     return res
+
+
+def _usable_q0(value) -> bool:
+    if isinstance(value, dict):
+        value = value.get("value", value.get("q0"))
+    return isinstance(value, int | float) and value > 0
 
 
 def write_tables(tables: dict[str, list[dict]], out: Path) -> list[Path]:
@@ -182,90 +255,6 @@ def write_figures(res: Results, out: Path, pdf: bool = False) -> dict[str, Path]
         figs["Questionnaire (Fig. 6.3)"] = plots.questionnaire_bars(
             res.questionnaire, folder / "questionnaire", pdf)[0]
     return figs
-
-
-def _fmt(v) -> str:
-    if isinstance(v, float):
-        if not math.isfinite(v):
-            return ""
-        return f"{v:.0f}" if v.is_integer() and abs(v) < 1e9 else f"{v:.4g}"
-    return "" if v is None else str(v)
-
-
-def markdown_table(rows: list[dict], columns: list[str] | None = None) -> str:
-    """A Markdown table of ``rows``."""
-    if not rows:
-        return "_none_\n"
-    columns = columns or list(dict.fromkeys(k for r in rows for k in r))
-    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    lines += ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
-    return "\n" + "\n".join(lines) + "\n\n"
-
-
-def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
-    """``report.md``: the summary tables, links to every table and figure."""
-    s = res.summary
-    h = s["handshakes"]
-    parts = ["# Handshake analysis\n\n",
-             f"Source format: `{s['source']}`; trials read: {s['trials']}; "
-             f"transient window TW = {s['tw_s']:g} s.\n",
-             "\n## Handshakes (6.1.1)\n\n",
-             f"{h['count']} handshakes in {h['n_trials']} trials "
-             f"({_fmt(h['per_trial'])} per trial), mean duration {_fmt(h['mean_duration_s'])} s, "
-             f"mean F_h over in-contact samples {_fmt(h['mean_force_n'])} N.\n",
-             markdown_table(res.tables["handshakes_by_controller"],
-                            ["controller", "count", "n_trials", "per_trial", "mean_duration_s",
-                             "mean_force_n"]),
-             "\n### By participant\n",
-             markdown_table(res.tables["handshakes_by_participant"],
-                            ["participant", "count", "n_trials", "mean_duration_s",
-                             "mean_force_n"])]
-    if s["force_comparison"]:
-        parts += ["\n## Force between controllers\n",
-                  markdown_table(s["force_comparison"],
-                                 ["a", "b", "test", "unit", "n_a", "n_b", "mean_a", "sd_a",
-                                  "mean_b", "sd_b", "t", "df", "p", "effect", "effect_size"]),
-                  "\nThe thesis used a t-test; here it is paired by participant when every "
-                  "participant has both controllers, Welch's otherwise.\n"]
-    for kind, info in (s.get("transient") or {}).items():
-        parts += [f"\n## {kind} trials: transient filter\n",
-                  f"{info['holds']} holds in {info['steps']} steps; at TW = {info['tw_s']:g} s "
-                  f"the std of F_h falls by {100 * (info['share_removed'] or 0):.1f} % "
-                  "(mean over steps; thesis: 62.9 %).\n\n### Participant average per step (4.4)\n",
-                  markdown_table(res.tables[f"step_average_{kind}"])]
-    if "force_map" in s:
-        fm = s["force_map"]
-        parts += ["\n## Force map (4.5)\n",
-                  f"`q_ref - q0 = {fm['cubic'][0]:.4g} F^3 {fm['cubic'][1]:+.4g} F^2 "
-                  f"{fm['cubic'][2]:+.4g} F`, R² = {_fmt(fm['r2'])}, RMSE {_fmt(fm['rmse'])} "
-                  f"ticks, {fm['points']} points (thesis: 0.02, -2.86, 157.2).\n\n"
-                  f"```yaml\ncalibration: {{force_map: [{fm['cubic'][0]:.6g}, "
-                  f"{fm['cubic'][1]:.6g}, {fm['cubic'][2]:.6g}]}}\n```\n"]
-    if "questionnaire" in s:
-        q = s["questionnaire"]
-        parts += ["\n## Questionnaire (6.1.2)\n",
-                  markdown_table(q["descriptive"], ["question", "controller", "n", "M", "SD"]),
-                  "\n### Paired t-tests, Bonferroni-corrected\n",
-                  markdown_table(res.tables["questionnaire_tests"],
-                                 ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
-                                  "stars", "note"])]
-    if "delay_preference" in s:
-        d = s["delay_preference"]
-        parts += ["\n## Delay preference (4.3.3)\n",
-                  f"Mean preferred delay {_fmt(d['mean_s'])} s (SD {_fmt(d['sd_s'])}, "
-                  f"n = {d['n']}; thesis: 0.12 s).\n",
-                  markdown_table(res.tables["preferred_delay"],
-                                 ["participant", "delay_s", "source"])]
-    parts += sections.markdown(s, res.tables, markdown_table)
-    parts.append("\n## Figures\n")
-    parts += [f"- [{name}]({p.relative_to(out)})\n\n  ![{name}]({p.relative_to(out)})\n"
-              for name, p in figures.items()]
-    parts.append("\n## Tables\n")
-    parts += [f"- [{n}](tables/{n}.csv)\n" for n in res.tables]
-    parts.append("- [all tables as JSON](tables/tables.json)\n")
-    path = out / "report.md"
-    path.write_text("".join(parts), encoding="utf-8")
-    return path
 
 
 def json_summary(res: Results) -> dict:

@@ -153,3 +153,17 @@ def preferred_delays(sessions: list[Session]) -> dict:
             "mean_s": float(values.mean()) if len(values) else float("nan"),
             "sd_s": float(values.std(ddof=1)) if len(values) > 1 else float("nan"),
             "n": len(values)}
+
+
+def force_note(c: dict) -> str:
+    """What the data show for one comparison, in words (the thesis found C2 19 N vs C3 27.4 N)."""
+    if c.get("test") == "none" or "mean_a" not in c:
+        return f"not tested: {c.get('why', 'no data')}"
+    a, b = c["mean_a"], c["mean_b"]
+    rel = abs(a - b) / max(abs(a), abs(b)) if max(abs(a), abs(b)) > 0 else 0.0
+    text = (f"in this data set {c['a']} and {c['b']} have mean F_h {a:.3g} N and {b:.3g} N "
+            f"({c['unit']}s), a difference of {abs(a - b):.3g} N ({100 * rel:.1f} %)")
+    if rel < 0.05:
+        text += ("; almost the same: if the thesis's C2 and C3 are meant, check the "
+                 "folder-to-controller mapping (--controller-map)")
+    return text

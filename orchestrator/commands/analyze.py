@@ -11,8 +11,32 @@ from pathlib import Path
 from orchestrator.exit_codes import ExitCode
 
 
+def positive_seconds(text: str) -> float:
+    """An argparse type: a number of seconds greater than 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be greater than 0 s, got {text}")
+    return value
+
+
+def non_negative_seconds(text: str) -> float:
+    """An argparse type: seconds, 0 or more."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number of seconds") from None
+    if not value >= 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"must be 0 s or more, got {text}")
+    return value
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the analyze options."""
+    from orchestrator.analysis import rules
+
     parser.add_argument("paths", nargs="+", type=Path, metavar="PATH",
                         help="session folders, trial CSVs, or a folder of original-rig files")
     parser.add_argument("--out", type=Path, default=None,
@@ -22,12 +46,48 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pdf", action="store_true", help="also write the figures as PDF")
     parser.add_argument("--json", action="store_true",
                         help="print one JSON object instead of the summary table")
-    parser.add_argument("--tw", type=float, default=1.0,
-                        help="transient window TW in seconds (default 1.0)")
+    parser.add_argument("--tw", type=positive_seconds, default=1.0,
+                        help="transient window TW in seconds, > 0 (default 1.0)")
     parser.add_argument("--compare", action="append", default=[], metavar="A,B",
                         help="also compare F_h between two controllers (repeatable; "
                         "C2,C3 is always compared when present)")
     parser.add_argument("--no-figures", action="store_true", help="skip the figures")
+    rule = parser.add_argument_group(
+        "handshake rules", "how contact stretches become handshakes and how means are "
+        "weighted (defaults and why: docs/analysis.md); each option overrides the recipe")
+    rule.add_argument("--recipe", choices=tuple(rules.RECIPES), default="default",
+                      help="a named set of rules: 'thesis' reproduces 6.1.1 (count separators, "
+                      "duration = contact time / count, F_h = mean of per-trial means, no "
+                      "merging or minimum); default: the rules for new studies")
+    rule.add_argument("--min-handshake-s", type=non_negative_seconds, default=None,
+                      metavar="S", help="drop stretches of contact shorter than S seconds "
+                      "(default 0.2)")
+    rule.add_argument("--merge-gap-s", type=non_negative_seconds, default=None, metavar="S",
+                      help="join stretches split by a gap without contact shorter than S "
+                      "seconds (default 0.05; session recordings only)")
+    rule.add_argument("--count", choices=rules.COUNTS, default=None,
+                      help="separators: a stretch that runs to the end of its file is not a "
+                      "handshake; stretches: it is (default)")
+    rule.add_argument("--weight", choices=rules.WEIGHTS, default=None,
+                      help="how means are weighted (default participants: the mean of the "
+                      "participants' means)")
+    rule.add_argument("--duration", choices=rules.DURATIONS, default=None,
+                      help="mean duration per handshake (default), or the total in-contact "
+                      "time over the count")
+    rig = parser.add_argument_group("original-rig recordings")
+    rig.add_argument("--controller-map", default=None, metavar="FOLDER=C,...",
+                     help="which folder holds which controller's trials "
+                     "(default 1=C1,2=C2,3=C3,4=C4,5=C5)")
+    pick = parser.add_argument_group("which recordings")
+    pick.add_argument("--keep-going", action="store_true",
+                      help="drop rows with impossible values and skip unreadable files, list "
+                      "them, and exit 1 instead of stopping at the first (exit 2)")
+    pick.add_argument("--include-aborted", action="store_true",
+                      help="also use sessions that did not complete (default: completed only)")
+    pick.add_argument("--allow-mixed-protocols", action="store_true",
+                      help="pool sessions of different protocols (default: refuse)")
+    pick.add_argument("--protocol", default=None, metavar="NAME",
+                      help="use only the sessions of the protocol NAME")
 
 
 def _print_summary(summary: dict, out: Path) -> None:
@@ -75,30 +135,75 @@ def _print_summary(summary: dict, out: Path) -> None:
     console.print(f"report: {out / 'report.md'}")
 
 
+def _out_problem(out: Path) -> str | None:
+    """Why ``out`` cannot be the output folder, or None."""
+    if out.exists() and not out.is_dir():
+        return f"--out {out} is an existing file; name a folder"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as exc:
+        return f"--out {out} is not writable ({exc.strerror or exc}); name another folder"
+    return None
+
+
+def _rules(args: argparse.Namespace):
+    from orchestrator.analysis import rules
+
+    return rules.recipe(args.recipe, min_handshake_s=args.min_handshake_s,
+                        merge_gap_s=args.merge_gap_s, count=args.count, weight=args.weight,
+                        duration=args.duration)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Read, analyse, write; exit 2 on bad input."""
-    from orchestrator.analysis import dataset, report
+    """Read, analyse, write; exit 2 on bad input, 1 when --keep-going left something out."""
+    from orchestrator.analysis import dataset, legacy, readers, report
     from orchestrator.analysis.errors import AnalysisInputError
+
+    def refuse(message: str) -> int:
+        print(f"handshake analyze: {message}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
 
     pairs = []
     for spec in args.compare:
         parts = [p.strip() for p in spec.split(",")]
         if len(parts) != 2 or not all(parts):
-            print(f"handshake analyze: --compare wants A,B, got {spec!r}", file=sys.stderr)
-            return ExitCode.BAD_INPUT
+            return refuse(f"--compare wants A,B, got {spec!r}")
         pairs.append((parts[0], parts[1]))
+    options = dataset.LoadOptions(fmt=args.fmt, keep_going=args.keep_going,
+                                  include_aborted=args.include_aborted,
+                                  allow_mixed_protocols=args.allow_mixed_protocols,
+                                  protocol=args.protocol)
+    if args.controller_map is not None:
+        try:
+            options.controller_map = legacy.parse_controller_map(args.controller_map)
+        except ValueError as exc:
+            return refuse(str(exc))
     out = args.out or (args.paths[0].resolve().parent / "analysis")
+    if (problem := _out_problem(out)) is not None:
+        return refuse(problem)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            data = dataset.load(args.paths, args.fmt, progress=dataset.rich_progress())
+            data = dataset.load(args.paths, progress=dataset.rich_progress(), options=options)
         except AnalysisInputError as exc:
-            print(f"handshake analyze: {exc}", file=sys.stderr)
-            return ExitCode.BAD_INPUT
+            return refuse(str(exc))
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
-    res = report.analyse(data, tw_s=args.tw, compare=pairs)
-    out.mkdir(parents=True, exist_ok=True)
+    rules_ = _rules(args)
+    if data.source == readers.LEGACY and args.merge_gap_s:
+        return refuse("--merge-gap-s cannot apply to original-rig recordings: they hold one "
+                      "all-zero row between handshakes whatever the real gap was; use "
+                      "--min-handshake-s to drop fragments")
+    known = sorted({t.controller for t in data.trials if t.controller})
+    for a, b in pairs:
+        unknown = [c for c in (a, b) if c not in known]
+        if unknown:
+            return refuse(f"--compare {a},{b}: no controller {unknown[0]!r} in the data "
+                          f"(controllers: {', '.join(known) or 'none'})")
+    res = report.analyse(data, tw_s=args.tw, compare=pairs, rules_=rules_)
     report.write_tables(res.tables, out)
     figures = {} if args.no_figures else report.write_figures(res, out, args.pdf)
     report.write_report(res, out, figures)
@@ -107,4 +212,16 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.json_summary(res)))
     else:
         _print_summary(res.summary, out)
+    left_out = [*data.unreadable,
+                *((t.path, f"{sum(t.dropped.values())} row(s) dropped: "
+                   + ", ".join(f"{n} {why}" for why, n in t.dropped.items()))
+                  for t in data.trials if t.dropped)]
+    if left_out:
+        print(f"handshake analyze: --keep-going left out {len(data.unreadable)} file(s) and "
+              f"dropped rows in {len(left_out) - len(data.unreadable)} file(s):",
+              file=sys.stderr)
+        for path, why in left_out:
+            print(f"  skipped {path}: {why}" if (path, why) in data.unreadable
+                  else f"  {path}: {why}", file=sys.stderr)
+        return ExitCode.FAILED
     return ExitCode.OK

@@ -1,0 +1,83 @@
+"""What an analysis used: the sessions (and the ones skipped, with why), an original-rig
+tree's experiments, unreadable files, dropped rows and impossible columns."""
+
+from __future__ import annotations
+
+from orchestrator.analysis import handshakes, legacy, rules, selection
+from orchestrator.analysis.dataset import Dataset
+from orchestrator.analysis.errors import natural_key
+
+
+def sessions_table(data: Dataset) -> list[dict]:
+    """participant, protocol, status, trials, q0 of every session used."""
+    per: dict[str, int] = {}
+    for t in data.trials:
+        per[str(t.path.parent)] = per.get(str(t.path.parent), 0) + 1
+    return [{"participant": s.participant, "protocol": selection.label(
+                selection.protocol_of(s.manifest)),
+             "status": str(s.manifest.get("status") or "unknown"),
+             "trials": per.get(str(s.path), 0), "q0": s.manifest.get("q0"),
+             "session": str(s.path)} for s in data.sessions]
+
+
+def skipped_sessions_table(data: Dataset) -> list[dict]:
+    """The sessions left out, each with the reason."""
+    return [{"participant": s.participant, "session": str(s.path), "reason": why}
+            for s, why in data.skipped_sessions]
+
+
+def read_table(data: Dataset) -> list[dict]:
+    """An original-rig tree: experiment, files, rows, skipped files."""
+    inv = data.inventory
+    if inv is None:
+        return []
+    unreadable = {p for p, _ in data.unreadable}
+    rows = []
+    for name in legacy.EXPERIMENTS:
+        if name == legacy.Q0_SEARCH:
+            files = inv.q0_search
+            n_rows = sum(data.q0_search_rows.values())
+        else:
+            files = [p for p, _ in inv.trials] if name == legacy.TRIALS else inv.delays
+            n_rows = sum(t.n_rows for t in data.trials if t.experiment == name)
+        rows.append({"experiment": name, "files": len(files) - len(unreadable & set(files)),
+                     "rows": n_rows, "skipped": len(unreadable & set(files))})
+    rows.append({"experiment": "other files", "files": 0, "rows": 0,
+                 "skipped": len(inv.skipped)})
+    return rows
+
+
+def skipped_files_table(data: Dataset) -> list[dict]:
+    """Files not read: stray files of an original-rig tree and unreadable ones."""
+    out = [{"file": str(p), "reason": why} for p, why in
+           (data.inventory.skipped if data.inventory else [])]
+    out += [{"file": str(p), "reason": why} for p, why in data.unreadable]
+    return out
+
+
+def dropped_rows_table(data: Dataset) -> list[dict]:
+    """Rows dropped for impossible values (--keep-going), per file and reason."""
+    return [{"file": str(t.path), "reason": why, "rows": n}
+            for t in data.trials for why, n in t.dropped.items()]
+
+
+def flags_table(data: Dataset) -> list[dict]:
+    """Constant, physically impossible columns, per file."""
+    return [{"file": str(t.path), "experiment": t.experiment or t.kind, "flag": f}
+            for t in data.trials for f in t.flags]
+
+
+def delay_test(data: Dataset, r: rules.Rules) -> tuple[list[dict], dict] | None:
+    """The original rig's delay-preference files, per participant and file, apart from
+    the controllers: handshakes, durations and F_h under the same rules."""
+    trials = [t for t in data.trials if t.experiment == legacy.DELAY_TEST]
+    if not trials:
+        return None
+    hs = [rules.apply(handshakes.segment(t), r) for t in trials]
+    rows = [{"participant": h.trial.participant, "file": h.trial.path.name,
+             **rules.summarise([h], r)}
+            for h in sorted(hs, key=lambda h: (natural_key(h.trial.participant),
+                                               h.trial.index))]
+    constant = all(any("constant" in f for f in t.flags) for t in trials)
+    return rows, {**rules.summarise(hs, r), "files": len(trials),
+                  "fifth_column_constant": constant}

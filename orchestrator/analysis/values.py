@@ -1,0 +1,81 @@
+"""Physical plausibility of recorded values: refuse or drop impossible rows, flag impossible
+constant columns. Pure: arrays in, a verdict out (the reader turns it into ``file:line``)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: closure of the SoftHand in encoder ticks (0 = open, 19000 = fully closed)
+CLOSURE_RANGE = (0.0, 19000.0)
+FORCE_COLUMNS = ("FSR1", "FSR2", "FSR3", "F_h")
+CLOSURE_COLUMNS = ("q_ref", "q_output")
+#: a motor current beyond this (mA, either sign) is no SoftHand's: a column that holds one
+#: constant value out here is not a current at all (the original delay files' fifth column)
+CURRENT_LIMIT_MA = 10000.0
+CURRENT_COLUMNS = ("current", "current_mA")
+
+
+@dataclass
+class Verdict:
+    """Rows to keep, and why the first bad row is bad; ``dropped`` rows per reason."""
+
+    keep: np.ndarray | None  # bool per row, None when every row is good
+    first_row: int = -1  # 0-based data row of the first bad value
+    first_reason: str = ""
+    dropped: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def n_dropped(self) -> int:
+        return sum(self.dropped.values())
+
+
+def _rule(name: str) -> tuple[str, float, float] | None:
+    if name in FORCE_COLUMNS:
+        return "a negative force", 0.0, np.inf
+    if name in CLOSURE_COLUMNS:
+        return (f"a closure outside {CLOSURE_RANGE[0]:.0f}-{CLOSURE_RANGE[1]:.0f} ticks",
+                *CLOSURE_RANGE)
+    return None
+
+
+def check(columns: dict[str, np.ndarray]) -> Verdict:
+    """NaN or inf anywhere, negative forces, closures outside ``CLOSURE_RANGE``."""
+    bad_any: np.ndarray | None = None
+    first, reason = -1, ""
+    dropped: dict[str, int] = {}
+    for name, values in columns.items():
+        finite = np.isfinite(values)
+        rule = _rule(name)
+        ok = finite if rule is None else finite & (values >= rule[1]) & (values <= rule[2])
+        if ok.all():
+            continue
+        bad = ~ok
+        row = int(np.argmax(bad))
+        value = values[row]
+        why = (f"column {name!r}: {value!r} is not a finite number" if not finite[row]
+               else f"column {name!r}: {value:g} is {rule[0]}")
+        key = f"{name}: not finite" if not finite[row] else f"{name}: {rule[0]}"
+        dropped[key] = dropped.get(key, 0) + int(bad.sum())
+        if first < 0 or row < first:
+            first, reason = row, why
+        bad_any = bad if bad_any is None else bad_any | bad
+    if bad_any is None:
+        return Verdict(None)
+    return Verdict(~bad_any, first, reason, dropped)
+
+
+def impossible_constants(columns: dict[str, np.ndarray], in_contact: np.ndarray) -> list[str]:
+    """Columns that hold one value in every in-contact row, and that value cannot be real."""
+    flags = []
+    for name in CURRENT_COLUMNS:
+        values = columns.get(name)
+        if values is None:
+            continue
+        v = values[in_contact] if len(in_contact) == len(values) else values
+        if len(v) > 1 and np.all(v == v[0]) and abs(float(v[0])) > CURRENT_LIMIT_MA:
+            flags.append(f"column {name!r} holds the constant {float(v[0]):.6g} in every "
+                         f"in-contact row (a motor current beyond ±{CURRENT_LIMIT_MA:.0f} mA "
+                         "is impossible): it is not a measurement")
+    return flags
