@@ -62,9 +62,16 @@ def dropped_rows_table(data: Dataset) -> list[dict]:
 
 
 def flags_table(data: Dataset) -> list[dict]:
-    """Constant, physically impossible columns, per file."""
-    return [{"file": str(t.path), "experiment": t.experiment or t.kind, "flag": f}
-            for t in data.trials for f in t.flags]
+    """Constant, physically impossible columns: each flag once, with how many files hold it
+    and the first of them."""
+    rows: dict[tuple[str, str], dict] = {}
+    for t in data.trials:
+        for f in t.flags:
+            key = (t.experiment or t.kind, f)
+            row = rows.setdefault(key, {"experiment": key[0], "flag": f, "files": 0,
+                                        "first_file": str(t.path)})
+            row["files"] += 1
+    return list(rows.values())
 
 
 def delay_test(data: Dataset, r: rules.Rules) -> tuple[list[dict], dict] | None:

@@ -106,7 +106,7 @@ def count_rows(path: Path) -> int:
 
 def _first_line(data: bytes) -> str:
     end = data.find(b"\n")
-    return (data if end < 0 else data[:end]).decode("utf-8", "replace").strip()
+    return (data if end < 0 else data[:end]).decode("utf-8", "backslashreplace").strip()
 
 
 def is_number(text: str) -> bool:

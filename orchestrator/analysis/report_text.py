@@ -58,7 +58,7 @@ def _used(res: Results) -> list[str]:
                   markdown_table(s["dropped_rows"], ["file", "reason", "rows"])]
     if s["flags"]:
         parts += ["\n### Impossible constant columns\n",
-                  markdown_table(s["flags"], ["file", "experiment", "flag"])]
+                  markdown_table(s["flags"], ["experiment", "flag", "files", "first_file"])]
     return parts
 
 

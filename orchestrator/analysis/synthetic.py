@@ -240,3 +240,71 @@ def likert_answers(rng: np.random.Generator, controllers: tuple[str, ...], repet
         out[c] = [[int(np.clip(round(base + rng.normal(0, 1.2)), 1, 7)) for _ in range(5)]
                   for _ in range(repetitions)]
     return out
+
+
+# ------------------------------------------------------------------ an original-rig tree
+@dataclass
+class RigFile:
+    """One original-rig file as written: its stretches of contact (rows each) and whether
+    the file ends with the separator row after its last stretch."""
+
+    path: Path
+    stretches: list[np.ndarray]  # each (rows, 5): FSR1, FSR2, FSR3, q_ref, current
+    terminated_last: bool
+
+
+def _stretch(rng: np.random.Generator, rows: int, current: float | None = None) -> np.ndarray:
+    level = rng.uniform(5, 40)
+    f1 = np.round(np.abs(level * 0.55 + rng.normal(0, 1.0, rows)) + 0.1, 4)
+    f2 = np.round(np.abs(level * 0.45 + rng.normal(0, 1.0, rows)) + 0.1, 4)
+    f3 = np.round(np.abs(rng.normal(0.5, 0.2, rows)), 4)
+    q = np.round(rng.uniform(8000, 15000) + rng.normal(0, 30, rows))
+    cur = np.full(rows, current) if current is not None else np.round(rng.uniform(100, 600, rows))
+    return np.column_stack([f1, f2, f3, q, cur])
+
+
+def write_rig_file(path: Path, rng: np.random.Generator, n: int, terminated_last: bool,
+                   current: float | None = None) -> RigFile:
+    """A file of ``n`` stretches, some of them 1-10 ms fragments, separated by one all-zero
+    row each; the last separator is missing unless ``terminated_last``."""
+    stretches = []
+    for _ in range(n):
+        kind = rng.random()
+        rows = (int(rng.integers(1, 11)) if kind < 0.2 else int(rng.integers(20, 150))
+                if kind < 0.35 else int(rng.integers(300, 3000)))
+        stretches.append(_stretch(rng, rows, current))
+    blocks = []
+    for k, s in enumerate(stretches):
+        blocks.append(s)
+        if k < n - 1 or terminated_last:
+            blocks.append(np.zeros((1, 5)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(format_legacy(np.vstack(blocks)))
+    return RigFile(path, stretches, terminated_last)
+
+
+def write_rig_tree(ctrl: Path, participants: list[str], repetitions: int = 2,
+                   seed: int = 5) -> dict[str, list[RigFile]]:
+    """``ctrl/<1-5>/id_<p>_n<k>.csv``, ``ctrl/1/delays/id_<p>_n<k>.csv`` (a constant fifth
+    column), ``ctrl/find_q0.csv`` and stray files, as the original rig left them."""
+    rng = np.random.default_rng(seed)
+    out: dict[str, list[RigFile]] = {"trials": [], "delays": []}
+    for c in range(1, 6):
+        for p in participants:
+            for rep in range(1, repetitions + 1):
+                out["trials"].append(write_rig_file(
+                    ctrl / str(c) / f"id_{p}_n{rep}.csv", rng, int(rng.integers(3, 9)),
+                    terminated_last=bool(rng.random() < 0.7)))
+    for p in participants:
+        for k in (1, 2):
+            out["delays"].append(write_rig_file(
+                ctrl / "1" / "delays" / f"id_{p}_n{k}.csv", rng, int(rng.integers(2, 6)),
+                terminated_last=True, current=-1.3e6))
+    (ctrl / "find_q0.csv").write_text("".join(f"{q}, {f:.3f}\n" for q, f in
+                                              zip(range(0, 12000, 500), rng.random(24),
+                                                  strict=True)))
+    (ctrl / "notes.txt").write_text("participant 4 sneezed\n")
+    (ctrl / "1" / "old_run.csv").write_text("1.0, 2.0, 0.0, 9000, 300\n")
+    (ctrl / "6").mkdir()
+    (ctrl / "6" / "id_1_n1.csv").write_text("1.0, 2.0, 0.0, 9000, 300\n")
+    return out

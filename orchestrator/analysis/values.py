@@ -53,8 +53,8 @@ def check(columns: dict[str, np.ndarray]) -> Verdict:
             continue
         bad = ~ok
         row = int(np.argmax(bad))
-        value = values[row]
-        why = (f"column {name!r}: {value!r} is not a finite number" if not finite[row]
+        value = float(values[row])
+        why = (f"column {name!r}: {value} is not a finite number" if not finite[row]
                else f"column {name!r}: {value:g} is {rule[0]}")
         key = f"{name}: not finite" if not finite[row] else f"{name}: {rule[0]}"
         dropped[key] = dropped.get(key, 0) + int(bad.sum())

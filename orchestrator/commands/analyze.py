@@ -96,7 +96,9 @@ def _print_summary(summary: dict, out: Path) -> None:
 
     console = Console()
     h = summary["handshakes"]
-    table = Table(title=f"Handshakes ({summary['source']}, {summary['trials']} trials)")
+    r = summary["rules"]
+    table = Table(title=f"Handshakes ({summary['source']}, {h['n_trials']} trials; "
+                  f"means weighted by {r['weight']})")
     for col in ("group", "count", "trials", "per trial", "mean duration (s)", "mean F_h (N)"):
         table.add_column(col, justify="right")
 
@@ -110,6 +112,14 @@ def _print_summary(summary: dict, out: Path) -> None:
         row(c, v)
     row("all", h)
     console.print(table)
+    console.print(f"rules: {r['recipe']} recipe, count {r['count']}, duration {r['duration']}, "
+                  f"minimum {r['min_handshake_s']:g} s, merge gap {r['merge_gap_s']:g} s; "
+                  f"{h['fragments']['dropped_short']} fragment(s) dropped")
+    if summary["sessions"] or summary["skipped_sessions"]:
+        console.print(f"sessions: {len(summary['sessions'])} used, "
+                      f"{len(summary['skipped_sessions'])} skipped (see the report)")
+    for section, why in summary["absent"].items():
+        console.print(f"no {section.replace('_', ' ')}: {why}")
     for c in summary.get("force_comparison", []):
         if c.get("test") != "none":
             console.print(f"F_h {c['a']} vs {c['b']}: {c['test']}, t({c['df']:.3g}) = "
