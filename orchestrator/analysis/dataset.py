@@ -318,6 +318,10 @@ def load(paths: Iterable[Path], fmt: str = "auto",
     files = [(p, f) for p, f in found.files if f is None or f in used]
     response_files = [r for r in found.responses
                       if r.parent not in sessions or r.parent in used]
+    if not files and not response_files:
+        why = "; ".join(f"{s.path}: {reason}" for s, reason in choice.skipped[:3])
+        raise AnalysisInputError(Path(", ".join(map(str, paths))), None,
+                                 f"every session was skipped ({why})")
     unreadable: list[tuple[Path, str]] = []
 
     def skip(path: Path, exc: AnalysisInputError) -> None:
