@@ -143,7 +143,9 @@ def step_means(holds: list[Hold], kind: str, tw_s: float = DEFAULT_TW_S) -> Step
             continue
         rows.append({"participant": participant, "step": step,
                      "level": float(np.median([h.level for h in hs])),
-                     "q0": hs[0].trial.q0, "mean_force_n": float(np.mean(means)),
+                     # a session without q0 (or q0 = 0) must not hide another's
+                     "q0": next((h.trial.q0 for h in hs if h.trial.q0), None),
+                     "mean_force_n": float(np.mean(means)),
                      "n_trials": len(means)})
     average = []
     for step in sorted({r["step"] for r in rows}):

@@ -38,12 +38,43 @@ def _yaml(key: str, coefficients: list[float]) -> str:
             else f"calibration: {{{key}: {values}}}")
 
 
+def _force_map_points(args: argparse.Namespace):
+    """(F_h, q_ref - q0) from every usable session, and the sessions skipped with why: a
+    session is usable when its manifest has a q0 above 0 and it holds pseudorandom trials."""
+    from orchestrator.analysis import dataset, fits, transient
+    from orchestrator.analysis.errors import AnalysisInputError
+
+    options = dataset.LoadOptions(fmt="session", include_aborted=True,
+                                  allow_mixed_protocols=True)
+    data = dataset.load(args.files, progress=dataset.rich_progress(), options=options)
+    by_folder: dict = {}
+    for t in data.trials:
+        by_folder.setdefault(t.path.parent, []).append(t)
+    holds, skipped = [], []
+    for folder, trials in sorted(by_folder.items()):
+        found = [h for t in trials if t.kind == "pseudorandom" for h in transient.find_holds(t)]
+        q0 = trials[0].q0
+        if not found:
+            skipped.append((folder, "no pseudorandom trials"))
+        elif q0 is None:
+            skipped.append((folder, "no q0 in its manifest (q_ref - q0 is unknown)"))
+        elif q0 <= 0:
+            skipped.append((folder, f"q0 = {q0:g}, not a closure at first contact"))
+        else:
+            holds += found
+    if not holds:
+        why = "; ".join(f"{f}: {w}" for f, w in skipped) or "no trials"
+        raise AnalysisInputError(args.files[0], None, f"no usable session ({why})")
+    x, y = fits.force_map_points([transient.step_means(holds, "pseudorandom", args.tw)])
+    return x, y, skipped
+
+
 def run(args: argparse.Namespace) -> int:
     """Fit, print, plot; exit 2 on bad input."""
     import numpy as np
 
     from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
-    from orchestrator.analysis import dataset, fits, plots, transient
+    from orchestrator.analysis import fits, plots
     from orchestrator.analysis.errors import AnalysisInputError
 
     first = args.files[0].resolve()
@@ -65,13 +96,9 @@ def run(args: argparse.Namespace) -> int:
                 labels = ("FSR1 + FSR2 (gram-force)", "load-cell force (N)",
                           "FSR calibration: cubic through the origin (2.6)")
             else:
-                data = dataset.load(args.files, "session", progress=dataset.rich_progress())
-                holds = [h for t in data.trials if t.kind == "pseudorandom"
-                         for h in transient.find_holds(t)]
-                if not holds:
-                    raise AnalysisInputError(args.files[0], None, "no pseudorandom trials found")
-                x, y = fits.force_map_points([transient.step_means(holds, "pseudorandom",
-                                                                   args.tw)])
+                x, y, skipped = _force_map_points(args)
+                for where, why in skipped:
+                    print(f"skipped {where}: {why}", file=sys.stderr)
                 key, ref = "force_map", THESIS_FORCE_MAP
                 labels = ("force $F_h \\approx F_r$ (N)", "$q_{ref} - q_0$ (ticks)",
                           "Force map: cubic through the origin (4.5)")
