@@ -12,8 +12,10 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from hardware.fsr.model import OriginCubic  # noqa: E402
+from orchestrator.analysis.errors import natural_key  # noqa: E402
 from orchestrator.analysis.fits import CubicFit  # noqa: E402
 from orchestrator.analysis.handshakes import TrialHandshakes  # noqa: E402
 from orchestrator.analysis.stats import participant_force, stars  # noqa: E402
@@ -72,32 +74,42 @@ def std_vs_tw(result: TransientResult, path: Path, pdf: bool = False) -> list[Pa
     return _save(fig, path, pdf)
 
 
-def step_average(means: StepMeans, path: Path, pdf: bool = False) -> list[Path]:
-    """Fig. 4.7: each participant's mean F_h per step, and the average over participants."""
+def step_average_figure(means: StepMeans) -> plt.Figure:
+    """Fig. 4.7 as a Figure: steps are categories (integers), so nothing joins them."""
     fig, ax = plt.subplots(figsize=(9, 4.5))
-    participants = sorted({r["participant"] for r in means.rows})
+    participants = sorted({r["participant"] for r in means.rows}, key=natural_key)
     cmap = plt.get_cmap("tab10")
     for i, p in enumerate(participants):
         rows = [r for r in means.rows if r["participant"] == p]
         ax.plot([r["step"] + 1 for r in rows], [r["mean_force_n"] for r in rows], "o",
-                ms=3, color=cmap(i % 10), alpha=0.8, label=f"participant {p}")
+                ls="none", ms=3, color=cmap(i % 10), alpha=0.8, label=f"participant {p}")
     steps = [a["step"] + 1 for a in means.average]
+    sd = [a["sd_force_n"] for a in means.average]
     ax.errorbar(steps, [a["mean_force_n"] for a in means.average],
-                yerr=[0 if not np.isfinite(a["sd_force_n"]) else a["sd_force_n"]
-                      for a in means.average],
-                color="black", lw=1.8, capsize=3, label="mean over participants (± SD)")
+                yerr=[v if np.isfinite(v) else np.nan for v in sd], fmt="s", ls="none",
+                color="black", ms=5, capsize=3,
+                label="mean over participants (± SD; n per step in the table)")
+    if not any(np.isfinite(v) for v in sd):
+        ax.text(0.01, 0.97, "one participant: SD not estimable", transform=ax.transAxes,
+                va="top", fontsize=8)
     ax2 = ax.twinx()
-    ax2.step(steps, [a["level"] for a in means.average], where="mid", color="tab:orange",
-             alpha=0.6, label="$q_{ref}$ of the step")
+    ax2.plot(steps, [a["level"] for a in means.average], "_", ls="none", ms=12,
+             color="tab:orange", alpha=0.8, label="$q_{ref}$ of the step")
     ax2.set_ylabel("$q_{ref}$ (ticks)")
     ax.set_xlabel("step")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("mean $F_h$ after TW (N)")
     ax.set_title(f"{means.kind}: participant average per step (4.4)")
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=min(6, len(h1 + h2)), loc="upper center",
               bbox_to_anchor=(0.5, -0.14))
-    return _save(fig, path, pdf)
+    return fig
+
+
+def step_average(means: StepMeans, path: Path, pdf: bool = False) -> list[Path]:
+    """Fig. 4.7: each participant's mean F_h per step, and the average over participants."""
+    return _save(step_average_figure(means), path, pdf)
 
 
 def cubic_fit(fit: CubicFit, path: Path, *, xlabel: str, ylabel: str, title: str,
@@ -124,67 +136,130 @@ def cubic_fit(fit: CubicFit, path: Path, *, xlabel: str, ylabel: str, title: str
     return _save(fig, path, pdf)
 
 
+def _ci95(values: np.ndarray) -> float:
+    """Half width of the t-based 95 % CI of the mean; NaN (not estimable) below n = 2."""
+    from scipy import stats
+
+    n = len(values)
+    if n < 2:
+        return float("nan")
+    return float(stats.t.ppf(0.975, n - 1) * values.std(ddof=1) / np.sqrt(n))
+
+
+def _not_estimable(ax: plt.Axes, x: float, y: float) -> None:
+    ax.annotate("n = 1:\nCI not\nestimable", (x, y), xytext=(0, 4), textcoords="offset points",
+                ha="center", va="bottom", fontsize=7, color="dimgray")
+
+
+def handshake_figure(items: list[TrialHandshakes]) -> plt.Figure:
+    """Mean F_h per controller (participant means, 95 % CI) and the duration histogram."""
+    by = participant_force(items)
+    controllers = sorted(by, key=natural_key)
+    fig, (ax, axd) = plt.subplots(1, 2, figsize=(10, 4.2))
+    means = [float(np.mean(list(by[c].values()))) for c in controllers]
+    errs = [_ci95(np.array(list(by[c].values()))) for c in controllers]
+    x = np.arange(len(controllers))
+    ax.bar(x, means, color="tab:blue", alpha=0.8)
+    ax.errorbar(x, means, yerr=errs, fmt="none", ecolor="black", capsize=4)
+    ax.set_xticks(x, [f"{c}\nn = {len(by[c])}" for c in controllers])
+    for i, e in enumerate(errs):
+        if not np.isfinite(e):
+            _not_estimable(ax, i, means[i])
+    top = max((m + (e if np.isfinite(e) else 0) for m, e in zip(means, errs, strict=True)),
+              default=1.0)
+    ax.set_ylim(0, top * 1.25 if top > 0 else 1.0)  # room for the notes, under the title
+    ax.set_xlabel("controller (n = participants)")
+    ax.set_ylabel("mean $F_h$ in contact (N)")
+    ax.set_title("human force by controller\nmean of the participants' means, 95 % CI",
+                 fontsize=10)
+    durations = np.concatenate([h.durations_s for h in items]) if items else np.empty(0)
+    durations = durations[durations > 0]
+    if len(durations):
+        lo, hi = float(durations.min()), float(durations.max())
+        bins = np.geomspace(lo, hi * 1.0001, 40) if hi > lo else 10
+        axd.hist(durations, bins=bins, color="tab:green", alpha=0.8)
+        axd.set_xscale("log")
+    axd.set_xlabel("handshake duration (s, log axis)")
+    axd.set_ylabel("handshakes")
+    axd.set_title(f"handshake durations: every handshake counted once\n{len(durations)} "
+                  + (f"handshakes, mean {durations.mean():.2f} s" if len(durations) else
+                     "handshakes"), fontsize=10)
+    return fig
+
+
 def handshake_summary(items: list[TrialHandshakes], path: Path,
                       pdf: bool = False) -> list[Path]:
     """Mean F_h per controller (participant means, 95 % CI) and the duration histogram."""
-    from scipy import stats
+    return _save(handshake_figure(items), path, pdf)
 
-    by = participant_force(items)
-    controllers = sorted(by)
-    fig, (ax, axd) = plt.subplots(1, 2, figsize=(10, 4))
-    means, errs = [], []
-    for c in controllers:
-        v = np.array(list(by[c].values()))
-        means.append(v.mean())
-        errs.append(stats.t.ppf(0.975, len(v) - 1) * v.std(ddof=1) / np.sqrt(len(v))
-                    if len(v) > 1 else 0.0)
-    ax.bar(controllers, means, yerr=errs, capsize=4, color="tab:blue", alpha=0.8,
-           label="mean of participant means (95 % CI)")
-    ax.set_xlabel("controller")
-    ax.set_ylabel("mean $F_h$ in contact (N)")
-    ax.set_title("human force by controller")
-    ax.legend(fontsize=8)
-    durations = np.concatenate([h.durations_s for h in items]) if items else np.empty(0)
-    axd.hist(durations, bins=30, color="tab:green", alpha=0.8,
-             label=f"{len(durations)} handshakes, mean {durations.mean():.2f} s"
-             if len(durations) else "no handshakes")
-    axd.set_xlabel("handshake duration (s)")
-    axd.set_ylabel("handshakes")
-    axd.set_title("handshake durations")
-    axd.legend(fontsize=8)
-    return _save(fig, path, pdf)
+
+def bracket_levels(spans: list[tuple[int, int]]) -> list[int]:
+    """A level (0, 1, ...) for each bracket so that brackets on one level never overlap
+    (touching ends count as overlap, so their stars never meet); greedy, shortest first."""
+    order = sorted(range(len(spans)), key=lambda k: (abs(spans[k][1] - spans[k][0]),
+                                                     min(spans[k])))
+    taken: list[list[tuple[int, int]]] = []
+    out = [0] * len(spans)
+    for k in order:
+        lo, hi = sorted(spans[k])
+        level = next((i for i, used in enumerate(taken)
+                      if all(hi < a or lo > b for a, b in used)), len(taken))
+        if level == len(taken):
+            taken.append([])
+        taken[level].append((lo, hi))
+        out[k] = level
+    return out
+
+
+def questionnaire_figure(result: dict) -> plt.Figure:
+    """Fig. 6.3 as a Figure: M and 95 % CI as points on the scale's own range (a Likert
+    answer has no zero), brackets stacked above the data, inside the axes."""
+    scale = int(result.get("scale") or 7)
+    questions = sorted({d["question"] for d in result["descriptive"]}, key=natural_key)
+    fig, axes = plt.subplots(1, len(questions), figsize=(max(6.0, 3.2 * len(questions)), 4.8),
+                             sharey=True, squeeze=False)
+    step = 0.07 * (scale - 1)
+    tops = []
+    for ax, q in zip(axes[0], questions, strict=True):
+        rows = [d for d in result["descriptive"] if d["question"] == q]
+        names = [d["controller"] for d in rows]
+        x = np.arange(len(rows))
+        colours = plt.get_cmap("tab10")(np.arange(len(rows)) % 10)
+        half = [d["ci95_half_width"] if d["ci95_half_width"] is not None else np.nan
+                for d in rows]
+        for i, d in enumerate(rows):
+            ax.errorbar([i], [d["M"]], yerr=[half[i]] if np.isfinite(half[i]) else None,
+                        fmt="o", ms=6, color=colours[i], capsize=4)
+            if not np.isfinite(half[i]):
+                _not_estimable(ax, i, d["M"])
+        varies = len({d["n"] for d in result["descriptive"]}) > 1
+        ax.set_xticks(x, [f"{c}\nn = {d['n']}" if varies else c
+                          for c, d in zip(names, rows, strict=True)])
+        ax.set_xlim(-0.6, len(rows) - 0.4)
+        ax.set_title(q)
+        ax.set_xlabel("controller")
+        base = max([scale, *(d["M"] + (h if np.isfinite(h) else 0.6)
+                             for d, h in zip(rows, half, strict=True))]) + step
+        sig = [t for t in result["tests"] if t["question"] == q and stars(t["p_bonferroni"])]
+        spans = [(names.index(t["a"]), names.index(t["b"])) for t in sig]
+        levels = bracket_levels(spans)
+        for t, (i, j), lv in zip(sig, spans, levels, strict=True):
+            y = base + lv * 2 * step
+            ax.plot([i, i, j, j], [y, y + step * 0.4, y + step * 0.4, y], color="black", lw=1)
+            ax.text((i + j) / 2, y + step * 0.45, stars(t["p_bonferroni"]), ha="center",
+                    va="bottom", fontsize=9)
+        tops.append(base + (max(levels) + 1) * 2 * step if levels else scale + 0.5)
+    axes[0][0].set_ylim(0.5, max(tops))
+    axes[0][0].set_yticks(range(1, scale + 1))
+    axes[0][0].set_ylabel(f"answer (1-{scale}), M and 95 % CI")
+    n = max((d["n"] for d in result["descriptive"]), default=0)
+    fig.suptitle(f"Questionnaire by controller: M and 95 % CI over {n} participants\n"
+                 "(means of participant means); brackets: paired t-tests, "
+                 "Bonferroni-corrected", fontsize=9)
+    return fig
 
 
 def questionnaire_bars(result: dict, path: Path, pdf: bool = False) -> list[Path]:
     """Fig. 6.3: one panel per question, M with 95 % CI per controller, Bonferroni-corrected
     significance brackets (* p < .05, ** p < .01, *** p < .001)."""
-    questions = sorted({d["question"] for d in result["descriptive"]},
-                       key=lambda q: int(q[1:]) if q[1:].isdigit() else 0)
-    fig, axes = plt.subplots(1, len(questions), figsize=(3.2 * len(questions), 4.2),
-                             sharey=True, squeeze=False)
-    for ax, q in zip(axes[0], questions, strict=True):
-        rows = [d for d in result["descriptive"] if d["question"] == q]
-        names = [d["controller"] for d in rows]
-        x = np.arange(len(rows))
-        ax.bar(x, [d["M"] for d in rows], yerr=[np.nan_to_num(d["ci95_half_width"]) for d in rows],
-               capsize=4, color=plt.get_cmap("tab10")(np.arange(len(rows)) % 10), alpha=0.85)
-        ax.set_xticks(x, names)
-        ax.set_title(q)
-        ax.set_xlabel("controller")
-        top = max((d["M"] + np.nan_to_num(d["ci95_half_width"]) for d in rows), default=7)
-        level = max(top, 1) + 0.3
-        for t in result["tests"]:
-            if t["question"] != q or not stars(t["p_bonferroni"]):
-                continue
-            i, j = names.index(t["a"]), names.index(t["b"])
-            ax.plot([i, i, j, j], [level, level + 0.15, level + 0.15, level], color="black",
-                    lw=1)
-            ax.text((i + j) / 2, level + 0.17, stars(t["p_bonferroni"]), ha="center",
-                    va="bottom")
-            level += 0.6
-        ax.set_ylim(0, max(8.0, level + 0.3))
-    axes[0][0].set_ylabel("mean answer (1-7 Likert), 95 % CI")
-    n = max((d["n"] for d in result["descriptive"]), default=0)
-    fig.suptitle(f"Questionnaire by controller: M and 95 % CI over {n} participants; "
-                 "brackets: paired t-tests, Bonferroni-corrected", fontsize=10)
-    return _save(fig, path, pdf)
+    return _save(questionnaire_figure(result), path, pdf)
