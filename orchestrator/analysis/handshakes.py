@@ -35,6 +35,7 @@ class TrialHandshakes:
     uncounted: int = 0  # unterminated last stretches not counted (--count separators)
     contact_s: float | None = None
     all_durations_s: np.ndarray | None = None  # every stretch before the rules
+    sums: np.ndarray | None = None  # F_h summed over each stretch
 
     @property
     def count(self) -> int:
@@ -61,7 +62,7 @@ def segment(trial: Trial) -> TrialHandshakes:
     else:
         sums = means = np.empty(0)
     return TrialHandshakes(trial, starts, stops, np.asarray(durations, float), means,
-                           float(sums.sum()), int(n.sum()))
+                           float(sums.sum()), int(n.sum()), sums=sums)
 
 
 def summarise(items: Iterable[TrialHandshakes]) -> dict:

@@ -83,12 +83,15 @@ def apply(h: TrialHandshakes, rules: Rules) -> TrialHandshakes:
         merged = int(join.sum())
         starts = starts[np.concatenate(([True], ~join))]
         stops = stops[np.concatenate((~join, [True]))]
-    contact = trial.contact
-    # per-stretch sums from running sums: one pass, whatever the stretches became
-    cs_n = np.concatenate(([0], np.cumsum(contact, dtype=np.int64)))
-    cs_f = np.concatenate(([0.0], np.cumsum(np.where(contact, trial.F_h, 0.0))))
-    n = cs_n[stops] - cs_n[starts]
-    sums = cs_f[stops] - cs_f[starts]
+    if merged:  # per-stretch sums from running sums, whatever the stretches became
+        contact = trial.contact
+        cs_n = np.concatenate(([0], np.cumsum(contact, dtype=np.int64)))
+        cs_f = np.concatenate(([0.0], np.cumsum(np.where(contact, trial.F_h, 0.0))))
+        n = cs_n[stops] - cs_n[starts]
+        sums = cs_f[stops] - cs_f[starts]
+    else:  # the stretches segment() found: every sample in them is in contact
+        n = stops - starts
+        sums = h.sums if h.sums is not None else h.mean_force_n * n
     durations = np.asarray(seconds(starts, stops - 1), float) if len(starts) else np.empty(0)
     long = durations >= rules.min_handshake_s - 1e-12
     terminated = stops < n_rows
@@ -126,28 +129,32 @@ def summarise(items: Iterable[TrialHandshakes], rules: Rules) -> dict:
     items = list(items)
     count = sum(h.count for h in items)
     contact_s = sum(h.contact_seconds for h in items)
-    durations = np.concatenate([h.durations_s for h in items]) if items else np.empty(0)
-    handshake_means = np.concatenate([h.mean_force_n for h in items]) if items else np.empty(0)
-    groups = {"trials": [[h] for h in items],
-              "participants": list(_by(items, "participant").values())}
     w = rules.weight
+    if w == "trials":
+        groups = [[h] for h in items]
+    elif w == "participants":
+        groups = list(_by(items, "participant").values())
+    else:
+        groups = []
     if w == "samples":
         force = _force(items)
     elif w == "handshakes":
-        force = _mean(list(handshake_means))
+        force = _mean([m for h in items for m in h.mean_force_n])
     else:
-        force = _mean([_force(g) for g in groups[w]])
+        force = _mean([_force(g) for g in groups])
+    durations = (np.concatenate([h.durations_s for h in items]) if len(items) > 1
+                 else items[0].durations_s if items else np.empty(0))
     if rules.duration == "total-over-count":
         duration = contact_s / count if count else float("nan")
     elif w in ("samples", "handshakes"):
         duration = float(durations.mean()) if count else float("nan")
     else:
         duration = _mean([float(np.concatenate([h.durations_s for h in g]).mean())
-                          if sum(h.count for h in g) else float("nan") for g in groups[w]])
+                          if sum(h.count for h in g) else float("nan") for g in groups])
     return {
         "count": int(count),
         "n_trials": len(items),
-        "n_participants": len(groups["participants"]),
+        "n_participants": len({h.trial.participant for h in items}),
         "per_trial": count / len(items) if items else float("nan"),
         "mean_duration_s": duration,
         "sd_duration_s": float(durations.std(ddof=1)) if count > 1 else float("nan"),

@@ -46,8 +46,16 @@ def check(columns: dict[str, np.ndarray]) -> Verdict:
     first, reason = -1, ""
     dropped: dict[str, int] = {}
     for name, values in columns.items():
-        finite = np.isfinite(values)
         rule = _rule(name)
+        lo, hi = (rule[1], rule[2]) if rule else (-np.inf, np.inf)
+        if len(values) == 0:
+            continue
+        # the fast path: two reductions (NaN propagates into both, inf fails the bound)
+        low, high = values.min(), values.max()
+        if values.dtype.kind in "iu" or (np.isfinite(low) and np.isfinite(high)):
+            if low >= lo and high <= hi:
+                continue
+        finite = np.isfinite(values)
         ok = finite if rule is None else finite & (values >= rule[1]) & (values <= rule[2])
         if ok.all():
             continue
