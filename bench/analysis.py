@@ -5,11 +5,11 @@ Generates 225 legacy-format files (5 controllers x 15 participants x 3 repetitio
   baseline: ``pandas.read_csv(f, header=None)`` of every file (the fastest pandas call that
             reads these files correctly: C engine, ',' separator, the leading space is
             absorbed by the float parser), and
-  analysis: ``dataset.load`` + ``report.analyse`` (segmentation, per-trial/controller/
-            participant statistics, the C2-vs-C3 test) + writing the tables and report.md,
-            on the same files. The figures (matplotlib) are timed apart: they do not grow
+  analysis: ``dataset.load`` (with the value checks) + ``report.analyse`` (segmentation,
+            the handshake rules, per-trial/controller/participant statistics, the C2-vs-C3
+            test) + writing the tables and report.md, on the same files. The figures (matplotlib) are timed apart: they do not grow
             with the data's size.
-Target: analysis / baseline <= 1.5.  ``--files`` and ``--rows`` shrink it for a quick look.
+Target: analysis / baseline <= 1.0 (wall or CPU).  ``--files`` and ``--rows`` shrink it for a quick look.
 """
 
 from __future__ import annotations
@@ -24,6 +24,9 @@ import numpy as np
 
 from orchestrator.analysis import dataset, report
 from orchestrator.analysis.synthetic import format_legacy, legacy_rows
+
+
+TARGET = 1.0
 
 
 def generate(root: Path, files: int, rows: int) -> list[Path]:
@@ -99,9 +102,9 @@ def main() -> int:
     print(f"{'pandas.read_csv load only':28}{w_base:8.3f}s{c_base:8.3f}s")
     print(f"{'whole analysis':28}{w_ana:8.3f}s{c_ana:8.3f}s")
     print(f"{'ratio analysis / pandas':28}{w_ana / w_base:8.2f}x{c_ana / c_base:8.2f}x"
-          "   (target <= 1.5x)")
+          "   (target <= 1.0x)")
     print(f"figures (not in the ratio): {w_fig:.3f} s wall")
-    return 0 if min(w_ana / w_base, c_ana / c_base) <= 1.5 else 1
+    return 0 if min(w_ana / w_base, c_ana / c_base) <= TARGET else 1
 
 
 if __name__ == "__main__":
