@@ -7,9 +7,9 @@ Generates 225 legacy-format files (5 controllers x 15 participants x 3 repetitio
             absorbed by the float parser), and
   analysis: ``dataset.load`` (with the value checks) + ``report.analyse`` (segmentation,
             the handshake rules, per-trial/controller/participant statistics, the C2-vs-C3
-            test) + writing the tables and report.md, on the same files. The figures (matplotlib) are timed apart: they do not grow
-            with the data's size.
-Target: analysis / baseline <= 1.0 (wall or CPU).  ``--files`` and ``--rows`` shrink it for a quick look.
+            test) + writing the tables and report.md, on the same files. The figures
+            (matplotlib) are timed apart: they do not grow with the data's size.
+Target: analysis / baseline <= 1.0 (wall or CPU). ``--files`` and ``--rows`` shrink it.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ import numpy as np
 
 from orchestrator.analysis import dataset, report
 from orchestrator.analysis.synthetic import format_legacy, legacy_rows
-
 
 TARGET = 1.0
 
