@@ -47,6 +47,8 @@ def test_thesis_recipe_counts_separators_and_divides_contact_time_by_them(tree, 
     assert out["rules"]["recipe"] == "thesis" and out["rules"]["weight"] == "trials"
     report = (tmp_path / "out" / "report.md").read_text()
     assert "The thesis (6.1.1) reports 1812 handshakes, 2.2 s and 24.8 N" in report
+    assert "no transient window applied" in report and "TW =" not in report
+    assert out["tw_s"] is None
     assert f"these recordings give {separators}," in report
 
 
