@@ -6,6 +6,8 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from orchestrator.analysis import sections  # the plug-in kinds' own report sections
+
 if TYPE_CHECKING:
     from orchestrator.analysis.report import Results
 
@@ -172,8 +174,6 @@ def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
                   f"n = {d['n']}; thesis: 0.12 s).\n",
                   markdown_table(res.tables["preferred_delay"],
                                  ["participant", "delay_s", "source"])]
-    from orchestrator.analysis import sections  # the plug-in kinds' own sections
-
     parts += sections.markdown(s, res.tables, markdown_table)
     if s["absent"]:
         parts.append("\n## Not in this report\n\n")
