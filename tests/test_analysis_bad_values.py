@@ -157,3 +157,17 @@ def test_a_closure_check_does_not_refuse_separator_rows(tmp_path, capsys):
     code, out, _ = _run(capsys, str(tmp_path / "ctrl"), "--json", "--no-figures", "--out",
                         str(tmp_path / "o"))
     assert code == 0 and json.loads(out)["handshakes"]["count"] == truth["count"]
+
+
+def test_a_broken_manifest_stops_the_run_or_is_skipped_with_keep_going(tmp_path, capsys):
+    root = tmp_path / "s"
+    good = write_session(root, "P1", 9000.0, controllers=("C1",), repetitions=1)
+    bad = write_session(root, "P2", 9000.0, controllers=("C1",), repetitions=1)
+    (bad.path / "manifest.json").write_bytes(b"{\"participant\": \x00\xff")
+    code, _, err = _run(capsys, str(root), "--no-figures", "--out", str(tmp_path / "o"))
+    assert code == 2 and str(bad.path / "manifest.json") in err and "\x00" not in err
+    code, out, err = _run(capsys, str(root), "--json", "--no-figures", "--keep-going",
+                          "--out", str(tmp_path / "o"))
+    assert code == 1
+    assert [r["session"] for r in json.loads(out)["sessions"]] == [str(good.path)]
+    assert f"  skipped {bad.path}: " in err

@@ -268,12 +268,16 @@ def discover(paths: Iterable[Path]) -> Found:
     return Found(files, responses, list(dict.fromkeys(folders)), others)
 
 
-def _read_sessions(folders: list[Path]) -> dict[Path, Session]:
+def _read_sessions(folders: list[Path], skip: Callable[[Path, AnalysisInputError], None]
+                   ) -> dict[Path, Session]:
     out = {}
     for folder in folders:
         journal = folder / "journal.jsonl"
-        out[folder] = Session(folder, readers.read_manifest(folder / "manifest.json"),
-                              readers.read_journal(journal) if journal.exists() else [])
+        try:
+            out[folder] = Session(folder, readers.read_manifest(folder / "manifest.json"),
+                                  readers.read_journal(journal) if journal.exists() else [])
+        except AnalysisInputError as exc:
+            skip(folder, exc)
     return out
 
 
@@ -311,23 +315,25 @@ def load(paths: Iterable[Path], fmt: str = "auto",
     found = discover(paths)
     if not found.files and not found.responses:
         raise AnalysisInputError(Path(", ".join(map(str, paths))), None, "no recordings found")
-    sessions = _read_sessions(found.folders)
-    choice = selection.choose(list(sessions.values()), opts.include_aborted,
-                              opts.allow_mixed_protocols, opts.protocol)
-    used = {s.path for s in choice.used}
-    files = [(p, f) for p, f in found.files if f is None or f in used]
-    response_files = [r for r in found.responses
-                      if r.parent not in sessions or r.parent in used]
-    if not files and not response_files:
-        why = "; ".join(f"{s.path}: {reason}" for s, reason in choice.skipped[:3])
-        raise AnalysisInputError(Path(", ".join(map(str, paths))), None,
-                                 f"every session was skipped ({why})")
     unreadable: list[tuple[Path, str]] = []
 
     def skip(path: Path, exc: AnalysisInputError) -> None:
         if not opts.keep_going:
             raise exc
         unreadable.append((path, str(exc)))
+
+    sessions = _read_sessions(found.folders, skip)
+    choice = selection.choose(list(sessions.values()), opts.include_aborted,
+                              opts.allow_mixed_protocols, opts.protocol)
+    used = {s.path for s in choice.used}
+    files = [(p, f) for p, f in found.files if f is None or f in used]
+    response_files = [r for r in found.responses
+                      if r.parent not in found.folders or r.parent in used]
+    if not files and not response_files:
+        why = "; ".join([*(f"{s.path}: {reason}" for s, reason in choice.skipped[:3]),
+                         *(f"{p}: unreadable" for p, _ in unreadable[:3])])
+        raise AnalysisInputError(Path(", ".join(map(str, paths))), None,
+                                 f"every session was skipped ({why})")
 
     q0_files = [p for p, _ in files if p.name == legacy.Q0_SEARCH_NAME]
     readable, source = _sniff_all([p for p, _ in files if p.name != legacy.Q0_SEARCH_NAME],

@@ -115,6 +115,11 @@ def _print_summary(summary: dict, out: Path) -> None:
     console.print(f"rules: {r['recipe']} recipe, count {r['count']}, duration {r['duration']}, "
                   f"minimum {r['min_handshake_s']:g} s, merge gap {r['merge_gap_s']:g} s; "
                   f"{h['fragments']['dropped_short']} fragment(s) dropped")
+    if "thesis_6_1_1" in h:
+        t = h["thesis_6_1_1"]
+        console.print(f"thesis 6.1.1: {t['count']} handshakes, {t['mean_duration_s']} s, "
+                      f"{t['mean_force_n']} N; here {h['count']}, {h['mean_duration_s']:.3g} s, "
+                      f"{h['mean_force_n']:.3g} N")
     if summary["sessions"] or summary["skipped_sessions"]:
         console.print(f"sessions: {len(summary['sessions'])} used, "
                       f"{len(summary['skipped_sessions'])} skipped (see the report)")
