@@ -12,7 +12,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, MaxNLocator  # noqa: E402
 
 from hardware.fsr.model import OriginCubic  # noqa: E402
 from orchestrator.analysis.errors import natural_key  # noqa: E402
@@ -89,9 +89,6 @@ def step_average_figure(means: StepMeans) -> plt.Figure:
                 yerr=[v if np.isfinite(v) else np.nan for v in sd], fmt="s", ls="none",
                 color="black", ms=5, capsize=3,
                 label="mean over participants (± SD; n per step in the table)")
-    if not any(np.isfinite(v) for v in sd):
-        ax.text(0.01, 0.97, "one participant: SD not estimable", transform=ax.transAxes,
-                va="top", fontsize=8)
     ax2 = ax.twinx()
     ax2.plot(steps, [a["level"] for a in means.average], "_", ls="none", ms=12,
              color="tab:orange", alpha=0.8, label="$q_{ref}$ of the step")
@@ -99,7 +96,9 @@ def step_average_figure(means: StepMeans) -> plt.Figure:
     ax.set_xlabel("step")
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("mean $F_h$ after TW (N)")
-    ax.set_title(f"{means.kind}: participant average per step (4.4)")
+    single = not any(np.isfinite(v) for v in sd)
+    ax.set_title(f"{means.kind}: participant average per step (4.4)"
+                 + ("\none participant: SD not estimable" if single else ""))
     h1, l1 = ax.get_legend_handles_labels()
     h2, l2 = ax2.get_legend_handles_labels()
     ax.legend(h1 + h2, l1 + l2, fontsize=7, ncol=min(6, len(h1 + h2)), loc="upper center",
@@ -179,6 +178,11 @@ def handshake_figure(items: list[TrialHandshakes]) -> plt.Figure:
         bins = np.geomspace(lo, hi * 1.0001, 40) if hi > lo else 10
         axd.hist(durations, bins=bins, color="tab:green", alpha=0.8)
         axd.set_xscale("log")
+        plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.01, 0.1, 2 rather than 2x10^0
+        axd.xaxis.set_major_formatter(plain)
+        keep = "23456789" if hi < 5 * lo else "25"  # label more on a narrow range
+        axd.xaxis.set_minor_formatter(FuncFormatter(
+            lambda v, _: f"{v:.2g}" if f"{v:.1e}"[0] in keep else ""))
     axd.set_xlabel("handshake duration (s, log axis)")
     axd.set_ylabel("handshakes")
     axd.set_title(f"handshake durations: every handshake counted once\n{len(durations)} "
