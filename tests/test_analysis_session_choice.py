@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.analysis.synthetic import write_session
 from orchestrator.cli import main
-from tests.analysis_data import write_session
 
 SHA_A, SHA_B = "a" * 64, "b" * 64
 

@@ -343,7 +343,8 @@ def load(paths: Iterable[Path], fmt: str = "auto",
     inventory = None
     if source == readers.LEGACY or (source is None and q0_files):
         inventory = legacy.classify([*readable, *q0_files, *found.others], opts.controller_map)
-        jobs = [(p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials]
+        jobs: list[tuple[Path, str | None, str, bool]] = [
+            (p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials]
         jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays]
         with _legacy_pool(len(jobs)) as pool:
             # pool.map submits (forks) at once, before a progress thread starts

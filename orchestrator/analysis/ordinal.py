@@ -5,6 +5,7 @@ the tests and statsmodels the correction; this module only lays them out."""
 from __future__ import annotations
 
 import itertools
+from typing import Any
 
 import numpy as np
 from scipy import stats
@@ -25,8 +26,8 @@ def _complete(by_c: dict[str, dict[str, float]]) -> tuple[list[str], list[str]]:
 def friedman(q: str, by_c: dict[str, dict[str, float]]) -> dict:
     """Friedman's chi-square over the controllers, on participants with every controller."""
     controllers, people = _complete(by_c)
-    row = {"question": q, "k": len(controllers), "n": len(people), "chi2": NAN, "df": NAN,
-           "p": NAN, "note": ""}
+    row: dict[str, Any] = {"question": q, "k": len(controllers), "n": len(people),
+                           "chi2": NAN, "df": NAN, "p": NAN, "note": ""}
     if len(controllers) < 3 or len(people) < 2:
         row["note"] = "needs 3 or more controllers and 2 or more complete participants"
         return row
@@ -39,14 +40,14 @@ def friedman(q: str, by_c: dict[str, dict[str, float]]) -> dict:
     return row
 
 
-def wilcoxon_pairs(q: str, by_c: dict[str, dict[str, float]]) -> list[dict]:
+def wilcoxon_pairs(q: str, by_c: dict[str, dict[str, float]]) -> list[dict[str, Any]]:
     """Wilcoxon signed-rank test for every pair of controllers, Holm-corrected within the
     question (the same family as the Bonferroni correction of the t-tests)."""
     controllers = sorted(by_c, key=natural_key)
-    rows = []
+    rows: list[dict[str, Any]] = []
     for a, b in itertools.combinations(controllers, 2):
         common = sorted(set(by_c[a]) & set(by_c[b]), key=natural_key)
-        row = {"question": q, "a": a, "b": b, "n": len(common), "W": NAN, "p": NAN,
+        row: dict[str, Any] = {"question": q, "a": a, "b": b, "n": len(common), "W": NAN, "p": NAN,
                "p_holm": NAN, "note": ""}
         diff = np.array([by_c[a][k] - by_c[b][k] for k in common])
         if len(common) < 2:

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Any, Protocol
 
 from orchestrator.analysis import sections  # the plug-in kinds' own report sections
 
-if TYPE_CHECKING:
-    from orchestrator.analysis.report import Results
+
+class Results(Protocol):
+    """What the report reads of report.Results (which imports this module)."""
+
+    summary: dict[str, Any]
+    tables: dict[str, list[dict[str, Any]]]
 
 SECTION_TITLES = {
     "handshakes": "Handshakes (6.1.1)", "transient": "Transient filter (4.2.2)",

@@ -4,18 +4,33 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Generic, Protocol, TypeVar
 
 from orchestrator.analysis.errors import AnalysisInputError, natural_key
+
+
+class SessionLike(Protocol):
+    """What the choice reads of a dataset.Session (which imports this module)."""
+
+    path: Path
+    manifest: dict
+
+    @property
+    def participant(self) -> str: ...
+
+
+Session = TypeVar("Session", bound=SessionLike)
 
 COMPLETED = "completed"
 
 
 @dataclass
-class Choice:
+class Choice(Generic[Session]):
     """The sessions used, the ones left out with the reason, and what widened the choice."""
 
-    used: list = field(default_factory=list)  # dataset.Session
-    skipped: list[tuple[object, str]] = field(default_factory=list)
+    used: list[Session] = field(default_factory=list)
+    skipped: list[tuple[Session, str]] = field(default_factory=list)
     widened: list[str] = field(default_factory=list)
 
 
@@ -30,15 +45,15 @@ def label(protocol: tuple[str, str]) -> str:
     return f"{name or '?'} (sha {sha[:8]})" if sha else (name or "?")
 
 
-def choose(sessions: list, include_aborted: bool = False, allow_mixed: bool = False,
-           protocol: str | None = None) -> Choice:
+def choose(sessions: list[Session], include_aborted: bool = False, allow_mixed: bool = False,
+           protocol: str | None = None) -> Choice[Session]:
     """Apply the rules; raise AnalysisInputError when protocols mix and nothing says which."""
-    out = Choice()
+    out: Choice[Session] = Choice()
     if include_aborted:
         out.widened.append("--include-aborted: sessions that did not complete are included")
     if allow_mixed:
         out.widened.append("--allow-mixed-protocols: sessions of different protocols are pooled")
-    candidates = []
+    candidates: list[Session] = []
     for s in sessions:
         status = str(s.manifest.get("status") or "unknown")
         if status != COMPLETED and not include_aborted:
@@ -49,7 +64,7 @@ def choose(sessions: list, include_aborted: bool = False, allow_mixed: bool = Fa
                                    f"not --protocol {protocol!r}"))
         else:
             candidates.append(s)
-    kinds: dict[tuple[str, str], list] = {}
+    kinds: dict[tuple[str, str], list[Session]] = {}
     for s in candidates:
         kinds.setdefault(protocol_of(s.manifest), []).append(s)
     if len(kinds) > 1 and not allow_mixed:

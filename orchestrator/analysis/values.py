@@ -7,8 +7,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: closure of the SoftHand in encoder ticks (0 = open, 19000 = fully closed)
-CLOSURE_RANGE = (0.0, 19000.0)
+from hardware.base import DEVICE_Q_MAX
+
+#: closure of the SoftHand in encoder ticks (0 = open, DEVICE_Q_MAX = fully closed)
+CLOSURE_RANGE = (0.0, float(DEVICE_Q_MAX))
 FORCE_COLUMNS = ("FSR1", "FSR2", "FSR3", "F_h")
 CLOSURE_COLUMNS = ("q_ref", "q_output")
 #: a motor current beyond this (mA, either sign) is no SoftHand's: a column that holds one
@@ -62,9 +64,10 @@ def check(columns: dict[str, np.ndarray]) -> Verdict:
         bad = ~ok
         row = int(np.argmax(bad))
         value = float(values[row])
+        label = rule[0] if rule is not None else "out of range"
         why = (f"column {name!r}: {value} is not a finite number" if not finite[row]
-               else f"column {name!r}: {value:g} is {rule[0]}")
-        key = f"{name}: not finite" if not finite[row] else f"{name}: {rule[0]}"
+               else f"column {name!r}: {value:g} is {label}")
+        key = f"{name}: not finite" if not finite[row] else f"{name}: {label}"
         dropped[key] = dropped.get(key, 0) + int(bad.sum())
         if first < 0 or row < first:
             first, reason = row, why
