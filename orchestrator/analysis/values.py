@@ -84,8 +84,11 @@ def impossible_constants(columns: dict[str, np.ndarray], in_contact: np.ndarray)
         values = columns.get(name)
         if values is None:
             continue
+        first = int(np.argmax(in_contact)) if len(in_contact) == len(values) else 0
+        if not len(values) or abs(float(values[first])) <= CURRENT_LIMIT_MA:
+            continue  # a possible value: the column is no impossible constant (cheap exit)
         v = values[in_contact] if len(in_contact) == len(values) else values
-        if len(v) > 1 and np.all(v == v[0]) and abs(float(v[0])) > CURRENT_LIMIT_MA:
+        if len(v) > 1 and np.all(v == v[0]):
             flags.append(f"column {name!r} holds the constant {float(v[0]):.6g} in every "
                          f"in-contact row (a motor current beyond ±{CURRENT_LIMIT_MA:.0f} mA "
                          "is impossible): it is not a measurement")
