@@ -74,6 +74,16 @@ class Registry:
         """The kind called ``name`` (KeyError if none)."""
         return self.phases[name]
 
+    def has_questionnaire(self, kind: object) -> bool:
+        """Whether ``kind`` (a name, maybe read from a file) is a kind with a questionnaire."""
+        known = self.phases.get(kind) if isinstance(kind, str) else None
+        return bool(known is not None and known.questionnaire)
+
+    def calibrates_q0(self, kind: object) -> bool:
+        """Whether ``kind`` (a name, maybe read from a file) calibrates q0."""
+        known = self.phases.get(kind) if isinstance(kind, str) else None
+        return bool(known is not None and known.provides_q0)
+
     def kinds(self, role: str | None = None) -> tuple[str, ...]:
         """Every kind's name, or those whose analysis role is ``role``."""
         return tuple(n for n, k in self.phases.items() if role is None or k.analysis_role == role)

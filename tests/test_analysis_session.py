@@ -132,7 +132,7 @@ def test_participant_average_per_step_is_the_mean_of_participant_means(analysed)
 
 
 def test_preferred_delay_from_journal_and_manifest(analysed):
-    d = analysed.summary["delay_preference"]
+    d = analysed.summary["preferred_delay"]
     expect = {p: 0.08 + 0.03 * i for i, p in enumerate(Q0)}
     got = {p: v["delay_s"] for p, v in d["by_participant"].items()}
     assert got == pytest.approx(expect)

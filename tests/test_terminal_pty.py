@@ -109,7 +109,7 @@ def test_keys_jog_confirm_and_the_questionnaire_corrects_before_confirming(tmp_p
         term.send("\r")
     # the panel: state path, F_h, the keys that work now
     mark = len(term.text)
-    for shown in (r"calibrate_q0 › trial 1/2 › ready", r"F_h\s+0\.0 N", r"q_ref\s+0",
+    for shown in (r"calibrate_q0 › trial 1/1 › ready", r"F_h\s+0\.0 N", r"q_ref\s+0",
                   r"x\s+EMERGENCY STOP", r"Enter\s+start the trial", r"RUNNING"):
         term.wait_text(shown, since=mark)
     term.send("\r")
@@ -118,14 +118,16 @@ def test_keys_jog_confirm_and_the_questionnaire_corrects_before_confirming(tmp_p
     term.send("]]}")  # the protocol's steps: 700 + 700 + 70
     term.wait_text(r"manual q=1470", since=mark)
     assert "close / open 700" in term.text and "close / open 70" in term.text
+    term.send("c")  # no contact was seen at q = 1470: the panel asks for a second c
+    term.wait_text(r"no contact seen: c again keeps q0 = 1470")
     term.send("c")
-    term.wait_text(r"user_study › trial 2/2 › ready")
+    term.wait_text(r"user_study › trial 1/1 › ready")
     term.wait_text(r"Checklist: Calibration is loaded \(q0 = 1470 from the calibrate_q0 phase")
     term.send("\r")  # confirms the item; the trial has not started
     mark = len(term.text)
     term.wait_text(r"Enter\s+start the trial", since=mark)
     term.send("\r")
-    term.wait_text(r"trial 2/2 › C2 › (waiting|handshaking)")
+    term.wait_text(r"trial 1/1 › C2 › (waiting|handshaking)")
     term.send("e")  # end the trial: the questionnaire
     term.wait_text(r"Q1 \(1/5\)")
     mark = len(term.text)
@@ -158,7 +160,7 @@ def test_x_while_jogging_in_calibrate_q0_opens_the_hand_within_20_ms(tmp_path, t
     term, sessions, tap = dry_run(tmp_path, CALIBRATE_THEN_STUDY, "--operator", "keyboard",
                                   "--skip-checklist")
     terms.append(term)
-    term.wait_text(r"trial 1/2 › ready")
+    term.wait_text(r"trial 1/1 › ready")
     term.send("\r")
     term.wait_text(r"manual q=0")
     term.send("]]]")
@@ -185,7 +187,7 @@ def test_x_during_a_handshake_in_a_user_study_trial_opens_the_hand_within_20_ms(
                                                                              terms):
     term, sessions, tap = dry_run(tmp_path, STUDY, "--skip-checklist")
     terms.append(term)
-    term.wait_text(r"trial 2/2 › C3 › (waiting|handshaking)")
+    term.wait_text(r"trial 1/1 › C3 › (waiting|handshaking)")
     folder = term.wait(lambda: list(sessions.glob("*/*/journal.jsonl")), "the session")[0].parent
     term.wait(lambda: any(e["event"] == "handshake_started" for e in journal(folder)),
               "a handshake", timeout_s=30)
@@ -201,11 +203,11 @@ def test_x_at_a_likert_prompt_opens_the_hand_within_20_ms(tmp_path, terms):
     term, sessions, tap = dry_run(tmp_path, STUDY, "--skip-checklist", "--operator",
                                   "keyboard")
     terms.append(term)
-    term.wait_text(r"trial 1/2 › ready")
+    term.wait_text(r"trial 1/1 › ready")
     term.send("\r")
-    term.wait_text(r"user_study › trial 2/2 › ready")
+    term.wait_text(r"user_study › trial 1/1 › ready")
     term.send("\r")
-    term.wait_text(r"trial 2/2 › C3 › (waiting|handshaking)")
+    term.wait_text(r"trial 1/1 › C3 › (waiting|handshaking)")
     term.pump(0.5)
     term.send("e")
     term.wait_text(r"Q1 \(1/5\)")

@@ -17,6 +17,10 @@ from scipy.signal import lfilter
 
 from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.analysis.readers import TRIAL_COLUMNS
+from orchestrator.phases.fsr_calibration import KIND_NAME as FSR_CALIBRATION
+from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
+from orchestrator.phases.step import KIND_NAME as STEP
+from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 
 #: ground-truth force map (F_r [N] -> q_ref - q0 [ticks]); deliberately not the thesis's
 TRUE_FORCE_MAP = OriginCubic(0.025, -3.2, 170.0)
@@ -180,9 +184,9 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
         return index
 
     for _ in range(step_repeats):
-        add("step", step_levels_trial(rng, [8000, 15000], q0))
+        add(STEP, step_levels_trial(rng, [8000, 15000], q0))
     for _ in range(pseudorandom_repeats):
-        add("pseudorandom", step_levels_trial(rng, list(pseudorandom or []), q0))
+        add(PSEUDORANDOM, step_levels_trial(rng, list(pseudorandom or []), q0))
     if fsr_calibration_rows:
         conv = FsrConversion()
         grams = np.abs(np.sin(np.arange(fsr_calibration_rows) / 40.0)) * 1200.0
@@ -193,11 +197,11 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
         load = np.array([TRUE_FSR_CUBIC(v) for v in x]) + rng.normal(0, 0.05, len(x))
         cols = _fill(np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x), bool))
         cols.update(FSR1_raw=c1, FSR2_raw=c2, load_cell_N=load)
-        add("fsr_calibration", cols, extra=("load_cell_N",))
+        add(FSR_CALIBRATION, cols, extra=("load_cell_N",))
     order = [c for _ in range(repetitions) for c in rng.permutation(list(controllers))]
     for c in order:
         cols, t = user_study_trial(rng, int(rng.integers(*handshakes, endpoint=True)))
-        i = add("user_study", cols, c)
+        i = add(USER_STUDY, cols, c)
         truth.handshakes[i], truth.controllers[i] = t, c
     manifest = {"participant": participant, "protocol_name": "study", "seed": seed,
                 "schedule": schedule, "q0": q0, "status": "completed"}
@@ -239,4 +243,72 @@ def likert_answers(rng: np.random.Generator, controllers: tuple[str, ...], repet
         base = 4 + effect.get(c, 0.0)
         out[c] = [[int(np.clip(round(base + rng.normal(0, 1.2)), 1, 7)) for _ in range(5)]
                   for _ in range(repetitions)]
+    return out
+
+
+# ------------------------------------------------------------------ an original-rig tree
+@dataclass
+class RigFile:
+    """One original-rig file as written: its stretches of contact (rows each) and whether
+    the file ends with the separator row after its last stretch."""
+
+    path: Path
+    stretches: list[np.ndarray]  # each (rows, 5): FSR1, FSR2, FSR3, q_ref, current
+    terminated_last: bool
+
+
+def _stretch(rng: np.random.Generator, rows: int, current: float | None = None) -> np.ndarray:
+    level = rng.uniform(5, 40)
+    f1 = np.round(np.abs(level * 0.55 + rng.normal(0, 1.0, rows)) + 0.1, 4)
+    f2 = np.round(np.abs(level * 0.45 + rng.normal(0, 1.0, rows)) + 0.1, 4)
+    f3 = np.round(np.abs(rng.normal(0.5, 0.2, rows)), 4)
+    q = np.round(rng.uniform(8000, 15000) + rng.normal(0, 30, rows))
+    cur = np.full(rows, current) if current is not None else np.round(rng.uniform(100, 600, rows))
+    return np.column_stack([f1, f2, f3, q, cur])
+
+
+def write_rig_file(path: Path, rng: np.random.Generator, n: int, terminated_last: bool,
+                   current: float | None = None) -> RigFile:
+    """A file of ``n`` stretches, some of them 1-10 ms fragments, separated by one all-zero
+    row each; the last separator is missing unless ``terminated_last``."""
+    stretches = []
+    for _ in range(n):
+        kind = rng.random()
+        rows = (int(rng.integers(1, 11)) if kind < 0.2 else int(rng.integers(20, 150))
+                if kind < 0.35 else int(rng.integers(300, 3000)))
+        stretches.append(_stretch(rng, rows, current))
+    blocks = []
+    for k, s in enumerate(stretches):
+        blocks.append(s)
+        if k < n - 1 or terminated_last:
+            blocks.append(np.zeros((1, 5)))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(format_legacy(np.vstack(blocks)))
+    return RigFile(path, stretches, terminated_last)
+
+
+def write_rig_tree(ctrl: Path, participants: list[str], repetitions: int = 2,
+                   seed: int = 5) -> dict[str, list[RigFile]]:
+    """``ctrl/<1-5>/id_<p>_n<k>.csv``, ``ctrl/1/delays/id_<p>_n<k>.csv`` (a constant fifth
+    column), ``ctrl/find_q0.csv`` and stray files, as the original rig left them."""
+    rng = np.random.default_rng(seed)
+    out: dict[str, list[RigFile]] = {"trials": [], "delays": []}
+    for c in range(1, 6):
+        for p in participants:
+            for rep in range(1, repetitions + 1):
+                out["trials"].append(write_rig_file(
+                    ctrl / str(c) / f"id_{p}_n{rep}.csv", rng, int(rng.integers(3, 9)),
+                    terminated_last=bool(rng.random() < 0.7)))
+    for p in participants:
+        for k in (1, 2):
+            out["delays"].append(write_rig_file(
+                ctrl / "1" / "delays" / f"id_{p}_n{k}.csv", rng, int(rng.integers(2, 6)),
+                terminated_last=True, current=-1.3e6))
+    (ctrl / "find_q0.csv").write_text("".join(f"{q}, {f:.3f}\n" for q, f in
+                                              zip(range(0, 12000, 500), rng.random(24),
+                                                  strict=True)))
+    (ctrl / "notes.txt").write_text("participant 4 sneezed\n")
+    (ctrl / "1" / "old_run.csv").write_text("1.0, 2.0, 0.0, 9000, 300\n")
+    (ctrl / "6").mkdir()
+    (ctrl / "6" / "id_1_n1.csv").write_text("1.0, 2.0, 0.0, 9000, 300\n")
     return out

@@ -103,7 +103,8 @@ def _checklist(prepared: object, args: argparse.Namespace) -> object:
     """The pre-run checklist: asked at a terminal with --realtime, else recorded as skipped.
     With you as the operator, the items that follow a phase are asked after it: the late
     part is returned (None when there is none)."""
-    from orchestrator.operator.late_checklist import LateChecklist, defers_calibration
+    from orchestrator.operator.checklist import defers_calibration
+    from orchestrator.operator.late_checklist import LateChecklist
     from orchestrator.rig import run_checklist
 
     session = prepared.session  # type: ignore[attr-defined]

@@ -85,13 +85,9 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     ``lab`` taps the run for the LSL streams."""
     from orchestrator.lab.options import compose
     from orchestrator.launch import execute
+    from orchestrator.operator.checklist import defers_calibration
     from orchestrator.operator.inputs import OperatorInput
-    from orchestrator.operator.late_checklist import (
-        GatedBox,
-        GatedInput,
-        LateChecklist,
-        defers_calibration,
-    )
+    from orchestrator.operator.late_checklist import GatedBox, GatedInput, LateChecklist
     from orchestrator.operator.snapshot import SnapshotBox
     from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist

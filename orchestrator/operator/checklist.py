@@ -39,10 +39,18 @@ CALIBRATED_IN_RUN = ChecklistItem(
     "phase, after this checklist)")
 
 
+def defers_calibration(protocol: Any) -> bool:
+    """True when the protocol has a calibrate_q0 phase: its q0 exists only after it."""
+    from orchestrator.registry import registry  # lazy: the registry loads the phases
+
+    kinds = registry()
+    return any(kinds.calibrates_q0(getattr(p, "kind", None))
+               for p in getattr(protocol, "phases", ()))
+
+
 def items_for(protocol: Any) -> tuple[ChecklistItem, ...]:
     """The checklist in the order the protocol's phases need it."""
-    kinds = [getattr(p, "kind", None) for p in getattr(protocol, "phases", ())]
-    if "calibrate_q0" in kinds:
+    if defers_calibration(protocol):
         return tuple(CALIBRATED_IN_RUN if i.id == "calibration" else i for i in DEFAULT_ITEMS)
     return DEFAULT_ITEMS
 

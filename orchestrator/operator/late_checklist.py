@@ -17,16 +17,11 @@ from orchestrator.machine import trial_state
 from orchestrator.operator.checklist import Checklist, ChecklistItem
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.registry import registry
 
-AFTER_KIND = "calibrate_q0"
 CALIBRATION_AFTER_Q0 = ChecklistItem(
     "calibration", "Calibration is loaded (q0 from the calibrate_q0 phase, and the FSR cubic "
     "for this rig)")
-
-
-def defers_calibration(protocol: Any) -> bool:
-    """True when the protocol has a calibrate_q0 phase: its q0 exists only after it."""
-    return any(getattr(p, "kind", None) == AFTER_KIND for p in getattr(protocol, "phases", ()))
 
 
 class LateChecklist:
@@ -50,7 +45,7 @@ class LateChecklist:
         parts = trial_state(state)
         self.q0 = orch.q0
         self.armed = bool(self.pending and parts and parts[2] == "ready" and orch.q0 is not None
-                          and getattr(plan, "kind", None) != AFTER_KIND)
+                          and not registry().calibrates_q0(getattr(plan, "kind", None)))
 
     def on_tick(self, orch: Any, rec: Any) -> None:
         return None
@@ -61,7 +56,7 @@ class LateChecklist:
         self.checklist.confirm(self.item.id)
         self.armed = False
         self.session.journal("operator", "checklist_confirmed", item=self.item.id, q0=self.q0,
-                             after=AFTER_KIND)
+                             after="q0 calibration")
         self.session.update_manifest(checklist=self.checklist.as_manifest())
 
     def question(self) -> str:

@@ -30,7 +30,10 @@ def load_protocol_or_refuse(path: str | Path) -> Any:
 
 def user_study_phase(protocol: Any) -> Any | None:
     """The protocol's one user_study phase (None without one); more than one is refused."""
-    phases = [p for p in protocol.phases if p.kind == "user_study"]
+    from orchestrator.registry import registry
+
+    kinds = registry().phases  # the study's phases are those a questionnaire follows
+    phases = [p for p in protocol.phases if kinds[p.kind].questionnaire]
     if len(phases) > 1:
         raise StudyError(f"{protocol.path}: a study counterbalances one user_study phase, this "
                          f"protocol has {len(phases)}; split it into one protocol per study")

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from orchestrator.analysis import report as single
-from orchestrator.analysis.report import markdown_table
+from orchestrator.analysis.report_text import fmt, markdown_table
+from orchestrator.registry import registry
 from orchestrator.study import order_effect
 from orchestrator.study.roster import Study, StudyError, load_study
 from orchestrator.study.state import ParticipantState, participant_states
@@ -52,7 +53,7 @@ def _protocol_questions(session_dir: Path) -> tuple[list[Any], int | None]:
         protocol = load_protocol(session_dir / "protocol.yaml")
     except ProtocolError:
         return [], None
-    phase = next((p for p in protocol.phases if p.kind == "user_study"), None)
+    phase = next((p for p in protocol.phases if registry().has_questionnaire(p.kind)), None)
     return (list(phase.questions), phase.scale) if phase else ([], None)
 
 
@@ -61,7 +62,7 @@ def order_rows(data: Any, hs: list[Any]) -> list[order_effect.OrderRow]:
     schedules: dict[str, list[tuple[int, str]]] = {}
     for s in data.sessions:
         seq = [(int(t["index"]), str(t["controller"])) for t in _schedule_trials(s.manifest)
-               if t.get("kind") == "user_study"]
+               if registry().has_questionnaire(t.get("kind"))]
         if seq:
             schedules[s.participant] = seq
     answers = {(r.participant, int(r.trial)): dict(r.answers) for r in data.responses}
@@ -201,8 +202,8 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
                   markdown_table(tables["questions_table_6_1"])]
     parts += ["\n## Handshake statistics (6.1.1)\n\n",
               f"{h['count']} handshakes in {h['n_trials']} trials, mean duration "
-              f"{single._fmt(h['mean_duration_s'])} s, mean F_h in contact "
-              f"{single._fmt(h['mean_force_n'])} N.\n",
+              f"{fmt(h['mean_duration_s'])} s, mean F_h in contact "
+              f"{fmt(h['mean_force_n'])} N.\n",
               markdown_table(tables["handshakes_by_controller"],
                              ["controller", "count", "n_trials", "per_trial", "mean_duration_s",
                               "mean_force_n"])]
@@ -222,10 +223,10 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
                                  ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
                                   "stars", "note"]),
                   _fig(figures, "Questionnaire (Fig. 6.3)", out)]
-    if "delay_preference" in s:
-        d = s["delay_preference"]
+    if "preferred_delay" in s:
+        d = s["preferred_delay"]
         parts += ["\n## Delay preference (4.3.3)\n",
-                  f"Mean preferred delay {single._fmt(d['mean_s'])} s (n = {d['n']}).\n",
+                  f"Mean preferred delay {fmt(d['mean_s'])} s (n = {d['n']}).\n",
                   markdown_table(tables["preferred_delay"], ["participant", "delay_s"])]
     parts.append("\n## Per participant\n")
     for p, t in per.items():
