@@ -21,7 +21,6 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.realtime import wrap_around
 from orchestrator.runner import RunOutcome
-from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulated_operator import SimulatedOperator
 
 
@@ -49,7 +48,8 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
-    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+    from hardware.sim import population
+    from hardware.sim.participant import SimulatedParticipant
     from hardware.sim.world import SimWorld
     from hardware.urls import register as register_url_handlers
 
@@ -62,8 +62,7 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     if seed is None:
         seed = int(prepared.session.manifest.get("sim_seed") or 0)
     prepared.session.update_manifest(sim_seed=seed)
-    profile = ParticipantProfile.draw(prepared.participant,
-                                      sim_participant_seed(prepared.participant, seed))
+    profile = population.draw(prepared.participant, seed)
     participant = SimulatedParticipant(profile)
     world = SimWorld(clock, participant, channels=hw.sensors.channels)
     name = unique_rig_name()

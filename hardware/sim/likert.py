@@ -1,42 +1,74 @@
 """How a simulated participant answers the Likert questions of the user study (docs/model.md).
 
-The base means per controller are set so a study of 15 simulated participants shows the
-thesis's pattern (ch. 6.1.2): C4 above C2 on Q1-Q3, C5 above C2 on Q3, C3 above C2 on Q5,
-nothing on Q4. Where the thesis reports a mean it is used as is; the others are placed in
-between so no further difference stands out. A participant adds a general leniency, a
-per-question offset, a per-controller taste (drawn from a hash of participant and controller,
-so it is stable whatever order the trials come in) and per-answer noise.
+The population's mean answer per controller and question (``protocols/simulation/
+population.yaml``, ``likert.means``) is what a study should *observe* after rounding to the
+1..7 scale; :func:`latent_mean` finds the unrounded mean that gives it (the scale's ends clip
+the answers, which pulls observed means towards the middle). One answer is
 
-Pure: standard library only.
+    round(g_q + k * (latent_cq - g_q) + bias + bias_q + taste_cq + noise), kept in 1..7
+
+with ``g_q`` the question's mean over the controllers, ``k`` the participant's
+discrimination (how far apart the controllers feel to them), a general leniency, a
+per-question offset, a lasting per-controller taste (from a hash of participant and
+controller, so it is stable whatever order the trials come in) and per-answer noise.
 """
 
 from __future__ import annotations
 
+import functools
 import random
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from statistics import NormalDist
+
+from scipy.optimize import brentq
 
 QUESTIONS = ("Q1", "Q2", "Q3", "Q4", "Q5")
 LIKERT_MIN, LIKERT_MAX = 1, 7
 
-# Mean answer per controller, Q1..Q5. Thesis values: Q1 C2 3.98, C4 5.11; Q2 C2 3.62, C4 4.93;
-# Q3 C2 3.36, C4 5.18, C5 4.76; Q5 C2 3.09, C3 4.98. The rest: our placement.
+# Used only when a profile carries no table (hand-made profiles in tests); the population
+# file holds the same numbers.
 BASE_MEANS: Mapping[str, tuple[float, float, float, float, float]] = {
-    "C1": (4.5, 4.4, 4.4, 3.8, 3.7),
-    "C2": (3.98, 3.62, 3.36, 4.0, 3.09),
-    "C3": (4.4, 4.0, 4.1, 4.2, 4.98),
-    "C4": (5.11, 4.93, 5.18, 4.0, 4.1),
-    "C5": (4.8, 4.5, 4.76, 4.1, 4.4),
-    "P": (4.2, 4.0, 4.3, 4.0, 3.9),
+    "C1": (4.5, 4.4, 4.4, 3.0, 3.7),
+    "C2": (3.98, 3.62, 3.36, 3.1, 3.09),
+    "C3": (4.4, 4.0, 4.1, 3.2, 4.98),
+    "C4": (5.11, 4.93, 5.18, 3.0, 4.1),
+    "C5": (4.8, 4.5, 4.76, 3.1, 4.4),
+    "P": (4.2, 4.0, 4.3, 3.0, 3.9),
 }
-# A controller we know nothing about gets the mean of the thesis's five on each question.
-NEUTRAL_MEANS = tuple(
-    sum(BASE_MEANS[c][i] for c in ("C1", "C2", "C3", "C4", "C5")) / 5 for i in range(5)
-)
+THESIS_CONTROLLERS = ("C1", "C2", "C3", "C4", "C5")
 
 
-def base_means(controller: str | None) -> tuple[float, ...]:
-    """The population's mean answers Q1..Q5 for ``controller`` (neutral when unknown)."""
-    return BASE_MEANS.get(controller or "", NEUTRAL_MEANS)
+def neutral_means(table: Mapping[str, Sequence[float]]) -> tuple[float, ...]:
+    """A controller we know nothing about: the mean of the thesis's five on each question."""
+    names = [c for c in THESIS_CONTROLLERS if c in table] or list(table)
+    return tuple(sum(table[c][i] for c in names) / len(names) for i in range(len(QUESTIONS)))
+
+
+def base_means(controller: str | None,
+               table: Mapping[str, Sequence[float]] = BASE_MEANS) -> tuple[float, ...]:
+    """The population's observed mean answers Q1..Q5 for ``controller`` (neutral if unknown)."""
+    if controller in table:
+        return tuple(table[controller])  # type: ignore[index]
+    return neutral_means(table)
+
+
+def expected_answer(latent: float, sd: float) -> float:
+    """The mean of ``round(latent + sd * Z)`` kept in 1..7 (Z standard normal)."""
+    if sd <= 0:
+        return float(min(LIKERT_MAX, max(LIKERT_MIN, round(latent))))
+    dist = NormalDist(latent, sd)
+    total = float(LIKERT_MIN)
+    for k in range(LIKERT_MIN, LIKERT_MAX):  # E = 1 + sum_k P(answer > k)
+        total += 1.0 - dist.cdf(k + 0.5)
+    return total
+
+
+@functools.lru_cache(maxsize=4096)
+def latent_mean(observed: float, sd: float) -> float:
+    """The unrounded mean whose rounded, clipped answers average ``observed``."""
+    lo, hi = LIKERT_MIN + 1e-6, LIKERT_MAX - 1e-6
+    target = min(hi, max(lo, observed))
+    return brentq(lambda m: expected_answer(m, sd) - target, -10.0, 18.0, xtol=1e-9)
 
 
 def taste(seed: int, participant_id: str, controller: str | None, sd: float) -> tuple[float, ...]:

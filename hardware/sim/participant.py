@@ -1,23 +1,33 @@
 """A simulated participant: hand size, grip, the handshakes they make, the answers they give.
 
-The grip follows the thesis's consensus hypothesis (ch. 5): a first-order response towards
+Who the participant is comes from the population model (``hardware.sim.population``, its
+parameters in ``protocols/simulation/population.yaml``); this module is how they behave. The
+operator tells them what to do with a *behaviour*:
 
-    target = w_h * F_felt(t - reaction) + (1 - w_h) * F_int_h
+- ``idle``: hand out of the robot hand;
+- ``still``: hand in and lying still (the q0 calibration);
+- ``mirror``: hand in, squeezing back with the force felt (step and pseudorandom trials):
+  target ``mirror_gain * F_felt(t - reaction)``;
+- ``handshakes``: handshakes of about ``handshake_mean_s`` with gaps between, a planned
+  number of them per trial when the trial has one (user study), else until told otherwise
+  (delay test). In a handshake the grip follows the thesis's consensus hypothesis (ch. 5)::
 
-where ``F_int_h`` is the participant's intrinsic grip, drawn afresh (``grip_cv``) for each
-handshake since no two handshakes are alike, and ``F_felt`` is the robot's force on the hand.
-In step and pseudorandom trials the participant is told to squeeze back with the force they
-feel, so the target is ``mirror_gain * F_felt``; in the q0 calibration the hand lies still
-(no squeeze); in the FSR calibration they grasp and release the sensorized palm at levels of
-their own choosing. In the user study and the delay test they make handshakes: hand in for
-about 2.2 s, out for a gap, about 8 per user-study trial.
+      target = force_scale * (w_h * F_felt(t - reaction) + (1 - w_h) * F_int_h)
 
-Noise is signal dependent (a relative tremor, an Ornstein-Uhlenbeck process of time constant
-``noise_tau_s``): a still hand reads 0, a firm grip wavers by a few percent.
+  with ``F_int_h`` the intrinsic grip, drawn afresh (``grip_cv``) for each handshake, and
+  ``force_scale`` the person's strength, worn down by fatigue (``fatigue_per_min`` of grip
+  time, down to ``fatigue_floor``);
+- ``palm``: grasp and release the sensorized palm at levels of their own choosing (the FSR
+  calibration);
+- ``aim``: squeeze to a force target the experiment shows (``set_aim``).
+
+The grip approaches its target with time constant ``grip_tau_s``; a steady grip still
+fluctuates (a fast relative tremor and a slow relative drift, two Ornstein-Uhlenbeck
+processes) and saturates softly above ``grip_knee * max_grip_n``.
 
 Everything is seeded and deterministic: separate random streams for the schedule, the grip
 noise, the questionnaire and the slider, so asking a question never changes a force trace.
-The participant advances only when ``SimWorld`` steps it, on the world's fixed grid.
+The participant advances only when ``SimWorld`` (or the fast path) steps it, on a fixed grid.
 """
 
 from __future__ import annotations
@@ -34,19 +44,9 @@ from hardware.sim import likert as _likert
 
 HAND_SIZE_Q0: dict[int, int] = {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000}
 
-# What the participant can be asked to do (the experiment kinds say which they need):
-# idle (hand out), still (hand in, lying still: q0 calibration), mirror (squeeze back with
-# the force felt: step and pseudorandom holds), handshakes (hand in and out, gripping by the
-# consensus law), palm (grasp and release the sensorized palm), aim (squeeze to a force
-# target the experiment shows, ``set_aim``).
-TASKS = frozenset({"idle", "still", "mirror", "handshakes", "palm", "aim"})
-_MIRROR_TASKS = frozenset({"mirror"})
-_HANDSHAKE_TASKS = frozenset({"handshakes"})
+BEHAVIOURS = frozenset({"idle", "still", "mirror", "handshakes", "palm", "aim"})
+TASKS = BEHAVIOURS  # the name the experiment kinds use
 _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
-
-
-def _clip(x: float, lo: float, hi: float) -> float:
-    return min(hi, max(lo, x))
 
 
 def _locked(method):
@@ -63,24 +63,40 @@ def _locked(method):
 
 @dataclass(frozen=True, slots=True)
 class ParticipantProfile:
-    """Who the simulated participant is. Forces in N, times in s, closures in ticks."""
+    """Who the simulated participant is. Forces in N, times in s, closures in ticks.
+
+    The defaults are one average participant; ``draw`` (the population model) makes real ones.
+    """
 
     participant_id: str = "sim"
     seed: int = 0
     hand_size: int = 3
     q0: int = 10000  # where the robot hand meets this hand (the thesis's map by hand size)
-    F_int: float = 24.0  # intrinsic grip force F_int_h (mean over handshakes)
-    grip_cv: float = 0.35  # spread of F_int_h from one handshake to the next
-    w_h: float = 0.5  # consensus weight: how much they mirror the felt force
-    mirror_gain: float = 0.9  # how hard they squeeze back when told to mirror
+    force_scale: float = 1.0  # personal strength: multiplies the whole handshake grip
+    F_int: float = 15.0  # intrinsic grip F_int_h at force_scale 1 (mean over handshakes)
+    grip_cv: float = 0.25  # spread of F_int_h from one handshake to the next
+    w_h: float = 0.4  # consensus weight: how much they follow the felt force
+    anticipation: float = 0.8  # from the 2nd handshake of a trial: expect this share of the
+    # force felt in the last one until the robot's own force is felt
+    mirror_gain: float = 0.88  # how hard they squeeze back when told to mirror
+    max_grip_n: float = 50.0  # comfortable maximum squeeze
+    grip_knee: float = 0.75  # the grip saturates softly above knee * max_grip_n
+    mirror_max_n: float = 48.0  # the most anyone squeezes back when told to mirror
+    mirror_knee: float = 0.85  # ... saturating softly above knee * mirror_max_n
     reaction_s: float = 0.3  # delay before the felt force shapes the grip
     grip_tau_s: float = 0.2  # time constant of the grip response
-    noise_rel: float = 0.06  # relative tremor (SD as a fraction of the grip)
-    noise_tau_s: float = 0.3
+    tremor_rel: float = 0.04  # fast relative fluctuation (SD as a fraction of the grip)
+    tremor_tau_s: float = 0.08
+    drift_rel: float = 0.14  # slow relative wander of a steady grip
+    drift_tau_s: float = 0.8
+    fatigue_per_min: float = 0.02  # share of force_scale lost per minute of gripping
+    fatigue_floor: float = 0.7
     handshake_mean_s: float = 2.2
     handshake_cv: float = 0.25  # spread of single handshake durations
     gap_mean_s: float = 1.5  # hand out between handshakes
+    gap_cv: float = 0.3
     handshakes_per_trial: float = 8.0
+    handshakes_per_trial_sd: float = 1.5
     preferred_delay_s: float = 0.12
     delay_jnd_s: float = 0.015  # a delay this close to the preferred one feels right
     delay_judge_s: float = 0.8  # handshake time a delay must be felt before judging it
@@ -89,35 +105,19 @@ class ParticipantProfile:
     grasp_range_n: tuple[float, float] = (3.0, 45.0)  # FSR calibration grasp levels
     likert_offset: float = 0.0  # general leniency on every question
     likert_question_offsets: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0)
-    likert_taste_sd: float = 0.55  # lasting like/dislike of a controller, per question
-    likert_noise_sd: float = 0.9  # per answer
+    likert_taste_sd: float = 0.45  # lasting like/dislike of a controller, per question
+    likert_noise_sd: float = 0.7  # per answer
+    likert_person_sd: float = 0.67  # population SD of leniency + question offset
+    likert_discrimination: float = 1.0  # how far apart the controllers feel
+    likert_means: tuple[tuple[str, tuple[float, ...]], ...] = ()  # controller -> Q1..Q5
 
     @classmethod
     def draw(cls, participant_id: str, seed: int) -> ParticipantProfile:
-        """A plausible participant, the same one for the same id and seed."""
-        r = random.Random(f"profile:{seed}:{participant_id}")
-        hand_size = r.choices((1, 2, 3, 4, 5), weights=(1, 2, 3, 2, 1))[0]
-        return cls(
-            participant_id=participant_id,
-            seed=seed,
-            hand_size=hand_size,
-            q0=HAND_SIZE_Q0[hand_size],
-            F_int=_clip(r.gauss(24.0, 6.0), 8.0, 45.0),
-            w_h=_clip(r.gauss(0.5, 0.12), 0.15, 0.8),
-            mirror_gain=_clip(r.gauss(0.9, 0.08), 0.6, 1.2),
-            reaction_s=r.uniform(0.2, 0.4),
-            grip_tau_s=_clip(r.gauss(0.2, 0.05), 0.08, 0.4),
-            noise_rel=_clip(r.gauss(0.06, 0.02), 0.01, 0.15),
-            handshake_mean_s=_clip(r.gauss(2.2, 0.3), 1.2, 3.5),
-            gap_mean_s=_clip(r.gauss(1.5, 0.4), 0.6, 3.0),
-            handshakes_per_trial=_clip(r.gauss(8.0, 1.2), 4.0, 12.0),
-            preferred_delay_s=_clip(r.gauss(0.12, 0.035), 0.03, 0.3),
-            delay_jnd_s=r.uniform(0.01, 0.02),
-            fsr1_share=_clip(r.gauss(0.55, 0.05), 0.35, 0.75),
-            fsr3_share=r.uniform(0.1, 0.3),
-            likert_offset=r.gauss(0.0, 0.6),
-            likert_question_offsets=tuple(r.gauss(0.0, 0.3) for _ in range(5)),
-        )
+        """A participant of the shipped population, the same one for the same id and seed
+        (``hardware.sim.population.draw``)."""
+        from hardware.sim import population
+
+        return population.draw(participant_id, seed)
 
 
 @dataclass(slots=True)
@@ -126,15 +126,15 @@ class _Segment:
 
     start: float
     end: float
-    level: float = 0.0  # this handshake's F_int_h, or the grasp force (FSR calibration)
+    level: float = 0.0  # this handshake's F_int_h, or the grasp force (palm)
 
 
 @dataclass(slots=True)
 class _Task:
-    kind: str
+    behaviour: str
     t_start: float
     controller: str | None
-    planned: int | None = None  # handshakes planned for a user-study trial
+    planned: int | None = None  # handshakes planned for this trial, when it plans them
     segments: list[_Segment] = field(default_factory=list)
     cursor: int = 0
 
@@ -155,12 +155,24 @@ class SimulatedParticipant:
         n = max(0, round(profile.reaction_s / self.step_s))
         self._felt: deque[float] = deque([0.0] * (n + 1), maxlen=n + 1)
         self._alpha = 1.0 - math.exp(-self.step_s / profile.grip_tau_s)
-        self._noise_a = math.exp(-self.step_s / profile.noise_tau_s)
-        self._noise_b = profile.noise_rel * math.sqrt(1.0 - self._noise_a**2)
+        self._tremor_a = math.exp(-self.step_s / profile.tremor_tau_s)
+        self._tremor_b = profile.tremor_rel * math.sqrt(1.0 - self._tremor_a**2)
+        self._drift_a = math.exp(-self.step_s / profile.drift_tau_s)
+        self._drift_b = profile.drift_rel * math.sqrt(1.0 - self._drift_a**2)
+        self._knee = profile.grip_knee * profile.max_grip_n
+        self._soft = max(profile.max_grip_n - self._knee, 1e-9)
+        self._mknee = profile.mirror_knee * profile.mirror_max_n
+        self._msoft = max(profile.mirror_max_n - self._mknee, 1e-9)
         self._grip = 0.0
-        self._noise = 0.0
+        self._tremor = 0.0
+        self._drift = 0.0
         self._now = -math.inf
         self._in_time = 0.0  # total hand-in time, for judging a delay only once felt
+        self._grip_time = 0.0  # time spent squeezing in handshakes: what tires the hand
+        self._expect = 0.0  # the force felt in the last handshake of this trial (mean)
+        self._felt_sum = 0.0
+        self._felt_n = 0
+        self._seg_seen: _Segment | None = None
         self._delay_seen: float | None = None
         self._delay_seen_at = 0.0
         self._log: list[tuple[float, float]] = []  # handshakes of finished tasks
@@ -177,29 +189,32 @@ class SimulatedParticipant:
         self._advance_world = advance_world
         return self._lock
 
-    # -- the task the simulated operator sets ------------------------------------------------
+    # -- the behaviour the simulated operator asks for -----------------------------------------
 
     @property
     def task(self) -> str:
-        """The kind of task the participant is doing now."""
-        return self._task.kind
+        """The behaviour the participant shows now (one of BEHAVIOURS)."""
+        return self._task.behaviour
 
     @_locked
-    def set_task(self, kind: str, t: float, controller: str | None = None,
+    def set_task(self, behaviour: str, t: float, controller: str | None = None,
                  planned: bool = False) -> None:
-        """From ``t`` on, do ``kind`` (one of TASKS); ``controller`` names the controller felt;
-        ``planned``: a handshakes trial where the participant decides how many to make."""
-        if kind not in TASKS:
-            raise ValueError(f"unknown task {kind!r}; known: {sorted(TASKS)}")
+        """From ``t`` on, show ``behaviour`` (one of BEHAVIOURS); ``controller`` names the
+        controller the trial runs; ``planned``: the trial has a planned number of handshakes
+        (the participant says when they are done), else they shake hands until told."""
+        if behaviour not in BEHAVIOURS:
+            raise ValueError(f"unknown behaviour {behaviour!r}; known: {sorted(BEHAVIOURS)}")
         if self._advance_world is not None:
             self._advance_world(t)
         self._close_task(t)
         count = None
-        if planned and kind in _HANDSHAKE_TASKS:
-            mean = self.profile.handshakes_per_trial
-            count = max(2, round(self._rng_schedule.gauss(mean, 1.5)))
-        self._task = _Task(kind, float(t), controller, count)
+        if behaviour == "handshakes" and planned:
+            p = self.profile
+            count = max(2, round(self._rng_schedule.gauss(p.handshakes_per_trial,
+                                                          p.handshakes_per_trial_sd)))
+        self._task = _Task(behaviour, float(t), controller, count)
         self._now = max(self._now, t)
+        self._expect, self._felt_sum, self._felt_n, self._seg_seen = 0.0, 0.0, 0, None
 
     @_locked
     def set_aim(self, target_n: float) -> None:
@@ -209,7 +224,7 @@ class SimulatedParticipant:
     def _close_task(self, t: float) -> None:
         """Keep the finished task's handshakes in the log; one in progress ends at ``t``."""
         task = self._task
-        if task.kind not in _HANDSHAKE_TASKS:
+        if task.behaviour != "handshakes":
             return
         for seg in task.segments:
             if seg.start >= t:
@@ -230,13 +245,13 @@ class SimulatedParticipant:
             if task.planned is not None and len(segs) >= task.planned:
                 return
             last_end = segs[-1].end if segs else task.t_start
-            if task.kind == "palm":
+            if task.behaviour == "palm":
                 start = last_end + self._rng_schedule.uniform(0.6, 1.2)
                 end = start + self._rng_schedule.uniform(1.5, 2.5)
                 level = self._rng_schedule.uniform(*p.grasp_range_n)
                 segs.append(_Segment(start, end, level))
             else:
-                start = last_end + self._duration(p.gap_mean_s, 0.3)
+                start = last_end + self._duration(p.gap_mean_s, p.gap_cv)
                 end = start + self._duration(p.handshake_mean_s, p.handshake_cv)
                 segs.append(_Segment(start, end, self._duration(p.F_int, p.grip_cv)))
 
@@ -260,14 +275,34 @@ class SimulatedParticipant:
 
     def hand_in(self, t: float) -> bool:
         """Whether the hand is in the robot hand (or on the sensorized palm) at ``t``."""
-        kind = self._task.kind
-        if kind == "idle":
+        behaviour = self._task.behaviour
+        if behaviour == "idle":
             return False
-        if kind in _HANDSHAKE_TASKS or kind == "palm":
+        if behaviour == "handshakes" or behaviour == "palm":
             return self._segment_at(t) is not None
         return True
 
+    def next_hand_in(self, t: float) -> float | None:
+        """When the hand next goes in after ``t`` (a handshake or palm behaviour with the hand
+        out at ``t``); None when it is in, or never goes in again in this task."""
+        task = self._task
+        if task.behaviour not in ("handshakes", "palm") or self._segment_at(t) is not None:
+            return None
+        i = task.cursor
+        return task.segments[i].start if i < len(task.segments) else None
+
+    def rest(self, t: float) -> None:
+        """Skip to ``t`` with the hand out (the fast path's gaps): nothing felt, no grip."""
+        self._now = max(self._now, t)
+        self._felt.extend([0.0] * len(self._felt))
+        self._grip = 0.0
+
     # -- the grip, one world step at a time --------------------------------------------------
+
+    def fatigue(self) -> float:
+        """The share of ``force_scale`` left after the gripping done so far."""
+        p = self.profile
+        return max(p.fatigue_floor, 1.0 - p.fatigue_per_min * self._grip_time / 60.0)
 
     def step(self, t: float, F_felt: float, hand_in: bool | None = None) -> float:
         """Advance one step to ``t`` feeling ``F_felt`` (N) now; return the squeeze (N).
@@ -277,39 +312,55 @@ class SimulatedParticipant:
         self._now = t
         self._felt.append(F_felt)
         felt = self._felt[0]  # what the hand felt one reaction time ago
-        kind = self._task.kind
+        behaviour = self._task.behaviour
         if hand_in is None:
             hand_in = self.hand_in(t)
         if not hand_in:
             self._grip = 0.0
             return 0.0
         self._in_time += self.step_s
-        if kind == "still":
+        if behaviour == "still":
             self._grip = 0.0  # lying still while the operator closes the hand
             return 0.0
         p = self.profile
-        if kind in _MIRROR_TASKS:
+        if behaviour == "mirror":
             target = p.mirror_gain * felt
-        elif kind == "aim":
+        elif behaviour == "aim":
             target = self._aim_n
         else:
-            level = self._segment_at(t).level  # type: ignore[union-attr]
-            if kind == "palm":
+            seg = self._segment_at(t)
+            level = seg.level  # type: ignore[union-attr]
+            if behaviour == "palm":
                 target = level
             else:
-                target = p.w_h * felt + (1.0 - p.w_h) * level
+                if seg is not self._seg_seen:  # a new handshake: remember the last one's force
+                    if self._felt_n:
+                        self._expect = self._felt_sum / self._felt_n
+                    self._seg_seen, self._felt_sum, self._felt_n = seg, 0.0, 0
+                self._felt_sum += felt
+                self._felt_n += 1
+                self._grip_time += self.step_s
+                expected = p.anticipation * self._expect
+                follow = felt if felt > expected else expected
+                target = p.force_scale * self.fatigue() * (p.w_h * follow + (1.0 - p.w_h) * level)
         self._grip += (target - self._grip) * self._alpha
-        # the tremor only evolves while gripping: nothing to waver with an empty hand
-        noise = self._noise_a * self._noise + self._noise_b * self._rng_noise.gauss(0.0, 1.0)
-        self._noise = noise
-        squeeze = self._grip * (1.0 + noise)
+        grip = self._grip
+        knee, soft = (self._mknee, self._msoft) if behaviour == "mirror" else (
+            self._knee, self._soft)
+        if grip > knee:  # soft saturation towards the comfortable maximum
+            grip = knee + soft * math.tanh((grip - knee) / soft)
+        # the fluctuations only evolve while gripping: nothing to waver with an empty hand
+        gauss = self._rng_noise.gauss
+        self._tremor = self._tremor_a * self._tremor + self._tremor_b * gauss(0.0, 1.0)
+        self._drift = self._drift_a * self._drift + self._drift_b * gauss(0.0, 1.0)
+        squeeze = grip * (1.0 + self._tremor + self._drift)
         return squeeze if squeeze > 0.0 else 0.0
 
     # -- what the operator asks --------------------------------------------------------------
 
     def _finished(self, t: float) -> list[_Segment]:
         task = self._task
-        if task.kind not in _HANDSHAKE_TASKS:
+        if task.behaviour != "handshakes":
             return []
         self._extend(task, t)
         return [s for s in task.segments if s.end <= t]
@@ -329,7 +380,7 @@ class SimulatedParticipant:
 
     @_locked
     def wants_trial_end(self, t: float) -> bool:
-        """True once a user-study trial's planned handshakes are done and the hand is out."""
+        """True once a trial's planned handshakes are done and the hand is out."""
         self._now = max(self._now, t)
         task = self._task
         if task.planned is None:
@@ -346,7 +397,7 @@ class SimulatedParticipant:
 
     @property
     def planned_handshakes(self) -> int | None:
-        """How many handshakes the participant means to make in this user-study trial."""
+        """How many handshakes the participant means to make in this trial (None: unplanned)."""
         return self._task.planned
 
     @_locked
@@ -354,16 +405,20 @@ class SimulatedParticipant:
         """Answers Q1..Q5 (1..7) after a trial with ``controller`` (the task's by default)."""
         controller = controller if controller is not None else self._task.controller
         p = self.profile
-        base = _likert.base_means(controller)
+        table = dict(p.likert_means) or _likert.BASE_MEANS
+        sd = math.sqrt(p.likert_person_sd**2 + p.likert_taste_sd**2 + p.likert_noise_sd**2)
+        base = _likert.base_means(controller, table)
+        grand = _likert.neutral_means(table)
         taste = _likert.taste(p.seed, p.participant_id, controller, p.likert_taste_sd)
-        return {
-            q: _likert.answer(
-                base[i] + p.likert_offset + p.likert_question_offsets[i] + taste[i],
-                p.likert_noise_sd,
-                self._rng_likert,
-            )
-            for i, q in enumerate(_likert.QUESTIONS)
-        }
+        k = p.likert_discrimination
+        out = {}
+        for i, q in enumerate(_likert.QUESTIONS):
+            g = _likert.latent_mean(grand[i], sd)
+            mean = g + k * (_likert.latent_mean(base[i], sd) - g)
+            out[q] = _likert.answer(
+                mean + p.likert_offset + p.likert_question_offsets[i] + taste[i],
+                p.likert_noise_sd, self._rng_likert)
+        return out
 
     def _has_felt(self, delay_s: float) -> bool:
         """Whether this delay has been felt for ``delay_judge_s`` of handshaking since it was

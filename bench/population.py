@@ -1,0 +1,104 @@
+"""Statistical fidelity of the simulated population: many seeded studies against the thesis.
+
+Each study is the thesis's: 15 participants do the user study and the delay preference, the
+first 8 the step and pseudorandom trials too (``protocols/full_study.yaml``), simulated on
+the fast path and analysed by ``handshake analyze``'s code. The bench reports, for each band
+of the thesis's figures, how often a study falls in it, and for each effect the thesis
+reports, how often the same test finds it (targets: bands >= 80 %, effects >= 70 %, Q4 with
+no significant pair >= 80 %). Studies run in parallel over the cores.
+
+    PYTHONPATH=. python bench/population.py                 # 20 studies of 15, all cores
+    PYTHONPATH=. python bench/population.py --studies 4 -j 2 --seed 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from orchestrator.population import bands  # noqa: E402
+from orchestrator.population.study import StudyDesign, analyse, simulate  # noqa: E402
+from orchestrator.protocol import load_protocol  # noqa: E402
+
+BAND_TARGET, EFFECT_TARGET, NULL_TARGET = 0.8, 0.7, 0.8
+
+
+def one_study(args: tuple[str, int, int, int, int | None, str | None]) -> dict:
+    """Simulate and analyse one study; its figures, band hits and effects found."""
+    protocol_path, seed, n, open_loop, repeats, population_path = args
+    from hardware.sim import population
+
+    pop = population.load(population_path) if population_path else None
+    t0 = time.perf_counter()
+    runs = simulate(load_protocol(protocol_path), StudyDesign(n, open_loop, open_loop_repeats=repeats), seed, pop)
+    res = analyse(runs)
+    figs = bands.figures(res)
+    return {"seed": seed, "figures": figs, "hits": bands.check(figs),
+            "effects": bands.effects(res, [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]),
+            "seconds": time.perf_counter() - t0}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--studies", type=int, default=20)
+    ap.add_argument("--participants", type=int, default=15)
+    ap.add_argument("--open-loop", type=int, default=8, help="participants doing step and "
+                    "pseudorandom trials (the thesis: 8)")
+    ap.add_argument("--repeats", type=int, default=2, help="at most this many repetitions of "
+                    "each step and pseudorandom trial (the thesis: 5; 2 keeps the bench short)")
+    ap.add_argument("--seed", type=int, default=1, help="first study seed")
+    ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--protocol", default=str(ROOT / "protocols" / "full_study.yaml"))
+    ap.add_argument("--population", default=None, help="population file (default: shipped)")
+    args = ap.parse_args(argv)
+
+    jobs = [(args.protocol, args.seed + i, args.participants, args.open_loop, args.repeats,
+             args.population)
+            for i in range(args.studies)]
+    t0 = time.perf_counter()
+    if args.jobs > 1:
+        with ProcessPoolExecutor(args.jobs) as pool:
+            results = list(pool.map(one_study, jobs))
+    else:
+        results = [one_study(j) for j in jobs]
+    wall = time.perf_counter() - t0
+    serial = sum(r["seconds"] for r in results)
+    n = len(results)
+    print(f"{n} studies x {args.participants} participants (seeds {args.seed}.."
+          f"{args.seed + n - 1}), {args.jobs} workers: {wall:.1f} s wall, {serial:.1f} s of "
+          f"study time (x{serial / wall:.2f} over one worker)\n")
+    print(f"{'band':58s} {'thesis':>16s} {'median':>8s} {'min':>8s} {'max':>8s} {'hit':>6s}")
+    ok = True
+    for b in bands.BANDS:
+        vals = [r["figures"].get(b.name) for r in results]
+        vals = [v for v in vals if v is not None]
+        hits = [r["hits"].get(b.name, False) for r in results]
+        rate = sum(hits) / n
+        ok &= rate >= BAND_TARGET
+        if vals:
+            vals.sort()
+            med, lo, hi = vals[len(vals) // 2], vals[0], vals[-1]
+            print(f"{b.name:58s} {b.describe():>16s} {med:8.2f} {lo:8.2f} {hi:8.2f} "
+                  f"{100 * rate:5.0f}%{'' if rate >= BAND_TARGET else ' <'}")
+        else:
+            print(f"{b.name:58s} {b.describe():>16s} {'(none)':>8s}")
+    print(f"\n{'effect (thesis alpha 0.05; Bonferroni on questions)':58s} {'found':>8s}")
+    for e in [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]:
+        rate = sum(r["effects"][e] for r in results) / n
+        target = NULL_TARGET if e in bands.NULL_EFFECTS else EFFECT_TARGET
+        ok &= rate >= target
+        label = "Q4: no significant pair" if e in bands.NULL_EFFECTS else e
+        print(f"{label:58s} {100 * rate:7.0f}%{'' if rate >= target else ' <'}")
+    print(f"\nall targets met: {'yes' if ok else 'NO'}")
+    return 0 if ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
