@@ -33,7 +33,7 @@ def test_profiles_are_drawn_deterministically_and_within_the_thesis_ranges():
 
 
 def test_an_unknown_task_is_refused():
-    with pytest.raises(ValueError, match="unknown task"):
+    with pytest.raises(ValueError, match="unknown behaviour"):
         SimulatedParticipant(ParticipantProfile()).set_task("dance", 0.0)
 
 

@@ -25,16 +25,6 @@ from scipy.optimize import brentq
 QUESTIONS = ("Q1", "Q2", "Q3", "Q4", "Q5")
 LIKERT_MIN, LIKERT_MAX = 1, 7
 
-# Used only when a profile carries no table (hand-made profiles in tests); the population
-# file holds the same numbers.
-BASE_MEANS: Mapping[str, tuple[float, float, float, float, float]] = {
-    "C1": (4.5, 4.4, 4.4, 3.0, 3.7),
-    "C2": (3.98, 3.62, 3.36, 3.1, 3.09),
-    "C3": (4.4, 4.0, 4.1, 3.2, 4.98),
-    "C4": (5.11, 4.93, 5.18, 3.0, 4.1),
-    "C5": (4.8, 4.5, 4.76, 3.1, 4.4),
-    "P": (4.2, 4.0, 4.3, 3.0, 3.9),
-}
 THESIS_CONTROLLERS = ("C1", "C2", "C3", "C4", "C5")
 
 
@@ -45,7 +35,7 @@ def neutral_means(table: Mapping[str, Sequence[float]]) -> tuple[float, ...]:
 
 
 def base_means(controller: str | None,
-               table: Mapping[str, Sequence[float]] = BASE_MEANS) -> tuple[float, ...]:
+               table: Mapping[str, Sequence[float]]) -> tuple[float, ...]:
     """The population's observed mean answers Q1..Q5 for ``controller`` (neutral if unknown)."""
     if controller in table:
         return tuple(table[controller])  # type: ignore[index]

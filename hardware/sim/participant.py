@@ -49,6 +49,13 @@ TASKS = BEHAVIOURS  # the name the experiment kinds use
 _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
 
 
+def _shipped_likert_means() -> dict[str, tuple[float, ...]]:
+    """The shipped population's table, for a profile made by hand without one."""
+    from hardware.sim import population
+
+    return {str(c): tuple(m) for c, m in population.load()["likert"]["means"].items()}
+
+
 def _locked(method):
     """Run under the participant's lock: the operator asks from another thread than the one
     the emulators step the world from."""
@@ -405,7 +412,7 @@ class SimulatedParticipant:
         """Answers Q1..Q5 (1..7) after a trial with ``controller`` (the task's by default)."""
         controller = controller if controller is not None else self._task.controller
         p = self.profile
-        table = dict(p.likert_means) or _likert.BASE_MEANS
+        table = dict(p.likert_means) or _shipped_likert_means()
         sd = math.sqrt(p.likert_person_sd**2 + p.likert_taste_sd**2 + p.likert_noise_sd**2)
         base = _likert.base_means(controller, table)
         grand = _likert.neutral_means(table)

@@ -18,6 +18,9 @@ from orchestrator.analysis.dataset import Trial
 from orchestrator.analysis.handshakes import runs
 
 DEFAULT_TW_S = 1.0
+# A step whose F_h varies less than this over the whole hold (a level short of the hand, where
+# F_h is 0 but for a stray count) has no transient to remove: its share is not defined.
+MIN_STEP_STD_N = 0.1
 
 
 @dataclass
@@ -116,7 +119,8 @@ def transient_analysis(holds: list[Hold], kind: str, tw_s: float = DEFAULT_TW_S,
     i_tw = int(np.argmin(np.abs(tws - tw_s)))
     with np.errstate(invalid="ignore", divide="ignore"):
         # a step whose F_h does not vary at all (a level short of the hand) has no share
-        shares = np.where(curves[:, 0] > 0, 1.0 - curves[:, i_tw] / curves[:, 0], np.nan)
+        shares = np.where(curves[:, 0] > MIN_STEP_STD_N, 1.0 - curves[:, i_tw] / curves[:, 0],
+                          np.nan)
         mean_curve = np.nanmean(curves, axis=0) if len(steps) else np.full(len(tws), np.nan)
     share = float(np.nanmean(shares)) if np.isfinite(shares).any() else float("nan")
     return TransientResult(kind, tws, steps, levels, curves, mean_curve, tw_s, share, shares)

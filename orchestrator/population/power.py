@@ -1,0 +1,256 @@
+"""``handshake power PROTOCOL``: how likely a study of N participants is to find each effect,
+under the simulated population.
+
+For each study size it simulates ``--studies`` studies (seeds ``--seed``, ``--seed`` + 1, ...,
+the same seeds for every size) of the protocol's user study on the fast path, analyses each
+with ``handshake analyze``'s code and counts how often each effect is found: an F_h pair by
+the analysis's t-test at ``--alpha``, a question pair by the pairwise t-tests with Bonferroni
+correction (the thesis's tests, 6.1). Writes ``power.csv``, ``power.json`` and ``power.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+from orchestrator.population import bands
+
+DEFAULT_SIZES = "8,10,15,20"
+
+
+def configure(parser: argparse.ArgumentParser) -> None:
+    """Add the power options."""
+    parser.description = (
+        "Probability of detecting each effect against the number of participants, from "
+        "studies simulated with the population model (protocols/simulation/population.yaml). "
+        "Example: handshake power protocols/user_study.yaml --participants 8,10,15,20 "
+        "--studies 100 --effect Q1:C2-C4 --effect F_h:C2-C3")
+    parser.add_argument("protocol", type=Path, help="a protocol with a user_study phase")
+    parser.add_argument("--participants", default=DEFAULT_SIZES, metavar="N,N,...",
+                        help=f"study sizes (default {DEFAULT_SIZES})")
+    parser.add_argument("--studies", type=int, default=100,
+                        help="simulated studies per size (default 100)")
+    parser.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1,
+                        help="worker processes (default: every core)")
+    parser.add_argument("--effect", action="append", default=[], metavar="MEASURE:A-B",
+                        help="an effect of interest, e.g. Q1:C2-C4 or F_h:C2-C3 (repeatable; "
+                        "default: the thesis's effects and Q4:none)")
+    parser.add_argument("--alpha", type=float, default=bands.ALPHA,
+                        help="significance level (default 0.05, the thesis's)")
+    parser.add_argument("--seed", type=int, default=1, help="first study seed (default 1)")
+    parser.add_argument("--population", type=Path, default=None,
+                        help="population parameters (default protocols/simulation/"
+                        "population.yaml)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="folder for power.csv, power.json and power.png (default: none)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _fail(message: str) -> int:
+    print(f"handshake power: {message}", file=sys.stderr)
+    return 2
+
+
+@functools.lru_cache(maxsize=4)
+def _protocol(path: str) -> Any:
+    from orchestrator.protocol import load_protocol
+
+    return load_protocol(path)
+
+
+def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None]) -> dict:
+    """One simulated study (worker): which effects it finds."""
+    from hardware.sim import population
+    from orchestrator.population.study import StudyDesign, analyse, simulate
+
+    protocol_path, n, seed, effects, alpha, population_path = job
+    protocol = _protocol(protocol_path)
+    pop = population.load(population_path) if population_path else None
+    pairs = bands.force_pairs(list(effects))
+    forced = frozenset(c for pair in pairs for c in pair)
+    design = StudyDesign(n, 0, phases=frozenset({"user_study"}), force_controllers=forced)
+    res = analyse(simulate(protocol, design, seed, pop), compare=pairs)
+    return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
+
+
+def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | str:
+    from orchestrator.protocol import ProtocolError
+
+    try:
+        sizes = sorted({int(x) for x in str(args.participants).split(",") if x.strip()})
+    except ValueError:
+        return f"--participants {args.participants!r}: expected numbers like 8,10,15,20"
+    if not sizes or min(sizes) < 2:
+        return f"--participants {args.participants!r}: each size must be at least 2"
+    if args.studies < 1:
+        return f"--studies {args.studies}: must be at least 1"
+    if not 0 < args.alpha < 1:
+        return f"--alpha {args.alpha}: must be between 0 and 1"
+    if not args.protocol.exists():
+        return f"{args.protocol}: no such protocol file"
+    try:
+        protocol = _protocol(str(args.protocol))
+    except ProtocolError as exc:
+        return str(exc).splitlines()[0] if str(exc) else f"{args.protocol}: invalid protocol"
+    study = [ph for ph in protocol.phases if ph.kind == "user_study"]
+    if not study:
+        return f"{args.protocol}: no user_study phase to estimate power for"
+    effects = list(args.effect) or [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]
+    known = set(study[0].controllers)
+    questions = {q.id for q in study[0].questions}
+    for e in effects:
+        try:
+            measure, a, b = bands.parse_effect(e)
+        except ValueError as exc:
+            return str(exc)
+        if measure != "F_h" and measure not in questions:
+            return f"effect {e!r}: {measure} is not a question of the protocol " \
+                   f"({', '.join(sorted(questions))})"
+        for c in (a, b) if a != "none" else ():
+            if c not in known:
+                return f"effect {e!r}: controller {c} is not in the user study " \
+                       f"({', '.join(sorted(known))})"
+    if args.population is not None:
+        from hardware.sim import population
+
+        try:
+            population.load(args.population)
+        except population.PopulationError as exc:
+            return str(exc)
+    return protocol, sizes, effects
+
+
+def wilson(k: int, n: int) -> tuple[float, float]:
+    """95 % Wilson interval of a detection rate (scipy's binomtest)."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(k, n).proportion_ci(0.95, method="wilson")
+    return float(ci.low), float(ci.high)
+
+
+def tabulate(results: list[dict], sizes: list[int], effects: list[str]) -> list[dict]:
+    """Rows: size, effect, studies, found, power, CI."""
+    rows = []
+    for n in sizes:
+        mine = [r for r in results if r["n"] == n]
+        for e in effects:
+            k = sum(r["found"][e] for r in mine)
+            lo, hi = wilson(k, len(mine))
+            rows.append({"participants": n, "effect": e, "studies": len(mine), "found": k,
+                         "power": k / len(mine), "ci95_low": lo, "ci95_high": hi})
+    return rows
+
+
+def plot(rows: list[dict], effects: list[str], path: Path) -> Path:
+    """Power against N, one line per effect, with 95 % intervals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for e in effects:
+        rs = [r for r in rows if r["effect"] == e]
+        ns = [r["participants"] for r in rs]
+        pw = [r["power"] for r in rs]
+        err = [[r["power"] - r["ci95_low"] for r in rs], [r["ci95_high"] - r["power"] for r in rs]]
+        label = "Q4: no significant pair" if e.endswith(":none") else e
+        ax.errorbar(ns, pw, yerr=err, marker="o", capsize=3, label=label)
+    ax.axhline(0.8, color="grey", lw=0.8, ls="--")
+    ax.set_xlabel("participants")
+    ax.set_ylabel("probability of finding the effect")
+    ax.set_ylim(0, 1.02)
+    ax.set_title("Study power under the simulated population")
+    ax.legend(fontsize=8, loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds: float,
+                 studies: int) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"Power: {studies} simulated studies per size ({seconds:.0f} s)")
+    table.add_column("effect")
+    for n in sizes:
+        table.add_column(f"N = {n}", justify="right")
+    for e in effects:
+        cells = []
+        for n in sizes:
+            r = next(r for r in rows if r["participants"] == n and r["effect"] == e)
+            cells.append(f"{100 * r['power']:.0f} % ({100 * r['ci95_low']:.0f}-"
+                         f"{100 * r['ci95_high']:.0f})")
+        table.add_row("Q4: no significant pair" if e.endswith(":none") else e, *cells)
+    Console().print(table)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, count, report."""
+    checked = _validate(args)
+    if isinstance(checked, str):
+        return _fail(checked)
+    _, sizes, effects = checked
+    pop = str(args.population) if args.population else None
+    jobs = [(str(args.protocol), n, args.seed + i, tuple(effects), float(args.alpha), pop)
+            for n in sizes for i in range(args.studies)]
+    t0 = time.perf_counter()
+    results: list[dict] = []
+    try:
+        results = _run_jobs(jobs, max(1, int(args.jobs)), quiet=args.quiet or args.json)
+    except KeyboardInterrupt:
+        print("handshake power: interrupted", file=sys.stderr)
+        return 130
+    seconds = time.perf_counter() - t0
+    rows = tabulate(results, sizes, effects)
+    out = {"protocol": str(args.protocol), "studies": args.studies, "alpha": args.alpha,
+           "seed": args.seed, "participants": sizes, "effects": effects, "seconds": seconds,
+           "rows": rows}
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "power.json").write_text(json.dumps(out, indent=1), encoding="utf-8")
+        import csv
+
+        with (args.out / "power.csv").open("w", newline="", encoding="utf-8") as fh:
+            w = csv.DictWriter(fh, list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+        out["figure"] = str(plot(rows, effects, args.out / "power.png"))
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        _print_table(rows, sizes, effects, seconds, args.studies)
+        if args.out is not None:
+            print(f"wrote {args.out / 'power.csv'}, power.json and power.png")
+    return 0
+
+
+def _run_jobs(jobs: list[tuple], workers: int, quiet: bool) -> list[dict]:
+    """Run the studies over ``workers`` processes, with a progress bar unless ``quiet``."""
+    from rich.progress import Progress
+
+    results: list[dict] = []
+    with Progress(disable=quiet, transient=True) as progress:
+        task = progress.add_task("simulated studies", total=len(jobs))
+        if workers == 1:
+            for job in jobs:
+                results.append(study_effects(job))
+                progress.advance(task)
+        else:
+            with ProcessPoolExecutor(workers) as pool:
+                for r in pool.map(study_effects, jobs, chunksize=max(1, len(jobs) // (
+                        workers * 20))):
+                    results.append(r)
+                    progress.advance(task)
+    return results
