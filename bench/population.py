@@ -37,7 +37,8 @@ def one_study(args: tuple[str, int, int, int, int | None, str | None]) -> dict:
 
     pop = population.load(population_path) if population_path else None
     t0 = time.perf_counter()
-    runs = simulate(load_protocol(protocol_path), StudyDesign(n, open_loop, open_loop_repeats=repeats), seed, pop)
+    design = StudyDesign(n, open_loop, open_loop_repeats=repeats)
+    runs = simulate(load_protocol(protocol_path), design, seed, pop)
     res = analyse(runs)
     figs = bands.figures(res)
     return {"seed": seed, "figures": figs, "hits": bands.check(figs),

@@ -111,10 +111,11 @@ def test_hand_out_reads_zero_on_every_channel_even_closed():
 
 
 def test_mirroring_in_a_step_trial_lags_by_the_reaction_time_then_tracks_the_felt_force():
-    world = make_world("P08", 3)
-    prof = world.participant.profile
+    # steady (no drift) so a 2 s mean is exact; a closure below the mirror's saturation
+    prof = dataclasses.replace(ParticipantProfile.draw("P08", 3), drift_rel=0.0)
+    world = SimWorld(VirtualClock(), SimulatedParticipant(prof))
     world.set_task("mirror", 0.0)
-    world.set_reference(15000, 0.0)
+    world.set_reference(round(prof.q0 + THESIS_FORCE_MAP(25.0)), 0.0)
     ts = np.arange(1, 501) * 0.01
     F_r, squeeze = np.array([(world.true_F_r(t), world.true_squeeze(t)) for t in ts]).T
     t_felt = ts[np.argmax(F_r > 0.0)]
@@ -129,7 +130,9 @@ def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_p
     means = {}
     for name, F_r in (("C2", 17.4), ("C3", 34.2)):
         # one F_int_h for every handshake, so the law can be checked handshake by handshake
-        prof = dataclasses.replace(ParticipantProfile.draw("P09", 3), grip_cv=0.0)
+        prof = dataclasses.replace(ParticipantProfile.draw("P09", 3), grip_cv=0.0,
+                                   force_scale=1.0, fatigue_per_min=0.0, drift_rel=0.0,
+                                   max_grip_n=80.0)
         world = SimWorld(VirtualClock(), SimulatedParticipant(prof))
         world.set_task("handshakes", 0.0, name, planned=True)
         tr = run_closed_loop(world, name, world.participant.wants_trial_end)
@@ -142,7 +145,8 @@ def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_p
         ]
         assert len(steady) > 100
         means[name] = float(np.mean(steady))
-        predicted = (prof.w_h + world.palm_coupling) * F_r + (1 - prof.w_h) * prof.F_int
+        predicted = (prof.force_scale * prof.w_h + world.palm_coupling) * F_r + (
+            prof.force_scale * (1 - prof.w_h) * prof.F_int)
         assert means[name] == pytest.approx(predicted + world.palm_preload_n, rel=0.1)
     assert means["C3"] > means["C2"] + 3.0
 

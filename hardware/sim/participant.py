@@ -23,7 +23,8 @@ operator tells them what to do with a *behaviour*:
 
 The grip approaches its target with time constant ``grip_tau_s``; a steady grip still
 fluctuates (a fast relative tremor and a slow relative drift, two Ornstein-Uhlenbeck
-processes) and saturates softly above ``grip_knee * max_grip_n``.
+processes in log space, so a grip never lets go by itself) and saturates softly above
+``grip_knee * max_grip_n``.
 
 Everything is seeded and deterministic: separate random streams for the schedule, the grip
 noise, the questionnaire and the slider, so asking a question never changes a force trace.
@@ -166,6 +167,7 @@ class SimulatedParticipant:
         self._tremor_b = profile.tremor_rel * math.sqrt(1.0 - self._tremor_a**2)
         self._drift_a = math.exp(-self.step_s / profile.drift_tau_s)
         self._drift_b = profile.drift_rel * math.sqrt(1.0 - self._drift_a**2)
+        self._fluct_half_var = 0.5 * (profile.tremor_rel**2 + profile.drift_rel**2)
         self._knee = profile.grip_knee * profile.max_grip_n
         self._soft = max(profile.max_grip_n - self._knee, 1e-9)
         self._mknee = profile.mirror_knee * profile.mirror_max_n
@@ -360,7 +362,8 @@ class SimulatedParticipant:
         gauss = self._rng_noise.gauss
         self._tremor = self._tremor_a * self._tremor + self._tremor_b * gauss(0.0, 1.0)
         self._drift = self._drift_a * self._drift + self._drift_b * gauss(0.0, 1.0)
-        squeeze = grip * (1.0 + self._tremor + self._drift)
+        # relative, in log space: a grip wavers but never lets go by itself
+        squeeze = grip * math.exp(self._tremor + self._drift - self._fluct_half_var)
         return squeeze if squeeze > 0.0 else 0.0
 
     # -- what the operator asks --------------------------------------------------------------

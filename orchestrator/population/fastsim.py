@@ -92,10 +92,12 @@ class FastSession:
     def __init__(self, protocol: Any, profile: ParticipantProfile, world: World = World(),  # noqa: B008
                  *, phases: set[str] | None = None,
                  force_controllers: set[str] | None = None,
-                 repeats_cap: int | None = None) -> None:
+                 repeats_cap: int | None = None, order_seed: int | None = None) -> None:
         """``phases``: the phase kinds to simulate (None: all); ``force_controllers``: the
         user-study controllers whose forces are needed (None: all; the others only answer);
-        ``repeats_cap``: at most this many repetitions of each step/pseudorandom trial."""
+        ``repeats_cap``: at most this many repetitions of each step/pseudorandom trial;
+        ``order_seed``: the user-study order's seed, as ``dry-run --seed`` sets it (None: the
+        protocol's, per participant)."""
         self.protocol = protocol
         self.profile = profile
         self.world = world
@@ -122,6 +124,7 @@ class FastSession:
             if getattr(spec, k, None) is not None}) for name, spec in protocol.controllers.items()}
         self.phases = phases
         self.repeats_cap = repeats_cap
+        self.order_seed = order_seed
         self.force_controllers = force_controllers
         self.t = 0.0
         self.q0: int | None = None
@@ -329,7 +332,7 @@ class FastSession:
     def run(self) -> ParticipantRun:
         """Every trial of the protocol's schedule for this participant, in order."""
         pid = self.profile.participant_id
-        schedule = build_schedule(self.protocol, pid)
+        schedule = build_schedule(self.protocol, pid, seed_override=self.order_seed)
         specs = {ph.name: ph for ph in self.protocol.phases}
         trials: list[Trial] = []
         responses: list[readers.Response] = []
