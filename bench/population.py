@@ -52,8 +52,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--participants", type=int, default=15)
     ap.add_argument("--open-loop", type=int, default=8, help="participants doing step and "
                     "pseudorandom trials (the thesis: 8)")
-    ap.add_argument("--repeats", type=int, default=2, help="at most this many repetitions of "
-                    "each step and pseudorandom trial (the thesis: 5; 2 keeps the bench short)")
+    ap.add_argument("--repeats", type=int, default=None, help="at most this many repetitions "
+                    "of each step and pseudorandom trial (default: the protocol's 5, the "
+                    "thesis's; 2 halves the bench's time)")
     ap.add_argument("--seed", type=int, default=1, help="first study seed")
     ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--protocol", default=str(ROOT / "protocols" / "full_study.yaml"))

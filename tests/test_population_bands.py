@@ -1,6 +1,7 @@
 """The simulated population lands in the thesis's bands (6.1, 4.2-4.3.3): one fixed seed at
-CI size (6 participants, every band's half-width, and every ratio band's log, times sqrt(3)).
-bench/population.py measures the same bands over 20 full-size studies."""
+CI size (6 participants, all doing every phase; every band's half-width, and every ratio
+band's log, times sqrt(3)). bench/population.py measures the same bands over 20 full-size
+studies."""
 
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ WIDEN = math.sqrt(3.0)
 @pytest.fixture(scope="module")
 def figures():
     protocol = load_protocol(ROOT / "protocols" / "full_study.yaml")
-    runs = simulate(protocol, StudyDesign(6, 6, open_loop_repeats=2), SEED)
+    runs = simulate(protocol, StudyDesign(6, 6), SEED)  # the protocol's 5 repeats
     return bands.figures(analyse(runs))
 
 
