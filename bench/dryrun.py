@@ -63,12 +63,13 @@ def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float,
 
 def _rig(name: str):
     """A registered simulated world on a virtual clock, the participant shaking hands."""
-    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+    from hardware.sim import population
+    from hardware.sim.participant import SimulatedParticipant
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import VirtualClock
 
     clock = VirtualClock()
-    participant = SimulatedParticipant(ParticipantProfile.draw("bench", 1))
+    participant = SimulatedParticipant(population.draw("bench", 1))
     world = SimWorld(clock, participant)
     world.register(name)
     # handshakes without end (a user-study trial stops after its planned ones): hand in, out

@@ -44,8 +44,8 @@ from hardware import urls
 from hardware.fsr.driver import FsrBoard
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.sim import faults, registry
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim import faults, population, registry
+from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.realtime import RealtimeSettings
@@ -191,7 +191,7 @@ def one_press(root: Path, k: int, state: str, condition: str, rng: random.Random
     q0_file.write_text('{"q0": 10000}\n')
     clock = VirtualClock()
     prepared = prepare_new(path, participant, sessions, clock, mode="dry-run")
-    person = SimulatedParticipant(ParticipantProfile.draw(participant,
+    person = SimulatedParticipant(population.draw(participant,
                                                           sim_participant_seed(participant, 0)))
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()

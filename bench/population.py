@@ -15,17 +15,15 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from orchestrator.population import bands
+from orchestrator.population.study import StudyDesign, analyse, simulate
+from orchestrator.protocol import load_protocol
 
-from orchestrator.population import bands  # noqa: E402
-from orchestrator.population.study import StudyDesign, analyse, simulate  # noqa: E402
-from orchestrator.protocol import load_protocol  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 BAND_TARGET, EFFECT_TARGET, NULL_TARGET = 0.8, 0.7, 0.8
 

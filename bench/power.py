@@ -15,13 +15,12 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+from hardware.sim import population
+from orchestrator.cli import main as cli
+from orchestrator.population.fastsim import FastSession
+from orchestrator.protocol import load_protocol
 
-from hardware.sim import population  # noqa: E402
-from orchestrator.cli import main as cli  # noqa: E402
-from orchestrator.population.fastsim import FastSession  # noqa: E402
-from orchestrator.protocol import load_protocol  # noqa: E402
+ROOT = Path(__file__).resolve().parents[1]
 
 STUDY = ROOT / "protocols" / "user_study.yaml"
 TARGET_S = 600.0

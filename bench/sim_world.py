@@ -15,8 +15,9 @@ import argparse
 import time
 
 from hardware.fsr.model import THESIS_FORCE_MAP
+from hardware.sim import population
 from hardware.sim.motor import MotorPlant
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
@@ -25,7 +26,7 @@ from orchestrator.control.sensor_chain import SensorChain
 def run_world(seconds: float) -> tuple[float, list[int]]:
     """Wall time for ``seconds`` of simulated user study; the references it sent."""
     clock = VirtualClock()
-    world = SimWorld(clock, SimulatedParticipant(ParticipantProfile.draw("B01", 1)))
+    world = SimWorld(clock, SimulatedParticipant(population.draw("B01", 1)))
     chain = SensorChain()
     q0 = world.participant.profile.q0
     refs: list[int] = []

@@ -25,8 +25,8 @@ from pathlib import Path
 from hardware import urls
 from hardware.fsr.driver import FsrBoard
 from hardware.qb.driver import SoftHand
-from hardware.sim import registry
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim import population, registry
+from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import execute, prepare_new, unique_rig_name
@@ -108,7 +108,7 @@ def soak(hours: float, root: Path, samples: int = 10) -> SoakResult:
     path.write_text(protocol_text(hours))
     clock = VirtualClock()
     prepared = prepare_new(path, "SOAK1", root / "sessions", clock, mode="dry-run")
-    profile = ParticipantProfile.draw("SOAK1", sim_participant_seed("SOAK1", 0))
+    profile = population.draw("SOAK1", sim_participant_seed("SOAK1", 0))
     person = SimulatedParticipant(profile)
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()

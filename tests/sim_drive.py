@@ -15,8 +15,8 @@ from dataclasses import dataclass, field
 from hardware.fsr.driver import FsrBoard
 from hardware.fsr.model import THESIS_FORCE_MAP
 from hardware.qb.driver import SoftHand
-from hardware.sim import registry
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim import population, registry
+from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
@@ -42,7 +42,7 @@ class Trace:
 
 
 def make_world(participant_id: str = "P01", seed: int = 7, **kwargs) -> SimWorld:
-    profile = ParticipantProfile.draw(participant_id, seed)
+    profile = population.draw(participant_id, seed)
     return SimWorld(VirtualClock(), SimulatedParticipant(profile), **kwargs)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy import stats
 
+from hardware.sim import population
 from hardware.sim.likert import QUESTIONS
 from hardware.sim.participant import HAND_SIZE_Q0, ParticipantProfile, SimulatedParticipant
 from tests.sim_drive import CONTROLLERS, contact_runs, make_world, run_closed_loop
@@ -18,11 +19,11 @@ STUDY_SEED = 2019
 
 
 def test_profiles_are_drawn_deterministically_and_within_the_thesis_ranges():
-    a = ParticipantProfile.draw("P01", 1)
-    assert ParticipantProfile.draw("P01", 1) == a
-    assert ParticipantProfile.draw("P02", 1) != a
-    assert ParticipantProfile.draw("P01", 2) != a
-    many = [ParticipantProfile.draw(f"X{i}", 3) for i in range(300)]
+    a = population.draw("P01", 1)
+    assert population.draw("P01", 1) == a
+    assert population.draw("P02", 1) != a
+    assert population.draw("P01", 2) != a
+    many = [population.draw(f"X{i}", 3) for i in range(300)]
     assert all(p.q0 == HAND_SIZE_Q0[p.hand_size] for p in many)
     assert {p.hand_size for p in many} == {1, 2, 3, 4, 5}
     assert all(0.2 <= p.reaction_s <= 0.4 for p in many)
@@ -78,7 +79,7 @@ def study_answers(seed: int) -> dict[str, dict[str, np.ndarray]]:
     """Mean answer per participant, controller and question over a 15-trial user study."""
     out: dict[str, dict[str, list[float]]] = {c: {q: [] for q in QUESTIONS} for c in CONTROLLERS}
     for pid in PARTICIPANTS:
-        participant = SimulatedParticipant(ParticipantProfile.draw(pid, seed))
+        participant = SimulatedParticipant(population.draw(pid, seed))
         order = [c for _ in range(3) for c in random.Random(pid).sample(list(CONTROLLERS), 5)]
         per: dict[str, list[dict[str, int]]] = {c: [] for c in CONTROLLERS}
         for c in order:
@@ -110,7 +111,7 @@ def test_likert_tendencies_by_controller_resemble_the_thesis(seed):
 
 def test_likert_answers_are_integers_on_the_scale_and_repeatable():
     def answers():
-        p = SimulatedParticipant(ParticipantProfile.draw("P03", 1))
+        p = SimulatedParticipant(population.draw("P03", 1))
         return [p.likert(c) for c in ("C1", "C2", "custom", None)]
 
     first = answers()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
-from hardware.sim import registry
+from hardware.sim import population, registry
 from hardware.sim.fsr_physics import LoadCell
 from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
 from hardware.sim.world import SimWorld
@@ -112,7 +112,7 @@ def test_hand_out_reads_zero_on_every_channel_even_closed():
 
 def test_mirroring_in_a_step_trial_lags_by_the_reaction_time_then_tracks_the_felt_force():
     # steady (no drift) so a 2 s mean is exact; a closure below the mirror's saturation
-    prof = dataclasses.replace(ParticipantProfile.draw("P08", 3), drift_rel=0.0)
+    prof = dataclasses.replace(population.draw("P08", 3), drift_rel=0.0)
     world = SimWorld(VirtualClock(), SimulatedParticipant(prof))
     world.set_task("mirror", 0.0)
     world.set_reference(round(prof.q0 + THESIS_FORCE_MAP(25.0)), 0.0)
@@ -130,7 +130,7 @@ def test_users_follow_the_robot_under_open_loop_control_as_the_consensus_model_p
     means = {}
     for name, F_r in (("C2", 17.4), ("C3", 34.2)):
         # one F_int_h for every handshake, so the law can be checked handshake by handshake
-        prof = dataclasses.replace(ParticipantProfile.draw("P09", 3), grip_cv=0.0,
+        prof = dataclasses.replace(population.draw("P09", 3), grip_cv=0.0,
                                    force_scale=1.0, fatigue_per_min=0.0, drift_rel=0.0,
                                    max_grip_n=80.0)
         world = SimWorld(VirtualClock(), SimulatedParticipant(prof))

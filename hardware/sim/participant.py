@@ -52,9 +52,9 @@ _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
 
 def _shipped_likert_means() -> dict[str, tuple[float, ...]]:
     """The shipped population's table, for a profile made by hand without one."""
-    from hardware.sim import population
+    from hardware.sim.population_file import load
 
-    return {str(c): tuple(m) for c, m in population.load()["likert"]["means"].items()}
+    return {str(c): tuple(m) for c, m in load()["likert"]["means"].items()}
 
 
 def _locked(method):
@@ -73,7 +73,7 @@ def _locked(method):
 class ParticipantProfile:
     """Who the simulated participant is. Forces in N, times in s, closures in ticks.
 
-    The defaults are one average participant; ``draw`` (the population model) makes real ones.
+    The defaults are one average participant; ``hardware.sim.population.draw`` makes real ones.
     """
 
     participant_id: str = "sim"
@@ -118,14 +118,6 @@ class ParticipantProfile:
     likert_person_sd: float = 0.67  # population SD of leniency + question offset
     likert_discrimination: float = 1.0  # how far apart the controllers feel
     likert_means: tuple[tuple[str, tuple[float, ...]], ...] = ()  # controller -> Q1..Q5
-
-    @classmethod
-    def draw(cls, participant_id: str, seed: int) -> ParticipantProfile:
-        """A participant of the shipped population, the same one for the same id and seed
-        (``hardware.sim.population.draw``)."""
-        from hardware.sim import population
-
-        return population.draw(participant_id, seed)
 
 
 @dataclass(slots=True)

@@ -10,50 +10,22 @@ participant without a number, is drawn from a random stream keyed by id and seed
 
 from __future__ import annotations
 
-import functools
 import math
 import random
 import re
 import zlib
 from collections.abc import Mapping
-from pathlib import Path
 from statistics import NormalDist
 from typing import Any
 
-import yaml
-
 from hardware.sim.participant import ParticipantProfile
+from hardware.sim.population_file import DEFAULT_PATH, PopulationError, load
 
-DEFAULT_PATH = Path(__file__).resolve().parents[2] / "protocols" / "simulation" / "population.yaml"
+__all__ = ["DEFAULT_PATH", "PopulationError", "draw", "draw_study", "load",
+           "participant_number", "profile_seed"]
+
 _NUMBER = re.compile(r"(\d+)$")
 _UNIT = NormalDist()
-
-
-class PopulationError(ValueError):
-    """A population file that cannot be used (what is wrong, and where)."""
-
-
-@functools.lru_cache(maxsize=8)
-def _load_cached(path: str) -> dict[str, Any]:
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise PopulationError(f"{path}: cannot read the population file ({exc.strerror})") from exc
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise PopulationError(f"{path}: not valid YAML: {exc}") from exc
-    if not isinstance(data, dict):
-        raise PopulationError(f"{path}: expected a mapping of population parameters")
-    for section in ("hand", "grip", "fluctuation", "rhythm", "delay", "palm", "likert"):
-        if not isinstance(data.get(section), dict):
-            raise PopulationError(f"{path}: missing section {section!r}")
-    return data
-
-
-def load(path: str | Path | None = None) -> dict[str, Any]:
-    """The population parameters (the shipped file by default); cached per path."""
-    return _load_cached(str(Path(path) if path is not None else DEFAULT_PATH))
 
 
 def participant_number(participant_id: str) -> int | None:

@@ -140,8 +140,8 @@ def figures(res: report.Results) -> dict[str, float | None]:
     """Every band's figure from one simulated study's analysis."""
     s = res.summary
     h = s["handshakes"]
-    fc = next((c for c in s.get("force_comparison", []) if (c["a"], c["b"]) == ("C2", "C3")),
-              {})
+    fc: dict = next((c for c in s.get("force_comparison", [])
+                     if (c["a"], c["b"]) == ("C2", "C3")), {})
     by_p = [v["mean_force_n"] for v in h["by_participant"].values()
             if v["mean_force_n"] is not None]
     figs: dict[str, float | None] = {

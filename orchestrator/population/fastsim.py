@@ -35,8 +35,8 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, HoldPosition, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.schedule import TrialPlan, build_schedule
 from orchestrator.registry import registry
+from orchestrator.schedule import TrialPlan, build_schedule
 
 # the simulated operator's pacing (orchestrator/simulated_operator.py defaults)
 START_PAUSE_S = 0.5
@@ -119,9 +119,9 @@ class FastSession:
         self.motor = MotorPlant(q_max=s.q_max)
         self.fr_of = TabulatedInverse(world.force_map, float(s.q_max), 1.0)
         self.delay = DelayLine(protocol.delay_s)
-        self.controllers = {name: controller_from_spec(name, {
-            k: getattr(spec, k) for k in ("preset", "w", "F_int", "k")
-            if getattr(spec, k, None) is not None}) for name, spec in protocol.controllers.items()}
+        types = registry().controllers
+        self.controllers = {name: controller_from_spec(name, spec.mapping(), types)
+                            for name, spec in protocol.controllers.items()}
         self.phases = phases
         self.repeats_cap = repeats_cap
         self.order_seed = order_seed
@@ -273,7 +273,8 @@ class FastSession:
         trial = None
         if self.force_controllers is None or plan.controller in self.force_controllers:
             mode = ControllerMode(self.controllers[plan.controller], self.force_map,
-                                  self.q0 or 0, waiting_q=0)
+                                  self.q0 or 0, waiting_q=0,
+                                  f_limit_n=self.protocol.safety.f_h_trip_n)
             self.delay.tau_s = self.protocol.delay_s
             self.delay.clear()
             t_start = self.t + START_PAUSE_S
@@ -303,7 +304,7 @@ class FastSession:
         p = self.participant
         p.set_task("handshakes", self.t, controller=plan.controller)
         mode = ControllerMode(self.controllers[plan.controller], self.force_map, self.q0 or 0,
-                              waiting_q=0)
+                              waiting_q=0, f_limit_n=self.protocol.safety.f_h_trip_n)
         self.delay.clear()
         self.delay.tau_s = float(spec.start_s)
         state = {"due": self.t + START_PAUSE_S, "delay": float(spec.start_s)}

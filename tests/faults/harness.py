@@ -19,8 +19,8 @@ from typing import Any
 from hardware.fsr.driver import FsrBoard
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.sim import faults, registry
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
+from hardware.sim import faults, population, registry
+from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import execute, prepare_new, unique_rig_name
@@ -117,7 +117,7 @@ def run_faulty(tmp_path: Path, at: list[FaultAt], *, protocol: str = STEP,
     clock = VirtualClock()
     prepared = prepare_new(path, participant, sessions, clock, mode="dry-run")
     prepared.session.update_manifest(sim_seed=0)
-    profile = ParticipantProfile.draw(participant, sim_participant_seed(participant, 0))
+    profile = population.draw(participant, sim_participant_seed(participant, 0))
     person = SimulatedParticipant(profile)
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
