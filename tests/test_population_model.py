@@ -61,3 +61,10 @@ def test_answers_average_the_observed_means_of_the_file():
     means = np.mean([[SimulatedParticipant(population.draw(f"L{i}", 9)).likert("C4")[q]
                       for q in ("Q1", "Q2", "Q3", "Q4", "Q5")] for i in range(400)], axis=0)
     assert means == pytest.approx(pop["likert"]["means"]["C4"], abs=0.12)
+
+
+def test_the_participant_seed_is_the_one_dry_runs_use():
+    from orchestrator.seeds import sim_participant_seed
+
+    for pid, seed in (("P01", 0), ("ref01", 7), ("x", 123)):
+        assert population.profile_seed(pid, seed) == sim_participant_seed(pid, seed)
