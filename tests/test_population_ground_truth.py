@@ -50,7 +50,7 @@ def test_each_preferred_delay_is_recovered_within_10_ms():
     preferred = {"D1": 0.06, "D2": 0.10, "D3": 0.15, "D4": 0.22}
     runs = [_run("delay_preference.yaml", _profile(pid, preferred_delay_s=d, delay_jnd_s=0.006))
             for pid, d in preferred.items()]
-    found = report.analyse(dataset(runs)).summary["delay_preference"]["by_participant"]
+    found = report.analyse(dataset(runs)).summary["preferred_delay"]["by_participant"]
     for pid, d in preferred.items():
         assert found[pid]["delay_s"] == pytest.approx(d, abs=0.010)
 

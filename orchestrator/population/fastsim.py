@@ -35,6 +35,11 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, HoldPosition, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.phases.calibrate_q0 import KIND_NAME as CALIBRATE_Q0
+from orchestrator.phases.delay_preference import KIND_NAME as DELAY_PREFERENCE
+from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
+from orchestrator.phases.step import KIND_NAME as STEP
+from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.registry import registry
 from orchestrator.schedule import TrialPlan, build_schedule
 
@@ -342,20 +347,20 @@ class FastSession:
             spec = specs[plan.phase_name]
             self.t += START_PAUSE_S
             if (self.phases is not None and plan.kind not in self.phases
-                    and plan.kind not in ("calibrate_q0", "user_study")):
+                    and plan.kind not in (CALIBRATE_Q0, USER_STUDY)):
                 continue  # not measured (the answers of a user study always are)
-            if plan.kind == "calibrate_q0":
+            if plan.kind == CALIBRATE_Q0:
                 self.calibrate_q0(spec)
-            elif plan.kind in ("step", "pseudorandom"):
+            elif plan.kind in (STEP, PSEUDORANDOM):
                 trial = self.holds(plan, spec)
                 if trial is not None:
                     trials.append(trial)
-            elif plan.kind == "user_study":
+            elif plan.kind == USER_STUDY:
                 trial, response = self.user_study(plan, spec)
                 if trial is not None:
                     trials.append(trial)
                 responses.append(response)
-            elif plan.kind == "delay_preference":
+            elif plan.kind == DELAY_PREFERENCE:
                 chosen = self.delay_preference(plan, spec)
                 journal.append({"event": "delay_chosen", "delay_s": chosen})
         manifest = {"participant": pid, "q0": self.q0}

@@ -20,6 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.population import bands
 
 DEFAULT_SIZES = "8,10,15,20"
@@ -76,7 +77,7 @@ def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None])
     pop = population.load(population_path) if population_path else None
     pairs = bands.force_pairs(list(effects))
     forced = frozenset(c for pair in pairs for c in pair)
-    design = StudyDesign(n, 0, phases=frozenset({"user_study"}), force_controllers=forced)
+    design = StudyDesign(n, 0, phases=frozenset({USER_STUDY}), force_controllers=forced)
     res = analyse(simulate(protocol, design, seed, pop), compare=pairs)
     return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
 
@@ -100,7 +101,7 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         protocol = _protocol(str(args.protocol))
     except ProtocolError as exc:
         return str(exc).splitlines()[0] if str(exc) else f"{args.protocol}: invalid protocol"
-    study = [ph for ph in protocol.phases if ph.kind == "user_study"]
+    study = [ph for ph in protocol.phases if ph.kind == USER_STUDY]
     if not study:
         return f"{args.protocol}: no user_study phase to estimate power for"
     effects = list(args.effect) or [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]

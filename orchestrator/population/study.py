@@ -10,9 +10,11 @@ from typing import Any
 from hardware.sim import population as _population
 from orchestrator.analysis import report
 from orchestrator.analysis.dataset import Dataset
+from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
+from orchestrator.phases.step import KIND_NAME as STEP
 from orchestrator.population.fastsim import FastSession, ParticipantRun, World
 
-OPEN_LOOP_KINDS = frozenset({"step", "pseudorandom"})
+OPEN_LOOP_KINDS = frozenset({STEP, PSEUDORANDOM})
 
 
 @dataclass(frozen=True)
