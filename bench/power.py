@@ -1,4 +1,4 @@
-"""How long ``handshake power`` takes: 100 studies of 15 participants on 2 cores must take
+"""How long ``handshake study power`` takes: 100 studies of 15 participants on 2 cores must take
 under 10 minutes. Baseline measured in the same run: one participant's user study as a full
 dry run (emulated devices, state machine, session files) against the fast path.
 
@@ -46,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
           f"(x{full / fast:.1f} faster)")
 
     t0 = time.perf_counter()
-    code = cli(["power", str(STUDY), "--participants", str(args.participants), "--studies",
+    code = cli(["study", "power", str(STUDY), "--participants", str(args.participants), "--studies",
                 str(args.studies), "-j", str(args.jobs), "--quiet"])
     wall = time.perf_counter() - t0
     scaled = wall * 100 / args.studies * args.participants / 15

@@ -27,8 +27,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "diagram": ("diagram", "print the state machine of a protocol (mermaid or dot)"),
     "analyze": ("analyze", "turn recordings into the report, tables and figures"),
     "calibrate": ("calibrate", "fit the FSR cubic or the force map from recordings"),
-    "power": ("power", "study power: chance of finding each effect against the number of "
-              "participants, from the simulated population"),
     "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
     "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),

@@ -1,4 +1,4 @@
-"""``handshake power``: the table, the files and the plot, and one clear line for bad input."""
+"""``handshake study power``: the table, the files and the plot, and one line for bad input."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ STUDY = str(ROOT / "protocols" / "user_study.yaml")
 
 def test_power_grows_with_the_number_of_participants_and_is_written_out(tmp_path, capsys):
     out = tmp_path / "power"
-    assert main(["power", STUDY, "--participants", "3,10", "--studies", "6", "-j", "1",
+    assert main(["study", "power", STUDY, "--participants", "3,10", "--studies", "6", "-j", "1",
                  "--effect", "Q5:C2-C3", "--effect", "F_h:C2-C3", "--out", str(out),
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
@@ -36,11 +36,11 @@ def test_power_grows_with_the_number_of_participants_and_is_written_out(tmp_path
     (["--studies", "0"], "--studies"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
-    assert main(["power", STUDY, *argv]) == 2
+    assert main(["study", "power", STUDY, *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert message in err and len(err.splitlines()) == 1
 
 
 def test_a_protocol_without_a_user_study_is_refused(capsys):
-    assert main(["power", str(ROOT / "protocols" / "step.yaml")]) == 2
+    assert main(["study", "power", str(ROOT / "protocols" / "step.yaml")]) == 2
     assert "no user_study phase" in capsys.readouterr().err

@@ -93,6 +93,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="output folder (default DIR/analysis)")
     p.add_argument("--pdf", action="store_true", help="also write the figures as PDF")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    from orchestrator.population import power
+
+    power.configure(sub.add_parser(
+        "power", help="probability of finding each effect, by study size, under the simulated "
+                      "population (docs/simulation.md)"))
 
 
 def _accept(p: argparse.ArgumentParser) -> None:
@@ -105,6 +110,10 @@ def run(args: argparse.Namespace) -> int:
     """Dispatch to the step; StudyError and LaunchError leave with their one-line reason."""
     from orchestrator.launch import LaunchError
 
+    if args.study_command == "power":
+        from orchestrator.population import power
+
+        return power.run(args)
     step = {"init": _init, "status": _status, "next": _next, "withdraw": _withdraw,
             "dry-run": _dry_run, "analyze": _analyze}[args.study_command]
     try:

@@ -1,4 +1,4 @@
-"""``handshake power PROTOCOL``: how likely a study of N participants is to find each effect,
+"""``handshake study power PROTOCOL``: how likely a study of N participants is to find each effect,
 under the simulated population.
 
 For each study size it simulates ``--studies`` studies (seeds ``--seed``, ``--seed`` + 1, ...,
@@ -31,7 +31,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.description = (
         "Probability of detecting each effect against the number of participants, from "
         "studies simulated with the population model (protocols/simulation/population.yaml). "
-        "Example: handshake power protocols/user_study.yaml --participants 8,10,15,20 "
+        "Example: handshake study power protocols/user_study.yaml --participants 8,10,15,20 "
         "--studies 100 --effect Q1:C2-C4 --effect F_h:C2-C3")
     parser.add_argument("protocol", type=Path, help="a protocol with a user_study phase")
     parser.add_argument("--participants", default=DEFAULT_SIZES, metavar="N,N,...",
@@ -56,7 +56,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _fail(message: str) -> int:
-    print(f"handshake power: {message}", file=sys.stderr)
+    print(f"handshake study power: {message}", file=sys.stderr)
     return 2
 
 
@@ -211,7 +211,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         results = _run_jobs(jobs, max(1, int(args.jobs)), quiet=args.quiet or args.json)
     except KeyboardInterrupt:
-        print("handshake power: interrupted", file=sys.stderr)
+        print("handshake study power: interrupted", file=sys.stderr)
         return 130
     seconds = time.perf_counter() - t0
     rows = tabulate(results, sizes, effects)
