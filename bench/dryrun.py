@@ -63,10 +63,10 @@ def dry_run(protocol: Path, participant: str, root: Path) -> tuple[float, float,
 
 def _rig(name: str):
     """A registered simulated world on a virtual clock, the participant shaking hands."""
-    from hardware.sim import population
-    from hardware.sim.participant import SimulatedParticipant
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import VirtualClock
+    from orchestrator.simulation import population
+    from orchestrator.simulation.participant import SimulatedParticipant
 
     clock = VirtualClock()
     participant = SimulatedParticipant(population.draw("bench", 1))

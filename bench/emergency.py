@@ -44,8 +44,7 @@ from hardware import urls
 from hardware.fsr.driver import FsrBoard
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.sim import faults, population, registry
-from hardware.sim.participant import SimulatedParticipant
+from hardware.sim import faults, registry
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.realtime import RealtimeSettings
@@ -54,7 +53,9 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around
 from orchestrator.seeds import sim_participant_seed
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation import population
+from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.participant import SimulatedParticipant
 
 OPEN_FRAME = codec.set_inputs(0, 0, 1)
 TARGET_S = 0.020

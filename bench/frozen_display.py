@@ -26,7 +26,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.rig import operator_terminal, run_checklist
 from orchestrator.simrig import build_sim_rig
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 
 PROTOCOL = """\
 name: bench_display

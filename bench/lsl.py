@@ -64,14 +64,14 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     from hardware.qb import codec
     from hardware.qb.driver import SoftHand
     from hardware.sim import faults, registry
-    from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import MonotonicClock, VirtualClock
     from orchestrator.lab.lsl import LabStreams
     from orchestrator.launch import execute, prepare_new, unique_rig_name
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.seeds import sim_participant_seed
-    from orchestrator.simulated_operator import SimulatedOperator
+    from orchestrator.simulation.operator import SimulatedOperator
+    from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 
     open_frame = codec.set_inputs(0, 0, 1)
     clock = MonotonicClock() if realtime else VirtualClock()

@@ -31,7 +31,7 @@ BAND_TARGET, EFFECT_TARGET, NULL_TARGET = 0.8, 0.7, 0.8
 def one_study(args: tuple[str, int, int, int, int | None, str | None]) -> dict:
     """Simulate and analyse one study; its figures, band hits and effects found."""
     protocol_path, seed, n, open_loop, repeats, population_path = args
-    from hardware.sim import population
+    from orchestrator.simulation import population
 
     pop = population.load(population_path) if population_path else None
     t0 = time.perf_counter()

@@ -15,10 +15,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from hardware.sim import population
 from orchestrator.cli import main as cli
 from orchestrator.population.fastsim import FastSession
 from orchestrator.protocol import load_protocol
+from orchestrator.simulation import population
 
 ROOT = Path(__file__).resolve().parents[1]
 

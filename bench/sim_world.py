@@ -15,12 +15,12 @@ import argparse
 import time
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from hardware.sim import population
 from hardware.sim.motor import MotorPlant
-from hardware.sim.participant import SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.simulation import population
+from orchestrator.simulation.participant import SimulatedParticipant
 
 
 def run_world(seconds: float) -> tuple[float, list[int]]:

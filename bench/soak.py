@@ -25,14 +25,15 @@ from pathlib import Path
 from hardware import urls
 from hardware.fsr.driver import FsrBoard
 from hardware.qb.driver import SoftHand
-from hardware.sim import population, registry
-from hardware.sim.participant import SimulatedParticipant
+from hardware.sim import registry
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import execute, prepare_new, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.seeds import sim_participant_seed
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation import population
+from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.participant import SimulatedParticipant
 
 RATE_HZ = 1000
 PAGE = os.sysconf("SC_PAGE_SIZE")

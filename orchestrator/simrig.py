@@ -21,7 +21,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import RunOutcome
 from orchestrator.realtime import wrap_around
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 
 
 @dataclass
@@ -48,10 +48,10 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
     from hardware.fsr.driver import FsrBoard
     from hardware.qb.driver import SoftHand
-    from hardware.sim import population
-    from hardware.sim.participant import SimulatedParticipant
     from hardware.sim.world import SimWorld
     from hardware.urls import register as register_url_handlers
+    from orchestrator.simulation import population
+    from orchestrator.simulation.participant import SimulatedParticipant
 
     register_url_handlers()  # qbsim:// and fsrsim:// below
 
@@ -129,7 +129,7 @@ class _ParticipantOnly:
         parts = trial_state(state)
         t = orch.clock.now()
         if parts and parts[2] == "running":
-            from orchestrator.simulated_operator import start_participant_task
+            from orchestrator.simulation.operator import start_participant_task
 
             start_participant_task(self.participant, orch, plan, t)
         else:

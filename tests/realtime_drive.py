@@ -21,7 +21,7 @@ from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.realtime import plan_from_args, wrap_around
 from orchestrator.rig import operator_terminal
 from orchestrator.simrig import build_sim_rig
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 
 PRIO = 80
 

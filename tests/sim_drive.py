@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 from hardware.fsr.driver import FsrBoard
 from hardware.fsr.model import THESIS_FORCE_MAP
 from hardware.qb.driver import SoftHand
-from hardware.sim import population, registry
-from hardware.sim.participant import SimulatedParticipant
+from hardware.sim import registry
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.simulation import population
+from orchestrator.simulation.participant import SimulatedParticipant
 
 CONTROLLERS = {  # name -> (w, F_int), docs/model.md chapter 5
     "C1": (1.0, 0.0),

@@ -20,7 +20,7 @@ from orchestrator.control.clock import VirtualClock
 from orchestrator.lab.options import lab_streams
 from orchestrator.launch import prepare_new
 from orchestrator.simrig import build_sim_rig, run_prepared
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 SENDER = """

@@ -10,7 +10,7 @@ import json
 
 from orchestrator.launch import prepare_new
 from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 
 PROTOCOL = """\
 name: short_step

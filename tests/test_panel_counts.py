@@ -12,7 +12,7 @@ from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.simrig import build_sim_rig, run_prepared
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -8,13 +8,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from hardware.sim import population
 from orchestrator.analysis import dataset, report
 from orchestrator.cli import main
 from orchestrator.population import bands
 from orchestrator.population.fastsim import FastSession
 from orchestrator.population.study import dataset as fast_dataset
 from orchestrator.protocol import load_protocol
+from orchestrator.simulation import population
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTICIPANTS = ("P01", "P02", "P03")

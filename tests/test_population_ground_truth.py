@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from hardware.fsr.model import OriginCubic
-from hardware.sim.participant import ParticipantProfile
 from orchestrator.analysis import report
 from orchestrator.population.fastsim import FastSession, World
 from orchestrator.population.study import dataset
 from orchestrator.protocol import load_protocol
+from orchestrator.simulation.participant import ParticipantProfile
 
 ROOT = Path(__file__).resolve().parents[1]
 # a hand stiffer than the thesis's: the analysis must find this map, not (4.6)

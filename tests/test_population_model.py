@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hardware.sim import population
-from hardware.sim.participant import SimulatedParticipant
+from orchestrator.simulation import population
+from orchestrator.simulation.participant import SimulatedParticipant
 
 
 def test_the_same_id_and_seed_give_the_same_person_and_others_differ():

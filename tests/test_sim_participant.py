@@ -9,9 +9,13 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from hardware.sim import population
-from hardware.sim.likert import QUESTIONS
-from hardware.sim.participant import HAND_SIZE_Q0, ParticipantProfile, SimulatedParticipant
+from orchestrator.simulation import population
+from orchestrator.simulation.likert import QUESTIONS
+from orchestrator.simulation.participant import (
+    HAND_SIZE_Q0,
+    ParticipantProfile,
+    SimulatedParticipant,
+)
 from tests.sim_drive import CONTROLLERS, contact_runs, make_world, run_closed_loop
 
 PARTICIPANTS = [f"P{i:02d}" for i in range(1, 16)]

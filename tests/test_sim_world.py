@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
-from hardware.sim import population, registry
+from hardware.sim import registry
 from hardware.sim.fsr_physics import LoadCell
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.simulation import population
+from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 from tests.sim_drive import make_world, run_closed_loop
 
 CHAIN = SensorChain()

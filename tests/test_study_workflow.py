@@ -8,7 +8,7 @@ import json
 import shutil
 
 from orchestrator.cli import main as handshake
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.study.roster import load_study
 from orchestrator.study.sessions import run_next_simulated
 from orchestrator.study.state import next_participant, participant_states

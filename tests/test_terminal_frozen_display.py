@@ -27,7 +27,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.rig import operator_terminal, run_checklist
 from orchestrator.simrig import build_sim_rig
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 from tests.terminal_drive import PTY_REALTIME, journal, last_ref_before, latency_ms
 
 pytestmark = PTY_REALTIME

@@ -26,13 +26,31 @@ from __future__ import annotations
 
 import math
 import random
+import threading
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from hardware.base import DEVICE_Q_MAX, Clock
 from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion, OriginCubic
 from hardware.sim import registry
 from hardware.sim.fsr_physics import InverseFsrChain, LoadCell, TabulatedInverse
 from hardware.sim.motor import MotorPlant
-from hardware.sim.participant import SimulatedParticipant
+
+
+class Occupant(Protocol):
+    """What the world needs of the hand in the robot hand (the simulated participant of
+    ``orchestrator/simulation/participant.py``): who they are, their time step, and their
+    squeeze, step by step on the world's grid."""
+
+    profile: Any  # participant_id, seed, q0, fsr1_share, fsr3_share
+    step_s: float
+
+    def bind(self, advance_world: Callable[[float], None]) -> threading.RLock: ...
+    def hand_in(self, t: float) -> bool: ...
+    def step(self, t: float, F_felt: float, hand_in: bool | None = None) -> float: ...
+    def set_task(self, kind: str, t: float, controller: str | None = None,
+                 planned: bool = False) -> None: ...
+    def handshake_log(self, t: float) -> list[tuple[float, float]]: ...
 
 
 class SimWorld:
@@ -41,7 +59,7 @@ class SimWorld:
     def __init__(
         self,
         clock: Clock,
-        participant: SimulatedParticipant,
+        participant: Occupant,
         motor: MotorPlant | None = None,
         force_map: OriginCubic = THESIS_FORCE_MAP,
         conversion: FsrConversion = FsrConversion(),  # noqa: B008 - frozen, immutable

@@ -141,7 +141,7 @@ class PhaseKind:
     # -- the dry run -----------------------------------------------------------------------
     def operate(self, op: Any, orch: Any, rec: Any) -> None:
         """What the simulated operator does each tick while a trial runs (``op`` is the
-        :class:`~orchestrator.simulated_operator.SimulatedOperator`; send keys with
+        :class:`~orchestrator.simulation.operator.SimulatedOperator`; send keys with
         ``op.send``); default: nothing, the trial ends by itself."""
 
     def participant_task(self, orch: Any, plan: Any) -> dict[str, Any]:

@@ -26,7 +26,6 @@ from hardware.base import HandLimits
 from hardware.fsr.model import THESIS_FORCE_MAP, FsrConversion, OriginCubic
 from hardware.sim.fsr_physics import InverseFsrChain, TabulatedInverse
 from hardware.sim.motor import MotorPlant
-from hardware.sim.participant import ParticipantProfile, SimulatedParticipant
 from orchestrator.analysis import readers
 from orchestrator.analysis.dataset import Session, Trial
 from orchestrator.control.controllers import controller_from_spec
@@ -42,8 +41,9 @@ from orchestrator.phases.step import KIND_NAME as STEP
 from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.registry import registry
 from orchestrator.schedule import TrialPlan, build_schedule
+from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 
-# the simulated operator's pacing (orchestrator/simulated_operator.py defaults)
+# the simulated operator's pacing (orchestrator/simulation/operator.py defaults)
 START_PAUSE_S = 0.5
 SLIDER_INTERVAL_S = 0.5
 

@@ -69,8 +69,8 @@ def _protocol(path: str) -> Any:
 
 def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None]) -> dict:
     """One simulated study (worker): which effects it finds."""
-    from hardware.sim import population
     from orchestrator.population.study import StudyDesign, analyse, simulate
+    from orchestrator.simulation import population
 
     protocol_path, n, seed, effects, alpha, population_path = job
     protocol = _protocol(protocol_path)
@@ -120,7 +120,7 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
                 return f"effect {e!r}: controller {c} is not in the user study " \
                        f"({', '.join(sorted(known))})"
     if args.population is not None:
-        from hardware.sim import population
+        from orchestrator.simulation import population
 
         try:
             population.load(args.population)

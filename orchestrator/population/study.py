@@ -7,12 +7,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hardware.sim import population as _population
 from orchestrator.analysis import report
 from orchestrator.analysis.dataset import Dataset
 from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
 from orchestrator.phases.step import KIND_NAME as STEP
 from orchestrator.population.fastsim import FastSession, ParticipantRun, World
+from orchestrator.simulation import population as _population
 
 OPEN_LOOP_KINDS = frozenset({STEP, PSEUDORANDOM})
 

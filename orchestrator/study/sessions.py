@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.study.design import order_sha256
 from orchestrator.study.roster import Study, StudyError
 from orchestrator.study.state import ParticipantState

@@ -19,14 +19,15 @@ from typing import Any
 from hardware.fsr.driver import FsrBoard
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
-from hardware.sim import faults, population, registry
-from hardware.sim.participant import SimulatedParticipant
+from hardware.sim import faults, registry
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import execute, prepare_new, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.seeds import sim_participant_seed
-from orchestrator.simulated_operator import SimulatedOperator
+from orchestrator.simulation import population
+from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.participant import SimulatedParticipant
 
 STEP = """\
 name: fault_step

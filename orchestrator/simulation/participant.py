@@ -1,6 +1,6 @@
 """A simulated participant: hand size, grip, the handshakes they make, the answers they give.
 
-Who the participant is comes from the population model (``hardware.sim.population``, its
+Who the participant is comes from the population model (``orchestrator.simulation.population``, its
 parameters in ``protocols/simulation/population.yaml``); this module is how they behave. The
 operator tells them what to do with a *behaviour*:
 
@@ -41,7 +41,7 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from hardware.sim import likert as _likert
+from orchestrator.simulation import likert as _likert
 
 HAND_SIZE_Q0: dict[int, int] = {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000}
 
@@ -52,7 +52,7 @@ _TRIAL_END_LINGER_S = 0.5  # after the last handshake, before saying "done"
 
 def _shipped_likert_means() -> dict[str, tuple[float, ...]]:
     """The shipped population's table, for a profile made by hand without one."""
-    from hardware.sim.population_file import load
+    from orchestrator.simulation.population_file import load
 
     return {str(c): tuple(m) for c, m in load()["likert"]["means"].items()}
 
@@ -73,7 +73,7 @@ def _locked(method):
 class ParticipantProfile:
     """Who the simulated participant is. Forces in N, times in s, closures in ticks.
 
-    The defaults are one average participant; ``hardware.sim.population.draw`` makes real ones.
+    The defaults are one average participant; ``population.draw`` makes real ones.
     """
 
     participant_id: str = "sim"

@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 import random
 import re
-import zlib
 from collections.abc import Mapping
 from statistics import NormalDist
 from typing import Any
 
-from hardware.sim.participant import ParticipantProfile
-from hardware.sim.population_file import DEFAULT_PATH, PopulationError, load
+from orchestrator.seeds import sim_participant_seed
+from orchestrator.simulation.participant import ParticipantProfile
+from orchestrator.simulation.population_file import DEFAULT_PATH, PopulationError, load
 
 __all__ = ["DEFAULT_PATH", "PopulationError", "draw", "draw_study", "load",
            "participant_number", "profile_seed"]
@@ -36,8 +36,8 @@ def participant_number(participant_id: str) -> int | None:
 
 def profile_seed(participant_id: str, study_seed: int) -> int:
     """The participant's own seed (their random streams): stable for an id, changed by the
-    study seed."""
-    return zlib.crc32(participant_id.encode()) ^ (study_seed or 0)
+    study seed — the one derivation of ``orchestrator/seeds.py``."""
+    return sim_participant_seed(participant_id, study_seed)
 
 
 # Steps of the low-discrepancy sequences, one per stratified attribute: the golden ratio's
