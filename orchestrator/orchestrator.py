@@ -265,6 +265,7 @@ class Orchestrator(RunRecord):
                 pass  # the loop's exit path tries again and records the failure
         code = EXIT_INTERRUPTED if "interrupt" in reason or "SIGTERM" in reason else (
             EXIT_EMERGENCY)
+        self.note(source, "emergency_stop", reason=reason)  # its own event (an LSL marker too)
         self._stop(source, reason, code)
 
     def _stop(self, source: str, reason: str, code: ExitCode) -> None:
@@ -293,6 +294,8 @@ class Orchestrator(RunRecord):
                               extra=self.handler.extra(rec) if self.handler else ())
         if rec.trip is not None:
             if not self._sensor_lost_on(rec, t):
+                self.note("safety" if rec.trip.source == "safety" else rec.trip.source, "trip",
+                          reason=rec.trip.reason)
                 self._stop(rec.trip.source, rec.trip.reason,
                            EXIT_EMERGENCY if rec.trip.source == "operator" else EXIT_FAILED)
                 return

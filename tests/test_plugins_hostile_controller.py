@@ -55,7 +55,10 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     manifest = json.loads((session / "manifest.json").read_text())
     assert manifest["status"] == "aborted" and manifest["hand_opened"] is True
     assert EXPECTED[behaviour] in manifest["reason"], manifest["reason"]
-    ended = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()][-1]
+    journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
+    trips = [e for e in journal if e["event"] == "trip"]
+    assert len(trips) == 1 and EXPECTED[behaviour] in trips[0]["reason"]  # its own event
+    ended = journal[-1]
     assert ended["event"] == "run_ended" and EXPECTED[behaviour] in ended["reason"]
     assert ended["source"] == "safety"
     rows = list(csv.DictReader((session / "02-user_study-H.csv").open()))
