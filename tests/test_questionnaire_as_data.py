@@ -45,6 +45,12 @@ def test_a_custom_questionnaire_runs_end_to_end(ids: list[str], scale: int, tmp_
     journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
     corrected = [e for e in journal if e["event"] == "answer_corrected"]
     assert len(corrected) == 1 and corrected[0]["question"] == ids[1]
+    # and the analysis reads the protocol's own questions
+    assert handshake(["analyze", str(session), "--out", str(tmp_path / "a"), "--json",
+                      "--no-figures"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    described = {row["question"] for row in summary["questionnaire"]["descriptive"]}
+    assert described == set(ids)
 
 
 def test_a_question_id_that_is_not_a_column_name_is_refused_at_its_line() -> None:

@@ -278,16 +278,19 @@ class Response:
 
 
 def read_responses(path: Path) -> list[Response]:
-    """``responses.csv``: participant,trial,controller,Q1..Q5,time_utc."""
+    """``responses.csv``: participant,trial,controller, one column per question, time_utc."""
     text = read_text(path)
     if not text.strip():
         raise AnalysisInputError(path, 1, "empty file")
     rows = list(csv.reader(text.splitlines()))
     header = [h.strip() for h in rows[0]]
-    missing = [c for c in ("participant", "controller", *QUESTION_COLUMNS) if c not in header]
+    missing = [c for c in ("participant", "controller") if c not in header]
     if missing:
         raise AnalysisInputError(path, 1, f"missing column {', '.join(map(repr, missing))}")
-    questions = [q for q in header if q.startswith("Q") and q[1:].isdigit()]
+    # every other column is a question: a protocol names its own (Q1..Q5 in the thesis)
+    questions = [q for q in header if q and q not in RESPONSE_COLUMNS[:3] + RESPONSE_COLUMNS[-1:]]
+    if not questions:
+        raise AnalysisInputError(path, 1, "no question columns (expected e.g. Q1..Q5)")
     out: list[Response] = []
     last = len(rows)
     for lineno, row in enumerate(rows[1:], start=2):
