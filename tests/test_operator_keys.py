@@ -254,7 +254,7 @@ def test_lone_escape_becomes_escape_on_flush():
 
 def test_key_help_always_starts_with_the_emergency_stop():
     assert key_help(["jog", "confirm", "bogus"]) == (
-        ("x", "EMERGENCY STOP"),
+        ("x", "EMERGENCY STOP (opens the hand)"),
         ("[ ] { } ←→↑↓", "jog open/close"),
         ("c/Enter", "confirm"),
     )
@@ -333,3 +333,13 @@ phases:
     assert (calibrate["]"], calibrate["{"], calibrate["+"]) == (
         ("jog", 700), ("jog", -70), DEFAULT_KEYMAP["+"])
     assert (delay["]"], delay["-"]) == (DEFAULT_KEYMAP["]"], ("delay", -0.02))
+
+
+def test_the_panels_key_line_comes_from_the_one_key_table():
+    from orchestrator.operator.keys import KEY_HELP
+    from orchestrator.operator.panel_state import keys_for
+
+    table = set(KEY_HELP.values())
+    for sub in ("ready", "suspended", None):
+        line = keys_for(sub, None, None)
+        assert line[0] == KEY_HELP["emergency"] and set(line) <= table, (sub, line)

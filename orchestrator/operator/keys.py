@@ -92,24 +92,29 @@ DEFAULT_PROMPT_KEYMAP: Mapping[str, Binding] = {"enter": ("confirm", None)}
 
 # What the panel's key line says for each event kind (the orchestrator picks the kinds valid now).
 KEY_HELP: Mapping[str, tuple[str, str]] = {
-    "start": ("Enter/n", "start/next"),
+    # the one table the panel's key line is built from (operator/panel_state.keys_for)
+    "emergency": ("x", "EMERGENCY STOP (opens the hand)"),
+    "start": ("Enter", "start the trial"),
+    "pause_resume": ("p / r", "pause / resume"),
+    "retry": ("c", "confirm: participant ready, redo the trial"),
     "end_trial": ("e", "end trial"),
     "jog": ("[ ] { } ←→↑↓", "jog open/close"),
     "confirm": ("c/Enter", "confirm"),
     "delay": ("+/-", "delay"),
     "pause": ("p", "pause"),
     "resume": ("r", "resume"),
-    "note": ("o", "note"),
+    "note": ("o", "operator note"),
     "answer": ("0-9", "answer"),
     "correct": ("Bksp", "correct"),
-    "suspend": ("s", "suspend the trial"),
+    "suspend": ("s", "suspend the trial (participant pulled out)"),
     "quit": ("q", "quit"),
 }
 
 
 def key_help(kinds: Iterable[str]) -> tuple[tuple[str, str], ...]:
     """``Snapshot.keys`` for the event kinds that work now, ``x`` (emergency) always first."""
-    return (("x", "EMERGENCY STOP"),) + tuple(KEY_HELP[k] for k in kinds if k in KEY_HELP)
+    return (KEY_HELP["emergency"],) + tuple(KEY_HELP[k] for k in kinds
+                                            if k in KEY_HELP and k != "emergency")
 
 
 class KeyDecoder:

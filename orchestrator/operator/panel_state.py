@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from orchestrator.operator.keys import key_help
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import Snapshot
 
@@ -61,16 +62,15 @@ def snapshot(orch: Any, rec: Any) -> Snapshot:
 def keys_for(sub: str | None, handler: Any,
               q: Questionnaire | None) -> tuple[tuple[str, str], ...]:
     """The keys that work in sub-state ``sub`` of a trial, ``x`` always first."""
-    keys: list[tuple[str, str]] = [("x", "EMERGENCY STOP (opens the hand)")]
+    kinds: list[str] = []
+    extra: tuple[tuple[str, str], ...] = ()  # a phase's own keys, the questionnaire's
     if sub == "ready":
-        keys.append(("Enter", "start the trial"))
-        keys.append(("p / r", "pause / resume"))
+        kinds = ["start", "pause_resume"]
     elif sub == "running" and handler is not None:
-        keys.extend(handler.keys)
-        keys.append(("s", "suspend the trial (participant pulled out)"))
+        extra, kinds = tuple(handler.keys), ["suspend"]
     elif sub == "questions" and q is not None:
-        keys.extend(q.keys())
+        extra = q.keys()
     elif sub == "suspended":
-        keys.append(("c", "confirm: participant ready, redo the trial"))
-    keys.append(("o", "operator note"))
-    return tuple(keys)
+        kinds = ["retry"]
+    head, *rest = key_help([*kinds, "note"])
+    return (head, *extra, *rest)
