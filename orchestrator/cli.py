@@ -63,7 +63,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``handshake`` console script."""
-    parser = build_parser()
+    from orchestrator.registry import PluginError
+
+    try:  # a command's options may read the registry (the analysis's kinds)
+        parser = build_parser()
+    except PluginError as exc:  # a broken plug-in: refused before anything else
+        print(f"handshake: {exc}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
@@ -71,8 +77,6 @@ def main(argv: list[str] | None = None) -> int:
     if getattr(args, "_missing", None):
         print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
         return ExitCode.FAILED
-    from orchestrator.registry import PluginError
-
     try:
         return ExitCode(args._run(args) or ExitCode.OK)
     except PluginError as exc:  # a broken plug-in: refused before any port opens
