@@ -69,17 +69,16 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     from orchestrator.lab.lsl import LabStreams
     from orchestrator.launch import execute, prepare_new, unique_rig_name
     from orchestrator.operator.inputs import OperatorInput
-    from orchestrator.seeds import sim_participant_seed
+    from orchestrator.simulation import population
     from orchestrator.simulation.operator import SimulatedOperator
-    from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
+    from orchestrator.simulation.participant import SimulatedParticipant
 
     open_frame = codec.set_inputs(0, 0, 1)
     clock = MonotonicClock() if realtime else VirtualClock()
     participant = f"B{k:05d}"
     prepared = prepare_new(_protocol(tmp, HOLD_S[realtime]), participant, tmp / "s", clock,
                            mode="dry-run")
-    person = SimulatedParticipant(ParticipantProfile.draw(participant,
-                                                          sim_participant_seed(participant, 0)))
+    person = SimulatedParticipant(population.draw(participant, 0))
     world = SimWorld(clock, person, channels=3)
     name = unique_rig_name()
     world.register(name)
