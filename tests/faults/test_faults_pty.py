@@ -31,6 +31,9 @@ phases:
   - {kind: step, levels: [8000, 15000], hold_s: 0.5, repeats: 2, rest_s: 0.2}
 """
 HANDSHAKE = [sys.executable, "-m", "orchestrator"]
+# a shared VM's hypervisor stalls fail the doctor's timer check at random (1-10 ms now and
+# then); the check is tested in test_doctor_checks.py, the port vanishing here
+DOCTOR = ["--force"]
 
 
 def _emulator(device: str) -> tuple[subprocess.Popen, str]:
@@ -83,7 +86,7 @@ def test_port_vanishing_on_the_real_rig_path_aborts_keeps_the_data_and_resumes(
     hand_proc, hand = rig("qb-hand")
     board_proc, board = rig("fsr-board")
     child = _run(["run", str(protocol), "--participant", "V01", "--sessions", str(sessions),
-                  "--hand", hand, "--sensors", board])
+                  "--hand", hand, "--sensors", board, *DOCTOR])
 
     def well_into_trial_1() -> bool:
         found = list(sessions.glob("V01/*/01-step.csv"))
@@ -120,7 +123,7 @@ def test_port_vanishing_on_the_real_rig_path_aborts_keeps_the_data_and_resumes(
         hand_proc, hand = rig("qb-hand")
     else:
         board_proc, board = rig("fsr-board")
-    child = _run(["resume", str(session), "--hand", hand, "--sensors", board])
+    child = _run(["resume", str(session), "--hand", hand, "--sensors", board, *DOCTOR])
     _press_enter_until_exit(child, 30)
     child.expect(pexpect.EOF, timeout=10)
     child.close()
