@@ -148,6 +148,17 @@ def test_slow_timer_is_a_failure(tmp_path):
     assert c.check_timer(QUIET).status == OK
 
 
+def test_a_slow_timer_on_a_virtual_machine_blames_the_hypervisor(tmp_path):
+    h = host(tmp_path)
+    (tmp_path / "proc" / "cpuinfo").write_text("processor\t: 0\nflags\t\t: fpu tsc hypervisor\n")
+    late = np.concatenate([np.full(990, 50e-6), np.full(10, 6e-3)])  # 6 ms pauses
+    chk = by_name(run(tmp_path, h, probe=ProbeResult(late, "SCHED_FIFO 80")), "timer latency")
+    assert chk.status == FAIL and "virtual machine" in chk.fix and "bare-metal" in chk.fix
+    (tmp_path / "proc" / "cpuinfo").write_text("processor\t: 0\nflags\t\t: fpu tsc\n")
+    chk = by_name(run(tmp_path, h, probe=ProbeResult(late, "SCHED_FIFO 80")), "timer latency")
+    assert chk.status == FAIL and "virtual machine" not in chk.fix
+
+
 def test_too_little_disk_for_the_protocol_is_a_failure(tmp_path):
     protocol = load_protocol(ROOT / "protocols/user_study.yaml")
     h = host(tmp_path, free_bytes=lambda _p: 1 << 20)

@@ -200,8 +200,10 @@ def check_kernel(host: Host) -> list[Check]:
     return out
 
 
-def check_timer(result: ProbeResult, rate_hz: float = 1000.0) -> Check:
-    """Judge the timer probe against the loop's period."""
+def check_timer(result: ProbeResult, rate_hz: float = 1000.0, *,
+                virtual: bool = False) -> Check:
+    """Judge the timer probe against the loop's period; on a virtual machine the fix says
+    that the stalls are the hypervisor's, which no setting inside the guest removes."""
     period = 1.0 / rate_hz
     p50, p99, mx = (result.percentile(50), result.percentile(99),
                     float(result.lateness_s.max()) if result.lateness_s.size else 0.0)
@@ -210,6 +212,9 @@ def check_timer(result: ProbeResult, rate_hz: float = 1000.0) -> Check:
             f"{result.missed_pct:.2f}% deadlines would be missed")
     fix = ("grant real-time scheduling and run with --rt 80 (docs/rig-pc.md); close CPU-heavy "
            "programs (video, browsers, analyses)")
+    if virtual:
+        fix = ("this is a virtual machine: its hypervisor pauses it for milliseconds, which no "
+               "setting inside it removes; run sessions on a bare-metal rig PC (docs/rig-pc.md)")
     if p99 > period or result.missed_pct >= 0.5:
         return Check("timer latency", FAIL, text, fix)
     if mx > period:

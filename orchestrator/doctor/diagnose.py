@@ -38,7 +38,8 @@ def diagnose(*, hand: str | None = None, sensors: str | None = None, protocol: A
     if probe is None:
         prio = settings.priority or 80
         probe = timer_probe(probe_s, prio if host.fifo_probe(prio) is None else None)
-    out.append(c.check_timer(probe, protocol.rate_hz if protocol is not None else 1000.0))
+    out.append(c.check_timer(probe, protocol.rate_hz if protocol is not None else 1000.0,
+                             virtual=host.virtual))
     out.append(c.check_disk(host, sessions, protocol))
     out += c.check_clock(host)
     out += c.check_python()

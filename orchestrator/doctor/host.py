@@ -54,6 +54,16 @@ class Host:
         """A path under the sysfs root."""
         return self.sys_root.joinpath(*parts)
 
+    @property
+    def virtual(self) -> bool:
+        """Whether the CPU says it runs under a hypervisor (the ``hypervisor`` cpuinfo flag)."""
+        try:
+            text = (self.proc_root / "cpuinfo").read_text()
+        except OSError:
+            return False
+        return any(line.startswith("flags") and " hypervisor" in line
+                   for line in text.splitlines())
+
     def read_sys(self, *parts: str) -> str | None:
         """A sysfs attribute's text, stripped, or None when absent or unreadable."""
         try:
