@@ -27,9 +27,6 @@ from orchestrator.registry import registry
 LEGACY_RATE_HZ = 1000.0
 LEGACY_NAME = legacy.LEGACY_NAME
 TRIAL_NAME = re.compile(r"^(?P<index>\d+)-(?P<rest>.+)\.csv$")
-KINDS = registry().kinds()  # every registered experiment kind, plug-ins' too
-# original-rig trial files are the handshake experiment's (the user study)
-LEGACY_KIND = registry().kinds("handshakes")[0]
 
 
 @dataclass
@@ -39,7 +36,7 @@ class Trial:
     path: Path
     source: str  # readers.SESSION or readers.LEGACY
     participant: str
-    kind: str  # one of KINDS, or "" when unknown
+    kind: str  # a registered phase kind (plug-ins' too), or "" when unknown
     controller: str
     index: int
     F_h: np.ndarray
@@ -107,8 +104,8 @@ def _q0(manifest: dict) -> float | None:
 
 
 def _kind(text: str) -> str:
-    from orchestrator.registry import registry  # every kind, plug-ins' too
-
+    # looked up per call, never at import: a broken plug-in is then refused by the command
+    # that loads it, with its one-line message
     for k in sorted(registry().kinds(), key=len, reverse=True):  # longest first: a prefix
         if text == k or text.startswith(k):
             return k
@@ -143,7 +140,7 @@ def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | Non
     if controller is None:
         folder = path.parent.name
         controller = f"C{folder}" if folder.isdigit() else folder
-    kind = LEGACY_KIND
+    kind = registry().kinds("handshakes")[0]  # original-rig files are the user study's
     if experiment != legacy.TRIALS:  # never pooled with the controllers' trials
         kind = controller = ""
     return Trial(path, readers.LEGACY, participant, kind, controller, index,

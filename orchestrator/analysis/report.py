@@ -28,9 +28,6 @@ from orchestrator.analysis.dataset import Dataset
 from orchestrator.analysis.report_text import markdown_table, write_report  # noqa: F401
 from orchestrator.registry import registry
 
-HANDSHAKE_KINDS = registry().kinds("handshakes")  # segmented into handshakes (6.1.1)
-STEP_KINDS = registry().kinds("holds")  # open-loop holds: transient filter, force map
-
 
 @dataclass
 class Results:
@@ -89,8 +86,10 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     summary["dropped_rows"] = tables["dropped_rows"]
     summary["flags"] = tables["flags"]
 
+    # the registry is read per report, not at import (plug-ins' kinds, a broken one's message)
+    handshake_kinds = registry().kinds("handshakes")  # segmented into handshakes (6.1.1)
     raw = [handshakes.segment(t) for t in data.trials
-           if t.kind in HANDSHAKE_KINDS or (t.kind == "" and t.controller)]
+           if t.kind in handshake_kinds or (t.kind == "" and t.controller)]
     hs = [rules.apply(h, r) for h in raw]
     if not hs:
         absent["handshakes"] = "no user-study trials among the recordings"
@@ -130,7 +129,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     tables["force_comparison"] = comparisons
 
     res = Results(summary, tables, handshakes=hs)
-    for kind in STEP_KINDS:
+    for kind in registry().kinds("holds"):  # open-loop holds: transient filter, force map
         holds = [h for t in data.trials if t.kind == kind for h in transient.find_holds(t)]
         if not holds:
             continue
