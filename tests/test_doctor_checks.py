@@ -219,3 +219,18 @@ def test_a_pseudo_terminal_is_not_held_by_its_emulator(tmp_path):
     finally:
         os.close(master)
         os.close(slave)
+
+
+@pytest.mark.parametrize("margin", [-1, 0])
+def test_the_doctor_and_the_run_refuse_at_the_same_free_space(tmp_path, monkeypatch, margin):
+    from orchestrator import storage
+    from orchestrator.schedule import build_schedule
+
+    protocol = load_protocol(ROOT / "protocols/step.yaml")
+    trials = build_schedule(protocol, "doctor").trials
+    free = storage.SAFETY_FACTOR * storage.estimate_session_bytes(protocol, trials) + margin
+    monkeypatch.setattr(storage, "free_bytes", lambda _p: free)  # the disk, not the rule
+    h = host(tmp_path, free_bytes=lambda _p: free)
+    chk = by_name(run(tmp_path, h, protocol=protocol, hand=None, sensors=None), "disk space")
+    refused = storage.space_problem(tmp_path / "s", protocol, trials) is not None
+    assert (chk.status == FAIL) == refused == (margin < 0)

@@ -17,8 +17,6 @@ from orchestrator.doctor.probe import ProbeResult
 
 SERIAL_GROUPS = ("dialout", "uucp")
 GOOD_CLOCKSOURCES = ("tsc", "kvm-clock", "arch_sys_counter", "hyperv_clocksource_tsc_page")
-ROW_BYTES = 200  # a trial CSV row is 60-120 bytes; 200 leaves room for a kind's extra columns
-UNTIMED_TRIAL_S = 120.0  # a trial with no fixed length (questions, q0, delay preference)
 UDEV_RULE = ('ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", '
              'ATTR{latency_timer}="1"')
 MIN_PYTHON = (3, 11)
@@ -223,12 +221,13 @@ def check_timer(result: ProbeResult, rate_hz: float = 1000.0, *,
 
 
 def needed_bytes(protocol: Any) -> int:
-    """About what the protocol's trial files will take (twice the estimate, for margin)."""
+    """The free space ``run`` will insist on: the same estimate and factor as its own
+    refusal (``storage.space_problem``), so the doctor and the run never disagree."""
+    from orchestrator import storage
     from orchestrator.schedule import build_schedule
 
-    plans = build_schedule(protocol, "doctor").trials
-    seconds = sum((p.hold_s or UNTIMED_TRIAL_S) * max(1, len(p.levels)) for p in plans)
-    return int(2 * seconds * protocol.rate_hz * ROW_BYTES)
+    trials = build_schedule(protocol, "doctor").trials
+    return storage.SAFETY_FACTOR * storage.estimate_session_bytes(protocol, trials)
 
 
 def check_disk(host: Host, sessions: Path, protocol: Any | None) -> Check:
@@ -239,7 +238,8 @@ def check_disk(host: Host, sessions: Path, protocol: Any | None) -> Check:
         return Check("disk space", state, f"{free >> 20} MiB free for {sessions}",
                      "free some space, or pass --sessions on another disk")
     need = needed_bytes(protocol)
-    text = f"{free >> 20} MiB free for {sessions}; the protocol writes about {need >> 20} MiB"
+    text = (f"{free >> 20} MiB free for {sessions}; a session needs {need >> 20} MiB free "
+            "(twice what the protocol may write)")
     if free < need:
         return Check("disk space", FAIL, text, "free some space, or use --sessions elsewhere")
     if free < 10 * need:
