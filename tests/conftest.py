@@ -86,6 +86,34 @@ def read_line_matching(stream, pattern: str, timeout_s: float) -> str:
     raise AssertionError(f"no line matching {pattern!r} within {timeout_s} s; got {buf!r}")
 
 
+def sigkill_once_written(proc: subprocess.Popen, folder: Path, pattern: str, what: str,
+                        min_bytes: int = 20_000, timeout_s: float = 60.0
+                        ) -> tuple[Path, float]:
+    """SIGKILL ``proc`` as soon as a file matching ``folder/pattern`` holds ``min_bytes``
+    (well into that trial); return that file and the wall-clock time of the kill. Fails,
+    naming ``what``, if it never does."""
+    import signal
+    import time
+
+    try:
+        deadline = time.monotonic() + timeout_s
+        target = None
+        while time.monotonic() < deadline and proc.poll() is None:
+            found = sorted(folder.glob(pattern))
+            if found and found[0].stat().st_size > min_bytes:
+                target = found[0]
+                break
+            time.sleep(0.05)
+        assert target is not None, f"the run never reached {what}"
+        killed_at = time.time()
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    return target, killed_at
+
+
 def stop_process(proc: subprocess.Popen, timeout_s: float = 2.0) -> int:
     """SIGTERM, then SIGKILL if it lingers; return the exit code."""
     if proc.poll() is None:

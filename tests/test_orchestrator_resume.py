@@ -6,32 +6,20 @@ from __future__ import annotations
 
 import csv
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 from datetime import datetime
 from pathlib import Path
 
 import pytest
 
 from orchestrator.cli import main as handshake
+from tests.conftest import sigkill_once_written
+from tests.study_helpers import MINI
 
-STUDY = """\
-name: mini_study
-hardware:
-  hand: {url: "qbsim://rig"}
-  sensors: {url: "fsrsim://rig", rate_hz: 100}
-phases:
-  - {kind: calibrate_q0, mode: auto, auto_speed_ticks_per_s: 6000}
-  - kind: user_study
-    controllers: [C1, C2, C4]
-    repetitions: 1
-    order: blocks
-    seed: 7
-    max_trial_s: 6
-"""
+# the study tests' small study, with C4 (the delayed controller) in place of C3
+STUDY = MINI.replace("[C1, C2, C3]", "[C1, C2, C4]")
+assert STUDY != MINI
 
 
 def _journal(session: Path) -> list[dict]:
@@ -68,22 +56,8 @@ def test_sigkill_mid_trial_loses_at_most_100_ms_and_resume_completes_the_same_sc
          "--participant", "K01", "--sessions", str(sessions), "--quiet"],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
     )
-    try:
-        deadline = time.monotonic() + 60
-        target = None
-        while time.monotonic() < deadline and proc.poll() is None:
-            found = sorted(sessions.glob("K01/*/03-user_study-*.csv"))
-            if found and found[0].stat().st_size > 20_000:  # well into the second study trial
-                target = found[0]
-                break
-            time.sleep(0.05)
-        assert target is not None, "the run never reached its third trial"
-        killed_at = time.time()
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    target, killed_at = sigkill_once_written(  # well into the second study trial
+        proc, sessions, "K01/*/03-user_study-*.csv", "its third trial")
     session = target.parent
     schedule_before = json.loads((session / "manifest.json").read_text())["schedule"]
 

@@ -5,15 +5,13 @@ names neither: validate, schema, diagram, dry-run, a SIGKILL then resume, analyz
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
 
+from tests.conftest import sigkill_once_written
 from tests.plugin_dists import EXAMPLE, ROOT, ensure_example_installed, handshake
 
 PROTOCOL = EXAMPLE / "force_matching.yaml"
@@ -92,21 +90,8 @@ def test_a_sigkilled_example_run_resumes_to_completion(tmp_path: Path) -> None:
         [sys.executable, "-m", "orchestrator", "dry-run", str(fast), "--realtime",
          "--participant", "F02", "--sessions", str(sessions), "--quiet"],
         stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
-    try:
-        deadline = time.monotonic() + 60
-        target = None
-        while time.monotonic() < deadline and proc.poll() is None:
-            found = sorted(sessions.glob("F02/*/02-force_matching.csv"))
-            if found and found[0].stat().st_size > 20_000:
-                target = found[0]
-                break
-            time.sleep(0.05)
-        assert target is not None, "the run never reached the force-matching trial"
-        os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=10)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    target, _ = sigkill_once_written(proc, sessions, "F02/*/02-force_matching.csv",
+                                  "the force-matching trial")
     session = target.parent
     resumed = handshake(["resume", str(session), "--dry-run", "--quiet"])
     assert resumed.returncode == 0, resumed.stderr
