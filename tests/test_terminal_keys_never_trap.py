@@ -10,6 +10,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.terminal_drive import (
     PTY_REALTIME,
     Term,
@@ -94,34 +96,25 @@ def test_keyboard_operator_without_a_terminal_is_refused_with_exit_2(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
-def test_x_stops_a_fast_dry_run_at_the_terminal(tmp_path):
-    term, sessions, tap = start(tmp_path, LONG, "--quiet")
+@pytest.mark.parametrize(("key", "extra", "code", "budget_ms", "reason"), [
+    (b"x", ("--quiet",), 3, 20.0, "operator pressed x"),
+    (b"\x03", (), 130, 100.0, "interrupted (Ctrl-C)"),
+], ids=["x", "ctrl-c"])
+def test_x_and_ctrl_c_stop_a_fast_dry_run_at_the_terminal(tmp_path, key, extra, code,
+                                                          budget_ms, reason):
+    term, sessions, tap = start(tmp_path, LONG, *extra)
     try:
         term.wait(lambda: tap.exists() and tap.stat().st_size > 20000, "the run under way")
-        press = term.press(b"x")
-        assert term.exit_code() == 3
+        press = term.press(key)
+        assert term.exit_code() == code
         assert echo_restored(term.stty_after_exit())
     finally:
         term.close()
-    assert latency_ms(tap, press) <= 20.0
+    assert latency_ms(tap, press) <= budget_ms
     manifest = check_session_files(session_dir(sessions))
-    assert manifest["status"] == "aborted" and manifest["reason"] == "operator pressed x"
+    assert manifest["status"] == "aborted" and manifest["reason"] == reason
     assert manifest["hand_opened"] is True
     assert len(manifest["completed_trials"]) < 400
-
-
-def test_ctrl_c_stops_a_fast_dry_run_at_the_terminal(tmp_path):
-    term, sessions, tap = start(tmp_path, LONG)
-    try:
-        term.wait(lambda: tap.exists() and tap.stat().st_size > 20000, "the run under way")
-        press = term.press(b"\x03")
-        assert term.exit_code() == 130
-        assert echo_restored(term.stty_after_exit())
-    finally:
-        term.close()
-    assert latency_ms(tap, press) <= 100.0
-    manifest = check_session_files(session_dir(sessions))
-    assert manifest["status"] == "aborted" and manifest["reason"] == "interrupted (Ctrl-C)"
 
 
 def test_a_terminal_smaller_than_80x24_gets_a_warning_and_x_still_stops(tmp_path):
