@@ -62,17 +62,27 @@ def test_run_with_a_hand_but_no_sensors_asks_for_the_board_port(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
-def test_a_hand_port_answering_like_the_sensor_board_says_the_ports_look_swapped(tmp_path):
+def run_on(tmp_path: Path, other_device: str, *, swapped: bool
+           ) -> tuple[subprocess.CompletedProcess, Path, str, str]:
+    """``handshake run`` with a tapped emulated SoftHand and ``other_device``: the hand's
+    port given as --sensors and the other's as --hand when ``swapped``, else the other's as
+    --sensors. Returns the run, the hand's wire tap, the hand's port and the other's."""
     tap = tmp_path / "hand.tap"
     hand, hand_port = emulate("qb-hand", "--wiretap", str(tap))
-    board, board_port = emulate("fsr-board")
+    other, other_port = emulate(other_device)
+    ports = (other_port, hand_port) if swapped else (hand_port, other_port)
     try:
         done = handshake("run", "protocols/step.yaml", "--participant", "P01",
-                         "--hand", board_port, "--sensors", hand_port,
+                         "--hand", ports[0], "--sensors", ports[1],
                          "--sessions", str(tmp_path / "s"), "--force")
     finally:
         stop_process(hand)
-        stop_process(board)
+        stop_process(other)
+    return done, tap, hand_port, other_port
+
+
+def test_a_hand_port_answering_like_the_sensor_board_says_the_ports_look_swapped(tmp_path):
+    done, tap, hand_port, board_port = run_on(tmp_path, "fsr-board", swapped=True)
     assert done.returncode == 2
     line = one_line(done)
     assert line.startswith(f"not started: SoftHand on {board_port}: this port answers like "
@@ -85,16 +95,7 @@ def test_a_hand_port_answering_like_the_sensor_board_says_the_ports_look_swapped
 
 
 def test_a_sensor_port_answering_like_the_softhand_says_the_ports_look_swapped(tmp_path):
-    tap = tmp_path / "hand.tap"
-    hand, hand_port = emulate("qb-hand", "--wiretap", str(tap))
-    other, other_port = emulate("qb-hand")
-    try:
-        done = handshake("run", "protocols/step.yaml", "--participant", "P01",
-                         "--hand", hand_port, "--sensors", other_port,
-                         "--sessions", str(tmp_path / "s"), "--force")
-    finally:
-        stop_process(hand)
-        stop_process(other)
+    done, tap, hand_port, other_port = run_on(tmp_path, "qb-hand", swapped=False)
     assert done.returncode == 2
     line = one_line(done)
     assert f"on {other_port}: this port answers like the SoftHand, not the sensor board (it " \
