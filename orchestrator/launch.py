@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from hardware.base import Clock, DeviceError, UnsupportedDeviceError
 from hardware.swap import SwappedPortsError
@@ -265,13 +265,16 @@ def execute(
     if getattr(hand, "details", None):
         identity["hand_device"] = hand.details  # firmware version and device type
     session.update_manifest(hardware=identity, started_utc=session.manifest.get("started_utc"))
-    orch = Orchestrator(
-        protocol=prepared.protocol, session=session, schedule=prepared.schedule, clock=clock,
-        hand=hand, board=board, inputs=inputs, participant=prepared.participant,
-        sessions_root=sessions_root, q0=prepared.q0, box=box, agent=agent,
-        start_index=prepared.start_index,
-    )
-    ctx = around(orch) if around is not None else None
+    try:
+        orch = Orchestrator(
+            protocol=prepared.protocol, session=session, schedule=prepared.schedule,
+            clock=clock, hand=hand, board=board, inputs=inputs,
+            participant=prepared.participant, sessions_root=sessions_root, q0=prepared.q0,
+            box=box, agent=agent, start_index=prepared.start_index,
+        )
+        ctx = around(orch) if around is not None else None
+    except Exception as exc:  # the hand is on: open it before anything is said
+        _release_unstarted(session, hand, board, clock, exc)
     try:
         with signals_to_emergency(inputs), short_gil_slices():
             if ctx is not None:
@@ -280,6 +283,23 @@ def execute(
             return orch.run()
     finally:
         _close_quietly(hand, board)
+
+
+def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
+                       exc: Exception) -> NoReturn:
+    """The hand was activated but the run could not be set up: open it, record why, and end
+    with one line (a plug-in's own failure names its package; exit 2 as for bad input)."""
+    from orchestrator.control.release import open_and_release
+    from orchestrator.registry import PluginError
+
+    why = str(exc) if isinstance(exc, PluginError) else f"{type(exc).__name__}: {exc}"
+    opened = open_and_release(hand, clock, session.journal)
+    session.journal("safety", "setup_failed", error=why, hand_opened=opened)
+    session.update_manifest(status="aborted", reason=f"could not set up the run: {why}",
+                            hand_opened=opened)
+    _close_quietly(hand, board)
+    raise LaunchError(f"run aborted before its first trial (the hand was opened): {why}",
+                      EXIT_BAD_INPUT if isinstance(exc, PluginError) else 1) from None
 
 
 def _check_device_limits(prepared: Prepared, hand: Any, board: Any) -> None:
@@ -291,6 +311,9 @@ def _check_device_limits(prepared: Prepared, hand: Any, board: Any) -> None:
         _close_quietly(hand, board)
         prepared.session.update_manifest(status="aborted", reason="current trip above the "
                                          "device's current limit")
+        from orchestrator.storage import discard_unstarted
+
+        discard_unstarted(prepared.session)  # nothing was recorded: leave no folder behind
         raise LaunchError(
             f"{prepared.protocol.path}: safety.current_trip_ma {trip:g} mA is above the hand's "
             f"own current limit of {limit} mA (device parameter 13); allowed: at most {limit}")

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 import importlib
 import re
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from importlib import metadata
-from typing import Any
+from typing import Any, TypeVar
 
 from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
@@ -25,6 +25,8 @@ from orchestrator import __version__
 from orchestrator.control.controllers import BUILTIN_TYPES, ControllerType
 from orchestrator.phases.base import TrialHandler
 from orchestrator.phases.kind import PhaseKind
+
+T = TypeVar("T")
 
 PHASE_GROUP = "handshake.phases"
 CONTROLLER_GROUP = "handshake.controllers"
@@ -88,6 +90,10 @@ class Registry:
         """Every kind's name, or those whose analysis role is ``role``."""
         return tuple(n for n, k in self.phases.items() if role is None or k.analysis_role == role)
 
+    def controller_package(self, type_name: str) -> str:
+        """The package that registered controller type ``type_name``."""
+        return self._controller_source[type_name][0]
+
     def entries(self) -> list[Entry]:
         """What is installed, built-ins first."""
         out = [Entry(k.name, "phase kind", k.package, k.version, k.title)
@@ -101,7 +107,7 @@ class Registry:
     def add_phase(self, kind: Any, package: str, version: str) -> None:
         """Check and register one phase kind (an instance or a subclass of PhaseKind)."""
         if isinstance(kind, type) and issubclass(kind, PhaseKind):
-            kind = kind()
+            kind = guarded(package, f"phase kind class {kind.__name__}", kind)
         if not isinstance(kind, PhaseKind):
             raise PluginError(package, f"{kind!r} is not a PhaseKind; allowed: a subclass or "
                               "instance of orchestrator.phases.kind.PhaseKind")
@@ -114,7 +120,8 @@ class Registry:
             raise PluginError(package, f"phase kind '{name}' is already defined by '{other}'; "
                               "allowed: a name no other package uses")
         _check_handler(kind, package)
-        _check_schema(package, f"phase kind '{name}'", kind.properties())
+        _check_schema(package, f"phase kind '{name}'",
+                      guarded(package, f"phase kind '{name}': properties()", kind.properties))
         kind.package, kind.version = package, version
         self.phases[name] = kind
 
@@ -135,6 +142,17 @@ class Registry:
         _check_schema(package, f"controller type '{ctype.name}'", dict(ctype.properties))
         self.controllers[ctype.name] = ctype
         self._controller_source[ctype.name] = (package, version)
+
+
+def guarded(package: str, what: str, call: Callable[..., T], *args: Any) -> T:
+    """``call(*args)``, with any exception of a plug-in's code turned into its one line."""
+    try:
+        return call(*args)
+    except PluginError:
+        raise
+    except Exception as exc:  # somebody else's code: any failure is the plug-in's
+        raise PluginError(package, f"{what} failed ({type(exc).__name__}: {str(exc)[:160]}); "
+                          "fix or uninstall the package") from None
 
 
 def _check_handler(kind: PhaseKind, package: str) -> None:

@@ -201,3 +201,27 @@ def journal(folder: Path) -> list[dict[str, Any]]:
 def echo_restored(words: list[str]) -> bool:
     """``stty -a`` says echo and canonical input are on."""
     return "echo" in words and "icanon" in words and "-echo" not in words
+
+
+def confirm_checklist(term: Any, keys: str = "yyy") -> None:
+    """Answer the three pre-run items (``[1/3]``..``[3/3]``) with ``keys``, one each."""
+    for n, key in enumerate(keys, start=1):
+        term.wait_text(rf"\[{n}/{len(keys)}\]")
+        term.send(key)
+
+
+def nudge_manual_q0(term: Any, tap: Path, nudges: str = "]]", to: int = 1000) -> None:
+    """Start the manual q0 trial and close the hand by ``nudges`` until ``to`` is on the wire."""
+    term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
+    term.send("\r")
+    term.wait_text(r"manual q=0")
+    term.send(nudges)
+    term.wait(lambda: any(q == to for _, q in refs(tap)), f"q_ref {to} on the wire")
+
+
+def press_x_and_expect_the_abort(term: Any) -> int:
+    """Press ``x``: the program exits 3 and gives the terminal back; returns the press time."""
+    press = term.press(b"x")
+    assert term.exit_code() == 3
+    assert echo_restored(term.stty_after_exit())
+    return int(press)

@@ -67,3 +67,22 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     # from the faulty tick on, every command that left the envelope was 0 (open)
     first = rows.index(in_contact[0])
     assert all(r["q_ref"] == "0" for r in rows[first:]), [r["q_ref"] for r in rows[first:]][:5]
+
+
+@pytest.mark.parametrize("command", ["validate", "dry-run"])
+def test_a_controller_that_cannot_be_built_is_a_protocol_problem_before_any_port_opens(
+    command: str, site: Path, tmp_path: Path
+) -> None:
+    protocol = tmp_path / "hostile.yaml"
+    protocol.write_text(PROTOCOL.format(behaviour="unbuildable"))
+    args = [command, str(protocol)]
+    if command == "dry-run":
+        args += ["--participant", "H01", "--sessions", str(tmp_path / "s"), "--quiet"]
+    proc = handshake(args, pythonpath=site)
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.strip().splitlines()[0] == (
+        f"{protocol}:3:6: controller H (type 'hostile' from package 'hostile-lab') cannot be "
+        "built: OSError: gains.csv: no such file; allowed: the parameters its type accepts "
+        "(`handshake plugins` lists the types)")
+    assert not (tmp_path / "s").exists()

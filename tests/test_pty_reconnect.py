@@ -115,9 +115,10 @@ def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_h
     from tests.terminal_drive import (
         Term,
         check_session_files,
-        echo_restored,
+        confirm_checklist,
         latency_ms,
-        refs,
+        nudge_manual_q0,
+        press_x_and_expect_the_abort,
         session_dir,
     )
 
@@ -150,17 +151,9 @@ def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_h
         term = Term([*prefix, sys.executable, "-m", "orchestrator", "run", str(protocol),
                      "--participant", "P01", "--hand", hand_port, "--sensors", board_port,
                      "--sessions", str(sessions), "--force"], cwd=shared)
-        for n in range(1, 4):  # the calibration item follows the q0 phase
-            term.wait_text(rf"\[{n}/3\]")
-            term.send("y")
-        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
-        term.send("\r")
-        term.wait_text(r"manual q=0")
-        term.send("]]")
-        term.wait(lambda: any(q == 1000 for _, q in refs(tap)), "q_ref 1000 on the wire")
-        press = term.press(b"x")
-        assert term.exit_code() == 3
-        assert echo_restored(term.stty_after_exit())
+        confirm_checklist(term)  # the calibration item follows the q0 phase
+        nudge_manual_q0(term, tap)
+        press = press_x_and_expect_the_abort(term)
     finally:
         if term is not None:
             term.close()

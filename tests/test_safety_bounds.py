@@ -63,6 +63,41 @@ def test_a_current_trip_above_the_hands_own_limit_stops_before_activation(
                 sessions_root=tmp_path / "s")
     assert err.value.exit_code == 2
     assert emu.active is False
+    assert not list((tmp_path / "s").glob("B01/*"))  # refused before a trial: no folder kept
+
+
+def test_a_run_that_cannot_be_set_up_once_the_hand_is_on_opens_it_and_says_why(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import json
+
+    import orchestrator.launch as launch
+
+    protocol = tmp_path / "p.yaml"
+    protocol.write_text("name: p\nphases:\n  - kind: step\n    repeats: 1\n")
+    clock = VirtualClock()
+    prepared = prepare_new(protocol, "B02", tmp_path / "s", clock, mode="dry-run")
+    rig = build_sim_rig(prepared, clock)
+    from hardware.urls.protocol_qbsim import emulator_for
+
+    emu = emulator_for(rig.hand.port)
+    seen: list[bool] = []
+
+    def setup_fails(**_kw: object) -> None:  # e.g. a plug-in's controller failing to build
+        seen.append(bool(emu.onoff))
+        raise RuntimeError("the controller's calibration file vanished")
+
+    monkeypatch.setattr(launch, "Orchestrator", setup_fails)
+    with pytest.raises(LaunchError, match=r"run aborted before its first trial \(the hand was "
+                                          r"opened\): RuntimeError: the controller's") as err:
+        execute(prepared, clock=clock, hand=rig.hand, board=rig.board,
+                sessions_root=tmp_path / "s")
+    assert err.value.exit_code == 1
+    assert seen == [True]  # the hand was on when the set-up failed
+    assert emu.refs == [0, 0] and not emu.onoff  # opened, then switched off
+    manifest = json.loads((prepared.session.path / "manifest.json").read_text())
+    assert manifest["status"] == "aborted" and manifest["hand_opened"] is True
+    assert "calibration file vanished" in manifest["reason"]
 
 
 def test_validate_exits_2_on_an_unsafe_protocol(tmp_path: Path, capsys) -> None:

@@ -24,9 +24,12 @@ from tests.terminal_drive import (
     PTY_REALTIME,
     Term,
     check_session_files,
+    confirm_checklist,
     echo_restored,
     last_ref_before,
     latency_ms,
+    nudge_manual_q0,
+    press_x_and_expect_the_abort,
     refs,
     session_dir,
 )
@@ -147,9 +150,7 @@ def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(
     term = Term(["handshake", "run", str(protocol), "--participant", "P01", "--hand", hand,
                  "--sensors", board, "--sessions", str(sessions), *DOCTOR], cwd=tmp_path)
     try:
-        for n in range(1, 4):
-            term.wait_text(rf"\[{n}/3\]")
-            term.send("y")
+        confirm_checklist(term)
         term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
         assert "Calibration is loaded" not in term.text  # not before q0 exists
         term.send("\r")
@@ -185,18 +186,10 @@ def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tm
     hand, board, tap = rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        for n, key in enumerate("\ryY", start=1):
-            term.wait_text(rf"\[{n}/3\]")
-            term.send(key)
-        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
-        term.send("\r")
-        term.wait_text(r"manual q=0")
-        term.send("]]")
-        term.wait(lambda: any(q == 1000 for _, q in refs(tap)), "q_ref 1000 on the wire")
+        confirm_checklist(term, "\ryY")  # Enter, y and Y each confirm
+        nudge_manual_q0(term, tap)
         term.pump(0.3)
-        press = term.press(b"x")
-        assert term.exit_code() == 3
-        assert echo_restored(term.stty_after_exit())
+        press = press_x_and_expect_the_abort(term)
     finally:
         term.close()
     assert last_ref_before(tap, press) == 1000

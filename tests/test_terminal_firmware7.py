@@ -15,10 +15,11 @@ from tests.conftest import read_line_matching, stop_process
 from tests.terminal_drive import (
     PTY_REALTIME,
     check_session_files,
-    echo_restored,
+    confirm_checklist,
     last_ref_before,
     latency_ms,
-    refs,
+    nudge_manual_q0,
+    press_x_and_expect_the_abort,
     session_dir,
 )
 from tests.test_terminal_checklist import run_term
@@ -47,17 +48,9 @@ def test_a_7x_softhand_runs_records_its_firmware_and_x_opens_it(tmp_path, rig7):
     hand, board, tap = rig7
     term, sessions = run_term(tmp_path, hand, board)
     try:
-        for n in range(1, 4):  # the calibration item follows the q0 phase
-            term.wait_text(rf"\[{n}/3\]")
-            term.send("y")
-        term.wait_text(r"calibrate_q0 › trial 1/1 › ready")
-        term.send("\r")
-        term.wait_text(r"manual q=0")
-        term.send("]]")
-        term.wait(lambda: any(q == 1000 for _, q in refs(tap)), "q_ref 1000 on the wire")
-        press = term.press(b"x")
-        assert term.exit_code() == 3
-        assert echo_restored(term.stty_after_exit())
+        confirm_checklist(term)  # the calibration item follows the q0 phase
+        nudge_manual_q0(term, tap)
+        press = press_x_and_expect_the_abort(term)
     finally:
         term.close()
     assert "run aborted: operator pressed x" in term.text

@@ -93,11 +93,12 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
     defined = set(ctrl) if isinstance(ctrl, dict) else set()
     for name, c in (ctrl.items() if isinstance(ctrl, dict) else ()):
         if isinstance(c, dict):
-            out.extend(_controller_problems(doc, name, c, f_max))
+            found = _controller_problems(doc, name, c, f_max)
+            out.extend(found or _controller_builds(doc, name, c))
 
     # phases: each kind checks its own
     from orchestrator.phases.kind import CheckContext  # lazy: the phases import this package
-    from orchestrator.registry import registry
+    from orchestrator.registry import guarded, registry
 
     phases = data.get("phases")
     if not isinstance(phases, list):
@@ -118,8 +119,30 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
                                 f"phases[{names[name]}]; allowed: unique phase names (add name: "
                                 "to one of them)"))
             names.setdefault(name, i)
-        kinds[ph["kind"]].check(ctx, ph, p)
+        kind = kinds[ph["kind"]]
+        guarded(kind.package, f"phase kind '{kind.name}': check() of phases[{i}]", kind.check,
+                ctx, ph, p)
     return out
+
+
+def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
+    """Build the controller now, so a type's own refusal (or a plug-in's failure) is a
+    problem at its YAML entry, never an exception once the hand is on."""
+    from orchestrator.control.controllers import controller_from_spec
+    from orchestrator.registry import registry
+
+    types = registry().controllers
+    try:
+        controller_from_spec(name, c, types)
+    except Exception as exc:  # a type's build is any package's code
+        source = ""
+        if c.get("type") in types:
+            package = registry().controller_package(c["type"])
+            source = f" (type '{c['type']}' from package '{package}')"
+        return [doc.problem(("controllers", name), f"controller {name}{source} cannot be built: "
+                            f"{type(exc).__name__}: {str(exc)[:160]}; allowed: the parameters "
+                            "its type accepts (`handshake plugins` lists the types)")]
+    return []
 
 
 def _first_turn(c: OriginCubic) -> float | None:

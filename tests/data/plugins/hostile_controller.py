@@ -35,9 +35,12 @@ class Hostile:
 
 
 def _build(name: str, params: Mapping[str, Any]) -> Hostile:
+    if params["behaviour"] == "unbuildable":
+        raise OSError("gains.csv: no such file")
     return Hostile(name, str(params["behaviour"]))
 
 
 HOSTILE = ControllerType(
-    "hostile", "returns NaN, inf, negative or huge forces, raises, or sleeps 1 s in a tick",
-    {"behaviour": {"enum": [*VALUES, "raises", "sleeps"]}}, _build, ("behaviour",))
+    "hostile", "returns NaN, inf, negative or huge forces, raises, sleeps 1 s in a tick, or "
+    "cannot be built",
+    {"behaviour": {"enum": [*VALUES, "raises", "sleeps", "unbuildable"]}}, _build, ("behaviour",))
