@@ -105,3 +105,17 @@ def test_validate_exits_2_on_an_unsafe_protocol(tmp_path: Path, capsys) -> None:
     path.write_text(UNSAFE)
     assert handshake(["validate", str(path)]) == 2
     assert "at most 140" in capsys.readouterr().err
+
+
+def test_a_watchdog_shorter_than_two_sensor_frames_is_refused_where_it_is_set() -> None:
+    text = ("name: wd\nhardware:\n  sensors: {rate_hz: 20}\nsafety:\n  sensor_watchdog_s: 0.01\n"
+            "phases:\n  - kind: step\n")
+    (problem,) = validate_text(text, "wd.yaml")
+    assert str(problem).startswith("wd.yaml:5:22: safety.sensor_watchdog_s 0.01 s is shorter "
+                                   "than two sensor frames at hardware.sensors.rate_hz 20")
+    assert "allowed: at least 0.11 s" in str(problem)
+    # the default watchdog (0.25 s) against a slow board: reported at the rate instead
+    (problem,) = validate_text("name: wd\nhardware:\n  sensors: {rate_hz: 5}\nphases:\n"
+                               "  - kind: step\n", "wd.yaml")
+    assert str(problem).startswith("wd.yaml:3:22: safety.sensor_watchdog_s 0.25 s")
+    assert not validate_text(text.replace("0.01", "0.11"), "wd.yaml")

@@ -58,6 +58,9 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
                         f"safety.f_max_n {f_max} N is not below safety.f_h_trip_n {f_trip} N; "
                         "allowed: a force ceiling below the trip (the ceiling must act first)"))
 
+    add_all = out.extend
+    add_all(_watchdog_problems(doc, data, safety))
+
     for path, message in field_problems(data.get("participant_info")):
         add(doc.problem(path, message))
 
@@ -123,6 +126,28 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
         guarded(kind.package, f"phase kind '{kind.name}': check() of phases[{i}]", kind.check,
                 ctx, ph, p)
     return out
+
+
+def _watchdog_problems(doc: Doc, data: dict, safety: dict[str, Any]) -> list[Problem]:
+    """The sensor watchdog must outlast the gap between two frames plus a tick: shorter, and
+    every trial suspends on a heartbeat that can never be fresh enough (and never resumes)."""
+    hardware = _sub(data, "hardware")
+    sensors = _sub(hardware, "sensors")
+    watchdog = _num(safety, "sensor_watchdog_s", CORE_DEFAULTS["safety"]["sensor_watchdog_s"])
+    frame_hz = _num(sensors, "rate_hz", CORE_DEFAULTS["sensors"]["rate_hz"])
+    loop_hz = _num(data, "rate_hz", CORE_DEFAULTS["rate_hz"])
+    if not all(isinstance(v, int | float) and v > 0 for v in (watchdog, frame_hz, loop_hz)):
+        return []  # the schema reports these
+    shortest = 2.0 / frame_hz + 1.0 / loop_hz
+    if watchdog >= shortest:
+        return []
+    where: Path_ = (("safety", "sensor_watchdog_s") if "sensor_watchdog_s" in safety
+                    else ("hardware", "sensors", "rate_hz"))
+    return [doc.problem(where, f"safety.sensor_watchdog_s {watchdog:g} s is shorter than two "
+                        f"sensor frames at hardware.sensors.rate_hz {frame_hz:g} plus one "
+                        f"control tick at rate_hz {loop_hz:g} ({shortest:.3g} s): every trial "
+                        f"would stop on a stale heartbeat; allowed: at least {shortest:.3g} s, "
+                        "or a faster sensor rate")]
 
 
 def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
