@@ -31,6 +31,7 @@ from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.control.release import open_and_release
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.control.stall_watch import StallWatch
 from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
@@ -245,8 +246,11 @@ class Orchestrator(RunRecord):
             self._changes.append(("resume", self.model.state, "resume"))
         self._apply_changes(self.clock.now())
         result = None
+        watch = StallWatch(self.loop, self.clock, self.envelope.limits.sensor_watchdog_s,
+                           lambda why: self._emergency(why, "safety", EXIT_FAILED, "tick_stalled"))
         try:
-            result = self.loop.run()
+            with watch:
+                result = self.loop.run()
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
         except BaseException as exc:  # the outcome is recorded; then the error goes on
@@ -255,17 +259,20 @@ class Orchestrator(RunRecord):
             raise
         return self._finish(result)
 
-    def _emergency(self, reason: str, source: str) -> None:
-        """The ``x`` path, from any thread: open the hand now, then stop the loop."""
+    def _emergency(self, reason: str, source: str, code: ExitCode | None = None,
+                   event: str = "emergency_stop") -> None:
+        """The ``x`` path, from any thread: open the hand now, then stop the loop. The tick
+        watchdog takes it too (``code`` failed, its own ``event``)."""
         with self.envelope.lock:
             self.envelope.trip(reason, source, self.clock.now())
             try:
                 self.hand.open()
             except DeviceError:
                 pass  # the loop's exit path tries again and records the failure
-        code = EXIT_INTERRUPTED if "interrupt" in reason or "SIGTERM" in reason else (
-            EXIT_EMERGENCY)
-        self.note(source, "emergency_stop", reason=reason)  # its own event (an LSL marker too)
+        if code is None:
+            code = EXIT_INTERRUPTED if "interrupt" in reason or "SIGTERM" in reason else (
+                EXIT_EMERGENCY)
+        self.note(source, event, reason=reason)  # its own event (an LSL marker too)
         self._stop(source, reason, code)
 
     def _stop(self, source: str, reason: str, code: ExitCode) -> None:

@@ -26,7 +26,7 @@ EXPECTED = {
     "negative": "controller H returned F_r = -25.0",
     "huge": "controller H returned F_r = 1000000000.0",
     "raises": "controller H raised RuntimeError: the plug-in's own bug",
-    "sleeps": "control mode H took 1.0",
+    "sleeps": "control mode H stuck in one tick for 0.",  # the watchdog, mid-stall
 }
 
 
@@ -67,6 +67,10 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     # from the faulty tick on, every command that left the envelope was 0 (open)
     first = rows.index(in_contact[0])
     assert all(r["q_ref"] == "0" for r in rows[first:]), [r["q_ref"] for r in rows[first:]][:5]
+    if behaviour == "sleeps":  # opened while the controller still slept, not after its 1 s
+        stalled = next(e for e in journal if e["event"] == "tick_stalled")
+        stuck_s = float(stalled["reason"].split(" for ")[1].split(" s")[0])
+        assert 0.25 < stuck_s < 0.5, stalled["reason"]
 
 
 @pytest.mark.parametrize("command", ["validate", "dry-run"])

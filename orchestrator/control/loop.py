@@ -109,11 +109,17 @@ class ControlLoop:
         # from a tick's start to its end, so a test can prove nothing ran inside one
         self.idle: Callable[[float], None] | None = None
         self.in_tick = False
+        self.tick_started = 0.0  # when the running tick began (the tick watchdog reads it)
 
     @property
     def mode(self) -> ControlMode:
         """The mode the last tick ran."""
         return self._mode
+
+    @property
+    def mode_name(self) -> str:
+        """The running mode's name (for the tick watchdog's message)."""
+        return str(getattr(self._mode, "name", type(self._mode).__name__))
 
     def set_mode(self, mode: ControlMode) -> None:
         """Swap the active mode; takes effect at the next tick. Safe from any thread."""
@@ -146,6 +152,7 @@ class ControlLoop:
                     self.idle(deadline)
                 clock.sleep_until(deadline)
                 now = clock.now()
+                self.tick_started = now
                 self.in_tick = True
                 late = now - deadline  # recorded raw: a stall shows in full
                 skipped = 0

@@ -1,0 +1,51 @@
+"""The tick watchdog opens the hand while a tick is stuck, from outside the loop's thread,
+once; it never runs on a virtual clock (which moves only when the loop sleeps)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from orchestrator.control.clock import MonotonicClock, VirtualClock
+from orchestrator.control.stall_watch import StallWatch
+
+
+@dataclass
+class Loop:
+    in_tick: bool = False
+    tick_started: float = 0.0
+    mode_name: str = "C2"
+
+
+def test_a_tick_stuck_past_the_limit_fires_once_while_it_is_still_stuck() -> None:
+    clock = MonotonicClock()
+    loop = Loop(True, clock.now())
+    fired: list[tuple[str, float]] = []
+    with StallWatch(loop, clock, 0.1, lambda why: fired.append((why, clock.now()))) as watch:
+        time.sleep(0.4)  # the stuck tick: the loop never returns from it meanwhile
+    assert len(fired) == 1 and fired[0][0] == watch.fired
+    assert fired[0][0].startswith("control mode C2 stuck in one tick for 0.1")
+    assert 0.1 < fired[0][1] - loop.tick_started < 0.2
+
+
+def test_ticks_that_end_in_time_never_fire() -> None:
+    clock = MonotonicClock()
+    loop = Loop()
+    fired: list[str] = []
+    with StallWatch(loop, clock, 0.05, fired.append):
+        end = clock.now() + 0.3
+        while clock.now() < end:  # 5 ms ticks, each well inside the limit
+            loop.tick_started, loop.in_tick = clock.now(), True
+            time.sleep(0.005)
+            loop.in_tick = False
+            time.sleep(0.001)
+    assert fired == []
+
+
+def test_no_watchdog_thread_on_a_virtual_clock() -> None:
+    loop = Loop(True, 0.0)
+    clock = VirtualClock()
+    with StallWatch(loop, clock, 0.01, lambda why: None) as watch:
+        clock.advance(10.0)
+        assert watch._thread is None
+    assert watch.fired is None
