@@ -25,6 +25,7 @@ import time
 import serial
 
 from hardware import urls
+from hardware.base import DEVICE_Q_MAX
 from hardware.qb import codec
 from hardware.qb.driver import SoftHand
 from hardware.sim import registry
@@ -74,7 +75,7 @@ def in_process(ticks: int) -> None:
     def tick(k: int) -> None:
         clock.advance(0.001)
         hand.read_state()
-        hand.set_reference((k * 7) % 19000)
+        hand.set_reference((k * 7) % DEVICE_Q_MAX)
 
     loop = serial.serial_for_url("loop://", timeout=0)
     req, rep, ref = codec.get_curr_and_meas(1), b"\x3a" * 16, codec.set_inputs(100, 0, 1)
@@ -121,7 +122,7 @@ def over_pty(ticks: int) -> None:
 
         def tick(k: int) -> None:
             hand.read_state()
-            hand.set_reference((k * 7) % 19000)
+            hand.set_reference((k * 7) % DEVICE_Q_MAX)
 
         print(f"pty, {ticks} ticks:")
         d = summary("driver vs emulate qb-hand", per_tick(tick, ticks))

@@ -16,13 +16,11 @@ import argparse
 import hashlib
 import os
 import resource
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
+ROOT = Path(__file__).resolve().parents[1]  # the package itself is installed (pip install -e .)
 
 TARGET = 1.7
 

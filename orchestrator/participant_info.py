@@ -9,12 +9,13 @@ Pure: no I/O; the commands ask and pass the answers in.
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+from orchestrator.seeds import made_up_answer_seed
 
 SCHEMA: dict[str, Any] = {
     "type": "array",
@@ -83,8 +84,7 @@ class InfoField:
 
     def simulated(self, participant: str) -> str | float:
         """A stable made-up answer for a dry run's participant."""
-        h = int.from_bytes(hashlib.sha256(f"{participant}:{self.id}".encode()).digest()[:4],
-                           "big")
+        h = made_up_answer_seed(participant, self.id)
         if self.choices:
             return self.choices[h % len(self.choices)]
         if self.text:
