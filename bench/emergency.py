@@ -336,7 +336,10 @@ def main() -> int:
     print(f"  within {TARGET_S * 1000:.0f} ms: {within}/{len(results)}"
           + (f"; {len(missing)} presses saw no open frame ({missing[:3]})" if missing else ""))
     ok = within == len(results)
-    if args.load and lat:
+    if args.load and not args.rt:
+        print(f"  under load without --rt: judged on the {TARGET_S * 1000:.0f} ms target only "
+              f"(the {TARGET_LOADED_S * 1000:.0f} ms one is for --load with --rt)")
+    if args.load and args.rt and lat:
         ok &= max(lat) < TARGET_LOADED_S
         print(f"  max {max(lat) * 1000:.3f} ms under load (target < "
               f"{TARGET_LOADED_S * 1000:.0f} ms with --rt: "

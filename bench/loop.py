@@ -202,7 +202,12 @@ def under_load(n, seconds, prio) -> bool:
     print(f"\nwith --rt {prio}: missed {miss_pct:.3f}% (target < 0.5%: "
           f"{'ok' if ok else 'MISSED'}); without: "
           f"{100 * plain['missed'] / plain['deadlines']:.3f}%")
-    if ct_rt and "p99" in ct_rt and ct_rt["p99"] > 0:
+    if not (ct_rt and "p99" in ct_rt and ct_rt["p99"] > 0):
+        # the p99 target is a ratio to cyclictest at the same load: without it, no verdict
+        print("cannot judge p99 <= 2x cyclictest: cyclictest "
+              f"{'is not installed (apt install rt-tests)' if ct_rt is None else 'failed'}")
+        ok = False
+    else:
         ratio = rtr["p99"] / ct_rt["p99"]
         plain_ratio = plain["p99"] / ct_plain["p99"] if ct_plain and ct_plain.get("p99") else (
             math.nan)
