@@ -90,7 +90,10 @@ def main() -> int:
           f"(-j 2): the pool's own ceiling is {b1 / b2:.2f}x on two free cores (start-up "
           "excluded)")
     print(f"trial files identical for -j 1 and -j 2: {'yes' if same else 'NO'}")
-    return 0 if same else 1
+    met = speedup >= TARGET
+    print(f"verdict: speed-up {speedup:.2f}x {'meets' if met else 'MISSES'} the {TARGET}x "
+          "target" + ("" if met else " (on a shared machine, see 'cores granted' above)"))
+    return 0 if same and met else 1
 
 
 if __name__ == "__main__":
