@@ -107,3 +107,20 @@ def test_the_core_never_names_the_example() -> None:
         for path in (ROOT / folder).rglob("*.py"):
             text = path.read_text(encoding="utf-8")
             assert "force_matching" not in text and "lead_then_follow" not in text, path
+
+
+def test_lead_then_follow_ramps_w_from_lead_to_follow_over_t_switch() -> None:
+    from orchestrator.control.controllers import ControllerInputs, controller_from_spec
+    from orchestrator.registry import build_registry
+
+    ensure_example_installed()
+    types = build_registry().controllers
+    lf = controller_from_spec("LF", {"type": "lead_then_follow", "F_int": 17.4,
+                                     "t_switch_s": 1.0}, types)
+    inp = ControllerInputs(F_h_delayed=5.0, contact=True)
+    forces = []
+    for t in (0.0, 0.25, 0.5, 1.0, 3.0):
+        inp.t_contact_s = t
+        forces.append(lf.step(inp))
+    # w = t / t_switch: F_r = w * F_h + (1 - w) * F_int, from F_int (lead) to F_h (follow)
+    assert forces == pytest.approx([17.4, 14.3, 11.2, 5.0, 5.0])
