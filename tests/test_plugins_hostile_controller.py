@@ -15,7 +15,7 @@ from tests.plugin_dists import ROOT, handshake, make_dist
 PROTOCOL = """\
 name: hostile
 controllers:
-  H: {{type: hostile, behaviour: {behaviour}}}
+  H: {{type: hostile, behaviour: {behaviour}, returns: {returns}}}
 phases:
   - {{kind: calibrate_q0, mode: hand_size, hand_size: 3}}
   - {{kind: user_study, controllers: [H], repetitions: 1, order: fixed, max_trial_s: 30}}
@@ -28,6 +28,14 @@ EXPECTED = {
     "raises": "controller H raised RuntimeError: the plug-in's own bug",
     "sleeps": "control mode H stuck in one tick for 0.",  # the watchdog, mid-stall
 }
+EXPECTED_CLOSURE = {  # the same nonsense from a controller that returns a closure
+    "nan": "controller H returned q_ref = nan",
+    "inf": "controller H returned q_ref = inf",
+    "negative": "controller H returned q_ref = -25.0",
+    "huge": "controller H returned q_ref = 1000000000.0",
+}
+CASES = [("force", b, EXPECTED[b]) for b in sorted(EXPECTED)] + [
+    ("closure", b, EXPECTED_CLOSURE[b]) for b in sorted(EXPECTED_CLOSURE)]
 
 
 @pytest.fixture(scope="module")
@@ -38,12 +46,13 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
                      {"hostile_controller.py": source})
 
 
-@pytest.mark.parametrize("behaviour", sorted(EXPECTED))
+@pytest.mark.parametrize(("returns", "behaviour", "expected"), CASES,
+                         ids=[f"{r}-{b}" for r, b, _ in CASES])
 def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
-    behaviour: str, site: Path, tmp_path: Path
+    returns: str, behaviour: str, expected: str, site: Path, tmp_path: Path
 ) -> None:
     protocol = tmp_path / "hostile.yaml"
-    protocol.write_text(PROTOCOL.format(behaviour=behaviour))
+    protocol.write_text(PROTOCOL.format(behaviour=behaviour, returns=returns))
     args = ["dry-run", str(protocol), "--participant", "H01", "--sessions",
             str(tmp_path / "s"), "--quiet"]
     if behaviour == "sleeps":  # a stall is only real on the wall clock
@@ -54,12 +63,12 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     session = Path(proc.stdout.strip().splitlines()[-1])
     manifest = json.loads((session / "manifest.json").read_text())
     assert manifest["status"] == "aborted" and manifest["hand_opened"] is True
-    assert EXPECTED[behaviour] in manifest["reason"], manifest["reason"]
+    assert expected in manifest["reason"], manifest["reason"]
     journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
     trips = [e for e in journal if e["event"] == "trip"]
-    assert len(trips) == 1 and EXPECTED[behaviour] in trips[0]["reason"]  # its own event
+    assert len(trips) == 1 and expected in trips[0]["reason"]  # its own event
     ended = journal[-1]
-    assert ended["event"] == "run_ended" and EXPECTED[behaviour] in ended["reason"]
+    assert ended["event"] == "run_ended" and expected in ended["reason"]
     assert ended["source"] == "safety"
     rows = list(csv.DictReader((session / "02-user_study-H.csv").open()))
     in_contact = [r for r in rows if r["contact"] == "1"]
@@ -78,7 +87,7 @@ def test_a_controller_that_cannot_be_built_is_a_protocol_problem_before_any_port
     command: str, site: Path, tmp_path: Path
 ) -> None:
     protocol = tmp_path / "hostile.yaml"
-    protocol.write_text(PROTOCOL.format(behaviour="unbuildable"))
+    protocol.write_text(PROTOCOL.format(behaviour="unbuildable", returns="force"))
     args = [command, str(protocol)]
     if command == "dry-run":
         args += ["--participant", "H01", "--sessions", str(tmp_path / "s"), "--quiet"]

@@ -34,13 +34,22 @@ class Hostile:
         return VALUES[self.behaviour]
 
 
+@dataclass
+class HostileClosure(Hostile):
+    """The same, as a controller that returns a closure in ticks instead of a force."""
+
+    returns: ClassVar[str] = "closure"
+
+
 def _build(name: str, params: Mapping[str, Any]) -> Hostile:
     if params["behaviour"] == "unbuildable":
         raise OSError("gains.csv: no such file")
-    return Hostile(name, str(params["behaviour"]))
+    kind = HostileClosure if params.get("returns") == "closure" else Hostile
+    return kind(name, str(params["behaviour"]))
 
 
 HOSTILE = ControllerType(
     "hostile", "returns NaN, inf, negative or huge forces, raises, sleeps 1 s in a tick, or "
     "cannot be built",
-    {"behaviour": {"enum": [*VALUES, "raises", "sleeps", "unbuildable"]}}, _build, ("behaviour",))
+    {"behaviour": {"enum": [*VALUES, "raises", "sleeps", "unbuildable"]},
+     "returns": {"enum": ["force", "closure"]}}, _build, ("behaviour",))
