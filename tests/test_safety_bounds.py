@@ -45,17 +45,22 @@ def test_a_force_ceiling_at_or_above_the_trip_is_refused() -> None:
                                    "safety.f_h_trip_n 80 N")
 
 
-def test_a_current_trip_above_the_hands_own_limit_stops_before_activation(
-    tmp_path: Path,
-) -> None:
+def _one_step_session(tmp_path: Path, participant: str) -> tuple:
+    """A prepared one-trial step session on a simulated rig, and its SoftHand emulator."""
+    from hardware.urls.protocol_qbsim import emulator_for
+
     protocol = tmp_path / "p.yaml"
     protocol.write_text("name: p\nphases:\n  - kind: step\n    repeats: 1\n")
     clock = VirtualClock()
-    prepared = prepare_new(protocol, "B01", tmp_path / "s", clock, mode="dry-run")
+    prepared = prepare_new(protocol, participant, tmp_path / "s", clock, mode="dry-run")
     rig = build_sim_rig(prepared, clock)
-    from hardware.urls.protocol_qbsim import emulator_for
+    return prepared, clock, rig, emulator_for(rig.hand.port)
 
-    emu = emulator_for(rig.hand.port)
+
+def test_a_current_trip_above_the_hands_own_limit_stops_before_activation(
+    tmp_path: Path,
+) -> None:
+    prepared, clock, rig, emu = _one_step_session(tmp_path, "B01")
     emu.current_limit_ma = 700  # a hand configured below the protocol's 740 mA trip
     with pytest.raises(LaunchError, match=r"current_trip_ma 740 mA is above the hand's own "
                                           r"current limit of 700 mA") as err:
@@ -73,14 +78,7 @@ def test_a_run_that_cannot_be_set_up_once_the_hand_is_on_opens_it_and_says_why(
 
     import orchestrator.launch as launch
 
-    protocol = tmp_path / "p.yaml"
-    protocol.write_text("name: p\nphases:\n  - kind: step\n    repeats: 1\n")
-    clock = VirtualClock()
-    prepared = prepare_new(protocol, "B02", tmp_path / "s", clock, mode="dry-run")
-    rig = build_sim_rig(prepared, clock)
-    from hardware.urls.protocol_qbsim import emulator_for
-
-    emu = emulator_for(rig.hand.port)
+    prepared, clock, rig, emu = _one_step_session(tmp_path, "B02")
     seen: list[bool] = []
 
     def setup_fails(**_kw: object) -> None:  # e.g. a plug-in's controller failing to build
