@@ -90,6 +90,14 @@ class Registry:
         """Every kind's name, or those whose analysis role is ``role``."""
         return tuple(n for n, k in self.phases.items() if role is None or k.analysis_role == role)
 
+    def thesis_kind(self, section: str) -> str:
+        """The kind that reproduces the thesis's experiment of ``section`` (e.g. "4.2"), the
+        first registered (built-ins come first); KeyError if none does."""
+        for name, kind in self.phases.items():
+            if kind.thesis_section == section:
+                return name
+        raise KeyError(f"no phase kind reproduces thesis section {section}")
+
     def controller_package(self, type_name: str) -> str:
         """The package that registered controller type ``type_name``."""
         return self._controller_source[type_name][0]

@@ -17,10 +17,7 @@ from scipy.signal import lfilter
 
 from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.analysis.readers import TRIAL_COLUMNS
-from orchestrator.phases.fsr_calibration import KIND_NAME as FSR_CALIBRATION
-from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
-from orchestrator.phases.step import KIND_NAME as STEP
-from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
+from orchestrator.registry import registry
 
 #: ground-truth force map (F_r [N] -> q_ref - q0 [ticks]); deliberately not the thesis's
 TRUE_FORCE_MAP = OriginCubic(0.025, -3.2, 170.0)
@@ -170,6 +167,9 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
                   fsr_calibration_rows: int = 0) -> SessionTruth:
     """A session folder; what is in it is chosen by the arguments."""
     rng = np.random.default_rng(seed)
+    kinds = registry()  # the trials are of the thesis's experiments: found by section and role
+    step_kind, pseudorandom_kind = kinds.thesis_kind("4.2"), kinds.thesis_kind("4.3")
+    fsr_kind, user_study_kind = kinds.kinds("fsr")[0], kinds.kinds("handshakes")[0]
     folder = root / participant / "20260101T000000Z-study"
     folder.mkdir(parents=True)
     truth = SessionTruth(folder, participant, q0)
@@ -184,9 +184,9 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
         return index
 
     for _ in range(step_repeats):
-        add(STEP, step_levels_trial(rng, [8000, 15000], q0))
+        add(step_kind, step_levels_trial(rng, [8000, 15000], q0))
     for _ in range(pseudorandom_repeats):
-        add(PSEUDORANDOM, step_levels_trial(rng, list(pseudorandom or []), q0))
+        add(pseudorandom_kind, step_levels_trial(rng, list(pseudorandom or []), q0))
     if fsr_calibration_rows:
         conv = FsrConversion()
         grams = np.abs(np.sin(np.arange(fsr_calibration_rows) / 40.0)) * 1200.0
@@ -197,11 +197,11 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
         load = np.array([TRUE_FSR_CUBIC(v) for v in x]) + rng.normal(0, 0.05, len(x))
         cols = _fill(np.zeros(len(x)), np.zeros(len(x)), np.zeros(len(x), bool))
         cols.update(FSR1_raw=c1, FSR2_raw=c2, load_cell_N=load)
-        add(FSR_CALIBRATION, cols, extra=("load_cell_N",))
+        add(fsr_kind, cols, extra=("load_cell_N",))
     order = [c for _ in range(repetitions) for c in rng.permutation(list(controllers))]
     for c in order:
         cols, t = user_study_trial(rng, int(rng.integers(*handshakes, endpoint=True)))
-        i = add(USER_STUDY, cols, c)
+        i = add(user_study_kind, cols, c)
         truth.handshakes[i], truth.controllers[i] = t, c
     manifest = {"participant": participant, "protocol_name": "study", "seed": seed,
                 "schedule": schedule, "q0": q0, "status": "completed"}

@@ -43,7 +43,9 @@ def _force_map_points(args: argparse.Namespace):
     session is usable when its manifest has a q0 above 0 and it holds pseudorandom trials."""
     from orchestrator.analysis import dataset, fits, transient
     from orchestrator.analysis.errors import AnalysisInputError
-    from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM  # the map's trial
+    from orchestrator.registry import registry
+
+    map_kind = registry().thesis_kind("4.3")  # the thesis fitted its map (4.5) on these
 
     options = dataset.LoadOptions(fmt="session", include_aborted=True,
                                   allow_mixed_protocols=True)
@@ -53,10 +55,10 @@ def _force_map_points(args: argparse.Namespace):
         by_folder.setdefault(t.path.parent, []).append(t)
     holds, skipped = [], []
     for folder, trials in sorted(by_folder.items()):
-        found = [h for t in trials if t.kind == PSEUDORANDOM for h in transient.find_holds(t)]
+        found = [h for t in trials if t.kind == map_kind for h in transient.find_holds(t)]
         q0 = trials[0].q0
         if not found:
-            skipped.append((folder, "no pseudorandom trials"))
+            skipped.append((folder, f"no {map_kind} trials"))
         elif q0 is None:
             skipped.append((folder, "no q0 in its manifest (q_ref - q0 is unknown)"))
         elif q0 <= 0:
@@ -66,7 +68,7 @@ def _force_map_points(args: argparse.Namespace):
     if not holds:
         why = "; ".join(f"{f}: {w}" for f, w in skipped) or "no trials"
         raise AnalysisInputError(args.files[0], None, f"no usable session ({why})")
-    x, y = fits.force_map_points([transient.step_means(holds, PSEUDORANDOM, args.tw)])
+    x, y = fits.force_map_points([transient.step_means(holds, map_kind, args.tw)])
     return x, y, skipped
 
 
@@ -77,6 +79,7 @@ def run(args: argparse.Namespace) -> int:
     from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
     from orchestrator.analysis import fits, plots
     from orchestrator.analysis.errors import AnalysisInputError
+    from orchestrator.registry import registry
 
     first = args.files[0].resolve()
     base = first if first.is_dir() else first.parent
@@ -85,8 +88,11 @@ def run(args: argparse.Namespace) -> int:
         try:
             if args.what == "fsr":
                 conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
+                # a folder's FSR calibration trials: <index>-<kind>[-...].csv, the kind whose
+                # analysis role is the FSR calibration
+                pattern = f"*-{registry().kinds('fsr')[0]}*.csv"
                 files = [g for f in args.files for g in (
-                    sorted(f.rglob("*-fsr_calibration*.csv")) if f.is_dir() else [f])]
+                    sorted(f.rglob(pattern)) if f.is_dir() else [f])]
                 if not files:
                     raise AnalysisInputError(args.files[0], None,
                                              "no FSR calibration trials found")

@@ -118,6 +118,7 @@ class CalibrateQ0Kind(PhaseKind):
 
     name = KIND_NAME
     title = "q0 calibration (6.1)"
+    thesis_section = "6.1"
     spec = CalibrateQ0Spec
     defaults = {"mode": "manual", "coarse_step": 500, "fine_step": 100,
                 "auto_speed_ticks_per_s": 1000.0, "start_q": 0, "q_limit": 15000,

@@ -97,6 +97,7 @@ class DelayPreferenceKind(PhaseKind):
 
     name = KIND_NAME
     title = "delay preference (4.3.3)"
+    thesis_section = "4.3.3"
     spec = DelayPreferenceSpec
     defaults = {"controller": "C1", "min_s": 0.0, "max_s": 0.5, "step_s": 0.01,
                 "start_s": 0.0, "max_duration_s": 300.0}

@@ -81,6 +81,7 @@ class FsrCalibrationKind(PhaseKind):
 
     name = KIND_NAME
     title = "FSR calibration (2.2.1)"
+    thesis_section = "2.2.1"
     spec = FsrCalibrationSpec
     defaults = {"runs": 6, "duration_s": 20.0}
     handler = FsrCalibration

@@ -111,6 +111,9 @@ class PhaseKind:
     provides_q0: ClassVar[bool] = False  # calibrates q0
     participant: ClassVar[Behaviour] = "idle"
     analysis_role: ClassVar[AnalysisRole] = None
+    # the thesis section whose experiment the kind reproduces ("4.2"); what compares a study
+    # with the thesis's figures (population bands, synthetic sessions) finds its kinds so
+    thesis_section: ClassVar[str | None] = None
     # filled in by the registry: the distribution the kind comes from
     package: str = "handshake-orchestrator"
     version: str = ""

@@ -42,6 +42,7 @@ class PseudorandomKind(PhaseKind):
 
     name = KIND_NAME
     title = "pseudorandom trial (4.3)"
+    thesis_section = "4.3"
     spec = PseudorandomSpec
     defaults = {"count": 44, "q_min": 4000, "q_max": 17000, "hold_s": 3.0, "repeats": 5,
                 "rest_s": 1.0}

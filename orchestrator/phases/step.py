@@ -35,6 +35,7 @@ class StepKind(PhaseKind):
 
     name = KIND_NAME
     title = "step trial (4.2)"
+    thesis_section = "4.2"
     spec = StepSpec
     defaults = {"levels": [8000, 15000], "hold_s": 3.0, "repeats": 5, "rest_s": 1.0}
     handler = StepTrial

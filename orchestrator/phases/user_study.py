@@ -94,6 +94,7 @@ class UserStudyKind(PhaseKind):
 
     name = KIND_NAME
     title = "user study (ch. 6)"
+    thesis_section = "6"
     spec = UserStudySpec
     defaults = {"controllers": ["C1", "C2", "C3", "C4", "C5"], "repetitions": 3,
                 "order": "blocks", "seed": None, "max_trial_s": 120.0, "max_handshakes": 30,

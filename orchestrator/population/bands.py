@@ -17,8 +17,7 @@ import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
 from orchestrator.analysis import report
-from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
-from orchestrator.phases.step import KIND_NAME as STEP
+from orchestrator.registry import registry
 
 ALPHA = 0.05
 
@@ -127,7 +126,7 @@ def std_shape_errors(res: report.Results) -> float:
     """How far the pseudorandom std-vs-TW curve is from the thesis's shape (Fig. 4.8): each
     rise between TW points is an error, and so is a curve that does not flatten (the fall
     over the second second larger than over the first)."""
-    tr = res.transients.get(PSEUDORANDOM)
+    tr = res.transients.get(registry().thesis_kind("4.3"))  # the pseudorandom trial
     if tr is None:
         return float("nan")
     curve = tr.mean_curve[np.isfinite(tr.mean_curve)]
@@ -160,10 +159,12 @@ def figures(res: report.Results) -> dict[str, float | None]:
     q4 = [r["M"] for r in (s.get("questionnaire") or {}).get("descriptive", [])
           if r["question"] == "Q4"]
     figs["Q4 highest controller mean (leader end)"] = max(q4) if q4 else None
-    tr = (s.get("transient") or {}).get(STEP)
+    step = registry().thesis_kind("4.2")  # the thesis's step trial
+    pseudorandom = registry().thesis_kind("4.3")
+    tr = (s.get("transient") or {}).get(step)
     figs["step: share of F_h std removed at TW = 1 s (%)"] = (
         100 * tr["share_removed"] if tr and tr["share_removed"] is not None else None)
-    sm = res.step_means.get(STEP)
+    sm = res.step_means.get(step)
     if sm is not None:
         low = [r["mean_force_n"] for r in sm.rows if r["level"] == 8000]
         high = [r["mean_force_n"] for r in sm.rows if r["level"] == 15000]
@@ -175,7 +176,7 @@ def figures(res: report.Results) -> dict[str, float | None]:
     figs["pseudorandom: force map's largest error over 5-40 N (%)"] = (
         force_map_error(fm["cubic"]) if fm else None)
     figs["pseudorandom: std-vs-TW shape errors"] = (
-        std_shape_errors(res) if PSEUDORANDOM in res.transients else None)
+        std_shape_errors(res) if pseudorandom in res.transients else None)
     d = s.get("preferred_delay")
     figs["preferred delay, population mean (ms)"] = 1000 * d["mean_s"] if d else None
     figs["SD of participant means of F_h (N)"] = _sd(by_p)

@@ -34,11 +34,6 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, HoldPosition, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.phases.calibrate_q0 import KIND_NAME as CALIBRATE_Q0
-from orchestrator.phases.delay_preference import KIND_NAME as DELAY_PREFERENCE
-from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
-from orchestrator.phases.step import KIND_NAME as STEP
-from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.registry import registry
 from orchestrator.schedule import TrialPlan, build_schedule
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
@@ -336,31 +331,36 @@ class FastSession:
     # -- the session -----------------------------------------------------------------------
 
     def run(self) -> ParticipantRun:
-        """Every trial of the protocol's schedule for this participant, in order."""
+        """Every trial of the protocol's schedule for this participant, in order. A trial is
+        simulated by what its kind declares, not by its name: the q0 search if it provides
+        q0, else by its analysis role (holds, handshakes, delays); a kind of another role
+        (the FSR calibration) gives the analysis nothing here and is passed over."""
         pid = self.profile.participant_id
         schedule = build_schedule(self.protocol, pid, seed_override=self.order_seed)
         specs = {ph.name: ph for ph in self.protocol.phases}
         trials: list[Trial] = []
         responses: list[readers.Response] = []
         journal: list[dict] = []
+        kinds = registry()
         for plan in schedule.trials:
             spec = specs[plan.phase_name]
+            kind = kinds.phase(plan.kind)
             self.t += START_PAUSE_S
             if (self.phases is not None and plan.kind not in self.phases
-                    and plan.kind not in (CALIBRATE_Q0, USER_STUDY)):
-                continue  # not measured (the answers of a user study always are)
-            if plan.kind == CALIBRATE_Q0:
+                    and not (kind.provides_q0 or kind.questionnaire)):
+                continue  # not measured (the q0 and a questionnaire's answers always are)
+            if kind.provides_q0:
                 self.calibrate_q0(spec)
-            elif plan.kind in (STEP, PSEUDORANDOM):
+            elif kind.analysis_role == "holds":
                 trial = self.holds(plan, spec)
                 if trial is not None:
                     trials.append(trial)
-            elif plan.kind == USER_STUDY:
+            elif kind.analysis_role == "handshakes":
                 trial, response = self.user_study(plan, spec)
                 if trial is not None:
                     trials.append(trial)
                 responses.append(response)
-            elif plan.kind == DELAY_PREFERENCE:
+            elif kind.analysis_role == "delays":
                 chosen = self.delay_preference(plan, spec)
                 journal.append({"event": "delay_chosen", "delay_s": chosen})
         manifest = {"participant": pid, "q0": self.q0}

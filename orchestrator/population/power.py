@@ -20,8 +20,8 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
-from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.population import bands
+from orchestrator.registry import registry
 
 DEFAULT_SIZES = "8,10,15,20"
 
@@ -77,7 +77,8 @@ def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None])
     pop = population.load(population_path) if population_path else None
     pairs = bands.force_pairs(list(effects))
     forced = frozenset(c for pair in pairs for c in pair)
-    design = StudyDesign(n, 0, phases=frozenset({USER_STUDY}), force_controllers=forced)
+    study = frozenset(registry().kinds("handshakes"))  # the user study's trials
+    design = StudyDesign(n, 0, phases=study, force_controllers=forced)
     res = analyse(simulate(protocol, design, seed, pop), compare=pairs)
     return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
 
@@ -101,7 +102,7 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         protocol = _protocol(str(args.protocol))
     except ProtocolError as exc:
         return str(exc).splitlines()[0] if str(exc) else f"{args.protocol}: invalid protocol"
-    study = [ph for ph in protocol.phases if ph.kind == USER_STUDY]
+    study = [ph for ph in protocol.phases if ph.kind in registry().kinds("handshakes")]
     if not study:
         return f"{args.protocol}: no user_study phase to estimate power for"
     effects = list(args.effect) or [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]

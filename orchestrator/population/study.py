@@ -9,12 +9,9 @@ from typing import Any
 
 from orchestrator.analysis import report
 from orchestrator.analysis.dataset import Dataset
-from orchestrator.phases.pseudorandom import KIND_NAME as PSEUDORANDOM
-from orchestrator.phases.step import KIND_NAME as STEP
 from orchestrator.population.fastsim import FastSession, ParticipantRun, World
+from orchestrator.registry import registry
 from orchestrator.simulation import population as _population
-
-OPEN_LOOP_KINDS = frozenset({STEP, PSEUDORANDOM})
 
 
 @dataclass(frozen=True)
@@ -40,11 +37,12 @@ def simulate(protocol: Any, design: StudyDesign, seed: int,
              world: World = World()) -> list[ParticipantRun]:  # noqa: B008
     """Every participant's fast-path session for one study seed."""
     runs = []
+    open_loop = set(registry().kinds("holds"))  # the step and pseudorandom trials
     for i, pid in enumerate(participant_ids(design.participants)):
         phases = set(design.phases) if design.phases is not None else None
         if i >= design.open_loop_participants:
             every = {ph.kind for ph in protocol.phases}
-            phases = (phases if phases is not None else every) - OPEN_LOOP_KINDS
+            phases = (phases if phases is not None else every) - open_loop
         profile = _population.draw(pid, seed, population)
         fc = set(design.force_controllers) if design.force_controllers is not None else None
         runs.append(FastSession(protocol, profile, world, phases=phases,
