@@ -82,3 +82,18 @@ def test_two_plug_ins_with_the_same_controller_type_name_are_refused(tmp_path: P
     assert proc.returncode == 2
     assert "controller type 'twin' is already defined by 'lab-a'" in proc.stderr
     assert "plug-in package 'lab-b'" in proc.stderr
+
+
+def test_two_plug_ins_with_the_same_phase_kind_name_are_refused(tmp_path: Path) -> None:
+    site = tmp_path / "site"
+    # entry points are read sorted by their names: lab-a's comes first and takes the name
+    make_dist(site, "lab-a", {"handshake.phases": {"twin_a": "twin_kind_a:KIND"}},
+              {"twin_kind_a.py": _kind_module("twin")})
+    make_dist(site, "lab-b", {"handshake.phases": {"twin_b": "twin_kind_b:KIND"}},
+              {"twin_kind_b.py": _kind_module("twin")})
+    proc = handshake(["plugins"], pythonpath=site)
+    assert proc.returncode == 2, (proc.stdout, proc.stderr)
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in proc.stderr, proc.stderr
+    assert "plug-in package 'lab-b'" in lines[0], lines[0]
+    assert "phase kind 'twin' is already defined by 'lab-a'" in lines[0], lines[0]
