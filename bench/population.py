@@ -9,6 +9,10 @@ no significant pair >= 80 %). Studies run in parallel over the cores.
 
     PYTHONPATH=. python bench/population.py                 # 20 studies of 15, all cores
     PYTHONPATH=. python bench/population.py --studies 4 -j 2 --seed 100
+    PYTHONPATH=. python bench/population.py --protocol protocols/user_study.yaml --draws independent
+
+A protocol without some phases (user_study.yaml has no step, pseudorandom or delay trials)
+leaves their bands unjudged.
 """
 
 from __future__ import annotations
@@ -28,15 +32,15 @@ ROOT = Path(__file__).resolve().parents[1]
 BAND_TARGET, EFFECT_TARGET, NULL_TARGET = 0.8, 0.7, 0.8
 
 
-def one_study(args: tuple[str, int, int, int, int | None, str | None]) -> dict:
+def one_study(args: tuple[str, int, int, int, int | None, str | None, str]) -> dict:
     """Simulate and analyse one study; its figures, band hits and effects found."""
-    protocol_path, seed, n, open_loop, repeats, population_path = args
+    protocol_path, seed, n, open_loop, repeats, population_path, draws = args
     from orchestrator.simulation import population
 
     pop = population.load(population_path) if population_path else None
     t0 = time.perf_counter()
     design = StudyDesign(n, open_loop, open_loop_repeats=repeats)
-    runs = simulate(load_protocol(protocol_path), design, seed, pop)
+    runs = simulate(load_protocol(protocol_path), design, seed, pop, draws=draws)
     res = analyse(runs)
     figs = bands.figures(res)
     return {"seed": seed, "figures": figs, "hits": bands.check(figs),
@@ -57,10 +61,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--protocol", default=str(ROOT / "protocols" / "full_study.yaml"))
     ap.add_argument("--population", default=None, help="population file (default: shipped)")
+    ap.add_argument("--draws", choices=("stratified", "independent"), default="stratified",
+                    help="participants balanced over their numbers, as in dry runs (default), "
+                    "or drawn independently, as in `handshake study power`")
     args = ap.parse_args(argv)
 
     jobs = [(args.protocol, args.seed + i, args.participants, args.open_loop, args.repeats,
-             args.population)
+             args.population, args.draws)
             for i in range(args.studies)]
     t0 = time.perf_counter()
     if args.jobs > 1:
@@ -71,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     serial = sum(r["seconds"] for r in results)
     n = len(results)
-    print(f"{n} studies x {args.participants} participants (seeds {args.seed}.."
+    print(f"{n} studies x {args.participants} participants, {args.draws} draws (seeds {args.seed}.."
           f"{args.seed + n - 1}), {args.jobs} workers: {wall:.1f} s wall, {serial:.1f} s of "
           f"study time (x{serial / wall:.2f} over one worker)\n")
     print(f"{'band':58s} {'thesis':>16s} {'median':>8s} {'min':>8s} {'max':>8s} {'hit':>6s}")
@@ -81,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         vals = [v for v in vals if v is not None]
         hits = [r["hits"].get(b.name, False) for r in results]
         rate = sum(hits) / n
-        ok &= rate >= BAND_TARGET
         if vals:
+            ok &= rate >= BAND_TARGET
             vals.sort()
             med, lo, hi = vals[len(vals) // 2], vals[0], vals[-1]
             print(f"{b.name:58s} {b.describe():>16s} {med:8.2f} {lo:8.2f} {hi:8.2f} "

@@ -35,6 +35,33 @@ def test_numbered_participants_are_a_balanced_sample_of_strength():
         assert np.all(np.abs(u - (np.arange(15) + 0.5) / 15) < 0.12)
 
 
+def _spread_of_study_means(draws: str) -> float:
+    """SD over 200 studies of the 15 participants' mean force_scale quantile."""
+    from scipy.stats import norm
+
+    pop = population.load()
+    spec = pop["grip"]["force_scale"]
+    means = []
+    for seed in range(200):
+        scales = [population.draw(f"P{i:02d}", seed, pop, draws).force_scale
+                  for i in range(1, 16)]
+        means.append(np.mean(norm.cdf(np.log(np.array(scales) / spec["median"]) / spec["sigma"])))
+    return float(np.std(means, ddof=1))
+
+
+def test_independent_draws_vary_from_study_to_study_as_a_real_sample_stratified_do_not():
+    # 15 independent uniform quantiles: their mean has SD 1/sqrt(12 * 15) = 0.075
+    assert 0.06 < _spread_of_study_means("independent") < 0.09
+    assert _spread_of_study_means("stratified") < 0.03
+
+
+def test_stratified_draws_are_the_default_and_an_unknown_kind_is_refused():
+    assert population.draw("P03", 2) == population.draw("P03", 2, draws="stratified")
+    assert population.draw("P03", 2) != population.draw("P03", 2, draws="independent")
+    with pytest.raises(population.PopulationError, match="draws 'balanced'"):
+        population.draw("P03", 2, draws="balanced")
+
+
 def test_ids_without_a_number_are_drawn_at_random():
     scales = [population.draw(f"anon-{c}", 1).force_scale for c in "abcdefghijklmnop"]
     assert len(set(scales)) == len(scales)

@@ -19,6 +19,7 @@ def test_power_grows_with_the_number_of_participants_and_is_written_out(tmp_path
                  "--effect", "Q5:C2-C3", "--effect", "F_h:C2-C3", "--out", str(out),
                  "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
+    assert result["draws"] == "independent"  # a real recruitment's variance, not a balanced one
     rows = {(r["participants"], r["effect"]): r for r in result["rows"]}
     assert set(rows) == {(n, e) for n in (3, 10) for e in ("Q5:C2-C3", "F_h:C2-C3")}
     for e in ("Q5:C2-C3", "F_h:C2-C3"):
@@ -34,6 +35,7 @@ def test_power_grows_with_the_number_of_participants_and_is_written_out(tmp_path
     (["--effect", "Q1:C2-C9"], "controller C9"),
     (["--effect", "nonsense"], "expected MEASURE:A-B"),
     (["--studies", "0"], "--studies"),
+    (["--draws", "balanced"], "--draws"),
 ])
 def test_bad_input_is_one_line_and_exit_2(argv, message, capsys):
     assert main(["study", "power", STUDY, *argv]) == 2

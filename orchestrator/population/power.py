@@ -6,6 +6,9 @@ the same seeds for every size) of the protocol's user study on the fast path, an
 with ``handshake analyze``'s code and counts how often each effect is found: an F_h pair by
 the analysis's t-test at ``--alpha``, a question pair by the pairwise t-tests with Bonferroni
 correction (the thesis's tests, 6.1). Writes ``power.csv``, ``power.json`` and ``power.png``.
+Participants are drawn independently by default (``--draws``), as a real recruitment samples
+them: the stratified draws of dry runs make studies more alike than real ones (see
+docs/simulation.md for what that changes).
 """
 
 from __future__ import annotations
@@ -49,6 +52,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--population", type=Path, default=None,
                         help="population parameters (default protocols/simulation/"
                         "population.yaml)")
+    parser.add_argument("--draws", default="independent", metavar="independent|stratified",
+                        help="how each study's participants are drawn: independently, as a "
+                        "real recruitment (default), or balanced over their numbers as in dry "
+                        "runs (hides the variance between studies)")
     parser.add_argument("--out", type=Path, default=None,
                         help="folder for power.csv, power.json and power.png (default: none)")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -67,18 +74,18 @@ def _protocol(path: str) -> Any:
     return load_protocol(path)
 
 
-def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None]) -> dict:
+def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, str]) -> dict:
     """One simulated study (worker): which effects it finds."""
     from orchestrator.population.study import StudyDesign, analyse, simulate
     from orchestrator.simulation import population
 
-    protocol_path, n, seed, effects, alpha, population_path = job
+    protocol_path, n, seed, effects, alpha, population_path, draws = job
     protocol = _protocol(protocol_path)
     pop = population.load(population_path) if population_path else None
     pairs = bands.force_pairs(list(effects))
     forced = frozenset(c for pair in pairs for c in pair)
     design = StudyDesign(n, 0, phases=frozenset({USER_STUDY}), force_controllers=forced)
-    res = analyse(simulate(protocol, design, seed, pop), compare=pairs)
+    res = analyse(simulate(protocol, design, seed, pop, draws=draws), compare=pairs)
     return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
 
 
@@ -93,6 +100,8 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         return f"--participants {args.participants!r}: each size must be at least 2"
     if args.studies < 1:
         return f"--studies {args.studies}: must be at least 1"
+    if args.draws not in ("independent", "stratified"):
+        return f"--draws {args.draws!r}: expected independent or stratified"
     if not 0 < args.alpha < 1:
         return f"--alpha {args.alpha}: must be between 0 and 1"
     if not args.protocol.exists():
@@ -204,8 +213,8 @@ def run(args: argparse.Namespace) -> int:
         return _fail(checked)
     _, sizes, effects = checked
     pop = str(args.population) if args.population else None
-    jobs = [(str(args.protocol), n, args.seed + i, tuple(effects), float(args.alpha), pop)
-            for n in sizes for i in range(args.studies)]
+    jobs = [(str(args.protocol), n, args.seed + i, tuple(effects), float(args.alpha), pop,
+             args.draws) for n in sizes for i in range(args.studies)]
     t0 = time.perf_counter()
     results: list[dict] = []
     try:
@@ -216,8 +225,8 @@ def run(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - t0
     rows = tabulate(results, sizes, effects)
     out = {"protocol": str(args.protocol), "studies": args.studies, "alpha": args.alpha,
-           "seed": args.seed, "participants": sizes, "effects": effects, "seconds": seconds,
-           "rows": rows}
+           "seed": args.seed, "draws": args.draws, "participants": sizes, "effects": effects,
+           "seconds": seconds, "rows": rows}
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "power.json").write_text(json.dumps(out, indent=1), encoding="utf-8")

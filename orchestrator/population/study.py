@@ -31,21 +31,23 @@ class StudyDesign:
 
 
 def participant_ids(n: int) -> list[str]:
-    """P01, P02, ... (numbered, so the population's stratified draws spread over them)."""
+    """P01, P02, ... (numbered, so stratified draws spread over them)."""
     return [f"P{i:02d}" for i in range(1, n + 1)]
 
 
 def simulate(protocol: Any, design: StudyDesign, seed: int,
              population: Mapping[str, Any] | None = None,
-             world: World = World()) -> list[ParticipantRun]:  # noqa: B008
-    """Every participant's fast-path session for one study seed."""
+             world: World = World(),  # noqa: B008
+             draws: str = "stratified") -> list[ParticipantRun]:
+    """Every participant's fast-path session for one study seed; ``draws`` as in
+    ``population.draw`` (power needs "independent": a real recruitment's variance)."""
     runs = []
     for i, pid in enumerate(participant_ids(design.participants)):
         phases = set(design.phases) if design.phases is not None else None
         if i >= design.open_loop_participants:
             every = {ph.kind for ph in protocol.phases}
             phases = (phases if phases is not None else every) - OPEN_LOOP_KINDS
-        profile = _population.draw(pid, seed, population)
+        profile = _population.draw(pid, seed, population, draws)
         fc = set(design.force_controllers) if design.force_controllers is not None else None
         runs.append(FastSession(protocol, profile, world, phases=phases,
                                 force_controllers=fc,

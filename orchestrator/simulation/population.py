@@ -6,6 +6,12 @@ under ``stratified`` take their quantile from a low-discrepancy (Kronecker) sequ
 participant's number -- the digits ending the id -- offset by the study seed, so P01..P15 of
 one study spread over the population like a balanced sample; every other attribute, and every
 participant without a number, is drawn from a random stream keyed by id and seed.
+
+``draws="independent"`` drops the stratification: every attribute of every participant comes
+from that random stream, as a real recruitment samples people. Dry runs keep the stratified
+default (one representative cohort, and their data must not change); ``handshake study
+power`` uses independent draws, since stratifying suppresses the study-to-study variance
+that power is about (docs/simulation.md).
 """
 
 from __future__ import annotations
@@ -21,11 +27,13 @@ from orchestrator.seeds import sim_participant_seed
 from orchestrator.simulation.participant import ParticipantProfile
 from orchestrator.simulation.population_file import DEFAULT_PATH, PopulationError, load
 
-__all__ = ["DEFAULT_PATH", "PopulationError", "draw", "draw_study", "load",
+__all__ = ["DEFAULT_PATH", "DRAWS", "PopulationError", "draw", "draw_study", "load",
            "participant_number", "profile_seed"]
 
 _NUMBER = re.compile(r"(\d+)$")
 _UNIT = NormalDist()
+#: how a study's participants are drawn: balanced over their numbers, or each on its own
+DRAWS = ("stratified", "independent")
 
 
 def participant_number(participant_id: str) -> int | None:
@@ -87,10 +95,14 @@ def _value(spec: Any, u: float, name: str) -> float:
 
 
 def draw(participant_id: str, study_seed: int = 0,
-         population: Mapping[str, Any] | None = None) -> ParticipantProfile:
-    """The simulated participant ``participant_id`` of the study seeded ``study_seed``."""
+         population: Mapping[str, Any] | None = None,
+         draws: str = "stratified") -> ParticipantProfile:
+    """The simulated participant ``participant_id`` of the study seeded ``study_seed``;
+    ``draws`` is one of ``DRAWS`` (see the module's docstring)."""
+    if draws not in DRAWS:
+        raise PopulationError(f"draws {draws!r}: expected one of {', '.join(DRAWS)}")
     pop = population if population is not None else load()
-    strat = list(pop.get("stratified") or [])
+    strat = list(pop.get("stratified") or []) if draws == "stratified" else []
     q = _Quantiles(participant_id, study_seed, strat)
     hand, grip, fl = pop["hand"], pop["grip"], pop["fluctuation"]
     rh, de, palm, lk = pop["rhythm"], pop["delay"], pop["palm"], pop["likert"]
@@ -168,6 +180,7 @@ def draw(participant_id: str, study_seed: int = 0,
 
 
 def draw_study(participants: list[str], study_seed: int,
-               population: Mapping[str, Any] | None = None) -> list[ParticipantProfile]:
+               population: Mapping[str, Any] | None = None,
+               draws: str = "stratified") -> list[ParticipantProfile]:
     """Every participant of one study."""
-    return [draw(p, study_seed, population) for p in participants]
+    return [draw(p, study_seed, population, draws) for p in participants]

@@ -1,4 +1,4 @@
-# The simulated participant population: every parameter the dry runs, `handshake power` and
+# The simulated participant population: every parameter the dry runs, `handshake study power` and
 # bench/population.py draw simulated participants from. docs/simulation.md justifies each
 # default against the thesis and says what the model is not (a behavioural caricature fitted
 # to one thesis's summary statistics, not a model of human motor control).
@@ -8,7 +8,9 @@
 # quantile from a low-discrepancy sequence over the participant's number (the digits that end
 # the id: P01, P02, ...), so any run of consecutively numbered participants is a balanced
 # sample of the population, as a lab that recruits across strengths gets; ids without a
-# number are drawn at random.
+# number are drawn at random. That holds for dry runs (one representative cohort);
+# `handshake study power` draws every attribute independently (--draws), since balanced
+# samples understate how much real studies differ (docs/simulation.md).
 
 stratified: [force_scale, follow_weight, handshake_mean_s, handshakes_per_trial, likert_bias,
              preferred_delay_s]
