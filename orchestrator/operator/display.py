@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import sys
 import threading
 from collections.abc import Callable, Sequence
 from itertools import groupby
@@ -27,6 +28,7 @@ from rich.progress_bar import ProgressBar
 from rich.table import Table
 from rich.text import Text
 
+from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 
 PLOT_ROWS = 6
@@ -434,7 +436,7 @@ def sample_snapshot() -> Snapshot:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def main(argv: list[str] | None = None) -> ExitCode:
     """Print the sample panel, or export it (or a real terminal's capture) as SVG."""
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument("--svg", help="write the panel as SVG to this file")
@@ -444,14 +446,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--title", default="handshake run", help="the SVG window's title")
     args = parser.parse_args(argv)
     console = Console(record=bool(args.svg), width=80)
-    if args.from_ansi:
-        with open(args.from_ansi, encoding="utf-8") as capture:
-            console.print(Text.from_ansi(capture.read().rstrip("\n")), crop=True)
-    else:
-        console.print(render(sample_snapshot()))
-    if args.svg:
-        console.save_svg(args.svg, title=args.title)
-    return 0
+    try:
+        if args.from_ansi:
+            with open(args.from_ansi, encoding="utf-8") as capture:
+                console.print(Text.from_ansi(capture.read().rstrip("\n")), crop=True)
+        else:
+            console.print(render(sample_snapshot()))
+        if args.svg:
+            console.save_svg(args.svg, title=args.title)
+    except (OSError, UnicodeDecodeError) as exc:
+        print(f"{getattr(exc, 'filename', None) or args.from_ansi}: cannot read or write it "
+              f"({getattr(exc, 'strerror', None) or exc})", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    return ExitCode.OK
 
 
 if __name__ == "__main__":

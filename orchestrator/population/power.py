@@ -23,6 +23,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from orchestrator.exit_codes import ExitCode
 from orchestrator.population import bands
 from orchestrator.registry import registry
 
@@ -62,9 +63,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
-def _fail(message: str) -> int:
+def _fail(message: str) -> ExitCode:
     print(f"handshake study power: {message}", file=sys.stderr)
-    return 2
+    return ExitCode.BAD_INPUT
 
 
 @functools.lru_cache(maxsize=4)
@@ -207,7 +208,7 @@ def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds
     Console().print(table)
 
 
-def run(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> ExitCode:
     """Simulate, count, report."""
     checked = _validate(args)
     if isinstance(checked, str):
@@ -222,7 +223,7 @@ def run(args: argparse.Namespace) -> int:
         results = _run_jobs(jobs, max(1, int(args.jobs)), quiet=args.quiet or args.json)
     except KeyboardInterrupt:
         print("handshake study power: interrupted", file=sys.stderr)
-        return 130
+        return ExitCode.INTERRUPTED
     seconds = time.perf_counter() - t0
     rows = tabulate(results, sizes, effects)
     out = {"protocol": str(args.protocol), "studies": args.studies, "alpha": args.alpha,
@@ -244,7 +245,7 @@ def run(args: argparse.Namespace) -> int:
         _print_table(rows, sizes, effects, seconds, args.studies)
         if args.out is not None:
             print(f"wrote {args.out / 'power.csv'}, power.json and power.png")
-    return 0
+    return ExitCode.OK
 
 
 def _run_jobs(jobs: list[tuple], workers: int, quiet: bool) -> list[dict]:
