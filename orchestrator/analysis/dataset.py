@@ -81,6 +81,7 @@ class Dataset:
     unreadable: list[tuple[Path, str]] = field(default_factory=list)  # --keep-going skips
     inventory: legacy.Inventory | None = None  # an original-rig tree's experiments
     q0_search_rows: dict[Path, int] = field(default_factory=dict)
+    keep_going: bool = False  # skip what cannot be read (files, a kind's report section)
 
 
 @dataclass
@@ -378,7 +379,8 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                    skipped_sessions=choice.skipped, widened=choice.widened,
                    unreadable=unreadable, inventory=inventory,
                    q0_search_rows={p: readers.count_rows(p) for p in
-                                   (inventory.q0_search if inventory else [])})
+                                   (inventory.q0_search if inventory else [])},
+                   keep_going=opts.keep_going)
 
 
 def rich_progress(description: str = "reading recordings") -> Callable[[Iterable, int],

@@ -199,7 +199,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     elif data.source != readers.LEGACY:
         absent["preferred_delay"] = ("no session chose a delay (no delay_chosen event in a "
                                       "journal, no preferred_delay_s in a manifest)")
-    sections.add_kind_sections(data.trials, summary, tables)
+    sections.add_kind_sections(data.trials, summary, tables, data.keep_going)
     res.summary = _clean(summary)
     return res
 

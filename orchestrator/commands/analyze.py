@@ -218,7 +218,10 @@ def run(args: argparse.Namespace) -> int:
         if unknown:
             return refuse(f"--compare {a},{b}: no controller {unknown[0]!r} in the data "
                           f"(controllers: {', '.join(known) or 'none'})")
-    res = report.analyse(data, tw_s=args.tw, compare=pairs, rules_=rules_)
+    try:  # a kind's own report, or answers on two scales, can still refuse the data
+        res = report.analyse(data, tw_s=args.tw, compare=pairs, rules_=rules_)
+    except AnalysisInputError as exc:
+        return refuse(str(exc))
     report.write_tables(res.tables, out)
     figures = {} if args.no_figures else report.write_figures(res, out, args.pdf)
     report.write_report(res, out, figures)
@@ -227,16 +230,20 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.json_summary(res)))
     else:
         _print_summary(res.summary, out)
-    left_out = [*data.unreadable,
-                *((t.path, f"{sum(t.dropped.values())} row(s) dropped: "
-                   + ", ".join(f"{n} {why}" for why, n in t.dropped.items()))
-                  for t in data.trials if t.dropped)]
-    if left_out:
-        print(f"handshake analyze: --keep-going left out {len(data.unreadable)} file(s) and "
-              f"dropped rows in {len(left_out) - len(data.unreadable)} file(s):",
+    dropped = [(t.path, f"{sum(t.dropped.values())} row(s) dropped: "
+                + ", ".join(f"{n} {why}" for why, n in t.dropped.items()))
+               for t in data.trials if t.dropped]
+    sections = res.summary.get("skipped_sections", [])
+    if data.unreadable or dropped or sections:
+        print(f"handshake analyze: --keep-going left out {len(data.unreadable)} file(s), "
+              f"{len(sections)} report section(s) and dropped rows in {len(dropped)} file(s):",
               file=sys.stderr)
-        for path, why in left_out:
-            print(f"  skipped {path}: {why}" if (path, why) in data.unreadable
-                  else f"  {path}: {why}", file=sys.stderr)
+        for path, why in data.unreadable:
+            print(f"  skipped {path}: {why}", file=sys.stderr)
+        for sec in sections:
+            print(f"  skipped a report section: {sec['file']}: {sec['reason']}",
+                  file=sys.stderr)
+        for path, why in dropped:
+            print(f"  {path}: {why}", file=sys.stderr)
         return ExitCode.FAILED
     return ExitCode.OK

@@ -134,7 +134,10 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
             raise StudyError(f"handshake study analyze: {exc}") from None
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
-    res = single.analyse(data)
+    try:  # a kind's own report can refuse its files
+        res = single.analyse(data)
+    except AnalysisInputError as exc:
+        raise StudyError(f"handshake study analyze: {exc}") from None
     questions, scale = _protocol_questions(sessions[0])
     qids = [q.id for q in questions] or sorted({k for r in data.responses for k in r.answers})
     rows = order_rows(data, res.handshakes)

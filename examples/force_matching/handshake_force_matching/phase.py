@@ -221,7 +221,9 @@ def _mean(xs: list[float]) -> float | None:
 def _target_rows(trial: Any) -> list[dict[str, Any]]:
     """One row per shown target of a trial file: its held error and time to settle."""
     with open(trial.path, newline="", encoding="utf-8") as f:
-        table = list(csv.DictReader(f))
+        # a row cut short (a torn last row after a crash) lacks fields: csv fills them with
+        # None; the core's reader drops such a row too, so the rows here are the rows it read
+        table = [r for r in csv.DictReader(f) if None not in r.values() and None not in r]
     out: list[dict[str, Any]] = []
     start = 0
     for i in range(1, len(table) + 1):
