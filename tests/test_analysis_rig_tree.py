@@ -151,3 +151,29 @@ def test_c2_c3_note_and_figures_on_a_rig_tree(tree, tmp_path, capsys):
     report = (tmp_path / "out" / "report.md").read_text()
     assert "- C2 vs C3: in this data set C2 and C3" in report
     assert (tmp_path / "out" / "figures" / "handshakes.png").exists()
+
+
+def test_an_unreadable_file_is_skipped_in_its_experiments_row_and_the_header_counts_each(
+        tmp_path, capsys):
+    ctrl = tmp_path / "ctrl"
+    files = write_rig_tree(ctrl, ["1", "2"])
+    binary = files["trials"][0].path
+    binary.write_bytes(bytes(range(256)) * 4)  # no line of it is text
+    (ctrl / "6" / "id_1_n1.csv").write_bytes(b"\x00\xff" * 64)  # stray and unreadable
+    code = main(["analyze", str(ctrl), "--json", "--no-figures", "--keep-going",
+                 "--out", str(tmp_path / "out")])
+    out = json.loads(capsys.readouterr().out)
+    assert code == 1
+    read = {r["experiment"]: (r["files"], r["skipped"]) for r in out["read"]}
+    trials, delays = len(files["trials"]), len(files["delays"])
+    assert read["user-study trials"] == (trials - 1, 1)
+    assert read["delay-preference test"] == (delays, 0)
+    assert read["other files"] == (0, 3)
+    skipped = [r["file"] for r in out["skipped_files"]]
+    assert sorted(skipped) == sorted(set(skipped))  # each file once
+    assert sum(n for _, n in read.values()) == len(skipped) == 4
+    assert out["trials_by_experiment"] == {"user-study trials": trials - 1,
+                                           "delay-preference test": delays}
+    head = (tmp_path / "out" / "report.md").read_text().splitlines()[2]
+    assert (f"trials read per experiment: user-study trials {trials - 1}, "
+            f"delay-preference test {delays};") in head

@@ -342,10 +342,15 @@ def load(paths: Iterable[Path], fmt: str = "auto",
     trials: list[Trial] = []
     inventory = None
     if source == readers.LEGACY or (source is None and q0_files):
-        inventory = legacy.classify([*readable, *q0_files, *found.others], opts.controller_map)
+        # every file is sorted into its experiment, the unreadable too: they are that
+        # experiment's skipped files
+        inventory = legacy.classify([*(p for p, _ in files), *found.others],
+                                    opts.controller_map)
+        ok = set(readable)
         jobs: list[tuple[Path, str | None, str, bool]] = [
-            (p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials]
-        jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays]
+            (p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials if p in ok]
+        jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays
+                 if p in ok]
         with _legacy_pool(len(jobs)) as pool:
             # pool.map submits (forks) at once, before a progress thread starts
             results = (pool.map(_legacy_worker, jobs, chunksize=4) if pool

@@ -42,17 +42,30 @@ def read_table(data: Dataset) -> list[dict]:
             n_rows = sum(t.n_rows for t in data.trials if t.experiment == name)
         rows.append({"experiment": name, "files": len(files) - len(unreadable & set(files)),
                      "rows": n_rows, "skipped": len(unreadable & set(files))})
+    classified = {p for p, _ in inv.trials} | set(inv.delays) | set(inv.q0_search)
     rows.append({"experiment": "other files", "files": 0, "rows": 0,
-                 "skipped": len(inv.skipped)})
+                 "skipped": len({p for p, _ in inv.skipped} | (unreadable - classified))})
     return rows
 
 
 def skipped_files_table(data: Dataset) -> list[dict]:
-    """Files not read: stray files of an original-rig tree and unreadable ones."""
+    """Files not read: stray files of an original-rig tree and unreadable ones, each once
+    (a stray file that is unreadable too is listed with why it cannot be read)."""
+    unreadable = {p for p, _ in data.unreadable}
     out = [{"file": str(p), "reason": why} for p, why in
-           (data.inventory.skipped if data.inventory else [])]
+           (data.inventory.skipped if data.inventory else []) if p not in unreadable]
     out += [{"file": str(p), "reason": why} for p, why in data.unreadable]
     return out
+
+
+def trials_by_experiment(data: Dataset) -> dict[str, int]:
+    """Recordings read per experiment (an original-rig tree's) or per phase kind."""
+    out: dict[str, int] = {}
+    for t in data.trials:
+        name = t.experiment or t.kind or "unknown kind"
+        out[name] = out.get(name, 0) + 1
+    order = {name: i for i, name in enumerate(legacy.EXPERIMENTS)}
+    return dict(sorted(out.items(), key=lambda kv: (order.get(kv[0], len(order)), kv[0])))
 
 
 def dropped_rows_table(data: Dataset) -> list[dict]:

@@ -68,8 +68,9 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         r = dataclasses.replace(r, merge_gap_s=0.0)
     tables: dict[str, list[dict]] = {}
     absent: dict[str, str] = {}
-    summary: dict = {"source": data.source, "trials": len(data.trials), "tw_s": None,
-                     "rules": r.as_dict(), "absent": absent}
+    summary: dict = {"source": data.source, "trials": len(data.trials),
+                     "trials_by_experiment": provenance.trials_by_experiment(data),
+                     "tw_s": None, "rules": r.as_dict(), "absent": absent}
     tables["sessions"] = provenance.sessions_table(data)
     tables["skipped_sessions"] = provenance.skipped_sessions_table(data)
     summary["sessions"] = tables["sessions"]

@@ -149,7 +149,9 @@ def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:
     tw = (f"transient window TW = {s['tw_s']:g} s" if s["tw_s"] is not None
           else "no transient window applied (no step or pseudorandom trials)")
     parts = ["# Handshake analysis\n\n",
-             f"Source format: `{s['source']}`; trials read: {s['trials']}; {tw}.\n",
+             f"Source format: `{s['source']}`; trials read per experiment: "
+             f"{', '.join(f'{k} {n}' for k, n in s['trials_by_experiment'].items()) or 'none'}"
+             f"; {tw}.\n",
              *_used(res)]
     if "handshakes" not in s["absent"]:
         parts += _handshakes(res)
