@@ -6,9 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from orchestrator.analysis.synthetic import write_session
+from orchestrator.analysis.synthetic import likert_answers, write_session
 from orchestrator.cli import main
 
 SHA_A, SHA_B = "a" * 64, "b" * 64
@@ -119,3 +120,41 @@ def test_compare_with_an_unknown_controller_is_refused(lab, tmp_path, capsys):
     assert err == ("handshake analyze: --compare C2,C9: no controller 'C9' in the data "
                    "(controllers: C1, C2, C3, C5)\n")
     assert not (tmp_path / "o" / "report.md").exists()
+
+
+def _questionnaire_sessions(root: Path, scales: dict[str, int | None]) -> dict[str, Path]:
+    """One session per participant, answers in responses.csv, a protocol copy asking on the
+    given scale (None: the user_study kind's default), each its own protocol hash."""
+    out = {}
+    for i, (p, scale) in enumerate(scales.items()):
+        t = write_session(root, p, 9000.0, seed=i, controllers=("C1", "C2"), repetitions=1,
+                          responses=likert_answers(np.random.default_rng(i), ("C1", "C2"), 1,
+                                                   {}))
+        _edit(t.path, protocol_sha256=str(i) * 64)
+        own = f"\n    scale: {scale}" if scale is not None else ""
+        (t.path / "protocol.yaml").write_text(f"name: study\nphases:\n  - kind: user_study{own}\n")
+        out[p] = t.path
+    return out
+
+
+@pytest.mark.parametrize("seven", [7, None], ids=["stated", "the kind's default"])
+def test_answers_on_two_likert_scales_are_refused_not_pooled(tmp_path, capsys, seven):
+    root = tmp_path / "sessions"
+    s = _questionnaire_sessions(root, {"P1": 5, "P2": seven})
+    code, _, err = _run(capsys, str(root), "--allow-mixed-protocols", "--out",
+                        str(tmp_path / "o"))
+    assert code == 2
+    assert err == (f"handshake analyze: {s['P1'] / 'protocol.yaml'}: answers on a 1-5 scale "
+                   f"here but on a 1-7 scale in {s['P2']}; means on different scales cannot "
+                   "be pooled: analyse the sessions of each scale in a call of their own\n")
+    assert not (tmp_path / "o" / "report.md").exists()
+
+
+def test_sessions_of_one_likert_scale_report_that_scale(tmp_path, capsys):
+    root = tmp_path / "sessions"
+    _questionnaire_sessions(root, {"P1": 5, "P2": 5})
+    code, out, _ = _run(capsys, str(root), "--allow-mixed-protocols", "--json", "--out",
+                        str(tmp_path / "o"))
+    assert code == 0
+    assert json.loads(out)["questionnaire"]["scale"] == 5
+    assert "Answers on a 1-5 scale" in (tmp_path / "o" / "report.md").read_text()
