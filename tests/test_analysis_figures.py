@@ -172,3 +172,33 @@ def test_n_is_shown_under_each_controller_when_it_varies():
     fig.canvas.draw()
     labels = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert labels == ["C1\nn = 4", "C2\nn = 3"]
+
+
+def test_the_duration_histogram_draws_every_stretch_and_marks_the_minimum():
+    from matplotlib.patches import Rectangle
+
+    from orchestrator.analysis import rules
+    from orchestrator.analysis.dataset import Trial
+    from orchestrator.analysis.handshakes import segment
+
+    # per trial: a 0.5 s handshake, a 5 ms and a 50 ms fragment, and a 0.3 s grip that runs
+    # to the file's end (not counted under --count separators)
+    parts = [np.ones(500), np.zeros(1), np.ones(5), np.zeros(1), np.ones(50), np.zeros(1),
+             np.ones(300)]
+    contact = np.concatenate(parts) > 0
+    items = [rules.apply(segment(Trial(None, "legacy-ros", p, "user_study", "C1", 1,
+                                       np.where(contact, 20.0, 0.0), contact, 1000.0)),
+                         rules.recipe("default", merge_gap_s=0.0, count="separators"))
+             for p in ("1", "2")]
+    fig = plots.handshake_figure(items, min_handshake_s=0.2)
+    fig.canvas.draw()
+    durations = fig.axes[1]
+    bars = [p for p in durations.patches if isinstance(p, Rectangle)]
+    assert sum(b.get_height() for b in bars) == 8  # all 4 stretches of both trials
+    (minimum,) = [ln for ln in durations.lines if ln.get_label().startswith("minimum")]
+    assert list(minimum.get_xdata()) == [0.2, 0.2]
+    labels = [t.get_text() for t in durations.get_legend().get_texts()]
+    assert labels == ["counted handshakes (2)", "dropped: shorter than the minimum (4)",
+                      "not counted: ran to the file's end (2)", "minimum handshake 0.2 s"]
+    assert "every stretch of contact (8)" in durations.get_title()
+    assert "2 counted as handshakes" in durations.get_title()

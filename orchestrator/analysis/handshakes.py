@@ -35,6 +35,10 @@ class TrialHandshakes:
     uncounted: int = 0  # unterminated last stretches not counted (--count separators)
     contact_s: float | None = None
     all_durations_s: np.ndarray | None = None  # every stretch before the rules
+    # after merging, what the minimum dropped and what the count rule left uncounted (the
+    # duration figure draws them beside the handshakes)
+    dropped_durations_s: np.ndarray | None = None
+    uncounted_durations_s: np.ndarray | None = None
     sums: np.ndarray | None = None  # F_h summed over each stretch
 
     @property

@@ -150,11 +150,59 @@ def _not_estimable(ax: plt.Axes, x: float, y: float) -> None:
                 ha="center", va="bottom", fontsize=7, color="dimgray")
 
 
-def handshake_figure(items: list[TrialHandshakes]) -> plt.Figure:
-    """Mean F_h per controller (participant means, 95 % CI) and the duration histogram."""
+def _stretches(items: list[TrialHandshakes]) -> list[tuple[np.ndarray, str, str]]:
+    """Every stretch the rules looked at, by what became of it: (durations, what, colour)."""
+    def joined(get) -> np.ndarray:
+        parts = [d for d in map(get, items) if d is not None]
+        return np.concatenate(parts) if parts else np.empty(0)
+
+    return [(joined(lambda h: h.durations_s), "counted handshakes", "tab:green"),
+            (joined(lambda h: h.dropped_durations_s), "dropped: shorter than the minimum",
+             "tab:gray"),
+            (joined(lambda h: h.uncounted_durations_s), "not counted: ran to the file's end",
+             "tab:orange")]
+
+
+def _duration_histogram(axd: plt.Axes, items: list[TrialHandshakes],
+                        min_handshake_s: float) -> None:
+    """Every stretch (after merging), stacked by what the rules made of it, and the minimum
+    marked, so the fragments the minimum removed stay in view."""
+    groups = [(d[d > 0], what, colour) for d, what, colour in _stretches(items)]
+    groups = [g for g in groups if len(g[0])]
+    every = np.concatenate([d for d, _, _ in groups]) if groups else np.empty(0)
+    if len(every):
+        lo, hi = float(every.min()), float(every.max())
+        if min_handshake_s > 0:  # the minimum inside the axis, whatever the data
+            lo, hi = min(lo, min_handshake_s / 1.5), max(hi, min_handshake_s * 1.5)
+        bins = np.geomspace(lo, hi * 1.0001, 40)
+        axd.hist([d for d, _, _ in groups], bins=bins, stacked=True, alpha=0.8,
+                 color=[c for _, _, c in groups],
+                 label=[f"{what} ({len(d)})" for d, what, _ in groups])
+        axd.set_xscale("log")
+        plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.01, 0.1, 2 rather than 2x10^0
+        axd.xaxis.set_major_formatter(plain)
+        keep = "23456789" if hi < 5 * lo else "25"  # label more on a narrow range
+        axd.xaxis.set_minor_formatter(FuncFormatter(
+            lambda v, _: f"{v:.2g}" if f"{v:.1e}"[0] in keep else ""))
+    if min_handshake_s > 0:
+        axd.axvline(min_handshake_s, color="black", ls="--", lw=1.2,
+                    label=f"minimum handshake {min_handshake_s:g} s")
+    if len(every):
+        axd.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=2)
+    counted = groups[0][0] if groups and groups[0][1] == "counted handshakes" else np.empty(0)
+    axd.set_xlabel("stretch of contact (s, log axis)")
+    axd.set_ylabel("stretches")
+    axd.set_title(f"durations of every stretch of contact ({len(every)})\n{len(counted)} "
+                  "counted as handshakes" + (f", mean {counted.mean():.2f} s" if len(counted)
+                                             else ""), fontsize=10)
+
+
+def handshake_figure(items: list[TrialHandshakes], min_handshake_s: float = 0.0) -> plt.Figure:
+    """Mean F_h per controller (participant means, 95 % CI) and the histogram of every
+    stretch's duration with the minimum handshake (``min_handshake_s``) marked."""
     by = participant_force(items)
     controllers = sorted(by, key=natural_key)
-    fig, (ax, axd) = plt.subplots(1, 2, figsize=(10, 4.2))
+    fig, (ax, axd) = plt.subplots(1, 2, figsize=(10, 4.6))
     means = [float(np.mean(list(by[c].values()))) for c in controllers]
     errs = [_ci95(np.array(list(by[c].values()))) for c in controllers]
     x = np.arange(len(controllers))
@@ -171,30 +219,14 @@ def handshake_figure(items: list[TrialHandshakes]) -> plt.Figure:
     ax.set_ylabel("mean $F_h$ in contact (N)")
     ax.set_title("human force by controller\nmean of the participants' means, 95 % CI",
                  fontsize=10)
-    durations = np.concatenate([h.durations_s for h in items]) if items else np.empty(0)
-    durations = durations[durations > 0]
-    if len(durations):
-        lo, hi = float(durations.min()), float(durations.max())
-        bins = np.geomspace(lo, hi * 1.0001, 40) if hi > lo else 10
-        axd.hist(durations, bins=bins, color="tab:green", alpha=0.8)
-        axd.set_xscale("log")
-        plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.01, 0.1, 2 rather than 2x10^0
-        axd.xaxis.set_major_formatter(plain)
-        keep = "23456789" if hi < 5 * lo else "25"  # label more on a narrow range
-        axd.xaxis.set_minor_formatter(FuncFormatter(
-            lambda v, _: f"{v:.2g}" if f"{v:.1e}"[0] in keep else ""))
-    axd.set_xlabel("handshake duration (s, log axis)")
-    axd.set_ylabel("handshakes")
-    axd.set_title(f"handshake durations: every handshake counted once\n{len(durations)} "
-                  + (f"handshakes, mean {durations.mean():.2f} s" if len(durations) else
-                     "handshakes"), fontsize=10)
+    _duration_histogram(axd, items, min_handshake_s)
     return fig
 
 
-def handshake_summary(items: list[TrialHandshakes], path: Path,
-                      pdf: bool = False) -> list[Path]:
+def handshake_summary(items: list[TrialHandshakes], path: Path, pdf: bool = False,
+                      min_handshake_s: float = 0.0) -> list[Path]:
     """Mean F_h per controller (participant means, 95 % CI) and the duration histogram."""
-    return _save(handshake_figure(items), path, pdf)
+    return _save(handshake_figure(items, min_handshake_s), path, pdf)
 
 
 def bracket_levels(spans: list[tuple[int, int]]) -> list[int]:

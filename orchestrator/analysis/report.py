@@ -239,7 +239,8 @@ def write_figures(res: Results, out: Path, pdf: bool = False) -> dict[str, Path]
     folder = out / "figures"
     if res.handshakes and any(h.count for h in res.handshakes):
         figs["Handshakes by controller"] = plots.handshake_summary(
-            res.handshakes, folder / "handshakes", pdf)[0]
+            res.handshakes, folder / "handshakes", pdf,
+            min_handshake_s=res.summary["rules"]["min_handshake_s"])[0]
     tw = res.summary["tw_s"]
     for kind, holds in res.holds.items():
         first = holds[0].trial

@@ -104,7 +104,8 @@ def apply(h: TrialHandshakes, rules: Rules) -> TrialHandshakes:
         trial, starts[counted], stops[counted], durations[counted], means[counted],
         float(sums[long].sum()), kept_n, stretches=len(h.starts), merged=merged,
         dropped_short=int((~long).sum()), uncounted=int((long & ~counted).sum()),
-        contact_s=kept_n * dt, all_durations_s=all_durations)
+        contact_s=kept_n * dt, all_durations_s=all_durations,
+        dropped_durations_s=durations[~long], uncounted_durations_s=durations[long & ~counted])
 
 
 def _mean(values: list[float]) -> float:
