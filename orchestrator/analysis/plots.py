@@ -174,7 +174,7 @@ def _duration_histogram(axd: plt.Axes, items: list[TrialHandshakes],
         lo, hi = float(every.min()), float(every.max())
         if min_handshake_s > 0:  # the minimum inside the axis, whatever the data
             lo, hi = min(lo, min_handshake_s / 1.5), max(hi, min_handshake_s * 1.5)
-        bins = np.geomspace(lo, hi * 1.0001, 40)
+        bins = np.geomspace(lo, hi * 1.0001, 40).tolist()
         axd.hist([d for d, _, _ in groups], bins=bins, stacked=True, alpha=0.8,
                  color=[c for _, _, c in groups],
                  label=[f"{what} ({len(d)})" for d, what, _ in groups])
