@@ -1,15 +1,21 @@
 """Benchmark: the whole analysis of original-rig recordings vs pandas merely loading them.
 
-Generates 225 legacy-format files (5 controllers x 15 participants x 3 repetitions) of
-16 000 rows each in a temporary folder, then times, in the same run,
-  baseline: ``pandas.read_csv(f, header=None)`` of every file (the fastest pandas call that
-            reads these files correctly: C engine, ',' separator, the leading space is
-            absorbed by the float parser), and
-  analysis: ``dataset.load`` (with the value checks) + ``report.analyse`` (segmentation,
-            the handshake rules, per-trial/controller/participant statistics, the C2-vs-C3
-            test) + writing the tables and report.md, on the same files. The figures
-            (matplotlib) are timed apart: they do not grow with the data's size.
-Target: analysis / baseline <= 1.0 (wall or CPU). ``--files`` and ``--rows`` shrink it.
+Generates 225 legacy-format files (5 controllers x 15 participants x 3 repetitions) of about
+16 000 rows each in a temporary folder, every file its own seeded content (its own
+handshakes, lengths and forces), then times, interleaved in the same run,
+  baseline: ``pandas.read_csv(f, header=None)`` of every file, in this one process (the
+            fastest pandas call that reads these files correctly: C engine, ',' separator,
+            the leading space absorbed by the float parser);
+  analysis, one process: ``dataset.load`` (the value checks, no worker processes) +
+            ``report.analyse`` (segmentation, the handshake rules, per-trial/controller/
+            participant statistics, the C2-vs-C3 test) + writing the tables and report.md;
+  analysis, parallel: the same with the files read by worker processes (as ``analyze``
+            does on an idle machine), reported apart: pandas here has no such pool.
+The figures (matplotlib) are timed apart: they do not grow with the data's size.
+
+Target: one-process analysis / pandas <= 1.0 in CPU time (the like-for-like figure: one core
+each, and on a shared machine time spent waiting for a core is not counted). Wall times and
+the parallel figure are printed beside it but not judged. ``--files`` and ``--rows`` shrink it.
 """
 
 from __future__ import annotations
@@ -18,42 +24,47 @@ import argparse
 import os
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from orchestrator.analysis import dataset, report
+from orchestrator.analysis import dataset, report, rules
 from orchestrator.analysis.synthetic import format_legacy, legacy_rows
 
 TARGET = 1.0
 
 
-def generate(root: Path, files: int, rows: int) -> list[Path]:
-    """``files`` files in folders 1..5 of about ``rows`` rows each."""
-    rng = np.random.default_rng(7)
-    arr, _ = legacy_rows(rng, 8, rows // 8 - 1, rows // 8 - 1)  # 8 handshakes + 7 separators
-    text = format_legacy(arr[:rows])
-    paths = []
+def generate(root: Path, files: int, rows: int) -> tuple[list[Path], int]:
+    """``files`` files in folders 1..5 of about ``rows`` rows each, every one with its own
+    seed; and the handshakes the default rules must count in them."""
+    paths, expected = [], 0
+    minimum = rules.Rules().min_handshake_s
     for i in range(files):
         c, p, rep = i % 5 + 1, i // 15 + 1, (i // 5) % 3 + 1
+        rng = np.random.default_rng((7, i))
+        n = int(rng.integers(6, 11))  # handshakes, each a separator row apart
+        per = max(2, rows // n - 1)
+        arr, truth = legacy_rows(rng, n, int(per * 0.8), int(per * 1.2))
+        expected += sum(d >= minimum - 1e-12 for d in truth["durations_s"])
         folder = root / str(c)
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / f"id_{p}_n{rep}.csv"
-        path.write_text(text)
+        path.write_text(format_legacy(arr))
         paths.append(path)
-    return paths
+    return paths, expected
 
 
 def _cpu() -> float:
-    """CPU seconds of this process and of its waited-for children (pool workers)."""
+    """CPU seconds of this process (process_time: finer than os.times' clock ticks, which
+    are 10 ms) and of its waited-for children (pool workers)."""
     t = os.times()
-    return t.user + t.system + t.children_user + t.children_system
+    return time.process_time() + t.children_user + t.children_system
 
 
-def best_of(fns: list, repeat: int) -> list[tuple[float, float]]:
+def best_of(fns: list[Callable[[], None]], repeat: int) -> list[tuple[float, float]]:
     """(wall, CPU) seconds, the fastest of ``repeat`` runs of each function, interleaved so
-    that a burst of other load on the machine hits both sides alike. CPU time is the robust
-    figure on a shared machine (time spent waiting for a core is not counted)."""
+    that a burst of other load on the machine hits every side alike."""
     best = [(float("inf"), float("inf"))] * len(fns)
     for _ in range(repeat):
         for i, fn in enumerate(fns):
@@ -72,38 +83,47 @@ def main() -> int:
     args = ap.parse_args()
     import pandas as pd
 
+    workers = min(os.cpu_count() or 1, 4)
     with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as tmp_out:
         root = Path(tmp)
-        paths = generate(root, args.files, args.rows)
+        paths, expected = generate(root, args.files, args.rows)
         mb = sum(p.stat().st_size for p in paths) / 1e6
+        out = Path(tmp_out)
+        holder = {}
 
         def baseline() -> None:
             for p in paths:
                 pd.read_csv(p, header=None)
 
-        out = Path(tmp_out)
-        holder = {}
+        def analysis(n_workers: int) -> Callable[[], None]:
+            def run() -> None:
+                data = dataset.load([root], options=dataset.LoadOptions(workers=n_workers))
+                res = report.analyse(data)
+                assert res.summary["handshakes"]["count"] == expected
+                report.write_tables(res.tables, out)
+                report.write_report(res, out, {})
+                holder["res"] = res
+            return run
 
-        def analysis() -> None:
-            res = report.analyse(dataset.load([root]))
-            assert res.summary["handshakes"]["count"] == 8 * args.files
-            report.write_tables(res.tables, out)
-            report.write_report(res, out, {})
-            holder["res"] = res
-
-        baseline()  # warm the page cache for both
-        (w_base, c_base), (w_ana, c_ana) = best_of([baseline, analysis], args.repeat)
+        baseline()  # warm the page cache for every side
+        (w_base, c_base), (w_one, c_one), (w_par, c_par) = best_of(
+            [baseline, analysis(1), analysis(workers)], args.repeat)
         w_fig = best_of([lambda: report.write_figures(holder["res"], out)], 1)[0][0]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"{args.files} files x {args.rows} rows ({mb:.0f} MB); {os.cpu_count()} cores, "
-          f"load average {load:.1f}")
-    print(f"{'':28}{'wall':>9}{'CPU':>9}")
-    print(f"{'pandas.read_csv load only':28}{w_base:8.3f}s{c_base:8.3f}s")
-    print(f"{'whole analysis':28}{w_ana:8.3f}s{c_ana:8.3f}s")
-    print(f"{'ratio analysis / pandas':28}{w_ana / w_base:8.2f}x{c_ana / c_base:8.2f}x"
-          "   (target <= 1.0x)")
-    print(f"figures (not in the ratio): {w_fig:.3f} s wall")
-    return 0 if min(w_ana / w_base, c_ana / c_base) <= TARGET else 1
+    ratio = c_one / c_base
+    print(f"{args.files} files x ~{args.rows} rows ({mb:.0f} MB), each its own content; "
+          f"{os.cpu_count()} cores, load average {load:.1f}; best of {args.repeat}")
+    print(f"{'':36}{'wall':>9}{'CPU':>9}{'wall/pd':>9}{'CPU/pd':>9}")
+    print(f"{'pandas.read_csv, one process':36}{w_base:8.3f}s{c_base:8.3f}s")
+    print(f"{'whole analysis, one process':36}{w_one:8.3f}s{c_one:8.3f}s"
+          f"{w_one / w_base:8.2f}x{ratio:8.2f}x   <- judged (CPU), target <= {TARGET:g}x")
+    print(f"{f'whole analysis, {workers} worker processes':36}{w_par:8.3f}s{c_par:8.3f}s"
+          f"{w_par / w_base:8.2f}x{c_par / c_base:8.2f}x   (not like for like: not judged)")
+    print(f"figures (not in the ratios): {w_fig:.3f} s wall")
+    met = ratio <= TARGET
+    print(f"target {'met' if met else 'NOT met'}: one-process analysis takes {ratio:.2f}x the "
+          "CPU time of pandas.read_csv loading the same files")
+    return 0 if met else 1
 
 
 if __name__ == "__main__":

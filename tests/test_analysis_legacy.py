@@ -117,10 +117,12 @@ def test_many_legacy_files_load_the_same_through_the_worker_pool(tmp_path):
     write_legacy_study(root, [str(i) for i in range(8)], repetitions=1, rows=(20, 60), seed=9)
     n_files = 5 * 8
     assert n_files >= dataset.POOL_MIN_FILES
-    pooled = dataset.load([root])
-    serial = [dataset.legacy_trial(t.path) for t in pooled.trials]
-    assert len(pooled.trials) == n_files
-    for a, b in zip(pooled.trials, serial, strict=True):
+    # two workers asked for: the automatic choice skips the pool on a busy machine
+    pooled = dataset.load([root], options=dataset.LoadOptions(workers=2))
+    serial = dataset.load([root], options=dataset.LoadOptions(workers=1))
+    assert len(pooled.trials) == len(serial.trials) == n_files
+    for a, b in zip(pooled.trials, serial.trials, strict=True):
+        assert a.path == b.path
         np.testing.assert_array_equal(a.F_h, b.F_h)
         np.testing.assert_array_equal(a.contact, b.contact)
 

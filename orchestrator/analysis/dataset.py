@@ -95,6 +95,9 @@ class LoadOptions:
     include_aborted: bool = False
     allow_mixed_protocols: bool = False
     protocol: str | None = None
+    #: original-rig files read by worker processes: None decides (a pool when there are many
+    #: files and a core is idle), 1 reads in this process, n uses n workers
+    workers: int | None = None
 
 
 def _q0(manifest: dict) -> float | None:
@@ -197,14 +200,19 @@ def _legacy_worker(job: tuple[Path, str | None, str, bool]
 POOL_MIN_FILES = 32
 
 
-def _legacy_pool(n_files: int) -> ProcessPoolExecutor | contextlib.nullcontext:
+def _legacy_pool(n_files: int, workers: int | None = None
+                 ) -> ProcessPoolExecutor | contextlib.nullcontext:
     """A worker pool for many original-rig files (np.loadtxt holds the GIL, so threads would
-    not help), or a null context when the files are few or there is one core."""
+    not help), or a null context when the files are few or there is one core; ``workers``
+    (LoadOptions.workers) overrides the choice."""
+    if workers == 1 or "fork" not in mp.get_all_start_methods():
+        return contextlib.nullcontext()
+    if workers is not None:
+        return ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
     cores = os.cpu_count() or 1
     # workers only pay when a core is idle; on a busy machine they just add pickling
     idle = cores - os.getloadavg()[0] if hasattr(os, "getloadavg") else cores
-    if (n_files < POOL_MIN_FILES or cores < 2 or idle < 1.0
-            or "fork" not in mp.get_all_start_methods()):
+    if n_files < POOL_MIN_FILES or cores < 2 or idle < 1.0:
         return contextlib.nullcontext()
     return ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork"))
 
@@ -351,7 +359,7 @@ def load(paths: Iterable[Path], fmt: str = "auto",
             (p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials if p in ok]
         jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays
                  if p in ok]
-        with _legacy_pool(len(jobs)) as pool:
+        with _legacy_pool(len(jobs), opts.workers) as pool:
             # pool.map submits (forks) at once, before a progress thread starts
             results = (pool.map(_legacy_worker, jobs, chunksize=4) if pool
                        else map(_legacy_worker, jobs))
