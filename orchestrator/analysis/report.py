@@ -68,8 +68,9 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         r = dataclasses.replace(r, merge_gap_s=0.0)
     tables: dict[str, list[dict]] = {}
     absent: dict[str, str] = {}
-    summary: dict = {"source": data.source, "trials": len(data.trials), "tw_s": None,
-                     "rules": r.as_dict(), "absent": absent}
+    summary: dict = {"source": data.source, "trials": len(data.trials),
+                     "trials_by_experiment": provenance.trials_by_experiment(data),
+                     "tw_s": None, "rules": r.as_dict(), "absent": absent}
     tables["sessions"] = provenance.sessions_table(data)
     tables["skipped_sessions"] = provenance.skipped_sessions_table(data)
     summary["sessions"] = tables["sessions"]
@@ -199,7 +200,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     elif data.source != readers.LEGACY:
         absent["preferred_delay"] = ("no session chose a delay (no delay_chosen event in a "
                                       "journal, no preferred_delay_s in a manifest)")
-    sections.add_kind_sections(data.trials, summary, tables)
+    sections.add_kind_sections(data.trials, summary, tables, data.keep_going)
     res.summary = _clean(summary)
     return res
 
@@ -238,7 +239,8 @@ def write_figures(res: Results, out: Path, pdf: bool = False) -> dict[str, Path]
     folder = out / "figures"
     if res.handshakes and any(h.count for h in res.handshakes):
         figs["Handshakes by controller"] = plots.handshake_summary(
-            res.handshakes, folder / "handshakes", pdf)[0]
+            res.handshakes, folder / "handshakes", pdf,
+            min_handshake_s=res.summary["rules"]["min_handshake_s"])[0]
     tw = res.summary["tw_s"]
     for kind, holds in res.holds.items():
         first = holds[0].trial
