@@ -63,6 +63,11 @@ DEVICE_Q_MAX = 19000
 (parameter 11) and the highest reference any part of the project sends. The one place this
 number is written."""
 
+MOTOR_TOP_SPEED_TICKS_PER_S = 20000.0
+"""The motor's top closing speed: the full closure in just under a second. The emulated
+motor moves no faster, and the safety envelope's rate limit is bounded by it (a command ramp
+the motor cannot follow only lets q_ref run ahead of the hand)."""
+
 
 @dataclass(frozen=True, slots=True)
 class HandLimits:

@@ -36,7 +36,7 @@ calibration:
 safety:
   q_max: 19000                  # closure ceiling in ticks (never above the device's own limit)
   f_max_n: 40                   # participant ceiling: q_ref <= q0 + force_map(f_max_n)
-  rate_limit_ticks_per_s: 40000 # slew limit on q_ref
+  rate_limit_ticks_per_s: 20000 # slew limit on q_ref
   f_h_trip_n: 80                # F_h above this opens the hand and aborts
   current_trip_ma: 740          # motor current above this opens the hand and aborts
   sensor_watchdog_s: 0.25       # no sensor frame for this long opens the hand (25 frames at 100 Hz)

@@ -13,11 +13,13 @@ import hashlib
 import io
 import itertools
 import json
+import math
 from collections import Counter
 from pathlib import Path
 
 import pytest
 
+from hardware.base import MOTOR_TOP_SPEED_TICKS_PER_S
 from orchestrator.cli import main as handshake
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -91,10 +93,12 @@ def test_step_trial_holds_8000_then_15000_for_3_s_each_and_starts_and_ends_at_0(
         held = [(k, n) for k, n in runs if k != 0]
         assert [k for k, _ in held] == [8000, 15000]
         assert all(abs(n - 300) <= 1 for _, n in held)
-        # the command that left the envelope is the level itself, after a rate-limited ramp
-        for level in (8000, 15000):
+        # the command that left the envelope is the level itself, after a ramp at the rate
+        # limit (the motor's top speed): 8000 ticks from 0, then 7000 more
+        per_tick = MOTOR_TOP_SPEED_TICKS_PER_S / 100.0
+        for level, jump in ((8000, 8000), (15000, 7000)):
             at = [q for q, lv in zip(q_ref, levels, strict=True) if lv == level]
-            assert sum(1 for q in at if q == level) >= 280
+            assert sum(1 for q in at if q == level) >= 300 - math.ceil(jump / per_tick) - 1
 
 
 def test_pseudorandom_levels_are_44_distinct_in_the_seeded_order_for_every_participant(sessions):

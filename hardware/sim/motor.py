@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-from hardware.base import DEVICE_Q_MAX
+from hardware.base import DEVICE_Q_MAX, MOTOR_TOP_SPEED_TICKS_PER_S
 
 LoadFn = Callable[[float, float], float]
 
@@ -44,7 +44,7 @@ class MotorPlant:
     def __init__(
         self,
         q_max: int = DEVICE_Q_MAX,
-        speed_ticks_per_s: float = 20000.0,
+        speed_ticks_per_s: float = MOTOR_TOP_SPEED_TICKS_PER_S,
         kp: float = 40.0,
         current_idle_ma: float = 40.0,
         ma_per_newton: float = 5.0,

@@ -14,7 +14,7 @@ import math
 import threading
 from dataclasses import dataclass, fields
 
-from hardware.base import DEVICE_Q_MAX, HandLimits
+from hardware.base import DEVICE_Q_MAX, MOTOR_TOP_SPEED_TICKS_PER_S, HandLimits
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, TickInputs
 
@@ -28,8 +28,9 @@ HARD_BOUNDS: dict[str, tuple[float, str]] = {
                         "the device's own limit, read at connect, bounds it further"),
     "sensor_watchdog_s": (1, "a hand that acts on sensor data older than a second is not "
                           "closed-loop any more"),
-    "rate_limit_ticks_per_s": (40000, "twice the motor's top speed (about 20000 ticks/s): a "
-                               "faster command ramp only saturates the motor"),
+    "rate_limit_ticks_per_s": (MOTOR_TOP_SPEED_TICKS_PER_S, "the motor's top speed: the hand "
+                               "cannot follow a faster command ramp, so q_ref would run ahead "
+                               "of it"),
 }
 
 
@@ -39,7 +40,7 @@ class SafetyLimits:
 
     q_max: int = DEVICE_Q_MAX
     f_max_n: float = 40.0
-    rate_limit_ticks_per_s: float = 40000
+    rate_limit_ticks_per_s: float = MOTOR_TOP_SPEED_TICKS_PER_S
     f_h_trip_n: float = 80.0
     current_trip_ma: int = 740
     sensor_watchdog_s: float = 0.25

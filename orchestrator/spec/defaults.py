@@ -6,7 +6,7 @@ from __future__ import annotations
 import copy
 from typing import Any
 
-from hardware.base import DEVICE_Q_MAX
+from hardware.base import DEVICE_Q_MAX, MOTOR_TOP_SPEED_TICKS_PER_S
 from orchestrator.control.controllers import PRESETS
 
 CORE_DEFAULTS: dict[str, Any] = {
@@ -24,7 +24,7 @@ CORE_DEFAULTS: dict[str, Any] = {
     "safety": {
         "q_max": DEVICE_Q_MAX,
         "f_max_n": 40.0,
-        "rate_limit_ticks_per_s": 40000.0,
+        "rate_limit_ticks_per_s": MOTOR_TOP_SPEED_TICKS_PER_S,
         "f_h_trip_n": 80.0,
         "current_trip_ma": 740.0,
         "sensor_watchdog_s": 0.25,
