@@ -251,7 +251,13 @@ def _next(args: argparse.Namespace) -> int:
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     from orchestrator.launch import report
-    from orchestrator.study.sessions import prepare, relative, run_next_simulated
+    from orchestrator.study.sessions import (
+        journal_not_started,
+        journal_start,
+        prepare,
+        relative,
+        run_next_simulated,
+    )
 
     if args.dry_run:
         ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime)
@@ -273,14 +279,12 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     prepared = prepare(study, state, clock, "run", info=info)
     preflight.record(args, prepared.session, forced)
     session = relative(study, prepared.session.path)
-    study.journal("session_started", participant=state.id, session=session, mode="run",
-                  resumed=state.resume is not None)
+    journal_start(study, state, session, "run")
     args.sessions = study.sessions_root
     try:
         outcome = run_on_rig(prepared, clock, args)
-    except BaseException as exc:  # ports refused and the like: the journal says so
-        study.journal("session_ended", participant=state.id, session=session,
-                      status="not started", reason=str(exc) or type(exc).__name__, mode="run")
+    except BaseException as exc:  # ports or checklist refused: the participant is still to run
+        journal_not_started(study, state, session, "run", exc)
         raise
     study.journal("session_ended", participant=state.id, session=session,
                   status=outcome.status, reason=outcome.reason, exit_code=outcome.exit_code,

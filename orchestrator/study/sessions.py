@@ -113,15 +113,38 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                float(clock.now()), state.resume is not None)
 
 
+def journal_start(study: Study, state: ParticipantState, session: str, mode: str) -> None:
+    """The study journal's record that ``session`` of ``state`` is about to run."""
+    study.journal("session_started", participant=state.id, session=session, mode=mode,
+                  resumed=state.resume is not None)
+
+
+def journal_not_started(study: Study, state: ParticipantState, session: str, mode: str,
+                        exc: BaseException) -> None:
+    """The end of a session that left before it ran (ports refused, checklist refused,
+    Ctrl-C): whether the run kept its folder decides if ``state`` counts it as missing."""
+    study.journal("session_ended", participant=state.id, session=session,
+                  status="not started", reason=str(exc) or type(exc).__name__, mode=mode,
+                  folder_kept=(study.path / session).is_dir())
+
+
 def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                        agent_factory: Callable[[Any], Any] | None = None,
                        realtime: bool = False) -> Ran:
     """``run_simulated`` with the session's start and end in the study journal."""
-    ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
-                        realtime=realtime,
-                        on_start=lambda session: study.journal(
-                            "session_started", participant=state.id, session=session,
-                            mode="dry-run", resumed=state.resume is not None))
+    started: list[str] = []
+
+    def on_start(session: str) -> None:
+        journal_start(study, state, session, "dry-run")
+        started.append(session)
+
+    try:
+        ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
+                            realtime=realtime, on_start=on_start)
+    except BaseException as exc:  # a refused checklist at the terminal and the like
+        if started:
+            journal_not_started(study, state, started[0], "dry-run", exc)
+        raise
     study.journal("session_ended", participant=state.id, session=ran.session,
                   status=ran.status, reason=ran.reason, exit_code=ran.exit_code,
                   trials_done=ran.trials_done, mode="dry-run")

@@ -1,6 +1,7 @@
 """Where each participant stands, read from the roster, the study journal and the session
 manifests (never from memory): not started, running, aborted, completed, withdrawn, or
-missing data (a session the journal recorded, or a trial file, is gone)."""
+missing data (a session the journal recorded, or a trial file, is gone; a
+session that never began, and removed its own empty folder, is not missing)."""
 
 from __future__ import annotations
 
@@ -87,16 +88,18 @@ def participant_states(study: Study, *, holding_lock: bool = False) -> list[Part
     ``running`` while another process holds the study lock, else ``aborted``;
     ``holding_lock`` says the caller holds it (so such a session is its to resume)."""
     recorded: dict[str, list[str]] = {}
-    for e in study.read_journal():
+    events = study.read_journal()
+    for e in events:
         if e.get("event") == "session_started" and e.get("session"):
             recorded.setdefault(str(e.get("participant")), []).append(str(e["session"]))
+    unstarted = never_started(events)
     running = not holding_lock and live_holder(study.path) is not None
     out = []
     for p in study.participants:
         folders = sorted(f.parent for f in (study.sessions_root / p.id).glob("*/manifest.json"))
         sessions = [s for s in map(read_session, folders) if s is not None]
         gone = [s for s in dict.fromkeys(recorded.get(p.id, []))
-                if not (study.path / s).is_dir()]
+                if s not in unstarted and not (study.path / s).is_dir()]
         last = sessions[-1] if sessions else None
         total = last.trials_total if last else study.trials_per_participant
         st = ParticipantState(
@@ -124,6 +127,18 @@ def participant_states(study: Study, *, holding_lock: bool = False) -> list[Part
                 f"{last.path.name} ran {' '.join(last.order)}, not the frozen order")
         out.append(st)
     return out
+
+
+def never_started(events: list[dict[str, Any]]) -> set[str]:
+    """The journaled sessions that never began: every end recorded for them says "not
+    started" (a port that did not open, a refused checklist) and none kept its folder. The
+    run removed such a folder itself, as it held nothing, so its absence is not lost data."""
+    ends: dict[str, list[dict[str, Any]]] = {}
+    for e in events:
+        if e.get("event") == "session_ended" and e.get("session"):
+            ends.setdefault(str(e["session"]), []).append(e)
+    return {s for s, es in ends.items()
+            if all(e.get("status") == "not started" and not e.get("folder_kept") for e in es)}
 
 
 def next_participant(states: list[ParticipantState]) -> ParticipantState | None:
