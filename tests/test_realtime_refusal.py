@@ -126,3 +126,39 @@ def test_resume_takes_rt_and_a_refusal_leaves_the_session_untouched(tmp_path):
     assert m["status"] == "completed"
     assert m["realtime"]["granted"]["threads"]["loop"]["policy"] == "SCHED_FIFO"
     assert m["resumes"][-1]["provenance"]["python"]["version"]
+
+
+def test_study_next_dry_run_takes_rt_as_dry_run_does(tmp_path):
+    from orchestrator.cli import main
+    from tests.study_helpers import make_study
+
+    folder, _ = make_study(tmp_path, 1)
+    proc = handshake("study", "next", str(folder), "--dry-run", "--rt", "80", cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert "SCHED_FIFO 80 refused" in proc.stderr and "Traceback" not in proc.stderr
+    assert not list((folder / "sessions").glob("*/*"))  # refused before any session folder
+    assert "session_started" not in (folder / "journal.jsonl").read_text()
+    proc = handshake("study", "next", str(folder), "--dry-run", "--rt", "80", "--rt-optional",
+                     cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    session = Path(proc.stdout.strip().splitlines()[-1])
+    rt = json.loads((session / "manifest.json").read_text())["realtime"]
+    assert rt["requested"]["priority"] == 80 and rt["optional"] is True
+    assert any("SCHED_FIFO 80 refused" in w for w in rt["warnings"])
+    assert rt["granted"]["threads"]["loop"]["policy"] == "SCHED_OTHER"
+    assert main(["study", "status", str(folder)]) == 0
+
+
+def test_study_next_dry_run_with_rt_runs_the_loop_sched_fifo(tmp_path, capsys):
+    from orchestrator.cli import main
+    from tests.realtime_drive import skip_without_fifo
+    from tests.study_helpers import make_study
+
+    skip_without_fifo()
+    folder, _ = make_study(tmp_path, 1)
+    capsys.readouterr()
+    assert main(["study", "next", str(folder), "--dry-run", "--rt", "80"]) == 0
+    session = Path(capsys.readouterr().out.strip().splitlines()[-1])
+    rt = json.loads((session / "manifest.json").read_text())["realtime"]
+    assert rt["requested"]["priority"] == 80
+    assert rt["granted"]["threads"]["loop"]["policy"] == "SCHED_FIFO"

@@ -250,6 +250,7 @@ def _next(args: argparse.Namespace) -> int:
 
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
+    from orchestrator import preflight
     from orchestrator.launch import report
     from orchestrator.study.sessions import (
         journal_not_started,
@@ -259,19 +260,22 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
         run_next_simulated,
     )
 
+    protocol_file = state.resume / "protocol.yaml" if state.resume else study.protocol_file
     if args.dry_run:
-        ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime)
+        # --rt, --lock-memory (the protocol's realtime: with --realtime) as `dry-run` takes
+        # them: a refusal is exit 2 here, before any session folder is made
+        preflight.check_host(args, protocol_file, real_rig=False)
+        ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime,
+                                 realtime_plan=args.realtime_plan)
         if ran.status != "completed":
             print(f"{state.id}: run {ran.status}: {ran.reason}; every file is kept; "
                   f"`handshake study next {study.path}` resumes it", file=sys.stderr)
         print(study.path / ran.session, flush=True)
         return ran.exit_code
-    from orchestrator import preflight
     from orchestrator.commands.run import _info, run_on_rig
     from orchestrator.control.clock import MonotonicClock
 
     clock = MonotonicClock()
-    protocol_file = state.resume / "protocol.yaml" if state.resume else study.protocol_file
     # the real-time permission and the doctor, as `run` does: exit 2 before any port opens
     forced = preflight.check_host(args, protocol_file, real_rig=True)
     args.protocol = str(protocol_file)

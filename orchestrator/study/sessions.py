@@ -80,12 +80,13 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                   on_trial: Callable[[int], None] | None = None,
                   on_start: Callable[[str], None] | None = None,
                   agent_factory: Callable[[Any], Any] | None = None,
-                  realtime: bool = False) -> Ran:
+                  realtime: bool = False, realtime_plan: Any = None) -> Ran:
     """Run (or resume) one participant on the simulated rig, on the virtual clock. The
     simulated person is seeded from the participant id only, so where and when it runs
     does not change a byte of the trial files. ``agent_factory(simulated participant)``
     replaces the simulated operator (scripts that press keys of their own); ``realtime``
-    paces it at wall-clock speed with the live panel (and the checklist at a terminal)."""
+    paces it at wall-clock speed with the live panel (and the checklist at a terminal);
+    ``realtime_plan`` (``preflight.check_host``'s) is recorded and applied as in ``dry-run``."""
     import sys
 
     from orchestrator.rig import run_checklist
@@ -93,6 +94,8 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
 
     clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")
+    if realtime_plan is not None:
+        realtime_plan.record(prepared.session)
     session = relative(study, prepared.session.path)
     if on_start is not None:
         on_start(session)
@@ -106,7 +109,7 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     if agent_factory is not None:
         agent = agent_factory(rig.participant)
     args = argparse.Namespace(sessions=study.sessions_root, realtime=realtime, quiet=quiet,
-                              operator=None)
+                              operator=None, realtime_plan=realtime_plan)
     outcome = run_prepared(prepared, rig, clock, args, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
     return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
@@ -130,7 +133,7 @@ def journal_not_started(study: Study, state: ParticipantState, session: str, mod
 
 def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                        agent_factory: Callable[[Any], Any] | None = None,
-                       realtime: bool = False) -> Ran:
+                       realtime: bool = False, realtime_plan: Any = None) -> Ran:
     """``run_simulated`` with the session's start and end in the study journal."""
     started: list[str] = []
 
@@ -140,7 +143,8 @@ def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = T
 
     try:
         ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
-                            realtime=realtime, on_start=on_start)
+                            realtime=realtime, realtime_plan=realtime_plan,
+                            on_start=on_start)
     except BaseException as exc:  # a refused checklist at the terminal and the like
         if started:
             journal_not_started(study, state, started[0], "dry-run", exc)
