@@ -83,3 +83,27 @@ def test_ctrl_c_aborts_the_running_participants_safely_and_starts_nobody_new(tmp
     for p in ("P01", "P02"):
         journal = next((folder / "sessions" / p).glob("*/journal.jsonl")).read_text()
         assert '"interrupted (Ctrl-C)"' in journal
+
+
+def test_the_study_progress_bar_ends_at_every_trial_done(tmp_path):
+    import io
+
+    from rich.console import Console
+    from rich.progress import MofNCompleteColumn, Progress
+
+    from orchestrator.study.pool import dry_run_study, remaining
+    from orchestrator.study.roster import load_study
+    from orchestrator.study.state import participant_states
+
+    folder, _ = make_study(tmp_path, 2)
+    study = load_study(folder)
+    screen = io.StringIO()
+    console = Console(file=screen, force_terminal=True, width=120, color_system=None)
+    with Progress(MofNCompleteColumn(), console=console) as progress:
+        result = dry_run_study(study, remaining(participant_states(study)), 2,
+                               progress=progress)
+        task = progress.tasks[0]
+    assert [r.status for r in result.ran] == ["completed", "completed"]
+    assert (task.completed, task.total) == (8, 8)
+    assert task.description == "study (2/2 participants)"
+    assert screen.getvalue().split("\x1b[2K")[-1].startswith("8/8\n")  # the last frame drawn

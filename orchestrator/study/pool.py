@@ -73,9 +73,13 @@ def dry_run_study(study: Study, todo: list[ParticipantState], jobs: int, *,
                               mode="dry-run", resumed=st.resume is not None, worker_pid=worker)
             elif kind == "trial":
                 done[pid] = max(done[pid], int(value))
-            if task is not None:
-                progress.update(task, completed=sum(done[p] - base[p] for p in done),
-                                description=f"study ({len(results)}/{len(todo)} participants)")
+
+    def show() -> None:
+        # after every drain and every result: the last result brings no queue message, and
+        # the bar must still end at N/N
+        if task is not None:
+            progress.update(task, completed=sum(done[p] - base[p] for p in done),
+                            description=f"study ({len(results)}/{len(todo)} participants)")
 
     pool = ProcessPoolExecutor(max(1, jobs), mp_context=ctx, initializer=worker_init,
                                initargs=(q,))
@@ -115,6 +119,7 @@ def dry_run_study(study: Study, todo: list[ParticipantState], jobs: int, *,
                 if ran.exit_code == 130:
                     interrupted = True
             drain()
+            show()
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
         q.close()
