@@ -138,3 +138,27 @@ def test_next_on_the_rig_with_absent_ports_is_refused_before_any_port_opens(tmp_
     err = capsys.readouterr().err
     assert f"{missing}0 does not exist" in err and "no port was opened" in err
     assert tree(folder) == before
+
+
+@pytest.mark.parametrize(("edit", "needle", "message"), [
+    (lambda t: t.replace("trials_per_participant: 4", "trials_per_participant: abc"),
+     "trials_per_participant: abc",
+     "design.trials_per_participant must be a whole number (0 or more); it is a string ('abc')"),
+    (lambda t: t + "protocol_history: notalist\n", "protocol_history: notalist",
+     "protocol_history must be a list of {sha256, until_utc, reason} entries; it is a string "
+     "('notalist')"),
+    (lambda t: t.replace("seed: null", "seed: [1]"), "seed: [1]",
+     "design.seed must be a whole number or null; it is a list"),
+])
+@pytest.mark.parametrize("command", ["status", "analyze"])
+def test_a_hand_edited_roster_field_of_the_wrong_kind_names_file_line_col(
+        tmp_path, capsys, edit, needle, message, command):
+    folder, _ = make_study(tmp_path)
+    roster = folder / "study.yaml"
+    text = edit(roster.read_text())
+    roster.write_text(text)
+    err = _refused(["study", command, str(folder)], folder, capsys)
+    line = _line_of(text, needle)
+    col = text.splitlines()[line - 1].index(needle.split(": ")[1]) + 1
+    assert len(err.splitlines()) == 1
+    assert err.startswith(f"{roster}:{line}:{col}: {message}")

@@ -24,6 +24,7 @@ from typing import Any
 
 import yaml
 
+from orchestrator.spec.yamldoc import show
 from orchestrator.study.design import DESIGNS, order_sha256
 
 STUDY_FILE = "study.yaml"
@@ -233,18 +234,32 @@ def load_study(study_dir: str | Path) -> Study:
         problems.append(_at(file, _get(design_n, "repetitions") or design_n,
                             "design.repetitions must be a whole number"))
         reps = 0
+    trials = design.get("trials_per_participant") or 0
+    if not isinstance(trials, int) or isinstance(trials, bool) or trials < 0:
+        problems.append(_at(file, _get(design_n, "trials_per_participant") or design_n,
+                            "design.trials_per_participant must be a whole number (0 or more); "
+                            f"it is {show(trials)} (restore the number `study init` wrote)"))
+    seed = design.get("seed")
+    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
+        problems.append(_at(file, _get(design_n, "seed") or design_n, "design.seed must be a "
+                            f"whole number or null; it is {show(seed)}"))
+    history = data.get("protocol_history") or []
+    if not (isinstance(history, list) and all(isinstance(h, dict) for h in history)):
+        problems.append(_at(file, _get(root, "protocol_history") or root, "protocol_history "
+                            "must be a list of {sha256, until_utc, reason} entries; it is "
+                            f"{show(history)} (restore it from journal.jsonl's "
+                            "protocol_change_accepted events)"))
     participants, unfrozen = _participants(file, people_n, data["participants"],
                                            controllers, reps, problems)
     if problems:
         raise StudyError("\n".join(problems))
-    seed = design.get("seed")
     return Study(
         path=path, protocol_file=proto["file"], protocol_sha256=proto["sha256"],
         protocol_name=str(proto.get("name", "")), design=kind,
-        seed=seed if isinstance(seed, int) else None, controllers=list(controllers),
-        repetitions=reps, trials_per_participant=int(design.get("trials_per_participant") or 0),
+        seed=seed, controllers=list(controllers),
+        repetitions=reps, trials_per_participant=trials,
         participants=participants, created_utc=str(data.get("created_utc", "")),
-        protocol_history=list(data.get("protocol_history") or []), unfrozen=unfrozen,
+        protocol_history=list(history), unfrozen=unfrozen,
     )
 
 
