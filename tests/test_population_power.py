@@ -30,6 +30,7 @@ def test_power_grows_with_the_number_of_participants_and_is_written_out(tmp_path
 
 @pytest.mark.parametrize("argv, message", [
     (["--participants", "8,x"], "--participants"),
+    (["--participants", "8,1000000"], "--participants '8,1000000': each size must be 2 to 999"),
     (["--effect", "Q9:C2-C4"], "Q9 is not a question"),
     (["--effect", "Q1:C2-C9"], "controller C9"),
     (["--effect", "nonsense"], "expected MEASURE:A-B"),

@@ -162,3 +162,36 @@ def test_a_hand_edited_roster_field_of_the_wrong_kind_names_file_line_col(
     col = text.splitlines()[line - 1].index(needle.split(": ")[1]) + 1
     assert len(err.splitlines()) == 1
     assert err.startswith(f"{roster}:{line}:{col}: {message}")
+
+
+def test_init_refuses_a_protocol_without_a_user_study_phase(tmp_path, capsys):
+    root = Path(__file__).resolve().parents[1]
+    assert handshake(["study", "init", str(tmp_path / "s"), "--protocol",
+                      str(root / "protocols" / "step.yaml"), "--participants", "2"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "no user_study phase" in err
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["power", "protocols/user_study.yaml", "-j", "0"], "argument -j/--jobs: 0 is out of range; "
+     "allowed: 1 to 64"),
+    (["dry-run", "DIR", "-j", "0"], "argument -j/--jobs: 0 is out of range; allowed: 1 to 64"),
+    (["dry-run", "DIR", "-j", "many"], "argument -j/--jobs: 'many' is not a whole number"),
+    (["init", "DIR", "--protocol", "p.yaml", "--participants", "1000000"],
+     "argument --participants: 1000000 is out of range; allowed: 1 to 999"),
+])
+def test_out_of_range_numbers_are_refused_by_the_parser(tmp_path, capsys, argv, message):
+    argv = [str(tmp_path / "s") if a == "DIR" else a for a in argv]
+    with pytest.raises(SystemExit) as stop:
+        handshake(["study", *argv])
+    assert stop.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("step", ["status", "next", "withdraw", "dry-run", "analyze"])
+def test_every_study_step_says_what_its_dir_is(capsys, step):
+    with pytest.raises(SystemExit):
+        handshake(["study", step, "--help"])
+    assert "the study folder (made by `handshake study init`" in capsys.readouterr().out

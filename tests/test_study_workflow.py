@@ -120,3 +120,16 @@ def test_a_session_run_by_hand_in_another_order_is_flagged(tmp_path, capsys):
     ran = [t["controller"] for t in ran if t["kind"] == "user_study"]
     assert ran != p02["controller_order"]  # the protocol's own shuffle, not the design's row
     assert p02["status"] == "completed" and "not the frozen order" in p02["note"]
+
+
+def test_when_everyone_is_withdrawn_status_does_not_send_the_operator_to_analyze(tmp_path,
+                                                                                 capsys):
+    folder, _ = make_study(tmp_path, 2)
+    for pid in ("P01", "P02"):
+        assert handshake(["study", "withdraw", str(folder), pid, "--reason", "test"]) == 0
+    st = status(folder, capsys)
+    assert "study analyze" not in st["next"]
+    assert st["next"].startswith("every participant is withdrawn: there is nothing to analyse")
+    capsys.readouterr()
+    assert handshake(["study", "analyze", str(folder), "--out", str(tmp_path / "a")]) == 2
+    assert "no participant has completed" in capsys.readouterr().err

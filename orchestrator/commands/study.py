@@ -21,6 +21,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.commands.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
 from orchestrator.exit_codes import ExitCode
 from orchestrator.study.roster import StudyError
 
@@ -36,6 +37,9 @@ workflow:
 The roster and each participant's frozen order: DIR/study.yaml; events: DIR/journal.jsonl."""
 
 
+DIR_HELP = "the study folder (made by `handshake study init`, holding study.yaml)"
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the study sub-commands."""
     parser.epilog = WORKFLOW
@@ -47,7 +51,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                        "DIR/sessions/.")
     p.add_argument("dir", type=Path, help="the study folder to create")
     p.add_argument("--protocol", required=True, help="protocol YAML file")
-    p.add_argument("--participants", type=int, required=True, help="how many participants")
+    p.add_argument("--participants", type=int_between(1, MAX_PARTICIPANTS), required=True,
+                   help=f"how many participants (1 to {MAX_PARTICIPANTS})")
     p.add_argument("--prefix", default="P", help="id prefix (default P: P01, P02, ...)")
     p.add_argument("--design", choices=("williams", "latin", "shuffled"), default="williams",
                    help="williams (default): balanced for position and carry-over; latin: "
@@ -56,13 +61,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
                    help="williams/latin: relabel the controllers at random with this seed; "
                    "shuffled: the base seed of the shuffles")
     p = sub.add_parser("status", help="one row per participant, overall progress, next step")
-    p.add_argument("dir", type=Path)
+    p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p = sub.add_parser("next", help="run (or resume) the next participant in their order",
                        description="Run the next participant who has not finished, in their "
                        "frozen order, with everything `run` does (checklist, panel, x); an "
                        "interrupted session is resumed instead.")
-    p.add_argument("dir", type=Path)
+    p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("--hand", help="SoftHand port or URL, e.g. /dev/ttyUSB0")
     p.add_argument("--sensors", help="sensor board port or URL, e.g. /dev/ttyACM0")
     p.add_argument("--dry-run", action="store_true", help="on the simulated rig instead")
@@ -77,19 +82,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
     preflight.add_arguments(p, real_rig=True)
     p = sub.add_parser("withdraw", help="mark a participant withdrawn (files are kept)")
-    p.add_argument("dir", type=Path)
-    p.add_argument("participant", metavar="ID")
+    p.add_argument("dir", type=Path, help=DIR_HELP)
+    p.add_argument("participant", metavar="ID", help="the participant's id, e.g. P04")
     p.add_argument("--reason", required=True, help="why (goes to the roster, the journal and "
                    "the report)")
     p = sub.add_parser("dry-run", help="simulate every remaining participant",
                        description="Simulate every participant still to run (resuming the "
                        "interrupted ones) in N worker processes; the trial files are the same "
                        "whatever N is.")
-    p.add_argument("dir", type=Path)
-    p.add_argument("-j", "--jobs", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("dir", type=Path, help=DIR_HELP)
+    p.add_argument("-j", "--jobs", type=int_between(1, MAX_JOBS), default=1,
+                   help=f"worker processes, 1 to {MAX_JOBS} (default 1)")
     _accept(p)
     p = sub.add_parser("analyze", help="one report for the whole study (thesis chapter 6)")
-    p.add_argument("dir", type=Path)
+    p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("--out", type=Path, default=None, help="output folder (default DIR/analysis)")
     p.add_argument("--pdf", action="store_true", help="also write the figures as PDF")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -313,8 +319,6 @@ def _dry_run(args: argparse.Namespace) -> int:
     from orchestrator.study.roster import load_study
     from orchestrator.study.state import next_step, participant_states
 
-    if args.jobs < 1:
-        raise StudyError(f"-j {args.jobs}: allowed 1 or more worker processes")
     study = load_study(args.dir)
     checked_protocol(study, args.accept_protocol_change)
     with StudyLock(study, f"study dry-run -j {args.jobs}"):

@@ -20,6 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
+from orchestrator.commands.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
 from orchestrator.phases.user_study import KIND_NAME as USER_STUDY
 from orchestrator.population import bands
 
@@ -35,11 +36,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--studies 100 --effect Q1:C2-C4 --effect F_h:C2-C3")
     parser.add_argument("protocol", type=Path, help="a protocol with a user_study phase")
     parser.add_argument("--participants", default=DEFAULT_SIZES, metavar="N,N,...",
-                        help=f"study sizes (default {DEFAULT_SIZES})")
+                        help=f"study sizes, each 2 to {MAX_PARTICIPANTS} (default "
+                        f"{DEFAULT_SIZES})")
     parser.add_argument("--studies", type=int, default=100,
                         help="simulated studies per size (default 100)")
-    parser.add_argument("-j", "--jobs", type=int, default=os.cpu_count() or 1,
-                        help="worker processes (default: every core)")
+    parser.add_argument("-j", "--jobs", type=int_between(1, MAX_JOBS),
+                        default=os.cpu_count() or 1,
+                        help=f"worker processes, 1 to {MAX_JOBS} (default: every core)")
     parser.add_argument("--effect", action="append", default=[], metavar="MEASURE:A-B",
                         help="an effect of interest, e.g. Q1:C2-C4 or F_h:C2-C3 (repeatable; "
                         "default: the thesis's effects and Q4:none)")
@@ -89,8 +92,9 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         sizes = sorted({int(x) for x in str(args.participants).split(",") if x.strip()})
     except ValueError:
         return f"--participants {args.participants!r}: expected numbers like 8,10,15,20"
-    if not sizes or min(sizes) < 2:
-        return f"--participants {args.participants!r}: each size must be at least 2"
+    if not sizes or min(sizes) < 2 or max(sizes) > MAX_PARTICIPANTS:
+        return (f"--participants {args.participants!r}: each size must be 2 to "
+                f"{MAX_PARTICIPANTS}")
     if args.studies < 1:
         return f"--studies {args.studies}: must be at least 1"
     if not 0 < args.alpha < 1:

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from orchestrator.commands.bounds import MAX_PARTICIPANTS
 from orchestrator.study.design import DESIGNS, order_sha256, participant_orders
 from orchestrator.study.roster import (
     SESSIONS_DIR,
@@ -59,8 +60,8 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
                          "or continue this one with `handshake study status`")
     if design not in DESIGNS:
         raise StudyError(f"--design {design!r} unknown; allowed: {', '.join(DESIGNS)}")
-    if not 1 <= n <= 999:
-        raise StudyError(f"--participants {n}: allowed 1 to 999")
+    if not 1 <= n <= MAX_PARTICIPANTS:
+        raise StudyError(f"--participants {n}: allowed 1 to {MAX_PARTICIPANTS}")
     ids = participant_ids(n, prefix)
     if not ID_RE.match(ids[-1]):
         raise StudyError(f"--prefix {prefix!r} makes ids like {ids[-1]!r}; allowed: letters, "
@@ -69,14 +70,16 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
         raise StudyError(f"{study_dir}: exists and is not a folder")
     protocol = load_protocol_or_refuse(protocol_path)
     phase = user_study_phase(protocol)
-    controllers = list(phase.controllers) if phase else []
-    reps = int(phase.repetitions) if phase else 0
+    if phase is None:
+        raise StudyError(f"{protocol_path}: no user_study phase, so there is no controller "
+                         "order to counterbalance and no questionnaire to analyse; give a "
+                         "protocol with one (e.g. protocols/user_study.yaml), or run this one "
+                         "with `handshake run`")
+    controllers = list(phase.controllers)
+    reps = int(phase.repetitions)
     orders = participant_orders(design, controllers, reps, ids, seed=seed,
-                                phase_order=phase.order if phase else "blocks",
-                                phase_seed=phase.seed if phase else None) if phase else {
-        p: [] for p in ids}
-    total = len(build_schedule(protocol, ids[0], controller_order=orders[ids[0]] if phase
-                               else None).trials)
+                                phase_order=phase.order, phase_seed=phase.seed)
+    total = len(build_schedule(protocol, ids[0], controller_order=orders[ids[0]]).trials)
     study = Study(
         path=study_dir, protocol_file=str(Path(protocol_path).resolve()),
         protocol_sha256=protocol.sha256, protocol_name=protocol.name, design=design, seed=seed,

@@ -165,4 +165,7 @@ def next_step(study: Study, states: list[ParticipantState]) -> str:
     if missing:
         return (f"{', '.join(missing)}: data missing; restore the folder, or record again "
                 f"with handshake study next {d} --participant {missing[0]} ...")
+    if not any(s.status == "completed" for s in states):
+        return ("every participant is withdrawn: there is nothing to analyse (their files "
+                "are kept)")
     return f"every participant is done: handshake study analyze {d}"
