@@ -1,4 +1,5 @@
 """Shared fixtures: the firmware build, the simulated Arduino (simavr harness on a pty), the
+emulated SoftHand and FSR board on ptys (``pty_rig``), the
 hypothesis profiles of each HANDSHAKE_CI_SCALE, and the ``stall_guard`` mark
 (tests/stall_guard.py)."""
 
@@ -170,3 +171,22 @@ def simavr(avr_firmware) -> Iterator:
     yield start
     for proc in started:
         stop_process(proc)
+
+
+@pytest.fixture
+def pty_rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
+    """A SoftHand (with a wire tap) and an FSR board, each served on its own pty by
+    ``handshake emulate``: (hand port, board port, wire tap file)."""
+    tap = tmp_path / "hand.tap"
+    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
+                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        yield hand_port, board_port, tap
+    finally:
+        stop_process(hand)
+        stop_process(board)

@@ -44,6 +44,11 @@ def status(folder: Path, capsys) -> dict:
     return json.loads(capsys.readouterr().out)
 
 
+def journal(folder: Path) -> list[dict]:
+    """The study journal's events, in order."""
+    return [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
+
+
 def trial_digests(folder: Path) -> dict[str, dict[str, str]]:
     """participant -> trial file name -> SHA-256, over every session of the study."""
     out: dict[str, dict[str, str]] = {}

@@ -225,3 +225,13 @@ def press_x_and_expect_the_abort(term: Any) -> int:
     assert term.exit_code() == 3
     assert echo_restored(term.stty_after_exit())
     return int(press)
+
+
+def never_activated(tap: Path) -> None:
+    """The devices answered (connect-time queries on the wire), and the hand was never
+    switched on nor sent a reference."""
+    frames = [frame for _, frame in read_tap(tap)]
+    assert frames, "the run connected (the devices answer) before asking"
+    commands = {frame[4] for frame in frames if len(frame) > 4}
+    assert CMD_SET_INPUTS not in commands  # no reference was ever sent
+    assert not any(f[4] == CMD_ACTIVATE and f[5] & 1 for f in frames if len(f) > 5)

@@ -1,6 +1,7 @@
 """``study next`` on the rig path when the session never begins: a port that does not open
-leaves the participant "not started" (their empty folder is removed by the run, which is not
-lost data), and the next ``study next`` takes the same participant again."""
+leaves the participant "not started" (the run removes its empty folder, which is not lost
+data), and the next ``study next`` takes the same participant again. A refused checklist at
+the terminal: tests/test_terminal_study.py."""
 
 from __future__ import annotations
 
@@ -8,14 +9,10 @@ import json
 import shutil
 
 from orchestrator.cli import main as handshake
-from tests.study_helpers import make_study, status
+from tests.study_helpers import journal, make_study, status
 
 # this shared, loaded VM fails the doctor's timer check, which is not under test here
 DOCTOR = ["--force"]
-
-
-def _journal(folder) -> list[dict]:
-    return [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
 
 
 def test_a_port_that_does_not_open_leaves_the_participant_not_started(tmp_path, capsys):
@@ -29,7 +26,7 @@ def test_a_port_that_does_not_open_leaves_the_participant_not_started(tmp_path, 
     assert [(p["id"], p["status"], p["note"]) for p in st["participants"]] == [
         ("P01", "not started", ""), ("P02", "not started", "")]
     assert st["next"].startswith("next: run P01:")
-    ended = [e for e in _journal(folder) if e["event"] == "session_ended"]
+    ended = [e for e in journal(folder) if e["event"] == "session_ended"]
     assert [(e["participant"], e["status"], e["folder_kept"]) for e in ended] == [
         ("P01", "not started", False)]
     # the next `study next` runs P01, not P02
@@ -49,8 +46,9 @@ def test_a_resume_that_cannot_open_its_ports_keeps_the_session_to_resume(tmp_pat
     assert handshake(["study", "next", str(folder), "--hand", str(tmp_path / "no-hand"),
                       "--sensors", str(tmp_path / "no-board"), *DOCTOR]) == 1
     assert session.is_dir()  # recorded trials: never removed
-    assert _journal(folder)[-1]["folder_kept"] is True
+    assert journal(folder)[-1]["folder_kept"] is True
     # deleting that folder by hand now is lost data, not a session that never began
     shutil.rmtree(session)
     p01 = status(folder, capsys)["participants"][0]
     assert p01["status"] == "missing data" and session.name in p01["note"]
+

@@ -12,7 +12,7 @@ from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.study.roster import load_study
 from orchestrator.study.sessions import run_next_simulated
 from orchestrator.study.state import next_participant, participant_states
-from tests.study_helpers import make_study, status
+from tests.study_helpers import journal, make_study, status
 
 
 class EmergencyOperator(SimulatedOperator):
@@ -25,10 +25,6 @@ class EmergencyOperator(SimulatedOperator):
             orch.inputs.emergency("operator pressed x", "operator")
             return
         super().on_tick(orch, rec)
-
-
-def _journal(folder) -> list[dict]:
-    return [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
 
 
 def test_abort_resume_withdraw_complete_then_status_and_analyze(tmp_path, capsys):
@@ -61,7 +57,7 @@ def test_abort_resume_withdraw_complete_then_status_and_analyze(tmp_path, capsys
     assert "every participant is done" in st["next"]
     assert "withdrawn" in (folder / "study.yaml").read_text().split("id: P02")[1].split(
         "id: P03")[0]
-    events = _journal(folder)
+    events = journal(folder)
     assert [e["participant"] for e in events if e["event"] == "withdrawn"] == ["P02"]
     assert [e["resumed"] for e in events
             if e["event"] == "session_started" and e["participant"] == "P01"] == [False, True]

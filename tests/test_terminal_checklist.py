@@ -11,16 +11,9 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
-from hardware.qb.wiretap import read_tap
-from tests.conftest import read_line_matching, stop_process
 from tests.terminal_drive import (
-    CMD_ACTIVATE,
-    CMD_SET_INPUTS,
     PTY_REALTIME,
     Term,
     check_session_files,
@@ -28,6 +21,7 @@ from tests.terminal_drive import (
     echo_restored,
     last_ref_before,
     latency_ms,
+    never_activated,
     nudge_manual_q0,
     press_x_and_expect_the_abort,
     refs,
@@ -46,24 +40,6 @@ DOCTOR = ["--force"]
 ITEMS = ["consent", "emergency_button", "hand_in_place", "calibration"]
 
 
-@pytest.fixture
-def rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
-    """A SoftHand (with a wire tap) and an FSR board, each served on its own pty."""
-    tap = tmp_path / "hand.tap"
-    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
-                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL)
-    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-    try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
-        yield hand_port, board_port, tap
-    finally:
-        stop_process(hand)
-        stop_process(board)
-
-
 def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:
     protocol = tmp_path / "protocol.yaml"
     protocol.write_text(PROTOCOL)
@@ -73,20 +49,10 @@ def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:
     return term, sessions
 
 
-def never_activated(tap: Path) -> None:
-    """The devices answered (connect-time queries on the wire), and the hand was never
-    switched on nor sent a reference."""
-    frames = [frame for _, frame in read_tap(tap)]
-    assert frames, "the run connected (the devices answer) before asking"
-    commands = {frame[4] for frame in frames if len(frame) > 4}
-    assert CMD_SET_INPUTS not in commands  # no reference was ever sent
-    assert not any(f[4] == CMD_ACTIVATE and f[5] & 1 for f in frames if len(f) > 5)
-
-
 def test_refusing_an_item_with_n_stops_before_the_hand_is_activated_and_keeps_no_folder(
-    tmp_path, rig
+    tmp_path, pty_rig
 ):
-    hand, board, tap = rig
+    hand, board, tap = pty_rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
         term.wait_text(r"\[1/3\] Participant's informed consent")
@@ -106,8 +72,8 @@ def test_refusing_an_item_with_n_stops_before_the_hand_is_activated_and_keeps_no
     never_activated(tap)
 
 
-def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
-    hand, board, tap = rig
+def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, pty_rig):
+    hand, board, tap = pty_rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
         term.wait_text(r"\[1/3\] Participant's informed consent")
@@ -124,8 +90,8 @@ def test_x_at_the_checklist_stops_on_the_key_press_with_exit_3(tmp_path, rig):
     never_activated(tap)
 
 
-def test_ctrl_c_at_the_checklist_exits_130_and_keeps_no_folder(tmp_path, rig):
-    hand, board, tap = rig
+def test_ctrl_c_at_the_checklist_exits_130_and_keeps_no_folder(tmp_path, pty_rig):
+    hand, board, tap = pty_rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
         term.wait_text(r"\[1/3\] Participant's informed consent")
@@ -141,8 +107,8 @@ def test_ctrl_c_at_the_checklist_exits_130_and_keeps_no_folder(tmp_path, rig):
 
 
 def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(tmp_path,
-                                                                                 rig):
-    hand, board, tap = rig
+                                                                                 pty_rig):
+    hand, board, tap = pty_rig
     protocol = tmp_path / "protocol.yaml"
     protocol.write_text(PROTOCOL + "  - {kind: step, levels: [3000], hold_s: 2.0, repeats: 1, "
                         "rest_s: 0.2}\n")
@@ -182,8 +148,9 @@ def test_the_calibration_item_is_asked_after_the_q0_phase_before_the_next_trial(
     assert items["calibration"] > items["hand_in_place"]  # confirmed later, after q0
 
 
-def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tmp_path, rig):
-    hand, board, tap = rig
+def test_confirmed_checklist_is_in_the_manifest_and_x_then_stops_the_real_run(tmp_path,
+                                                                             pty_rig):
+    hand, board, tap = pty_rig
     term, sessions = run_term(tmp_path, hand, board)
     try:
         confirm_checklist(term, "\ryY")  # Enter, y and Y each confirm
