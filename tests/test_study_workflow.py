@@ -12,7 +12,7 @@ from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.study.roster import load_study
 from orchestrator.study.sessions import run_next_simulated
 from orchestrator.study.state import next_participant, participant_states
-from tests.study_helpers import make_study, status
+from tests.study_helpers import journal, make_study, status
 
 
 class EmergencyOperator(SimulatedOperator):
@@ -25,10 +25,6 @@ class EmergencyOperator(SimulatedOperator):
             orch.inputs.emergency("operator pressed x", "operator")
             return
         super().on_tick(orch, rec)
-
-
-def _journal(folder) -> list[dict]:
-    return [json.loads(x) for x in (folder / "journal.jsonl").read_text().splitlines()]
 
 
 def test_abort_resume_withdraw_complete_then_status_and_analyze(tmp_path, capsys):
@@ -61,7 +57,7 @@ def test_abort_resume_withdraw_complete_then_status_and_analyze(tmp_path, capsys
     assert "every participant is done" in st["next"]
     assert "withdrawn" in (folder / "study.yaml").read_text().split("id: P02")[1].split(
         "id: P03")[0]
-    events = _journal(folder)
+    events = journal(folder)
     assert [e["participant"] for e in events if e["event"] == "withdrawn"] == ["P02"]
     assert [e["resumed"] for e in events
             if e["event"] == "session_started" and e["participant"] == "P01"] == [False, True]
@@ -120,3 +116,16 @@ def test_a_session_run_by_hand_in_another_order_is_flagged(tmp_path, capsys):
     ran = [t["controller"] for t in ran if t["kind"] == "user_study"]
     assert ran != p02["controller_order"]  # the protocol's own shuffle, not the design's row
     assert p02["status"] == "completed" and "not the frozen order" in p02["note"]
+
+
+def test_when_everyone_is_withdrawn_status_does_not_send_the_operator_to_analyze(tmp_path,
+                                                                                 capsys):
+    folder, _ = make_study(tmp_path, 2)
+    for pid in ("P01", "P02"):
+        assert handshake(["study", "withdraw", str(folder), pid, "--reason", "test"]) == 0
+    st = status(folder, capsys)
+    assert "study analyze" not in st["next"]
+    assert st["next"].startswith("every participant is withdrawn: there is nothing to analyse")
+    capsys.readouterr()
+    assert handshake(["study", "analyze", str(folder), "--out", str(tmp_path / "a")]) == 2
+    assert "no participant has completed" in capsys.readouterr().err

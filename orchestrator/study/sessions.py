@@ -80,12 +80,13 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                   on_trial: Callable[[int], None] | None = None,
                   on_start: Callable[[str], None] | None = None,
                   agent_factory: Callable[[Any], Any] | None = None,
-                  realtime: bool = False) -> Ran:
+                  realtime: bool = False, realtime_plan: Any = None) -> Ran:
     """Run (or resume) one participant on the simulated rig, on the virtual clock. The
     simulated person is seeded from the participant id only, so where and when it runs
     does not change a byte of the trial files. ``agent_factory(simulated participant)``
     replaces the simulated operator (scripts that press keys of their own); ``realtime``
-    paces it at wall-clock speed with the live panel (and the checklist at a terminal)."""
+    paces it at wall-clock speed with the live panel (and the checklist at a terminal);
+    ``realtime_plan`` (``preflight.check_host``'s) is recorded and applied as in ``dry-run``."""
     import sys
 
     from orchestrator.rig import run_checklist
@@ -93,6 +94,8 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
 
     clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")
+    if realtime_plan is not None:
+        realtime_plan.record(prepared.session)
     session = relative(study, prepared.session.path)
     if on_start is not None:
         on_start(session)
@@ -106,22 +109,46 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     if agent_factory is not None:
         agent = agent_factory(rig.participant)
     args = argparse.Namespace(sessions=study.sessions_root, realtime=realtime, quiet=quiet,
-                              operator=None)
+                              operator=None, realtime_plan=realtime_plan)
     outcome = run_prepared(prepared, rig, clock, args, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
     return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
                float(clock.now()), state.resume is not None)
 
 
+def journal_start(study: Study, state: ParticipantState, session: str, mode: str) -> None:
+    """The study journal's record that ``session`` of ``state`` is about to run."""
+    study.journal("session_started", participant=state.id, session=session, mode=mode,
+                  resumed=state.resume is not None)
+
+
+def journal_not_started(study: Study, state: ParticipantState, session: str, mode: str,
+                        exc: BaseException) -> None:
+    """The end of a session that left before it ran (ports refused, checklist refused,
+    Ctrl-C): whether the run kept its folder decides if ``state`` counts it as missing."""
+    study.journal("session_ended", participant=state.id, session=session,
+                  status="not started", reason=str(exc) or type(exc).__name__, mode=mode,
+                  folder_kept=(study.path / session).is_dir())
+
+
 def run_next_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
                        agent_factory: Callable[[Any], Any] | None = None,
-                       realtime: bool = False) -> Ran:
+                       realtime: bool = False, realtime_plan: Any = None) -> Ran:
     """``run_simulated`` with the session's start and end in the study journal."""
-    ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
-                        realtime=realtime,
-                        on_start=lambda session: study.journal(
-                            "session_started", participant=state.id, session=session,
-                            mode="dry-run", resumed=state.resume is not None))
+    started: list[str] = []
+
+    def on_start(session: str) -> None:
+        journal_start(study, state, session, "dry-run")
+        started.append(session)
+
+    try:
+        ran = run_simulated(study, state, quiet=quiet, agent_factory=agent_factory,
+                            realtime=realtime, realtime_plan=realtime_plan,
+                            on_start=on_start)
+    except BaseException as exc:  # a refused checklist at the terminal and the like
+        if started:
+            journal_not_started(study, state, started[0], "dry-run", exc)
+        raise
     study.journal("session_ended", participant=state.id, session=ran.session,
                   status=ran.status, reason=ran.reason, exit_code=ran.exit_code,
                   trials_done=ran.trials_done, mode="dry-run")
