@@ -34,7 +34,17 @@ SCHEMA: dict[str, Any] = {
         },
     },
 }
-_NAME_LIKE = re.compile(r"^[A-ZÀ-Ý][a-zà-ÿ'’]+(?:[ -][A-ZÀ-Ý][a-zà-ÿ'’]+)+$")
+_WORD = r"[^\W\d_]+(?:['’-][^\W\d_]+)*"  # letters only, with ' ’ - inside (O'Neill)
+_LETTERS_ONLY = re.compile(rf"{_WORD}(?: {_WORD})*")
+_PARTICLES = frozenset("de la le da di del della van von der den du dos das bin ibn al el y"
+                       .split())
+# words no name is made of: a remark that has one of them is a description, not a name
+_ORDINARY = frozenset("""
+    a an the and or but not no none nothing yes ok with without of in on at to for from by
+    after before during while since is was are were has had have wears wore uses used very
+    some slight slightly left right both hand hands arm finger fingers ring glasses watch
+    tired nervous cold warm injured injury pain sore remarks comment unknown other same
+    """.split())
 _CONTACT = re.compile(r"@|\d[\d ()+-]{5,}\d")
 MAX_TEXT = 40
 
@@ -65,9 +75,10 @@ class InfoField:
         if self.text:
             if len(value) > MAX_TEXT:
                 raise InfoError(f"{self.id}: at most {MAX_TEXT} characters")
-            if _NAME_LIKE.match(value) or _CONTACT.search(value):
+            if looks_like_name(value) or _CONTACT.search(value):
                 raise InfoError(f"{self.id}: {value[:40]!r} looks like a name or contact "
-                                "detail; participant information must not identify anyone")
+                                "detail; participant information must not identify anyone "
+                                "(sessions are pseudonymous): describe, do not name")
             return value
         try:
             number = float(value)
@@ -92,6 +103,21 @@ class InfoField:
         lo = self.min if self.min is not None else 0.0
         hi = self.max if self.max is not None else lo + 10.0
         return round(lo + (hi - lo) * (h % 1000) / 999, 1)
+
+
+def looks_like_name(value: str) -> bool:
+    """Letters-only text shaped like a name: capitalised words ("Maria", "Anna Rossi", "Jean
+    Luc de la Cruz"), or two or three words of any case ("john smith") none of which is an
+    ordinary word of a remark ("wears glasses" is not a name). Lower-case single words and
+    text with digits or other signs are not names."""
+    if not _LETTERS_ONLY.fullmatch(value):
+        return False
+    core = [w for w in value.split() if w.lower() not in _PARTICLES]
+    if not core or any(w.lower() in _ORDINARY for w in core):
+        return False
+    if all(w[0].isupper() and not w.isupper() for w in core):
+        return True
+    return 2 <= len(core) <= 3
 
 
 def fields_from(data: Sequence[Mapping[str, Any]] | None) -> tuple[InfoField, ...]:

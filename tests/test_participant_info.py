@@ -76,3 +76,17 @@ def test_a_field_must_be_one_kind_and_ids_unique() -> None:
     assert any("id 'age_band' is used twice" in p for p in problems), problems
     with pytest.raises(InfoError, match="looks like a name"):
         InfoField("x", "X", text=True).check("Jean-Luc Picard")
+
+
+@pytest.mark.parametrize("value", ["Maria", "john smith", "Maria rossi", "anna-lena meyer",
+                                   "Jean Luc de la Cruz", "Anna Rossi"])
+def test_a_first_name_alone_or_a_lower_case_name_is_refused_as_identifying(value: str) -> None:
+    with pytest.raises(InfoError, match="looks like a name.*must not identify anyone"):
+        InfoField("remarks", "Remarks", text=True).check(value)
+
+
+@pytest.mark.parametrize("value", ["none", "None", "OK", "glasses", "wears glasses",
+                                   "no remarks", "left hand injured in 2019",
+                                   "tired after the third block", "(dry run)"])
+def test_ordinary_remarks_are_kept(value: str) -> None:
+    assert InfoField("remarks", "Remarks", text=True).check(value) == value
