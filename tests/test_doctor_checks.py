@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,22 @@ def fake_port(tmp: Path, name: str = "ttyUSB0") -> Path:
     return port
 
 
+def fake_dev_stat(tmp: Path):
+    """``os.stat``, except that the nodes of the fake ``tmp/dev`` are character devices, as
+    the serial ports they stand for are (their file is only there for the /proc fd links)."""
+    dev = tmp / "dev"
+
+    def fake(path: str) -> os.stat_result:
+        st = os.stat(path)
+        if Path(path).parent != dev:
+            return st
+        fields = list(st)
+        fields[0] = stat.S_IFCHR | 0o660
+        return os.stat_result(fields)
+
+    return fake
+
+
 def host(tmp: Path, **kw) -> Host:
     proc = tmp / "proc"
     proc.mkdir(exist_ok=True)
@@ -57,7 +74,7 @@ def host(tmp: Path, **kw) -> Host:
                 groups={port_gid}, caps=ALL_CAPS, limits={"rtprio": 0, "memlock": 64 << 10},
                 kernel_version="#1 SMP PREEMPT_RT", kernel_release="6.1.0-rt",
                 ntp_state=0, pid=os.getpid(), free_bytes=lambda _p: 100 << 30,
-                fifo_probe=lambda _prio: None)
+                fifo_probe=lambda _prio: None, stat=fake_dev_stat(tmp))
     base.update(kw)
     return Host(**base)
 
@@ -103,6 +120,16 @@ def test_port_held_by_another_process_is_a_failure(tmp_path):
     found = run(tmp_path, host(tmp_path))
     chk = by_name(found, "hand port")
     assert chk.status == FAIL and "pid 4321 (minicom)" in chk.detail
+
+
+@pytest.mark.parametrize("kind", ["regular file", "directory"])
+def test_a_path_that_is_not_a_character_device_is_not_a_port(tmp_path, kind):
+    path = tmp_path / "not-a-port"
+    path.mkdir() if kind == "directory" else path.write_text("root:x:0:0\n")
+    found = run(tmp_path, host(tmp_path, stat=os.stat), hand=str(path))
+    chk = by_name(found, "hand port")
+    assert chk.status == FAIL and f"{path} is a {kind}, not a serial device" in chk.detail
+    assert "handshake ports" in chk.fix
 
 
 def test_ftdi_latency_timer_above_1_ms_is_a_failure(tmp_path):

@@ -98,18 +98,31 @@ def holders(host: Host, port: str) -> list[tuple[int, str]]:
     return out
 
 
+def _kind(mode: int) -> str:
+    """What a non-device path is, for the message."""
+    return ("directory" if stat.S_ISDIR(mode) else "regular file" if stat.S_ISREG(mode) else
+            "block device" if stat.S_ISBLK(mode) else "socket" if stat.S_ISSOCK(mode) else
+            "named pipe" if stat.S_ISFIFO(mode) else "special file")
+
+
 def check_port(host: Host, role: str, port: str | None) -> Check:
-    """The port exists and no other process holds it."""
+    """The port is a character device (a serial port) and no other process holds it."""
     name = f"{role} port"
     if not port:
         return Check(name, WARN, "no port given", f"pass --{role} PORT (see `handshake ports`)")
     if not is_device_path(port):
         return Check(name, OK, f"{port} (emulated: nothing to check)")
-    if not Path(port).exists():
+    try:
+        mode = host.stat(port).st_mode
+    except OSError:
         return Check(name, FAIL, f"{port} does not exist",
                      "plug the device in, or find its name with `handshake ports`")
     if is_pseudo_terminal(port):
         return Check(name, OK, f"{port} is a pseudo-terminal (an emulator holds its other end)")
+    if not stat.S_ISCHR(mode):
+        return Check(name, FAIL, f"{port} is a {_kind(mode)}, not a serial device",
+                     f"pass the adapter's device node as --{role}, e.g. /dev/ttyUSB0 "
+                     "(find it with `handshake ports`)")
     held = holders(host, port)
     if held:
         who = ", ".join(f"pid {p} ({c})" for p, c in held)

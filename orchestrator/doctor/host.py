@@ -49,6 +49,8 @@ class Host:
     free_bytes: Callable[[Path], int] = _free_bytes
     # whether this process may switch a thread to SCHED_FIFO (a real attempt by default)
     fifo_probe: Callable[[int], str | None] = rt.probe_fifo
+    # what a port path is (a test's fake /dev reports its nodes as character devices)
+    stat: Callable[[str], os.stat_result] = os.stat
 
     def sys(self, *parts: str) -> Path:
         """A path under the sysfs root."""
