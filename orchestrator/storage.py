@@ -76,9 +76,25 @@ def _human(n: float) -> str:
     return f"{n:.1f} GB"  # pragma: no cover
 
 
+def folder_problem(sessions_root: str | Path) -> str | None:
+    """Why ``sessions_root`` cannot hold session folders (it, or the part of it that exists,
+    is not a folder), or None."""
+    p = Path(sessions_root).absolute()
+    while not p.exists() and p != p.parent:  # exists() is False under a file (ENOTDIR)
+        p = p.parent
+    if p.is_dir():
+        return None
+    where = "" if p == Path(sessions_root).absolute() else f"{sessions_root}: "
+    return (f"{where}{p} is a file, not a folder; choose a folder for the sessions with "
+            "--sessions (default ./sessions)")
+
+
 def space_problem(sessions_root: str | Path, protocol: Any, trials: Iterable[Any]) -> str | None:
-    """Why a session of ``trials`` should not start under ``sessions_root`` (one line), or
-    None when the free space is at least twice the estimate."""
+    """Why a session of ``trials`` should not start under ``sessions_root`` (one line): not a
+    folder, or less free space than twice the estimate; None when it may."""
+    not_a_folder = folder_problem(sessions_root)
+    if not_a_folder is not None:
+        return not_a_folder
     trials = list(trials)
     need = estimate_session_bytes(protocol, trials)
     try:

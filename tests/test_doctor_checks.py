@@ -193,6 +193,17 @@ def test_too_little_disk_for_the_protocol_is_a_failure(tmp_path):
     assert chk.status == FAIL and "MiB" in chk.detail
 
 
+def test_sessions_at_a_regular_file_is_a_disk_failure(tmp_path):
+    afile = tmp_path / "passwd"
+    afile.write_text("")
+    protocol = load_protocol(ROOT / "protocols/step.yaml")
+    found = diagnose(host=host(tmp_path), protocol=protocol, probe=QUIET, sessions=afile,
+                     hand=None, sensors=None)
+    chk = by_name(found, "disk space")
+    assert chk.status == FAIL and f"{afile} is a file, not a folder" in chk.detail
+    assert "--sessions" in chk.fix
+
+
 def test_old_python_is_a_failure():
     assert c.check_python((3, 10, 4))[0].status == FAIL
     assert c.check_python((3, 12, 0))[0].status == OK

@@ -245,6 +245,12 @@ def needed_bytes(protocol: Any) -> int:
 
 def check_disk(host: Host, sessions: Path, protocol: Any | None) -> Check:
     """Free space where the session folders go, against what the protocol will write."""
+    from orchestrator.storage import folder_problem
+
+    not_a_folder = folder_problem(sessions)
+    if not_a_folder is not None:
+        return Check("disk space", FAIL, not_a_folder.split("; ")[0],
+                     "pass --sessions a folder (default ./sessions)")
     free = host.free_bytes(sessions)
     if protocol is None:
         state = OK if free > (1 << 30) else WARN

@@ -174,6 +174,25 @@ def test_too_little_free_space_is_refused_with_exit_2_before_any_port_opens(tmp_
         assert not (disk / "s").exists()  # and no session folder was made
 
 
+@pytest.mark.parametrize("under", [False, True])
+def test_sessions_at_a_regular_file_is_refused_with_exit_2_before_anything_opens(tmp_path,
+                                                                                 under):
+    afile = tmp_path / "passwd"
+    afile.write_text("root:x:0:0\n")
+    tap = tmp_path / "hand.tap"
+    done = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "dry-run", str(REPO / "protocols/step.yaml"),
+         "--participant", "P01", "--sessions", str(afile / "s" if under else afile),
+         "--wiretap", str(tap)],
+        capture_output=True, text=True, timeout=60, cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.splitlines() == [done.stderr.strip()]
+    assert f"{afile} is a file, not a folder" in done.stderr and "--sessions" in done.stderr
+    assert not tap.exists()  # the emulated hand was never opened
+    assert afile.read_text() == "root:x:0:0\n"
+
+
 def test_the_estimate_bounds_what_a_shipped_protocol_writes(tmp_path):
     from orchestrator.launch import load_checked_protocol
     from orchestrator.schedule import build_schedule
