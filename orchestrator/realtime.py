@@ -38,7 +38,7 @@ DISPLAY_THREAD = "display"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The real-time options of a command that starts a session."""
     g = parser.add_argument_group("real-time (Linux; docs/rig-pc.md)")
-    g.add_argument("--rt", type=int, metavar="PRIO", default=None,
+    g.add_argument("--rt", type=fifo_priority, metavar="PRIO", default=None,
                    help="run the control loop SCHED_FIFO at PRIO (1-98; the key and sensor "
                         "readers one above; overrides the protocol's realtime.priority). "
                         "Refused with exit 2, before any port opens, without the permission")
@@ -48,6 +48,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--lock-memory", action="store_true",
                    help="mlockall(MCL_CURRENT | MCL_FUTURE) once setup is done (as the "
                         "protocol's realtime.lock_memory)")
+
+
+def fifo_priority(text: str) -> int:
+    """An argparse type: a SCHED_FIFO priority a run may ask for (1-98)."""
+    lo, hi = rt.PRIORITY_MIN, rt.PRIORITY_MAX
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a priority; use {lo}-{hi} "
+                                         "(80 is usual)") from None
+    if not lo <= value <= hi:
+        raise argparse.ArgumentTypeError(f"{value} is outside {lo}-{hi} (the key and sensor "
+                                         f"readers run one above it); use {lo}-{hi}, e.g. 80")
+    return value
 
 
 def settings_from(args: argparse.Namespace, protocol: Any,
@@ -97,12 +111,16 @@ def plan_from_args(args: argparse.Namespace, protocol: Any, *,
     if not settings.wanted:
         return None
     optional = bool(getattr(args, "rt_optional", False))
-    problems = rt.permission_problems(settings)
+    refused = rt.refusals(settings)
+    problems = [r.text for r in refused]
     plan = RealtimePlan(settings, optional, problems)
     if problems:
-        fix = rt.grant_fix(settings.priority if any("FIFO" in p for p in problems) else None,
-                           any("mlockall" in p for p in problems))
-        text = "\n".join(f"real-time refused: {p}" for p in problems) + "\n" + fix
+        grants = {r.grant for r in refused}
+        # how to grant a permission only where the lack of one is the reason
+        fix = (rt.grant_fix(settings.priority if "rtprio" in grants else None,
+                            "memlock" in grants) if grants - {None} else "")
+        text = "\n".join(f"real-time refused: {p}" for p in problems) + (
+            "\n" + fix if fix else "")
         if not optional:
             raise LaunchError(f"not started (no port was opened): {text}")
         import sys

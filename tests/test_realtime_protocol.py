@@ -43,3 +43,40 @@ def test_command_line_overrides_the_protocol():
     assert settings_from(argparse.Namespace(rt=None, lock_memory=False), p).priority == 70
     assert settings_from(argparse.Namespace(rt=None, lock_memory=False), p,
                          use_protocol=False) == RealtimeSettings()
+
+
+@pytest.mark.parametrize("prio", ["0", "99", "120", "-5", "high"])
+def test_rt_outside_1_to_98_is_refused_by_the_command_line(prio, tmp_path, capsys):
+    from orchestrator.cli import main
+
+    with pytest.raises(SystemExit) as stop:
+        main(["dry-run", str(ROOT / "protocols/step.yaml"), f"--rt={prio}",
+              "--sessions", str(tmp_path / "s")])
+    assert stop.value.code == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "argument --rt" in last and "1-98" in last and "rtprio" not in last
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_priority_outside_the_range_is_no_permission_problem():
+    from orchestrator.control import realtime as rt
+
+    (refused,) = rt.refusals(RealtimeSettings(priority=120))
+    assert "outside" in refused.text and "1-98" in refused.text
+    assert refused.grant is None and "CAP_SYS_NICE" not in refused.text
+
+
+def test_a_cpu_that_does_not_exist_is_named_with_the_cpus_there_are(tmp_path, capsys):
+    from orchestrator.cli import main
+    from orchestrator.control import realtime as rt
+
+    missing = max(rt.present_cpus()) + 5
+    proto = tmp_path / "cpu.yaml"
+    proto.write_text(BASE + f"realtime: {{cpu: [{missing}]}}\n")
+    code = main(["dry-run", str(proto), "--realtime", "--sessions", str(tmp_path / "s")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert f"cpu {missing} does not exist" in err
+    assert ", ".join(map(str, rt.present_cpus())) in err
+    assert "setcap" not in err and "limits.d" not in err
+    assert not (tmp_path / "s").exists()

@@ -10,6 +10,7 @@ drivers never need to know about priorities.
 from __future__ import annotations
 
 import ctypes
+import errno
 import os
 import platform
 import resource
@@ -27,6 +28,8 @@ CAP_SYS_NICE = 23
 LIMITS_FILE = "/etc/security/limits.d/99-handshake.conf"
 RT_GROUP = "realtime"
 MEMLOCK_HEADROOM = 512 << 20  # bytes a run may still grow by once MCL_FUTURE is in force
+# SCHED_FIFO priorities a run may ask for: the readers run one above, and 99 is the kernel's
+PRIORITY_MIN, PRIORITY_MAX = 1, 98
 
 SCHEMA: dict[str, Any] = {
     "type": "object",
@@ -34,7 +37,7 @@ SCHEMA: dict[str, Any] = {
     "description": "real-time measures for the control loop (Linux); `--rt PRIO` overrides "
                    "the priority. See docs/rig-pc.md for granting the permissions.",
     "properties": {
-        "priority": {"type": "integer", "minimum": 1, "maximum": 98,
+        "priority": {"type": "integer", "minimum": PRIORITY_MIN, "maximum": PRIORITY_MAX,
                      "description": "SCHED_FIFO priority of the control-loop thread; the key "
                                     "and sensor readers run one above it"},
         "lock_memory": {"type": "boolean", "default": False,
@@ -136,26 +139,39 @@ def fifo_range() -> tuple[int, int]:
     return os.sched_get_priority_min(os.SCHED_FIFO), os.sched_get_priority_max(os.SCHED_FIFO)
 
 
-def probe_fifo(priority: int) -> str | None:
-    """Try SCHED_FIFO at ``priority`` on a short-lived thread: None if granted, else why not.
+def _range_problem(priority: int) -> str | None:
+    lo, hi = max(PRIORITY_MIN, fifo_range()[0]), min(PRIORITY_MAX, fifo_range()[1])
+    if lo <= priority <= hi:
+        return None
+    return f"priority {priority} is outside {lo}-{hi}; use --rt {lo}-{hi} (80 is usual)"
 
-    A real attempt, not a reading of limits: it covers CAP_SYS_NICE, RLIMIT_RTPRIO, cgroups
-    without an rt budget and containers alike."""
-    lo, hi = fifo_range()
-    if not lo <= priority <= hi:
-        return f"priority {priority} is outside SCHED_FIFO's {lo}..{hi}"
-    why: list[str] = []
+
+def _try_fifo(priority: int) -> OSError | None:
+    """Switch a short-lived thread to SCHED_FIFO at ``priority``: the OS's refusal, or None."""
+    why: list[OSError] = []
 
     def attempt() -> None:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
         except OSError as exc:
-            why.append(exc.strerror or str(exc))
+            why.append(exc)
 
     t = threading.Thread(target=attempt, name="rt-probe")
     t.start()
     t.join()
-    return f"SCHED_FIFO {priority} refused ({why[0]})" if why else None
+    return why[0] if why else None
+
+
+def probe_fifo(priority: int) -> str | None:
+    """Try SCHED_FIFO at ``priority`` on a short-lived thread: None if granted, else why not.
+
+    A real attempt, not a reading of limits: it covers CAP_SYS_NICE, RLIMIT_RTPRIO, cgroups
+    without an rt budget and containers alike."""
+    out_of_range = _range_problem(priority)
+    if out_of_range:
+        return out_of_range
+    exc = _try_fifo(priority)
+    return f"SCHED_FIFO {priority} refused ({exc.strerror or exc})" if exc else None
 
 
 def memlock_problem(caps: int | None = None, lim: dict[str, int] | None = None,
@@ -173,25 +189,69 @@ def memlock_problem(caps: int | None = None, lim: dict[str, int] | None = None,
             "locked (and no CAP_IPC_LOCK)")
 
 
-def permission_problems(settings: RealtimeSettings) -> list[str]:
-    """What the OS would refuse of ``settings``, one line each (empty: all granted)."""
-    problems = []
-    if settings.priority is not None:
-        why = probe_fifo(settings.priority)
-        if why:
-            lim = limits()["rtprio"]
-            problems.append(f"{why}: rtprio limit {lim}, no CAP_SYS_NICE")
-    if settings.lock_memory:
-        why = memlock_problem()
-        if why:
-            problems.append(f"mlockall refused: {why}")
-    if settings.cpu:
-        allowed = os.sched_getaffinity(0)
-        bad = [c for c in settings.cpu if c not in allowed]
-        if bad:
-            problems.append(f"cpu {bad} not available to this process (allowed: "
-                            f"{sorted(allowed)})")
-    return problems
+@dataclass(frozen=True, slots=True)
+class Refusal:
+    """One thing the OS would refuse of a run's settings; ``grant`` names the permission
+    (``"rtprio"``, ``"memlock"``) whose lack is the reason, None when granting one won't help."""
+
+    text: str
+    grant: str | None = None
+
+
+def present_cpus(path: str | Path = "/sys/devices/system/cpu/present") -> list[int]:
+    """The CPUs this machine has (the kernel's ``present`` list, e.g. ``0-3``)."""
+    try:
+        out: list[int] = []
+        for part in Path(path).read_text().strip().split(","):
+            first, _, last = part.partition("-")
+            out.extend(range(int(first), int(last or first) + 1))
+        return out
+    except (OSError, ValueError):
+        return list(range(os.cpu_count() or 1))
+
+
+def _fifo_refusal(priority: int) -> Refusal | None:
+    out_of_range = _range_problem(priority)
+    if out_of_range:
+        return Refusal(out_of_range)
+    exc = _try_fifo(priority)
+    if exc is None:
+        return None
+    why = f"SCHED_FIFO {priority} refused ({exc.strerror or exc})"
+    if exc.errno != errno.EPERM:
+        return Refusal(why)
+    if not has_cap(CAP_SYS_NICE):
+        return Refusal(f"{why}: rtprio limit {limits()['rtprio']}, no CAP_SYS_NICE", "rtprio")
+    return Refusal(f"{why} although CAP_SYS_NICE is held: this process's cgroup has no "
+                   "real-time budget (cpu.rt_runtime_us is 0, as in many containers); run on "
+                   "the rig PC itself (docs/rig-pc.md)")
+
+
+def _cpu_refusal(cpus: tuple[int, ...]) -> Refusal | None:
+    present = present_cpus()
+    absent = [c for c in cpus if c not in present]
+    if absent:
+        return Refusal(f"cpu {', '.join(map(str, absent))} does not exist on this machine "
+                       f"(its CPUs: {', '.join(map(str, present))}); set realtime.cpu to one "
+                       "of them")
+    allowed = os.sched_getaffinity(0)
+    barred = [c for c in cpus if c not in allowed]
+    if barred:
+        return Refusal(f"cpu {', '.join(map(str, barred))} is not available to this process "
+                       f"(allowed: {', '.join(map(str, sorted(allowed)))}; taskset or a cgroup "
+                       "cpuset restricts it)")
+    return None
+
+
+def refusals(settings: RealtimeSettings) -> list[Refusal]:
+    """What the OS would refuse of ``settings``, one each (empty: all granted)."""
+    found = [
+        _fifo_refusal(settings.priority) if settings.priority is not None else None,
+        Refusal(f"mlockall refused: {why}", "memlock")
+        if settings.lock_memory and (why := memlock_problem()) else None,
+        _cpu_refusal(settings.cpu) if settings.cpu else None,
+    ]
+    return [r for r in found if r is not None]
 
 
 # --------------------------------------------------------------------------------------------
