@@ -15,9 +15,11 @@ import re
 import shlex
 import signal
 import struct
+import subprocess
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,7 @@ import pexpect
 import pytest
 
 from hardware.qb.wiretap import read_tap
+from tests.conftest import read_line_matching, stop_process
 
 # The marks of every terminal test: Linux ptys and CLOCK_MONOTONIC, and wall-clock budgets
 # (20 ms, 100 ms) on a VM that stalls now and then: rerun only after a stall its probe saw.
@@ -47,6 +50,25 @@ def refs(tap: Path) -> list[tuple[int, int]]:
         if len(frame) == 10 and frame[4] == CMD_SET_INPUTS:
             out.append((ns, struct.unpack(">h", frame[5:7])[0]))
     return out
+
+
+@contextmanager
+def emulated_rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
+    """A SoftHand (with a wire tap) and an FSR board, each served on its own pty:
+    (hand port, board port, tap file)."""
+    tap = tmp_path / "hand.tap"
+    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
+                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL)
+    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
+                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    try:
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        yield hand_port, board_port, tap
+    finally:
+        stop_process(hand)
+        stop_process(board)
 
 
 class Term:

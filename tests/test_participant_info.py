@@ -90,3 +90,22 @@ def test_a_first_name_alone_or_a_lower_case_name_is_refused_as_identifying(value
                                    "tired after the third block", "(dry run)"])
 def test_ordinary_remarks_are_kept(value: str) -> None:
     assert InfoField("remarks", "Remarks", text=True).check(value) == value
+
+
+def test_a_refused_answer_at_the_terminal_is_asked_again_saying_why() -> None:
+    import io
+
+    from orchestrator.operator.info_prompt import ask_missing
+    from orchestrator.participant_info import fields_from
+
+    fields = fields_from([{"id": "handedness", "label": "Handedness",
+                           "choices": ["left", "right", "both"]},
+                          {"id": "remarks", "label": "Remarks", "text": True}])
+    typed = iter(["ambi", "left", "Maria", "wears glasses"])
+    asked: list[str] = []
+    out = io.StringIO()
+    got = ask_missing(fields, {}, ask=lambda p: asked.append(p) or next(typed), out=out)
+    assert got == {"handedness": "left", "remarks": "wears glasses"}
+    assert asked == ["Handedness [left / right / both]: "] * 2 + ["Remarks: "] * 2
+    assert "'ambi' is not one of left, right, both; type it again (x stops)" in out.getvalue()
+    assert "'Maria' looks like a name" in out.getvalue()

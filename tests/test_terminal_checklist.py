@@ -17,7 +17,6 @@ from pathlib import Path
 import pytest
 
 from hardware.qb.wiretap import read_tap
-from tests.conftest import read_line_matching, stop_process
 from tests.terminal_drive import (
     CMD_ACTIVATE,
     CMD_SET_INPUTS,
@@ -26,6 +25,7 @@ from tests.terminal_drive import (
     check_session_files,
     confirm_checklist,
     echo_restored,
+    emulated_rig,
     last_ref_before,
     latency_ms,
     nudge_manual_q0,
@@ -49,19 +49,8 @@ ITEMS = ["consent", "emergency_button", "hand_in_place", "calibration"]
 @pytest.fixture
 def rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
     """A SoftHand (with a wire tap) and an FSR board, each served on its own pty."""
-    tap = tmp_path / "hand.tap"
-    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
-                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL)
-    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-    try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
-        yield hand_port, board_port, tap
-    finally:
-        stop_process(hand)
-        stop_process(board)
+    with emulated_rig(tmp_path) as ports:
+        yield ports
 
 
 def run_term(tmp_path: Path, hand: str, board: str) -> tuple[Term, Path]:

@@ -61,10 +61,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _info(args: argparse.Namespace) -> dict[str, str]:
-    """``--info`` values, and at a terminal the protocol's missing fields asked one by one."""
+    """``--info`` values, and at a terminal the protocol's missing fields asked one by one
+    (before any port opens; ``x`` and Ctrl-C stop there too: ``operator.info_prompt``)."""
     import sys
 
     from orchestrator.launch import LaunchError, load_checked_protocol
+    from orchestrator.operator.info_prompt import ask_missing
     from orchestrator.participant_info import InfoError, parse_assignments
 
     try:
@@ -73,11 +75,7 @@ def _info(args: argparse.Namespace) -> dict[str, str]:
         raise LaunchError(str(exc)) from None
     if not sys.stdin.isatty():
         return given
-    for field in load_checked_protocol(args.protocol).participant_info:
-        if field.id not in given:
-            hint = f" [{' / '.join(field.choices)}]" if field.choices else ""
-            given[field.id] = input(f"{field.label}{hint}: ")
-    return given
+    return ask_missing(load_checked_protocol(args.protocol).participant_info, given)
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = None) -> Any:
