@@ -177,16 +177,7 @@ def simavr(avr_firmware) -> Iterator:
 def pty_rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
     """A SoftHand (with a wire tap) and an FSR board, each served on its own pty by
     ``handshake emulate``: (hand port, board port, wire tap file)."""
-    tap = tmp_path / "hand.tap"
-    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
-                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL)
-    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
-    try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
-        yield hand_port, board_port, tap
-    finally:
-        stop_process(hand)
-        stop_process(board)
+    from tests.terminal_drive import pty_emulators
+
+    with pty_emulators(tmp_path) as ports:
+        yield ports
