@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from hardware.base import UnsupportedDeviceError
+from hardware.base import DeviceError, UnsupportedDeviceError
 from hardware.qb import codec, firmware
 from hardware.qb.driver import SoftHand
 from hardware.qb.emulator import QbDeviceEmulator
@@ -98,6 +98,35 @@ def test_the_driver_refuses_a_softhand_2_by_its_type_code():
                              r"0060200001, type 006/020\)"):
         hand.connect()
     hand.close()
+
+
+@pytest.mark.parametrize("number", ["-5", "4294967296"])
+def test_a_serial_number_outside_the_pings_4_bytes_is_refused_before_serving(number):
+    # before the check it served and died at the first ping; the timeout ends that emulator
+    done = subprocess.run([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
+                           "--firmware", "7", "--serial-number", number],
+                          capture_output=True, text=True, timeout=60, cwd=REPO,
+                          stdin=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert done.returncode == 2
+    assert done.stdout == ""  # no device path: nothing was served
+    assert done.stderr.splitlines()[-1] == (
+        f"handshake emulate qb-hand: error: argument --serial-number: serial number {number} "
+        "does not fit the ping's 4 bytes: give 0 .. 4294967295")
+
+
+@pytest.mark.parametrize("number", [-5, 2**32, 99999999999])
+def test_the_emulator_and_the_qbsim_url_refuse_a_serial_number_that_does_not_fit(number):
+    with pytest.raises(ValueError, match="does not fit the ping's 4 bytes"):
+        device(7, serial_number=number)
+    hand = SoftHand(f"qbsim://?firmware=7&serial={number}", clock=MonotonicClock())
+    with pytest.raises(DeviceError, match="does not fit the ping's 4 bytes"):
+        hand.connect()
+    hand.close()
+
+
+def test_the_largest_serial_number_that_fits_is_pinged_back():
+    assert device(7, serial_number=2**32 - 1).feed(codec.ping(1)) == (
+        codec.reply(0, b"\xff\xff\xff\xff", 1))
 
 
 def test_handshake_run_on_a_softhand_2_exits_2_and_never_drives_it(tmp_path):

@@ -69,6 +69,8 @@ class QbDeviceEmulator:
         self.firmware = firmware
         if serial_number is None and firmware == 7:
             serial_number = _firmware7.DEFAULT_SERIAL_7
+        if serial_number is not None:  # refused here, not at the first ping (the emulator's end)
+            _firmware7.check_serial_number(serial_number)
         self.serial_number = serial_number  # the 7.x ping carries it; the legacy one does not
         self.onoff = 0
         self.refs = [0, 0]

@@ -27,6 +27,15 @@ SOFTHAND_2 = ("006", "020")
 _NAMES = {SOFTHAND: "SoftHand", SOFTHAND_2: "SoftHand 2 (two motors)",
           ("006", "100"): "SoftClaw"}
 DEFAULT_SERIAL_7 = 60010001  # 0060010001: a SoftHand
+SERIAL_LIMIT = 2**32  # the ping carries it in 4 bytes: 0 <= N < 2**32
+
+
+def check_serial_number(number: int) -> int:
+    """``number`` if it fits the ping's 4 bytes, else ValueError saying the range."""
+    if not 0 <= number < SERIAL_LIMIT:
+        raise ValueError(f"serial number {number} does not fit the ping's 4 bytes: "
+                         f"give 0 .. {SERIAL_LIMIT - 1}")
+    return number
 
 
 @dataclass(frozen=True, slots=True)

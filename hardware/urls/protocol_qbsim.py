@@ -19,6 +19,7 @@ import threading
 from serial.serialutil import PortNotOpenError, SerialException
 
 from hardware.base import DEVICE_Q_MAX
+from hardware.qb import firmware
 from hardware.qb.emulator import QbDeviceEmulator
 from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
@@ -46,7 +47,7 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         q_max = int(opts.get("q_max", DEVICE_Q_MAX))
         speed = float(opts["speed"]) if "speed" in opts else None
         fw = int(opts.get("firmware", 6))
-        serial = int(opts["serial"]) if "serial" in opts else None
+        serial = firmware.check_serial_number(int(opts["serial"])) if "serial" in opts else None
         if fw not in (6, 7):
             raise ValueError(f"firmware must be 6 or 7, got {fw}")
     except ValueError as exc:

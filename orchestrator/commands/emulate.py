@@ -13,6 +13,18 @@ from hardware.base import DEVICE_Q_MAX
 from orchestrator.exit_codes import ExitCode
 
 
+def serial_number(text: str) -> int:
+    """An argparse type: a 7.x serial number that fits the ping's 4 bytes."""
+    from hardware.qb.firmware import check_serial_number
+
+    try:
+        return check_serial_number(int(text))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            str(exc) if text.strip().lstrip("+-").isdigit() else f"{text!r} is not a whole number"
+        ) from None
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the emulate options."""
     sub = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
@@ -24,7 +36,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     qb.add_argument("--firmware", type=int, choices=(6, 7), default=6,
                     help="answer as the legacy 6.x firmware (default) or the 7.x one (its ping "
                          "carries the serial number, GET_INFO is framed, writes are ACKed)")
-    qb.add_argument("--serial-number", type=int, default=None, metavar="N",
+    qb.add_argument("--serial-number", type=serial_number, default=None, metavar="N",
                     help="the 7.x serial number; its first digits give the device type "
                          "(default 60010001 = 0060010001, a SoftHand; 60200001 = SoftHand 2)")
     qb.add_argument("--wiretap", metavar="PATH", default=None,
