@@ -336,6 +336,9 @@ def report(outcome: RunOutcome) -> None:
     """Tell the operator how the run ended and where the data is (the path is the last line)."""
     if outcome.status != "completed":
         print(f"run {outcome.status}: {outcome.reason}", file=sys.stderr)
-        print(f"every file recorded so far is kept; continue with: handshake resume "
-              f"{outcome.session_path}", file=sys.stderr)
+        if outcome.every_trial_done:  # only the record's end failed: nothing to redo
+            print("every trial was recorded; there is nothing to resume", file=sys.stderr)
+        else:
+            print(f"every file recorded so far is kept; continue with: handshake resume "
+                  f"{outcome.session_path}", file=sys.stderr)
     print(outcome.session_path, flush=True)

@@ -62,6 +62,7 @@ class RunOutcome:
     reason: str
     exit_code: int
     session_path: Path
+    every_trial_done: bool = False  # all trials recorded (an aborted end: only its record failed)
 
 
 class Orchestrator(RunRecord):
@@ -551,7 +552,8 @@ class Orchestrator(RunRecord):
                   late_ticks=self.loop.stats.late_ticks)
         self._safely(self._flush_journal)
         status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
-        return RunOutcome(status, reason, code, Path(self.session.path))
+        return RunOutcome(status, reason, code, Path(self.session.path),
+                          every_trial_done=self.model.state == COMPLETED)
 
 
 

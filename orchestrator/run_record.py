@@ -19,6 +19,9 @@ from orchestrator.operator.snapshot import Snapshot
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 FAILED = "session storage failed"
+TRIALS_SAFE = "every trial file is complete"
+STALE = ("the manifest keeps its last good state (status 'running'; `handshake analyze "
+         "--include-aborted` reads the session)")
 
 
 class RunRecord:
@@ -26,6 +29,7 @@ class RunRecord:
 
     _storage_error: OSError | None = None  # the first failed session write
     _reserve: storage.SpaceReserve | None = None
+    _judged: OSError | None = None  # the failure _judge_storage saw (None: none yet)
 
     def _hold_reserve(self) -> None:
         """Keep room for the last words (released at the end, or when a write fails)."""
@@ -66,11 +70,12 @@ class RunRecord:
                        code: ExitCode) -> tuple[bool, str, ExitCode]:
         """How the run ended once storage is counted: a good run whose record failed is a
         failed run; another reason gets the storage failure added."""
+        self._judged = self._storage_error
         if self._storage_error is None:
             return completed, reason, code
         failed = f"{FAILED}: {storage.describe(self._storage_error)}"
-        if completed:
-            return False, failed, EXIT_FAILED
+        if completed:  # a write after the last trial failed: the trials themselves are whole
+            return False, f"{failed} after the last trial: {TRIALS_SAFE}", EXIT_FAILED
         if FAILED not in reason:
             reason = f"{reason}; {failed}"
         return completed, reason, code or EXIT_FAILED  # a run ended by q still failed here
@@ -80,6 +85,11 @@ class RunRecord:
         """The manifest's last update, files cut back to whole lines after a failure, and the
         panel's last frame; what to tell the operator."""
         session = self.session  # type: ignore[attr-defined]
+        if self._storage_error is not None and self._judged is None:
+            # the journal's last line was the first write to fail: the manifest says so
+            done, reason, code = self._judge_storage(status == "completed", reason, code)
+            status = "completed" if done else "aborted"
+        first = self._storage_error is None  # nothing failed before the manifest's last update
         unwritten = self._safely(lambda: session.update_manifest(
             status=status, reason=reason, ended_utc=ended_utc, exit_code=code,
             hand_opened=opened))
@@ -87,7 +97,11 @@ class RunRecord:
             for path in [*torn, Path(session.path) / "journal.jsonl"]:
                 storage.trim_torn_tail(path)
         if unwritten is not None:
-            reason += f"; the manifest could not be written either ({storage.describe(unwritten)})"
+            reason = self._manifest_failed(unwritten, status, reason, first)
+            if first:  # the journal may still take it: say there why the manifest is stale
+                self.note("safety", "storage_failed",  # type: ignore[attr-defined]
+                          error=storage.describe(unwritten))
+                self._safely(self._flush_journal)  # type: ignore[attr-defined]
             code = code if code != EXIT_OK else EXIT_FAILED
             status = "aborted"
         box = self.box  # type: ignore[attr-defined]
@@ -96,3 +110,13 @@ class RunRecord:
             box.value = (replace(last, t=t, status=status, message=reason, prompt=None)
                          if last is not None else Snapshot(t=t, status=status, message=reason))
         return status, reason, code
+
+    @staticmethod
+    def _manifest_failed(exc: OSError, status: str, reason: str, first: bool) -> str:
+        """The reason once the manifest's last update failed too, saying what is still safe."""
+        if not first:
+            return f"{reason}; the manifest could not be written either ({storage.describe(exc)})"
+        failed = f"{FAILED}: {storage.describe(exc)}"
+        if status == "completed":
+            return f"{failed} writing the manifest's last update: {TRIALS_SAFE}; {STALE}"
+        return f"{reason}; {failed}: {STALE}"

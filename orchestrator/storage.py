@@ -16,7 +16,7 @@ import shutil
 import threading
 import time
 import urllib.parse
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO, Any
 
@@ -150,30 +150,53 @@ def describe(exc: OSError) -> str:
 
 
 # ------------------------------------------------------------------------- opening files
+# which session files ``only=`` picks (by file name)
+FILE_KINDS: dict[str, Callable[[str], bool]] = {
+    "manifest": lambda name: name == "manifest.json" or (
+        name.startswith(".manifest-") and name.endswith(".tmp")),
+    "journal": lambda name: name == "journal.jsonl",
+    "trials": lambda name: name[:2].isdigit() and name.endswith(".csv"),
+    "responses": lambda name: name == "responses.csv",
+}
+
+
 class FailingStorage:
     """A disk that takes ``after`` bytes, then fails every write with ``errno`` (28: full,
     5: the stick was pulled out; then opening files fails too). Spelled as a URL like the
-    serial ``fault://``: ``fault://disk?after=20000&errno=28``."""
+    serial ``fault://``: ``fault://disk?after=20000&errno=28``. With ``only`` (a name of
+    ``FILE_KINDS``) just those files count and fail, e.g. ``&only=manifest``: the manifest's
+    rewrites fill the disk while the journal and the trial files still write."""
 
-    def __init__(self, after: int, errno: int = errno_mod.ENOSPC) -> None:
+    def __init__(self, after: int, errno: int = errno_mod.ENOSPC,
+                 only: str | None = None) -> None:
+        if only is not None and only not in FILE_KINDS:
+            raise ValueError(f"only={only!r}: choose one of {', '.join(FILE_KINDS)}")
         self.after = int(after)
         self.errno = int(errno)
+        self.only = only
         self.written = 0
         self.failures = 0
         self.failed_perf: float | None = None  # time.perf_counter() of the first failure
+        self.first_failed: str | None = None  # the file name of the first failed write
         self._lock = threading.Lock()
 
     @classmethod
     def from_url(cls, url: str) -> FailingStorage:
-        """``fault://disk?after=N[&errno=E]``."""
+        """``fault://disk?after=N[&errno=E][&only=KIND]``."""
         parts = urllib.parse.urlsplit(url)
         if parts.scheme != "fault":
             raise ValueError(f"expected fault://disk?after=N, got {url!r}")
         query = dict(urllib.parse.parse_qsl(parts.query))
-        unknown = set(query) - {"after", "errno"}
+        unknown = set(query) - {"after", "errno", "only"}
         if unknown or "after" not in query:
-            raise ValueError(f"{url!r}: options are after=N (bytes) and errno=E")
-        return cls(int(query["after"]), int(query.get("errno", errno_mod.ENOSPC)))
+            raise ValueError(f"{url!r}: options are after=N (bytes), errno=E and "
+                             f"only={'|'.join(FILE_KINDS)}")
+        return cls(int(query["after"]), int(query.get("errno", errno_mod.ENOSPC)),
+                   query.get("only"))
+
+    def covers(self, path: Any) -> bool:
+        """Whether writes to ``path`` go through this disk (every file without ``only``)."""
+        return self.only is None or FILE_KINDS[self.only](Path(str(path)).name)
 
     def error(self, path: Any) -> OSError:
         """The error a failed write raises (and record when it first happened)."""
@@ -181,6 +204,7 @@ class FailingStorage:
             self.failures += 1
             if self.failed_perf is None:
                 self.failed_perf = time.perf_counter()
+                self.first_failed = Path(str(path)).name
         return OSError(self.errno, os.strerror(self.errno), str(path))
 
     def take(self, n: int, path: Any) -> None:
@@ -233,6 +257,8 @@ def open_text(path: str | Path, mode: str, **kwargs: Any) -> Any:
     """``open(path, mode, encoding="utf-8", **kwargs)`` for a session file."""
     kwargs.setdefault("encoding", "utf-8")
     disk = _INJECTED
+    if disk is not None and not disk.covers(path):
+        disk = None  # a file this disk does not fail
     if disk is not None and disk.gone:
         raise disk.error(path)
     f = open(path, mode, **kwargs)  # noqa: SIM115 - the caller owns it

@@ -129,6 +129,103 @@ def test_storage_pulled_out_mid_trial_says_the_manifest_could_not_be_written(tmp
     assert sum(len(rows) for rows in files.values()) > 0
 
 
+def run_on(disk: storage.FailingStorage, folder: Path):
+    """``run_faulty`` (no device faults) with every session file opened on ``disk``."""
+    storage.inject(disk)
+    try:
+        rig = run_faulty(folder, [])
+    finally:
+        storage.inject(None)
+    assert rig.error is None, rig.error
+    return rig
+
+
+def good_run_bytes(folder: Path, only: str) -> int:
+    """What a run that fails nothing writes to the ``only`` files: the same on every run (a
+    virtual clock, a seeded participant) whose folder path is as long as ``folder``'s."""
+    folder.mkdir()
+    good = storage.FailingStorage(10**9, only=only)
+    assert run_on(good, folder).outcome.exit_code == 0
+    return good.written
+
+
+def fails_at_the_last_write(tmp_path: Path, only: str) -> tuple[storage.FailingStorage, object]:
+    """A run whose ``only`` files take every byte but the last: the first failed write is the
+    last one to them."""
+    disk = storage.FailingStorage(good_run_bytes(tmp_path / "a", only) - 1, only=only)
+    (tmp_path / "b").mkdir()
+    return disk, run_on(disk, tmp_path / "b")
+
+
+def trials_all_complete(rig) -> None:
+    m = manifest(rig.session)
+    every = [t["index"] for t in m["schedule"]["trials"]]
+    assert sorted(m["completed_trials"]) == every
+    files = check_files_parse(rig.session)
+    assert len(files) == len(every) and all(len(rows) > 100 for rows in files.values())
+
+
+def test_the_manifests_last_update_failing_first_says_every_trial_file_is_complete(tmp_path):
+    disk, rig = fails_at_the_last_write(tmp_path, "manifest")
+    out = rig.outcome
+    assert disk.failures == 1 and disk.first_failed.startswith(".manifest-")
+    assert out.exit_code == 1 and out.status == "aborted"
+    assert out.reason == (
+        f"session storage failed: [Errno 28] No space left on device ({disk.first_failed}) "
+        "writing the manifest's last update: every trial file is complete; the manifest keeps "
+        "its last good state (status 'running'; `handshake analyze --include-aborted` reads "
+        "the session)")
+    assert one_line_report(out) == [f"run aborted: {out.reason}",
+                                    "every trial was recorded; there is nothing to resume"]
+    assert manifest(rig.session)["status"] == "running"
+    trials_all_complete(rig)
+    assert events(rig.session, "storage_failed")[-1]["error"] == (
+        f"[Errno 28] No space left on device ({disk.first_failed})")  # the journal says why
+
+
+def test_the_journals_last_line_failing_first_is_in_the_manifest(tmp_path):
+    disk, rig = fails_at_the_last_write(tmp_path, "journal")
+    out = rig.outcome
+    assert disk.failures == 1 and disk.first_failed == "journal.jsonl"
+    assert out.exit_code == 1 and out.status == "aborted"
+    assert out.reason == ("session storage failed: [Errno 28] No space left on device "
+                          "(journal.jsonl) after the last trial: every trial file is complete")
+    assert one_line_report(out)[:2] == [f"run aborted: {out.reason}",
+                                        "every trial was recorded; there is nothing to resume"]
+    m = manifest(rig.session)
+    assert (m["status"], m["reason"], m["exit_code"]) == ("aborted", out.reason, 1)
+    trials_all_complete(rig)
+
+
+def test_a_journal_that_fills_mid_run_opens_the_hand_and_the_manifest_says_why(tmp_path):
+    disk = storage.FailingStorage(good_run_bytes(tmp_path / "a", "journal") // 2, only="journal")
+    (tmp_path / "b").mkdir()
+    rig = run_on(disk, tmp_path / "b")
+    out = rig.outcome
+    assert out.exit_code == 1
+    assert out.reason.startswith("session storage failed: [Errno 28] No space left on device "
+                                 "(journal.jsonl)")
+    assert not out.every_trial_done
+    assert one_line_report(out)[1].startswith("every file recorded so far is kept; continue "
+                                              "with: handshake resume ")
+    after = [e.data for e in rig.hand_plan.tap if e.perf_s >= disk.failed_perf]
+    assert OPEN_FRAME in after[:3]  # opened within the tick of the failed write
+    m = manifest(rig.session)  # the manifest is not on the failing files: it says it all
+    assert (m["status"], m["reason"], m["hand_opened"]) == ("aborted", out.reason, True)
+    check_files_parse(rig.session)
+    resume_completes(rig.session, interrupted=max(m["completed_trials"], default=0) + 1)
+
+
+def test_a_fault_disk_url_names_the_files_it_fails():
+    disk = storage.FailingStorage.from_url("fault://disk?after=5&errno=5&only=manifest")
+    assert (disk.after, disk.errno, disk.only) == (5, 5, "manifest")
+    assert disk.covers("/s/.manifest-x1.tmp") and disk.covers("manifest.json")
+    assert not disk.covers("/s/journal.jsonl") and not disk.covers("/s/01-step.csv")
+    with pytest.raises(ValueError, match="only='disk': choose one of manifest, journal, "
+                                         "trials, responses"):
+        storage.FailingStorage.from_url("fault://disk?after=5&only=disk")
+
+
 def test_a_full_disk_under_the_command_line_exits_1_with_one_line_and_no_traceback(tmp_path):
     protocol = REPO / "protocols" / "step.yaml"
     tap = tmp_path / "hand.tap"
