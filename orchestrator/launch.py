@@ -87,10 +87,12 @@ def prepare_new(
     mode: str = "run",
     info: Mapping[str, str] | None = None,
     controller_order: list[str] | None = None,
+    elsewhere: str = "or choose another --sessions folder",
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it.
     ``info``: the protocol's participant information as typed (a dry run makes up what is
-    missing); ``controller_order``: a study's frozen controller order (``build_schedule``)."""
+    missing); ``controller_order``: a study's frozen controller order (``build_schedule``);
+    ``elsewhere``: the way out a free-space refusal ends with."""
     from orchestrator.participant_info import InfoError, collect
     from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
@@ -116,7 +118,7 @@ def prepare_new(
             f"({sessions_root}/{participant}/q0.json); run protocols/calibrate_q0.yaml first or "
             "add a calibrate_q0 phase"
         )
-    refuse_without_space(sessions_root, protocol, schedule.trials)
+    refuse_without_space(sessions_root, protocol, schedule.trials, elsewhere)
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
@@ -161,7 +163,8 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     remaining = [p for p in schedule.trials if int(p.index) not in done]
     if not remaining:
         raise LaunchError(f"{session_dir}: every trial is already completed; nothing to resume", 0)
-    refuse_without_space(session_dir, protocol, remaining)
+    refuse_without_space(session_dir, protocol, remaining,
+                         "there (a session resumes in its own folder)")
     start = int(remaining[0].index)
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": m.get("status"),
@@ -174,12 +177,13 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
                     start, m.get("q0"))
 
 
-def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any) -> None:
+def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
+                         elsewhere: str = "or choose another --sessions folder") -> None:
     """LaunchError (exit 2) when the disk holds less than twice what ``trials`` may write;
     called before any port opens (``storage.space_problem`` has the estimate)."""
     from orchestrator.storage import space_problem
 
-    problem = space_problem(sessions_root, protocol, trials)
+    problem = space_problem(sessions_root, protocol, trials, elsewhere)
     if problem is not None:
         raise LaunchError(f"not started: {problem}")
 

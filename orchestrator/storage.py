@@ -76,9 +76,11 @@ def _human(n: float) -> str:
     return f"{n:.1f} GB"  # pragma: no cover
 
 
-def space_problem(sessions_root: str | Path, protocol: Any, trials: Iterable[Any]) -> str | None:
-    """Why a session of ``trials`` should not start under ``sessions_root`` (one line), or
-    None when the free space is at least twice the estimate."""
+def space_problem(sessions_root: str | Path, protocol: Any, trials: Iterable[Any],
+                  elsewhere: str = "or choose another --sessions folder") -> str | None:
+    """Why a session of ``trials`` should not start under ``sessions_root`` (one line, ending
+    with ``elsewhere``: where, or the other way out), or None when the free space is at least
+    twice the estimate."""
     trials = list(trials)
     need = estimate_session_bytes(protocol, trials)
     try:
@@ -89,7 +91,7 @@ def space_problem(sessions_root: str | Path, protocol: Any, trials: Iterable[Any
         return None
     return (f"{sessions_root}: only {_human(free)} free, and these {len(trials)} trials may "
             f"write about {_human(need)}; free at least {_human(SAFETY_FACTOR * need)} "
-            "(twice the estimate) or choose another --sessions folder")
+            f"(twice the estimate) {elsewhere}")
 
 
 # ------------------------------------------------------------------------- the reserve

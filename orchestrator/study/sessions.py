@@ -46,7 +46,8 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
             prepared = prepare_resume(state.resume, clock, mode)
         else:
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
-                                   mode=mode, info=info, controller_order=entry.order or None)
+                                   mode=mode, info=info, controller_order=entry.order or None,
+                                   elsewhere="there (a study's sessions stay in its folder)")
             prepared.session.update_manifest(study={
                 "folder": str(study.path.resolve()), "design": study.design,
                 "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})

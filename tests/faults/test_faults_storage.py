@@ -255,6 +255,18 @@ def test_a_full_disk_under_the_command_line_exits_1_with_one_line_and_no_traceba
     check_files_parse(folder)
 
 
+def refused_for_space(code: int, err: str, sessions: Path, tap: Path | None,
+                      way_out: str = "or choose another --sessions folder") -> None:
+    """Exit 2, the free-space line last (after the doctor's lines on the real rig), and no
+    port opened (no frame on the hand's wiretap)."""
+    assert code == 2, err
+    assert "Traceback" not in err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"not started: {sessions}: only "), err
+    assert line.endswith(f"(twice the estimate) {way_out}"), line
+    assert tap is None or not tap.exists()  # the (emulated) hand was never opened
+
+
 def test_too_little_free_space_is_refused_with_exit_2_before_any_port_opens(tmp_path):
     with tmpfs(tmp_path / "disk", "512k") as disk:
         tap = tmp_path / "hand.tap"
@@ -263,12 +275,62 @@ def test_too_little_free_space_is_refused_with_exit_2_before_any_port_opens(tmp_
              "--sessions", str(disk / "s"), "--wiretap", str(tap)],
             capture_output=True, text=True, timeout=60, cwd=REPO,
             env={**os.environ, "PYTHONPATH": str(REPO)})
-        assert done.returncode == 2, done.stderr
+        refused_for_space(done.returncode, done.stderr, disk / "s", tap)
         assert done.stderr.splitlines() == [done.stderr.strip()]
-        assert done.stderr.startswith(f"not started: {disk / 's'}: only ")
-        assert "twice the estimate" in done.stderr
-        assert not tap.exists()  # the emulated hand was never opened
         assert not (disk / "s").exists()  # and no session folder was made
+
+
+def rig_ports(tap: Path) -> list[str]:
+    """``--hand``/``--sensors`` for a run on the emulated devices (the hand's frames tapped):
+    the real-rig path, whose doctor --force lets past so the run's own check refuses."""
+    return ["--hand", f"qbsim://?wiretap={tap}", "--sensors", "fsrsim://", "--force"]
+
+
+def test_run_refuses_too_little_free_space_before_any_port_opens(tmp_path, capsys):
+    from orchestrator.cli import main as handshake
+
+    with tmpfs(tmp_path / "disk", "512k") as disk:
+        tap = tmp_path / "hand.tap"
+        code = handshake(["run", str(REPO / "protocols/step.yaml"), "--participant", "P01",
+                          "--sessions", str(disk / "s"), *rig_ports(tap)])
+        refused_for_space(code, capsys.readouterr().err, disk / "s", tap)
+        assert not (disk / "s").exists()
+
+
+def test_resume_refuses_too_little_free_space_and_leaves_the_session_as_it_was(tmp_path,
+                                                                              capsys):
+    import shutil
+
+    from orchestrator.cli import main as handshake
+    from orchestrator.control.clock import VirtualClock
+    from orchestrator.launch import prepare_new
+    from tests.study_helpers import tree
+
+    prepared = prepare_new(REPO / "protocols/step.yaml", "P01", tmp_path / "s", VirtualClock(),
+                           mode="dry-run")  # a session that stopped before its first trial
+    prepared.session.close()
+    with tmpfs(tmp_path / "disk", "512k") as disk:
+        session = Path(shutil.copytree(prepared.session.path, disk / "session"))
+        before = tree(session)
+        code = handshake(["resume", str(session), "--quiet"])
+        refused_for_space(code, capsys.readouterr().err, session, None,
+                          "there (a session resumes in its own folder)")
+        assert tree(session) == before  # nothing written: no resume recorded, no journal line
+
+
+def test_study_next_refuses_too_little_free_space_before_any_port_opens(tmp_path, capsys):
+    from orchestrator.cli import main as handshake
+    from tests.study_helpers import make_study, tree
+
+    with tmpfs(tmp_path / "disk", "512k") as disk:
+        folder, _ = make_study(disk, 2)
+        before = tree(folder)
+        tap = tmp_path / "hand.tap"
+        capsys.readouterr()
+        code = handshake(["study", "next", str(folder), *rig_ports(tap)])
+        refused_for_space(code, capsys.readouterr().err, folder / "sessions", tap,
+                          "there (a study's sessions stay in its folder)")
+        assert tree(folder) == before  # no session folder, nothing in the study's journal
 
 
 def test_the_estimate_bounds_what_a_shipped_protocol_writes(tmp_path):
