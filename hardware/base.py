@@ -10,6 +10,7 @@ Every error names the device and the port so the operator knows which cable to c
 
 from __future__ import annotations
 
+import errno
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -40,6 +41,18 @@ class DeviceError(Exception):
         self.port = port
         self.detail = message
         super().__init__(f"{device} on {port}: {message}")
+
+
+# the way out of EBUSY on open (docs/hardware.md, "Reconnecting to an emulator")
+BUSY = ("another program holds the port exclusively (a qbrobotics tool, a serial monitor, "
+        "another session): close it and retry; an emulated port (`handshake emulate`) lets "
+        "the next client in a few milliseconds after the last one closed, so retry after a "
+        "short pause")
+
+
+def open_advice(exc: BaseException, otherwise: str) -> str:
+    """What to do about a port that did not open: ``BUSY`` for EBUSY, else ``otherwise``."""
+    return BUSY if getattr(exc, "errno", None) == errno.EBUSY else otherwise
 
 
 class DeviceTimeoutError(DeviceError):

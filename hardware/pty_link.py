@@ -5,8 +5,10 @@ qbrobotics' host library sets ``TIOCEXCL`` on the port it opens. On a real USB a
 flag goes away with the last close; on a pty it stays as long as the pty exists, so for a
 non-root user every later open fails with ``EBUSY``. The link therefore keeps its own slave
 descriptor and watches the device node with inotify: when the last client has closed it, it
-clears the flag (``TIOCNXCL``) so the next client can open the port, as with the real device.
-A client's exclusivity holds while it has the port open.
+resets the port and then clears the flag (``TIOCNXCL``) so the next client can open the port,
+as with the real device. A client's exclusivity holds while it has the port open. The
+emulators sleep on ``watch`` so the clear follows the close within microseconds; an open in
+that window still gets EBUSY (docs/hardware.md, "Reconnecting to an emulator").
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ class PtyLink:
     def __init__(self) -> None:
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no echo, no line discipline: the wire is binary
+        self._raw = termios.tcgetattr(self._slave)
         self.path = os.ttyname(self._slave)
         self.clients = 0  # client descriptors open on ``path`` now
         self.opens = 0  # every open so far
@@ -61,10 +64,17 @@ class PtyLink:
                     self._let_next_in()
 
     def _let_next_in(self) -> None:
+        # reset first, while the flag still keeps everyone out: done after the clear, it could
+        # flush what a client that got in at once had already written (TCOFLUSH on the slave
+        # empties the master's input) or undo its settings
+        try:
+            if termios.tcgetattr(self._slave) != self._raw:  # a client changed the settings
+                termios.tcsetattr(self._slave, termios.TCSANOW, self._raw)
+            termios.tcflush(self._slave, termios.TCIOFLUSH)  # the next one starts clean
+        except (OSError, termios.error):
+            pass
         try:
             fcntl.ioctl(self._slave, termios.TIOCNXCL)
-            tty.setraw(self._slave)  # a client may have changed the settings
-            termios.tcflush(self._slave, termios.TCIOFLUSH)  # the next one starts clean
         except OSError:
             pass
 

@@ -18,18 +18,25 @@ REPO = Path(__file__).resolve().parents[1]
 PING = "3A3A01020000"
 
 # One client: open, TIOCEXCL, check a second open is refused while it holds the port, talk,
-# close; N times. Prints one line per connection and "EBUSY k" where the open itself failed.
-# The emulator clears the flag when it sees the close (inotify), so a reopen within the same
-# microsecond could still find it set: the client waits as long as a rerun tool takes.
+# close, and open again at once; N times. The emulator clears the flag when inotify reports
+# the close, so an open in the microseconds before that still finds it set (an unprivileged
+# emulator cannot close that window: docs/hardware.md). Such an open is tried again at once,
+# for at most 1 s, and the time it took is printed: "i held answer waited_us". A "probe"
+# says nothing and closes at once, as a port scan does.
 CLIENT = r"""
 import errno, fcntl, os, select, sys, termios, time, tty
 path, kind, n = sys.argv[1], sys.argv[2], int(sys.argv[3])
 for i in range(n):
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
-    except OSError as exc:
-        print(f"EBUSY {i}" if exc.errno == errno.EBUSY else f"ERROR {i} {exc}", flush=True)
-        sys.exit(1)
+    t0 = time.perf_counter()
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+            break
+        except OSError as exc:
+            if exc.errno != errno.EBUSY or time.perf_counter() - t0 > 1.0:
+                print(f"ERROR {i} {exc}", flush=True)
+                sys.exit(1)
+    waited_us = round((time.perf_counter() - t0) * 1e6)
     fcntl.ioctl(fd, termios.TIOCEXCL)
     tty.setraw(fd)
     try:
@@ -40,14 +47,14 @@ for i in range(n):
     if kind == "qb":
         os.write(fd, bytes.fromhex("3A3A01020000"))
     got, end = b"", time.monotonic() + 3.0
-    want = 6 if kind == "qb" else 40
+    want = {"qb": 6, "fsr": 40, "probe": 0}[kind]  # a probe closes at once (the board boots)
     while len(got) < want and time.monotonic() < end:
         if select.select([fd], [], [], 0.1)[0]:
             got += os.read(fd, 256)
-    os.close(fd)
-    print(i, held, got[:6].hex().upper() if kind == "qb" else len(got), flush=True)
-    time.sleep(0.1)  # a tool being rerun: the emulator lets the next client in on the close
+    os.close(fd)  # and straight back to the top: no pause before the next open
+    print(i, held, got[:6].hex().upper() if kind == "qb" else len(got), waited_us, flush=True)
 """
+WINDOW_MEDIAN_US = 2000  # the emulator's wake-up on the close; it was 8 ms on a 10 ms timer
 
 
 def _unprivileged() -> list[str]:
@@ -76,8 +83,10 @@ def _unprivileged() -> list[str]:
     pytest.skip(f"cannot run this Python as an unprivileged user: {why}")
 
 
-@pytest.mark.parametrize("device,kind", [("qb-hand", "qb"), ("fsr-board", "fsr")])
-def test_twenty_exclusive_clients_in_a_row_each_connect_as_an_unprivileged_user(
+@pytest.mark.stall_guard  # the window is a wall-clock wake-up
+@pytest.mark.parametrize("device,kind", [("qb-hand", "qb"), ("fsr-board", "fsr"),
+                                         ("fsr-board", "probe")])
+def test_twenty_exclusive_clients_reconnecting_at_once_each_connect_as_an_unprivileged_user(
     tmp_path, device, kind
 ):
     prefix = _unprivileged()
@@ -98,13 +107,15 @@ def test_twenty_exclusive_clients_in_a_row_each_connect_as_an_unprivileged_user(
     lines = done.stdout.splitlines()
     assert done.returncode == 0, (lines[-3:], done.stderr)
     assert len(lines) == 20
+    waits = sorted(int(line.split()[3]) for line in lines[1:])  # the first open had no close
+    assert waits[len(waits) // 2] <= WINDOW_MEDIAN_US, f"reopen waits (us): {waits}"
     for n, line in enumerate(lines):
-        index, held, answer = line.split()
+        index, held, answer, _waited = line.split()
         assert int(index) == n
         assert held == "exclusive"  # the client's TIOCEXCL holds while it has the port
         if kind == "qb":
             assert answer == PING  # the hand answered the ping on every connection
-        else:
+        elif kind == "fsr":
             assert int(answer) >= 40  # the board streamed to every connection
 
 
@@ -164,3 +175,53 @@ def test_after_twenty_exclusive_clients_handshake_run_connects_and_x_opens_the_h
     manifest = check_session_files(session_dir(sessions))
     assert manifest["status"] == "aborted" and manifest["reason"] == "operator pressed x"
     assert manifest["hand_opened"] is True
+
+
+# Holds the port exclusively until its stdin closes.
+HOLDER = r"""
+import fcntl, os, sys, termios
+fd = os.open(sys.argv[1], os.O_RDWR | os.O_NOCTTY)
+fcntl.ioctl(fd, termios.TIOCEXCL)
+print("held", flush=True)
+sys.stdin.read()
+"""
+DRIVER = r"""
+import sys
+from hardware.base import DeviceError
+from hardware.fsr.driver import FsrBoard
+from hardware.qb.driver import SoftHand
+from orchestrator.control.clock import MonotonicClock
+device = (SoftHand if sys.argv[2] == "qb-hand" else FsrBoard)(sys.argv[1], clock=MonotonicClock())
+try:
+    device.connect()
+except DeviceError as exc:
+    print(exc)
+"""
+
+
+@pytest.mark.parametrize("device", ["qb-hand", "fsr-board"])
+def test_a_port_held_exclusively_makes_the_driver_say_to_retry(tmp_path, device):
+    from hardware.base import BUSY
+
+    prefix = _unprivileged()
+    env = {**os.environ, "PYTHONPATH": str(REPO), "HOME": "/tmp"}
+    emulator = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate",
+                                 device], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                cwd="/", env=env)
+    holder = None
+    try:
+        port = read_line_matching(emulator.stdout, r"/dev/pts/\d+", 10)
+        holder = subprocess.Popen([*prefix, sys.executable, "-c", HOLDER, port], cwd="/",
+                                  stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
+                                  env=env)
+        assert holder.stdout.readline() == "held\n"
+        done = subprocess.run([*prefix, sys.executable, "-c", DRIVER, port, device],
+                              capture_output=True, text=True, timeout=60, cwd="/", env=env)
+    finally:
+        if holder is not None:
+            holder.communicate(timeout=10)
+        stop_process(emulator)
+    assert done.returncode == 0, done.stderr
+    line = done.stdout.strip()
+    assert "[Errno 16] Device or resource busy" in line, line
+    assert line.endswith(f"); {BUSY}")

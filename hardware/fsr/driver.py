@@ -27,6 +27,7 @@ from hardware.base import (
     DeviceLostError,
     DeviceTimeoutError,
     SensorSample,
+    open_advice,
 )
 from hardware.fsr import codec
 
@@ -106,8 +107,9 @@ class FsrBoard:
             raise DeviceError(
                 self.device,
                 self.port,
-                f"cannot open the port ({exc}); check the USB cable, the port name "
-                "(`handshake ports`) and that no other program (a serial monitor) holds it",
+                f"cannot open the port ({exc}); " + open_advice(
+                    exc, "check the USB cable, the port name (`handshake ports`) and that no "
+                    "other program (a serial monitor) holds it"),
             ) from exc
         try:
             self._sync()

@@ -251,7 +251,11 @@ def serve_pty(
                 host_open, boot_at = True, now + boot_delay_s
             if boot_at is not None:
                 if now < boot_at:
-                    clock.sleep_until(min(boot_at, now + 0.01))
+                    until = min(boot_at, now + 0.01)
+                    if link.watch is not None:  # a host that closes at once: see it at once
+                        select.select([link.watch], [], [], max(0.0, until - now))
+                    else:
+                        clock.sleep_until(until)
                     continue
                 board.reset()
                 boot_at = None

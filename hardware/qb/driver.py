@@ -27,6 +27,7 @@ from hardware.base import (
     HandLimits,
     HandState,
     UnsupportedDeviceError,
+    open_advice,
 )
 from hardware.qb import codec, firmware
 
@@ -104,7 +105,7 @@ class SoftHand:
                 write_timeout=0,
             )
         except (serial.SerialException, OSError, ValueError) as exc:
-            msg = f"cannot open the port ({exc}); {_CHECK}"
+            msg = f"cannot open the port ({exc}); {open_advice(exc, _CHECK)}"
             raise DeviceError(self.device, self.port, msg) from exc
         try:
             ser.set_low_latency_mode(True)  # FTDI latency timer 16 ms -> 1 ms
