@@ -20,6 +20,7 @@ from typing import Any, NoReturn
 from hardware.base import Clock, DeviceError, UnsupportedDeviceError
 from hardware.swap import SwappedPortsError
 from orchestrator import __version__
+from orchestrator.errors import LaunchError  # re-exported: commands catch it here
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
@@ -29,14 +30,6 @@ from orchestrator.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
 EMERGENCY_GIL_SLICE_S = 0.0005
-
-
-class LaunchError(Exception):
-    """Bad input found before any device moved; ``exit_code`` says how to leave."""
-
-    def __init__(self, message: str, exit_code: int = EXIT_BAD_INPUT) -> None:
-        super().__init__(message)
-        self.exit_code = exit_code
 
 
 @dataclass

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import TextIO
 
+from orchestrator.errors import LaunchError
 from orchestrator.exit_codes import ExitCode
 from orchestrator.participant_info import InfoError, InfoField
 
@@ -39,8 +40,6 @@ def ask_missing(fields: Sequence[InfoField], given: Mapping[str, str],
                 ask: Callable[[str], str] = read_line, out: TextIO | None = None) -> dict[str, str]:
     """``given`` plus an answer for every field it lacks, as typed (``collect`` checks them
     again); LaunchError for ``x`` (3), Ctrl-C (130) and Ctrl-D (2)."""
-    from orchestrator.launch import LaunchError
-
     out = out if out is not None else sys.stderr
     answers = dict(given)
     current: InfoField | None = None
@@ -62,8 +61,6 @@ def ask_missing(fields: Sequence[InfoField], given: Mapping[str, str],
 
 def _ask_one(field: InfoField, ask: Callable[[str], str], out: TextIO) -> str:
     """One field's answer, asked until it is accepted; LaunchError (3) for a lone ``x``."""
-    from orchestrator.launch import LaunchError
-
     hint = f" [{' / '.join(field.choices)}]" if field.choices else ""
     while True:
         answer = ask(f"{field.label}{hint}: ")
