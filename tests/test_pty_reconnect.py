@@ -54,7 +54,9 @@ for i in range(n):
     os.close(fd)  # and straight back to the top: no pause before the next open
     print(i, held, got[:6].hex().upper() if kind == "qb" else len(got), waited_us, flush=True)
 """
-WINDOW_MEDIAN_US = 2000  # the emulator's wake-up on the close; it was 8 ms on a 10 ms timer
+# the emulator wakes on the close: median 0.06-3.6 ms on this VM (the board, streaming, is the
+# slower); before, it slept on a 10 ms timer and the median was 8 ms
+WINDOW_MEDIAN_US = 5000
 
 
 def _unprivileged() -> list[str]:
