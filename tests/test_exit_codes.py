@@ -42,6 +42,23 @@ def test_no_command_module_returns_a_bare_integer():
     assert offenders == []
 
 
+def test_every_function_that_gives_a_process_exit_code_is_typed_with_the_enum():
+    """Outside commands/ too (``study power``, ``study analyze``, the panel's own ``main``):
+    a function named ``main`` or ``run``, or returning what a command returns, says
+    ``-> ExitCode``, so mypy refuses a bare number there."""
+    offenders = []
+    for path in sorted((ROOT / "orchestrator").rglob("*.py")):
+        tree = ast.parse(path.read_text(), str(path))
+        for node in tree.body:
+            if not isinstance(node, ast.FunctionDef):
+                continue
+            gives_code = node.name in ("main", "run") or node.name in {"analyse_study"}
+            if gives_code and (node.returns is None or ast.unparse(node.returns) != "ExitCode"):
+                if path.parent.name != "commands":  # there the bare-integer test above holds
+                    offenders.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert offenders == []
+
+
 def test_the_cli_returns_the_enum(capsys):
     assert main([]) is ExitCode.BAD_INPUT
     code = main(["validate", str(ROOT / "protocols" / "step.yaml")])

@@ -18,6 +18,7 @@ import numpy as np
 
 from orchestrator.analysis import report as single
 from orchestrator.analysis.report_text import fmt, markdown_table
+from orchestrator.exit_codes import ExitCode
 from orchestrator.registry import registry
 from orchestrator.study import order_effect
 from orchestrator.study.roster import Study, StudyError, load_study
@@ -112,8 +113,9 @@ def recordings(sessions: list[Path]) -> list[Path]:
 
 
 def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False,
-                  as_json: bool = False) -> int:
-    """Analyse, write ``report.md``, tables and figures; exit 2 when nothing is usable."""
+                  as_json: bool = False) -> ExitCode:
+    """Analyse, write ``report.md``, tables and figures; StudyError (exit 2) when nothing is
+    usable."""
     from orchestrator.analysis import dataset
     from orchestrator.analysis.errors import AnalysisInputError
 
@@ -178,7 +180,7 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
                 print(f"order effect on {e['outcome']}: position p = {e['position_p']:.3g}, "
                       f"previous controller p = {e.get('previous_p', float('nan')):.3g}")
         print(f"report: {path}")
-    return 0
+    return ExitCode.OK
 
 
 def _fig(figures: dict[str, Path], key: str, out: Path) -> str:
