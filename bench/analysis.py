@@ -6,16 +6,17 @@ handshakes, lengths and forces), then times, interleaved in the same run,
   baseline: ``pandas.read_csv(f, header=None)`` of every file, in this one process (the
             fastest pandas call that reads these files correctly: C engine, ',' separator,
             the leading space absorbed by the float parser);
-  analysis, one process: ``dataset.load`` (the value checks, no worker processes) +
-            ``report.analyse`` (segmentation, the handshake rules, per-trial/controller/
-            participant statistics, the C2-vs-C3 test) + writing the tables and report.md;
-  analysis, parallel: the same with the files read by worker processes (as ``analyze``
-            does on an idle machine), reported apart: pandas here has no such pool.
+  analysis, as ``handshake analyze`` runs it: ``dataset.load`` (the value checks; original-
+            rig files read by worker processes when a core is idle, which ``analyze`` decides
+            itself) + ``report.analyse`` (segmentation, the handshake rules, per-trial/
+            controller/participant statistics, the C2-vs-C3 test) + the tables and report.md;
+  analysis, one process: the same with no worker processes, for the CPU cost alone.
 The figures (matplotlib) are timed apart: they do not grow with the data's size.
 
-Target: one-process analysis / pandas <= 1.0 in CPU time (the like-for-like figure: one core
-each, and on a shared machine time spent waiting for a core is not counted). Wall times and
-the parallel figure are printed beside it but not judged. ``--files`` and ``--rows`` shrink it.
+Target (the issue's): the whole analysis, as ``analyze`` runs it, takes at most 1.0x the wall
+time of ``pandas.read_csv`` alone on the same files. The one-process CPU ratio is printed
+beside it, not judged: it is what the analysis costs a core, and on a busy machine (no idle
+core, so no workers) it is also what the wall time comes to. ``--files``/``--rows`` shrink it.
 """
 
 from __future__ import annotations
@@ -83,7 +84,6 @@ def main() -> int:
     args = ap.parse_args()
     import pandas as pd
 
-    workers = min(os.cpu_count() or 1, 4)
     with tempfile.TemporaryDirectory() as tmp, tempfile.TemporaryDirectory() as tmp_out:
         root = Path(tmp)
         paths, expected = generate(root, args.files, args.rows)
@@ -95,7 +95,7 @@ def main() -> int:
             for p in paths:
                 pd.read_csv(p, header=None)
 
-        def analysis(n_workers: int) -> Callable[[], None]:
+        def analysis(n_workers: int | None) -> Callable[[], None]:
             def run() -> None:
                 data = dataset.load([root], options=dataset.LoadOptions(workers=n_workers))
                 res = report.analyse(data)
@@ -106,23 +106,23 @@ def main() -> int:
             return run
 
         baseline()  # warm the page cache for every side
-        (w_base, c_base), (w_one, c_one), (w_par, c_par) = best_of(
-            [baseline, analysis(1), analysis(workers)], args.repeat)
+        (w_base, c_base), (w_run, c_run), (w_one, c_one) = best_of(
+            [baseline, analysis(None), analysis(1)], args.repeat)
         w_fig = best_of([lambda: report.write_figures(holder["res"], out)], 1)[0][0]
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    ratio = c_one / c_base
+    ratio = w_run / w_base
     print(f"{args.files} files x ~{args.rows} rows ({mb:.0f} MB), each its own content; "
           f"{os.cpu_count()} cores, load average {load:.1f}; best of {args.repeat}")
-    print(f"{'':36}{'wall':>9}{'CPU':>9}{'wall/pd':>9}{'CPU/pd':>9}")
-    print(f"{'pandas.read_csv, one process':36}{w_base:8.3f}s{c_base:8.3f}s")
-    print(f"{'whole analysis, one process':36}{w_one:8.3f}s{c_one:8.3f}s"
-          f"{w_one / w_base:8.2f}x{ratio:8.2f}x   <- judged (CPU), target <= {TARGET:g}x")
-    print(f"{f'whole analysis, {workers} worker processes':36}{w_par:8.3f}s{c_par:8.3f}s"
-          f"{w_par / w_base:8.2f}x{c_par / c_base:8.2f}x   (not like for like: not judged)")
+    print(f"{'':40}{'wall':>9}{'CPU':>9}{'wall/pd':>9}{'CPU/pd':>9}")
+    print(f"{'pandas.read_csv, one process':40}{w_base:8.3f}s{c_base:8.3f}s")
+    print(f"{'whole analysis, as analyze runs it':40}{w_run:8.3f}s{c_run:8.3f}s"
+          f"{ratio:8.2f}x{c_run / c_base:8.2f}x   <- judged (wall), target <= {TARGET:g}x")
+    print(f"{'whole analysis, one process':40}{w_one:8.3f}s{c_one:8.3f}s"
+          f"{w_one / w_base:8.2f}x{c_one / c_base:8.2f}x   (the CPU cost: not judged)")
     print(f"figures (not in the ratios): {w_fig:.3f} s wall")
     met = ratio <= TARGET
-    print(f"target {'met' if met else 'NOT met'}: one-process analysis takes {ratio:.2f}x the "
-          "CPU time of pandas.read_csv loading the same files")
+    print(f"target {'met' if met else 'NOT met'}: the analysis takes {ratio:.2f}x the wall time "
+          "of pandas.read_csv loading the same files")
     return 0 if met else 1
 
 
