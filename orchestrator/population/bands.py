@@ -12,12 +12,15 @@ from __future__ import annotations
 import math
 import re
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from orchestrator.analysis import report
 from orchestrator.registry import registry
+
+if TYPE_CHECKING:  # only a type here: importing the analysis (scipy, statsmodels) costs ~0.8 s
+    from orchestrator.analysis import report
 
 ALPHA = 0.05
 
