@@ -200,6 +200,18 @@ def _legacy_worker(job: tuple[Path, str | None, str, bool]
 POOL_MIN_FILES = 32
 
 
+def _busy_cores() -> float:
+    """Cores other programs keep busy now: the runnable tasks besides this one (Linux's
+    /proc/loadavg), else the 1-minute load average. The average lags by a minute and counts
+    this very analysis, so a second run on an idle machine would think a core busy."""
+    try:
+        with open("/proc/loadavg", encoding="ascii") as f:
+            running = int(f.read().split()[3].split("/")[0])
+        return float(max(0, running - 1))
+    except (OSError, ValueError, IndexError):
+        return os.getloadavg()[0] if hasattr(os, "getloadavg") else 0.0
+
+
 def _legacy_pool(n_files: int, workers: int | None = None
                  ) -> ProcessPoolExecutor | contextlib.nullcontext:
     """A worker pool for many original-rig files (np.loadtxt holds the GIL, so threads would
@@ -211,7 +223,7 @@ def _legacy_pool(n_files: int, workers: int | None = None
         return ProcessPoolExecutor(workers, mp_context=mp.get_context("fork"))
     cores = os.cpu_count() or 1
     # workers only pay when a core is idle; on a busy machine they just add pickling
-    idle = cores - os.getloadavg()[0] if hasattr(os, "getloadavg") else cores
+    idle = cores - _busy_cores()
     if n_files < POOL_MIN_FILES or cores < 2 or idle < 1.0:
         return contextlib.nullcontext()
     return ProcessPoolExecutor(min(cores, 4), mp_context=mp.get_context("fork"))
