@@ -49,3 +49,34 @@ def test_no_watchdog_thread_on_a_virtual_clock() -> None:
         clock.advance(10.0)
         assert watch._thread is None
     assert watch.fired is None
+
+
+def test_under_a_real_time_loop_the_watchdog_runs_above_it() -> None:
+    import os
+    import threading
+
+    import pytest
+
+    from orchestrator.control import realtime as rt
+
+    seen: dict[str, tuple[int, int]] = {}
+
+    def loop_thread() -> None:
+        try:
+            rt.set_fifo(0, 10)
+        except OSError as exc:
+            seen["refused"] = (0, exc.errno or 0)
+            return
+        watch = StallWatch(Loop(), MonotonicClock(), 0.2, lambda why: None)
+        with watch:
+            time.sleep(0.1)  # the watchdog thread has set itself by now
+            tid = watch._thread.native_id if watch._thread else None
+            assert tid is not None
+            seen["watchdog"] = (os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+
+    t = threading.Thread(target=loop_thread)
+    t.start()
+    t.join()
+    if "refused" in seen:
+        pytest.skip("SCHED_FIFO refused here (no CAP_SYS_NICE or rtprio limit 0)")
+    assert seen["watchdog"] == (os.SCHED_FIFO, 11)

@@ -10,11 +10,13 @@ clock moves only when the loop sleeps, so a stuck dry run shows as stuck instead
 
 from __future__ import annotations
 
+import os
 import threading
 from collections.abc import Callable
 from typing import Protocol
 
 from hardware.base import Clock
+from orchestrator.control import realtime as rt
 
 
 class Watched(Protocol):
@@ -39,8 +41,14 @@ class StallWatch:
         self.fired: str | None = None
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
+        self._fifo: int | None = None  # the loop's SCHED_FIFO priority, when it has one
 
     def __enter__(self) -> StallWatch:
+        try:  # called on the loop's thread: a real-time loop would starve a normal watchdog
+            if os.sched_getscheduler(0) == os.SCHED_FIFO:
+                self._fifo = os.sched_getparam(0).sched_priority
+        except (AttributeError, OSError):
+            pass
         if not getattr(self.clock, "is_virtual", False):
             self._thread = threading.Thread(target=self._watch, name="tick-watchdog",
                                             daemon=True)
@@ -53,6 +61,11 @@ class StallWatch:
             self._thread.join(timeout=1.0)
 
     def _watch(self) -> None:
+        if self._fifo is not None:  # above the loop, as the key and sensor readers are
+            try:
+                rt.set_fifo(0, min(self._fifo + 1, 99))
+            except OSError:
+                pass  # the loop got SCHED_FIFO, so this is not expected; the watch still runs
         # a quarter of the limit: a stall is caught within 1.25 x the limit at the latest
         every = self.limit_s / 4
         while not self._done.wait(every):
