@@ -53,6 +53,18 @@ class Occupant(Protocol):
     def handshake_log(self, t: float) -> list[tuple[float, float]]: ...
 
 
+def palm_contact(d: float, hand_in: bool, fr_of: Callable[[float], float], coupling: float,
+                 preload: float, per_tick: float) -> tuple[float, float]:
+    """(the robot's squeeze F_r, the palm press on the FSRs) at a closure ``d`` ticks past
+    q0: the press is ``coupling`` of F_r plus a preload reached linearly over the first ticks
+    of contact. Zero when the hand is out or the robot does not touch it. Pure; the world and
+    the population's fast path both call it."""
+    if hand_in and d > 0.0:
+        fr = fr_of(d)
+        return fr, coupling * fr + (preload if per_tick * d >= preload else per_tick * d)
+    return 0.0, 0.0
+
+
 class SimWorld:
     """Motor + participant + sensors on one clock; implements HandPhysics and SensorPhysics."""
 
@@ -146,12 +158,7 @@ class SimWorld:
             tk = k * dt
             q = motor.position(tk)
             hand_in = p.hand_in(tk)
-            d = q - q0
-            if hand_in and d > 0.0:
-                fr = fr_of(d)
-                press = c * fr + (preload if per_tick * d >= preload else per_tick * d)
-            else:
-                fr = press = 0.0
+            fr, press = palm_contact(q - q0, hand_in, fr_of, c, preload, per_tick)
             squeeze = p.step(tk, fr, hand_in)
             self._q = q
             self._in = hand_in

@@ -26,6 +26,7 @@ from hardware.base import HandLimits
 from hardware.fsr.model import THESIS_FORCE_MAP, FsrConversion, OriginCubic
 from hardware.sim.fsr_physics import InverseFsrChain, TabulatedInverse
 from hardware.sim.motor import MotorPlant
+from hardware.sim.world import palm_contact
 from orchestrator.analysis import readers
 from orchestrator.analysis.dataset import Session, Trial
 from orchestrator.control.controllers import controller_from_spec
@@ -178,12 +179,7 @@ class FastSession:
                         break
                     hand_in = p.hand_in(t)
             q = motor.position(t)
-            d = q - q0_true
-            if hand_in and d > 0.0:
-                fr = fr_of(d)
-                press = c * fr + (preload if per_tick * d >= preload else per_tick * d)
-            else:
-                fr = press = 0.0
+            fr, press = palm_contact(q - q0_true, hand_in, fr_of, c, preload, per_tick)
             squeeze = p.step(t, fr, hand_in)
             F_palm = squeeze + press if hand_in else 0.0
             reading = chain.evaluate(fsr.counts(F_palm, share1, share3))
