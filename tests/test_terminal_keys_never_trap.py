@@ -19,6 +19,7 @@ from tests.terminal_drive import (
     echo_restored,
     journal,
     latency_ms,
+    press_x_and_expect_the_abort,
     session_dir,
 )
 
@@ -64,9 +65,7 @@ def test_keyboard_operator_without_realtime_gets_the_panel_pause_says_so_and_x_s
         term.send("]]")
         term.wait_text(r"manual q=1400")
         term.wait_text(r"q_ref\s+1400")  # the panel has the value the last frame must keep
-        press = term.press(b"x")
-        assert term.exit_code() == 3
-        assert echo_restored(term.stty_after_exit())
+        press = press_x_and_expect_the_abort(term)
     finally:
         term.close()
     assert latency_ms(tap, press) <= 20.0
@@ -124,9 +123,7 @@ def test_a_terminal_smaller_than_80x24_gets_a_warning_and_x_still_stops(tmp_path
         term.wait_text(r"terminal 60x20: the panel needs 80x24; enlarge the window")
         term.wait_text(r"x = EMERGENCY STOP")
         term.wait_text(r"calibrate_q0 > trial 1/1 > ready")
-        press = term.press(b"x")
-        assert term.exit_code() == 3
-        assert echo_restored(term.stty_after_exit())
+        press = press_x_and_expect_the_abort(term)
     finally:
         term.close()
     assert latency_ms(tap, press) <= 20.0
