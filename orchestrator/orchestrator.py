@@ -420,7 +420,8 @@ class Orchestrator(RunRecord):
         elif event.kind == "confirm" and q.confirm() and q.complete:
             answers = {k: int(v) for k, v in q.as_dict().items() if v is not None}
             self.session.append_response(self.plan.index, self.plan.controller, answers,
-                                         [x.id for x in q.questions], q.scale)
+                                         [x.id for x in q.questions], q.scale,
+                                         phase=self.plan.phase_name)
             self.note(event.source, "questionnaire_answered", trial=self.plan.index,
                       controller=self.plan.controller, **answers)
             self._trial_done(self.plan)

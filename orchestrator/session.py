@@ -3,7 +3,8 @@
 Layout (docs/design.md "Session folder")::
 
     sessions/<participant>/<UTC yyyymmddTHHMMSSZ>-<protocol name>/
-        manifest.json  protocol.yaml  journal.jsonl  responses.csv  NN-<phase>[-<ctrl>].csv
+        manifest.json  protocol.yaml  journal.jsonl  NN-<phase>[-<ctrl>].csv
+        responses-<phase>.csv  (one per questionnaire phase; older sessions: responses.csv)
 
 Nothing here overwrites data: a session folder that exists is refused, and a trial redone on
 resume moves the earlier file aside as ``...-interrupted-K.csv``.
@@ -38,6 +39,16 @@ TRIAL_COLUMNS: list[str] = [
     "FSR1_raw", "FSR2_raw", "FSR3_raw", "seq", "phase", "trial", "controller",
 ]  # fmt: skip
 RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5", "time_utc"]
+#: the answers of one questionnaire phase: its own file, so that each header holds exactly its
+#: phase's question ids (one file for every phase filed a second phase's answers under the
+#: first one's header); sessions written before that have a single ``responses.csv``
+RESPONSES_FILE = re.compile(r"^responses(?:-(?P<phase>[^/]+))?\.csv$")
+LEGACY_RESPONSES = "responses.csv"
+
+
+def responses_name(phase: str) -> str:
+    """``responses-<phase>.csv``: the file of one questionnaire phase's answers."""
+    return f"responses-{phase}.csv"
 JOURNAL_SOURCES = frozenset({"operator", "loop", "safety", "machine", "timer", "lsl"})
 FLUSH_INTERVAL_S = 0.1
 
@@ -355,11 +366,11 @@ class Session:
             self.journal("machine", "trial_file_moved_aside", file=path.name, to=aside.name)
         return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns], clock=self.clock)
 
-    def append_response(self, trial: int, controller: str, answers: Mapping[str, int],
+    def append_response(self, trial: int, controller: str | None, answers: Mapping[str, int],
                         questions: Sequence[str] = tuple(RESPONSE_COLUMNS[3:8]),
-                        scale: int = 7) -> None:
-        """Append one questionnaire to responses.csv (one column per question id, in the
-        protocol's order; answers 1..``scale``), fsynced."""
+                        scale: int = 7, *, phase: str) -> None:
+        """Append one questionnaire to ``responses-<phase>.csv`` (one column per question id,
+        in the protocol's order; answers 1..``scale``), fsynced."""
         if set(answers) != set(questions):
             raise ValueError(f"answers must cover exactly {list(questions)}, "
                              f"got {sorted(answers)}")
@@ -367,7 +378,7 @@ class Session:
             a = answers[q]
             if isinstance(a, bool) or not isinstance(a, int) or not 1 <= a <= scale:
                 raise ValueError(f"answer {q}={a!r} is not an integer from 1 to {scale}")
-        path = self.path / "responses.csv"
+        path = self.path / responses_name(phase)
         new = not path.exists()
         with storage.open_text(path, "a", newline="") as f:
             w = csv.writer(f, lineterminator="\n")

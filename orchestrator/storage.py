@@ -174,7 +174,7 @@ FILE_KINDS: dict[str, Callable[[str], bool]] = {
         name.startswith(".manifest-") and name.endswith(".tmp")),
     "journal": lambda name: name == "journal.jsonl",
     "trials": lambda name: name[:2].isdigit() and name.endswith(".csv"),
-    "responses": lambda name: name == "responses.csv",
+    "responses": lambda name: name.startswith("responses") and name.endswith(".csv"),
 }
 
 

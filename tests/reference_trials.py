@@ -26,8 +26,15 @@ PROTOCOLS = ("calibrate_q0", "step", "pseudorandom", "delay_preference", "fsr_ca
              "user_study", "full_study")
 
 
+# The answers were one responses.csv per session until each questionnaire phase got its own
+# responses-<phase>.csv with the same columns. A protocol with one questionnaire phase writes
+# the same bytes under the new name, so its digest is still kept under the old one: the
+# reference stays the proof that the answers did not change.
+ANSWERS_KEY = "responses.csv"
+
+
 def _responses_digest(path: Path) -> str:
-    """responses.csv without its wall-clock column (the only field a rerun may change)."""
+    """A responses file without its wall-clock column (the only field a rerun may change)."""
     rows = list(csv.reader(io.StringIO(path.read_text(encoding="utf-8"))))
     keep = [i for i, name in enumerate(rows[0]) if name != "time_utc"] if rows else []
     text = "\n".join(",".join(r[i] for i in keep) for r in rows)
@@ -48,9 +55,10 @@ def digests(sessions_root: Path) -> dict[str, dict[str, str]]:
             raise RuntimeError(f"dry run of {name} failed ({proc.returncode}): {proc.stderr}")
         session = Path(proc.stdout.strip().splitlines()[-1])
         files: dict[str, str] = {}
+        answers = sorted(session.glob("responses*.csv"))
         for f in sorted(session.glob("*.csv")):
-            if f.name == "responses.csv":
-                files[f.name] = _responses_digest(f)
+            if f in answers:
+                files[ANSWERS_KEY if len(answers) == 1 else f.name] = _responses_digest(f)
             else:
                 files[f.name] = hashlib.sha256(f.read_bytes()).hexdigest()
         out[name] = files

@@ -198,7 +198,7 @@ def check_session_files(folder: Path) -> dict[str, Any]:
     assert journal and all({"t", "utc", "source", "event"} <= set(e) for e in journal)
     for csv in folder.glob("*.csv"):
         frame = pd.read_csv(csv)
-        if csv.name == "responses.csv":
+        if csv.name.startswith("responses"):
             assert list(frame.columns[:3]) == ["participant", "trial", "controller"]
             continue
         assert list(frame.columns[:5]) == THESIS_COLUMNS, csv

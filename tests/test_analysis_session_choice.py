@@ -46,7 +46,7 @@ def _run(capsys, *args: str) -> tuple[int, str, str]:
 def test_sessions_of_two_protocols_are_refused_naming_both(lab, tmp_path, capsys):
     code, _, err = _run(capsys, str(lab), "--out", str(tmp_path / "o"))
     assert code == 2
-    assert "sessions of 2 protocols in one call" in err
+    assert "sessions of 2 versions of protocol 'study' in one call" in err
     assert "study (sha aaaaaaaa): 3 session(s)" in err and "study (sha bbbbbbbb): 1" in err
     assert "--allow-mixed-protocols" in err and err.count("\n") == 1
 
@@ -144,9 +144,9 @@ def test_answers_on_two_likert_scales_are_refused_not_pooled(tmp_path, capsys, s
     code, _, err = _run(capsys, str(root), "--allow-mixed-protocols", "--out",
                         str(tmp_path / "o"))
     assert code == 2
-    assert err == (f"handshake analyze: {s['P1'] / 'protocol.yaml'}: answers on a 1-5 scale "
-                   f"here but on a 1-7 scale in {s['P2']}; means on different scales cannot "
-                   "be pooled: analyse the sessions of each scale in a call of their own\n")
+    assert err == (f"handshake analyze: {s['P1'] / 'protocol.yaml'}: phase 'user_study' asks "
+                   f"on a 1-5 scale here but on a 1-7 scale in {s['P2']}; means on different "
+                   "scales cannot be pooled: pick one version of the protocol (--protocol-sha)\n")
     assert not (tmp_path / "o" / "report.md").exists()
 
 

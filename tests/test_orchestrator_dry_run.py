@@ -129,7 +129,7 @@ def test_user_study_has_15_trials_each_controller_3_times_and_15_complete_respon
         assert len(files) == 15
         assert Counter(p.stem.rsplit("-", 1)[1] for p in files) == {
             c: 3 for c in ("C1", "C2", "C3", "C4", "C5")}
-        responses = _rows(session / "responses.csv")
+        responses = _rows(session / "responses-user_study.csv")
         assert len(responses) == 15
         for r in responses:
             for q in ("Q1", "Q2", "Q3", "Q4", "Q5"):
@@ -138,8 +138,8 @@ def test_user_study_has_15_trials_each_controller_3_times_and_15_complete_respon
         assert m["q0"] is not None
         planned = [t["controller"] for t in m["schedule"]["trials"] if t["kind"] == "user_study"]
         assert [r["controller"] for r in responses] == planned
-    a = [r["controller"] for r in _rows(sessions["user_study"] / "responses.csv")]
-    b = [r["controller"] for r in _rows(sessions["user_study_P02"] / "responses.csv")]
+    a = [r["controller"] for r in _rows(sessions["user_study"] / "responses-user_study.csv")]
+    b = [r["controller"] for r in _rows(sessions["user_study_P02"] / "responses-user_study.csv")]
     assert a != b  # seeded per participant
 
 

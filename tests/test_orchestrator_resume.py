@@ -64,7 +64,7 @@ def test_sigkill_mid_trial_loses_at_most_100_ms_and_resume_completes_the_same_sc
     # every file parses; the journal has whole lines only
     journal = _journal(session)
     for path in sorted(session.glob("*.csv")):
-        if path.name != "responses.csv":
+        if not path.name.startswith("responses"):
             _csv_rows(path)
     # no more than the last 100 ms of samples are missing: map run time to wall time via the
     # journal (t and utc written together), then compare the last row with the kill
@@ -82,7 +82,7 @@ def test_sigkill_mid_trial_loses_at_most_100_ms_and_resume_completes_the_same_sc
     assert manifest["resumes"] and manifest["resumes"][0]["at_trial"] == 3
     assert (session / "03-user_study-" f"{target.stem.rsplit('-', 1)[1]}-interrupted-1.csv"
             ).is_file()
-    with (session / "responses.csv").open() as f:
+    with (session / "responses-user_study.csv").open() as f:
         responses = list(csv.DictReader(f))
     planned = [t["controller"] for t in schedule_before["trials"] if t["kind"] == "user_study"]
     assert [r["controller"] for r in responses] == planned

@@ -1,6 +1,6 @@
 """Questionnaires are data: any number of questions, any ids, any scale from 2 to 11 points,
 in validate, the dry run (the simulated participant answers on the protocol's scale),
-responses.csv (one column per id) and the panel's keys."""
+responses-<phase>.csv (one column per id) and the panel's keys."""
 
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ def test_a_custom_questionnaire_runs_end_to_end(ids: list[str], scale: int, tmp_
                       str(tmp_path / "s"), "--quiet"])
     assert code == 0, capsys.readouterr().err
     session = Path(capsys.readouterr().out.strip().splitlines()[-1])
-    with (session / "responses.csv").open() as f:
+    with (session / "responses-user_study.csv").open() as f:
         rows = list(csv.DictReader(f))
     assert list(rows[0]) == ["participant", "trial", "controller", *ids, "time_utc"]
     assert [r["controller"] for r in rows] == ["C2", "C4"]

@@ -120,13 +120,14 @@ def test_redone_trial_moves_the_old_file_aside_never_overwrites(tmp_path, protoc
 
 def test_responses_are_appended_and_validated(tmp_path, protocol):
     s = _make(tmp_path, protocol)
-    s.append_response(1, "C2", {"Q1": 4, "Q2": 3, "Q3": 3, "Q4": 5, "Q5": 2})
-    s.append_response(2, "C4", {"Q1": 5, "Q2": 5, "Q3": 6, "Q4": 4, "Q5": 4})
-    rows = list(csv.reader((s.path / "responses.csv").open()))
+    s.append_response(1, "C2", {"Q1": 4, "Q2": 3, "Q3": 3, "Q4": 5, "Q5": 2}, phase="user_study")
+    s.append_response(2, "C4", {"Q1": 5, "Q2": 5, "Q3": 6, "Q4": 4, "Q5": 4}, phase="user_study")
+    rows = list(csv.reader((s.path / "responses-user_study.csv").open()))
     assert rows[0] == ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5",
                        "time_utc"]
     assert rows[2][:8] == ["P01", "2", "C4", "5", "5", "6", "4", "4"]
     with pytest.raises(ValueError, match="Q3=8"):
-        s.append_response(3, "C1", {"Q1": 4, "Q2": 3, "Q3": 8, "Q4": 5, "Q5": 2})
+        s.append_response(3, "C1", {"Q1": 4, "Q2": 3, "Q3": 8, "Q4": 5, "Q5": 2},
+                          phase="user_study")
     with pytest.raises(ValueError, match="exactly"):
-        s.append_response(3, "C1", {"Q1": 4})
+        s.append_response(3, "C1", {"Q1": 4}, phase="user_study")

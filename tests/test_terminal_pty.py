@@ -150,7 +150,7 @@ def test_keys_jog_confirm_and_the_questionnaire_corrects_before_confirming(tmp_p
         "consent", "emergency_button", "hand_in_place", "calibration"]
     jogs = [e["step"] for e in journal(folder) if e["event"] == "jog"]
     assert jogs == [700, 700, 70]
-    responses = pd.read_csv(folder / "responses.csv")
+    responses = pd.read_csv(folder / "responses-user_study.csv")
     assert responses[["Q1", "Q2", "Q3", "Q4", "Q5"]].values.tolist() == [[3, 4, 5, 7, 2]]
     events = [e["event"] for e in journal(folder)]
     assert "trial_start_requested" in events and "questionnaire_answered" in events
@@ -215,7 +215,7 @@ def test_x_at_a_likert_prompt_opens_the_hand_within_20_ms(tmp_path, terms):
     term.wait_text(r"Q2 \(2/5\)")
     press = term.press(b"x")
     ended_by_x(term, tap, sessions, press, "x at a Likert prompt")
-    assert not (session_dir(sessions) / "responses.csv").exists()  # never confirmed
+    assert not list(session_dir(sessions).glob("responses*.csv"))  # never confirmed
 
 
 @pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.analysis import legacy, readers, selection, values
+from orchestrator.analysis import legacy, likert, readers, selection, values
 from orchestrator.analysis.errors import AnalysisInputError, natural_key
 from orchestrator.registry import registry
 
@@ -95,6 +95,7 @@ class LoadOptions:
     include_aborted: bool = False
     allow_mixed_protocols: bool = False
     protocol: str | None = None
+    protocol_sha: str | None = None  # a prefix of the protocol's SHA-256: one version
     #: original-rig files read by worker processes: None decides (a pool when there are many
     #: files and a core is idle), 1 reads in this process, n uses n workers
     workers: int | None = None
@@ -233,6 +234,13 @@ def _session_files(folder: Path) -> list[Path]:
     return sorted(p for p in folder.glob("*.csv") if TRIAL_NAME.match(p.name))
 
 
+def responses_files(folder: Path) -> list[Path]:
+    """A folder's questionnaire answers: ``responses-<phase>.csv`` per phase, or the one
+    ``responses.csv`` of a session written before answers were kept per phase."""
+    return sorted(p for p in folder.glob("responses*.csv")
+                  if readers.responses_phase(p) is not None)
+
+
 # Files a session folder or participant folder holds beside the recordings.
 SIDE_FILES = frozenset({"q0.json", "journal.jsonl", "protocol.yaml"})
 
@@ -248,7 +256,7 @@ class Found:
 
 
 def discover(paths: Iterable[Path]) -> Found:
-    """Trial files with their session folders, responses.csv files, session folders, and the
+    """Trial files with their session folders, responses files, session folders, and the
     other files of an original-rig tree."""
     files: list[tuple[Path, Path | None]] = []
     responses: list[Path] = []
@@ -262,8 +270,10 @@ def discover(paths: Iterable[Path]) -> Found:
         if p.is_file() and p.name == "manifest.json":
             p = p.parent  # the whole session it describes
         if p.is_file():
-            if p.name == "responses.csv":
+            if readers.responses_phase(p) is not None:
                 responses.append(p)
+                if (p.parent / "manifest.json").exists():  # read with its session's schedule
+                    folders.append(p.parent)
             else:
                 folder = p.parent if (p.parent / "manifest.json").exists() else None
                 files.append((p, folder))
@@ -274,17 +284,16 @@ def discover(paths: Iterable[Path]) -> Found:
         for man in manifests:
             folders.append(man.parent)
             files.extend((f, man.parent) for f in _session_files(man.parent))
-            if (man.parent / "responses.csv").exists():
-                responses.append(man.parent / "responses.csv")
+            responses += responses_files(man.parent)
         tree = [] if manifests else sorted(f for f in p.rglob("*") if f.is_file())
         rig = [f for f in tree if legacy.is_legacy_file(f)]
         files.extend((f, None) for f in rig)
         others.extend(f for f in tree if not legacy.is_legacy_file(f))
         if not manifests and not rig:
             others.clear()
-            files.extend((f, None) for f in sorted(p.glob("*.csv")) if f.name != "responses.csv")
-            if (p / "responses.csv").exists():
-                responses.append(p / "responses.csv")
+            answers = responses_files(p)
+            files.extend((f, None) for f in sorted(p.glob("*.csv")) if f not in answers)
+            responses += answers
     return Found(files, responses, list(dict.fromkeys(folders)), others)
 
 
@@ -344,7 +353,7 @@ def load(paths: Iterable[Path], fmt: str = "auto",
 
     sessions = _read_sessions(found.folders, skip)
     choice = selection.choose(list(sessions.values()), opts.include_aborted,
-                              opts.allow_mixed_protocols, opts.protocol)
+                              opts.allow_mixed_protocols, opts.protocol, opts.protocol_sha)
     used = {s.path for s in choice.used}
     files = [(p, f) for p, f in found.files if f is None or f in used]
     response_files = [r for r in found.responses
@@ -394,8 +403,11 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                 skip(path, exc)
     responses = []
     for f in response_files:
+        session = sessions.get(f.parent)
+        by_trial = (likert.phase_of_trial(session.manifest, likert.session_phases(f.parent))
+                    if session is not None else None)
         try:
-            responses += readers.read_responses(f)
+            responses += readers.read_responses(f, by_trial)
         except AnalysisInputError as exc:
             skip(f, exc)
     trials.sort(key=lambda t: (natural_key(t.participant), t.controller, t.index,

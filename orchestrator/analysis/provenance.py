@@ -101,3 +101,19 @@ def delay_test(data: Dataset, r: rules.Rules) -> tuple[list[dict], dict] | None:
     constant = all(any("constant" in f for f in t.flags) for t in trials)
     return rows, {**rules.summarise(hs, r), "files": len(trials),
                   "fifth_column_constant": constant}
+
+
+def left_out(data: Dataset, summary: dict, command: str = "handshake analyze") -> list[str]:
+    """What --keep-going left out (files, report sections, rows), as lines for stderr; none
+    when nothing was (the command then exits 0, else 1)."""
+    dropped = [(t.path, f"{sum(t.dropped.values())} row(s) dropped: "
+                + ", ".join(f"{n} {why}" for why, n in t.dropped.items()))
+               for t in data.trials if t.dropped]
+    sections = summary.get("skipped_sections", [])
+    if not (data.unreadable or dropped or sections):
+        return []
+    return [f"{command}: --keep-going left out {len(data.unreadable)} file(s), "
+            f"{len(sections)} report section(s) and dropped rows in {len(dropped)} file(s):",
+            *(f"  skipped {path}: {why}" for path, why in data.unreadable),
+            *(f"  skipped a report section: {sec['file']}: {sec['reason']}" for sec in sections),
+            *(f"  {path}: {why}" for path, why in dropped)]

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import warnings
 from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +29,11 @@ except ImportError:  # mirror docs/design.md ("Trial CSV")
         "FSR1,FSR2,FSR3,q_output,q_ref,t,F_h,contact,F_r,current_mA,"
         "FSR1_raw,FSR2_raw,FSR3_raw,seq,phase,trial,controller"
     ).split(",")
+
+try:
+    from orchestrator.session import RESPONSES_FILE as _RESPONSES_FILE
+except ImportError:  # mirror docs/design.md ("Session folder")
+    _RESPONSES_FILE = re.compile(r"^responses(?:-(?P<phase>[^/]+))?\.csv$")
 
 TRIAL_COLUMNS: tuple[str, ...] = tuple(_WRITER_COLUMNS)
 FIRST_FIVE = ("FSR1", "FSR2", "FSR3", "q_output", "q_ref")
@@ -269,16 +276,33 @@ def read_session_trial(path: Path, data: bytes | None = None,
 
 @dataclass(frozen=True)
 class Response:
-    """One questionnaire answer set (a row of responses.csv)."""
+    """One questionnaire answer set (a row of a responses file)."""
 
     participant: str
     trial: int
     controller: str
     answers: dict[str, float]
+    phase: str = ""  # the questionnaire phase; "" when the file does not say
 
 
-def read_responses(path: Path) -> list[Response]:
-    """``responses.csv``: participant,trial,controller, one column per question, time_utc."""
+#: a legacy ``responses.csv`` row's phase and question ids, by its trial number
+PhaseOfTrial = Mapping[int, tuple[str, Sequence[str]]]
+
+
+def responses_phase(path: Path) -> str | None:
+    """The phase a ``responses-<phase>.csv`` holds; "" for a legacy ``responses.csv``; None
+    when the name is neither."""
+    m = _RESPONSES_FILE.match(path.name)
+    return None if m is None else (m["phase"] or "")
+
+
+def read_responses(path: Path, phase_of_trial: PhaseOfTrial | None = None) -> list[Response]:
+    """A responses file: participant,trial,controller, one column per question, time_utc.
+
+    ``responses-<phase>.csv`` holds one phase's answers under its own header. A legacy
+    ``responses.csv`` held every phase's answers under the first phase's header; with
+    ``phase_of_trial`` (from the session's schedule and protocol copy) each row is read with
+    its own trial's phase and question ids, as it was written."""
     text = read_text(path)
     if not text.strip():
         raise AnalysisInputError(path, 1, "empty file")
@@ -291,27 +315,35 @@ def read_responses(path: Path) -> list[Response]:
     questions = [q for q in header if q and q not in RESPONSE_COLUMNS[:3] + RESPONSE_COLUMNS[-1:]]
     if not questions:
         raise AnalysisInputError(path, 1, "no question columns (expected e.g. Q1..Q5)")
+    file_phase = responses_phase(path) or ""
+    by_trial = phase_of_trial if file_phase == "" else None
     out: list[Response] = []
     last = len(rows)
     for lineno, row in enumerate(rows[1:], start=2):
         if not any(cell.strip() for cell in row):
             continue
-        if len(row) != len(header):
+        columns, phase = header, file_phase
+        at = header.index("trial") if "trial" in header else len(row)
+        trial_text = row[at].strip() if at < len(row) else ""
+        trial = int(float(trial_text)) if is_number(trial_text) else -1
+        if by_trial and trial in by_trial:  # the row's own phase, not the first one's header
+            phase, ids = by_trial[trial]
+            columns = [*RESPONSE_COLUMNS[:3], *ids, RESPONSE_COLUMNS[-1]]
+        if len(row) != len(columns):
             if lineno == last and not text.endswith("\n"):
                 warnings.warn(f"{path}:{lineno}: torn last row dropped", TornRowWarning,
                               stacklevel=2)
                 continue
-            raise AnalysisInputError(path, lineno, f"expected {len(header)} fields, "
+            raise AnalysisInputError(path, lineno, f"expected {len(columns)} fields, "
                                      f"found {len(row)}")
-        rec = dict(zip(header, (c.strip() for c in row), strict=True))
+        rec = dict(zip(columns, (c.strip() for c in row), strict=True))
         answers: dict[str, float] = {}
-        for q in questions:
+        for q in (c for c in columns if c not in RESPONSE_COLUMNS[:3] + RESPONSE_COLUMNS[-1:]):
             if not is_number(rec[q]):
                 raise AnalysisInputError(path, lineno,
                                          f"column {q!r}: {shown(rec[q])} is not a number")
             answers[q] = float(rec[q])
-        trial = int(float(rec["trial"])) if is_number(rec.get("trial", "")) else -1
-        out.append(Response(rec["participant"], trial, rec["controller"], answers))
+        out.append(Response(rec["participant"], trial, rec["controller"], answers, phase))
     return out
 
 

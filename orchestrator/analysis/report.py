@@ -29,6 +29,9 @@ from orchestrator.analysis.report_text import markdown_table, write_report  # no
 from orchestrator.registry import registry
 
 
+QUESTIONNAIRE_FIGURE = "Questionnaire (Fig. 6.3)"
+
+
 @dataclass
 class Results:
     """What ``analyze`` computed: a JSON-ready summary, tables (name -> rows) and the
@@ -41,7 +44,29 @@ class Results:
     transients: dict[str, transient.TransientResult] = field(default_factory=dict)
     step_means: dict[str, transient.StepMeans] = field(default_factory=dict)
     force_map: fits.CubicFit | None = None
-    questionnaire: dict | None = None
+    questionnaire: dict | None = None  # the first questionnaire phase's (of questionnaires)
+    questionnaires: list[dict] = field(default_factory=list)  # one per questionnaire phase
+
+
+def _part(q: dict, key: str) -> list[dict]:
+    return q["ordinal"][key] if key in ("friedman", "wilcoxon") else q[key]
+
+
+def questionnaires(data: Dataset) -> list[dict]:
+    """The questionnaire analysed per phase: each phase's own questions, scale (from the
+    sessions' protocol copies) and controllers. A phase without controllers gets per-question
+    means only: its answers are not a controller's, so nothing is compared."""
+    scales = likert.scales_by_phase(data.sessions)
+    out = []
+    for phase, answers in stats.questionnaire_phases(data.responses).items():
+        q = stats.questionnaire(answers)
+        q["ordinal"] = ordinal.questionnaire_ordinal(q["means"])
+        only = next(iter(scales.values())) if len(scales) == 1 else likert.DEFAULT_SCALE
+        q.update(phase=phase, scale=scales.get(phase, only), answers=len(answers),
+                 questions=list(dict.fromkeys(k for r in answers for k in r.answers)),
+                 controllers=any(r.controller for r in answers))
+        out.append(q)
+    return out
 
 
 def _clean(value):
@@ -175,23 +200,31 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
                                    f"{fits.FIT_MAX_F_H_N:g} N; a cubic needs 3")
 
     if data.responses:
-        q = stats.questionnaire(data.responses)
-        q["ordinal"] = ordinal.questionnaire_ordinal(q["means"])
-        q["scale"] = likert.scale_of(data.sessions)
-        res.questionnaire = q
-        summary["questionnaire"] = {"descriptive": q["descriptive"], "tests": q["tests"],
-                                    "ordinal": q["ordinal"], "scale": q["scale"]}
+        res.questionnaires = questionnaires(data)
+        res.questionnaire = res.questionnaires[0]
+        qs = res.questionnaires
+
+        def rows(key: str) -> list[dict]:
+            return [{"phase": q["phase"], **row} for q in qs for row in _part(q, key)]
+
+        scales = {q["scale"] for q in qs}
+        summary["questionnaire"] = {
+            "descriptive": rows("descriptive"), "tests": rows("tests"),
+            "ordinal": {"friedman": rows("friedman"), "wilcoxon": rows("wilcoxon")},
+            "scale": scales.pop() if len(scales) == 1 else None,
+            "phases": [{"phase": q["phase"], "scale": q["scale"], "questions": q["questions"],
+                        "controllers": q["controllers"], "answers": q["answers"]} for q in qs]}
         tables["questionnaire_participant_means"] = [
-            {"question": qq, "controller": c, "participant": p, "mean": v}
-            for qq, by_c in q["means"].items() for c, by_p in by_c.items()
+            {"phase": q["phase"], "question": qq, "controller": c, "participant": p, "mean": v}
+            for q in qs for qq, by_c in q["means"].items() for c, by_p in by_c.items()
             for p, v in by_p.items()]
-        tables["questionnaire_descriptive"] = q["descriptive"]
+        tables["questionnaire_descriptive"] = summary["questionnaire"]["descriptive"]
         tables["questionnaire_tests"] = [{**t, "stars": stats.stars(t["p_bonferroni"])}
-                                         for t in q["tests"]]
-        tables["questionnaire_friedman"] = q["ordinal"]["friedman"]
-        tables["questionnaire_wilcoxon"] = q["ordinal"]["wilcoxon"]
+                                         for t in summary["questionnaire"]["tests"]]
+        tables["questionnaire_friedman"] = summary["questionnaire"]["ordinal"]["friedman"]
+        tables["questionnaire_wilcoxon"] = summary["questionnaire"]["ordinal"]["wilcoxon"]
     else:
-        absent["questionnaire"] = "no responses.csv among the recordings"
+        absent["questionnaire"] = "no questionnaire answers (responses files) among the recordings"
     delays = stats.preferred_delays(data.sessions)
     if delays["n"]:
         summary["preferred_delay"] = delays
@@ -255,9 +288,13 @@ def write_figures(res: Results, out: Path, pdf: bool = False) -> dict[str, Path]
             res.force_map, folder / "force_map", xlabel="force $F_h \\approx F_r$ (N)",
             ylabel="$q_{ref} - q_0$ (ticks)", title="Force map: cubic through the origin (4.5)",
             reference=THESIS_FORCE_MAP, reference_label="thesis (4.6)", pdf=pdf)[0]
-    if res.questionnaire is not None:
-        figs["Questionnaire (Fig. 6.3)"] = plots.questionnaire_bars(
-            res.questionnaire, folder / "questionnaire", pdf)[0]
+    for q in res.questionnaires:
+        several = len(res.questionnaires) > 1
+        name = f"Questionnaire, phase {q['phase']} (Fig. 6.3)" if several else QUESTIONNAIRE_FIGURE
+        if q["controllers"]:
+            figs[name] = plots.questionnaire_bars(
+                q, folder / (f"questionnaire_{q['phase']}" if several else "questionnaire"),
+                pdf)[0]
     return figs
 
 

@@ -127,20 +127,39 @@ def _delay_test(res: Results) -> list[str]:
 
 def _questionnaire(res: Results) -> list[str]:
     q = res.summary["questionnaire"]
-    return ["\n## Questionnaire (6.1.2)\n\n",
-            f"Answers on a 1-{q['scale']} scale; M, SD and n over participant means.\n",
-            markdown_table(q["descriptive"], ["question", "controller", "n", "M", "SD"]),
-            "\n### Paired t-tests, Bonferroni-corrected (the thesis's method)\n",
-            markdown_table(res.tables["questionnaire_tests"],
-                           ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
-                            "stars", "note"]),
-            "\n### Ordinal tests: Friedman, and Wilcoxon signed-rank pairs with Holm's "
-            "correction\n\nLikert answers are ordinal; these tests do not assume interval "
-            "data. The t-tests above stay the method that reproduces the thesis's figures.\n",
-            markdown_table(q["ordinal"]["friedman"],
-                           ["question", "k", "n", "chi2", "df", "p", "note"]),
-            markdown_table(q["ordinal"]["wilcoxon"],
-                           ["question", "a", "b", "n", "W", "p", "p_holm", "note"])]
+    phases = q.get("phases") or [{"phase": "", "scale": q["scale"], "controllers": True}]
+    parts = ["\n## Questionnaire (6.1.2)\n\n"]
+    if len(phases) > 1:
+        parts.append(f"{len(phases)} questionnaire phases, each analysed on its own: its own "
+                     "questions, scale and controllers.\n")
+    sub = "####" if len(phases) > 1 else "###"
+    for ph in phases:
+        def mine(rows: list[dict], name: str = ph["phase"]) -> list[dict]:
+            return [r for r in rows if r.get("phase", "") == name]
+
+        if len(phases) > 1:
+            parts.append(f"\n### Phase {ph['phase'] or '(not named)'}\n\n")
+        parts.append(f"Answers on a 1-{ph['scale']} scale; M, SD and n over participant means.\n")
+        if not ph["controllers"]:
+            parts.append("\nThis phase runs no controller: its answers are summarised per "
+                         "question, and nothing is compared.\n")
+            parts.append(markdown_table(mine(q["descriptive"]), ["question", "n", "M", "SD"]))
+            continue
+        parts += [markdown_table(mine(q["descriptive"]), ["question", "controller", "n", "M",
+                                                          "SD"]),
+                  f"\n{sub} Paired t-tests, Bonferroni-corrected (the thesis's method)\n",
+                  markdown_table(mine(res.tables["questionnaire_tests"]),
+                                 ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
+                                  "stars", "note"]),
+                  f"\n{sub} Ordinal tests: Friedman, and Wilcoxon signed-rank pairs with Holm's "
+                  "correction\n\nLikert answers are ordinal; these tests do not assume "
+                  "interval data. The t-tests above stay the method that reproduces the "
+                  "thesis's figures.\n",
+                  markdown_table(mine(q["ordinal"]["friedman"]),
+                                 ["question", "k", "n", "chi2", "df", "p", "note"]),
+                  markdown_table(mine(q["ordinal"]["wilcoxon"]),
+                                 ["question", "a", "b", "n", "W", "p", "p_holm", "note"])]
+    return parts
 
 
 def write_report(res: Results, out: Path, figures: dict[str, Path]) -> Path:

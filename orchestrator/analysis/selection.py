@@ -45,9 +45,22 @@ def label(protocol: tuple[str, str]) -> str:
     return f"{name or '?'} (sha {sha[:8]})" if sha else (name or "?")
 
 
+def _version_hint(kinds: dict[tuple[str, str], list]) -> str:
+    """How to pick one of ``kinds`` (name, sha) -> sessions, with the option spelled out."""
+    names = sorted({name for name, _ in kinds})
+    (name, sha), *_ = sorted(kinds, key=lambda k: -len(kinds[k]))  # the largest group
+    if len(names) == 1:
+        return (f"analyse one version at a time (e.g. --protocol-sha {sha[:8]}), or pool them "
+                "with --allow-mixed-protocols")
+    return (f"analyse one protocol at a time (e.g. --protocol {name}, and --protocol-sha "
+            f"{sha[:8]} for one version of it), or pool them with --allow-mixed-protocols")
+
+
 def choose(sessions: list[Session], include_aborted: bool = False, allow_mixed: bool = False,
-           protocol: str | None = None) -> Choice[Session]:
-    """Apply the rules; raise AnalysisInputError when protocols mix and nothing says which."""
+           protocol: str | None = None, sha: str | None = None) -> Choice[Session]:
+    """Apply the rules; raise AnalysisInputError when protocols mix and nothing says which.
+    ``protocol`` keeps the sessions of that name, ``sha`` those whose protocol's SHA-256
+    starts with it (one version of a protocol edited during a study)."""
     out: Choice[Session] = Choice()
     if include_aborted:
         out.widened.append("--include-aborted: sessions that did not complete are included")
@@ -56,23 +69,41 @@ def choose(sessions: list[Session], include_aborted: bool = False, allow_mixed: 
     candidates: list[Session] = []
     for s in sessions:
         status = str(s.manifest.get("status") or "unknown")
+        name, digest = protocol_of(s.manifest)
         if status != COMPLETED and not include_aborted:
             out.skipped.append((s, f"status {status!r}, not completed "
                                    "(--include-aborted takes it)"))
-        elif protocol is not None and protocol_of(s.manifest)[0] != protocol:
-            out.skipped.append((s, f"protocol {protocol_of(s.manifest)[0]!r}, "
-                                   f"not --protocol {protocol!r}"))
+        elif protocol is not None and name != protocol:
+            out.skipped.append((s, f"protocol {name!r}, not --protocol {protocol!r}"))
+        elif sha is not None and not digest.startswith(sha.lower()):
+            out.skipped.append((s, f"protocol {label((name, digest))}, not --protocol-sha "
+                                   f"{sha}"))
         else:
             candidates.append(s)
     kinds: dict[tuple[str, str], list[Session]] = {}
     for s in candidates:
         kinds.setdefault(protocol_of(s.manifest), []).append(s)
     if len(kinds) > 1 and not allow_mixed:
+        names = {name for name, _ in kinds}
+        what = (f"{len(kinds)} versions of protocol '{next(iter(names))}'" if len(names) == 1
+                else f"{len(kinds)} protocols")
         listing = "; ".join(f"{label(k)}: {len(v)} session(s), e.g. {v[0].path}"
                             for k, v in kinds.items())
         raise AnalysisInputError(
             candidates[0].path, None,
-            f"sessions of {len(kinds)} protocols in one call ({listing}); analyse one "
-            "protocol at a time (--protocol NAME), or pool them with --allow-mixed-protocols")
+            f"sessions of {what} in one call ({listing}); {_version_hint(kinds)}")
     out.used = sorted(candidates, key=lambda s: (natural_key(s.participant), str(s.path)))
     return out
+
+
+def sha_prefix(text: str) -> str:
+    """An argparse type: the first 6 to 64 hex digits of a protocol's SHA-256 (the report's
+    sessions table and `study status` show them)."""
+    import argparse
+
+    value = text.strip().lower()
+    if not 6 <= len(value) <= 64 or any(c not in "0123456789abcdef" for c in value):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not the start of a SHA-256: give 6 to 64 hex digits, e.g. the "
+            "8 shown after 'sha' in the error or the report")
+    return value

@@ -89,6 +89,15 @@ def questionnaire_means(responses: list[Response]) -> dict[str, dict[str, dict[s
     return out
 
 
+def questionnaire_phases(responses: list[Response]) -> dict[str, list[Response]]:
+    """The answers by questionnaire phase, in the order the phases first appear: each phase is
+    analysed on its own (its own questions, scale and controllers)."""
+    out: dict[str, list[Response]] = {}
+    for r in responses:
+        out.setdefault(r.phase, []).append(r)
+    return out
+
+
 def questionnaire(responses: list[Response]) -> dict:
     """M and SD per controller and question; paired t-tests over all controller pairs with
     Bonferroni correction (p times the number of pairs, capped at 1)."""
@@ -109,7 +118,9 @@ def questionnaire(responses: list[Response]) -> dict:
             row = {"question": q, "a": a, "b": b, "n": len(common), "m_pairs": len(pairs)}
             if len(common) < 2:
                 tests.append({**row, "t": float("nan"), "df": float("nan"),
-                              "p": float("nan"), "p_bonferroni": float("nan")})
+                              "p": float("nan"), "p_bonferroni": float("nan"),
+                              "note": f"{len(common)} participant(s) answered under both; a "
+                              "paired t-test needs 2 or more"})
                 continue
             xa = np.array([by_c[a][k] for k in common])
             xb = np.array([by_c[b][k] for k in common])

@@ -78,6 +78,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     rig.add_argument("--controller-map", default=None, metavar="FOLDER=C,...",
                      help="which folder holds which controller's trials "
                      "(default 1=C1,2=C2,3=C3,4=C4,5=C5)")
+    add_choice_arguments(parser)
+
+
+def add_choice_arguments(parser: argparse.ArgumentParser) -> None:
+    """The "which recordings" options, shared by ``analyze`` and ``study analyze``: every
+    option the analysis's messages suggest is one of these."""
+    from orchestrator.analysis.selection import sha_prefix
+
     pick = parser.add_argument_group("which recordings")
     pick.add_argument("--keep-going", action="store_true",
                       help="drop rows with impossible values and skip unreadable files, list "
@@ -85,9 +93,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
     pick.add_argument("--include-aborted", action="store_true",
                       help="also use sessions that did not complete (default: completed only)")
     pick.add_argument("--allow-mixed-protocols", action="store_true",
-                      help="pool sessions of different protocols (default: refuse)")
+                      help="pool sessions of different protocols, or of different versions "
+                      "(SHA-256) of one protocol (default: refuse)")
     pick.add_argument("--protocol", default=None, metavar="NAME",
                       help="use only the sessions of the protocol NAME")
+    pick.add_argument("--protocol-sha", type=sha_prefix, default=None, metavar="SHA",
+                      help="use only the sessions of one version of the protocol: those whose "
+                      "protocol SHA-256 starts with SHA (6 or more hex digits, as the error "
+                      "and the report's sessions table show them)")
+
+
+def choice_options(args: argparse.Namespace, fmt: str = "auto"):
+    """The dataset.LoadOptions the "which recordings" options ask for."""
+    from orchestrator.analysis import dataset
+
+    return dataset.LoadOptions(fmt=fmt, keep_going=args.keep_going,
+                               include_aborted=args.include_aborted,
+                               allow_mixed_protocols=args.allow_mixed_protocols,
+                               protocol=args.protocol, protocol_sha=args.protocol_sha)
 
 
 def _print_summary(summary: dict, out: Path) -> None:
@@ -174,7 +197,7 @@ def _rules(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     """Read, analyse, write; exit 2 on bad input, 1 when --keep-going left something out."""
-    from orchestrator.analysis import dataset, legacy, readers, report
+    from orchestrator.analysis import dataset, legacy, provenance, readers, report
     from orchestrator.analysis.errors import AnalysisInputError
 
     def refuse(message: str) -> int:
@@ -187,10 +210,7 @@ def run(args: argparse.Namespace) -> int:
         if len(parts) != 2 or not all(parts):
             return refuse(f"--compare wants A,B, got {spec!r}")
         pairs.append((parts[0], parts[1]))
-    options = dataset.LoadOptions(fmt=args.fmt, keep_going=args.keep_going,
-                                  include_aborted=args.include_aborted,
-                                  allow_mixed_protocols=args.allow_mixed_protocols,
-                                  protocol=args.protocol)
+    options = choice_options(args, args.fmt)
     if args.controller_map is not None:
         try:
             options.controller_map = legacy.parse_controller_map(args.controller_map)
@@ -230,20 +250,7 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(report.json_summary(res)))
     else:
         _print_summary(res.summary, out)
-    dropped = [(t.path, f"{sum(t.dropped.values())} row(s) dropped: "
-                + ", ".join(f"{n} {why}" for why, n in t.dropped.items()))
-               for t in data.trials if t.dropped]
-    sections = res.summary.get("skipped_sections", [])
-    if data.unreadable or dropped or sections:
-        print(f"handshake analyze: --keep-going left out {len(data.unreadable)} file(s), "
-              f"{len(sections)} report section(s) and dropped rows in {len(dropped)} file(s):",
-              file=sys.stderr)
-        for path, why in data.unreadable:
-            print(f"  skipped {path}: {why}", file=sys.stderr)
-        for sec in sections:
-            print(f"  skipped a report section: {sec['file']}: {sec['reason']}",
-                  file=sys.stderr)
-        for path, why in dropped:
-            print(f"  {path}: {why}", file=sys.stderr)
-        return ExitCode.FAILED
-    return ExitCode.OK
+    left_out = provenance.left_out(data, res.summary)
+    for line in left_out:
+        print(line, file=sys.stderr)
+    return ExitCode.FAILED if left_out else ExitCode.OK

@@ -94,11 +94,18 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("-j", "--jobs", type=int_between(1, MAX_JOBS), default=1,
                    help=f"worker processes, 1 to {MAX_JOBS} (default 1)")
     _accept(p)
-    p = sub.add_parser("analyze", help="one report for the whole study (thesis chapter 6)")
+    p = sub.add_parser("analyze", help="one report for the whole study (thesis chapter 6)",
+                       description="Analyse the completed participants' sessions. After "
+                       "--accept-protocol-change the sessions ran two versions of the "
+                       "protocol: pick one with --protocol-sha, or pool them with "
+                       "--allow-mixed-protocols.")
     p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("--out", type=Path, default=None, help="output folder (default DIR/analysis)")
     p.add_argument("--pdf", action="store_true", help="also write the figures as PDF")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    from orchestrator.commands.analyze import add_choice_arguments
+
+    add_choice_arguments(p)
     from orchestrator.population import power
 
     power.configure(sub.add_parser(
@@ -347,6 +354,8 @@ def _dry_run(args: argparse.Namespace) -> int:
 
 
 def _analyze(args: argparse.Namespace) -> int:
+    from orchestrator.commands.analyze import choice_options
     from orchestrator.study.report import analyse_study
 
-    return analyse_study(args.dir, out=args.out, pdf=args.pdf, as_json=args.json)
+    return analyse_study(args.dir, out=args.out, pdf=args.pdf, as_json=args.json,
+                         options=choice_options(args))

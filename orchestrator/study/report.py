@@ -25,11 +25,14 @@ from orchestrator.study.roster import Study, StudyError, load_study
 from orchestrator.study.state import ParticipantState, participant_states
 
 
-def split(states: list[ParticipantState]) -> tuple[list[ParticipantState], list[dict]]:
-    """(participants analysed, the excluded ones with the reason)."""
+def split(states: list[ParticipantState], include_aborted: bool = False
+          ) -> tuple[list[ParticipantState], list[dict]]:
+    """(participants analysed, the excluded ones with the reason); ``include_aborted`` also
+    analyses the participants whose session ended early (their trials so far)."""
     used, excluded = [], []
     for s in states:
-        if s.status == "completed":
+        if s.status == "completed" or (include_aborted and s.status == "aborted"
+                                       and s.sessions):
             used.append(s)
             continue
         why = {"withdrawn": f"withdrawn: {s.note}",
@@ -101,27 +104,27 @@ def participant_tables(rows: list[order_effect.OrderRow], hs: list[Any],
 def recordings(sessions: list[Path]) -> list[Path]:
     """The trial files and answers of the sessions; the partial file a resumed trial left
     (``...-interrupted-K.csv``) is kept on disk but is not a trial of the study."""
-    from orchestrator.analysis.dataset import TRIAL_NAME
+    from orchestrator.analysis.dataset import TRIAL_NAME, responses_files
 
     files: list[Path] = []
     for folder in sessions:
         files += sorted(f for f in folder.glob("*.csv")
                         if TRIAL_NAME.match(f.name) and "-interrupted-" not in f.name)
-        if (folder / "responses.csv").is_file():
-            files.append(folder / "responses.csv")
+        files += responses_files(folder)
     return files
 
 
 def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False,
-                  as_json: bool = False) -> ExitCode:
+                  as_json: bool = False, options: Any = None) -> ExitCode:
     """Analyse, write ``report.md``, tables and figures; StudyError (exit 2) when nothing is
-    usable."""
-    from orchestrator.analysis import dataset
+    usable. ``options`` (dataset.LoadOptions) picks a protocol version or pools them."""
+    from orchestrator.analysis import dataset, provenance
     from orchestrator.analysis.errors import AnalysisInputError
 
+    options = options or dataset.LoadOptions()
     study = load_study(study_dir)
     states = participant_states(study)
-    used, excluded = split(states)
+    used, excluded = split(states, options.include_aborted)
     if not used:
         raise StudyError(f"{study.path}: no participant has completed the study yet, nothing "
                          "to analyse; `handshake study status` says who is next")
@@ -130,12 +133,18 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            data = dataset.load(recordings(sessions), "session",
-                                progress=dataset.rich_progress())
+            data = dataset.load(recordings(sessions), progress=dataset.rich_progress(),
+                                options=options)
         except AnalysisInputError as exc:
             raise StudyError(f"handshake study analyze: {exc}") from None
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
+    # a participant whose session the choice left out (another protocol version) is excluded
+    skipped = {s.path: why for s, why in data.skipped_sessions}
+    for st in [st for st in used if st.sessions[-1].path in skipped]:
+        used.remove(st)
+        excluded.append({"participant": st.id, "status": st.status,
+                         "reason": skipped[st.sessions[-1].path]})
     try:  # a kind's own report can refuse its files
         res = single.analyse(data)
     except AnalysisInputError as exc:
@@ -180,7 +189,10 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
                 print(f"order effect on {e['outcome']}: position p = {e['position_p']:.3g}, "
                       f"previous controller p = {e.get('previous_p', float('nan')):.3g}")
         print(f"report: {path}")
-    return ExitCode.OK
+    left_out = provenance.left_out(data, res.summary, "handshake study analyze")
+    for line in left_out:
+        print(line, file=sys.stderr)
+    return ExitCode.FAILED if left_out else ExitCode.OK
 
 
 def _fig(figures: dict[str, Path], key: str, out: Path) -> str:
