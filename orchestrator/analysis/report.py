@@ -13,6 +13,7 @@ import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
 from orchestrator.analysis import (
+    columns,
     fits,
     handshakes,
     likert,
@@ -27,7 +28,6 @@ from orchestrator.analysis import (
 from orchestrator.analysis.dataset import Dataset
 from orchestrator.analysis.report_text import markdown_table, write_report  # noqa: F401
 from orchestrator.registry import registry
-
 
 QUESTIONNAIRE_FIGURE = "Questionnaire (Fig. 6.3)"
 
@@ -144,13 +144,21 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     if delay is not None:
         tables["delay_test"], summary["delay_test"] = delay
 
-    controllers = set(summary["handshakes"]["by_controller"])
+    by_controller = summary["handshakes"]["by_controller"]
     # C2 vs C3 (the thesis's comparison) whenever both exist, plus any pair asked for
-    pairs = [("C2", "C3")] if {"C2", "C3"} <= controllers else []
+    pairs = [("C2", "C3")] if {"C2", "C3"} <= set(by_controller) else []
+    if hs and not pairs:
+        missing = " or ".join(c for c in ("C2", "C3") if c not in by_controller)
+        absent["force_comparison"] = (
+            f"C2 vs C3, the thesis's comparison of F_h, cannot be made: no {missing} among "
+            f"the recordings (controllers: {', '.join(by_controller) or 'none'}); "
+            "--compare A,B compares another pair")
     pairs += [p for p in (compare or []) if p not in pairs]
-    comparisons = [stats.compare_force(hs, a, b) for a, b in pairs]
+    comparisons = [stats.compare_force(hs, a, b, r) for a, b in pairs]
     for c in comparisons:
-        c["note"] = stats.force_note(c)
+        c["note"] = stats.force_note(c, data.source == readers.LEGACY)
+        c["table_mean_a"], c["table_mean_b"] = (by_controller.get(x, {}).get("mean_force_n")
+                                                for x in (c["a"], c["b"]))
     summary["force_comparison"] = comparisons
     tables["force_comparison"] = comparisons
 
@@ -252,10 +260,11 @@ def write_tables(tables: dict[str, list[dict]], out: Path) -> list[Path]:
     clean = _clean(tables)  # once, for the CSVs and the JSON
     for name, rows in clean.items():
         path = folder / f"{name}.csv"
-        columns = list(dict.fromkeys(k for r in rows for k in r)) or ["empty"]
+        header = columns.columns(name, rows)
         with path.open("w", newline="", encoding="utf-8") as fh:
-            w = csv.DictWriter(fh, columns)
-            w.writeheader()
+            w = csv.DictWriter(fh, header)
+            if header:  # a plug-in's empty table of unknown columns: an empty file
+                w.writeheader()
             w.writerows(rows)
         written.append(path)
     path = folder / "tables.json"

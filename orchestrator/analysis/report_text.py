@@ -19,6 +19,7 @@ SECTION_TITLES = {
     "handshakes": "Handshakes (6.1.1)", "transient": "Transient filter (4.2.2)",
     "force_map": "Force map (4.5)", "questionnaire": "Questionnaire (6.1.2)",
     "preferred_delay": "Delay preference (4.3.3)",
+    "force_comparison": "Force between controllers (6.1.1)",
 }
 
 
@@ -105,10 +106,46 @@ def _handshakes(res: Results) -> list[str]:
                                  ["a", "b", "test", "unit", "n_a", "n_b", "mean_a", "sd_a",
                                   "mean_b", "sd_b", "t", "df", "p", "effect", "effect_size"]),
                   "\nThe thesis used a t-test; here it is paired by participant when every "
-                  "participant has both controllers, Welch's otherwise. Means are of the "
-                  "participants' sample-weighted means.\n"]
-        parts += [f"\n- {c['a']} vs {c['b']}: {c['note']}.\n" for c in s["force_comparison"]]
+                  "participant has both controllers, Welch's otherwise. "
+                  f"{force_weighting(r['weight'])}\n"]
+        parts += [f"\n- {c['a']} vs {c['b']}: {c['note']}{agreement(c)}.\n"
+                  for c in s["force_comparison"]]
     return parts
+
+
+#: how a participant's own mean F_h is weighted, per --weight (the comparison's unit)
+WITHIN = {"samples": "every in-contact sample of the participant weighs the same",
+          "participants": "every in-contact sample of the participant weighs the same",
+          "trials": "the mean of the participant's per-trial means",
+          "handshakes": "the mean of the participant's per-handshake means"}
+
+
+def force_weighting(weight: str) -> str:
+    """What mean_a and mean_b are, and how they relate to the by-controller table."""
+    text = (f"mean_a and mean_b are means over participants of each participant's mean F_h "
+            f"({WITHIN[weight]}): the test needs one value per participant. ")
+    if weight == "participants":
+        return text + "That is the weighting of the by-controller table, so the two agree."
+    return text + (f"The by-controller table weights by {weight} over all participants "
+                   "together, so the two agree only when every participant contributes as "
+                   "many of them; each row below says where they differ.")
+
+
+def agreement(c: dict) -> str:
+    """Where the comparison's means differ from the by-controller table's, and why."""
+    if "mean_a" not in c:
+        return ""
+    off = [(x, c[f"mean_{k}"], c.get(f"table_mean_{k}")) for k, x in (("a", c["a"]),
+                                                                     ("b", c["b"]))]
+    off = [(x, m, t) for x, m, t in off if t is not None and abs(m - t) > 5e-4 * max(abs(t), 1)]
+    if not off:
+        return ""
+    where = ", ".join(f"{x} {fmt(m)} N here, {fmt(t)} N in the by-controller table"
+                      for x, m, t in off)
+    why = ("the test's unit is the handshake mean, not the participant"
+           if c.get("unit") == "handshake mean" else "participants contribute unequal numbers "
+           "of trials, handshakes or samples")
+    return f" ({where}: {why})"
 
 
 def _delay_test(res: Results) -> list[str]:

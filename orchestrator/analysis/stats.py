@@ -12,31 +12,39 @@ from scipy import stats
 from orchestrator.analysis.dataset import Session
 from orchestrator.analysis.handshakes import TrialHandshakes
 from orchestrator.analysis.readers import Response
+from orchestrator.analysis.rules import Rules, summarise
 
 
-def participant_force(items: Iterable[TrialHandshakes]) -> dict[str, dict[str, float]]:
-    """controller -> participant -> mean F_h over all in-contact samples."""
-    sums: dict[tuple[str, str], list[float]] = {}
+def participant_force(items: Iterable[TrialHandshakes], rules_: Rules | None = None
+                      ) -> dict[str, dict[str, float]]:
+    """controller -> participant -> mean F_h: over all in-contact samples, or weighted within
+    the participant as ``rules_`` weight the by-controller table (per-trial means under
+    ``--weight trials``, per-handshake means under ``--weight handshakes``)."""
+    groups: dict[tuple[str, str], list[TrialHandshakes]] = {}
     for h in items:
-        acc = sums.setdefault((h.trial.controller, h.trial.participant), [0.0, 0.0])
-        acc[0] += h.force_sum
-        acc[1] += h.n_contact
+        groups.setdefault((h.trial.controller, h.trial.participant), []).append(h)
     out: dict[str, dict[str, float]] = {}
-    for (c, p), (s, n) in sorted(sums.items()):
-        if n:
-            out.setdefault(c, {})[p] = s / n
+    for (c, p), hs in sorted(groups.items()):
+        if rules_ is None or rules_.weight == "participants":
+            mean = summarise(hs, Rules(weight="samples"))["mean_force_n"]
+        else:
+            mean = summarise(hs, rules_)["mean_force_n"]
+        if np.isfinite(mean):
+            out.setdefault(c, {})[p] = mean
     return out
 
 
-def compare_force(items: list[TrialHandshakes], a: str, b: str) -> dict:
+def compare_force(items: list[TrialHandshakes], a: str, b: str,
+                  rules_: Rules | None = None) -> dict:
     """F_h under controller ``a`` vs ``b`` (thesis 6.1.1 uses a t-test).
 
-    Paired t-test on per-participant means when every participant has both controllers
+    Paired t-test on per-participant means (weighted within the participant as ``rules_``
+    say, sample-weighted without them) when every participant has both controllers
     (the within-subject design); otherwise Welch's t-test (unequal variances) on
     per-participant means, or on per-handshake means when a side has fewer than two
     participants. Effect size: Cohen's d_z (paired) or d with the mean of the two variances.
     """
-    by = participant_force(items)
+    by = participant_force(items, rules_)
     pa, pb = by.get(a, {}), by.get(b, {})
     empty = [np.empty(0)]
     hs_a = np.concatenate([h.mean_force_n for h in items if h.trial.controller == a] or empty)
@@ -166,15 +174,18 @@ def preferred_delays(sessions: list[Session]) -> dict:
             "n": len(values)}
 
 
-def force_note(c: dict) -> str:
-    """What the data show for one comparison, in words (the thesis found C2 19 N vs C3 27.4 N)."""
+def force_note(c: dict, legacy: bool = False) -> str:
+    """What the data show for one comparison, in words (the thesis found C2 19 N vs C3 27.4 N);
+    ``legacy``: original-rig folders, whose mapping to controllers may be the cause."""
     if c.get("test") == "none" or "mean_a" not in c:
         return f"not tested: {c.get('why', 'no data')}"
     a, b = c["mean_a"], c["mean_b"]
     rel = abs(a - b) / max(abs(a), abs(b)) if max(abs(a), abs(b)) > 0 else 0.0
     text = (f"in this data set {c['a']} and {c['b']} have mean F_h {a:.3g} N and {b:.3g} N "
             f"({c['unit']}s), a difference of {abs(a - b):.3g} N ({100 * rel:.1f} %)")
-    if rel < 0.05:
+    if rel < 0.05 and legacy:
         text += ("; almost the same: if the thesis's C2 and C3 are meant, check the "
                  "folder-to-controller mapping (--controller-map)")
+    elif rel < 0.05:
+        text += "; almost the same"
     return text

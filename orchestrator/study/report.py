@@ -17,7 +17,13 @@ from typing import Any
 import numpy as np
 
 from orchestrator.analysis import report as single
-from orchestrator.analysis.report_text import fmt, markdown_table
+from orchestrator.analysis.report_text import (
+    SECTION_TITLES,
+    agreement,
+    fmt,
+    force_weighting,
+    markdown_table,
+)
 from orchestrator.exit_codes import ExitCode
 from orchestrator.registry import registry
 from orchestrator.study import order_effect
@@ -49,19 +55,25 @@ def _schedule_trials(manifest: dict) -> list[dict]:
     return list(sched.get("trials", []) if isinstance(sched, dict) else sched)
 
 
-def _protocol_questions(session_dir: Path) -> tuple[list[Any], int | None]:
-    """The user-study questions and scale of the protocol a session ran."""
+def _protocol_questions(session_dir: Path) -> list[tuple[str, list[Any], int]]:
+    """(phase, questions, scale) of each questionnaire phase of the protocol a session ran."""
     from orchestrator.protocol import ProtocolError, load_protocol
 
     try:
         protocol = load_protocol(session_dir / "protocol.yaml")
     except ProtocolError:
-        return [], None
-    phase = next((p for p in protocol.phases if registry().has_questionnaire(p.kind)), None)
-    return (list(phase.questions), phase.scale) if phase else ([], None)
+        return []
+    return [(p.name, list(p.questions), p.scale) for p in protocol.phases
+            if registry().has_questionnaire(p.kind)]
 
 
-def order_rows(data: Any, hs: list[Any]) -> list[order_effect.OrderRow]:
+def outcome_name(phase: str, question: str, several: bool) -> str:
+    """A question's outcome name: its id, or ``phase.id`` when several phases ask questions
+    (two phases may both ask a Q1, on different scales)."""
+    return f"{phase}.{question}" if several else question
+
+
+def order_rows(data: Any, hs: list[Any], several: bool = False) -> list[order_effect.OrderRow]:
     """Every user-study trial with its position and predecessor, answers and mean F_h."""
     schedules: dict[str, list[tuple[int, str]]] = {}
     for s in data.sessions:
@@ -69,7 +81,9 @@ def order_rows(data: Any, hs: list[Any]) -> list[order_effect.OrderRow]:
                if registry().has_questionnaire(t.get("kind"))]
         if seq:
             schedules[s.participant] = seq
-    answers = {(r.participant, int(r.trial)): dict(r.answers) for r in data.responses}
+    answers = {(r.participant, int(r.trial)): {outcome_name(r.phase, q, several): v
+                                               for q, v in r.answers.items()}
+               for r in data.responses}
     force = {(h.trial.participant, int(h.trial.index)):
              (h.force_sum / h.n_contact if h.n_contact else float("nan")) for h in hs}
     return order_effect.trial_rows(schedules, answers, force)
@@ -149,9 +163,11 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
         res = single.analyse(data)
     except AnalysisInputError as exc:
         raise StudyError(f"handshake study analyze: {exc}") from None
-    questions, scale = _protocol_questions(sessions[0])
-    qids = [q.id for q in questions] or sorted({k for r in data.responses for k in r.answers})
-    rows = order_rows(data, res.handshakes)
+    phases = _protocol_questions(sessions[0])
+    several = len(phases) > 1
+    qids = [outcome_name(ph, q.id, several) for ph, questions, _ in phases for q in questions
+            ] or sorted({k for r in data.responses for k in r.answers})
+    rows = order_rows(data, res.handshakes, several)
     effects = order_effect.analyse(rows, [*qids, order_effect.FORCE])
     per = participant_tables(rows, res.handshakes, qids)
     roster = [{"participant": s.id, "session": str(s.sessions[-1].path.relative_to(study.path)),
@@ -160,8 +176,9 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
     tables = res.tables
     tables["study_participants"] = roster
     tables["study_excluded"] = excluded
-    tables["questions_table_6_1"] = [{"id": q.id, "text": q.text, "low (1)": q.low,
-                                      f"high ({scale})": q.high} for q in questions]
+    tables["questions_table_6_1"] = [{"phase": ph, "id": q.id, "text": q.text, "low (1)": q.low,
+                                      "high": q.high, "scale": f"1-{scale}"}
+                                     for ph, questions, scale in phases for q in questions]
     tables["order_effect"] = effects
     tables["order_trials"] = order_effect.frame(rows).to_dict("records") if rows else []
     for p, t in per.items():
@@ -178,7 +195,7 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
                "order_effect": effects, **res.summary}
     summary = single._clean(summary)
     (out / "summary.json").write_text(json.dumps(summary, indent=1), encoding="utf-8")
-    path = write_report(study, res, tables, figures, per, out, scale)
+    path = write_report(study, res, tables, figures, per, out)
     if as_json:
         print(json.dumps(summary))
     else:
@@ -201,8 +218,7 @@ def _fig(figures: dict[str, Path], key: str, out: Path) -> str:
 
 
 def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
-                 figures: dict[str, Path], per: dict[str, list[dict]], out: Path,
-                 scale: int | None) -> Path:
+                 figures: dict[str, Path], per: dict[str, list[dict]], out: Path) -> Path:
     """``report.md``: roster, Table 6.1, 6.1.1, 6.1.2, delay, per participant, order effect."""
     s = res.summary
     h = s["handshakes"]
@@ -214,9 +230,14 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
              "\n## Participants\n", markdown_table(tables["study_participants"]),
              "\n### Excluded from the analysis\n",
              markdown_table(excluded, ["participant", "status", "reason"])]
-    if tables["questions_table_6_1"]:
-        parts += [f"\n## Questions (Table 6.1), answered on a 1-{scale} Likert scale\n",
-                  markdown_table(tables["questions_table_6_1"])]
+    questions = tables["questions_table_6_1"]
+    several = len({q["phase"] for q in questions}) > 1
+    if questions:
+        scales = sorted({q["scale"] for q in questions})
+        parts += ["\n## Questions (Table 6.1), answered on a "
+                  f"{' or '.join(scales)} Likert scale\n",
+                  markdown_table(questions, [*(["phase"] if several else []), "id", "text",
+                                             "low (1)", "high", "scale"])]
     parts += ["\n## Handshake statistics (6.1.1)\n\n",
               f"{h['count']} handshakes in {h['n_trials']} trials, mean duration "
               f"{fmt(h['mean_duration_s'])} s, mean F_h in contact "
@@ -228,18 +249,24 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
         parts += ["\n### F_h between controllers (C2 vs C3)\n",
                   markdown_table(s["force_comparison"],
                                  ["a", "b", "test", "n_a", "n_b", "mean_a", "sd_a", "mean_b",
-                                  "sd_b", "t", "df", "p", "effect", "effect_size"])]
+                                  "sd_b", "t", "df", "p", "effect", "effect_size"]),
+                  f"\n{force_weighting(s['rules']['weight'])}\n"]
+        parts += [f"\n- {c['a']} vs {c['b']}: {c['note']}{agreement(c)}.\n"
+                  for c in s["force_comparison"]]
     parts.append(_fig(figures, "Handshakes by controller", out))
     if "questionnaire" in s:
-        parts += ["\n## How the controllers are rated (6.1.2)\n\n### Likert means by "
-                  "controller\n",
+        ph = ["phase"] if several else []
+        parts += ["\n## How the controllers are rated (6.1.2)\n\n"
+                  + ("Each questionnaire phase is analysed on its own (its questions, scale and "
+                     "controllers).\n\n" if several else "") + "### Likert means by controller\n",
                   markdown_table(s["questionnaire"]["descriptive"],
-                                 ["question", "controller", "n", "M", "SD", "ci95_half_width"]),
+                                 [*ph, "question", "controller", "n", "M", "SD",
+                                  "ci95_half_width"]),
                   "\n### Paired t-tests between all controller pairs, Bonferroni-corrected\n",
                   markdown_table(tables["questionnaire_tests"],
-                                 ["question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
+                                 [*ph, "question", "a", "b", "n", "t", "df", "p", "p_bonferroni",
                                   "stars", "note"]),
-                  _fig(figures, "Questionnaire (Fig. 6.3)", out)]
+                  *(_fig(figures, k, out) for k in figures if k.startswith("Questionnaire"))]
     if "preferred_delay" in s:
         d = s["preferred_delay"]
         parts += ["\n## Delay preference (4.3.3)\n",
@@ -260,12 +287,14 @@ def write_report(study: Study, res: Any, tables: dict[str, list[dict]],
                               "position_chi2", "position_df", "position_p", "previous_chi2",
                               "previous_df", "previous_p", "note"]),
               _fig(figures, "Order effect (position and carry-over)", out)]
-    shown = {"Handshakes by controller", "Questionnaire (Fig. 6.3)",
-             "Order effect (position and carry-over)"}
-    rest = [k for k in figures if k not in shown]
+    shown = {"Handshakes by controller", "Order effect (position and carry-over)"}
+    rest = [k for k in figures if k not in shown and not k.startswith("Questionnaire")]
     if rest:  # the chapter-4 analyses of step, pseudorandom and force-map trials
         parts.append("\n## Other figures (chapter 4)\n")
         parts += [_fig(figures, k, out) for k in rest]
+    if s["absent"]:
+        parts.append("\n## Not in this report\n\n")
+        parts += [f"- {SECTION_TITLES.get(k, k)}: {why}.\n" for k, why in s["absent"].items()]
     parts.append("\n## Tables\n")
     parts += [f"- [{n}](tables/{n}.csv)\n" for n in tables]
     path = out / "report.md"
