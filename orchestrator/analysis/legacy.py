@@ -23,6 +23,18 @@ Q0_SEARCH = "q0 search"
 EXPERIMENTS = (TRIALS, DELAY_TEST, Q0_SEARCH)
 
 
+#: what an original-rig report says of the folders (the hints that name --controller-map live
+#: here: only an original-rig tree has folders to map)
+MAPPING_HINT = ("almost the same: if the thesis's C2 and C3 are meant, check the "
+                "folder-to-controller mapping (--controller-map)")
+
+
+def mapping_sentence(controller_map: dict[str, str]) -> str:
+    """The report's line on how the folders map to controllers."""
+    cmap = ", ".join(f"{k}={v}" for k, v in controller_map.items())
+    return f"Original-rig recordings; folders map to controllers as {cmap} (`--controller-map`)."
+
+
 def parse_controller_map(text: str) -> dict[str, str]:
     """``1=C1,2=C2`` -> {"1": "C1", "2": "C2"}; ValueError saying what is wrong."""
     out: dict[str, str] = {}

@@ -151,8 +151,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         missing = " or ".join(c for c in ("C2", "C3") if c not in by_controller)
         absent["force_comparison"] = (
             f"C2 vs C3, the thesis's comparison of F_h, cannot be made: no {missing} among "
-            f"the recordings (controllers: {', '.join(by_controller) or 'none'}); "
-            "--compare A,B compares another pair")
+            f"the recordings (controllers: {', '.join(by_controller) or 'none'})")
     pairs += [p for p in (compare or []) if p not in pairs]
     comparisons = [stats.compare_force(hs, a, b, r) for a, b in pairs]
     for c in comparisons:

@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 from typing import Any, Protocol
 
-from orchestrator.analysis import sections  # the plug-in kinds' own report sections
+from orchestrator.analysis import legacy, sections  # sections: the plug-in kinds' own
 
 
 class Results(Protocol):
@@ -45,9 +45,7 @@ def _used(res: Results) -> list[str]:
     s = res.summary
     parts = ["\n## What was used\n"]
     if s.get("read"):
-        cmap = ", ".join(f"{k}={v}" for k, v in s["controller_map"].items())
-        parts += ["\nOriginal-rig recordings; folders map to controllers as "
-                  f"{cmap} (`--controller-map`).\n",
+        parts += [f"\n{legacy.mapping_sentence(s['controller_map'])}\n",
                   markdown_table(s["read"], ["experiment", "files", "rows", "skipped"])]
     if s["sessions"] or s["skipped_sessions"]:
         parts += ["\n### Sessions used\n",

@@ -10,6 +10,7 @@ import numpy as np
 from scipy import stats
 
 from orchestrator.analysis.dataset import Session
+from orchestrator.analysis.legacy import MAPPING_HINT
 from orchestrator.analysis.handshakes import TrialHandshakes
 from orchestrator.analysis.readers import Response
 from orchestrator.analysis.rules import Rules, summarise
@@ -97,12 +98,22 @@ def questionnaire_means(responses: list[Response]) -> dict[str, dict[str, dict[s
     return out
 
 
+NO_CONTROLLER = "without a controller"
+
+
 def questionnaire_phases(responses: list[Response]) -> dict[str, list[Response]]:
     """The answers by questionnaire phase, in the order the phases first appear: each phase is
-    analysed on its own (its own questions, scale and controllers)."""
+    analysed on its own (its own questions, scale and controllers). Answers given without a
+    controller, in a file that does not say their phase, are a group of their own: they are
+    never compared with a controller's as though "" were one."""
     out: dict[str, list[Response]] = {}
     for r in responses:
         out.setdefault(r.phase, []).append(r)
+    for phase in list(out):
+        mixed = out[phase]
+        if any(r.controller for r in mixed) and not all(r.controller for r in mixed):
+            out[phase] = [r for r in mixed if r.controller]
+            out[f"{phase} {NO_CONTROLLER}".strip()] = [r for r in mixed if not r.controller]
     return out
 
 
@@ -184,8 +195,7 @@ def force_note(c: dict, legacy: bool = False) -> str:
     text = (f"in this data set {c['a']} and {c['b']} have mean F_h {a:.3g} N and {b:.3g} N "
             f"({c['unit']}s), a difference of {abs(a - b):.3g} N ({100 * rel:.1f} %)")
     if rel < 0.05 and legacy:
-        text += ("; almost the same: if the thesis's C2 and C3 are meant, check the "
-                 "folder-to-controller mapping (--controller-map)")
+        text += f"; {MAPPING_HINT}"
     elif rel < 0.05:
         text += "; almost the same"
     return text
