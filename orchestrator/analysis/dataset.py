@@ -323,7 +323,8 @@ def _sniff_all(files: list[Path], fmt: str, skip: Callable[[Path, AnalysisInputE
             skip(path, exc)
             continue
         if fmt != "auto" and found != fmt:
-            raise AnalysisInputError(path, 1, f"is a {found} file, but the format asked for is {fmt}")
+            raise AnalysisInputError(path, 1,
+                                     f"is a {found} file, but the format asked for is {fmt}")
         if first is None:
             first = (path, found)
         elif found != first[1]:

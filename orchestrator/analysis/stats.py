@@ -10,8 +10,8 @@ import numpy as np
 from scipy import stats
 
 from orchestrator.analysis.dataset import Session
-from orchestrator.analysis.legacy import MAPPING_HINT
 from orchestrator.analysis.handshakes import TrialHandshakes
+from orchestrator.analysis.legacy import MAPPING_HINT
 from orchestrator.analysis.readers import Response
 from orchestrator.analysis.rules import Rules, summarise
 
