@@ -12,7 +12,7 @@ from orchestrator.cli import build_parser
 ROOT = Path(__file__).resolve().parent.parent
 NEW = ("--recipe", "--min-handshake-s", "--merge-gap-s", "--count", "--weight", "--duration",
        "--controller-map", "--keep-going", "--include-aborted", "--allow-mixed-protocols",
-       "--protocol", "--tw", "--compare")
+       "--protocol", "--protocol-sha", "--tw", "--compare")
 
 
 def _help() -> str:

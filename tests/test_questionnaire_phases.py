@@ -178,3 +178,16 @@ def test_a_legacy_file_with_answers_without_a_controller_never_compares_them(tmp
     without = [d for d in res.summary["questionnaire"]["descriptive"]
                if d["phase"] == stats.NO_CONTROLLER]
     assert [(d["question"], d["n"]) for d in without] == [("Q1", 3), ("Q2", 3)]
+
+
+def test_the_mcap_export_attaches_every_phases_answers(tmp_path):
+    from mcap import reader as mcap_reader
+
+    protocol = _protocol(tmp_path, ["comfort", "trust"], 5, "two_mcap")
+    (folder,) = _dry_run(protocol, tmp_path / "s", participants=("P01",))
+    out = tmp_path / "s.mcap"
+    assert handshake(["export", str(folder), "--to", "mcap", "--out", str(out)]) == 0
+    with out.open("rb") as f:
+        attached = {a.name: a.data for a in mcap_reader.make_reader(f).iter_attachments()}
+    for name in ("responses-first.csv", "responses-second.csv"):
+        assert attached[name] == (folder / name).read_bytes()

@@ -11,8 +11,8 @@ configuration; docs/lab-integration.md lists every field):
 
 The log time of every message is the session clock's ``t`` (the CSV's ``t`` column, the
 journal's ``t``) in nanoseconds. ``manifest.json`` is the file's metadata record
-``manifest`` (one JSON-encoded value per key), ``protocol.yaml`` (and ``responses.csv`` when
-there is one) are attachments.
+``manifest`` (one JSON-encoded value per key), ``protocol.yaml`` (and the answers,
+``responses-<phase>.csv`` or an older session's ``responses.csv``) are attachments.
 """
 
 from __future__ import annotations
@@ -182,8 +182,9 @@ def export_session(session: Path, out: Path,
             n_events += 1
         w.add_metadata("manifest", {k: v if isinstance(v, str) else json.dumps(v)
                                     for k, v in manifest.items()})
+        answers = sorted(session.glob("responses*.csv"))  # one per questionnaire phase
         for name, media in (("protocol.yaml", "application/yaml"),
-                            ("responses.csv", "text/csv")):
+                            *((a.name, "text/csv") for a in answers)):
             p = session / name
             if p.is_file():
                 w.add_attachment(create_time=0, log_time=0, name=name, media_type=media,
