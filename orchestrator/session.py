@@ -43,7 +43,6 @@ RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4"
 #: phase's question ids (one file for every phase filed a second phase's answers under the
 #: first one's header); sessions written before that have a single ``responses.csv``
 RESPONSES_FILE = re.compile(r"^responses(?:-(?P<phase>[^/]+))?\.csv$")
-LEGACY_RESPONSES = "responses.csv"
 
 
 def responses_name(phase: str) -> str:

@@ -76,7 +76,8 @@ def test_analyze_says_the_force_map_is_absent_because_no_session_had_q0(two, tmp
     report = (tmp_path / "o" / "report.md").read_text()
     assert "## Not in this report" in report
     assert "- Force map (4.5): no session had q0" in report
-    assert "- Questionnaire (6.1.2): no responses.csv among the recordings." in report
+    assert ("- Questionnaire (6.1.2): no questionnaire answers (responses files) among the "
+            "recordings.") in report
 
 
 def test_analyze_of_both_sessions_fits_the_force_map_from_the_one_with_q0(two, tmp_path,

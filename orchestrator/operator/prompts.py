@@ -122,7 +122,7 @@ class Questionnaire:
         return True
 
     def as_dict(self) -> dict[str, int | None]:
-        """Answers by question id (the responses.csv columns)."""
+        """Answers by question id (the columns of the phase's responses file)."""
         return {q.id: a for q, a in zip(self.questions, self._answers, strict=True)}
 
     def text(self) -> str:

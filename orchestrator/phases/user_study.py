@@ -19,10 +19,10 @@ from orchestrator.spec.questions import THESIS_QUESTIONS, Question
 from orchestrator.spec.yamldoc import Path_, label
 
 KIND_NAME = "user_study"
-# a question id is a column of responses.csv, beside these
+# a question id is a column of the phase's responses-<phase>.csv, beside these
 RESERVED_COLUMNS = frozenset({"participant", "trial", "controller", "time_utc"})
 QUESTION_ID = {"type": "string", "pattern": "^[A-Za-z][A-Za-z0-9_]{0,31}$",
-               "description": "the question's column in responses.csv"}
+               "description": "the question's column in responses-<phase>.csv"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -160,7 +160,7 @@ class UserStudyKind(PhaseKind):
                             "twice; allowed: unique ids (Q1..Q5)")
                 elif isinstance(qid, str) and qid in RESERVED_COLUMNS:
                     ctx.add((*p, "questions", j, "id"), f"question id '{qid}' is a column "
-                            "responses.csv already has; allowed: any other id, e.g. Q1 or "
+                            "the responses file already has; allowed: any other id, e.g. Q1 or "
                             "comfort")
                 if isinstance(qid, str):
                     ids.add(qid)

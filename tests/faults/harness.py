@@ -184,8 +184,8 @@ def check_files_parse(session: Path, torn_ok: bool = False) -> dict[str, list[di
     """manifest, journal, responses and every trial CSV parse; returns the CSV rows by name."""
     manifest(session)
     journal(session)
-    if (session / "responses.csv").exists():
-        csv_rows(session / "responses.csv")
+    for answers in sorted(session.glob("responses*.csv")):
+        csv_rows(answers)
     return {p.name: csv_rows(p, torn_ok) for p in sorted(session.glob("[0-9][0-9]-*.csv"))}
 
 
