@@ -57,8 +57,9 @@ def test_a_question_id_that_is_not_a_column_name_is_refused_at_its_line() -> Non
     text = _protocol(["ok", "trial"], 7).replace("{id: ok,", "{id: '2 words',")
     problems = [str(p) for p in validate_text(text, "q.yaml")]
     assert any(p.startswith("q.yaml:11:14:") and "text matching" in p for p in problems), problems
-    assert any(p.startswith("q.yaml:12:14:") and "'trial' is a column the responses file already has"
-               in p for p in problems), problems
+    assert any(p.startswith("q.yaml:12:14:")
+               and "'trial' is a column the responses file already has" in p
+               for p in problems), problems
 
 
 def test_two_digit_answers_on_an_11_point_scale() -> None:

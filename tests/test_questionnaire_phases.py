@@ -191,3 +191,17 @@ def test_the_mcap_export_attaches_every_phases_answers(tmp_path):
         attached = {a.name: a.data for a in mcap_reader.make_reader(f).iter_attachments()}
     for name in ("responses-first.csv", "responses-second.csv"):
         assert attached[name] == (folder / name).read_bytes()
+
+
+def test_a_legacy_session_resumed_under_per_phase_files_reads_every_answer_once(tmp_path,
+                                                                              capsys):
+    """Begun by the old writer (one responses.csv), resumed by the new one (per-phase files
+    from then on): both are read, each answer once, under its own phase."""
+    protocol = _protocol(tmp_path, ["comfort", "trust"], 5, "resumed")
+    (folder,) = _dry_run(protocol, tmp_path / "s", participants=("P01",))
+    new = sorted((r.phase, r.trial, tuple(r.answers.items()))
+                 for r in load([tmp_path / "s"]).responses)
+    first = folder / "responses-first.csv"
+    first.rename(folder / "responses.csv")  # the first phase ran before the upgrade
+    data = load([tmp_path / "s"])
+    assert sorted((r.phase, r.trial, tuple(r.answers.items())) for r in data.responses) == new

@@ -69,6 +69,20 @@ def test_every_option_a_message_suggests_is_accepted_by_the_command(command):
     assert not missing, f"handshake {' '.join(command)} does not accept: {missing}"
 
 
+def test_every_option_the_other_study_steps_suggest_is_accepted_by_one_of_them():
+    # init, next, dry-run, status, withdraw: a message may send the user from one step to
+    # another (`study next` after `study init`), so the option must exist in some step
+    study = _parser(("study",))
+    sub = next(a for a in study._actions if isinstance(a, argparse._SubParsersAction))
+    accepted = {o for p in sub.choices.values() for o in p._option_string_actions}
+    sources = [ROOT / "orchestrator" / "commands" / "study.py",
+               *(p for p in sorted((ROOT / "orchestrator" / "study").glob("*.py"))
+                 if p.name != "report.py")]
+    missing = [f"{path.relative_to(ROOT)}:{line}: {opt}" for path in sources
+               for opt, line in suggested_options(path).items() if opt not in accepted]
+    assert not missing, f"no study step accepts: {missing}"
+
+
 def test_the_scan_finds_the_options_the_version_choice_suggests():
     # the scan itself: the messages that choose a protocol version are seen
     found = suggested_options(ROOT / "orchestrator" / "analysis" / "selection.py")
