@@ -289,7 +289,8 @@ def questionnaire_figure(result: dict) -> plt.Figure:
     axes[0][0].set_yticks(range(1, scale + 1))
     axes[0][0].set_ylabel(f"answer (1-{scale}), M and 95 % CI")
     n = max((d["n"] for d in result["descriptive"]), default=0)
-    fig.suptitle(f"Questionnaire by controller: M and 95 % CI over {n} participants\n"
+    phase = f", phase {result['phase']}" if result.get("phase") else ""
+    fig.suptitle(f"Questionnaire{phase} by controller: M and 95 % CI over {n} participants\n"
                  "(means of participant means); brackets: paired t-tests, "
                  "Bonferroni-corrected", fontsize=9)
     return fig

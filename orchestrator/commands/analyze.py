@@ -165,12 +165,18 @@ def _print_summary(summary: dict, out: Path) -> None:
         sig = [t for t in summary["questionnaire"]["tests"]
                if t["p_bonferroni"] is not None and t["p_bonferroni"] < 0.05]
         console.print(f"questionnaire: {len(sig)} significant pair(s) after Bonferroni"
-                      + "".join(f"\n  {t['question']} {t['a']} vs {t['b']}: t({t['df']:.0f}) = "
+                      + "".join(f"\n  {_phase(t)}{t['question']} {t['a']} vs {t['b']}: "
+                                f"t({t['df']:.0f}) = "
                                 f"{t['t']:.3g}, p_corr = {t['p_bonferroni']:.3g}" for t in sig))
     if "preferred_delay" in summary:
         d = summary["preferred_delay"]
         console.print(f"preferred delay: mean {d['mean_s']:.3g} s over {d['n']} participants")
     console.print(f"report: {out / 'report.md'}")
+
+
+def _phase(row: dict) -> str:
+    """``phase: `` before a questionnaire row's question, when the row names its phase."""
+    return f"{row['phase']}: " if row.get("phase") else ""
 
 
 def _out_problem(out: Path) -> str | None:
