@@ -107,3 +107,29 @@ def test_study_analyze_after_an_accepted_protocol_change(tmp_path, capsys):
                         "--json", "--out", str(tmp_path / "pooled"))
     assert code == 0
     assert json.loads(out)["participants_used"] == ["P01", "P02", "P03", "P04"]
+
+
+def test_study_analyze_include_aborted_takes_a_participant_whose_session_ended_early(
+        tmp_path, capsys):
+    from orchestrator.study.roster import load_study
+    from orchestrator.study.sessions import run_next_simulated
+    from orchestrator.study.state import next_participant, participant_states
+    from tests.test_study_workflow import EmergencyOperator
+
+    folder, _ = make_study(tmp_path, 2)
+    study = load_study(folder)
+    ran = run_next_simulated(study, next_participant(participant_states(study)),
+                             agent_factory=EmergencyOperator)
+    assert ran.status == "aborted"
+    assert handshake(["study", "next", str(folder), "--dry-run", "--participant", "P02"]) == 0
+    code, out, _ = _run(capsys, "study", "analyze", str(folder), "--json", "--out",
+                        str(tmp_path / "a"))
+    assert code == 0
+    s = json.loads(out)
+    assert s["participants_used"] == ["P02"] and s["excluded"][0]["participant"] == "P01"
+    code, out, _ = _run(capsys, "study", "analyze", str(folder), "--include-aborted", "--json",
+                        "--out", str(tmp_path / "b"))
+    assert code == 0
+    s = json.loads(out)
+    assert s["participants_used"] == ["P01", "P02"]
+    assert [r["status"] for r in s["sessions"]] == ["aborted", "completed"]

@@ -81,9 +81,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     add_choice_arguments(parser)
 
 
-def add_choice_arguments(parser: argparse.ArgumentParser) -> None:
-    """The "which recordings" options, shared by ``analyze`` and ``study analyze``: every
-    option the analysis's messages suggest is one of these."""
+def add_choice_arguments(parser: argparse.ArgumentParser, study: bool = False) -> None:
+    """The "which recordings" options, shared by ``analyze`` and ``study analyze``
+    (``study``): every option the analysis's messages suggest is one of these."""
     from orchestrator.analysis.selection import sha_prefix
 
     pick = parser.add_argument_group("which recordings")
@@ -91,7 +91,9 @@ def add_choice_arguments(parser: argparse.ArgumentParser) -> None:
                       help="drop rows with impossible values and skip unreadable files, list "
                       "them, and exit 1 instead of stopping at the first (exit 2)")
     pick.add_argument("--include-aborted", action="store_true",
-                      help="also use sessions that did not complete (default: completed only)")
+                      help="also analyse the participants whose session ended early, with "
+                      "their trials so far (default: completed only)" if study else
+                      "also use sessions that did not complete (default: completed only)")
     pick.add_argument("--allow-mixed-protocols", action="store_true",
                       help="pool sessions of different protocols, or of different versions "
                       "(SHA-256) of one protocol (default: refuse)")

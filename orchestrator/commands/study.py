@@ -105,7 +105,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     from orchestrator.commands.analyze import add_choice_arguments
 
-    add_choice_arguments(p)
+    add_choice_arguments(p, study=True)
     from orchestrator.population import power
 
     power.configure(sub.add_parser(
