@@ -46,7 +46,7 @@ def test_every_row_and_event_reads_back_in_order(session: Path, tmp_path: Path,
     csv = pd.concat([pd.read_csv(f).assign(file=f.name) for f in files], ignore_index=True)
     lines = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
 
-    by_topic: dict[str, list] = {"/sensors": [], "/hand": [], "/events": []}
+    by_topic: dict[str, list] = {"/sensors": [], "/hand": [], "/events": [], "/journal": []}
     validators: dict[int, jsonschema.Draft202012Validator] = {}
     for topic, schema, channel, m in msgs:
         assert channel.message_encoding == "json" and schema.encoding == "jsonschema"
@@ -69,13 +69,13 @@ def test_every_row_and_event_reads_back_in_order(session: Path, tmp_path: Path,
             assert h["F_r"] == row["F_r"]
     times = [lt for lt, _ in by_topic["/sensors"]]
     assert times == sorted(times)
-    assert [b for _lt, b in by_topic["/events"]] == lines
+    assert [b for _lt, b in by_topic["/journal"]] == lines
+    assert [lt for lt, _ in by_topic["/journal"]] == [round(e["t"] * 1e9) for e in lines]
     assert [lt for lt, _ in by_topic["/events"]] == [round(e["t"] * 1e9) for e in lines]
 
     (manifest,) = [m for m in meta if m.name == "manifest"]
     stored = json.loads((session / "manifest.json").read_text())
-    assert json.loads(manifest.metadata["schedule"]) == stored["schedule"]
-    assert manifest.metadata["participant"] == stored["participant"]
+    assert {k: json.loads(v) for k, v in manifest.metadata.items()} == stored
     (protocol,) = [a for a in att if a.name == "protocol.yaml"]
     assert protocol.data == (session / "protocol.yaml").read_bytes()
 
@@ -107,3 +107,122 @@ def test_a_row_torn_by_a_power_loss_is_exported_as_far_as_it_goes(session: Path,
     rows = sum(len(f.read_text().splitlines()) - 1 for f in copy.glob("[0-9][0-9]-*.csv"))
     # the torn row has no t: everything before it is there
     assert sum(1 for topic, *_ in msgs if topic == "/sensors") == rows - 1
+
+
+# Foxglove's well-known log schema, as its documentation gives it: the Log panel shows a
+# channel whose schema is named foxglove.Log and whose messages have these fields.
+FOXGLOVE_LOG_FIELDS = {"timestamp": dict, "level": int, "message": str, "name": str,
+                       "file": str, "line": int}
+
+
+def test_events_are_foxglove_log_messages_the_log_panel_shows(session: Path,
+                                                             tmp_path: Path) -> None:
+    out = tmp_path / "log.mcap"
+    assert main(["export", str(session), "--to", "mcap", "--out", str(out)]) == 0
+    msgs, _meta, _att = _read(out)
+    events = [(schema, channel, json.loads(m.data), m.log_time)
+              for topic, schema, channel, m in msgs if topic == "/events"]
+    lines = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
+    assert len(events) == len(lines) > 0
+    for number, ((schema, channel, body, log_time), line) in enumerate(zip(events, lines,
+                                                                           strict=True), 1):
+        assert schema.name == "foxglove.Log" and schema.encoding == "jsonschema"
+        assert channel.message_encoding == "json"
+        assert set(body) == set(FOXGLOVE_LOG_FIELDS)
+        for field, kind in FOXGLOVE_LOG_FIELDS.items():
+            assert isinstance(body[field], kind), field
+        assert set(body["timestamp"]) == {"sec", "nsec"}
+        assert body["timestamp"]["sec"] * 10**9 + body["timestamp"]["nsec"] == log_time
+        assert 0 <= body["timestamp"]["nsec"] < 10**9
+        assert body["level"] in range(6)
+        assert body["message"].startswith(line["event"])
+        assert body["name"] == line["source"]
+        assert (body["file"], body["line"]) == ("journal.jsonl", number)
+    ended = [b for _s, _c, b, _t in events if b["message"].startswith("run_ended")]
+    assert ended and ended[0]["level"] == 2  # INFO: a completed run
+
+
+def test_the_log_level_says_what_went_wrong() -> None:
+    from orchestrator.lab.export_mcap import log_message
+
+    def level(**line) -> int:
+        return log_message({"t": 1.25, "source": "machine", **line}, 1)["level"]
+
+    assert level(event="run_ended", status="completed") == 2
+    assert level(event="run_ended", status="aborted", reason="emergency x") == 4
+    assert level(event="emergency_stop") == 4
+    assert level(event="lsl_failed", source="lsl") == 4
+    assert level(event="sensor_lost", source="safety") == 3
+    assert level(event="checklist_refused", source="operator") == 3
+    msg = log_message({"t": 1.25, "source": "machine", "event": "trial_ended", "trial": 3,
+                       "completed": True}, 7)
+    assert msg["message"] == "trial_ended trial=3 completed=true"
+    assert msg["timestamp"] == {"sec": 1, "nsec": 250_000_000}
+
+
+def test_a_participant_id_of_digits_reads_back_as_text(tmp_path: Path) -> None:
+    root = tmp_path / "sessions"
+    assert main(["dry-run", str(ROOT / "protocols/step.yaml"), "--sessions", str(root),
+                 "--participant", "1234", "--quiet"]) == 0
+    (found,) = root.glob("1234/*")
+    out = tmp_path / "p.mcap"
+    assert main(["export", str(found), "--to", "mcap", "--out", str(out)]) == 0
+    _msgs, meta, _att = _read(out)
+    (manifest,) = [m for m in meta if m.name == "manifest"]
+    assert json.loads(manifest.metadata["participant"]) == "1234"
+    schedule = json.loads(manifest.metadata["schedule"])
+    assert schedule["participant"] == "1234"
+
+
+def _participant_folder(session: Path, tmp_path: Path) -> tuple[Path, list[Path]]:
+    """A participant's folder as a lab has it: two sessions and the stored ``q0.json``."""
+    import shutil
+
+    folder = tmp_path / "sessions" / "P07"
+    copies = [folder / f"2026031{i}T101500Z-step" for i in (2, 3)]
+    for copy in copies:
+        shutil.copytree(session, copy, ignore=shutil.ignore_patterns("*.mcap"))
+    (folder / "q0.json").write_text('{"q0": 4200, "method": "auto"}\n')
+    return folder, copies
+
+
+def test_a_participant_glob_exports_its_sessions_and_skips_q0_json_with_a_note(
+        session: Path, tmp_path: Path, capsys) -> None:
+    folder, copies = _participant_folder(session, tmp_path)
+    everything = sorted(folder.iterdir())  # what the shell makes of sessions/P07/*
+    assert everything[-1].name == "q0.json"
+    assert main(["export", *map(str, everything), "--to", "mcap"]) == 0
+    out, err = capsys.readouterr()
+    written = [c / f"{c.name}.mcap" for c in copies]
+    assert out.split() == [str(p) for p in written]
+    assert all(p.is_file() for p in written)
+    assert f"{folder / 'q0.json'}: skipped, not a session folder" in err
+
+
+def test_a_bad_argument_anywhere_means_nothing_is_written(session: Path, tmp_path: Path,
+                                                         capsys) -> None:
+    folder, (first, second) = _participant_folder(session, tmp_path)
+    missing = folder / "20260399T000000Z-step"
+    assert main(["export", str(first), str(missing), "--to", "mcap"]) == 2
+    err = capsys.readouterr().err
+    assert f"{missing}: no such file or folder" in err and "nothing was exported" in err
+    assert not list(first.glob("*.mcap"))
+
+    (second / f"{second.name}.mcap").write_bytes(b"an earlier export")
+    assert main(["export", str(first), str(second), "--to", "mcap"]) == 2
+    assert "exists" in capsys.readouterr().err
+    assert not list(first.glob("*.mcap"))
+
+    (second / "manifest.json").write_text("{torn")
+    (second / f"{second.name}.mcap").unlink()
+    assert main(["export", str(first), str(second), "--to", "mcap"]) == 2
+    assert "not valid JSON" in capsys.readouterr().err
+    assert not list(first.glob("*.mcap")) and not list(second.glob("*.mcap"))
+
+
+def test_a_participant_folder_given_alone_names_its_sessions(session: Path, tmp_path: Path,
+                                                            capsys) -> None:
+    folder, _copies = _participant_folder(session, tmp_path)
+    assert main(["export", str(folder), "--to", "mcap"]) == 2
+    err = capsys.readouterr().err
+    assert f"its sessions are {folder}/*" in err

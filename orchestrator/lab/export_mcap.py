@@ -7,11 +7,14 @@ configuration; docs/lab-integration.md lists every field):
   and the frame's sequence number;
 - ``/hand``: one message per row: q_ref, q_output, motor current, F_r, the controller and the
   phase's own columns (``extra``);
-- ``/events``: one message per ``journal.jsonl`` line, as written.
+- ``/events``: one ``foxglove.Log`` message per ``journal.jsonl`` line (Foxglove's own log
+  schema, so its Log panel lists the session's events with their level);
+- ``/journal``: the same lines as written, every detail with its JSON type.
 
 The log time of every message is the session clock's ``t`` (the CSV's ``t`` column, the
 journal's ``t``) in nanoseconds. ``manifest.json`` is the file's metadata record
-``manifest`` (one JSON-encoded value per key), ``protocol.yaml`` (and ``responses.csv`` when
+``manifest`` (one JSON-encoded value per key, text too, so a participant id such as ``1234``
+decodes as the text it is), ``protocol.yaml`` (and ``responses.csv`` when
 there is one) are attachments.
 """
 
@@ -66,11 +69,24 @@ SCHEMAS: dict[str, tuple[str, bytes]] = {
         "controller": {"type": ["string", "null"]},
         "extra": {"type": "object", "description": "the phase's own CSV columns"},
     }, ["t", "trial", "q_ref", "q_output", "current_mA"])),
-    "/events": ("handshake.Event", _schema("handshake.Event", {
+    "/events": ("foxglove.Log", _schema("foxglove.Log", {
+        "timestamp": {"type": "object", "title": "time", "description": "session clock",
+                      "properties": {"sec": {"type": "integer", "minimum": 0},
+                                     "nsec": {"type": "integer", "minimum": 0,
+                                              "maximum": NS - 1}}},
+        "level": {"type": "integer", "minimum": 0, "maximum": 5,
+                  "description": "0 unknown, 1 debug, 2 info, 3 warning, 4 error, 5 fatal"},
+        "message": {"type": "string", "description": "the event and its details"},
+        "name": {"type": "string", "description": "the journal source"},
+        "file": {"type": "string"}, "line": {"type": "integer", "minimum": 0},
+    }, ["timestamp", "level", "message", "name", "file", "line"])),
+    "/journal": ("handshake.Event", _schema("handshake.Event", {
         "t": {"type": "number", "description": "session clock, s"},
         "utc": {"type": "string"}, "source": {"type": "string"}, "event": {"type": "string"},
     }, ["t", "source", "event"])),
 }
+INFO, WARNING, ERROR = 2, 3, 4  # foxglove.LogLevel
+_NOT_DETAILS = ("t", "utc", "source", "event")
 
 
 class ExportError(Exception):
@@ -140,14 +156,44 @@ def journal(session: Path) -> Iterator[dict[str, Any]]:
         return
     for line in path.read_text(encoding="utf-8").splitlines():
         try:
-            yield json.loads(line)
+            value = json.loads(line)
         except ValueError:
             continue
+        if isinstance(value, dict):
+            yield value
 
 
-def export_session(session: Path, out: Path,
-                   progress: Callable[[int], None] | None = None) -> ExportSummary:
-    """Write ``session`` as the MCAP file ``out`` (refused if ``out`` exists)."""
+def log_level(line: dict[str, Any]) -> int:
+    """The foxglove.LogLevel of a journal line: errors for failures and runs that did not
+    complete, warnings for the safety envelope and anything refused or dropped."""
+    event = str(line.get("event", ""))
+    if "failed" in event or "emergency" in event or (
+            event == "run_ended" and line.get("status") not in (None, "completed")):
+        return ERROR
+    if line.get("source") == "safety" or event.endswith(("_refused", "_dropped",
+                                                        "_unavailable", "ignored_trigger")):
+        return WARNING
+    return INFO
+
+
+def log_message(line: dict[str, Any], number: int) -> dict[str, Any]:
+    """Journal line ``number`` (from 1) as a foxglove.Log message: the event, then its details
+    as ``key=value`` (values as JSON)."""
+    ns = _ns(line.get("t", 0.0))
+    details = " ".join(f"{k}={json.dumps(v, default=str)}" for k, v in line.items()
+                       if k not in _NOT_DETAILS)
+    return {"timestamp": {"sec": ns // NS, "nsec": ns % NS}, "level": log_level(line),
+            "message": f"{line.get('event', '')} {details}".rstrip(),
+            "name": str(line.get("source", "")), "file": "journal.jsonl", "line": number}
+
+
+def is_session(path: Path) -> bool:
+    """Whether ``path`` is a session folder (it holds ``manifest.json``)."""
+    return (Path(path) / "manifest.json").is_file()
+
+
+def read_manifest(session: Path) -> dict[str, Any]:
+    """The session's manifest, or ExportError saying what is wrong with it."""
     session = Path(session)
     manifest_path = session / "manifest.json"
     if not manifest_path.is_file():
@@ -156,6 +202,18 @@ def export_session(session: Path, out: Path,
         manifest = json.loads(manifest_path.read_text(encoding="utf-8"))
     except ValueError as exc:
         raise ExportError(f"{manifest_path}: not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise ExportError(f"{manifest_path}: cannot read: {exc.strerror or exc}") from None
+    if not isinstance(manifest, dict):
+        raise ExportError(f"{manifest_path}: not a session manifest (a JSON object)")
+    return manifest
+
+
+def export_session(session: Path, out: Path,
+                   progress: Callable[[int], None] | None = None) -> ExportSummary:
+    """Write ``session`` as the MCAP file ``out`` (refused if ``out`` exists)."""
+    session = Path(session)
+    manifest = read_manifest(session)
     writer_mod = load_mcap_writer()
     n_rows = n_events = 0
     try:
@@ -178,10 +236,10 @@ def export_session(session: Path, out: Path,
                 progress(1000)
         for line in journal(session):
             t = _ns(line.get("t", 0.0))
-            w.add_message(ch["/events"], t, _json(line), t, n_events)
             n_events += 1
-        w.add_metadata("manifest", {k: v if isinstance(v, str) else json.dumps(v)
-                                    for k, v in manifest.items()})
+            w.add_message(ch["/events"], t, _json(log_message(line, n_events)), t, n_events)
+            w.add_message(ch["/journal"], t, _json(line), t, n_events)
+        w.add_metadata("manifest", {k: json.dumps(v, default=str) for k, v in manifest.items()})
         for name, media in (("protocol.yaml", "application/yaml"),
                             ("responses.csv", "text/csv")):
             p = session / name
