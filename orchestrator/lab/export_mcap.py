@@ -239,6 +239,8 @@ def export_session(session: Path, out: Path,
             n_events += 1
             w.add_message(ch["/events"], t, _json(log_message(line, n_events)), t, n_events)
             w.add_message(ch["/journal"], t, _json(line), t, n_events)
+        if manifest.get("participant") is not None:  # an id is text, even one of digits
+            manifest["participant"] = str(manifest["participant"])
         w.add_metadata("manifest", {k: json.dumps(v, default=str) for k, v in manifest.items()})
         for name, media in (("protocol.yaml", "application/yaml"),
                             ("responses.csv", "text/csv")):
