@@ -18,7 +18,6 @@ import json
 import os
 import re
 import shutil
-import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -51,32 +50,11 @@ def _iso(dt: datetime) -> str:
     return dt.astimezone(UTC).isoformat(timespec="milliseconds").replace("+00:00", "Z")
 
 
-def _fsync_dir(path: Path) -> None:
-    try:
-        fd = os.open(path, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _atomic_write_json(path: Path, data: Mapping[str, Any]) -> None:
-    """Write temp, fsync, rename: a reader sees the old manifest or the new one, never half."""
-    fd, tmp = tempfile.mkstemp(prefix=".manifest-", suffix=".tmp", dir=path.parent)
-    os.close(fd)
-    try:
-        with storage.open_text(tmp, "w") as f:
-            json.dump(data, f, indent=2, sort_keys=False, default=str)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    _fsync_dir(path.parent)
+    """Temp, fsync, rename: a reader sees the old manifest or the new one, never half; the
+    mode is every session file's (storage.file_mode)."""
+    text = json.dumps(data, indent=2, sort_keys=False, default=str) + "\n"
+    storage.atomic_write_text(path, text, prefix=".manifest-")
 
 
 def q0_store_path(sessions_root: Path, participant: str) -> Path:

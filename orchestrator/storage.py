@@ -13,6 +13,7 @@ from __future__ import annotations
 import errno as errno_mod
 import os
 import shutil
+import tempfile
 import threading
 import time
 import urllib.parse
@@ -110,6 +111,59 @@ def space_problem(sessions_root: str | Path, protocol: Any, trials: Iterable[Any
             f"(twice the estimate) {elsewhere}")
 
 
+# ------------------------------------------------------------------------- file modes
+_UMASK_LOCK = threading.Lock()
+
+
+def current_umask() -> int:
+    """The process's umask, read without changing it where Linux says it (/proc), else by
+    setting and restoring it under a lock."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
+
+
+def file_mode() -> int:
+    """The mode of every session file: what ``open()`` gives a new file (0o666 less the
+    umask). ``tempfile.mkstemp`` makes 0o600, so files renamed into place are set to this, and
+    a lab-mate who may read the CSVs may read the manifest too."""
+    return 0o666 & ~current_umask()
+
+
+def atomic_write_text(path: str | Path, text: str, prefix: str = ".tmp-") -> None:
+    """Write ``path`` whole or not at all (temp file, fsync, rename, fsync of the folder),
+    with the mode :func:`file_mode` gives."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=path.parent)
+    try:
+        os.fchmod(fd, file_mode())
+        os.close(fd)
+        with open_text(tmp, "w") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    try:
+        dfd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+
+
 # ------------------------------------------------------------------------- the reserve
 class SpaceReserve:
     """A file of ``RESERVE_BYTES`` in the session folder, deleted when a write fails so the
@@ -119,7 +173,7 @@ class SpaceReserve:
         self.path = Path(folder) / RESERVE_NAME
         self.held = False
         try:
-            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+            fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o666)
         except OSError:
             return  # no room even for this: the run is refused or fails on its first write
         try:

@@ -69,7 +69,7 @@ class StudyLock:
     def acquire(self) -> None:
         """Take the lock, or StudyError (exit 2) naming the live holder."""
         try:
-            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o644)
+            fd = os.open(self.path, os.O_CREAT | os.O_EXCL | os.O_WRONLY, 0o666)
         except FileExistsError:
             self._take_over()
         else:

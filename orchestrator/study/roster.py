@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -25,6 +24,7 @@ from typing import Any
 import yaml
 
 from orchestrator.spec.yamldoc import show
+from orchestrator.storage import atomic_write_text
 from orchestrator.study.design import DESIGNS, order_sha256
 
 STUDY_FILE = "study.yaml"
@@ -128,16 +128,7 @@ class Study:
         the acceptance journaled."""
         text = HEADER + yaml.safe_dump(self.to_yaml(), sort_keys=False, default_flow_style=None,
                                        width=200, allow_unicode=True)
-        fd, tmp = tempfile.mkstemp(prefix=".study-", suffix=".tmp", dir=self.path)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(text)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, self.file)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        atomic_write_text(self.file, text, prefix=".study-")
         for pid in self.unfrozen:
             p = self.participant(pid)
             self.journal("order_edit_accepted", participant=pid, order=p.order,
