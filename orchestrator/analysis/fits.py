@@ -85,7 +85,15 @@ def gram_force_table(conversion: FsrConversion) -> np.ndarray:
 
 def fsr_calibration_points(path: Path, conversion: FsrConversion) -> tuple[np.ndarray,
                                                                           np.ndarray]:
-    """(x = FSR1 + FSR2 in gram-force, load-cell force in N) from one calibration CSV.
+    """(x = FSR1 + FSR2 in gram-force, load-cell force in N) from one calibration CSV."""
+    parts, load = fsr_calibration_parts(path, conversion)
+    return np.sum(list(parts.values()), axis=0), load
+
+
+def fsr_calibration_parts(path: Path, conversion: FsrConversion
+                          ) -> tuple[dict[str, np.ndarray], np.ndarray]:
+    """({sensor: gram-force}, load-cell force in N) from one calibration CSV: FSR1 and FSR2
+    each, or the one FSR-sum column the file has.
 
     Raw counts (``FSR1_raw``, ``FSR2_raw``) are converted with ``conversion``; otherwise an
     FSR-sum column or ``FSR1``/``FSR2`` columns are taken to be gram-force already.
@@ -129,7 +137,5 @@ def fsr_calibration_points(path: Path, conversion: FsrConversion) -> tuple[np.nd
     if sources[0] == "FSR1_raw":
         table = gram_force_table(conversion)
         counts = np.clip(arr[:, :2].astype(int), 0, 1023)
-        x = table[counts[:, 0]] + table[counts[:, 1]]
-    else:
-        x = arr[:, :-1].sum(axis=1)
-    return x, arr[:, -1]
+        return {"FSR1": table[counts[:, 0]], "FSR2": table[counts[:, 1]]}, arr[:, -1]
+    return {n.removesuffix("_raw"): arr[:, i] for i, n in enumerate(sources)}, arr[:, -1]

@@ -113,10 +113,15 @@ def step_average(means: StepMeans, path: Path, pdf: bool = False) -> list[Path]:
 
 def cubic_fit(fit: CubicFit, path: Path, *, xlabel: str, ylabel: str, title: str,
               reference: OriginCubic | None = None, reference_label: str = "thesis",
-              pdf: bool = False) -> list[Path]:
-    """Fig. 4.8 (and the FSR calibration plot): data, fitted cubic, residuals below."""
+              pdf: bool = False,
+              left_out: tuple[np.ndarray, np.ndarray] | None = None) -> list[Path]:
+    """Fig. 4.8 (and the FSR calibration plot): data, fitted cubic, residuals below;
+    ``left_out`` (x, y) are samples not fitted (saturated sensors), drawn in grey."""
     fig, (ax, axr) = plt.subplots(2, 1, figsize=(7, 6), sharex=True,
                                   gridspec_kw={"height_ratios": [3, 1]})
+    if left_out is not None:
+        ax.plot(*left_out, ".", ms=3, alpha=0.3, color="tab:gray",
+                label=f"saturated, not fitted ({len(left_out[0])})")
     ax.plot(fit.x, fit.y, ".", ms=4, alpha=0.5, color="tab:blue", label="data")
     grid = np.linspace(0, float(np.max(fit.x)) if len(fit.x) else 1.0, 200)
     c = fit.cubic

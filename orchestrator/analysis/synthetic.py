@@ -312,3 +312,30 @@ def write_rig_tree(ctrl: Path, participants: list[str], repetitions: int = 2,
     (ctrl / "6").mkdir()
     (ctrl / "6" / "id_1_n1.csv").write_text("1.0, 2.0, 0.0, 9000, 300\n")
     return out
+
+
+# ------------------------------------------------------------------ an FSR calibration
+def write_fsr_calibration(path: Path, *, saturation_gf: float = 1000.0,
+                          max_load_n: float = 90.0, seconds: float = 120.0,
+                          seed: int = 3) -> float:
+    """A calibration CSV (``FSR1_raw, FSR2_raw, load_cell_N``, 100 Hz) of a palm pressed
+    from 0 to ``max_load_n`` and back every 20 s, its sensors read through the simulator's
+    inverse chain with ``TRUE_FSR_CUBIC`` and each clipped at ``saturation_gf``. Returns the
+    load (N) above which the first sensor is saturated."""
+    import random
+
+    from hardware.sim.fsr_physics import InverseFsrChain
+
+    chain = InverseFsrChain(FsrConversion(), TRUE_FSR_CUBIC, saturation_gf=saturation_gf)
+    rng = np.random.default_rng(seed)
+    adc = random.Random(seed)
+    t = np.arange(0.0, seconds, 1.0 / RATE_HZ)
+    load = np.clip(max_load_n / 2 * (1 - np.cos(2 * np.pi * t / 20.0))
+                   + rng.normal(0, 0.3, len(t)), 0.0, None)
+    share1 = 0.53
+    lines = ["FSR1_raw,FSR2_raw,load_cell_N"]
+    for f in load:
+        c1, c2, _c3 = chain.counts(float(f), share1, 0.1, 1.0, adc)
+        lines.append(f"{c1},{c2},{round(f, 1):.1f}")
+    path.write_text("\n".join(lines) + "\n")
+    return TRUE_FSR_CUBIC(saturation_gf / share1)

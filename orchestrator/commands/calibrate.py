@@ -72,33 +72,68 @@ def _force_map_points(args: argparse.Namespace):
     return x, y, skipped
 
 
+def _fsr_points(args: argparse.Namespace):
+    """(FSR1 + FSR2 in gram-force, load in N, the saturated samples' mask, the ceilings): a
+    sensor's samples at or above the reading where it stopped following the load are marked
+    (orchestrator/analysis/saturation.py), so the fit can leave them out."""
+    import numpy as np
+
+    from hardware.fsr.model import FsrConversion
+    from orchestrator.analysis import fits, saturation
+    from orchestrator.analysis.errors import AnalysisInputError
+    from orchestrator.registry import registry
+
+    conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
+    # a folder's FSR calibration trials: <index>-<kind>[-...].csv, the kind whose analysis
+    # role is the FSR calibration
+    pattern = f"*-{registry().kinds('fsr')[0]}*.csv"
+    files = [g for f in args.files for g in (sorted(f.rglob(pattern)) if f.is_dir() else [f])]
+    if not files:
+        raise AnalysisInputError(args.files[0], None, "no FSR calibration trials found")
+    pts = [fits.fsr_calibration_parts(f, conv) for f in files]
+    y = np.concatenate([load for _parts, load in pts])
+    names = {tuple(parts) for parts, _load in pts}
+    if len(names) == 1:  # every file has the same sensors: judge each sensor on its own
+        parts = {n: np.concatenate([p[n] for p, _load in pts]) for n in names.pop()}
+    else:
+        parts = {"FSR1 + FSR2": np.concatenate([np.sum(list(p.values()), axis=0)
+                                                for p, _load in pts])}
+    x = np.sum(list(parts.values()), axis=0)
+    saturated, ceilings = saturation.saturated_samples(parts, y)
+    return x, y, saturated, ceilings
+
+
+def _saturation_lines(ceilings, saturated, x) -> list[str]:
+    """What the report says about saturation: each sensor's ceiling, the samples left out and
+    the range the cubic holds on."""
+    lines = [f"saturated: {c.sensor} stops following the load from about {c.load_n:.1f} N "
+             f"(readings of {c.reading:.0f} gf and above)" for c in ceilings]
+    if ceilings:
+        kept = x[~saturated]
+        top = f"; the cubic holds up to {kept.max():.0f} gf" if len(kept) else ""
+        lines.append(f"left out of the fit: {int(saturated.sum())} of {len(x)} samples"
+                     f"{top}")
+    return lines
+
+
 def run(args: argparse.Namespace) -> int:
     """Fit, print, plot; exit 2 on bad input."""
     import numpy as np
 
-    from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC, FsrConversion
+    from hardware.fsr.model import THESIS_FORCE_MAP, THESIS_FSR_CUBIC
     from orchestrator.analysis import fits, plots
     from orchestrator.analysis.errors import AnalysisInputError
-    from orchestrator.registry import registry
 
     first = args.files[0].resolve()
     base = first if first.is_dir() else first.parent
+    saturated = None
+    notes: list[str] = []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             if args.what == "fsr":
-                conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
-                # a folder's FSR calibration trials: <index>-<kind>[-...].csv, the kind whose
-                # analysis role is the FSR calibration
-                pattern = f"*-{registry().kinds('fsr')[0]}*.csv"
-                files = [g for f in args.files for g in (
-                    sorted(f.rglob(pattern)) if f.is_dir() else [f])]
-                if not files:
-                    raise AnalysisInputError(args.files[0], None,
-                                             "no FSR calibration trials found")
-                pts = [fits.fsr_calibration_points(f, conv) for f in files]
-                x = np.concatenate([p[0] for p in pts])
-                y = np.concatenate([p[1] for p in pts])
+                x, y, saturated, ceilings = _fsr_points(args)
+                notes = _saturation_lines(ceilings, saturated, x)
                 key, ref = "fsr", THESIS_FSR_CUBIC
                 labels = ("FSR1 + FSR2 (gram-force)", "load-cell force (N)",
                           "FSR calibration: cubic through the origin (2.6)")
@@ -109,16 +144,21 @@ def run(args: argparse.Namespace) -> int:
                 key, ref = "force_map", THESIS_FORCE_MAP
                 labels = ("force $F_h \\approx F_r$ (N)", "$q_{ref} - q_0$ (ticks)",
                           "Force map: cubic through the origin (4.5)")
-            fit = fits.fit_origin_cubic(x, y)
+            kept = np.ones(len(x), bool) if saturated is None else ~saturated
+            fit = fits.fit_origin_cubic(x[kept], y[kept])
         except (AnalysisInputError, ValueError) as exc:
             print(f"handshake calibrate: {exc}", file=sys.stderr)
             return ExitCode.BAD_INPUT
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     plot = args.plot or base / f"{key}_fit.png"
+    left_out = None if saturated is None or not saturated.any() else (x[saturated],
+                                                                     y[saturated])
     plots.cubic_fit(fit, plot, xlabel=labels[0], ylabel=labels[1], title=labels[2],
-                    reference=ref, reference_label="thesis")
+                    reference=ref, reference_label="thesis", left_out=left_out)
     a3, a2, a1 = fit.coefficients
+    for line in notes:
+        print(line)
     print(f"points: {len(fit.x)}")
     print(f"a3 = {a3:.6g}\na2 = {a2:.6g}\na1 = {a1:.6g}")
     print(f"R^2 = {fit.r2:.5f}  RMSE = {fit.rmse:.4g}")
