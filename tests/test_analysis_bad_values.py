@@ -43,8 +43,6 @@ def _run(capsys, *args: str) -> tuple[int, str, str]:
     (0, "nan", "'FSR1': nan is not a finite number"),
     (1, "inf", "'FSR2': inf is not a finite number"),
     (1, "-2.5000", "'FSR2': -2.5 is a negative force"),
-    (3, "25000", "'q_ref': 25000 is a closure outside 0-19000 ticks"),
-    (3, "-40", "'q_ref': -40 is a closure outside 0-19000 ticks"),
 ])
 def test_an_impossible_legacy_value_is_refused_at_its_line(tmp_path, capsys, column, text,
                                                            says):
@@ -55,6 +53,41 @@ def test_an_impossible_legacy_value_is_refused_at_its_line(tmp_path, capsys, col
     assert code == 2
     assert err.startswith(f"handshake analyze: {path}:120: column {says}")
     assert "--keep-going" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("text", ["25000", "-20", "-40"])
+def test_an_unclamped_legacy_reference_is_read_as_recorded_and_flagged(tmp_path, capsys,
+                                                                      text):
+    """The original rig did not clamp its references (the hand did): its files are analysed
+    as recorded, the rows flagged and counted, never refused and never dropped."""
+    root = _tree(tmp_path)
+    path = root / "2" / "id_1_n1.csv"
+    _set_cell(path, 120, 3, text)
+    code, out, err = _run(capsys, str(root), "--json", "--no-figures", "--out",
+                          str(tmp_path / "o"))
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["flagged_rows"] == [{"file": str(path), "rows": 1,
+                                        "reason": "q_ref: a closure outside 0-19000 ticks"}]
+    assert summary["dropped_rows"] == []
+    code, out, _err = _run(capsys, str(root), "--json", "--no-figures", "--keep-going",
+                           "--out", str(tmp_path / "k"))
+    assert code == 0 and json.loads(out)["handshakes"] == summary["handshakes"]
+
+
+@pytest.mark.parametrize("text", ["25000", "-40"])
+def test_a_session_closure_outside_the_range_stays_refused(tmp_path, capsys, text):
+    truth = write_session(tmp_path / "s", "P01", 9000.0, controllers=("C2",), repetitions=1)
+    (path,) = truth.path.glob("*-user_study-C2.csv")
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    row = lines[9].split(",")
+    row[header.index("q_ref")] = text
+    lines[9] = ",".join(row)
+    path.write_text("\n".join(lines) + "\n")
+    code, _, err = _run(capsys, str(truth.path), "--no-figures", "--out", str(tmp_path / "o"))
+    assert code == 2
+    assert f"{path}:10: column 'q_ref': {text} is a closure outside 0-19000 ticks" in err
 
 
 def test_an_impossible_session_value_is_refused_at_its_line(tmp_path, capsys):

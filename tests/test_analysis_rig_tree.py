@@ -101,7 +101,7 @@ def test_delay_files_are_their_own_experiment_never_a_controller(tree, tmp_path,
         for f in files["trials"])
     assert read["delay-preference test"]["files"] == len(delays)
     assert read["q0 search"] == {"experiment": "q0 search", "files": 1, "rows": 24,
-                                 "skipped": 0}
+                                 "flagged": 0, "skipped": 0}
     skipped = {Path(r["file"]).relative_to(ctrl).as_posix(): r["reason"]
                for r in out["skipped_files"]}
     assert set(skipped) == {"notes.txt", "1/old_run.csv", "6/id_1_n1.csv"}
@@ -177,3 +177,76 @@ def test_an_unreadable_file_is_skipped_in_its_experiments_row_and_the_header_cou
     head = (tmp_path / "out" / "report.md").read_text().splitlines()[2]
     assert (f"trials read per experiment: user-study trials {trials - 1}, "
             f"delay-preference test {delays};") in head
+
+
+@pytest.fixture(scope="module")
+def unclamped(tmp_path_factory) -> tuple[Path, dict]:
+    """A tree whose references are written as the original rig wrote them: q_ref = -20 on
+    idle rows, above 19000 in strong grips."""
+    ctrl = tmp_path_factory.mktemp("rig_unclamped") / "ctrl"
+    return ctrl, write_rig_tree(ctrl, PARTICIPANTS, unclamped=True)
+
+
+def _outside(files: list) -> tuple[int, int]:
+    """(rows with q_ref < 0, rows with q_ref > 19000) over the files' stretches."""
+    q = np.concatenate([s[:, 3] for f in files for s in f.stretches])
+    return int((q < 0).sum()), int((q > 19000).sum())
+
+
+def test_unclamped_references_are_read_as_recorded_flagged_and_counted(unclamped, tmp_path,
+                                                                       capsys):
+    ctrl, files = unclamped
+    trials = files["trials"]
+    low, high = _outside(trials)
+    assert low > 100 and high > 1000  # the rows the rule is about are there
+    separators = sum(len(f.stretches) - (0 if f.terminated_last else 1) for f in trials)
+    contact_rows = sum(len(s) for f in trials for s in f.stretches)
+    trial_means = [np.concatenate([s[:, 0] + s[:, 1] for s in f.stretches]).mean()
+                   for f in trials]
+    out = _analyze(capsys, ctrl, tmp_path / "out", "--recipe", "thesis")  # exit 0: not refused
+    h = out["handshakes"]
+    assert h["count"] == separators  # nothing dropped: every row is still there
+    assert h["mean_duration_s"] == pytest.approx(contact_rows / 1000.0 / separators, rel=1e-12)
+    assert h["mean_force_n"] == pytest.approx(np.mean(trial_means), rel=1e-9)
+    read = {r["experiment"]: r for r in out["read"]}
+    assert read["user-study trials"]["flagged"] == low + high
+    assert read["delay-preference test"]["flagged"] == 0
+    assert out["dropped_rows"] == []
+    reasons = {}
+    for row in out["flagged_rows"]:
+        reasons[row["reason"]] = reasons.get(row["reason"], 0) + row["rows"]
+    assert reasons == {"q_ref: a closure outside 0-19000 ticks": low + high}
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "### Rows read as recorded, flagged" in report
+    assert "| flagged |" in report
+
+
+def test_keep_going_drops_no_unclamped_reference(unclamped, tmp_path, capsys):
+    ctrl, _files = unclamped
+    plain = _analyze(capsys, ctrl, tmp_path / "a", "--recipe", "thesis")
+    code = main(["analyze", str(ctrl), "--json", "--no-figures", "--out", str(tmp_path / "b"),
+                 "--recipe", "thesis", "--keep-going"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    kept = json.loads(captured.out)
+    for key in ("count", "mean_duration_s", "mean_force_n"):
+        assert kept["handshakes"][key] == plain["handshakes"][key]
+    assert kept["dropped_rows"] == []
+
+
+@pytest.mark.parametrize(("value", "why"), [("nan", "is not a finite number"),
+                                             ("inf", "is not a finite number"),
+                                             ("-3.5000", "is a negative force")])
+def test_impossible_forces_in_an_unclamped_tree_stay_refused(unclamped, tmp_path, capsys,
+                                                             value, why):
+    import shutil
+
+    ctrl = tmp_path / "ctrl"
+    shutil.copytree(unclamped[0], ctrl)
+    victim = ctrl / "2" / "id_3_n1.csv"
+    lines = victim.read_text().splitlines(keepends=True)
+    lines[4] = f"{value}, 1.0000, 0.2000, -20, 300\n"
+    victim.write_text("".join(lines))
+    assert main(["analyze", str(ctrl), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert f"{victim}:5:" in err and why in err and err.count("\n") == 1

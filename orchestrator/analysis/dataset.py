@@ -49,6 +49,7 @@ class Trial:
     experiment: str = ""  # of an original-rig tree: one of legacy.EXPERIMENTS
     dropped: dict[str, int] = field(default_factory=dict)  # rows dropped (--keep-going)
     flags: list[str] = field(default_factory=list)  # impossible constant columns
+    flagged: dict[str, int] = field(default_factory=dict)  # rows read as recorded, flagged
 
     @property
     def n_rows(self) -> int:
@@ -116,23 +117,28 @@ def _kind(text: str) -> str:
     return ""
 
 
-def _checked(path: Path, cols: dict[str, np.ndarray], keep_going: bool, skip: int
-             ) -> tuple[dict[str, np.ndarray], dict[str, int]]:
-    """Refuse (or, with ``keep_going``, drop) rows with impossible values."""
-    verdict = values.check(cols)
+def _checked(path: Path, cols: dict[str, np.ndarray], keep_going: bool, skip: int,
+             flag_closures: bool = False
+             ) -> tuple[dict[str, np.ndarray], dict[str, int], dict[str, int]]:
+    """Refuse (or, with ``keep_going``, drop) rows with impossible values; (columns, rows
+    dropped, rows flagged but kept) per reason."""
+    verdict = values.check(cols, flag_closures=flag_closures)
     if verdict.keep is None:
-        return cols, {}
+        return cols, {}, verdict.flagged
     if not keep_going:
         line = readers.line_of_row(path, verdict.first_row, skip)
         raise AnalysisInputError(path, line, f"{verdict.first_reason}; fix the file or pass "
                                  "--keep-going to drop such rows")
-    return {k: v[verdict.keep] for k, v in cols.items()}, verdict.dropped
+    return {k: v[verdict.keep] for k, v in cols.items()}, verdict.dropped, verdict.flagged
 
 
 def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | None = None,
                  experiment: str = legacy.TRIALS, keep_going: bool = False) -> Trial:
-    """An original-rig file: F_h = FSR1 + FSR2, all-zero rows separate handshakes."""
-    cols, dropped = _checked(path, readers.read_legacy(path, data), keep_going, 0)
+    """An original-rig file: F_h = FSR1 + FSR2, all-zero rows separate handshakes; closures
+    outside the hand's range (the rig did not clamp its references) are read as recorded and
+    flagged."""
+    cols, dropped, flagged = _checked(path, readers.read_legacy(path, data), keep_going, 0,
+                                      flag_closures=True)
     # A separator row is all zero (no in-contact row can have FSR1..3 all zero, 2.1, but the
     # documented rule is tested in full)
     contact = cols["FSR1"] != 0
@@ -149,14 +155,15 @@ def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | Non
         kind = controller = ""
     return Trial(path, readers.LEGACY, participant, kind, controller, index,
                  cols["FSR1"] + cols["FSR2"], contact, LEGACY_RATE_HZ, experiment=experiment,
-                 dropped=dropped, flags=values.impossible_constants(cols, contact))
+                 dropped=dropped, flags=values.impossible_constants(cols, contact),
+                 flagged=flagged)
 
 
 def session_trial(path: Path, session: Session | None, data: bytes | None = None,
                   keep_going: bool = False) -> Trial:
     """A session trial CSV, its kind and controller from the row, the schedule or the name."""
     table = readers.read_session_trial(path, data)
-    cols, dropped = _checked(path, table.columns, keep_going, 1)
+    cols, dropped, _flagged = _checked(path, table.columns, keep_going, 1)
     m = TRIAL_NAME.match(path.name)
     index = int(m["index"]) if m else -1
     trial_text = table.strings.get("trial", "")

@@ -27,7 +27,8 @@ def skipped_sessions_table(data: Dataset) -> list[dict]:
 
 
 def read_table(data: Dataset) -> list[dict]:
-    """An original-rig tree: experiment, files, rows, skipped files."""
+    """An original-rig tree: experiment, files, rows, rows flagged (read as recorded: a
+    closure outside the hand's range), skipped files."""
     inv = data.inventory
     if inv is None:
         return []
@@ -37,13 +38,17 @@ def read_table(data: Dataset) -> list[dict]:
         if name == legacy.Q0_SEARCH:
             files = inv.q0_search
             n_rows = sum(data.q0_search_rows.values())
+            flagged = 0
         else:
             files = [p for p, _ in inv.trials] if name == legacy.TRIALS else inv.delays
-            n_rows = sum(t.n_rows for t in data.trials if t.experiment == name)
+            mine = [t for t in data.trials if t.experiment == name]
+            n_rows = sum(t.n_rows for t in mine)
+            flagged = sum(n for t in mine for n in t.flagged.values())
         rows.append({"experiment": name, "files": len(files) - len(unreadable & set(files)),
-                     "rows": n_rows, "skipped": len(unreadable & set(files))})
+                     "rows": n_rows, "flagged": flagged,
+                     "skipped": len(unreadable & set(files))})
     classified = {p for p, _ in inv.trials} | set(inv.delays) | set(inv.q0_search)
-    rows.append({"experiment": "other files", "files": 0, "rows": 0,
+    rows.append({"experiment": "other files", "files": 0, "rows": 0, "flagged": 0,
                  "skipped": len({p for p, _ in inv.skipped} | (unreadable - classified))})
     return rows
 
@@ -72,6 +77,13 @@ def dropped_rows_table(data: Dataset) -> list[dict]:
     """Rows dropped for impossible values (--keep-going), per file and reason."""
     return [{"file": str(t.path), "reason": why, "rows": n}
             for t in data.trials for why, n in t.dropped.items()]
+
+
+def flagged_rows_table(data: Dataset) -> list[dict]:
+    """Rows read as recorded although a value is outside the device's range (the original
+    rig's unclamped references), per file and reason, with the values' extent."""
+    return [{"file": str(t.path), "reason": why, "rows": n}
+            for t in data.trials for why, n in t.flagged.items()]
 
 
 def flags_table(data: Dataset) -> list[dict]:

@@ -82,9 +82,11 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
         summary["controller_map"] = data.inventory.controller_map
     tables["skipped_files"] = provenance.skipped_files_table(data)
     tables["dropped_rows"] = provenance.dropped_rows_table(data)
+    tables["flagged_rows"] = provenance.flagged_rows_table(data)
     tables["flags"] = provenance.flags_table(data)
     summary["skipped_files"] = tables["skipped_files"]
     summary["dropped_rows"] = tables["dropped_rows"]
+    summary["flagged_rows"] = tables["flagged_rows"]
     summary["flags"] = tables["flags"]
 
     # the registry is read per report, not at import (plug-ins' kinds, a broken one's message)

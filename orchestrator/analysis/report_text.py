@@ -47,7 +47,8 @@ def _used(res: Results) -> list[str]:
         cmap = ", ".join(f"{k}={v}" for k, v in s["controller_map"].items())
         parts += ["\nOriginal-rig recordings; folders map to controllers as "
                   f"{cmap} (`--controller-map`).\n",
-                  markdown_table(s["read"], ["experiment", "files", "rows", "skipped"])]
+                  markdown_table(s["read"], ["experiment", "files", "rows", "flagged",
+                                             "skipped"])]
     if s["sessions"] or s["skipped_sessions"]:
         parts += ["\n### Sessions used\n",
                   markdown_table(s["sessions"], ["participant", "protocol", "status", "trials",
@@ -62,6 +63,11 @@ def _used(res: Results) -> list[str]:
     if s["dropped_rows"]:
         parts += ["\n### Rows dropped (`--keep-going`)\n",
                   markdown_table(s["dropped_rows"], ["file", "reason", "rows"])]
+    if s.get("flagged_rows"):
+        parts += ["\n### Rows read as recorded, flagged\n\nThe original rig did not clamp "
+                  "its references; the hand clamped them to its own range. These rows are "
+                  "analysed as they were recorded.\n",
+                  markdown_table(s["flagged_rows"], ["file", "reason", "rows"])]
     if s["flags"]:
         parts += ["\n### Impossible constant columns\n",
                   markdown_table(s["flags"], ["experiment", "flag", "files", "first_file"])]

@@ -267,16 +267,35 @@ def _stretch(rng: np.random.Generator, rows: int, current: float | None = None) 
     return np.column_stack([f1, f2, f3, q, cur])
 
 
+def unclamp(stretch: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The original rig's references as it wrote them, unclamped: q_ref = -20 on the idle
+    rows at a stretch's start (the node's rest reference), and above the hand's 19000 ticks
+    where a strong grip asked for more than the hand can close (the hand clamped them)."""
+    out = stretch.copy()
+    rows = len(out)
+    if rng.random() < 0.5:
+        out[: max(1, rows // 10), 3] = -20.0
+    if rows > 20 and rng.random() < 0.5:
+        a = int(rng.integers(rows // 4, rows // 2))
+        out[a: a + rows // 4, 3] = np.round(rng.uniform(19001, 21000, len(out[a: a + rows // 4])))
+        out[a: a + rows // 4, :2] += 4.0  # a strong grip: the part dropping it would lose
+    return out
+
+
 def write_rig_file(path: Path, rng: np.random.Generator, n: int, terminated_last: bool,
-                   current: float | None = None) -> RigFile:
+                   current: float | None = None,
+                   unclamped: np.random.Generator | None = None) -> RigFile:
     """A file of ``n`` stretches, some of them 1-10 ms fragments, separated by one all-zero
-    row each; the last separator is missing unless ``terminated_last``."""
+    row each; the last separator is missing unless ``terminated_last``. With ``unclamped``
+    (its own generator, so the tree is otherwise the same) references are written unclamped
+    (:func:`unclamp`)."""
     stretches = []
     for _ in range(n):
         kind = rng.random()
         rows = (int(rng.integers(1, 11)) if kind < 0.2 else int(rng.integers(20, 150))
                 if kind < 0.35 else int(rng.integers(300, 3000)))
-        stretches.append(_stretch(rng, rows, current))
+        stretch = _stretch(rng, rows, current)
+        stretches.append(stretch if unclamped is None else unclamp(stretch, unclamped))
     blocks = []
     for k, s in enumerate(stretches):
         blocks.append(s)
@@ -288,17 +307,19 @@ def write_rig_file(path: Path, rng: np.random.Generator, n: int, terminated_last
 
 
 def write_rig_tree(ctrl: Path, participants: list[str], repetitions: int = 2,
-                   seed: int = 5) -> dict[str, list[RigFile]]:
+                   seed: int = 5, unclamped: bool = False) -> dict[str, list[RigFile]]:
     """``ctrl/<1-5>/id_<p>_n<k>.csv``, ``ctrl/1/delays/id_<p>_n<k>.csv`` (a constant fifth
-    column), ``ctrl/find_q0.csv`` and stray files, as the original rig left them."""
+    column), ``ctrl/find_q0.csv`` and stray files, as the original rig left them; with
+    ``unclamped`` the trials' references too (q_ref = -20 idle, above 19000 in strong grips)."""
     rng = np.random.default_rng(seed)
+    wild = np.random.default_rng(seed + 1) if unclamped else None
     out: dict[str, list[RigFile]] = {"trials": [], "delays": []}
     for c in range(1, 6):
         for p in participants:
             for rep in range(1, repetitions + 1):
                 out["trials"].append(write_rig_file(
                     ctrl / str(c) / f"id_{p}_n{rep}.csv", rng, int(rng.integers(3, 9)),
-                    terminated_last=bool(rng.random() < 0.7)))
+                    terminated_last=bool(rng.random() < 0.7), unclamped=wild))
     for p in participants:
         for k in (1, 2):
             out["delays"].append(write_rig_file(

@@ -1,5 +1,10 @@
 """Physical plausibility of recorded values: refuse or drop impossible rows, flag impossible
-constant columns. Pure: arrays in, a verdict out (the reader turns it into ``file:line``)."""
+constant columns. Pure: arrays in, a verdict out (the reader turns it into ``file:line``).
+
+A closure outside the device's range is impossible in a session (our driver clamps every
+command), but the original ROS rig did not clamp: its files hold q_ref = -20 on idle rows and
+references above the hand's limit, which the hand itself clamped. Those rows are read as
+recorded and flagged (``flag_closures``); NaN, inf and negative forces are never real."""
 
 from __future__ import annotations
 
@@ -27,6 +32,7 @@ class Verdict:
     first_row: int = -1  # 0-based data row of the first bad value
     first_reason: str = ""
     dropped: dict[str, int] = field(default_factory=dict)
+    flagged: dict[str, int] = field(default_factory=dict)  # rows kept as recorded, per reason
 
     @property
     def n_dropped(self) -> int:
@@ -42,11 +48,14 @@ def _rule(name: str) -> tuple[str, float, float] | None:
     return None
 
 
-def check(columns: dict[str, np.ndarray]) -> Verdict:
-    """NaN or inf anywhere, negative forces, closures outside ``CLOSURE_RANGE``."""
+def check(columns: dict[str, np.ndarray], flag_closures: bool = False) -> Verdict:
+    """NaN or inf anywhere, negative forces, closures outside ``CLOSURE_RANGE``; with
+    ``flag_closures`` (the original rig's files) a finite closure outside the range is
+    counted in ``flagged`` and its row kept."""
     bad_any: np.ndarray | None = None
     first, reason = -1, ""
     dropped: dict[str, int] = {}
+    flagged: dict[str, int] = {}
     for name, values in columns.items():
         rule = _rule(name)
         lo, hi = (rule[1], rule[2]) if rule else (-np.inf, np.inf)
@@ -61,6 +70,12 @@ def check(columns: dict[str, np.ndarray]) -> Verdict:
         ok = finite if rule is None else finite & (values >= rule[1]) & (values <= rule[2])
         if ok.all():
             continue
+        if flag_closures and name in CLOSURE_COLUMNS:
+            flagged[f"{name}: {rule[0] if rule else 'out of range'}"] = int(
+                (finite & ~ok).sum())
+            ok = finite
+            if ok.all():
+                continue
         bad = ~ok
         row = int(np.argmax(bad))
         value = float(values[row])
@@ -73,8 +88,8 @@ def check(columns: dict[str, np.ndarray]) -> Verdict:
             first, reason = row, why
         bad_any = bad if bad_any is None else bad_any | bad
     if bad_any is None:
-        return Verdict(None)
-    return Verdict(~bad_any, first, reason, dropped)
+        return Verdict(None, flagged=flagged)
+    return Verdict(~bad_any, first, reason, dropped, flagged)
 
 
 def impossible_constants(columns: dict[str, np.ndarray], in_contact: np.ndarray) -> list[str]:
