@@ -130,12 +130,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _init(args: argparse.Namespace) -> int:
+    from orchestrator.study.design import balance_warning
     from orchestrator.study.plan import create_study
 
     study = create_study(args.dir, args.protocol, args.participants, prefix=args.prefix,
                          design=args.design, seed=args.seed)
     print(f"study {study.path}: {len(study.participants)} participants, {study.design} design, "
           f"{study.trials_per_participant} trials each; roster {study.file}")
+    warning = balance_warning(study.design, len(study.controllers), len(study.participants))
+    if warning is not None:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"next: handshake study next {study.path} --hand PORT --sensors PORT "
           f"(or: handshake study dry-run {study.path})")
     return ExitCode.OK

@@ -72,6 +72,21 @@ def design_rows(design: str, n: int) -> list[list[int]]:
     raise ValueError(f"design {design!r} has no rows; allowed: williams, latin")
 
 
+def balance_warning(design: str, n_controllers: int, n_participants: int) -> str | None:
+    """Why ``n_participants`` leave a ``williams`` or ``latin`` design unbalanced (not a
+    multiple of its rows), with the number that balances it; None when balanced."""
+    if design not in ("williams", "latin") or n_controllers < 2:
+        return None
+    rows = len(design_rows(design, n_controllers))
+    if n_participants % rows == 0:
+        return None
+    more = rows - n_participants % rows
+    return (f"a {design} design for {n_controllers} controllers has {rows} rows: it is "
+            f"balanced for position{' and carry-over' if design == 'williams' else ''} only "
+            f"with a multiple of {rows} participants; {n_participants} leave it unbalanced "
+            f"({n_participants + more} would balance it: add {more})")
+
+
 def relabel(controllers: Sequence[str], seed: int | None) -> list[str]:
     """The controllers as design symbols 0, 1, ...: as listed, or permuted by ``seed``."""
     names = list(controllers)
