@@ -37,12 +37,28 @@ def run(args: argparse.Namespace) -> int:
     found = diagnose(hand=args.hand, sensors=args.sensors, protocol=protocol,
                      sessions=args.sessions, probe_s=max(0.05, args.probe_seconds))
     bad = failures(found)
+    hardware = protocol.hardware if protocol is not None else None
+    unchecked = [role for role, port in (
+        ("hand", args.hand or (hardware.hand.url if hardware else None)),
+        ("sensors", args.sensors or (hardware.sensors.url if hardware else None))) if not port]
     if args.json:
-        print(json.dumps({"ok": not bad, "checks": [c.as_dict() for c in found]}, indent=2))
+        print(json.dumps({"ok": not bad, "ports_unchecked": unchecked,
+                          "checks": [c.as_dict() for c in found]}, indent=2))
     else:
         for c in found:
             print(c.line())
         n_warn = sum(c.status == "warn" for c in found)
-        print(f"\n{len(bad)} {MARKS['fail']}, {n_warn} {MARKS['warn']}: "
-              + ("fix the ✗ lines before a session" if bad else "ready for a session"))
+        print(f"\n{len(bad)} {MARKS['fail']}, {n_warn} {MARKS['warn']}: " + verdict(bad, unchecked))
     return ExitCode.FAILED if bad else ExitCode.OK
+
+
+def verdict(bad: list, unchecked: list[str]) -> str:
+    """The last line's words: ready only when nothing failed and both ports were checked."""
+    if bad:
+        return "fix the ✗ lines before a session"
+    if unchecked:
+        flags = " ".join(f"--{role} PORT" for role in unchecked)
+        return (f"this computer is ready, but the {' and '.join(unchecked)} port"
+                f"{'s were' if len(unchecked) > 1 else ' was'} not checked; run again with "
+                f"{flags} (see `handshake ports`) or --protocol FILE before a session")
+    return "ready for a session"
