@@ -156,7 +156,24 @@ def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
                   auto_transitions=False, title=title, graph_engine=engine,
                   show_state_attributes=False)
     graph = m.get_graph()
-    return graph.draw(None) if engine == "mermaid" else graph.source
+    return graph.draw(None) if engine == "mermaid" else _one_emergency_label(graph.source)
+
+
+_INTO_EMERGENCY = re.compile(rf"^(\s*\S+ -> {EMERGENCY} \[)(?:head)?label={EMERGENCY}\s*")
+
+
+def _one_emergency_label(source: str) -> str:
+    """Every state has an ``emergency`` edge: drawn with a label each, the labels pile up on
+    one another at the emergency node. Drawn dashed and unlabelled instead, with the node
+    saying once what the dashed edges are."""
+    lines = []
+    for line in source.splitlines():
+        line = _INTO_EMERGENCY.sub(r'\1style=dashed color=gray45 ', line)
+        if line.lstrip().startswith(f"{EMERGENCY} [label="):
+            line = line.replace(f'label="{EMERGENCY}\\l"',
+                                f'label="{EMERGENCY}\\l(x, from every state:\\ldashed edges)\\l"')
+        lines.append(line)
+    return "\n".join(lines) + ("\n" if source.endswith("\n") else "")
 
 
 _TRIAL_SUB = re.compile(rf"^(.+){re.escape(SEP)}(t\d+){re.escape(SEP)}(\w+)$")
