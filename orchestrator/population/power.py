@@ -165,28 +165,66 @@ def tabulate(results: list[dict], sizes: list[int], effects: list[str]) -> list[
     return rows
 
 
-def plot(rows: list[dict], effects: list[str], path: Path) -> Path:
-    """Power against N, one line per effect, with 95 % intervals."""
+def effect_label(effect: str) -> str:
+    """``Q4:none`` -> "Q4: no significant pair"; any other effect as it is written."""
+    return f"{effect.split(':')[0]}: no significant pair" if effect.endswith(":none") else effect
+
+
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+
+
+def figure(rows: list[dict], effects: list[str]) -> Any:
+    """Power against N, one line per effect with 95 % intervals, each with its own marker and
+    a small sideways offset so that equal powers do not hide each other; the participant axis
+    has the simulated sizes as its ticks. ``Qn:none`` (no pair found: what the thesis found
+    for Q4) is not a power: it is drawn in a panel of its own below."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5))
-    for e in effects:
-        rs = [r for r in rows if r["effect"] == e]
-        ns = [r["participants"] for r in rs]
-        pw = [r["power"] for r in rs]
-        err = [[r["power"] - r["ci95_low"] for r in rs], [r["ci95_high"] - r["power"] for r in rs]]
-        label = "Q4: no significant pair" if e.endswith(":none") else e
-        ax.errorbar(ns, pw, yerr=err, marker="o", capsize=3, label=label)
+    powers = [e for e in effects if not e.endswith(":none")]
+    nulls = [e for e in effects if e.endswith(":none")]
+    sizes = sorted({r["participants"] for r in rows})
+    gap = min((b - a for a, b in zip(sizes, sizes[1:], strict=False)), default=1)
+    if nulls:
+        fig, (ax, ax_null) = plt.subplots(2, 1, figsize=(7, 6.2), sharex=True,
+                                          gridspec_kw={"height_ratios": [3, 1.3]})
+        groups = [(ax, powers), (ax_null, nulls)]
+    else:
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        groups = [(ax, powers)]
+    for axis, mine in groups:
+        for i, e in enumerate(mine):
+            rs = sorted((r for r in rows if r["effect"] == e), key=lambda r: r["participants"])
+            shift = (i - (len(mine) - 1) / 2) * gap * 0.24 / max(1, len(mine) - 1)
+            ns = [r["participants"] + shift for r in rs]
+            pw = [r["power"] for r in rs]
+            err = [[r["power"] - r["ci95_low"] for r in rs],
+                   [r["ci95_high"] - r["power"] for r in rs]]
+            axis.errorbar(ns, pw, yerr=err, marker=MARKERS[i % len(MARKERS)], capsize=3,
+                          ms=5, lw=1.2, alpha=0.9, label=effect_label(e))
+        axis.set_ylim(0, 1.02)
+        axis.set_xticks(sizes)
+        axis.legend(fontsize=8, loc="lower right")
     ax.axhline(0.8, color="grey", lw=0.8, ls="--")
-    ax.set_xlabel("participants")
     ax.set_ylabel("probability of finding the effect")
-    ax.set_ylim(0, 1.02)
     ax.set_title("Study power under the simulated population")
-    ax.legend(fontsize=8, loc="lower right")
+    bottom = groups[-1][0]
+    if nulls:
+        bottom.set_ylabel("share of studies\nfinding no pair")
+        bottom.set_title("Not a power: how often no pair of the question is significant",
+                         fontsize=9)
+    bottom.set_xlabel("participants")
     fig.tight_layout()
+    return fig
+
+
+def plot(rows: list[dict], effects: list[str], path: Path) -> Path:
+    """:func:`figure`, written to ``path``."""
+    import matplotlib.pyplot as plt
+
+    fig = figure(rows, effects)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -208,7 +246,7 @@ def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds
             r = next(r for r in rows if r["participants"] == n and r["effect"] == e)
             cells.append(f"{100 * r['power']:.0f} % ({100 * r['ci95_low']:.0f}-"
                          f"{100 * r['ci95_high']:.0f})")
-        table.add_row("Q4: no significant pair" if e.endswith(":none") else e, *cells)
+        table.add_row(effect_label(e), *cells)
     Console().print(table)
 
 
