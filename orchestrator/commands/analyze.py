@@ -91,10 +91,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _print_summary(summary: dict, out: Path) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    console = Console()
+    from orchestrator.table_console import table_console
+
+    console = table_console()
     h = summary["handshakes"]
     r = summary["rules"]
     table = Table(title=f"Handshakes ({summary['source']}, {h['n_trials']} trials; "

@@ -10,6 +10,7 @@ from rich.table import Table
 
 from hardware.ports import ARDUINO, SOFTHAND, PortGuess, scan
 from orchestrator.exit_codes import ExitCode
+from orchestrator.table_console import table_console
 
 _LABEL = {SOFTHAND: "SoftHand", ARDUINO: "Arduino"}
 
@@ -49,5 +50,5 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps([g.to_json() for g in guesses], indent=2))
     else:
-        render(guesses, Console())
+        render(guesses, table_console())
     return ExitCode.OK

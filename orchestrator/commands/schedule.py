@@ -60,8 +60,9 @@ def run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(schedule.to_json()))
         return ExitCode.OK
-    from rich.console import Console
     from rich.table import Table
+
+    from orchestrator.table_console import table_console
 
     source = f"study {args.study}" if args.study else (
         f"seed {schedule.seed}" if schedule.seed is not None else "no seeded order")
@@ -72,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         levels = " ".join(map(str, t.levels[:6])) + (" ..." if len(t.levels) > 6 else "")
         table.add_row(str(t.index), t.phase_name, t.kind, t.controller or "-", str(t.repetition),
                       levels or "-", "-" if t.hold_s is None else f"{t.hold_s:g}")
-    console = Console()
+    console = table_console()
     console.print(table)
     from orchestrator.registry import registry
 

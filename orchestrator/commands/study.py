@@ -157,11 +157,12 @@ def _status(args: argparse.Namespace) -> int:
                           "protocol_sha256": study.protocol_sha256, "design": study.design,
                           "participants": [s.to_json() for s in states], "next": step}))
         return ExitCode.OK
-    from rich.console import Console
     from rich.progress_bar import ProgressBar
     from rich.table import Table
 
-    console = Console()
+    from orchestrator.table_console import table_console
+
+    console = table_console()
     table = Table(title=f"Study {study.path} ({study.protocol_name}, {study.design})")
     for col in ("id", "status", "sessions", "trials", "q0", "started (UTC)", "ended (UTC)"):
         table.add_column(col)

@@ -233,8 +233,9 @@ def plot(rows: list[dict], effects: list[str], path: Path) -> Path:
 
 def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds: float,
                  studies: int) -> None:
-    from rich.console import Console
     from rich.table import Table
+
+    from orchestrator.table_console import table_console
 
     table = Table(title=f"Power: {studies} simulated studies per size ({seconds:.0f} s)")
     table.add_column("effect")
@@ -247,7 +248,7 @@ def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds
             cells.append(f"{100 * r['power']:.0f} % ({100 * r['ci95_low']:.0f}-"
                          f"{100 * r['ci95_high']:.0f})")
         table.add_row(effect_label(e), *cells)
-    Console().print(table)
+    table_console().print(table)
 
 
 def run(args: argparse.Namespace) -> ExitCode:
