@@ -121,6 +121,11 @@ def _print_summary(summary: dict, out: Path) -> None:
         console.print(f"thesis 6.1.1: {t['count']} handshakes, {t['mean_duration_s']} s, "
                       f"{t['mean_force_n']} N; here {h['count']}, {h['mean_duration_s']:.3g} s, "
                       f"{h['mean_force_n']:.3g} N")
+    flagged = sum(r["rows"] for r in summary.get("flagged_rows", []))
+    if flagged:
+        files = len({r["file"] for r in summary["flagged_rows"]})
+        console.print(f"read as recorded: {flagged} row(s) in {files} file(s) flagged, a "
+                      "closure outside the hand's range (see the report)")
     if summary["sessions"] or summary["skipped_sessions"]:
         console.print(f"sessions: {len(summary['sessions'])} used, "
                       f"{len(summary['skipped_sessions'])} skipped (see the report)")
