@@ -11,6 +11,7 @@ port opens: :func:`space_problem` is the one call each of them makes.
 from __future__ import annotations
 
 import errno as errno_mod
+import functools
 import os
 import shutil
 import tempfile
@@ -138,15 +139,18 @@ def file_mode() -> int:
     return 0o666 & ~current_umask()
 
 
-def atomic_write_text(path: str | Path, text: str, prefix: str = ".tmp-") -> None:
+def atomic_write_text(path: str | Path, text: str, prefix: str = ".tmp-",
+                      session_file: bool = True) -> None:
     """Write ``path`` whole or not at all (temp file, fsync, rename, fsync of the folder),
-    with the mode :func:`file_mode` gives."""
+    with the mode :func:`file_mode` gives; a ``session_file`` fails like the others when a
+    failing disk is injected (:func:`inject`)."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=path.parent)
     try:
         os.fchmod(fd, file_mode())
         os.close(fd)
-        with open_text(tmp, "w") as f:
+        opener = open_text if session_file else functools.partial(open, encoding="utf-8")
+        with opener(tmp, "w") as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())

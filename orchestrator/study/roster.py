@@ -128,7 +128,7 @@ class Study:
         the acceptance journaled."""
         text = HEADER + yaml.safe_dump(self.to_yaml(), sort_keys=False, default_flow_style=None,
                                        width=200, allow_unicode=True)
-        atomic_write_text(self.file, text, prefix=".study-")
+        atomic_write_text(self.file, text, prefix=".study-", session_file=False)
         for pid in self.unfrozen:
             p = self.participant(pid)
             self.journal("order_edit_accepted", participant=pid, order=p.order,
