@@ -137,12 +137,16 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _init(args: argparse.Namespace) -> int:
+    from orchestrator.study.design import balance_warning
     from orchestrator.study.plan import create_study
 
     study = create_study(args.dir, args.protocol, args.participants, prefix=args.prefix,
                          design=args.design, seed=args.seed)
     print(f"study {study.path}: {len(study.participants)} participants, {study.design} design, "
           f"{study.trials_per_participant} trials each; roster {study.file}")
+    warning = balance_warning(study.design, len(study.controllers), len(study.participants))
+    if warning is not None:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"next: handshake study next {study.path} --hand PORT --sensors PORT "
           f"(or: handshake study dry-run {study.path})")
     return ExitCode.OK
@@ -160,11 +164,12 @@ def _status(args: argparse.Namespace) -> int:
                           "protocol_sha256": study.protocol_sha256, "design": study.design,
                           "participants": [s.to_json() for s in states], "next": step}))
         return ExitCode.OK
-    from rich.console import Console
     from rich.progress_bar import ProgressBar
     from rich.table import Table
 
-    console = Console()
+    from orchestrator.table_console import table_console
+
+    console = table_console()
     table = Table(title=f"Study {study.path} ({study.protocol_name}, {study.design})")
     for col in ("id", "status", "sessions", "trials", "q0", "started (UTC)", "ended (UTC)"):
         table.add_column(col)
