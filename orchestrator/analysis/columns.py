@@ -11,9 +11,10 @@ PAIR_TEST = ["a", "b", "n"]
 COLUMNS: dict[str, list[str]] = {
     "sessions": ["participant", "protocol", "status", "trials", "q0", "session"],
     "skipped_sessions": ["participant", "session", "reason"],
-    "read": ["experiment", "files", "rows", "skipped"],
+    "read": ["experiment", "files", "rows", "flagged", "skipped"],
     "skipped_files": FILE_REASON,
     "dropped_rows": [*FILE_REASON, "rows"],
+    "flagged_rows": [*FILE_REASON, "rows"],
     "flags": ["experiment", "flag", "files", "first_file"],
     "handshakes_by_trial": ["file", "participant", "controller", "trial", *SUMMARY],
     "handshakes_by_controller": ["controller", *SUMMARY],
