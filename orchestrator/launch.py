@@ -7,9 +7,7 @@ differ only in where the hand, the board and the operator come from.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -183,22 +181,13 @@ def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
 
 @contextmanager
 def signals_to_emergency(inputs: OperatorInput) -> Iterator[None]:
-    """Ctrl-C and SIGTERM take the emergency path (open the hand first), from a helper
-    thread so the handler never waits on a lock the interrupted main thread holds."""
+    """Ctrl-C, SIGTERM, SIGHUP and every other signal that would end or stop the process
+    take the emergency path (open the hand first) or are ignored: the table and the reasons
+    are in ``orchestrator.operator.signals``."""
+    from orchestrator.operator import signals
 
-    def handler(signum: int, _frame: Any) -> None:
-        name = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "interrupted (SIGTERM)"
-        threading.Thread(target=inputs.emergency, args=(name, "operator"), daemon=True).start()
-
-    if threading.current_thread() is not threading.main_thread():
+    with signals.signals_to_emergency(inputs.emergency):
         yield
-        return
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 @contextmanager

@@ -271,8 +271,7 @@ class Orchestrator(RunRecord):
             except DeviceError:
                 pass  # the loop's exit path tries again and records the failure
         if code is None:
-            code = EXIT_INTERRUPTED if "interrupt" in reason or "SIGTERM" in reason else (
-                EXIT_EMERGENCY)
+            code = _operator_code(reason)
         self.note(source, event, reason=reason)  # its own event (an LSL marker too)
         self._stop(source, reason, code)
 
@@ -305,7 +304,8 @@ class Orchestrator(RunRecord):
                 self.note("safety" if rec.trip.source == "safety" else rec.trip.source, "trip",
                           reason=rec.trip.reason)
                 self._stop(rec.trip.source, rec.trip.reason,
-                           EXIT_EMERGENCY if rec.trip.source == "operator" else EXIT_FAILED)
+                           _operator_code(rec.trip.reason) if rec.trip.source == "operator"
+                           else EXIT_FAILED)
                 return
         elif self._sensor_lost is not None and (
             self.board.heartbeat_age() <= self.protocol.safety.sensor_watchdog_s
@@ -537,7 +537,7 @@ class Orchestrator(RunRecord):
         ):
             trip = result.trip
             self._stop(trip.source, trip.reason,
-                       EXIT_EMERGENCY if trip.source == "operator" else EXIT_FAILED)
+                       _operator_code(trip.reason) if trip.source == "operator" else EXIT_FAILED)
         t = self.clock.now()
         if self.model.state not in FINAL_STATES:
             self._fire("emergency")
@@ -562,6 +562,13 @@ class Orchestrator(RunRecord):
         return RunOutcome(status, reason, code, Path(self.session.path),
                           every_trial_done=self.model.state == COMPLETED)
 
+
+
+def _operator_code(reason: str) -> ExitCode:
+    """An operator's stop: ``x`` 3, a signal 128 + its number, a lost terminal 129."""
+    from orchestrator.operator.signals import exit_code_for
+
+    return exit_code_for(reason)
 
 
 def _utc() -> str:
