@@ -319,7 +319,18 @@ def unique_rig_name() -> str:
 
 
 def report(outcome: RunOutcome) -> None:
-    """Tell the operator how the run ended and where the data is (the path is the last line)."""
+    """Tell the operator how the run ended and where the data is (the path is the last line).
+    Where the terminal went away, the words go nowhere; the session holds them."""
+    from orchestrator.operator.terminal_watch import silence_lost_outputs
+
+    silence_lost_outputs()
+    try:
+        _report(outcome)
+    except OSError:  # a terminal that hung up since: nothing left to tell
+        silence_lost_outputs()
+
+
+def _report(outcome: RunOutcome) -> None:
     if outcome.status != "completed":
         print(f"run {outcome.status}: {outcome.reason}", file=sys.stderr)
         if outcome.every_trial_done:  # only the record's end failed: nothing to redo

@@ -141,18 +141,22 @@ def operator_terminal(inputs: OperatorInput, box: SnapshotBox, keys: bool | None
     default to the process's terminal; tests pass a pty and a renderer that freezes."""
     from orchestrator.operator.display import LiveDisplay
     from orchestrator.operator.keys import KeyReader, phase_keymaps
+    from orchestrator.operator.terminal_watch import OutputWatch, lost_terminal
 
     stream = stream if stream is not None else sys.stdin
+    on_lost = lost_terminal(inputs)  # the keys, the display and the output: one way out
     with ExitStack() as stack:
         reader = None
         if keys if keys is not None else _is_tty(stream):
-            reader = KeyReader(inputs, stream=stream, box=box,
+            reader = KeyReader(inputs, stream=stream, box=box, on_lost=on_lost,
                                phase_keymaps=phase_keymaps(protocol) if protocol else None)
             reader.start()
             stack.callback(reader.stop)
         extra: dict[str, Any] = {} if renderer is None else {"renderer": renderer}
-        display = LiveDisplay(box, console=console,
+        display = LiveDisplay(box, console=console, on_lost=on_lost,
                               note_text=(lambda: reader.note_text) if reader else None, **extra)
+        if console is None:  # the process's own stdout (tests pass a console of their own)
+            stack.enter_context(OutputWatch(on_lost))
         display.start()
         stack.callback(display.stop)
         yield

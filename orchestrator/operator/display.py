@@ -30,6 +30,7 @@ from rich.text import Text
 
 from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.operator.terminal_watch import is_terminal_loss
 
 PLOT_ROWS = 6
 TRACE_WINDOW_S = 5.0
@@ -280,7 +281,8 @@ class LiveDisplay:
     ``renderer`` (terminal) and ``formatter`` (plain lines) are hooks: a test injects a renderer
     that blocks to show that the writer of ``box.value`` never waits for the display.
     ``note_text`` (e.g. ``KeyReader``'s property) echoes a note while the operator types it,
-    in place of the snapshot's message.
+    in place of the snapshot's message. ``on_lost(why)`` is called when a write fails
+    because the terminal or the pipe behind stdout went away (``operator.terminal_watch``).
     """
 
     def __init__(
@@ -293,6 +295,7 @@ class LiveDisplay:
         formatter: Callable[[Snapshot], str] = plain_line,
         plain: bool | None = None,
         note_text: Callable[[], str | None] | None = None,
+        on_lost: Callable[[str], None] | None = None,
     ) -> None:
         if refresh_hz <= 0:
             raise ValueError("refresh_hz must be positive")
@@ -302,6 +305,7 @@ class LiveDisplay:
         self.renderer = renderer
         self.formatter = formatter
         self.note_text = note_text
+        self.on_lost = on_lost  # a write that fails because the terminal went away
         self.plain = (not self.console.is_terminal) if plain is None else plain
         self.frames = 0  # panels drawn or lines printed
         self.error: BaseException | None = None
@@ -340,6 +344,8 @@ class LiveDisplay:
                 target()
             except Exception as exc:  # a broken display must not take the run with it
                 self.error = exc
+                if self.on_lost is not None and is_terminal_loss(exc):
+                    self.on_lost(f"display: {getattr(exc, 'strerror', None) or exc}")
 
         return run
 

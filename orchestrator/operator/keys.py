@@ -7,6 +7,11 @@ leaving the ``with`` block (exceptions included), the reader thread dying, and `
 ``x`` (either case) is never queued: the reader calls ``inputs.emergency()`` from its own thread
 as soon as the bytes arrive — before it decodes anything else in the same read, in every mode,
 including while a note is being typed (so a note cannot contain the letter x).
+
+With ``on_lost`` (the run's reader) a terminal that goes away is reported, not just left:
+EOF or EIO on the keys, or the run found in the background (where no key reaches it), call
+``on_lost(why)``, which takes the emergency path. After a stop and continue (SIGSTOP, ``fg``)
+single-key mode is put back (``reapply_mode``), as a shell leaves the terminal in line mode.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ import sys
 import termios
 import threading
 import tty
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from typing import IO, Any
 
+from orchestrator.operator import signals
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 
@@ -210,8 +216,10 @@ class KeyReader:
         box: SnapshotBox | None = None,
         poll_s: float = 0.05,
         phase_keymaps: Mapping[str, Mapping[str, Binding]] | None = None,
+        on_lost: Callable[[str], None] | None = None,
     ) -> None:
         self.inputs = inputs
+        self.on_lost = on_lost
         self.keymap = keymap
         self.phase_keymaps = dict(phase_keymaps or {})
         self.prompt_keymap = prompt_keymap
@@ -239,6 +247,7 @@ class KeyReader:
             # clears ECHO and ICANON, keeps ISIG (Ctrl-C stays SIGINT); TCSAFLUSH drops keys
             # typed before the run started, so a stray Enter cannot start a phase
             tty.setcbreak(self._fd, termios.TCSAFLUSH)
+            signals.add_continue_listener(self.reapply_mode)
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="key-reader", daemon=True)
         self._thread.start()
@@ -258,10 +267,21 @@ class KeyReader:
         if saved is None:
             return
         atexit.unregister(self.restore_terminal)
+        signals.remove_continue_listener(self.reapply_mode)
         try:
             termios.tcsetattr(self._fd, termios.TCSANOW, saved)
         except termios.error:  # the terminal is gone (closed pty): nothing left to restore
             pass
+
+    def reapply_mode(self) -> None:
+        """Single-key mode again (after SIGCONT: ``fg`` leaves the terminal in line mode)."""
+        with self._restore_lock:
+            if self._saved is None:
+                return
+            try:
+                tty.setcbreak(self._fd, termios.TCSANOW)
+            except termios.error:  # the terminal is gone: the reader reports it
+                pass
 
     @property
     def running(self) -> bool:
@@ -290,12 +310,18 @@ class KeyReader:
                 if not ready:
                     for key in decoder.flush():
                         self._dispatch(key)
+                    if self.on_lost is not None and self._in_background():
+                        self._lost("the run is in the background, where no key reaches it")
+                        return
                     continue
                 try:
                     data = os.read(self._fd, 1024)
-                except OSError:  # EIO: the terminal hung up
+                except OSError as exc:  # EIO: the terminal hung up (or we are in the background)
+                    self._lost("the run is in the background, where no key reaches it"
+                               if self._in_background() else f"keys: {exc.strerror or exc}")
                     return
-                if not data:  # EOF
+                if not data:
+                    self._lost("keys: end of input")
                     return
                 if any(b in data for b in _EMERGENCY_BYTES):
                     self._emergency()  # before anything else that arrived with it
@@ -303,6 +329,21 @@ class KeyReader:
                     self._dispatch(key)
         finally:
             self.restore_terminal()
+
+    def _lost(self, why: str) -> None:
+        if self.on_lost is None:
+            return
+        try:
+            self.on_lost(why)
+        except Exception as exc:  # noqa: BLE001 - recorded like a handler's failure
+            self.errors.append(exc)
+
+    def _in_background(self) -> bool:
+        """True when this process's group is not the terminal's foreground group."""
+        try:
+            return os.tcgetpgrp(self._fd) != os.getpgrp()
+        except OSError:  # not our controlling terminal, or gone: no job control to ask
+            return False
 
     def _emergency(self) -> None:
         try:
