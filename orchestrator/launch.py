@@ -113,6 +113,7 @@ def prepare_new(
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
+    take_session_lock(session.path)  # one owner per session (orchestrator.session_lock)
     session.update_manifest(
         participant=participant,
         protocol_name=protocol.name,
@@ -143,7 +144,10 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     session_dir = Path(session_dir)
     if not (session_dir / "manifest.json").is_file():
         raise LaunchError(f"{session_dir}: not a session folder (no manifest.json)")
+    lock = take_session_lock(session_dir)  # a live owner: exit 2 before anything changes
     session = Session.open_existing(session_dir, clock=clock)
+    if lock.stale is not None:  # its owner died without its clean end
+        session.journal("machine", "session_lock_taken_over", previous_owner=lock.stale)
     m = session.manifest
     protocol = load_checked_protocol(session_dir / "protocol.yaml")
     if protocol.sha256 != m.get("protocol_sha256"):
@@ -166,6 +170,16 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
                     previous_reason=m.get("reason"))
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
+
+
+def take_session_lock(folder: Path) -> Any:
+    """This process's hold on the session, or LaunchError (exit 2) naming the live owner."""
+    from orchestrator.session_lock import SessionBusyError, SessionLock
+
+    try:
+        return SessionLock.take(folder)
+    except SessionBusyError as exc:
+        raise LaunchError(str(exc)) from None
 
 
 def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
@@ -269,6 +283,9 @@ def execute(
             return orch.run()
     finally:
         _close_quietly(hand, board)
+        from orchestrator.session_lock import release_held
+
+        release_held(session.path)  # a clean end: the next process may take the session
 
 
 def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,

@@ -284,7 +284,7 @@ def open_text(path: str | Path, mode: str, **kwargs: Any) -> Any:
 
 
 # ------------------------------------------------------------------------- unstarted runs
-_BORN_WITH = {"manifest.json", "protocol.yaml", "journal.jsonl", RESERVE_NAME}
+_BORN_WITH = {"manifest.json", "protocol.yaml", "journal.jsonl", RESERVE_NAME, ".session.lock"}
 
 
 def discard_unstarted(session: Any) -> bool:
