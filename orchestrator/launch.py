@@ -161,13 +161,18 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     refuse_without_space(session_dir, protocol, remaining,
                          "there (a session resumes in its own folder)")
     start = int(remaining[0].index)
+    from orchestrator.resume_state import previous_end
+
+    status, reason = previous_end(session_dir, m)  # as found: manifest, guardian, or unknown
     resumes = list(m.get("resumes", []))
-    resumes.append({"at_trial": start, "previous_status": m.get("status"),
-                    "previous_reason": m.get("reason"), "mode": mode,
+    resumes.append({"at_trial": start, "previous_status": status,
+                    "previous_reason": reason, "mode": mode,
                     "provenance": collect_provenance()})  # issue 18: the code may differ
-    session.update_manifest(resumes=resumes, status="resuming", reason=None)
-    session.journal("operator", "resumed", at_trial=start, previous_status=m.get("status"),
-                    previous_reason=m.get("reason"))
+    # until the run starts (``running``) the session stays aborted, so a resume that ends at
+    # its checklist, however it ends, leaves a session the next resume reads right
+    session.update_manifest(resumes=resumes, status="aborted", reason=reason)
+    session.journal("operator", "resumed", at_trial=start, previous_status=status,
+                    previous_reason=reason)
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
 
@@ -237,6 +242,10 @@ def execute(
     session = prepared.session
     try:
         hand.connect()
+        if prepared.start_index is not None:  # a resume: the hand may still be closed
+            from orchestrator.resume_state import release_before_checklist
+
+            release_before_checklist(hand, clock, session)
         board.connect()
         _check_device_limits(prepared, hand, board)
         if before_activate is not None:

@@ -56,7 +56,8 @@ def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
 
 def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,
                   stream_in: Any = None, stream_out: Any = None,
-                  protocol: Any = None, late: Any = None) -> Checklist:
+                  protocol: Any = None, late: Any = None, resuming: bool = False
+                  ) -> Checklist:
     """Ask the operator to confirm each item, one key each (y/Enter = yes, n = no, x = stop
     at the key press), before the hand is activated, and store every answer in the manifest.
 
@@ -66,7 +67,7 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
     from orchestrator.operator.checklist import items_for
     from orchestrator.operator.checklist_keys import PROMPT, KeyAnswers
 
-    items = items_for(protocol)
+    items = items_for(protocol, resuming)
     if late is not None:  # asked after its phase (operator.late_checklist), not now
         items = tuple(late.item if i.id == late.item.id else i for i in items)
     checklist = Checklist(items)

@@ -102,6 +102,6 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
                    around=wrap_around(getattr(args, "realtime_plan", None), compose(
                        lambda orch: operator_terminal(inputs, box, protocol=orch.protocol),
                        lab)),
-                   before_activate=lambda: run_checklist(prepared.session, skip=False,
-                                                         protocol=prepared.protocol,
-                                                         late=late))
+                   before_activate=lambda: run_checklist(
+                       prepared.session, skip=False, protocol=prepared.protocol, late=late,
+                       resuming=prepared.start_index is not None))

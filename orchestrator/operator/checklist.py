@@ -39,6 +39,13 @@ CALIBRATED_IN_RUN = ChecklistItem(
     "phase, after this checklist)")
 
 
+# A resumed session's hand may have been closed when the last run died: it was sent open
+# and its motor switched off before this checklist, and the item asks for the hand as it is.
+RESUMED_HAND = ChecklistItem(
+    "hand_in_place", "The robot hand is open (sent open, motor off), the participant's hand "
+    "is free and unhurt, and back in place inside it for the next trial")
+
+
 def defers_calibration(protocol: Any) -> bool:
     """True when the protocol has a calibrate_q0 phase: its q0 exists only after it."""
     from orchestrator.registry import registry  # lazy: the registry loads the phases
@@ -48,11 +55,15 @@ def defers_calibration(protocol: Any) -> bool:
                for p in getattr(protocol, "phases", ()))
 
 
-def items_for(protocol: Any) -> tuple[ChecklistItem, ...]:
-    """The checklist in the order the protocol's phases need it."""
+def items_for(protocol: Any, resuming: bool = False) -> tuple[ChecklistItem, ...]:
+    """The checklist in the order the protocol's phases need it (``resuming``: for a hand
+    that may have been closed when the last run died)."""
+    items = DEFAULT_ITEMS
+    if resuming:
+        items = tuple(RESUMED_HAND if i.id == "hand_in_place" else i for i in items)
     if defers_calibration(protocol):
-        return tuple(CALIBRATED_IN_RUN if i.id == "calibration" else i for i in DEFAULT_ITEMS)
-    return DEFAULT_ITEMS
+        return tuple(CALIBRATED_IN_RUN if i.id == "calibration" else i for i in items)
+    return items
 
 
 def _utc_now() -> datetime:
