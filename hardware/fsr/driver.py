@@ -20,6 +20,7 @@ from typing import Literal, overload
 import serial
 from serial.serialutil import Timeout
 
+from hardware import exclusive
 from hardware.base import (
     BoardStats,
     Clock,
@@ -102,8 +103,12 @@ class FsrBoard:
                 baudrate=self.baudrate,
                 timeout=SYNC_READ_TIMEOUT_S,
                 write_timeout=WRITE_TIMEOUT_S,  # a board that stops reading must not hang us
+                **exclusive.open_options(self.port),  # one run per rig (hardware.exclusive)
             )
         except (serial.SerialException, OSError, ValueError) as exc:
+            busy = exclusive.busy_error(self.device, self.port, exc)
+            if busy is not None:
+                raise busy from exc
             raise DeviceError(
                 self.device,
                 self.port,
@@ -111,6 +116,7 @@ class FsrBoard:
                     exc, "check the USB cable, the port name (`handshake ports`) and that no "
                     "other program (a serial monitor) holds it"),
             ) from exc
+        exclusive.forbid_other_opens(self._serial)
         try:
             self._sync()
             self._configure()

@@ -17,7 +17,7 @@ from typing import TypeGuard
 
 import serial
 
-from hardware import swap
+from hardware import exclusive, swap
 from hardware.base import (
     Clock,
     DeviceError,
@@ -103,10 +103,15 @@ class SoftHand:
                 # non-blocking writes: pyserial 3.5 raises a write timeout after a stall even
                 # when every byte went out; _write finishes a partial write against a deadline
                 write_timeout=0,
+                **exclusive.open_options(self.port),  # one run per rig (hardware.exclusive)
             )
         except (serial.SerialException, OSError, ValueError) as exc:
+            busy = exclusive.busy_error(self.device, self.port, exc)
+            if busy is not None:
+                raise busy from exc
             msg = f"cannot open the port ({exc}); {open_advice(exc, _CHECK)}"
             raise DeviceError(self.device, self.port, msg) from exc
+        exclusive.forbid_other_opens(ser)
         try:
             ser.set_low_latency_mode(True)  # FTDI latency timer 16 ms -> 1 ms
         except (AttributeError, NotImplementedError, OSError, ValueError, serial.SerialException):
