@@ -13,6 +13,7 @@ checklist is asked; the checklist is worded for a hand that may have been closed
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -72,4 +73,8 @@ def release_before_checklist(hand: Hand, clock: Clock, session: Any) -> bool:
     opened = open_and_release(hand, clock, session.journal)
     session.journal("safety", "hand_released_before_checklist", q_output_found=found,
                     hand_opened=opened, motor="off")
+    at = "" if found is None else f" (it was at q_output {found})"
+    print(f"resuming: the hand was sent open{at} and its motor is off"
+          + ("" if opened else "; it did NOT report itself open: check it by hand"),
+          file=sys.stderr, flush=True)
     return opened

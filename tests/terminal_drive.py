@@ -53,15 +53,16 @@ def refs(tap: Path) -> list[tuple[int, int]]:
 
 
 @contextmanager
-def pty_emulators(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
-    """A SoftHand (with a wire tap) and an FSR board, each served on its own pty:
-    (hand port, board port, tap file)."""
+def pty_emulators(tmp_path: Path, board_args: tuple[str, ...] = ()
+                  ) -> Iterator[tuple[str, str, Path]]:
+    """A SoftHand (with a wire tap) and an FSR board (``board_args``: e.g. ``--counts``),
+    each served on its own pty: (hand port, board port, tap file)."""
     tap = tmp_path / "hand.tap"
     hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
                              "--wiretap", str(tap)], stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL)
-    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board"],
-                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
+    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board",
+                              *board_args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     try:
         hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
         board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
