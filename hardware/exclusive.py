@@ -77,7 +77,7 @@ def _command(pid: int) -> str:
         words = ["handshake", *words[3:]]
     elif words and "python" in Path(words[0]).name:
         words = words[1:]
-    return " ".join(words)[:160]
+    return " ".join(words)[:240]
 
 
 def busy_error(device: str, url: str, exc: BaseException) -> PortBusyError | None:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from hardware.base import Clock, DeviceError, UnsupportedDeviceError
+from hardware.exclusive import PortBusyError
 from hardware.swap import SwappedPortsError
 from orchestrator import __version__
 from orchestrator.errors import LaunchError  # re-exported: commands catch it here
@@ -263,7 +264,8 @@ def execute(
         from orchestrator.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
-        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError) else 1
+        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError
+                                            | PortBusyError) else 1
         hint = (f"; try --hand {board.port} --sensors {hand.port}"
                 if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
         raise LaunchError(f"not started: {exc}{hint}", code) from None

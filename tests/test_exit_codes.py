@@ -14,12 +14,19 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def test_the_codes_are_the_documented_numbers():
     assert {c.name: int(c) for c in ExitCode} == {
-        "OK": 0, "FAILED": 1, "BAD_INPUT": 2, "EMERGENCY": 3, "INTERRUPTED": 130}
+        "OK": 0, "FAILED": 1, "BAD_INPUT": 2, "EMERGENCY": 3, "TERMINAL_LOST": 129,
+        "INTERRUPTED": 130, "QUIT": 131, "USER_SIGNAL_1": 138, "USER_SIGNAL_2": 140,
+        "CTRL_Z": 148}
+
+
+def test_any_other_signal_exits_with_128_plus_its_number():
+    assert int(ExitCode(128 + 14)) == 142 and ExitCode(142).name == "SIGNAL_14"
+    assert ExitCode(129) is ExitCode.TERMINAL_LOST
 
 
 def test_the_readme_lists_every_code_with_its_name():
     text = (ROOT / "README.md").read_text()
-    rows = dict(re.findall(r"^\| (\d+) \| `([A-Z_]+)` \|", text, flags=re.M))
+    rows = dict(re.findall(r"^\| (\d+) \| `([A-Z_0-9]+)` \|", text, flags=re.M))
     assert rows == {str(int(c)): c.name for c in ExitCode}
 
 

@@ -99,10 +99,11 @@ def to_mid_handshake(term, tap: Path, sessions: Path, keys=None) -> Path:
     term.wait(lambda: any(q == 5000 for _, q in refs(tap)[mark:]), "q0 5000 on the wire")
     send("c")
     term.wait_text(r"Checklist: Calibration is loaded")
-    send("\r")
-    term.wait_text(r"Enter\s+start the trial")
-    send("\r")
     folder = session_dir(sessions)
+    send("\r")
+    term.wait(lambda: any(e["event"] == "checklist_confirmed" and e["item"] == "calibration"
+                          for e in journal(folder)), "the calibration item confirmed")
+    send("\r")
     term.wait(lambda: any(e["event"] == "handshake_started" for e in journal(folder)),
               "a handshake", timeout_s=30)
     term.wait(lambda: refs(tap)[-1][1] > HIGH_Q, f"q_ref > {HIGH_Q} on the wire")
@@ -140,8 +141,10 @@ def resume_completes(rig, folder: Path, cwd: Path, previous_reason: str) -> None
         assert "its motor is off" in term.text
         confirm_checklist(term, "yyy")
         term.wait_text(r"Checklist: Calibration is loaded")
+        mark = len(journal(folder))
         term.send("\r")
-        term.wait_text(r"Enter\s+start the trial")
+        term.wait(lambda: any(e["event"] == "checklist_confirmed" for e in
+                              journal(folder)[mark:]), "the calibration item confirmed")
         term.send("\r")
         term.wait_text(r"C3 . (waiting|handshaking)")
         term.send("e")
@@ -200,13 +203,21 @@ def test_tmux_killed_under_a_run_is_a_lost_terminal(rig, tmp_path):
                     f"trap '' HUP; {line}; echo $? > {rc}"], check=True, env=env,
                    cwd=tmp_path)
     screen = TmuxScreen(tmux)
+    # a control-mode client, attached before: the kill is one line to the server, so the
+    # time stamp does not include starting a tmux client
+    control = subprocess.Popen([*tmux, "-C", "attach-session", "-t", "run"],
+                               stdin=subprocess.PIPE, stdout=subprocess.DEVNULL)
     try:
         folder = to_mid_handshake(screen, tap, sessions, keys=screen.send)
+        assert control.stdin is not None
         event = time.monotonic_ns()
-        subprocess.run([*tmux, "kill-session", "-t", "run"], check=True)
+        control.stdin.write(b"kill-session -t run\n")
+        control.stdin.flush()
         screen.wait(rc.exists, "the run's exit code", 20)
     finally:
         subprocess.run([*tmux, "kill-server"], capture_output=True)
+        control.kill()
+        control.wait()
     assert rc.read_text().strip() == "129"
     check_the_way_out(folder, tap, event, "tmux kill-session", "terminal lost (SIGHUP)")
     resume_completes(rig, folder, tmp_path, "terminal lost (SIGHUP)")
