@@ -150,7 +150,7 @@ def resume_completes(rig, folder: Path, cwd: Path, previous_reason: str) -> None
         term.send("e")
         term.wait_text(r"Q1 \(1/5\)")
         term.send("44444")
-        term.wait_text(r"Q5 \(5/5\)")
+        term.wait_text(r"Q1=4\s+Q2=4\s+Q3=4\s+Q4=4\s+Q5=4")
         term.send("\r")
         assert term.exit_code() == 0
         assert echo_restored(term.stty_after_exit())
@@ -219,8 +219,13 @@ def test_tmux_killed_under_a_run_is_a_lost_terminal(rig, tmp_path):
         control.kill()
         control.wait()
     assert rc.read_text().strip() == "129"
-    check_the_way_out(folder, tap, event, "tmux kill-session", "terminal lost (SIGHUP)")
-    resume_completes(rig, folder, tmp_path, "terminal lost (SIGHUP)")
+    # the hang-up, the keys' end and the display's output seeing it are one event: whichever
+    # is first names it
+    reason = json.loads((folder / "manifest.json").read_text())["reason"]
+    assert reason in ("terminal lost (SIGHUP)", "terminal lost (display: stdout hung up)",
+                      "terminal lost (keys: end of input)"), reason
+    check_the_way_out(folder, tap, event, "tmux kill-session", reason)
+    resume_completes(rig, folder, tmp_path, reason)
 
 
 class TmuxScreen:

@@ -110,6 +110,6 @@ class OutputWatch:
                 if fd == self._wake_r:
                     return
                 if ev & _GONE:
-                    what = "closed" if ev & select.POLLERR else "hung up"
+                    what = "hung up" if ev & select.POLLHUP else "closed"
                     self.on_lost(f"display: stdout {what}")
                     return
