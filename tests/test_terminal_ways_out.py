@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import shutil
 import signal
 import subprocess
@@ -228,42 +227,25 @@ def test_tmux_killed_under_a_run_is_a_lost_terminal(rig, tmp_path):
     resume_completes(rig, folder, tmp_path, reason)
 
 
-class TmuxScreen:
-    """What ``to_mid_handshake`` needs of a terminal, for a tmux pane."""
+class TmuxScreen(Term):
+    """A tmux pane read as ``Term`` reads a pty (``wait``, ``wait_text`` are Term's)."""
 
-    def __init__(self, tmux: list[str]) -> None:
+    def __init__(self, tmux: list[str]) -> None:  # no pty of its own: Term.__init__ not called
         self.tmux = tmux
-        self.seen = ""
-
-    @property
-    def text(self) -> str:
-        return self.seen
+        self.raw = ""
+        self.timeout_s = 30.0
 
     def pump(self, seconds: float = 0.05) -> None:
         time.sleep(seconds)
         done = subprocess.run([*self.tmux, "capture-pane", "-p", "-S", "-200", "-t", "run"],
                               capture_output=True, text=True)
-        self.seen += done.stdout
+        self.raw += done.stdout
 
-    def wait(self, predicate, what: str, timeout_s: float = 30.0):
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            value = predicate()
-            if value:
-                return value
-            self.pump(0.1)
-        raise AssertionError(f"timed out waiting for {what}; tmux showed:\n{self.seen[-1500:]}")
-
-    def wait_text(self, pattern: str, timeout_s: float = 30.0):
-        return self.wait(lambda: re.search(pattern, self.seen), f"/{pattern}/", timeout_s)
-
-    def send(self, keys: str) -> None:
+    def send(self, keys: str, gap_s: float = 0.15) -> None:
         for ch in keys:
-            key = "Enter" if ch == "\r" else ch
-            subprocess.run([*self.tmux, "send-keys", "-t", "run", *(["-l"] if key != "Enter"
-                                                                      else []), key],
-                           check=True)
-            time.sleep(0.15)
+            key = ["Enter"] if ch == "\r" else ["-l", ch]
+            subprocess.run([*self.tmux, "send-keys", "-t", "run", *key], check=True)
+            time.sleep(gap_s)
 
 
 def test_a_closed_stdout_is_a_lost_terminal(rig, tmp_path):
