@@ -156,3 +156,29 @@ def test_a_port_held_by_a_run_names_its_pid(tmp_path):
         os.close(master)
         os.close(slave)
     assert exclusive.open_options("qbsim://rig") == {}
+
+
+def test_a_resume_stopped_at_its_checklist_leaves_the_session_aborted_never_resuming(
+        tmp_path):
+    """A run that died (manifest still ``running``), resumed twice, the first resume never
+    getting past its checklist: neither leaves ``resuming``, and each journals the end it
+    found."""
+    from orchestrator.control.clock import VirtualClock
+    from orchestrator.launch import prepare_new, prepare_resume
+
+    clock = VirtualClock()
+    prepared = prepare_new(ROOT / "protocols" / "step.yaml", "R01", tmp_path, clock,
+                           mode="dry-run")
+    folder = prepared.session.path
+    prepared.session.update_manifest(status="running")  # as a SIGKILL leaves it
+    prepared.session.close()
+    first = prepare_resume(folder, clock, "dry-run")  # then the checklist is refused/killed
+    manifest = json.loads((folder / "manifest.json").read_text())
+    assert (manifest["status"], manifest["reason"]) == ("aborted", UNKNOWN)
+    first.session.close()
+    prepare_resume(folder, clock, "dry-run").session.close()
+    resumed = [json.loads(line) for line in (folder / "journal.jsonl").read_text().splitlines()
+               if '"resumed"' in line]
+    assert [(e["previous_status"], e["previous_reason"]) for e in resumed] == [
+        ("running", UNKNOWN), ("aborted", UNKNOWN)]
+    assert json.loads((folder / "manifest.json").read_text())["status"] == "aborted"

@@ -139,6 +139,8 @@ def resume_completes(rig, folder: Path, cwd: Path, previous_reason: str) -> None
         assert refs(tap)[mark:][0][1] == 0  # the open, before the checklist asks
         assert "its motor is off" in term.text
         confirm_checklist(term, "yyy")
+        term.wait_text(r"\[3/3\] The robot hand is open \(sent open, motor off\), the "
+                       r"participant's hand is free and unhurt")
         term.wait_text(r"Checklist: Calibration is loaded")
         mark = len(journal(folder))
         term.send("\r")
