@@ -11,7 +11,8 @@ Shared by ``run``, ``dry-run``, ``resume`` (and any later command that starts a 
 
 Once the devices are connected and the operator's terminal is up, ``engaged`` puts the loop
 thread (the one that calls ``Orchestrator.run``) on SCHED_FIFO at PRIO, the key reader (which
-carries ``x``) and the sensor reader one above it, keeps the display at normal priority, pins
+carries ``x``), the signal and output watches and the sensor reader one above it, keeps the
+display at normal priority, pins
 the loop to ``cpu``, takes the garbage collector out of the ticks
 (``orchestrator.control.gc_pause``), locks memory when asked, and writes what the kernel
 actually granted (read back per thread) into the manifest.
@@ -32,6 +33,9 @@ from orchestrator.control import realtime as rt
 from orchestrator.control.gc_pause import Collection, TickCollector
 
 KEY_READER_THREAD = "key-reader"
+# the threads that take the emergency path: x, a signal, a lost display (thread name -> role)
+ABOVE_THE_LOOP = {KEY_READER_THREAD: "key_reader", "signal-watch": "signal_watch",
+                  "output-watch": "output_watch"}
 DISPLAY_THREAD = "display"
 
 
@@ -151,12 +155,14 @@ def _both(inner: Any, plan: RealtimePlan, orch: Any) -> Iterator[None]:
 
 
 def reader_threads(orch: Any) -> dict[str, int]:
-    """Native ids of the threads that must never wait for the loop: the key reader (``x``)
-    and the sensor board's reader."""
+    """Native ids of the threads that must never wait for the loop: the key reader (``x``),
+    the signal and output watches (``operator.signals``, ``operator.terminal_watch``) and the
+    sensor board's reader."""
     out: dict[str, int] = {}
     for t in threading.enumerate():
-        if t.name == KEY_READER_THREAD and t.native_id is not None:
-            out["key_reader"] = t.native_id
+        role = ABOVE_THE_LOOP.get(t.name)
+        if role is not None and t.native_id is not None:
+            out[role] = t.native_id
     thread = getattr(orch.board, "reader_thread", None)
     if thread is not None and thread.native_id is not None:
         out["sensor_reader"] = thread.native_id
