@@ -78,3 +78,24 @@ def release_before_checklist(hand: Hand, clock: Clock, session: Any) -> bool:
           + ("" if opened else "; it did NOT report itself open: check it by hand"),
           file=sys.stderr, flush=True)
     return opened
+
+
+def open_at_once(hw: Any, clock: Clock, hand_url: str | None) -> bool:
+    """The first thing ``handshake resume`` does on the real rig, before the host checks and
+    before the session is read: connect the hand alone, open it, switch its motor off, let
+    the port go. A hand a live run holds (the port is locked) is left to that run. True when
+    it reported itself open."""
+    from hardware.exclusive import PortBusyError
+    from orchestrator.control.release import open_and_release
+    from orchestrator.rig import open_devices
+
+    hand, _board = open_devices(hw, clock, hand_url=hand_url)
+    try:
+        hand.connect()
+        return open_and_release(hand, clock, lambda *_a, **_k: None)
+    except PortBusyError:
+        return False  # a live run owns it; resume refuses that session below
+    except DeviceError:
+        return False  # said again, with the way to check it, when the run connects
+    finally:
+        hand.close()

@@ -46,8 +46,13 @@ def run(args: argparse.Namespace) -> int:
 
         protocol = Path(args.session) / "protocol.yaml"
         if protocol.is_file():  # else prepare_resume says what is missing
-            check_real_ports(load_checked_protocol(protocol).hardware, hand_url=args.hand,
-                             sensors_url=args.sensors, command="resume")
+            hw = load_checked_protocol(protocol).hardware
+            check_real_ports(hw, hand_url=args.hand, sensors_url=args.sensors,
+                             command="resume")
+            from orchestrator.control.clock import MonotonicClock
+            from orchestrator.resume_state import open_at_once
+
+            open_at_once(hw, MonotonicClock(), args.hand)  # the last run may have died closed
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
