@@ -5,8 +5,9 @@ A process that died (SIGKILL, the OOM killer, a power loss, a crash in C code) w
 its manifest still says ``running``. The guardian process, when it opened the hand for it,
 left ``guardian.json`` in the session folder. ``previous_end`` reads the manifest's own
 reason first, then the guardian's record, and otherwise says it does not know. Such a hand may
-still be closed on the participant's hand: ``release_before_checklist`` opens it and switches
-its motor off right after the port opens, before the board is connected and before the
+still be closed on the participant's hand: ``open_at_once`` opens it and switches its motor
+off before ``resume`` does anything else on the real rig, and ``release_before_checklist``
+again right after the run's own connect, before the board is connected and before the
 checklist is asked; the checklist is worded for a hand that may have been closed.
 """
 
