@@ -114,7 +114,7 @@ def prepare_new(
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
-    take_session_lock(session.path)  # one owner per session (orchestrator.session_lock)
+    take_session_lock(session.path).record()  # one owner per session (session_lock)
     session.update_manifest(
         participant=participant,
         protocol_name=protocol.name,
@@ -147,8 +147,6 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
         raise LaunchError(f"{session_dir}: not a session folder (no manifest.json)")
     lock = take_session_lock(session_dir)  # a live owner: exit 2 before anything changes
     session = Session.open_existing(session_dir, clock=clock)
-    if lock.stale is not None:  # its owner died without its clean end
-        session.journal("machine", "session_lock_taken_over", previous_owner=lock.stale)
     m = session.manifest
     protocol = load_checked_protocol(session_dir / "protocol.yaml")
     if protocol.sha256 != m.get("protocol_sha256"):
@@ -162,6 +160,9 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     refuse_without_space(session_dir, protocol, remaining,
                          "there (a session resumes in its own folder)")
     start = int(remaining[0].index)
+    lock.record()  # from here on the session is this process's
+    if lock.stale is not None:  # its owner died without its clean end
+        session.journal("machine", "session_lock_taken_over", previous_owner=lock.stale)
     from orchestrator.resume_state import previous_end
 
     status, reason = previous_end(session_dir, m)  # as found: manifest, guardian, or unknown

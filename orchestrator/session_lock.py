@@ -3,9 +3,10 @@
 The lock is an ``flock`` on that file, which the kernel drops the moment its holder dies, so a
 crash can never leave a session locked; the file's content says who holds it (pid, host,
 start time, command) for the refusal. A second process (``handshake resume`` of a session
-still running) is refused with exit 2, naming the owner. A lock file whose ``flock`` is free
-was left by a process that died without its clean end: it is taken over, and the caller
-journals the takeover with the dead owner's record. A clean end removes the file.
+still running) is refused with exit 2, naming the owner, before anything is written. A lock
+file whose ``flock`` is free was left by a process that died without its clean end: it is
+taken over, and the caller journals the takeover with the dead owner's record. A clean end
+removes the file.
 """
 
 from __future__ import annotations
@@ -68,10 +69,12 @@ class SessionLock:
         self.folder = folder
         self.fd: int | None = fd
         self.stale = stale  # the record of a dead owner this lock took over, if any
+        self.recorded = False  # our record is in the file (then release removes the file)
 
     @classmethod
     def take(cls, folder: str | Path) -> SessionLock:
-        """Hold ``folder``'s lock, or raise :class:`SessionBusyError` naming its live owner."""
+        """Hold ``folder``'s lock, or raise :class:`SessionBusyError` naming its live owner;
+        :meth:`record` then writes who holds it."""
         folder = Path(folder).resolve()
         mine = _held.pop(folder, None)
         if mine is not None:  # an earlier run of this process that did not release it
@@ -92,15 +95,21 @@ class SessionLock:
             if same:
                 break
             os.close(fd)
-        stale = _read(fd)
-        data = json.dumps(_record()).encode()
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, data + b"\n", 0)
-        os.fsync(fd)
-        lock = cls(folder, fd, stale)
+        lock = cls(folder, fd, _read(fd))
         _held[folder] = lock
         atexit.register(lock.release)
         return lock
+
+    def record(self) -> None:
+        """Write this process's record into the lock file (once the start is decided: a
+        refused resume leaves the folder as it found it, a dead owner's file included)."""
+        if self.fd is None or self.recorded:
+            return
+        data = json.dumps(_record()).encode()
+        os.ftruncate(self.fd, 0)
+        os.pwrite(self.fd, data + b"\n", 0)
+        os.fsync(self.fd)
+        self.recorded = True
 
     def release(self) -> None:
         """Remove the file and let the lock go (idempotent)."""
@@ -110,10 +119,11 @@ class SessionLock:
         atexit.unregister(self.release)
         if _held.get(self.folder) is self:
             del _held[self.folder]
-        try:
-            os.unlink(self.folder / LOCK_NAME)
-        except OSError:
-            pass
+        if self.recorded:
+            try:
+                os.unlink(self.folder / LOCK_NAME)
+            except OSError:
+                pass
         os.close(fd)
 
 

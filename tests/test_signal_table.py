@@ -94,7 +94,7 @@ def test_sigcont_calls_the_continue_listeners():
 HOLD = r"""
 import sys, time
 from orchestrator.session_lock import SessionLock
-SessionLock.take(sys.argv[1])
+SessionLock.take(sys.argv[1]).record()
 print("held", flush=True)
 sys.stdin.read()
 """
@@ -116,10 +116,15 @@ def test_a_live_session_is_refused_naming_its_owner_and_a_dead_ones_lock_is_take
     assert (tmp_path / LOCK_NAME).exists()
     lock = SessionLock.take(tmp_path)
     assert lock.stale is not None and lock.stale["pid"] == holder.pid
+    lock.release()  # refused before its record (e.g. too little space): the file stays as is
+    assert json.loads((tmp_path / LOCK_NAME).read_text())["pid"] == holder.pid
+    lock = SessionLock.take(tmp_path)
+    lock.record()
     lock.release()
     assert not (tmp_path / LOCK_NAME).exists()  # a clean end leaves no lock behind
     again = SessionLock.take(tmp_path)
     assert again.stale is None
+    again.record()
     again.release()
 
 
