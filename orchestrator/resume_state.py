@@ -81,16 +81,14 @@ def release_before_checklist(hand: Hand, clock: Clock, session: Any) -> bool:
     return opened
 
 
-def open_at_once(hw: Any, clock: Clock, hand_url: str | None) -> bool:
+def open_at_once(hand: Any, clock: Clock) -> bool:
     """The first thing ``handshake resume`` does on the real rig, before the host checks and
     before the session is read: connect the hand alone, open it, switch its motor off, let
     the port go. A hand a live run holds (the port is locked) is left to that run. True when
     it reported itself open."""
     from hardware.exclusive import PortBusyError
     from orchestrator.control.release import open_and_release
-    from orchestrator.rig import open_devices
 
-    hand, _board = open_devices(hw, clock, hand_url=hand_url)
     try:
         hand.connect()
         return open_and_release(hand, clock, lambda *_a, **_k: None)

@@ -51,8 +51,11 @@ def run(args: argparse.Namespace) -> int:
                              command="resume")
             from orchestrator.control.clock import MonotonicClock
             from orchestrator.resume_state import open_at_once
+            from orchestrator.rig import open_devices
 
-            open_at_once(hw, MonotonicClock(), args.hand)  # the last run may have died closed
+            once = MonotonicClock()
+            hand, _board = open_devices(hw, once, hand_url=args.hand)  # nothing opened yet
+            open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
