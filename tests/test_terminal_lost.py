@@ -77,3 +77,45 @@ def test_a_continue_puts_single_key_mode_back():
         os.close(master)
         os.close(slave)
     signals._continued()  # after stop(): the reader is no longer listening
+
+
+# A session leader with the pty as its controlling terminal, in the foreground; its child
+# moves to a process group of its own (the background, as after `bg`) and reads keys there
+# the way a run does: SIGTTIN ignored, the reader with on_lost.
+BACKGROUND = r"""
+import os, signal, sys, time
+os.setsid()
+fd = os.open(sys.argv[1], os.O_RDWR)  # a session leader's first tty: its controlling one
+os.tcsetpgrp(fd, os.getpgrp())
+pid = os.fork()
+if pid == 0:
+    os.setpgid(0, 0)  # a group of its own: not the terminal's foreground group
+    from orchestrator.operator import signals
+    from orchestrator.operator.inputs import OperatorInput
+    from orchestrator.operator.keys import KeyReader
+    lost = []
+    with signals.signals_to_emergency(lambda reason, source: None):
+        reader = KeyReader(OperatorInput(), stream=fd, on_lost=lost.append).start()
+        deadline = time.monotonic() + 5
+        while not lost and time.monotonic() < deadline:
+            time.sleep(0.01)
+        reader.stop()
+    print(lost[0] if lost else "not noticed", flush=True)
+    os._exit(0)
+os.waitpid(pid, 0)
+"""
+
+
+def test_a_run_in_the_background_is_a_lost_terminal_not_a_stopped_process():
+    import subprocess
+
+    master, slave = os.openpty()
+    try:
+        done = subprocess.run([sys.executable, "-c", BACKGROUND, os.ttyname(slave)],
+                              capture_output=True, text=True, timeout=30,
+                              env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)})
+    finally:
+        os.close(master)
+        os.close(slave)
+    assert done.stdout.strip() == "the run is in the background, where no key reaches it", (
+        done.stdout, done.stderr[-800:])
