@@ -7,9 +7,7 @@ differ only in where the hand, the board and the operator come from.
 
 from __future__ import annotations
 
-import signal
 import sys
-import threading
 import uuid
 from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
@@ -18,6 +16,7 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 from hardware.base import Clock, DeviceError, UnsupportedDeviceError
+from hardware.exclusive import PortBusyError
 from hardware.swap import SwappedPortsError
 from orchestrator import __version__
 from orchestrator.errors import LaunchError  # re-exported: commands catch it here
@@ -115,6 +114,7 @@ def prepare_new(
     Path(sessions_root).mkdir(parents=True, exist_ok=True)
     session = Session.create(Path(sessions_root), participant, protocol.name, protocol.path,
                              clock=clock)
+    take_session_lock(session.path).record()  # one owner per session (session_lock)
     session.update_manifest(
         participant=participant,
         protocol_name=protocol.name,
@@ -145,6 +145,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     session_dir = Path(session_dir)
     if not (session_dir / "manifest.json").is_file():
         raise LaunchError(f"{session_dir}: not a session folder (no manifest.json)")
+    lock = take_session_lock(session_dir)  # a live owner: exit 2 before anything changes
     session = Session.open_existing(session_dir, clock=clock)
     m = session.manifest
     protocol = load_checked_protocol(session_dir / "protocol.yaml")
@@ -159,15 +160,33 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     refuse_without_space(session_dir, protocol, remaining,
                          "there (a session resumes in its own folder)")
     start = int(remaining[0].index)
+    lock.record()  # from here on the session is this process's
+    if lock.stale is not None:  # its owner died without its clean end
+        session.journal("machine", "session_lock_taken_over", previous_owner=lock.stale)
+    from orchestrator.resume_state import previous_end
+
+    status, reason = previous_end(session_dir, m)  # as found: manifest, guardian, or unknown
     resumes = list(m.get("resumes", []))
-    resumes.append({"at_trial": start, "previous_status": m.get("status"),
-                    "previous_reason": m.get("reason"), "mode": mode,
+    resumes.append({"at_trial": start, "previous_status": status,
+                    "previous_reason": reason, "mode": mode,
                     "provenance": collect_provenance()})  # issue 18: the code may differ
-    session.update_manifest(resumes=resumes, status="resuming", reason=None)
-    session.journal("operator", "resumed", at_trial=start, previous_status=m.get("status"),
-                    previous_reason=m.get("reason"))
+    # until the run starts (``running``) the session stays aborted, so a resume that ends at
+    # its checklist, however it ends, leaves a session the next resume reads right
+    session.update_manifest(resumes=resumes, status="aborted", reason=reason)
+    session.journal("operator", "resumed", at_trial=start, previous_status=status,
+                    previous_reason=reason)
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
+
+
+def take_session_lock(folder: Path) -> Any:
+    """This process's hold on the session, or LaunchError (exit 2) naming the live owner."""
+    from orchestrator.session_lock import SessionBusyError, SessionLock
+
+    try:
+        return SessionLock.take(folder)
+    except SessionBusyError as exc:
+        raise LaunchError(str(exc)) from None
 
 
 def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
@@ -183,22 +202,13 @@ def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
 
 @contextmanager
 def signals_to_emergency(inputs: OperatorInput) -> Iterator[None]:
-    """Ctrl-C and SIGTERM take the emergency path (open the hand first), from a helper
-    thread so the handler never waits on a lock the interrupted main thread holds."""
+    """Ctrl-C, SIGTERM, SIGHUP and every other signal that would end or stop the process
+    take the emergency path (open the hand first) or are ignored: the table and the reasons
+    are in ``orchestrator.operator.signals``."""
+    from orchestrator.operator import signals
 
-    def handler(signum: int, _frame: Any) -> None:
-        name = "interrupted (Ctrl-C)" if signum == signal.SIGINT else "interrupted (SIGTERM)"
-        threading.Thread(target=inputs.emergency, args=(name, "operator"), daemon=True).start()
-
-    if threading.current_thread() is not threading.main_thread():
+    with signals.signals_to_emergency(inputs.emergency):
         yield
-        return
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 @contextmanager
@@ -234,6 +244,10 @@ def execute(
     session = prepared.session
     try:
         hand.connect()
+        if prepared.start_index is not None:  # a resume: the hand may still be closed
+            from orchestrator.resume_state import release_before_checklist
+
+            release_before_checklist(hand, clock, session)
         board.connect()
         _check_device_limits(prepared, hand, board)
         if before_activate is not None:
@@ -251,7 +265,8 @@ def execute(
         from orchestrator.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
-        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError) else 1
+        code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError
+                                            | PortBusyError) else 1
         hint = (f"; try --hand {board.port} --sensors {hand.port}"
                 if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
         raise LaunchError(f"not started: {exc}{hint}", code) from None
@@ -280,6 +295,9 @@ def execute(
             return orch.run()
     finally:
         _close_quietly(hand, board)
+        from orchestrator.session_lock import release_held
+
+        release_held(session.path)  # a clean end: the next process may take the session
 
 
 def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
@@ -330,7 +348,18 @@ def unique_rig_name() -> str:
 
 
 def report(outcome: RunOutcome) -> None:
-    """Tell the operator how the run ended and where the data is (the path is the last line)."""
+    """Tell the operator how the run ended and where the data is (the path is the last line).
+    Where the terminal went away, the words go nowhere; the session holds them."""
+    from orchestrator.operator.terminal_watch import silence_lost_outputs
+
+    silence_lost_outputs()
+    try:
+        _report(outcome)
+    except OSError:  # a terminal that hung up since: nothing left to tell
+        silence_lost_outputs()
+
+
+def _report(outcome: RunOutcome) -> None:
     if outcome.status != "completed":
         print(f"run {outcome.status}: {outcome.reason}", file=sys.stderr)
         if outcome.every_trial_done:  # only the record's end failed: nothing to redo
