@@ -9,39 +9,54 @@ from hand-size code to q0.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Annotated, Literal
 
-from orchestrator.control.modes import ControlMode, HoldPosition, Ramp
-from orchestrator.phases.base import TrialHandler
-from orchestrator.phases.kind import CheckContext, PhaseKind
-from orchestrator.spec.defaults import CORE_DEFAULTS
-from orchestrator.spec.fragments import DEVICE_Q_MAX, integer, is_integer, positive, tick
-from orchestrator.spec.yamldoc import Path_, label
+from orchestrator.api import (
+    DEVICE_Q_MAX,
+    Cell,
+    ControlMode,
+    Event,
+    HoldPosition,
+    OperateContext,
+    Param,
+    PhaseCheck,
+    PhaseKind,
+    PhaseSpec,
+    Plan,
+    Ramp,
+    Roles,
+    RunContext,
+    TickRecord,
+    TrialHandler,
+)
 
 KIND_NAME = "calibrate_q0"
 
 
-@dataclass(frozen=True, slots=True)
-class CalibrateQ0Spec:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CalibrateQ0Spec(PhaseSpec):
     """Find q0: jog (manual), close slowly until contact (auto), or look up a hand size."""
 
-    name: str
-    mode: Literal["manual", "auto", "hand_size"]
-    coarse_step: int
-    fine_step: int
-    auto_speed_ticks_per_s: float
-    start_q: int
-    q_limit: int
-    hand_size: int | None  # hand_size mode: None -> the operator types the code at run time
+    mode: Annotated[Literal["manual", "auto", "hand_size"], Param("how q0 is found")] = "manual"
+    coarse_step: Annotated[int, Param("jog step, ticks", minimum=1, maximum=DEVICE_Q_MAX)] = 500
+    fine_step: Annotated[int, Param("fine jog step, ticks", minimum=1,
+                                    maximum=DEVICE_Q_MAX)] = 100
+    auto_speed_ticks_per_s: Annotated[float, Param("auto: closing speed", above=0)] = 1000.0
+    start_q: Annotated[int, Param("closure to start from", closure=True)] = 0
+    q_limit: Annotated[int, Param("never close beyond this while searching", closure=True)] = (
+        15000)
+    # hand_size mode: None -> the operator types the code at run time
+    hand_size: Annotated[int | None, Param("hand_size mode: the code (null: ask)",
+                                           minimum=1)] = None
     kind: str = KIND_NAME
 
 
-class CalibrateQ0(TrialHandler):
+class CalibrateQ0(TrialHandler[CalibrateQ0Spec]):
     """Finds q0 and hands it to the run context (which stores it for later phases)."""
 
     extra_columns = ("q_jog",)
 
-    def __init__(self, ctx: Any, plan: Any, spec: Any) -> None:
+    def __init__(self, ctx: RunContext, plan: Plan, spec: CalibrateQ0Spec) -> None:
         super().__init__(ctx, plan, spec)
         self.q = float(spec.start_q)
         self.mode_name = spec.mode
@@ -64,7 +79,7 @@ class CalibrateQ0(TrialHandler):
             return Ramp(self.q, float(self.spec.q_limit), speed, t)
         return HoldPosition(self.q)
 
-    def on_tick(self, rec: Any) -> str | None:
+    def on_tick(self, rec: TickRecord) -> str | None:
         self.contact_seen = self.contact_seen or rec.inputs.contact
         if self.mode_name == "hand_size":
             size = self.spec.hand_size
@@ -79,11 +94,11 @@ class CalibrateQ0(TrialHandler):
                               "without contact; is the participant's hand in the robot hand?")
         return None
 
-    def on_event(self, event: Any, t: float) -> str | None:
+    def on_event(self, event: Event, t: float) -> str | None:
         if self.mode_name != "manual":
             return None
         if event.kind == "jog":
-            self.q = min(max(self.q + float(event.value), 0.0), float(self.spec.q_limit))
+            self.q = min(max(self.q + float(event.value or 0.0), 0.0), float(self.spec.q_limit))
             self.ctx.set_mode(HoldPosition(self.q))
             self.ctx.note("operator", "jog", q=self.q, step=event.value)
         elif event.kind == "confirm":
@@ -100,7 +115,7 @@ class CalibrateQ0(TrialHandler):
             return "finish"
         return None
 
-    def extra(self, rec: Any) -> tuple[Any, ...]:
+    def extra(self, rec: TickRecord) -> tuple[Cell, ...]:
         return (round(self.q),)
 
     def _found(self, q0: int, how: str) -> None:
@@ -113,76 +128,38 @@ class CalibrateQ0(TrialHandler):
         return f"{self.mode_name} q={self.q:.0f}"
 
 
-class CalibrateQ0Kind(PhaseKind):
+class CalibrateQ0Kind(PhaseKind[CalibrateQ0Spec, CalibrateQ0]):
     """q0 calibration (6.1): the closure where the robot hand just meets the participant's."""
 
     name = KIND_NAME
     title = "q0 calibration (6.1)"
     thesis_section = "6.1"
     spec = CalibrateQ0Spec
-    defaults = {"mode": "manual", "coarse_step": 500, "fine_step": 100,
-                "auto_speed_ticks_per_s": 1000.0, "start_q": 0, "q_limit": 15000,
-                "hand_size": None}
     handler = CalibrateQ0
-    provides_q0 = True
-    participant = "still"
+    roles = Roles(q0="provides", behaviour="still")
 
-    def properties(self) -> dict[str, Any]:
-        c = self.defaults
-        return {
-            "mode": {"enum": ["manual", "auto", "hand_size"], "default": c["mode"]},
-            "coarse_step": integer("jog step, ticks", c["coarse_step"], minimum=1,
-                                   maximum=DEVICE_Q_MAX),
-            "fine_step": integer("fine jog step, ticks", c["fine_step"], minimum=1,
-                                 maximum=DEVICE_Q_MAX),
-            "auto_speed_ticks_per_s": positive("auto: closing speed",
-                                               c["auto_speed_ticks_per_s"]),
-            "start_q": tick("closure to start from", c["start_q"]),
-            "q_limit": tick("never close beyond this while searching", c["q_limit"]),
-            "hand_size": {"type": ["integer", "null"], "minimum": 1,
-                          "description": "hand_size mode: the code (null: ask)"},
-        }
+    def check_spec(self, spec: CalibrateQ0Spec, at: PhaseCheck) -> None:
+        if spec.start_q >= spec.q_limit:
+            at.add("q_limit", f"{at.label}.q_limit {spec.q_limit} is not above start_q "
+                   f"{spec.start_q}; allowed: start_q < q_limit")
+        sizes = at.ctx.q0_by_hand_size
+        if spec.hand_size is not None and sizes and spec.hand_size not in sizes:
+            at.add("hand_size", f"hand size {spec.hand_size} is not in "
+                   f"calibration.q0_by_hand_size; allowed: {', '.join(str(k) for k in sizes)}")
+        if "hand_size" in at.written and spec.mode != "hand_size":
+            at.add("hand_size", "hand_size is only used with mode: hand_size; allowed: remove "
+                   "it, or set mode: hand_size")
 
-    def check(self, ctx: CheckContext, ph: dict[str, Any], p: Path_) -> None:
-        dflt = self.defaults
-        for key in ("start_q", "q_limit"):
-            ctx.tick(ph.get(key), (*p, key))
-        lo, hi = ctx.num(ph, "start_q", dflt["start_q"]), ctx.num(ph, "q_limit", dflt["q_limit"])
-        if isinstance(lo, int) and isinstance(hi, int) and lo >= hi:
-            ctx.add((*p, "q_limit"), f"{label((*p, 'q_limit'))} {hi} is not above "
-                    f"start_q {lo}; allowed: start_q < q_limit")
-        size = ph.get("hand_size")
-        cal = ctx.data.get("calibration")
-        sizes = (cal if isinstance(cal, dict) else {}).get(
-            "q0_by_hand_size", CORE_DEFAULTS["calibration"]["q0_by_hand_size"])
-        if is_integer(None, size) and isinstance(sizes, dict) and str(size) not in {
-                str(k) for k in sizes}:
-            ctx.add((*p, "hand_size"), f"hand size {size} is not in "
-                    "calibration.q0_by_hand_size; allowed: "
-                    f"{', '.join(str(k) for k in sizes)}")
-        if "hand_size" in ph and ph.get("mode", dflt["mode"]) != "hand_size":
-            ctx.add((*p, "hand_size"), "hand_size is only used with mode: hand_size; "
-                    "allowed: remove it, or set mode: hand_size")
-
-    def build(self, values: dict[str, Any]) -> CalibrateQ0Spec:
-        v = values
-        return CalibrateQ0Spec(
-            name=v["name"], mode=v["mode"], coarse_step=v["coarse_step"],
-            fine_step=v["fine_step"], auto_speed_ticks_per_s=float(v["auto_speed_ticks_per_s"]),
-            start_q=v["start_q"], q_limit=v["q_limit"], hand_size=v["hand_size"],
-        )
-
-    def operate(self, op: Any, orch: Any, rec: Any) -> None:
+    def operate(self, op: OperateContext[CalibrateQ0], rec: TickRecord) -> None:
         """Jog closed in coarse steps until contact, back one coarse step, then fine steps
         until contact again, and confirm — as operators do."""
-        handler = orch.handler
-        if handler is None or handler.mode_name != "manual":
+        if op.trial.mode_name != "manual":
             return
-        spec = handler.spec
-        if op.memo.get("jog", "coarse") == "coarse":
+        spec = op.trial.spec
+        if op.scratch.get("jog", "coarse") == "coarse":
             if rec.inputs.contact:
                 op.send("jog", -float(spec.coarse_step))
-                op.memo["jog"] = "fine"
+                op.scratch["jog"] = "fine"
                 op.wait(3 * op.jog_interval_s)
             else:
                 op.send("jog", float(spec.coarse_step))

@@ -7,38 +7,51 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any
+from typing import Annotated
 
-from orchestrator.control.modes import ControllerMode, ControlMode
-from orchestrator.phases.base import HandshakeCounter, TrialHandler
-from orchestrator.phases.kind import CheckContext, PhaseKind, PlanContext, PlanDraft
-from orchestrator.spec.fragments import CONTROLLER_NAME, number, positive
-from orchestrator.spec.yamldoc import Path_, label
+from orchestrator.api import (
+    Cell,
+    ControllerMode,
+    ControlMode,
+    Event,
+    HandshakeCounter,
+    OperateContext,
+    Param,
+    PhaseCheck,
+    PhaseKind,
+    PhaseSpec,
+    Plan,
+    PlanContext,
+    PlanDraft,
+    Roles,
+    RunContext,
+    TickRecord,
+    TrialHandler,
+)
 
 KIND_NAME = "delay_preference"
 
 
-@dataclass(frozen=True, slots=True)
-class DelayPreferenceSpec:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class DelayPreferenceSpec(PhaseSpec):
     """The participant moves the delay live in [min_s, max_s] while ``controller`` runs."""
 
-    name: str
-    controller: str
-    min_s: float
-    max_s: float
-    step_s: float
-    start_s: float
-    max_duration_s: float
+    controller: Annotated[str, Param("the controller that runs", controller=True)] = "C1"
+    min_s: Annotated[float, Param("lowest delay", minimum=0, maximum=5)] = 0.0
+    max_s: Annotated[float, Param("highest delay", minimum=0, maximum=5)] = 0.5
+    step_s: Annotated[float, Param("one key press moves the delay by", above=0)] = 0.01
+    start_s: Annotated[float, Param("delay at start", minimum=0, maximum=5)] = 0.0
+    max_duration_s: Annotated[float, Param("time limit", above=0)] = 300.0
     kind: str = KIND_NAME
 
 
-class DelayPreference(TrialHandler):
+class DelayPreference(TrialHandler[DelayPreferenceSpec]):
     """Run the controller with an operator-adjustable delay until the choice is confirmed."""
 
     extra_columns = ("delay_s",)
     keys = (("+ / -", "longer / shorter delay"), ("c", "confirm the preferred delay"))
 
-    def __init__(self, ctx: Any, plan: Any, spec: Any) -> None:
+    def __init__(self, ctx: RunContext, plan: Plan, spec: DelayPreferenceSpec) -> None:
         super().__init__(ctx, plan, spec)
         self.delay_s = float(spec.start_s)
         self.handshakes = HandshakeCounter()
@@ -49,8 +62,8 @@ class DelayPreference(TrialHandler):
 
     @cached_property  # asked every tick; the plan and spec never change in a trial
     def total_s(self) -> float | None:
-        """``max_duration_s`` if the protocol sets one."""
-        return getattr(self.spec, "max_duration_s", None)
+        """``max_duration_s``."""
+        return self.spec.max_duration_s
 
     def start(self, t: float) -> ControlMode:
         self.t_start = t
@@ -59,7 +72,7 @@ class DelayPreference(TrialHandler):
                               self.ctx.require_q0(), waiting_q=0,
                               f_limit_n=self.ctx.protocol.safety.f_h_trip_n)
 
-    def on_tick(self, rec: Any) -> str | None:
+    def on_tick(self, rec: TickRecord) -> str | None:
         self.handshakes.update(rec.inputs.t, rec.inputs.contact)
         limit = self.total_s
         if limit is not None and rec.inputs.t - self.t_start >= limit:
@@ -67,9 +80,9 @@ class DelayPreference(TrialHandler):
             return "finish"
         return None
 
-    def on_event(self, event: Any, t: float) -> str | None:
+    def on_event(self, event: Event, t: float) -> str | None:
         if event.kind == "delay":
-            step = float(event.value)
+            step = float(event.value or 0.0)
             new = min(max(self.delay_s + step, self.spec.min_s), self.spec.max_s)
             self.delay_s = round(new, 6)
             self.ctx.set_delay(self.delay_s)
@@ -85,75 +98,44 @@ class DelayPreference(TrialHandler):
         self.ctx.note("operator", "delay_chosen", delay_s=self.delay_s, how=how)
         self.ctx.update_manifest(preferred_delay_s=self.delay_s)
 
-    def extra(self, rec: Any) -> tuple[Any, ...]:
+    def extra(self, rec: TickRecord) -> tuple[Cell, ...]:
         return (self.delay_s,)
 
     def status(self) -> str:
         return f"delay {self.delay_s * 1000:.0f} ms"
 
 
-class DelayPreferenceKind(PhaseKind):
+class DelayPreferenceKind(PhaseKind[DelayPreferenceSpec, DelayPreference]):
     """The delay-preference test: its mean over participants is the controllers' tau."""
 
     name = KIND_NAME
     title = "delay preference (4.3.3)"
     thesis_section = "4.3.3"
     spec = DelayPreferenceSpec
-    defaults = {"controller": "C1", "min_s": 0.0, "max_s": 0.5, "step_s": 0.01,
-                "start_s": 0.0, "max_duration_s": 300.0}
     handler = DelayPreference
-    needs_q0 = True
-    participant = "handshakes"
-    analysis_role = "delays"
+    roles = Roles(q0="needs", behaviour="handshakes", analysis="delays")
 
-    def properties(self) -> dict[str, Any]:
-        dp = self.defaults
-        return {
-            "controller": {**CONTROLLER_NAME, "default": dp["controller"]},
-            "min_s": number("lowest delay", dp["min_s"], minimum=0, maximum=5),
-            "max_s": number("highest delay", dp["max_s"], minimum=0, maximum=5),
-            "step_s": positive("one key press moves the delay by", dp["step_s"]),
-            "start_s": number("delay at start", dp["start_s"], minimum=0, maximum=5),
-            "max_duration_s": positive("time limit", dp["max_duration_s"]),
-        }
+    def check_spec(self, spec: DelayPreferenceSpec, at: PhaseCheck) -> None:
+        lo, hi, start, step, where = spec.min_s, spec.max_s, spec.start_s, spec.step_s, at.label
+        if lo >= hi:
+            at.add("max_s", f"{where}: max_s {hi:g} is not above min_s {lo:g}; allowed: "
+                   "min_s < max_s")
+        elif not lo <= start <= hi:
+            at.add("start_s", f"{where}: start_s {start:g} is outside min_s..max_s; allowed: "
+                   f"{lo:g} to {hi:g}")
+        elif step > hi - lo:
+            at.add("step_s", f"{where}: step_s {step:g} is wider than min_s..max_s; allowed: "
+                   f"more than 0, at most {hi - lo:g}")
 
-    def check(self, ctx: CheckContext, ph: dict[str, Any], p: Path_) -> None:
-        dflt = self.defaults
-        ctx.controller(ph.get("controller", dflt["controller"]),
-                       (*p, "controller") if "controller" in ph else (*p, "kind"))
-        lo, hi = ctx.num(ph, "min_s", dflt["min_s"]), ctx.num(ph, "max_s", dflt["max_s"])
-        start = ctx.num(ph, "start_s", dflt["start_s"])
-        step = ctx.num(ph, "step_s", dflt["step_s"])
-        if None not in (lo, hi) and lo >= hi:
-            ctx.add((*p, "max_s") if "max_s" in ph else p,
-                    f"{label(p)}: max_s {hi} is not above min_s {lo}; allowed: min_s < max_s")
-        elif None not in (lo, hi, start) and not lo <= start <= hi:
-            ctx.add((*p, "start_s") if "start_s" in ph else p,
-                    f"{label(p)}: start_s {start} is outside min_s..max_s; allowed: "
-                    f"{lo} to {hi}")
-        elif None not in (lo, hi, step) and step > 0 and step > hi - lo:
-            ctx.add((*p, "step_s") if "step_s" in ph else p,
-                    f"{label(p)}: step_s {step} is wider than min_s..max_s; allowed: "
-                    f"more than 0, at most {hi - lo:g}")
-
-    def build(self, values: dict[str, Any]) -> DelayPreferenceSpec:
-        v = values
-        return DelayPreferenceSpec(
-            name=v["name"], controller=v["controller"], min_s=float(v["min_s"]),
-            max_s=float(v["max_s"]), step_s=float(v["step_s"]), start_s=float(v["start_s"]),
-            max_duration_s=float(v["max_duration_s"]),
-        )
-
-    def plans(self, spec: Any, ctx: PlanContext) -> list[PlanDraft]:
+    def plans(self, spec: DelayPreferenceSpec, ctx: PlanContext) -> list[PlanDraft]:
         return [PlanDraft(controller=spec.controller)]
 
-    def operate(self, op: Any, orch: Any, rec: Any) -> None:
+    def operate(self, op: OperateContext[DelayPreference], rec: TickRecord) -> None:
         """Move the slider the way the participant asks; confirm once they are satisfied."""
-        current = orch.delay.tau_s
-        move = op.participant.delay_slider(current)
+        move = op.participant.delay_slider(op.delay_s)
         if move:
-            op.send("delay", move * float(orch.handler.spec.step_s))
-        elif op.participant.satisfied_with_delay(current):
+            op.send("delay", move * op.trial.spec.step_s)
+        elif op.participant.satisfied_with_delay(op.delay_s):
             op.send("confirm")
         op.wait(op.slider_interval_s)
 

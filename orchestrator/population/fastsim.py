@@ -47,8 +47,8 @@ SLIDER_INTERVAL_S = 0.5
 def behaviour_of(plan: TrialPlan) -> tuple[str, bool]:
     """What the participant is asked to do in ``plan``'s trial (the phase kind declares it),
     and whether the trial has a planned number of handshakes."""
-    kind = registry().phase(plan.kind)
-    return kind.participant, bool(kind.participant_task(None, plan).get("planned", False))
+    roles = registry().phase(plan.kind).roles
+    return roles.behaviour, roles.planned
 
 
 @dataclass(frozen=True)
@@ -340,23 +340,23 @@ class FastSession:
         kinds = registry()
         for plan in schedule.trials:
             spec = specs[plan.phase_name]
-            kind = kinds.phase(plan.kind)
+            roles = kinds.phase(plan.kind).roles
             self.t += START_PAUSE_S
             if (self.phases is not None and plan.kind not in self.phases
-                    and not (kind.provides_q0 or kind.questionnaire)):
+                    and not (roles.q0 == "provides" or roles.questionnaire)):
                 continue  # not measured (the q0 and a questionnaire's answers always are)
-            if kind.provides_q0:
+            if roles.q0 == "provides":
                 self.calibrate_q0(spec)
-            elif kind.analysis_role == "holds":
+            elif roles.analysis == "holds":
                 trial = self.holds(plan, spec)
                 if trial is not None:
                     trials.append(trial)
-            elif kind.analysis_role == "handshakes":
+            elif roles.analysis == "handshakes":
                 trial, response = self.user_study(plan, spec)
                 if trial is not None:
                     trials.append(trial)
                 responses.append(response)
-            elif kind.analysis_role == "delays":
+            elif roles.analysis == "delays":
                 chosen = self.delay_preference(plan, spec)
                 journal.append({"event": "delay_chosen", "delay_s": chosen})
         manifest = {"participant": pid, "q0": self.q0}

@@ -107,7 +107,10 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
     if not isinstance(phases, list):
         return out
     kinds = registry().phases
-    ctx = CheckContext(doc, data, q_max, f_max, defined, out)
+    ctx = CheckContext(doc, data, q_max, f_max, defined, out, f_h_trip_n=f_trip,
+                       rate_limit_ticks_per_s=_num(safety, "rate_limit_ticks_per_s",
+                                                   CORE_DEFAULTS["safety"]["rate_limit_ticks_per_s"]),
+                       sensor_channels=_channels(data), q0_by_hand_size=_q0_table(cal))
     names: dict[str, int] = {}
     for i, ph in enumerate(phases):
         if not isinstance(ph, dict) or not isinstance(ph.get("kind"), str) or (
@@ -125,6 +128,23 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
         kind = kinds[ph["kind"]]
         guarded(kind.package, f"phase kind '{kind.name}': check() of phases[{i}]", kind.check,
                 ctx, ph, p)
+    return out
+
+
+def _channels(data: dict) -> int | None:
+    """The channels the board streams (written or default); None when mistyped."""
+    n = _num(_sub(_sub(data, "hardware"), "sensors"), "channels",
+             CORE_DEFAULTS["sensors"]["channels"])
+    return n if is_integer(None, n) else None
+
+
+def _q0_table(cal: dict[str, Any]) -> dict[int, int]:
+    """The hand-size table the run will use (written or default), its well-formed rows."""
+    table = cal.get("q0_by_hand_size", CORE_DEFAULTS["calibration"]["q0_by_hand_size"])
+    out: dict[int, int] = {}
+    for k, v in (table.items() if isinstance(table, dict) else ()):
+        if str(k).isdigit() and is_integer(None, v):
+            out[int(k)] = v
     return out
 
 

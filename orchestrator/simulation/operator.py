@@ -19,12 +19,47 @@ SOURCE = "simulated-operator"
 
 def start_participant_task(participant: Any, orch: Any, plan: Any, t: float) -> None:
     """Tell the simulated participant what the trial that just started asks of them (the
-    behaviour its kind declares, ``PhaseKind.participant``)."""
-    kind = registry().phase(plan.kind)
+    behaviour its kind declares, ``Roles.behaviour`` and ``Roles.planned``)."""
+    roles = registry().phase(plan.kind).roles
     handler = orch.handler
     controller = handler.controller if handler is not None else None
-    participant.set_task(kind.participant, t, controller=controller,
-                         **kind.participant_task(orch, plan))
+    participant.set_task(roles.behaviour, t, controller=controller, planned=roles.planned)
+
+
+class Operating:
+    """What a kind's ``operate`` sees of the dry run (``orchestrator.api.OperateContext``):
+    the running trial's handler, the participant, the delay now, keys to press."""
+
+    def __init__(self, op: SimulatedOperator, orch: Any) -> None:
+        self._op, self._orch = op, orch
+        self.scratch: dict[str, float | str] = {}
+        self.dt_s = 1.0 / float(orch.protocol.rate_hz)
+
+    @property
+    def trial(self) -> Any:
+        return self._orch.handler
+
+    @property
+    def participant(self) -> Any:
+        return self._op.participant
+
+    @property
+    def delay_s(self) -> float:
+        return float(self._orch.delay.tau_s)
+
+    @property
+    def jog_interval_s(self) -> float:
+        return self._op.jog_interval_s
+
+    @property
+    def slider_interval_s(self) -> float:
+        return self._op.slider_interval_s
+
+    def send(self, kind: str, value: float | int | str | None = None) -> None:
+        self._op.send(kind, value)
+
+    def wait(self, seconds: float) -> None:
+        self._op.wait(seconds)
 
 
 def on_scale(thesis_answers: dict[str, int], count: int, scale: int) -> list[int]:
@@ -66,7 +101,7 @@ class SimulatedOperator:
         self._scale = 7
         self._orch: Any = None
         self._t = 0.0
-        self.memo: dict[str, Any] = {}  # a phase kind's scratch for one trial (operate)
+        self._operating: Operating | None = None  # what the running trial's kind sees
 
     # The calls a phase kind's ``operate`` makes.
     def send(self, kind: str, value: Any = None) -> None:
@@ -87,7 +122,7 @@ class SimulatedOperator:
         self._due = t + self.start_pause_s
         if self._sub == "running":
             start_participant_task(self.participant, orch, plan, t)
-            self.memo = {}
+            self._operating = Operating(self, orch)
         elif self._sub == "questions":
             spec = orch.protocol.phase(plan.phase_name)
             self._scale = int(spec.scale)
@@ -107,9 +142,11 @@ class SimulatedOperator:
         if self._sub == "ready":
             send("start", source=SOURCE)
             self._due = t + 1.0  # one press; the machine may ignore it while paused
-        elif self._sub == "running" and self._kind is not None:
+        elif self._sub == "running" and self._kind is not None and orch.handler is not None:
             self._orch, self._t = orch, t
-            registry().phase(self._kind).operate(self, orch, rec)
+            if self._operating is None:
+                self._operating = Operating(self, orch)
+            registry().phase(self._kind).operate(self._operating, rec)
         elif self._sub == "questions":
             self._questions(t, send)
         elif self._sub == "suspended":
