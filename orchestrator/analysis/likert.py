@@ -25,9 +25,10 @@ def _scales(doc: Any) -> set[int]:
         scale = phase.get("scale")
         if not isinstance(scale, int) or isinstance(scale, bool):
             kind = kinds.get(str(phase.get("kind")))
-            if kind is None or not getattr(kind, "questionnaire", False):
+            if kind is None or not kind.roles.questionnaire:
                 continue
-            scale = kind.defaults.get("scale", DEFAULT_SCALE)
+            default = kind.defaults.get("scale")
+            scale = default if isinstance(default, int) else DEFAULT_SCALE
         out.add(int(scale))
     return out
 

@@ -70,7 +70,8 @@ def add_kind_sections(trials: Sequence[Any], summary: dict[str, Any],
             summary.setdefault("sections", []).append(
                 {"kind": name, "title": section.title, "lines": list(section.lines),
                  "tables": list(section.tables or {})})
-            tables.update(section.tables or {})
+            tables.update({k: [dict(r) for r in rows]
+                           for k, rows in (section.tables or {}).items()})
 
 
 def markdown(summary: dict[str, Any], tables: dict[str, list[dict[str, Any]]],

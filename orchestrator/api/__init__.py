@@ -52,7 +52,8 @@ __all__ = [
     # a phase kind: its spec, parameters, roles, plans, checks and report
     "PhaseKind", "PhaseSpec", "Param", "Roles", "Behaviour", "AnalysisRole", "PlanDraft",
     "PlanContext", "CheckContext", "PhaseCheck", "ReportSection", "Trial", "Question",
-    "THESIS_QUESTIONS", "pseudorandom_levels", "study_order", "JSON", "Schema", "Path_", "label", "DEVICE_Q_MAX",
+    "THESIS_QUESTIONS", "pseudorandom_levels", "study_order", "JSON", "Schema", "Path_",
+    "label", "DEVICE_Q_MAX",
     # its trials: the handler, what it sees of the run, and the loop's control modes
     "TrialHandler", "TrialOutcome", "HandshakeCounter", "HoldSequence", "RunContext", "Plan",
     "Event", "EventValue", "Cell", "TickRecord", "TickInputs", "ControlMode", "OpenHand",

@@ -157,7 +157,7 @@ class ReportSection:
 
 
 _LEGACY_ROLES = ("questionnaire", "needs_q0", "provides_q0", "participant", "analysis_role")
-_Validator = validators.extend(
+_Validator = validators.extend(  # type: ignore[no-untyped-call]
     Draft202012Validator, type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
         {"number": is_number, "integer": is_integer}))
 
@@ -279,7 +279,7 @@ class PhaseKind(Generic[S, H]):
             given["kind"] = self.name
         if is_declared(self.spec):
             built = build_spec(self.spec, given)
-            assert isinstance(built, self.spec)  # type: ignore[arg-type]
+            assert isinstance(built, self.spec)
             return built
         return self.spec(**given)
 

@@ -17,16 +17,13 @@ import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
 from typing import Annotated, Literal, TypeAlias, Union, get_args, get_origin
 
 from hardware.base import DEVICE_Q_MAX
+from orchestrator.control.jsonvalue import JSON as JSON  # re-exported: the API's name for it
 from orchestrator.spec.fragments import CONTROLLER_NAME
 
-# What a YAML protocol holds once read: the values a kind's build and checks see.
-JSON: TypeAlias = Union[
-    None, bool, int, float, str, Sequence["JSON"], Mapping[str, "JSON"]]
-Schema: TypeAlias = dict[str, JSON]
+Schema: TypeAlias = dict[str, JSON]  # a JSON Schema fragment
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,9 +76,13 @@ def _strip(hint: object) -> tuple[object, Param]:
     return hint, Param()
 
 
-@cache
+_DECLARED: dict[type, tuple[Declared, ...]] = {}
+
+
 def declared(spec: type) -> tuple[Declared, ...]:
     """The declared fields of a spec dataclass (``name`` and ``kind`` left out)."""
+    if spec in _DECLARED:
+        return _DECLARED[spec]
     if not dataclasses.is_dataclass(spec):
         return ()
     hints = typing.get_type_hints(spec, include_extras=True)
@@ -94,21 +95,23 @@ def declared(spec: type) -> tuple[Declared, ...]:
         if f.default_factory is not dataclasses.MISSING:
             default = f.default_factory()
         out.append(Declared(f.name, base, prm, default))
-    return tuple(out)
+    _DECLARED[spec] = tuple(out)
+    return _DECLARED[spec]
 
 
 def is_declared(spec: object) -> bool:
-    """Whether ``spec`` is a dataclass whose fields declare their parameters."""
-    return isinstance(spec, type) and any(
-        _strip(h)[1] != Param() or get_origin(h) is Annotated
-        for h in typing.get_type_hints(spec, include_extras=True).values()
-    ) if dataclasses.is_dataclass(spec) else False
+    """Whether ``spec`` is a dataclass whose fields declare their parameters (``Annotated``
+    with a :class:`Param`); a kind whose spec is not writes its schema itself."""
+    if not (isinstance(spec, type) and dataclasses.is_dataclass(spec)):
+        return False
+    return any(get_origin(h) is Annotated and any(isinstance(m, Param) for m in get_args(h))
+               for h in typing.get_type_hints(spec, include_extras=True).values())
 
 
 def _optional(hint: object) -> object | None:
     """``X`` for ``X | None``, else None."""
     if get_origin(hint) in (Union, types.UnionType):
-        rest = [a for a in get_args(hint) if a is not type(None)]
+        rest: list[object] = [a for a in get_args(hint) if a is not type(None)]
         if len(rest) == 1 and len(get_args(hint)) == 2:
             return rest[0]
     return None
@@ -117,7 +120,7 @@ def _optional(hint: object) -> object | None:
 def _item(hint: object) -> object | None:
     """``X`` for ``tuple[X, ...]``, else None."""
     if get_origin(hint) is tuple:
-        args = get_args(hint)
+        args: tuple[object, ...] = get_args(hint)
         if len(args) == 2 and args[1] is Ellipsis:
             return args[0]
     return None

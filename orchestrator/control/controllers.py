@@ -21,6 +21,7 @@ from typing import Any, ClassVar, Literal, Protocol
 
 from hardware.base import DEVICE_Q_MAX
 from orchestrator.control.force_map import ForceMap
+from orchestrator.control.jsonvalue import JSON
 
 # C2/C3 intrinsic forces (5.3), (5.4).
 F_INT_LOW_N = 17.4
@@ -115,9 +116,10 @@ class ControllerType:
 
     name: str
     description: str
-    properties: Mapping[str, Any]
-    build: Callable[[str, Mapping[str, Any]], ControllerLaw]
+    properties: Mapping[str, JSON]  # JSON Schema, one fragment per parameter
+    build: Callable[[str, Mapping[str, JSON]], ControllerLaw]
     required: tuple[str, ...] = ()
+    requires_api: str | None = None  # the orchestrator.api version a plug-in needs, if any
 
 
 PRESETS: dict[str, Controller | ProportionalController] = {
@@ -142,16 +144,24 @@ def _preset(name: str, spec: Mapping[str, Any]) -> ControllerLaw:
     return ProportionalController(name, base.k)
 
 
+def number(params: Mapping[str, JSON], key: str) -> float:
+    """A validated parameter as a float (the schema has checked it is a number)."""
+    v = params[key]
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise ValueError(f"{key} is not a number")
+    return float(v)
+
+
 FAMILY = ControllerType(
     "family", "F_r = w*F_h + (1 - w)*F_int (thesis ch. 5)",
     {"w": {"type": "number", "minimum": 0, "maximum": 1, "description": "weight of F_h"},
      "F_int": {"type": "number", "minimum": 0, "description": "intrinsic force, N"}},
-    lambda name, p: Controller(name, float(p["w"]), float(p["F_int"])), ("w", "F_int"),
+    lambda name, p: Controller(name, number(p, "w"), number(p, "F_int")), ("w", "F_int"),
 )
 PROPORTIONAL = ControllerType(
     "proportional", "q_ref = k*F_h, no force map (thesis 5.1)",
     {"k": {"type": "number", "exclusiveMinimum": 0, "description": "P: ticks per newton"}},
-    lambda name, p: ProportionalController(name, float(p["k"])), ("k",),
+    lambda name, p: ProportionalController(name, number(p, "k")), ("k",),
 )
 PRESET = ControllerType(
     "preset", "one of the thesis's controllers by name",

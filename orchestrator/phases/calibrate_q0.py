@@ -83,7 +83,12 @@ class CalibrateQ0(TrialHandler[CalibrateQ0Spec]):
         self.contact_seen = self.contact_seen or rec.inputs.contact
         if self.mode_name == "hand_size":
             size = self.spec.hand_size
-            self._found(int(self.ctx.protocol.calibration.q0_by_hand_size[size]), "hand_size")
+            table = self.ctx.protocol.calibration.q0_by_hand_size
+            if size is None or size not in table:
+                self.ctx.fail(f"q0 calibration by hand size has no hand size (got {size}); "
+                              f"allowed: hand_size: one of {', '.join(map(str, table))}")
+                return None
+            self._found(int(table[size]), "hand_size")
             return "finish"
         if self.mode_name == "auto":
             if rec.inputs.contact:

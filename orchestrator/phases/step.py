@@ -5,7 +5,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Annotated
 
-from orchestrator.api import HoldSequence, Param, PhaseKind, PhaseSpec, PlanContext, PlanDraft, Roles
+from orchestrator.api import (
+    HoldSequence,
+    Param,
+    PhaseKind,
+    PhaseSpec,
+    PlanContext,
+    PlanDraft,
+    Roles,
+)
 
 KIND_NAME = "step"
 

@@ -70,6 +70,8 @@ class UserStudyTrial(TrialHandler[UserStudySpec]):
 
     def __init__(self, ctx: RunContext, plan: Plan, spec: UserStudySpec) -> None:
         super().__init__(ctx, plan, spec)
+        assert plan.controller is not None  # the kind plans every trial with a controller
+        self.condition = plan.controller
         self.handshakes = HandshakeCounter()
 
     @cached_property  # asked every tick; the plan and spec never change in a trial
@@ -80,8 +82,8 @@ class UserStudyTrial(TrialHandler[UserStudySpec]):
     def start(self, t: float) -> ControlMode:
         self.t_start = t
         self.ctx.set_delay(self.ctx.protocol.delay_s)
-        return ControllerMode(self.ctx.controller(self.plan.controller), self.ctx.force_map,
-                              self.ctx.q0_for(self.plan.controller), waiting_q=0,
+        return ControllerMode(self.ctx.controller(self.condition), self.ctx.force_map,
+                              self.ctx.q0_for(self.condition), waiting_q=0,
                               f_limit_n=self.ctx.protocol.safety.f_h_trip_n)
 
     def on_tick(self, rec: TickRecord) -> str | None:

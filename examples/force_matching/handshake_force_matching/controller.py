@@ -8,9 +8,9 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
-from orchestrator.control.controllers import ControllerInputs, ControllerType
+from orchestrator.api import JSON, ControllerInputs, ControllerType
 
 
 @dataclass(frozen=True)
@@ -32,8 +32,10 @@ class LeadThenFollow:
         return w * inp.F_h_delayed + (1.0 - w) * self.F_int
 
 
-def _build(name: str, params: Mapping[str, Any]) -> LeadThenFollow:
-    return LeadThenFollow(name, float(params["F_int"]), float(params["t_switch_s"]))
+def _build(name: str, params: Mapping[str, JSON]) -> LeadThenFollow:
+    f_int, t_switch = params["F_int"], params["t_switch_s"]  # validated numbers
+    assert isinstance(f_int, int | float) and isinstance(t_switch, int | float)
+    return LeadThenFollow(name, float(f_int), float(t_switch))
 
 
 LEAD_THEN_FOLLOW = ControllerType(

@@ -1,251 +1,118 @@
-"""``force_matching``: the panel shows a target grip force; the participant squeezes the robot
-hand to match it and holds it for ``hold_s``, over a list of targets in a seeded order.
-
-The robot hand stays at the participant's ``q0`` (just touching), so what the FSRs read is the
-participant's own squeeze. A target is done when ``|F_h - target| <= tolerance_n`` has held for
-``hold_s``, or after ``timeout_s``. Every row logs the target, the error and whether it was
-matched; the analysis reports, per target, the error while held (mean, SD) and the time to
-settle. Grip-force matching is a standard task of human force-perception studies.
-"""
+"""``force_matching``: the participant squeezes the hand (held at their q0) to match each target
+force shown for ``hold_s``, or gives up after ``timeout_s``; report: analysis.py."""
 
 from __future__ import annotations
 
-import csv
-import math
-import statistics
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Annotated
 
 import numpy as np
 
-from orchestrator.control.modes import ControlMode, HoldPosition
-from orchestrator.phases.base import TrialHandler
-from orchestrator.phases.kind import (
-    CheckContext,
-    PhaseKind,
-    PlanContext,
-    PlanDraft,
-    ReportSection,
-)
-from orchestrator.spec.fragments import integer, number, positive
-from orchestrator.spec.yamldoc import Path_, label
-
-KIND_NAME = "force_matching"
+from handshake_force_matching.analysis import report
+from orchestrator import api
 
 
-@dataclass(frozen=True, slots=True)
-class ForceMatchingSpec:
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ForceMatchingSpec(api.PhaseSpec):
     """Targets (N) shown one after another in a seeded order, each held ``hold_s``."""
 
-    name: str
-    targets_n: tuple[float, ...]
-    hold_s: float
-    tolerance_n: float
-    timeout_s: float
-    repeats: int
-    seed: int
-    rest_s: float
-    kind: str = KIND_NAME
+    targets_n: Annotated[tuple[float, ...], api.Param(
+        "a target grip force", unit="N", above=0, min_items=1, max_items=50)] = (5, 10, 15, 20)
+    hold_s: Annotated[float, api.Param("seconds a target must be held", above=0)] = 2.0
+    tolerance_n: Annotated[float, api.Param("matched while |F_h - target| <= this", above=0)] = 1.5
+    timeout_s: Annotated[float, api.Param("a target is given up after", unit="s", above=0)] = 12.0
+    repeats: Annotated[int, api.Param("passes over the targets", minimum=1, maximum=100)] = 1
+    seed: Annotated[int, api.Param("fixes the targets' order for all", minimum=0, required=True)]
+    rest_s: Annotated[float, api.Param("open hand before and after", unit="s", minimum=0)] = 1.0
 
 
-class ForceMatchingTrial(TrialHandler):
-    """One pass over the targets. ``plan.levels`` holds the targets' indices in shown order."""
-
+class ForceMatchingTrial(api.TrialHandler[ForceMatchingSpec]):
+    """One pass over the targets; ``plan.levels`` are their indices in the order shown."""
     extra_columns = ("target_n", "error_n", "matched")
     keys = (("(none)", "the trial advances by itself"),)
 
-    def __init__(self, ctx: Any, plan: Any, spec: Any) -> None:
+    def __init__(self, ctx: api.RunContext, plan: api.Plan, spec: ForceMatchingSpec) -> None:
         super().__init__(ctx, plan, spec)
         self.order = [float(spec.targets_n[i]) for i in plan.levels]
-        self.k = -1  # index into order; -1 = the first rest, len(order) = the last rest
-        self.k_since = 0.0
+        self.k, self.k_since, self.matched = -1, 0.0, False  # k: -1 or len(order): resting
         self.held_since: float | None = None
         self.settle_s: list[float | None] = []
-        self._matched = False
 
     @property
-    def target(self) -> float | None:
-        """The force shown now, or None while resting."""
+    def target(self) -> float | None:  # the force shown now, None while resting
         return self.order[self.k] if 0 <= self.k < len(self.order) else None
 
-    def start(self, t: float) -> ControlMode:
+    def start(self, t: float) -> api.ControlMode:
         self.t_start = self.k_since = t
-        return HoldPosition(self.ctx.require_q0(), name="force-matching")
+        return api.HoldPosition(self.ctx.require_q0(), name="force-matching")
 
-    def on_tick(self, rec: Any) -> str | None:
-        t = rec.inputs.t
-        spec = self.spec
-        if self.k == -1:
-            if t - self.k_since >= spec.rest_s:
-                self._next(t)
-            return None
-        if self.k >= len(self.order):
-            return "finish" if t - self.k_since >= spec.rest_s else None
-        error = rec.inputs.F_h - self.order[self.k]
-        self._matched = abs(error) <= spec.tolerance_n
-        if not self._matched:
-            self.held_since = None
-        elif self.held_since is None:
-            self.held_since = t
+    def on_tick(self, rec: api.TickRecord) -> str | None:
+        t, spec, target = rec.inputs.t, self.spec, self.target
+        if target is None:  # resting before the first target or after the last
+            if t - self.k_since < spec.rest_s:
+                return None
+            return "finish" if self.k >= 0 else self._next(t)
+        self.matched = abs(rec.inputs.F_h - target) <= spec.tolerance_n
+        if not self.matched or self.held_since is None:
+            self.held_since = t if self.matched else None
         if self.held_since is not None and t - self.held_since >= spec.hold_s:
             self.settle_s.append(round(self.held_since - self.k_since, 3))
-            self._next(t)
         elif t - self.k_since >= spec.timeout_s:
             self.settle_s.append(None)
-            self.ctx.note("loop", "target_timeout", target_n=self.order[self.k])
-            self._next(t)
-        return None
+            self.ctx.note("loop", "target_timeout", target_n=target)
+        else:
+            return None
+        return self._next(t)
 
-    def _next(self, t: float) -> None:
-        self.k += 1
-        self.k_since, self.held_since, self._matched = t, None, False
+    def _next(self, t: float) -> str | None:  # the next target; the trial goes on
+        self.k, self.k_since, self.held_since, self.matched = self.k + 1, t, None, False
         if self.target is not None:
             self.ctx.note("loop", "target_shown", target_n=self.target, n=self.k + 1)
         else:
             self.outcome.details.update(targets=self.order, settle_s=self.settle_s)
+        return None
 
-    def extra(self, rec: Any) -> tuple[Any, ...]:
-        target = self.target
-        if target is None:
-            return (0.0, "", 0)
-        return (target, round(rec.inputs.F_h - target, 4), int(self._matched))
+    def extra(self, rec: api.TickRecord) -> tuple[api.Cell, ...]:
+        t = self.target
+        return (0.0, "", 0) if t is None else (t, round(rec.inputs.F_h - t, 4), int(self.matched))
 
     def status(self) -> str:
-        target = self.target
-        if target is None:
-            return "rest"
-        return f"squeeze to {target:.1f} N ({self.k + 1}/{len(self.order)})"
+        return "rest" if self.target is None else f"squeeze to {self.target:.1f} N"
 
 
-class ForceMatchingKind(PhaseKind):
+class ForceMatchingKind(api.PhaseKind[ForceMatchingSpec, ForceMatchingTrial]):
     """Grip-force matching: targets in a seeded order, the same for every participant."""
-
-    name = KIND_NAME
+    name = "force_matching"
     title = "grip-force matching (example plug-in)"
     spec = ForceMatchingSpec
-    defaults = {"targets_n": [5.0, 10.0, 15.0, 20.0], "hold_s": 2.0, "tolerance_n": 1.5,
-                "timeout_s": 12.0, "repeats": 1, "rest_s": 1.0}
     handler = ForceMatchingTrial
-    needs_q0 = True
-    participant = "aim"
+    roles = api.Roles(q0="needs", behaviour="aim")
 
-    def properties(self) -> dict[str, Any]:
-        d = self.defaults
-        return {
-            "targets_n": {"type": "array", "minItems": 1, "maxItems": 50,
-                          "default": d["targets_n"], "items": positive("a target grip force, N")},
-            "hold_s": positive("seconds a target must be held", d["hold_s"]),
-            "tolerance_n": positive("matched while |F_h - target| is at most this",
-                                    d["tolerance_n"]),
-            "timeout_s": positive("a target is given up after", d["timeout_s"]),
-            "repeats": integer("passes over the targets", d["repeats"], minimum=1, maximum=100),
-            "seed": {"type": "integer", "minimum": 0,
-                     "description": "fixes the order of the targets; the same for everybody"},
-            "rest_s": number("open hand before and after", d["rest_s"], minimum=0),
-        }
+    def check_spec(self, spec: ForceMatchingSpec, at: api.PhaseCheck) -> None:
+        for j, target in enumerate(spec.targets_n):
+            if at.f_h_trip_n is not None and target >= (trip := at.f_h_trip_n):
+                at.add(at.at("targets_n", j), f"{at.label}.targets_n[{j}] is {target:g} N, at or "
+                       f"above safety.f_h_trip_n ({trip:g} N): the hand would open on every "
+                       f"match; allowed: below {trip:g}")
+        if spec.hold_s >= spec.timeout_s:
+            at.add("timeout_s", f"{at.label}: timeout_s {spec.timeout_s:g} leaves no time to "
+                   f"settle before a {spec.hold_s:g} s hold; allowed: more than hold_s")
 
-    def required(self) -> tuple[str, ...]:
-        return ("seed",)
-
-    def check(self, ctx: CheckContext, ph: dict[str, Any], p: Path_) -> None:
-        trip = ctx.num(ctx.data.get("safety", {}), "f_h_trip_n", 80.0)
-        for j, target in enumerate(ph.get("targets_n") or []):
-            if ctx.num({"v": target}, "v") is not None and trip and target >= trip:
-                ctx.add((*p, "targets_n", j), f"{label((*p, 'targets_n', j))} is {target} N, at "
-                        f"or above safety.f_h_trip_n ({trip} N): the hand would open on every "
-                        f"match; allowed: below {trip}")
-        hold, timeout = ctx.num(ph, "hold_s", 2.0), ctx.num(ph, "timeout_s", 12.0)
-        if hold is not None and timeout is not None and hold >= timeout:
-            ctx.add((*p, "timeout_s") if "timeout_s" in ph else p,
-                    f"{label(p)}: timeout_s {timeout} leaves no time to settle before a "
-                    f"{hold} s hold; allowed: more than hold_s")
-
-    def build(self, values: dict[str, Any]) -> ForceMatchingSpec:
-        v = values
-        return ForceMatchingSpec(
-            name=v["name"], targets_n=tuple(float(x) for x in v["targets_n"]),
-            hold_s=float(v["hold_s"]), tolerance_n=float(v["tolerance_n"]),
-            timeout_s=float(v["timeout_s"]), repeats=int(v["repeats"]), seed=int(v["seed"]),
-            rest_s=float(v["rest_s"]))
-
-    def plans(self, spec: Any, ctx: PlanContext) -> list[PlanDraft]:
+    def plans(self, spec: ForceMatchingSpec, ctx: api.PlanContext) -> list[api.PlanDraft]:
         order = np.random.default_rng(spec.seed).permutation(len(spec.targets_n))
-        return [PlanDraft(levels=tuple(int(i) for i in order), repetition=r)
+        return [api.PlanDraft(levels=tuple(int(i) for i in order), repetition=r)
                 for r in range(1, spec.repeats + 1)]
 
-    def operate(self, op: Any, orch: Any, rec: Any) -> None:
-        """The participant watches the panel and corrects the squeeze towards the target
-        (integral feedback, as a person does)."""
-        handler = orch.handler
-        target = getattr(handler, "target", None)
-        if target is None:
-            op.memo["aim"] = 0.0
-            op.participant.set_aim(0.0)
-            return
-        aim = op.memo.get("aim", target)
-        aim += 2.0 * (target - rec.inputs.F_h) / orch.protocol.rate_hz
-        op.memo["aim"] = max(0.0, aim)
-        op.participant.set_aim(op.memo["aim"])
+    def operate(self, op: api.OperateContext[ForceMatchingTrial], rec: api.TickRecord) -> None:
+        # the participant corrects the squeeze towards the target shown (integral feedback)
+        target = op.trial.target
+        aim = 0.0 if target is None else float(op.scratch.get("aim", target))
+        if target is not None:
+            aim = max(0.0, aim + 2.0 * (target - rec.inputs.F_h) * op.dt_s)
+        op.scratch["aim"] = aim
+        op.participant.set_aim(aim)
 
-    def report(self, trials: Sequence[Any]) -> list[ReportSection]:
-        rows = [r for trial in trials for r in _target_rows(trial)]
-        if not rows:
-            return []
-        by_target: dict[float, list[dict[str, Any]]] = {}
-        for r in rows:
-            by_target.setdefault(r["target_n"], []).append(r)
-        table = []
-        for target in sorted(by_target):
-            rs = by_target[target]
-            settled = [r["settle_s"] for r in rs if r["settle_s"] is not None]
-            means = [r["mean_error_n"] for r in rs if r["mean_error_n"] is not None]
-            sds = [r["sd_error_n"] for r in rs if r["sd_error_n"] is not None]
-            table.append({
-                "target_n": target, "n": len(rs), "matched": len(settled),
-                "mean_error_n": _mean(means), "sd_error_n": _mean(sds),
-                "mean_settle_s": _mean(settled),
-            })
-        lines = (f"{len(rows)} targets in {len(trials)} trials; the error is F_h - target while "
-                 "the target was held (mean of the per-target means and SDs); time to settle is "
-                 "from the target's onset to the start of the hold that matched it.",)
-        return [ReportSection("Grip-force matching", lines,
-                              {"force_matching_by_target": table,
-                               "force_matching_targets": rows})]
-
-
-def _mean(xs: list[float]) -> float | None:
-    return round(statistics.fmean(xs), 4) if xs else None
-
-
-def _target_rows(trial: Any) -> list[dict[str, Any]]:
-    """One row per shown target of a trial file: its held error and time to settle."""
-    with open(trial.path, newline="", encoding="utf-8") as f:
-        # a row cut short (a torn last row after a crash) lacks fields: csv fills them with
-        # None; the core's reader drops such a row too, so the rows here are the rows it read
-        table = [r for r in csv.DictReader(f) if None not in r.values() and None not in r]
-    out: list[dict[str, Any]] = []
-    start = 0
-    for i in range(1, len(table) + 1):
-        if i < len(table) and table[i]["target_n"] == table[start]["target_n"]:
-            continue
-        seg, start = table[start:i], i
-        target = float(seg[0]["target_n"])
-        if target <= 0:
-            continue
-        t = [float(r["t"]) for r in seg]
-        held = 0  # the last run of matched rows: the hold that ended the target, if any
-        while held < len(seg) and seg[-1 - held]["matched"] == "1":
-            held += 1
-        errors = [float(r["error_n"]) for r in seg[len(seg) - held:]]
-        settle = t[len(seg) - held] - t[0] if held > 1 else None
-        out.append({"participant": trial.participant, "trial": trial.index,
-                    "target_n": target, "settle_s": None if settle is None else round(settle, 3),
-                    "mean_error_n": round(statistics.fmean(errors), 4) if errors else None,
-                    "sd_error_n": round(statistics.pstdev(errors), 4) if len(errors) > 1
-                    else (0.0 if errors else None),
-                    "held_s": round(t[-1] - t[len(seg) - held], 3) if held > 1 else 0.0})
-    return [r for r in out if not math.isnan(r["target_n"])]
+    report = staticmethod(report)
 
 
 KIND = ForceMatchingKind()
