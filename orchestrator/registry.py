@@ -22,9 +22,9 @@ from jsonschema import Draft202012Validator
 from jsonschema.exceptions import SchemaError
 
 from orchestrator import __version__
+from orchestrator.api import API_VERSION, PhaseKind, TrialHandler
+from orchestrator.api.roles import role_problems
 from orchestrator.control.controllers import BUILTIN_TYPES, ControllerType
-from orchestrator.phases.base import TrialHandler
-from orchestrator.phases.kind import PhaseKind
 
 T = TypeVar("T")
 
@@ -79,16 +79,22 @@ class Registry:
     def has_questionnaire(self, kind: object) -> bool:
         """Whether ``kind`` (a name, maybe read from a file) is a kind with a questionnaire."""
         known = self.phases.get(kind) if isinstance(kind, str) else None
-        return bool(known is not None and known.questionnaire)
+        return bool(known is not None and known.roles.questionnaire)
+
+    def counterbalanced(self, kind: object) -> bool:
+        """Whether ``kind`` (a name, maybe read from a file) declares the conditions a study
+        counterbalances (``Roles.conditions``)."""
+        known = self.phases.get(kind) if isinstance(kind, str) else None
+        return bool(known is not None and known.roles.conditions)
 
     def calibrates_q0(self, kind: object) -> bool:
         """Whether ``kind`` (a name, maybe read from a file) calibrates q0."""
         known = self.phases.get(kind) if isinstance(kind, str) else None
-        return bool(known is not None and known.provides_q0)
+        return bool(known is not None and known.roles.q0 == "provides")
 
     def kinds(self, role: str | None = None) -> tuple[str, ...]:
         """Every kind's name, or those whose analysis role is ``role``."""
-        return tuple(n for n, k in self.phases.items() if role is None or k.analysis_role == role)
+        return tuple(n for n, k in self.phases.items() if role is None or k.roles.analysis == role)
 
     def thesis_kind(self, section: str) -> str:
         """The kind that reproduces the thesis's experiment of ``section`` (e.g. "4.2"), the
@@ -118,7 +124,7 @@ class Registry:
             kind = guarded(package, f"phase kind class {kind.__name__}", kind)
         if not isinstance(kind, PhaseKind):
             raise PluginError(package, f"{kind!r} is not a PhaseKind; allowed: a subclass or "
-                              "instance of orchestrator.phases.kind.PhaseKind")
+                              "instance of orchestrator.api.PhaseKind")
         name = getattr(kind, "name", None)
         if not isinstance(name, str) or not _KIND_NAME.match(name):
             raise PluginError(package, f"phase kind name {name!r} is not allowed; allowed: "
@@ -127,9 +133,12 @@ class Registry:
             other = self.phases[name].package
             raise PluginError(package, f"phase kind '{name}' is already defined by '{other}'; "
                               "allowed: a name no other package uses")
+        _check_api(package, f"phase kind '{name}'", getattr(kind, "requires_api", None))
         _check_handler(kind, package)
         _check_schema(package, f"phase kind '{name}'",
                       guarded(package, f"phase kind '{name}': properties()", kind.properties))
+        for problem in role_problems(name, kind.roles, getattr(kind, "spec", None)):
+            raise PluginError(package, f"phase kind '{name}' {problem}")
         kind.package, kind.version = package, version
         self.phases[name] = kind
 
@@ -147,6 +156,7 @@ class Registry:
                               f"'{other}'; allowed: a name no other package uses")
         if not callable(ctype.build):
             raise PluginError(package, f"controller type '{ctype.name}' has no build function")
+        _check_api(package, f"controller type '{ctype.name}'", ctype.requires_api)
         _check_schema(package, f"controller type '{ctype.name}'", dict(ctype.properties))
         self.controllers[ctype.name] = ctype
         self._controller_source[ctype.name] = (package, version)
@@ -161,6 +171,23 @@ def guarded(package: str, what: str, call: Callable[..., T], *args: Any) -> T:
     except Exception as exc:  # somebody else's code: any failure is the plug-in's
         raise PluginError(package, f"{what} failed ({type(exc).__name__}: {str(exc)[:160]}); "
                           "fix or uninstall the package") from None
+
+
+def _check_api(package: str, what: str, required: object) -> None:
+    """Refuse a plug-in written against a newer API than this one (same major, higher minor,
+    or another major)."""
+    if required is None:
+        return
+    have = tuple(int(x) for x in API_VERSION.split("."))
+    try:
+        want = tuple(int(x) for x in str(required).split("."))
+    except ValueError:
+        raise PluginError(package, f"{what} requires API version {required!r}; allowed: a "
+                          f"version like '{API_VERSION}'") from None
+    if want[:1] != have[:1] or want[1:2] > have[1:2]:
+        raise PluginError(package, f"{what} requires handshake API {required}, this handshake "
+                          f"has API {API_VERSION}; allowed: a handshake-orchestrator with API "
+                          f"{required}, or a release of '{package}' for API {API_VERSION}")
 
 
 def _check_handler(kind: PhaseKind, package: str) -> None:
@@ -190,18 +217,25 @@ def _check_schema(package: str, what: str, properties: dict[str, Any]) -> None:
 
 
 def _entry_points(group: str) -> Iterable[metadata.EntryPoint]:
-    return sorted(metadata.entry_points(group=group), key=lambda ep: ep.name)
+    return sorted(metadata.entry_points(group=group),
+                  key=lambda ep: (ep.name, ep.dist.name if ep.dist is not None else ""))
 
 
 def _load(ep: metadata.EntryPoint) -> tuple[Any, str, str]:
     package = ep.dist.name if ep.dist is not None else ep.value.split(":")[0]
     version = ep.dist.version if ep.dist is not None else ""
     try:
-        return ep.load(), package, version
+        obj = ep.load()
     except Exception as exc:  # any import failure of somebody else's code
         raise PluginError(package, f"entry point '{ep.group}: {ep.name} = {ep.value}' failed "
                           f"to import ({type(exc).__name__}: {str(exc)[:120]}); fix or "
                           "uninstall the package") from None
+    name = getattr(obj, "name", None)
+    if name != ep.name:  # the name in YAML must be the one pip and `handshake plugins` show
+        raise PluginError(package, f"entry point '{ep.group}: {ep.name} = {ep.value}' names "
+                          f"an object called {name!r}; allowed: the entry point's name equal "
+                          f"to the object's name ('{name} = {ep.value}')")
+    return obj, package, version
 
 
 def build_registry(entry_points: bool = True) -> Registry:

@@ -56,8 +56,10 @@ CASES = {
 def test_a_bad_plug_in_is_refused_with_its_package_named_and_exit_2(case: str,
                                                                     tmp_path: Path) -> None:
     modules, target, expected = CASES[case]
-    site = make_dist(tmp_path / "site", "bad-lab-plugin", {"handshake.phases": {"k": target}},
-                     modules)
+    # the entry point's name is the kind's: a mismatch is refused on its own (tested below)
+    ep_name = {"dupkind:KIND": "step"}.get(target, "mykind")
+    site = make_dist(tmp_path / "site", "bad-lab-plugin",
+                     {"handshake.phases": {ep_name: target}}, modules)
     sessions = tmp_path / "sessions"
     for args in (["validate", str(ROOT / "protocols" / "step.yaml")],
                  ["dry-run", str(ROOT / "protocols" / "step.yaml"), "--sessions", str(sessions)],
@@ -86,10 +88,10 @@ def test_two_plug_ins_with_the_same_controller_type_name_are_refused(tmp_path: P
 
 def test_two_plug_ins_with_the_same_phase_kind_name_are_refused(tmp_path: Path) -> None:
     site = tmp_path / "site"
-    # entry points are read sorted by their names: lab-a's comes first and takes the name
-    make_dist(site, "lab-a", {"handshake.phases": {"twin_a": "twin_kind_a:KIND"}},
+    # entry points are read sorted by name, then package: lab-a's comes first and takes it
+    make_dist(site, "lab-a", {"handshake.phases": {"twin": "twin_kind_a:KIND"}},
               {"twin_kind_a.py": _kind_module("twin")})
-    make_dist(site, "lab-b", {"handshake.phases": {"twin_b": "twin_kind_b:KIND"}},
+    make_dist(site, "lab-b", {"handshake.phases": {"twin": "twin_kind_b:KIND"}},
               {"twin_kind_b.py": _kind_module("twin")})
     proc = handshake(["plugins"], pythonpath=site)
     assert proc.returncode == 2, (proc.stdout, proc.stderr)

@@ -175,7 +175,7 @@ class PhaseKind(Generic[S, H]):
     # the thesis section whose experiment the kind reproduces ("4.2"); what compares a study
     # with the thesis's figures (population bands, synthetic sessions) finds its kinds so
     thesis_section: ClassVar[str | None] = None
-    requires_api: ClassVar[str] = API_VERSION  # the API version the kind is written against
+    requires_api: ClassVar[str | None] = None  # the API version a plug-in needs, e.g. "1.0"
     defaults: ClassVar[Mapping[str, JSON]] = {}  # derived from the spec's declared fields
     # filled in by the registry: the distribution the kind comes from
     package: str = "handshake-orchestrator"

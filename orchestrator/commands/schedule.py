@@ -76,9 +76,9 @@ def run(args: argparse.Namespace) -> int:
     console.print(table)
     from orchestrator.registry import registry
 
-    kinds = registry().phases  # the trials a questionnaire follows are the study's
+    kinds = registry()  # the study's trials: those of the kind that declares its conditions
     study_order = [str(t.controller) for t in schedule.trials
-                   if kinds[t.kind].questionnaire and t.controller]
+                   if kinds.counterbalanced(t.kind) and t.controller]
     if study_order:
         console.print("controller order: " + " ".join(study_order), soft_wrap=True)
     return ExitCode.OK

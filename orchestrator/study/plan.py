@@ -30,14 +30,17 @@ def load_protocol_or_refuse(path: str | Path) -> Any:
 
 
 def user_study_phase(protocol: Any) -> Any | None:
-    """The protocol's one user_study phase (None without one); more than one is refused."""
+    """The protocol's one phase whose kind declares the conditions a study counterbalances
+    (``Roles.conditions``; None without one); more than one is refused."""
     from orchestrator.registry import registry
 
-    kinds = registry().phases  # the study's phases are those a questionnaire follows
-    phases = [p for p in protocol.phases if kinds[p.kind].questionnaire]
+    kinds = registry()
+    phases = [p for p in protocol.phases if kinds.counterbalanced(p.kind)]
     if len(phases) > 1:
-        raise StudyError(f"{protocol.path}: a study counterbalances one user_study phase, this "
-                         f"protocol has {len(phases)}; split it into one protocol per study")
+        names = ", ".join(f"{p.name} ({p.kind})" for p in phases)
+        raise StudyError(f"{protocol.path}: a study counterbalances the conditions of one "
+                         f"phase, this protocol has {len(phases)}: {names}; split it into one "
+                         "protocol per study")
     return phases[0] if phases else None
 
 
@@ -71,10 +74,10 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
     protocol = load_protocol_or_refuse(protocol_path)
     phase = user_study_phase(protocol)
     if phase is None:
-        raise StudyError(f"{protocol_path}: no user_study phase, so there is no controller "
-                         "order to counterbalance and no questionnaire to analyse; give a "
-                         "protocol with one (e.g. protocols/user_study.yaml), or run this one "
-                         "with `handshake run`")
+        raise StudyError(f"{protocol_path}: no phase of a kind that declares conditions to "
+                         "counterbalance (the user_study kind does), so there is no controller "
+                         "order to counterbalance; give a protocol with one (e.g. "
+                         "protocols/user_study.yaml), or run this one with `handshake run`")
     controllers = list(phase.controllers)
     reps = int(phase.repetitions)
     orders = participant_orders(design, controllers, reps, ids, seed=seed,

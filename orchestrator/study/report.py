@@ -54,7 +54,8 @@ def _protocol_questions(session_dir: Path) -> tuple[list[Any], int | None]:
         protocol = load_protocol(session_dir / "protocol.yaml")
     except ProtocolError:
         return [], None
-    phase = next((p for p in protocol.phases if registry().has_questionnaire(p.kind)), None)
+    phase = next((p for p in protocol.phases if registry().counterbalanced(p.kind)
+                  and registry().has_questionnaire(p.kind)), None)
     return (list(phase.questions), phase.scale) if phase else ([], None)
 
 
@@ -63,7 +64,7 @@ def order_rows(data: Any, hs: list[Any]) -> list[order_effect.OrderRow]:
     schedules: dict[str, list[tuple[int, str]]] = {}
     for s in data.sessions:
         seq = [(int(t["index"]), str(t["controller"])) for t in _schedule_trials(s.manifest)
-               if registry().has_questionnaire(t.get("kind"))]
+               if registry().counterbalanced(t.get("kind"))]
         if seq:
             schedules[s.participant] = seq
     answers = {(r.participant, int(r.trial)): dict(r.answers) for r in data.responses}

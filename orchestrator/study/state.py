@@ -77,7 +77,7 @@ def read_session(folder: Path) -> SessionInfo | None:
         "-interrupted-" not in f.name for f in folder.glob(f"{i:02d}-*.csv"))]
     q0 = m.get("q0")
     order = [str(t.get("controller")) for t in trials
-             if isinstance(t, dict) and registry().has_questionnaire(t.get("kind"))]
+             if isinstance(t, dict) and registry().counterbalanced(t.get("kind"))]
     return SessionInfo(folder, str(m.get("status", "?")), len(done), len(trials),
                        q0 if isinstance(q0, int) else None, m.get("started_utc"),
                        m.get("ended_utc"), m.get("reason"), missing, order)
