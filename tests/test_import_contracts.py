@@ -22,7 +22,9 @@ def test_every_import_contract_is_kept():
         "lint-imports", path=str(Path(sys.executable).parent))
     if exe is None:
         pytest.skip("import-linter is not installed (pip install -e '.[dev]')")
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}  # this checkout, not another install
+    # this checkout, not another install; the example plug-in is a root package of the contracts
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT), str(ROOT / "examples" / "force_matching")])}
     done = subprocess.run([exe, "--no-cache"], cwd=ROOT, env=env, capture_output=True,
                           text=True, timeout=120)
     assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-2000:]
