@@ -70,3 +70,9 @@ def test_a_bad_value_is_refused_at_file_line_col(body: str, where: str, expected
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr  # one cause, one error
     assert lines[0].startswith(f"{protocol}{where}") and expected in lines[0], lines[0]
+
+
+def test_the_one_screen_kind_in_the_docs_is_this_module() -> None:
+    docs = (ROOT / "docs" / "plugins.md").read_text()
+    assert f"```python\n{SOURCE.read_text().rstrip()}\n```" in docs
+    assert len(SOURCE.read_text().splitlines()) <= 50  # one screen
