@@ -100,4 +100,4 @@ def test_a_protocol_with_only_a_plug_in_questionnaire_is_refused_by_study_init_i
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert "no phase of a kind that declares conditions" in proc.stderr
+    assert "no user_study phase (nor another kind that declares conditions)" in proc.stderr

@@ -145,6 +145,24 @@ class PhaseCheck:
     def sensor_channels(self) -> int | None:
         return self.ctx.sensor_channels
 
+    def check_holds(self, levels: Sequence[int], hold_s: float, key: str = "hold_s") -> None:
+        """Each level, held in turn from a rest at 0, must be reachable within its hold at
+        ``safety.rate_limit_ticks_per_s``; the first that is not is reported at ``key``."""
+        rate = self.ctx.rate_limit_ticks_per_s
+        if rate is None or rate <= 0:
+            return  # the schema reports it
+        before = 0
+        for level in levels:
+            ramp_s = abs(level - before) / rate
+            if ramp_s > hold_s:
+                need = abs(level - before) / hold_s
+                self.add(key, f"{self.label}: level {level} cannot be reached within its "
+                         f"{hold_s:g} s hold: at safety.rate_limit_ticks_per_s {rate:g} the "
+                         f"ramp from {before} takes {ramp_s:.1f} s; allowed: a rate limit of at "
+                         f"least {need:.0f} ticks/s, or {key} of at least {ramp_s:.1f} s")
+                return
+            before = level
+
 
 @dataclass(frozen=True)
 class ReportSection:
@@ -251,6 +269,12 @@ class PhaseKind(Generic[S, H]):
                     ctx.tick(v, at)
                 if d.param.controller:
                     ctx.controller(v, at if d.name in ph else (*path, "kind"))
+            if d.param.closure and d.name not in ph:  # the default takes effect: check it too
+                high = [v for v in values if isinstance(v, int) and v > ctx.q_max]
+                if high:
+                    ctx.add((*path, "kind"), f"{label(path)}: {d.name} is {value} by default, "
+                            f"above safety.q_max {ctx.q_max:g}; allowed: 0 to {ctx.q_max:g} "
+                            f"(write {d.name}: within it, or raise safety.q_max)")
         if complete and self._valid(ph):
             spec = self.build(self.values(ph))
             self.check_spec(spec, PhaseCheck(ctx, path, frozenset(ph)))

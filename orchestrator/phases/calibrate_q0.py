@@ -8,6 +8,7 @@ from hand-size code to q0.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Annotated, Literal
 
@@ -151,6 +152,16 @@ class CalibrateQ0Kind(PhaseKind[CalibrateQ0Spec, CalibrateQ0]):
         if spec.hand_size is not None and sizes and spec.hand_size not in sizes:
             at.add("hand_size", f"hand size {spec.hand_size} is not in "
                    f"calibration.q0_by_hand_size; allowed: {', '.join(str(k) for k in sizes)}")
+        cal = at.ctx.data.get("calibration")
+        written = isinstance(cal, Mapping) and "q0_by_hand_size" in cal  # else checked there
+        if spec.mode == "hand_size" and not written:
+            used = [spec.hand_size] if spec.hand_size in sizes else list(sizes)
+            high = [s for s in used if s is not None and sizes[s] > at.q_max]
+            if high:
+                at.add("mode", f"{at.label}: hand size {high[0]} gives q0 {sizes[high[0]]} "
+                       f"(calibration.q0_by_hand_size by default), above safety.q_max "
+                       f"{at.q_max:g}; allowed: a calibration.q0_by_hand_size with values at "
+                       "most safety.q_max, or a higher safety.q_max")
         if "hand_size" in at.written and spec.mode != "hand_size":
             at.add("hand_size", "hand_size is only used with mode: hand_size; allowed: remove "
                    "it, or set mode: hand_size")

@@ -64,6 +64,8 @@ class PseudorandomKind(PhaseKind[PseudorandomSpec, PseudorandomTrial]):
         elif spec.count > hi - lo + 1:
             at.add("count", f"{where}: count {spec.count} exceeds the {hi - lo + 1} distinct "
                    f"levels in {lo}..{hi}; allowed: at most {hi - lo + 1}")
+        else:
+            at.check_holds(pseudorandom_levels(spec.count, lo, hi, spec.seed), spec.hold_s)
 
     def plans(self, spec: PseudorandomSpec, ctx: PlanContext) -> list[PlanDraft]:
         levels = tuple(pseudorandom_levels(spec.count, spec.q_min, spec.q_max, spec.seed))

@@ -8,6 +8,7 @@ from typing import Annotated
 from orchestrator.api import (
     HoldSequence,
     Param,
+    PhaseCheck,
     PhaseKind,
     PhaseSpec,
     PlanContext,
@@ -44,6 +45,9 @@ class StepKind(PhaseKind[StepSpec, StepTrial]):
     spec = StepSpec
     handler = StepTrial
     roles = Roles(behaviour="mirror", analysis="holds")
+
+    def check_spec(self, spec: StepSpec, at: PhaseCheck) -> None:
+        at.check_holds(spec.levels, spec.hold_s)
 
     def plans(self, spec: StepSpec, ctx: PlanContext) -> list[PlanDraft]:
         return [PlanDraft(levels=spec.levels, hold_s=spec.hold_s, repetition=r)

@@ -6,18 +6,22 @@ The trial ends when the operator ends it, or at ``max_trial_s`` or ``max_handsha
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Annotated, Literal
 
 from orchestrator.api import (
+    JSON,
     THESIS_QUESTIONS,
+    CheckContext,
     ControllerMode,
     ControlMode,
     Event,
     HandshakeCounter,
     OperateContext,
     Param,
+    Path_,
     PhaseCheck,
     PhaseKind,
     PhaseSpec,
@@ -136,17 +140,25 @@ class UserStudyKind(PhaseKind[UserStudySpec, UserStudyTrial]):
             at.add(at.at("order"), f"{at.label} has order: shuffled but no seed; allowed: "
                    "seed: <integer >= 0> (the per-participant order is derived from it), or "
                    "order: blocks")
-        ids: set[str] = set()
-        for j, q in enumerate(spec.questions):
-            where = at.at("questions", j, "id")
-            if q.id in ids:
-                others = ", ".join(sorted(ids))
-                at.add(where, f"question id '{q.id}' is used twice; allowed: unique ids "
-                       f"(taken: {others})")
-            elif q.id in RESERVED_COLUMNS:
-                at.add(where, f"question id '{q.id}' is a column responses.csv already has; "
-                       "allowed: any other id, e.g. Q1 or comfort")
-            ids.add(q.id)
+
+    def check(self, ctx: CheckContext, ph: Mapping[str, JSON], path: Path_) -> None:
+        """The declared checks and ``check_spec``; then each question's id on its own, so one
+        bad question does not hide another's problem."""
+        super().check(ctx, ph, path)
+        questions = ph.get("questions")
+        ids: list[str] = []
+        for j, q in enumerate(questions if isinstance(questions, list) else []):
+            qid = q.get("id") if isinstance(q, Mapping) else None
+            if not isinstance(qid, str):
+                continue
+            where: Path_ = (*path, "questions", j, "id")
+            if qid in ids:
+                ctx.add(where, f"question id '{qid}' is used twice; allowed: an id no other "
+                        f"question uses (taken: {', '.join(ids)})")
+            elif qid in RESERVED_COLUMNS:
+                ctx.add(where, f"question id '{qid}' is a column responses.csv already has; "
+                        "allowed: any other id, e.g. Q1 or comfort")
+            ids.append(qid)
 
     def plans(self, spec: UserStudySpec, ctx: PlanContext) -> list[PlanDraft]:
         if ctx.controller_order is not None:  # a study's frozen, counterbalanced order

@@ -62,7 +62,7 @@ def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | 
         try:
             root = loader.get_single_node()
         except yaml.MarkedYAMLError as exc:
-            return [yaml_problem(filename, exc)], None
+            return [yaml_problem(filename, exc, text)], None
         except yaml.reader.ReaderError as exc:
             return [reader_problem(filename, text, exc)], None
         except RecursionError:
@@ -78,7 +78,7 @@ def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | 
         try:
             raw = loader.construct_document(root)
         except yaml.MarkedYAMLError as exc:
-            return [*problems, yaml_problem(filename, exc)], None
+            return [*problems, yaml_problem(filename, exc, text)], None
         except (ValueError, TypeError, RecursionError, OverflowError) as exc:
             m = root.start_mark
             return [*problems, Problem(filename, m.line + 1, m.column + 1,

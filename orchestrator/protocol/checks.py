@@ -7,15 +7,20 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from jsonschema import Draft202012Validator, validators
 
 from hardware.base import DEVICE_Q_MAX
 from hardware.fsr.model import OriginCubic
-from orchestrator.control.controllers import PRESETS
+from orchestrator.control.controllers import PRESETS, shorthand_type
 from orchestrator.participant_info import field_problems
 from orchestrator.spec.defaults import CORE_DEFAULTS
-from orchestrator.spec.fragments import is_integer, is_number
+from orchestrator.spec.fragments import is_integer, is_number, obj
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_
+
+_Validator = validators.extend(Draft202012Validator,
+                               type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
+                                   {"number": is_number, "integer": is_integer}))
 
 
 def _num(d: Any, key: str, default: Any = None) -> Any:
@@ -177,6 +182,11 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
     from orchestrator.registry import registry
 
     types = registry().controllers
+    ctype = types.get(c.get("type") or shorthand_type(c) or "")
+    if ctype is None or not _Validator(obj({"type": {"const": ctype.name}, **ctype.properties},
+                                           ctype.description, ctype.required)).is_valid(
+            {"type": ctype.name, **c}):
+        return []  # the schema reports what is wrong with the entry: one cause, one error
     try:
         controller_from_spec(name, c, types)
     except Exception as exc:  # a type's build is any package's code
@@ -184,10 +194,23 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
         if c.get("type") in types:
             package = registry().controller_package(c["type"])
             source = f" (type '{c['type']}' from package '{package}')"
-        return [doc.problem(("controllers", name), f"controller {name}{source} cannot be built: "
-                            f"{type(exc).__name__}: {str(exc)[:160]}; allowed: the parameters "
-                            "its type accepts (`handshake plugins` lists the types)")]
+        given = ", ".join(f"{k}: {v!r}" for k, v in c.items() if k != "type") or "none"
+        if isinstance(exc, KeyError) and exc.args and isinstance(exc.args[0], str):
+            given += f"; it needs '{exc.args[0]}', which is not given"
+        accepted = ", ".join(f"{k} ({_words(s)})" for k, s in ctype.properties.items())
+        return [doc.problem(("controllers", name), f"controller {name}{source} cannot be built "
+                            f"from its parameters ({given}); allowed: the parameters its type "
+                            f"accepts: {accepted or 'none'} (`handshake plugins` lists the "
+                            "types)")]
     return []
+
+
+def _words(schema: object) -> str:
+    """A parameter's schema in a few words: its type, or its choices."""
+    if isinstance(schema, dict) and "enum" in schema:
+        return "one of " + ", ".join(map(str, schema["enum"]))
+    t = schema.get("type") if isinstance(schema, dict) else None
+    return " or ".join(t) if isinstance(t, list) else str(t or "any value")
 
 
 def _first_turn(c: OriginCubic) -> float | None:

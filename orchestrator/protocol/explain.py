@@ -85,7 +85,10 @@ def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
         return
     if kw in ("enum", "const"):
         options = value if kw == "enum" else [value]
-        yield doc.problem(path, f"{where} is {show(inst)}; allowed: "
+        close = difflib.get_close_matches(inst, [str(o) for o in options], n=1) if isinstance(
+            inst, str) else []
+        hint = f" (did you mean '{close[0]}'?)" if close else ""
+        yield doc.problem(path, f"{where} is {show(inst)}{hint}; allowed: "
                           f"{', '.join(str(o) for o in options)}")
         return
     if kw == "pattern":

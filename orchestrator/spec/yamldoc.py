@@ -123,10 +123,30 @@ def structure_problems(doc: Doc) -> tuple[list[Problem], bool]:
     return problems, fatal
 
 
-def yaml_problem(filename: str, exc: yaml.MarkedYAMLError) -> Problem:
+def _tab_at(text: str, index: int) -> tuple[int, int] | None:
+    """Line and column of the tab at ``index``, or of the last tab before it on that line or
+    the line before (where PyYAML's mark can lag behind the tab that stopped it)."""
+    start = text.rfind("\n", 0, max(text.rfind("\n", 0, index), 0)) + 1
+    pos = index if text[index:index + 1] == "\t" else text.rfind("\t", start, index)
+    if pos < 0:
+        return None
+    return text.count("\n", 0, pos) + 1, pos - (text.rfind("\n", 0, pos) + 1) + 1
+
+
+def yaml_problem(filename: str, exc: yaml.MarkedYAMLError, text: str = "") -> Problem:
     mark = exc.problem_mark or exc.context_mark
     line, col = (mark.line + 1, mark.column + 1) if mark else (1, 1)
     what = exc.problem or "malformed YAML"
+    about_tab = "'\\t'" in what or "\t" in what or "tab" in what
+    tab = _tab_at(text, mark.index) if mark and "\t" in text else None
+    if tab is not None and not about_tab and mark is not None:
+        # another error, caused by a tab in the indentation of this line or the one before
+        lines = text.splitlines()[max(mark.line - 1, 0):mark.line + 1]
+        about_tab = any("\t" in ln[:len(ln) - len(ln.lstrip(" \t"))] for ln in lines)
+    if tab is not None and about_tab:
+        line, col = tab
+        return Problem(filename, line, col, "a tab character here: YAML indents with spaces "
+                       "and a tab may not stand before a value; allowed: spaces, never tabs")
     if "'\\t'" in what or "\t" in what:
         allowed = "indent with spaces, never tabs"
     elif isinstance(exc, yaml.constructor.ConstructorError):

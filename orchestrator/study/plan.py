@@ -74,9 +74,9 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
     protocol = load_protocol_or_refuse(protocol_path)
     phase = user_study_phase(protocol)
     if phase is None:
-        raise StudyError(f"{protocol_path}: no phase of a kind that declares conditions to "
-                         "counterbalance (the user_study kind does), so there is no controller "
-                         "order to counterbalance; give a protocol with one (e.g. "
+        raise StudyError(f"{protocol_path}: no user_study phase (nor another kind that "
+                         "declares conditions), so there is no controller order to "
+                         "counterbalance; give a protocol with one (e.g. "
                          "protocols/user_study.yaml), or run this one with `handshake run`")
     controllers = list(phase.controllers)
     reps = int(phase.repetitions)
