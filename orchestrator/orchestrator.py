@@ -225,6 +225,11 @@ class Orchestrator(RunRecord):
         self.session.update_manifest(q0=self.q0)
         store_q0(self.sessions_root, self.participant, self.q0, how, self.session.path)
 
+    def info(self, field: str) -> str | float | None:
+        """The session's participant information ``field`` (RunContext)."""
+        value = (self.session.manifest.get("participant_info") or {}).get(field)
+        return value if isinstance(value, str | int | float) else None
+
     def fail(self, reason: str) -> None:
         """End the run as aborted because of ``reason`` (a fault found by the logic)."""
         self._stop("loop", reason, EXIT_FAILED)

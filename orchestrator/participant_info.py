@@ -64,6 +64,8 @@ class InfoField:
     min: float | None = None
     max: float | None = None
     text: bool = False
+    # a dry run answers with this attribute of the simulated participant (e.g. hand_size)
+    simulated_by: str | None = None
 
     def check(self, value: str) -> str | float:
         """The stored value for ``value`` as typed; InfoError saying why it is refused."""

@@ -9,9 +9,10 @@ from __future__ import annotations
 import argparse
 import sys
 import urllib.parse
-from collections.abc import Iterator
+from collections.abc import Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock
@@ -38,6 +39,22 @@ class SimRigParts:
 def clock_for(realtime: bool) -> Clock:
     """The wall clock for ``--realtime``, else a virtual clock."""
     return MonotonicClock() if realtime else VirtualClock()
+
+
+def simulated_answers(protocol_path: str | Path, participant: str, seed: int | None,
+                      info: Mapping[str, str]) -> dict[str, str]:
+    """``info`` plus the simulated participant's own answer to each field a phase asks of
+    them (``InfoField.simulated_by``, e.g. their hand size), so a dry run uses the same person
+    the world simulates (drawn from the id and ``seed``, as ``build_sim_rig`` does)."""
+    from orchestrator.launch import load_checked_protocol
+    from orchestrator.simulation import population
+
+    fields = [f for f in load_checked_protocol(protocol_path).participant_info
+              if f.simulated_by is not None and f.id not in info]
+    if not fields:
+        return dict(info)
+    profile = population.draw(participant, seed or 0)
+    return {**info, **{f.id: str(getattr(profile, str(f.simulated_by))) for f in fields}}
 
 
 def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,

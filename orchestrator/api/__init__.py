@@ -42,6 +42,7 @@ from orchestrator.control.modes import (
     TickInputs,
 )
 from orchestrator.control.record import TickRecord
+from orchestrator.participant_info import InfoField
 from orchestrator.spec.draws import pseudorandom_levels, study_order
 from orchestrator.spec.questions import THESIS_QUESTIONS, Question
 from orchestrator.spec.yamldoc import Path_, label
@@ -52,6 +53,7 @@ __all__ = [
     # a phase kind: its spec, parameters, roles, plans, checks and report
     "PhaseKind", "PhaseSpec", "Param", "Roles", "Behaviour", "AnalysisRole", "PlanDraft",
     "PlanContext", "CheckContext", "PhaseCheck", "ReportSection", "Trial", "Question",
+    "InfoField",
     "THESIS_QUESTIONS", "pseudorandom_levels", "study_order", "JSON", "Schema", "Path_",
     "label", "DEVICE_Q_MAX",
     # its trials: the handler, what it sees of the run, and the loop's control modes

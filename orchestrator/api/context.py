@@ -115,6 +115,9 @@ class RunContext(Protocol):
     def fail(self, reason: str) -> None:
         """End the run as aborted because of ``reason``."""
 
+    def info(self, field: str) -> str | float | None:
+        """The participant information ``field`` of this session (None if not asked)."""
+
 
 class SimulatedPerson(Protocol):
     """What a kind's simulated operator may ask the simulated participant."""

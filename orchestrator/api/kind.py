@@ -31,6 +31,7 @@ from orchestrator.api.params import (
 )
 from orchestrator.api.roles import AnalysisRole, Behaviour, Roles
 from orchestrator.control.record import TickRecord
+from orchestrator.participant_info import InfoField
 from orchestrator.spec.fragments import DEVICE_Q_MAX, NAME, is_integer, is_number, obj
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_, label
@@ -306,6 +307,12 @@ class PhaseKind(Generic[S, H]):
             assert isinstance(built, self.spec)
             return built
         return self.spec(**given)
+
+    def asks(self, spec: S) -> tuple[InfoField, ...]:
+        """Participant information a phase needs before its session (asked at the terminal
+        by ``run``, given with ``--info``, answered by the simulated participant in a dry
+        run); a field the protocol's ``participant_info:`` defines is not added again."""
+        return ()
 
     # -- the schedule -----------------------------------------------------------------------
     def plans(self, spec: S, ctx: PlanContext) -> list[PlanDraft]:

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator import preflight
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
-    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
 
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)
@@ -76,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
         info = parse_assignments(args.info)
     except InfoError as exc:
         raise LaunchError(str(exc)) from None
+    info = simulated_answers(args.protocol, args.participant, args.seed, info)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="dry-run", info=info)
     preflight.record(args, prepared.session, [])

@@ -18,6 +18,7 @@ from orchestrator.api import (
     ControlMode,
     Event,
     HoldPosition,
+    InfoField,
     OperateContext,
     Param,
     PhaseCheck,
@@ -32,6 +33,7 @@ from orchestrator.api import (
 )
 
 KIND_NAME = "calibrate_q0"
+HAND_SIZE = "hand_size"  # the participant information asked when the protocol gives none
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -83,11 +85,14 @@ class CalibrateQ0(TrialHandler[CalibrateQ0Spec]):
     def on_tick(self, rec: TickRecord) -> str | None:
         self.contact_seen = self.contact_seen or rec.inputs.contact
         if self.mode_name == "hand_size":
-            size = self.spec.hand_size
+            given = self.ctx.info(HAND_SIZE) if self.spec.hand_size is None else None
+            size = self.spec.hand_size if self.spec.hand_size is not None else (
+                int(given) if isinstance(given, int | float) else None)
             table = self.ctx.protocol.calibration.q0_by_hand_size
             if size is None or size not in table:
-                self.ctx.fail(f"q0 calibration by hand size has no hand size (got {size}); "
-                              f"allowed: hand_size: one of {', '.join(map(str, table))}")
+                self.ctx.fail(f"q0 calibration by hand size: hand size {size} is not in "
+                              "calibration.q0_by_hand_size; allowed: "
+                              f"{', '.join(map(str, table))} (--info {HAND_SIZE}=CODE)")
                 return None
             self._found(int(table[size]), "hand_size")
             return "finish"
@@ -165,6 +170,13 @@ class CalibrateQ0Kind(PhaseKind[CalibrateQ0Spec, CalibrateQ0]):
         if "hand_size" in at.written and spec.mode != "hand_size":
             at.add("hand_size", "hand_size is only used with mode: hand_size; allowed: remove "
                    "it, or set mode: hand_size")
+
+    def asks(self, spec: CalibrateQ0Spec) -> tuple[InfoField, ...]:
+        """Without ``hand_size:`` the hand-size code is asked for before the session."""
+        if spec.mode != "hand_size" or spec.hand_size is not None:
+            return ()
+        return (InfoField(HAND_SIZE, "hand-size code (calibration.q0_by_hand_size)", min=1,
+                          max=99, simulated_by="hand_size"),)
 
     def operate(self, op: OperateContext[CalibrateQ0], rec: TickRecord) -> None:
         """Jog closed in coarse steps until contact, back one coarse step, then fine steps

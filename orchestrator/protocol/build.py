@@ -8,7 +8,7 @@ from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
 from orchestrator.control.realtime import RealtimeSettings  # issue 16
-from orchestrator.participant_info import fields_from
+from orchestrator.participant_info import InfoField, fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
     CalibrationSpec,
@@ -39,6 +39,18 @@ def _phase(ph: dict[str, Any]) -> Any:
     return kind.build(v)
 
 
+def _asked(phases: tuple[Any, ...], own: tuple[InfoField, ...]) -> tuple[InfoField, ...]:
+    """The protocol's participant information, then what its phases' kinds ask for."""
+    from orchestrator.registry import registry
+
+    out = list(own)
+    for spec in phases:
+        for f in registry().phase(spec.kind).asks(spec):
+            if f.id not in {g.id for g in out}:
+                out.append(f)
+    return tuple(out)
+
+
 def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
     hw = data.get("hardware") or {}
     cal = data.get("calibration") or {}
@@ -48,6 +60,7 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
     calib = merged(CORE_DEFAULTS["calibration"], cal)
     safety = merged(CORE_DEFAULTS["safety"], data.get("safety"))
     ctrls = data.get("controllers", CORE_DEFAULTS["controllers"])
+    phases = tuple(_phase(ph) for ph in data["phases"])
     return Protocol(
         name=data["name"],
         description=data.get("description", ""),
@@ -77,8 +90,8 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
             sensor_watchdog_s=float(safety["sensor_watchdog_s"]),
         ),
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
-        phases=tuple(_phase(ph) for ph in data["phases"]),
-        participant_info=fields_from(data.get("participant_info")),
+        phases=phases,
+        participant_info=_asked(phases, fields_from(data.get("participant_info"))),
         realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
         lsl=build_lsl(data.get("lsl")),  # lab (issue 13)
     )

@@ -45,6 +45,10 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
         if state.resume is not None:
             prepared = prepare_resume(state.resume, clock, mode)
         else:
+            if mode == "dry-run":  # the simulated participant answers about themselves
+                from orchestrator.simrig import simulated_answers
+
+                info = simulated_answers(study.protocol_file, state.id, None, info or {})
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
                                    mode=mode, info=info, controller_order=entry.order or None,
                                    elsewhere="there (a study's sessions stay in its folder)")
