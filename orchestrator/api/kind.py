@@ -17,6 +17,7 @@ from typing import ClassVar, Generic, TypeVar
 
 from jsonschema import Draft202012Validator, validators
 
+from hardware.base import DEVICE_Q_MAX
 from orchestrator.api.context import Cell, OperateContext, Trial
 from orchestrator.api.handler import TrialHandler
 from orchestrator.api.params import (
@@ -32,7 +33,7 @@ from orchestrator.api.params import (
 from orchestrator.api.roles import AnalysisRole, Behaviour, Roles
 from orchestrator.control.record import TickRecord
 from orchestrator.participant_info import InfoField
-from orchestrator.spec.fragments import DEVICE_Q_MAX, NAME, is_integer, is_number, obj
+from orchestrator.spec.fragments import NAME, is_integer, is_number, obj
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_, label
 
