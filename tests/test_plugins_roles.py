@@ -101,3 +101,49 @@ def test_a_protocol_with_only_a_plug_in_questionnaire_is_refused_by_study_init_i
     assert "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert "no user_study phase (nor another kind that declares conditions)" in proc.stderr
+
+
+LEGACY = '''
+from dataclasses import dataclass
+from orchestrator.phases.base import TrialHandler
+from orchestrator.phases.kind import PhaseKind
+from orchestrator.control.modes import OpenHand
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    hold_s: float
+    kind: str = "oldkind"
+
+
+class Handler(TrialHandler):
+    def start(self, t):
+        return OpenHand()
+
+
+class Kind(PhaseKind):
+    name = "oldkind"
+    spec = Spec
+    defaults = {"hold_s": 1.0}
+    handler = Handler
+    participant = "still"
+
+    def properties(self):
+        return {"hold_s": {"type": "number", "exclusiveMinimum": 0, "default": 1.0}}
+
+
+KIND = Kind()
+'''
+
+
+def test_a_kind_written_before_declared_parameters_still_validates(tmp_path: Path) -> None:
+    site = make_dist(tmp_path / "site", "old-lab", {"handshake.phases": {"oldkind": "old:KIND"}},
+                     {"old.py": LEGACY})
+    protocol = tmp_path / "old.yaml"
+    protocol.write_text("name: old\nphases:\n  - {kind: oldkind, hold_s: 2}\n")
+    proc = handshake(["validate", str(protocol)], pythonpath=site)
+    assert proc.returncode == 0, proc.stderr
+    protocol.write_text("name: old\nphases:\n  - {kind: oldkind, hold_s: -2}\n")
+    proc = handshake(["validate", str(protocol)], pythonpath=site)
+    assert proc.returncode == 2 and f"{protocol}:3:29: phases[0].hold_s is -2" in proc.stderr

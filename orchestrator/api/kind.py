@@ -277,7 +277,7 @@ class PhaseKind(Generic[S, H]):
                     ctx.add((*path, "kind"), f"{label(path)}: {d.name} is {value} by default, "
                             f"above safety.q_max {ctx.q_max:g}; allowed: 0 to {ctx.q_max:g} "
                             f"(write {d.name}: within it, or raise safety.q_max)")
-        if complete and self._valid(ph):
+        if self.declared() and complete and self._valid(ph):  # a hand-written kind: its check
             spec = self.build(self.values(ph))
             self.check_spec(spec, PhaseCheck(ctx, path, frozenset(ph)))
 
