@@ -194,6 +194,12 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
         if c.get("type") in types:
             package = registry().controller_package(c["type"])
             source = f" (type '{c['type']}' from package '{package}')"
+        if not isinstance(exc, KeyError | ValueError | TypeError):  # not about the values:
+            # the failure itself is the news (a file the type reads is missing, ...)
+            return [doc.problem(("controllers", name), f"controller {name}{source} cannot be "
+                                f"built: {type(exc).__name__}: {str(exc)[:160]}; allowed: the "
+                                "parameters its type accepts (`handshake plugins` lists the "
+                                "types)")]
         given = ", ".join(f"{k}: {v!r}" for k, v in c.items() if k != "type") or "none"
         if isinstance(exc, KeyError) and exc.args and isinstance(exc.args[0], str):
             given += f"; it needs '{exc.args[0]}', which is not given"
