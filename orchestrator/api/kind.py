@@ -277,7 +277,8 @@ class PhaseKind(Generic[S, H]):
                     ctx.add((*path, "kind"), f"{label(path)}: {d.name} is {value} by default, "
                             f"above safety.q_max {ctx.q_max:g}; allowed: 0 to {ctx.q_max:g} "
                             f"(write {d.name}: within it, or raise safety.q_max)")
-        if self.declared() and complete and self._valid(ph):  # a hand-written kind: its check
+        # (a kind without declared parameters writes its own check, or has none)
+        if self.declared() and complete and self._valid(ph):
             spec = self.build(self.values(ph))
             self.check_spec(spec, PhaseCheck(ctx, path, frozenset(ph)))
 
