@@ -45,3 +45,12 @@ def test_a_pseudorandom_order_whose_jumps_outrun_the_rate_limit_is_refused() -> 
                          "  - {kind: pseudorandom, seed: 3, hold_s: 1}\n")
     assert len(problems) == 1 and "cannot be reached within its 1 s hold" in problems[0]
     assert _problems("name: x\nphases:\n  - {kind: pseudorandom, seed: 3, hold_s: 1}\n") == []
+
+
+def test_a_rate_limit_too_low_to_reach_q0_within_a_user_study_trial_is_refused() -> None:
+    text = ("name: x\nsafety: {rate_limit_ticks_per_s: 1}\nphases:\n"
+            "  - kind: user_study\n    max_trial_s: 60\n")
+    problems = _problems(text)
+    assert len(problems) == 1 and problems[0].startswith("p.yaml:5:18:"), problems
+    assert "needs 8500.0 s to close to q0 8500" in problems[0]
+    assert "at least 142 ticks/s" in problems[0]

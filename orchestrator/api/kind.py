@@ -147,6 +147,20 @@ class PhaseCheck:
     def sensor_channels(self) -> int | None:
         return self.ctx.sensor_channels
 
+    def check_reach_q0(self, within_s: float, key: str) -> None:
+        """The hand, closing from 0 at ``safety.rate_limit_ticks_per_s``, must reach even the
+        smallest q0 of the protocol's hand-size table within ``within_s`` (a trial's time
+        limit): else no trial of the phase ever meets the participant's hand."""
+        rate, table = self.ctx.rate_limit_ticks_per_s, self.ctx.q0_by_hand_size
+        if rate is None or rate <= 0 or not table:
+            return
+        q0 = min(table.values())
+        if q0 / rate > within_s:
+            self.add(key, f"{self.label}: at safety.rate_limit_ticks_per_s {rate:g} the hand "
+                     f"needs {q0 / rate:.1f} s to close to q0 {q0} (the smallest of "
+                     f"calibration.q0_by_hand_size), longer than its {key} of {within_s:g} s; "
+                     f"allowed: a rate limit of at least {q0 / within_s:.0f} ticks/s")
+
     def check_holds(self, levels: Sequence[int], hold_s: float, key: str = "hold_s") -> None:
         """Each level, held in turn from a rest at 0, must be reachable within its hold at
         ``safety.rate_limit_ticks_per_s``; the first that is not is reported at ``key``."""

@@ -126,6 +126,7 @@ class DelayPreferenceKind(PhaseKind[DelayPreferenceSpec, DelayPreference]):
         elif step > hi - lo:
             at.add("step_s", f"{where}: step_s {step:g} is wider than min_s..max_s; allowed: "
                    f"more than 0, at most {hi - lo:g}")
+        at.check_reach_q0(spec.max_duration_s, "max_duration_s")
 
     def plans(self, spec: DelayPreferenceSpec, ctx: PlanContext) -> list[PlanDraft]:
         return [PlanDraft(controller=spec.controller)]

@@ -129,6 +129,8 @@ class UserStudyKind(PhaseKind[UserStudySpec, UserStudyTrial]):
                   behaviour="handshakes", planned=True)
 
     def check_spec(self, spec: UserStudySpec, at: PhaseCheck) -> None:
+        if spec.max_trial_s:
+            at.check_reach_q0(spec.max_trial_s, "max_trial_s")
         seen: set[str] = set()
         for j, ref in enumerate(spec.controllers):
             if ref in seen:
