@@ -35,14 +35,15 @@ def questionnaire_phases(doc: Any) -> list[PhaseQuestions]:
         if not isinstance(phase, dict):
             continue
         kind = kinds.get(str(phase.get("kind")))
-        if kind is not None and not getattr(kind, "questionnaire", False):
+        if kind is not None and not kind.roles.questionnaire:
             continue
-        scale = phase.get("scale")
+        scale: Any = phase.get("scale")
         if not isinstance(scale, int) or isinstance(scale, bool):
             if kind is None:  # a plug-in's kind not installed here: only what is written
                 continue
-            scale = kind.defaults.get("scale", DEFAULT_SCALE)
-        questions = phase.get("questions")
+            default = kind.defaults.get("scale")
+            scale = default if isinstance(default, int) else DEFAULT_SCALE
+        questions: Any = phase.get("questions")
         if not isinstance(questions, list):
             questions = kind.defaults.get("questions", []) if kind else []
         ids = tuple(str(q["id"]) for q in questions if isinstance(q, dict) and "id" in q)

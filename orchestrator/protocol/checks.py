@@ -7,15 +7,20 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from jsonschema import Draft202012Validator, validators
 
 from hardware.base import DEVICE_Q_MAX
 from hardware.fsr.model import OriginCubic
-from orchestrator.control.controllers import PRESETS
+from orchestrator.control.controllers import PRESETS, shorthand_type
 from orchestrator.participant_info import field_problems
 from orchestrator.spec.defaults import CORE_DEFAULTS
-from orchestrator.spec.fragments import is_integer, is_number
+from orchestrator.spec.fragments import is_integer, is_number, obj
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_
+
+_Validator = validators.extend(Draft202012Validator,
+                               type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
+                                   {"number": is_number, "integer": is_integer}))
 
 
 def _num(d: Any, key: str, default: Any = None) -> Any:
@@ -107,7 +112,10 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
     if not isinstance(phases, list):
         return out
     kinds = registry().phases
-    ctx = CheckContext(doc, data, q_max, f_max, defined, out)
+    ctx = CheckContext(doc, data, q_max, f_max, defined, out, f_h_trip_n=f_trip,
+                       rate_limit_ticks_per_s=_num(safety, "rate_limit_ticks_per_s",
+                                                   CORE_DEFAULTS["safety"]["rate_limit_ticks_per_s"]),
+                       sensor_channels=_channels(data), q0_by_hand_size=_q0_table(cal))
     names: dict[str, int] = {}
     for i, ph in enumerate(phases):
         if not isinstance(ph, dict) or not isinstance(ph.get("kind"), str) or (
@@ -125,6 +133,23 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
         kind = kinds[ph["kind"]]
         guarded(kind.package, f"phase kind '{kind.name}': check() of phases[{i}]", kind.check,
                 ctx, ph, p)
+    return out
+
+
+def _channels(data: dict) -> int | None:
+    """The channels the board streams (written or default); None when mistyped."""
+    n = _num(_sub(_sub(data, "hardware"), "sensors"), "channels",
+             CORE_DEFAULTS["sensors"]["channels"])
+    return n if is_integer(None, n) else None
+
+
+def _q0_table(cal: dict[str, Any]) -> dict[int, int]:
+    """The hand-size table the run will use (written or default), its well-formed rows."""
+    table = cal.get("q0_by_hand_size", CORE_DEFAULTS["calibration"]["q0_by_hand_size"])
+    out: dict[int, int] = {}
+    for k, v in (table.items() if isinstance(table, dict) else ()):
+        if str(k).isdigit() and is_integer(None, v):
+            out[int(k)] = v
     return out
 
 
@@ -157,6 +182,11 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
     from orchestrator.registry import registry
 
     types = registry().controllers
+    ctype = types.get(c.get("type") or shorthand_type(c) or "")
+    if ctype is None or not _Validator(obj({"type": {"const": ctype.name}, **ctype.properties},
+                                           ctype.description, ctype.required)).is_valid(
+            {"type": ctype.name, **c}):
+        return []  # the schema reports what is wrong with the entry: one cause, one error
     try:
         controller_from_spec(name, c, types)
     except Exception as exc:  # a type's build is any package's code
@@ -164,10 +194,29 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
         if c.get("type") in types:
             package = registry().controller_package(c["type"])
             source = f" (type '{c['type']}' from package '{package}')"
-        return [doc.problem(("controllers", name), f"controller {name}{source} cannot be built: "
-                            f"{type(exc).__name__}: {str(exc)[:160]}; allowed: the parameters "
-                            "its type accepts (`handshake plugins` lists the types)")]
+        if not isinstance(exc, KeyError | ValueError | TypeError):  # not about the values:
+            # the failure itself is the news (a file the type reads is missing, ...)
+            return [doc.problem(("controllers", name), f"controller {name}{source} cannot be "
+                                f"built: {type(exc).__name__}: {str(exc)[:160]}; allowed: the "
+                                "parameters its type accepts (`handshake plugins` lists the "
+                                "types)")]
+        given = ", ".join(f"{k}: {v!r}" for k, v in c.items() if k != "type") or "none"
+        if isinstance(exc, KeyError) and exc.args and isinstance(exc.args[0], str):
+            given += f"; it needs '{exc.args[0]}', which is not given"
+        accepted = ", ".join(f"{k} ({_words(s)})" for k, s in ctype.properties.items())
+        return [doc.problem(("controllers", name), f"controller {name}{source} cannot be built "
+                            f"from its parameters ({given}); allowed: the parameters its type "
+                            f"accepts: {accepted or 'none'} (`handshake plugins` lists the "
+                            "types)")]
     return []
+
+
+def _words(schema: object) -> str:
+    """A parameter's schema in a few words: its type, or its choices."""
+    if isinstance(schema, dict) and "enum" in schema:
+        return "one of " + ", ".join(map(str, schema["enum"]))
+    t = schema.get("type") if isinstance(schema, dict) else None
+    return " or ".join(t) if isinstance(t, list) else str(t or "any value")
 
 
 def _first_turn(c: OriginCubic) -> float | None:

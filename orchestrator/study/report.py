@@ -78,7 +78,7 @@ def order_rows(data: Any, hs: list[Any], several: bool = False) -> list[order_ef
     schedules: dict[str, list[tuple[int, str]]] = {}
     for s in data.sessions:
         seq = [(int(t["index"]), str(t["controller"])) for t in _schedule_trials(s.manifest)
-               if registry().has_questionnaire(t.get("kind"))]
+               if registry().counterbalanced(t.get("kind"))]
         if seq:
             schedules[s.participant] = seq
     answers = {(r.participant, int(r.trial)): {outcome_name(r.phase, q, several): v
