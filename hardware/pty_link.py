@@ -1,25 +1,31 @@
 """The pseudo-terminal an emulated device is served on (``handshake emulate``), open to any
-number of successive clients.
+number of successive clients, optionally reachable through a symlink (``--link``) and opened
+up to other users (``--mode``).
 
 qbrobotics' host library sets ``TIOCEXCL`` on the port it opens. On a real USB adapter the
-flag goes away with the last close; on a pty it stays as long as the pty exists, so for a
-non-root user every later open fails with ``EBUSY``. The link therefore keeps its own slave
-descriptor and watches the device node with inotify: when the last client has closed it, it
-resets the port and then clears the flag (``TIOCNXCL``) so the next client can open the port,
-as with the real device. A client's exclusivity holds while it has the port open. The
-emulators sleep on ``watch`` so the clear follows the close within microseconds; an open in
-that window still gets EBUSY (docs/hardware.md, "Reconnecting to an emulator").
+flag goes with the tty at the last close; a pty's slave tty lives as long as its master, and
+the flag with it, so for a non-root user every later open would fail with ``EBUSY``. The link
+therefore keeps a slave descriptor of its own, the only way for an unprivileged emulator to
+clear the flag (``TIOCNXCL``; opening the slave again is refused while it is set), and watches
+the device node with inotify: when the last client has closed, it drops the bytes that client
+left unread and clears the flag. It never touches the port's settings: a client that got in
+at once (root ignores the flag) keeps the ones it set, and the next client finds those the
+last one left, as on a USB adapter. A client's exclusivity holds while it has the port open.
+The emulators sleep on ``watch``; an unprivileged open in the microseconds between a close and
+the clear still gets EBUSY (docs/hardware.md, "Reconnecting to an emulator").
 """
 
 from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import errno
 import fcntl
 import os
 import struct
 import termios
 import tty
+from pathlib import Path
 
 _IN_OPEN, _IN_CLOSE_WRITE, _IN_CLOSE_NOWRITE = 0x20, 0x08, 0x10
 _EVENT = struct.Struct("iIII")
@@ -28,13 +34,22 @@ _EVENT = struct.Struct("iIII")
 class PtyLink:
     """A raw pty: ``master`` is the device's end, ``path`` the one clients open."""
 
-    def __init__(self) -> None:
+    def __init__(self, link: str | None = None, mode: int | None = None) -> None:
         self.master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no echo, no line discipline: the wire is binary
-        self._raw = termios.tcgetattr(self._slave)
         self.path = os.ttyname(self._slave)
         self.clients = 0  # client descriptors open on ``path`` now
         self.opens = 0  # every open so far
+        self.watch: int | None = None
+        self.link: str | None = None  # the symlink made for ``link``, removed by close()
+        try:
+            if mode is not None:
+                os.chmod(self.path, mode)  # devpts makes it 0620 for its owner
+            if link is not None:
+                self.link = make_link(link, self.path)
+        except BaseException:
+            self.close()
+            raise
         self.watch = _watch(self.path)  # an inotify fd to select on, or None
 
     @property
@@ -64,13 +79,13 @@ class PtyLink:
                     self._let_next_in()
 
     def _let_next_in(self) -> None:
-        # reset first, while the flag still keeps everyone out: done after the clear, it could
-        # flush what a client that got in at once had already written (TCOFLUSH on the slave
-        # empties the master's input) or undo its settings
+        # Replies the last client left unread would greet the next one; a USB adapter drops
+        # them with the tty. Only the input side: the output side holds what a client that
+        # got in at once has already written. The settings stay as they are: a root client
+        # that reopened at once has set its own by now (resetting them made qbAPI's reads
+        # block forever), and a USB adapter keeps them from one open to the next.
         try:
-            if termios.tcgetattr(self._slave) != self._raw:  # a client changed the settings
-                termios.tcsetattr(self._slave, termios.TCSANOW, self._raw)
-            termios.tcflush(self._slave, termios.TCIOFLUSH)  # the next one starts clean
+            termios.tcflush(self._slave, termios.TCIFLUSH)
         except (OSError, termios.error):
             pass
         try:
@@ -79,7 +94,10 @@ class PtyLink:
             pass
 
     def close(self) -> None:
-        """Close every descriptor (idempotent)."""
+        """Remove the symlink and close every descriptor (idempotent)."""
+        if self.link is not None:
+            remove_link(self.link, self.path)
+            self.link = None
         for fd in (self.master, self._slave, self.watch):
             if fd is not None and fd >= 0:
                 try:
@@ -105,3 +123,36 @@ def _watch(path: str) -> int | None:
         os.close(fd)
         return None
     return fd
+
+
+def make_link(link: str, target: str) -> str:
+    """Point the symlink ``link`` at ``target`` (replacing a stale one left by an emulator that
+    died); ValueError, saying why, when ``link`` is something else."""
+    path = Path(link)
+    if path.is_symlink():
+        old = os.readlink(path)
+        if not old.startswith("/dev/pts/") or (Path(old).exists() and old != target):
+            raise ValueError(f"--link {link}: already a symlink to {old}; remove it or "
+                             "choose another path")
+    elif path.exists():
+        raise ValueError(f"--link {link}: exists and is not a symlink; choose another path")
+    if not path.parent.is_dir():
+        raise ValueError(f"--link {link}: no directory {path.parent}")
+    temporary = path.with_name(f".{path.name}.{os.getpid()}")
+    try:
+        os.symlink(target, temporary)
+        os.replace(temporary, path)  # atomic: a client never finds the name missing
+    except OSError as exc:
+        hint = (f" (making a name in {path.parent} needs write access there: for /dev, run "
+                "the emulator with sudo)" if exc.errno in (errno.EACCES, errno.EPERM) else "")
+        raise ValueError(f"--link {link}: {exc.strerror or exc}{hint}") from None
+    return str(path)
+
+
+def remove_link(link: str, target: str) -> None:
+    """Remove ``link`` if it still points at ``target`` (a later emulator may own it now)."""
+    try:
+        if os.readlink(link) == target:
+            os.unlink(link)
+    except OSError:
+        pass

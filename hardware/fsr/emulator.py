@@ -206,6 +206,8 @@ def serve_pty(
     clock: Clock | None = None,
     boot_delay_s: float = 0.1,
     out: TextIO | None = None,
+    link: str | None = None,
+    mode: int | None = None,
 ) -> int:
     """Serve an emulated board on a new pty until SIGINT/SIGTERM; the first output line is the
     device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
@@ -216,17 +218,20 @@ def serve_pty(
     if len(counts) not in (3, 4):
         print(f"need 3 or 4 counts, got {counts!r}", file=sys.stderr)
         return 2
+    # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
+    pty = PtyLink(link=link, mode=mode)
     board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts))
-    link = PtyLink()  # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
-    master, path = link.master, link.path
+    master, path = pty.master, pty.path
     os.set_blocking(master, False)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     print(path, file=out, flush=True)
+    if pty.link is not None:
+        print(f"FSR board emulator: {pty.link} -> {path}", file=sys.stderr, flush=True)
     poller = select.poll()
     poller.register(master, select.POLLIN)
-    if link.watch is not None:
-        poller.register(link.watch, select.POLLIN)
+    if pty.watch is not None:
+        poller.register(pty.watch, select.POLLIN)
     pending = b""
     boot_at: float | None = None  # clock time the pending reset completes
     host_open = False
@@ -234,16 +239,16 @@ def serve_pty(
         while not stop.is_set():
             now = clock.now()
             events = dict(poller.poll(0))
-            if link.watch is not None and events.get(link.watch, 0) & select.POLLIN:
-                link.update()
-            # the link holds a slave fd itself, so "no host" is its open count, not POLLHUP
-            hung_up = (not link.connected if link.watch is not None else
+            if pty.watch is not None and events.get(pty.watch, 0) & select.POLLIN:
+                pty.update()
+            # the pty link holds a slave fd itself, so "no host" is its open count, not POLLHUP
+            hung_up = (not pty.connected if pty.watch is not None else
                        bool(events.get(master, 0) & select.POLLHUP))
             if hung_up:
                 if host_open:  # port closed: the board loses its host and will reset on reopen
                     host_open, boot_at, pending = False, None, b""
-                if link.watch is not None:  # wake at once when the next host opens the port
-                    select.select([link.watch], [], [], 0.01)
+                if pty.watch is not None:  # wake at once when the next host opens the port
+                    select.select([pty.watch], [], [], 0.01)
                 else:
                     clock.sleep_until(now + 0.01)
                 continue
@@ -252,8 +257,8 @@ def serve_pty(
             if boot_at is not None:
                 if now < boot_at:
                     until = min(boot_at, now + 0.01)
-                    if link.watch is not None:  # a host that closes at once: see it at once
-                        select.select([link.watch], [], [], max(0.0, until - now))
+                    if pty.watch is not None:  # a host that closes at once: see it at once
+                        select.select([pty.watch], [], [], max(0.0, until - now))
                     else:
                         clock.sleep_until(until)
                     continue
@@ -278,7 +283,7 @@ def serve_pty(
             if wait > 0:
                 poller.poll(wait * 1000)
     finally:
-        link.close()
+        pty.close()
         for s, handler in previous.items():
             signal.signal(s, handler)
     return 0

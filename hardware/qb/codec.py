@@ -22,6 +22,7 @@ from hardware.base import FrameError
 HEADER = b"::"
 MIN_LEN = 2  # LEN <= 1 is dropped by the firmware
 MAX_LEN = 128  # LEN > 128 is dropped by the firmware
+INFO_ALL, INFO_USAGE = 0, 1  # GET_INFO types: the full text, the usage statistics
 INFO_QUERY = b"?\r\n"  # raw 3-byte string that makes the device print its info text
 BROADCAST_ID = 0
 
@@ -34,6 +35,7 @@ CMD_RESTORE_PARAMS = 5
 CMD_GET_INFO = 6
 CMD_BOOTLOADER = 9
 CMD_INIT_MEM = 10
+CMD_CALIBRATE = 11  # qbmove stiffness calibration: not a SoftHand command
 CMD_GET_PARAM_LIST = 12
 CMD_HAND_CALIBRATE = 13
 CMD_ACTIVATE = 128
@@ -45,6 +47,7 @@ CMD_GET_CURRENTS = 133
 CMD_GET_CURR_AND_MEAS = 134
 CMD_GET_EMG = 136
 CMD_GET_VELOCITIES = 137
+CMD_GET_COUNTERS = 138  # qbmove counters: not a SoftHand command
 CMD_GET_ACCEL = 139
 CMD_SET_BAUDRATE = 144
 CMD_GET_JOYSTICK = 146

@@ -1,7 +1,12 @@
 """A SoftHand answering byte for byte as the legacy (6.x) firmware does, or (``firmware=7``)
 as the 7.x firmware's replies are expected by qbrobotics' 7.x host library: the ping carries
 the serial number, GET_INFO is framed, ACKs echo the command and a parameter write is ACKed
-(see :mod:`hardware.qb.firmware`).
+(see :mod:`hardware.qb.firmware`). ``acks="qbapi"`` answers instead as qbrobotics' qbAPI
+v6.1.0 waits to be answered: every parameter write ACKed, every ACK in the legacy form.
+
+What the emulated hand does not do (a qbmove's commands, the SD card, the bootloader) it says
+in ``log``, once per kind, and counts in ``stats.refused``; the wire gets what the firmware
+sends, which for those is nothing (the bootloader request is ACKed, as the firmware does).
 
 ``QbDeviceEmulator.feed(bytes) -> bytes`` is the whole device: it parses requests with the
 firmware's receive rules (docs/protocol-qb.md §2) and drives a
@@ -18,7 +23,8 @@ import signal
 import struct
 import sys
 import threading
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 from hardware.base import DEVICE_Q_MAX, Clock, FrameError, HandPhysics
 from hardware.pty_link import PtyLink
@@ -30,6 +36,14 @@ FIRMWARE_NAME = "SoftHand-emulator"
 FIRMWARE_VERSION = "v6.1.0-sim"
 FIRMWARE_VERSIONS = {6: FIRMWARE_VERSION, 7: "v7.2.8-sim"}
 STATE_ON = 0x01  # bit 0 = motor 1
+ACK_STYLES = ("firmware", "qbapi")  # who the ACKs are shaped for (module docstring)
+_SD_INFO_TYPES = range(2, 7)  # GET_INFO types reading a SoftHand PRO's SD card
+_NOT_A_SOFTHAND_COMMAND = {
+    codec.CMD_CALIBRATE: ("CALIBRATE (11)", "the qbmove's stiffness calibration; a SoftHand's "
+                          "firmware ignores it, so the host gets no reply"),
+    codec.CMD_GET_COUNTERS: ("GET_COUNTERS (138)", "the qbmove's counters; a SoftHand's "
+                             "firmware ignores it (its usage statistics are GET_INFO type 1)"),
+}
 
 
 @dataclass
@@ -39,6 +53,11 @@ class EmulatorStats:
     requests: int = 0
     replies: int = 0
     ignored: int = 0  # frames for another id, unknown commands, malformed payloads
+    refused: dict[str, int] = field(default_factory=dict)  # not carried out, by kind
+
+    def summary(self) -> str:
+        """One line: what was not carried out, with counts (empty if nothing)."""
+        return ", ".join(f"{what} x{n}" for what, n in self.refused.items())
 
 
 class QbDeviceEmulator:
@@ -56,9 +75,15 @@ class QbDeviceEmulator:
         current_limit_ma: int = 750,
         serial_number: int | None = None,
         firmware: int = 6,
+        acks: str = "firmware",
+        log: Callable[[str], None] | None = None,
     ) -> None:
         if firmware not in FIRMWARE_VERSIONS:
             raise ValueError(f"firmware must be 6 or 7, got {firmware!r}")
+        if acks not in ACK_STYLES:
+            raise ValueError(f"acks must be one of {', '.join(ACK_STYLES)}, got {acks!r}")
+        if serial_number is not None and firmware == 6:
+            raise ValueError("a serial number needs firmware 7: the 6.x ping carries none")
         self.physics = physics
         self.clock = clock
         self.device_id = device_id
@@ -67,6 +92,10 @@ class QbDeviceEmulator:
         self.use_limits = use_limits
         self.current_limit_ma = current_limit_ma
         self.firmware = firmware
+        self.acks = acks
+        self.log = log  # one line per kind of request not carried out (module docstring)
+        self.position_hist = [0] * 10  # GET_INFO type 1: the positions and currents reported
+        self.current_hist = [0] * 4
         if serial_number is None and firmware == 7:
             serial_number = _firmware7.DEFAULT_SERIAL_7
         if serial_number is not None:  # refused here, not at the first ping (the emulator's end)
@@ -86,6 +115,9 @@ class QbDeviceEmulator:
             codec.CMD_STORE_DEFAULT_PARAMS: self._ack,
             codec.CMD_RESTORE_PARAMS: self._ack,
             codec.CMD_INIT_MEM: self._init_mem,
+            codec.CMD_BOOTLOADER: self._bootloader,
+            codec.CMD_CALIBRATE: self._not_a_softhand_command,
+            codec.CMD_GET_COUNTERS: self._not_a_softhand_command,
             codec.CMD_GET_INFO: self._get_info,
             codec.CMD_GET_PARAM_LIST: self._param_list,
             codec.CMD_HAND_CALIBRATE: self._hand_calibrate,
@@ -134,6 +166,8 @@ class QbDeviceEmulator:
                 handler = self._handlers.get(item.command)
                 if handler is None:
                     stats.ignored += 1  # unknown command: silence
+                    self._refuse(f"command {item.command}", "not a command of this firmware, "
+                                 "which ignores it")
                     continue
                 try:
                     answer = handler(item)
@@ -148,7 +182,23 @@ class QbDeviceEmulator:
     # -- physics ----------------------------------------------------------------------------
 
     def _measure(self) -> tuple[int, int]:
-        return self.physics.measure(self.clock.now())
+        q, i = self.physics.measure(self.clock.now())
+        self._count(q, i)
+        return q, i
+
+    def _count(self, q: int, i: int) -> None:
+        """Add one reported (position, current) to the usage histograms."""
+        step = max(1, self.q_limits[1] // 10)
+        self.position_hist[max(0, min(9, (q - 1) // step))] += 1
+        self.current_hist[min(3, abs(i) // max(1, self.current_limit_ma // 4))] += 1
+
+    def _refuse(self, what: str, why: str) -> bytes:
+        """Count a request not carried out, say so in the log the first time; no reply."""
+        n = self.stats.refused.get(what, 0) + 1
+        self.stats.refused[what] = n
+        if n == 1 and self.log is not None:
+            self.log(f"{what}: {why}; not carried out (totals at exit)")
+        return b""
 
     def _clamp(self, q: int) -> int:
         if self.use_limits and self.control_mode == 0:
@@ -163,8 +213,8 @@ class QbDeviceEmulator:
         return codec.reply(codec.CMD_PING, b"", self.device_id)
 
     def _ok(self, frame: codec.Frame) -> bytes:
-        """ACK OK in this firmware's form."""
-        if self.firmware == 7:
+        """ACK OK in this firmware's form (``acks="qbapi"``: always the legacy one)."""
+        if self.firmware == 7 and self.acks == "firmware":
             return _firmware7.ack(frame.command, True, self.device_id)
         return codec.legacy_ack(True, self.device_id)
 
@@ -179,6 +229,14 @@ class QbDeviceEmulator:
             return codec.reply_int16(frame.command, (0,) * n, self.device_id)
 
         return handler
+
+    def _bootloader(self, frame: codec.Frame) -> bytes:
+        self._refuse("BOOTLOADER (9)", "ACKed as the firmware does, but an emulator has no "
+                     "bootloader to restart into, so it carries on")
+        return self._ok(frame)
+
+    def _not_a_softhand_command(self, frame: codec.Frame) -> bytes:
+        return self._refuse(*_NOT_A_SOFTHAND_COMMAND[frame.command])
 
     def _init_mem(self, frame: codec.Frame) -> bytes:
         self.q_limits, self.res, self.use_limits = (0, DEVICE_Q_MAX), (3, 3, 3), True
@@ -233,7 +291,7 @@ class QbDeviceEmulator:
         return codec.reply_int16(codec.CMD_GET_CURRENTS, (i, 0), self.device_id)
 
     def _get_curr_and_meas(self, frame: codec.Frame) -> bytes:
-        q, i = self.physics.measure(self.clock.now())
+        q, i = self._measure()
         return codec.reply_int16(codec.CMD_GET_CURR_AND_MEAS, (i, 0, q, 0, 0), self.device_id)
 
     def _hand_calibrate(self, frame: codec.Frame) -> bytes:
@@ -249,7 +307,9 @@ class QbDeviceEmulator:
         if index == 0:
             return self.param_list_packet()
         self._set_param(index, frame.payload[2:])
-        return self._ok(frame) if self.firmware == 7 else b""  # legacy: a set has no reply
+        if self.firmware == 6 and self.acks == "firmware":
+            return b""  # the 6.x firmware applies a write and says nothing
+        return self._ok(frame)
 
     def _set_param(self, index: int, raw: bytes) -> None:
         try:
@@ -290,8 +350,20 @@ class QbDeviceEmulator:
         menus = [b"0 -> USB\r\n1 -> Handle\r\n", b"0 -> Position\r\n1 -> PWM\r\n"]
         return codec.encode_param_list(slots, menus, self.device_id)
 
+    def _usage_text(self) -> bytes:
+        """GET_INFO type 1, laid out as the firmware's usage statistics; it counts what it
+        reported to the host, where the firmware counts every control cycle."""
+        step_q, step_i = max(1, self.q_limits[1] // 10), max(1, self.current_limit_ma // 4)
+        lines = ["", "USAGE STATISTICS", "", "Positions histogram (ticks):"]
+        lines += [f"Bin {k} [{step_q * (k - 1) + 1}-{step_q * k}]: {n}"
+                  for k, n in enumerate(self.position_hist, 1)]
+        lines += ["", "Current histogram (mA):"]
+        lines += [f"Threshold {k} [{step_i * (k - 1)}-{step_i * k}]: {n}"
+                  for k, n in enumerate(self.current_hist, 1)]
+        return "\r\n".join([*lines, "", ""]).encode("ascii")
+
     def _info_text(self) -> bytes:
-        q, i = self._measure()
+        q, i = self.physics.measure(self.clock.now())
         lines = [
             "",
             f"Firmware version: {FIRMWARE_NAME} {FIRMWARE_VERSIONS[self.firmware]}",
@@ -311,9 +383,22 @@ class QbDeviceEmulator:
         return "\r\n".join(lines).encode("ascii")
 
     def _get_info(self, frame: codec.Frame) -> bytes:
+        if len(frame.payload) != 2:
+            raise FrameError("get info takes a two-byte type")
+        kind = struct.unpack(">H", frame.payload)[0]
+        if kind == codec.INFO_ALL:
+            text = self._info_text()
+        elif kind == codec.INFO_USAGE:
+            text = self._usage_text()
+        elif kind in _SD_INFO_TYPES:
+            return self._refuse(f"GET_INFO type {kind}", "reads a SoftHand PRO's SD card, and "
+                                "the emulated hand has none")
+        else:
+            return self._refuse(f"GET_INFO type {kind}", "not an info type; the firmware "
+                                "ignores it")
         if self.firmware == 7:
-            return _firmware7.info_frame(self._info_text(), self.device_id)
-        return self._info_text()  # legacy: raw ASCII, no framing
+            return _firmware7.info_frame(text, self.device_id)
+        return text  # legacy: raw ASCII, no framing
 
 
 # ------------------------------------------------------------------------------- on a pty
@@ -344,19 +429,24 @@ def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event,
             out = out[n:]
 
 
-def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None) -> int:
+def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
+              link: str | None = None, mode: int | None = None) -> int:
     """Serve ``emulator`` (e.g. ``hardware.sim.standalone.standalone_hand()``) on a new
     pseudo-terminal until SIGINT/SIGTERM.
 
     The first line printed is the device path for the driver to open; any number of clients
     may open it one after another (``TIOCEXCL`` included, see ``hardware.pty_link``).
     ``wiretap`` names a file that gets one ``<monotonic_ns> <hex>`` line per frame received
-    (see ``wiretap``).
+    (see ``wiretap``). ``link`` is a symlink to make to the pty (removed at exit), ``mode``
+    the pty's permission bits (ValueError, saying why, if the link cannot be made). What the
+    emulated hand does not carry out goes to standard error, with the totals at exit.
     """
     device_id, q_max, firmware = emulator.device_id, emulator.q_limits[1], emulator.firmware
-    link = PtyLink()
+    pty = PtyLink(link=link, mode=mode)
     if wiretap:
         emulator.tap = WireTap(wiretap)
+    if emulator.log is None:
+        emulator.log = _say
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -364,18 +454,23 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
-    print(link.path, flush=True)
+    print(pty.path, flush=True)
     sn = f", S/N {emulator.serial_number:010d}" if firmware == 7 else ""
-    print(
-        f"qb SoftHand emulator: id {device_id}, limits [0, {q_max}], firmware "
-        f"{FIRMWARE_VERSIONS[firmware]}{sn}; Ctrl-C stops",
-        file=sys.stderr,
-        flush=True,
-    )
+    acks = "; ACKs as qbAPI v6.1.0 expects them" if emulator.acks == "qbapi" else ""
+    _say(f"id {device_id}, limits [0, {q_max}], firmware {FIRMWARE_VERSIONS[firmware]}{sn}"
+         f"{acks}; Ctrl-C stops")
+    if pty.link is not None:
+        _say(f"{pty.link} -> {pty.path}")
     try:
-        serve_fd(link.master, emulator, stop, link)
+        serve_fd(pty.master, emulator, stop, pty)
     finally:
-        link.close()
+        pty.close()
         if emulator.tap is not None:
             emulator.tap.close()
+        if emulator.stats.refused:
+            _say(f"not carried out: {emulator.stats.summary()}")
     return 0
+
+
+def _say(line: str) -> None:
+    print(f"qb SoftHand emulator: {line}", file=sys.stderr, flush=True)

@@ -14,14 +14,15 @@ from hardware.sim.motor import MotorPlant
 
 def standalone_hand(
     device_id: int = 1, q_max: int = DEVICE_Q_MAX, speed: float | None = None, *,
-    firmware: int = 6, serial_number: int | None = None,
+    firmware: int = 6, serial_number: int | None = None, acks: str = "firmware",
 ) -> QbDeviceEmulator:
     """A fresh SoftHand with its own motor on wall time, limits ``[0, q_max]``, answering as
-    the 6.x or the 7.x firmware (whose ping carries ``serial_number``)."""
+    the 6.x or the 7.x firmware (whose ping carries ``serial_number``), its ACKs shaped by
+    ``acks`` (``hardware.qb.emulator.ACK_STYLES``)."""
     clock = MonotonicClock(spin_s=0.0)  # no spinning: the emulator answers, it does not pace
     if speed is None:
         plant = MotorPlant(q_max=q_max, t_start=0.0)
     else:
         plant = MotorPlant(q_max=q_max, t_start=0.0, speed_ticks_per_s=float(speed))
     return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max),
-                            firmware=firmware, serial_number=serial_number)
+                            firmware=firmware, serial_number=serial_number, acks=acks)

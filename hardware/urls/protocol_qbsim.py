@@ -1,5 +1,5 @@
-"""pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000&wiretap=PATH]``: an
-in-process SoftHand.
+"""pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000&wiretap=PATH&firmware=6
+&serial=N&acks=firmware]``: an in-process SoftHand.
 
 ``qbsim://NAME`` answers from the rig registered as NAME in :mod:`hardware.sim.registry`
 (its ``hand`` physics and its ``clock``); the device state (activation, references,
@@ -8,8 +8,11 @@ the USB cable of a powered hand. ``qbsim://`` with no name is a fresh standalone
 wall time. Replies are ready as soon as the request is written; ``read`` returns what is
 there and never waits (nothing else can arrive, and a virtual clock would never move).
 
-``wiretap=PATH`` (URL-quoted) appends one ``<monotonic_ns> <hex>`` line per frame the device
-receives while this port is open (:mod:`hardware.qb.wiretap`); without it nothing is stamped.
+``firmware=7`` answers as the 7.x firmware, whose ping carries ``serial=N``; ``acks=qbapi``
+ACKs every parameter write and shapes every ACK as qbrobotics' qbAPI v6.1.0 expects
+(:mod:`hardware.qb.emulator`). ``wiretap=PATH`` (URL-quoted) appends one
+``<monotonic_ns> <hex>`` line per frame the device receives while this port is open
+(:mod:`hardware.qb.wiretap`); without it nothing is stamped.
 """
 
 from __future__ import annotations
@@ -31,12 +34,12 @@ _EMULATORS_LOCK = threading.Lock()
 
 
 _USAGE = ("expected qbsim://[NAME][?id=N&q_max=TICKS&speed=TICKS_PER_S&wiretap=PATH"
-          "&firmware=6|7&serial=N]")
+          "&firmware=6|7&serial=N&acks=firmware|qbapi]")
 
 
 def _options(url: str) -> tuple[str, dict[str, str]]:
     return split_url(url, "qbsim", ("id", "q_max", "speed", "wiretap", "firmware",
-                                   "serial"), _USAGE)
+                                   "serial", "acks"), _USAGE)
 
 
 def emulator_for(url: str) -> QbDeviceEmulator:
@@ -48,12 +51,12 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         speed = float(opts["speed"]) if "speed" in opts else None
         fw = int(opts.get("firmware", 6))
         serial = firmware.check_serial_number(int(opts["serial"])) if "serial" in opts else None
-        if fw not in (6, 7):
-            raise ValueError(f"firmware must be 6 or 7, got {fw}")
-    except ValueError as exc:
+        acks = opts.get("acks", "firmware")
+        if not name:
+            return standalone_hand(device_id, q_max, speed, firmware=fw, serial_number=serial,
+                                   acks=acks)
+    except ValueError as exc:  # the emulator says what is wrong with its settings
         raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
-    if not name:
-        return standalone_hand(device_id, q_max, speed, firmware=fw, serial_number=serial)
     rig = registry.lookup(name)
     if rig.hand is None:
         raise SerialException(f"{url}: rig {name!r} has no hand physics")
@@ -61,8 +64,12 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         known = _EMULATORS.get((name, device_id))
         if known is not None and known[0] is rig:
             return known[1]
-        emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id, q_limits=(0, q_max),
-                               firmware=fw, serial_number=serial)
+        try:
+            emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id,
+                                   q_limits=(0, q_max), firmware=fw, serial_number=serial,
+                                   acks=acks)
+        except ValueError as exc:
+            raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
         _EMULATORS[(name, device_id)] = (rig, emu)
         return emu
 
