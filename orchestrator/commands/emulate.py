@@ -1,7 +1,9 @@
 """``handshake emulate qb-hand|fsr-board``: serve an emulated device on a pseudo-terminal.
 
 The first line of output is the device path (e.g. ``/dev/pts/7``) so scripts can read it;
-the emulator serves until Ctrl-C or SIGTERM.
+the emulator serves until Ctrl-C or SIGTERM. ``--link PATH`` adds a symlink to that path for
+tools that only look for names like ``/dev/ttyUSB*``, and ``--mode`` opens the pty to other
+users (docs/hardware.md, "Reaching an emulator from other tools").
 """
 
 from __future__ import annotations
@@ -25,6 +27,28 @@ def serial_number(text: str) -> int:
         ) from None
 
 
+def file_mode(text: str) -> int:
+    """An argparse type: permission bits in octal, e.g. ``0666`` or ``660``."""
+    try:
+        mode = int(text, 8)
+    except ValueError:
+        mode = -1
+    if not 0 <= mode <= 0o777:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a file mode: give octal permission "
+                                         "bits such as 0660 (group) or 0666 (everyone)")
+    return mode
+
+
+def _add_port_options(parser: argparse.ArgumentParser, example: str) -> None:
+    parser.add_argument("--link", metavar="PATH", default=None,
+                        help=f"also reach the pty as PATH, a symlink removed at exit (e.g. "
+                             f"{example}; qbrobotics' tools list only /dev/ttyUSB* names, and "
+                             "a name in /dev needs sudo)")
+    parser.add_argument("--mode", type=file_mode, default=None, metavar="OCTAL",
+                        help="permission bits of the pty (default: the system's, 0620, so only "
+                             "you can open it); 0666 lets a client running as another user in")
+
+
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the emulate options."""
     sub = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
@@ -39,8 +63,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
     qb.add_argument("--serial-number", type=serial_number, default=None, metavar="N",
                     help="the 7.x serial number; its first digits give the device type "
                          "(default 60010001 = 0060010001, a SoftHand; 60200001 = SoftHand 2)")
+    qb.add_argument("--acks", choices=("firmware", "qbapi"), default="firmware",
+                    help="firmware (default): a parameter write gets the reply the firmware "
+                         "sends (none on 6.x, an ACK echoing the command on 7.x); qbapi: every "
+                         "write is ACKed and every ACK is the legacy ':: id 02 01 01', which "
+                         "is what qbrobotics' qbAPI v6.1.0 waits for")
     qb.add_argument("--wiretap", metavar="PATH", default=None,
                     help="diagnostics: append '<monotonic_ns> <hex>' per received frame to PATH")
+    _add_port_options(qb, "/tmp/ttyUSB-hand")
     fsr = sub.add_parser("fsr-board", help="the Arduino FSR board streaming framed samples")
     fsr.add_argument("--rate", type=float, default=100.0, help="sample rate in Hz (default 100)")
     fsr.add_argument(
@@ -48,17 +78,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="0,0,0",
         help="constant ADC counts per channel, comma separated (default 0,0,0)",
     )
+    _add_port_options(fsr, "/tmp/ttyUSB-fsr")
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve the chosen emulator until stopped."""
     if args.device == "qb-hand":
-        from hardware.qb.emulator import serve_pty
-        from hardware.sim.standalone import standalone_hand
-
-        hand = standalone_hand(args.id, args.q_max, args.speed, firmware=args.firmware,
-                               serial_number=args.serial_number)
-        return ExitCode(serve_pty(hand, wiretap=args.wiretap))
+        return _run_hand(args)
     from hardware.fsr.emulator import serve_pty as serve_fsr
 
     try:
@@ -69,4 +95,27 @@ def run(args: argparse.Namespace) -> int:
         print(f"handshake emulate fsr-board: --counts {args.counts!r}: give 3 or 4 whole ADC "
               "counts 0..1023, comma separated (e.g. --counts 0,512,1023)", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    return ExitCode(serve_fsr(rate_hz=args.rate, counts=counts))
+    try:
+        return ExitCode(serve_fsr(rate_hz=args.rate, counts=counts, link=args.link,
+                                  mode=args.mode))
+    except ValueError as exc:  # --link
+        print(f"handshake emulate fsr-board: {exc}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+
+
+def _run_hand(args: argparse.Namespace) -> int:
+    from hardware.qb.emulator import serve_pty
+    from hardware.sim.standalone import standalone_hand
+
+    if args.serial_number is not None and args.firmware != 7:
+        print("handshake emulate qb-hand: --serial-number needs --firmware 7 (the 6.x ping "
+              "carries no serial number): add --firmware 7 or drop --serial-number",
+              file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    hand = standalone_hand(args.id, args.q_max, args.speed, firmware=args.firmware,
+                           serial_number=args.serial_number, acks=args.acks)
+    try:
+        return ExitCode(serve_pty(hand, wiretap=args.wiretap, link=args.link, mode=args.mode))
+    except ValueError as exc:  # --link
+        print(f"handshake emulate qb-hand: {exc}", file=sys.stderr)
+        return ExitCode.BAD_INPUT
