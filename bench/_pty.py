@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import os
 import select
+import shutil
 import signal
 import subprocess
 import sys
@@ -29,13 +30,41 @@ def _die_with_parent() -> None:
         pass  # not Linux: Emulator.stop() in a finally is all we have
 
 
+def unprivileged_prefix() -> tuple[list[str] | None, str]:
+    """(the command prefix that runs this Python as ``nobody``, "") or (None, why not).
+
+    ``[]`` when already unprivileged. Where the Python installation is readable by root only,
+    ``nobody`` keeps one capability, CAP_DAC_READ_SEARCH, to read it; the exclusive-tty rule
+    is lifted by CAP_SYS_ADMIN only, so such a process is as unprivileged as a tty sees it."""
+    if sys.platform != "linux":
+        return None, "ptys with TIOCEXCL and inotify: Linux"
+    if os.geteuid() != 0:
+        return [], ""
+    setpriv = shutil.which("setpriv")
+    if not setpriv:
+        return None, "running as root without setpriv: cannot drop to an unprivileged user"
+    base = [setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups"]
+    read = ["--inh-caps=+dac_read_search", "--ambient-caps=+dac_read_search"]
+    probe = "import os, serial, rich, transitions; print(os.geteuid())"
+    why = ""
+    for prefix in (base, base + read):
+        done = subprocess.run([*prefix, sys.executable, "-c", probe], capture_output=True,
+                              text=True, cwd="/", env={**os.environ, "PYTHONPATH": str(ROOT)})
+        if done.returncode == 0 and done.stdout.strip() == "65534":
+            return prefix, ""
+        why = (done.stderr.strip().splitlines()[-1:] or [done.stdout])[0]
+    return None, f"cannot run this Python as an unprivileged user: {why}"
+
+
 class Emulator:
     """``handshake emulate <device> <args>`` as a subprocess; ``start()`` returns the pty path
     it prints on its first line. Its own session, so a Ctrl-C reaches the bench first and the
     bench stops it in order (``stop()``: SIGTERM, then SIGKILL after ``grace_s``)."""
 
-    def __init__(self, device: str, *args: str, start_timeout_s: float = 15.0) -> None:
-        self.argv = [sys.executable, "-m", "orchestrator", "emulate", device, *args]
+    def __init__(self, device: str, *args: str, start_timeout_s: float = 15.0,
+                 prefix: list[str] | None = None) -> None:
+        self.argv = [*(prefix or []), sys.executable, "-m", "orchestrator", "emulate", device,
+                     *args]
         self.start_timeout_s = start_timeout_s
         self.proc: subprocess.Popen[str] | None = None
         self.path = ""
@@ -57,7 +86,7 @@ class Emulator:
         line = self.proc.stdout.readline().strip() if ready else ""
         if not line.startswith("/dev/"):
             self.stop()
-            raise RuntimeError(f"{' '.join(self.argv[2:])} printed no device path: {line!r}")
+            raise RuntimeError(f"{' '.join(self.argv)} printed no device path: {line!r}")
         self.path = line
         return line
 

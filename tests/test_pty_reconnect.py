@@ -4,8 +4,8 @@ unprivileged user (root may open an exclusive tty, which is why only this shows 
 
 from __future__ import annotations
 
+import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -60,29 +60,14 @@ WINDOW_MEDIAN_US = 5000
 
 
 def _unprivileged() -> list[str]:
-    """The command prefix that runs as ``nobody`` (skip the test where that is impossible).
+    """The command prefix that runs as ``nobody`` (skip the test where that is impossible;
+    see ``bench/_pty.py: unprivileged_prefix``)."""
+    from bench._pty import unprivileged_prefix
 
-    Where the Python installation is readable by root only, ``nobody`` keeps one capability,
-    CAP_DAC_READ_SEARCH, to read it; the exclusive-tty rule is lifted by CAP_SYS_ADMIN only,
-    so the client and the emulator are as unprivileged as the bug needs."""
-    if sys.platform != "linux":
-        pytest.skip("ptys with TIOCEXCL and inotify: Linux")
-    if os.geteuid() != 0:
-        return []  # already unprivileged
-    setpriv = shutil.which("setpriv")
-    if not setpriv:
-        pytest.skip("running as root without setpriv: cannot drop to an unprivileged user")
-    base = [setpriv, "--reuid=nobody", "--regid=nogroup", "--clear-groups"]
-    read = ["--inh-caps=+dac_read_search", "--ambient-caps=+dac_read_search"]
-    probe = "import os, serial, rich, transitions; print(os.geteuid())"
-    why = ""
-    for prefix in (base, base + read):
-        done = subprocess.run([*prefix, sys.executable, "-c", probe], capture_output=True,
-                              text=True, cwd="/", env={**os.environ, "PYTHONPATH": str(REPO)})
-        if done.returncode == 0 and done.stdout.strip() == "65534":
-            return prefix
-        why = done.stderr.strip().splitlines()[-1:] or [done.stdout]
-    pytest.skip(f"cannot run this Python as an unprivileged user: {why}")
+    prefix, why = unprivileged_prefix()
+    if prefix is None:
+        pytest.skip(why)
+    return prefix
 
 
 @pytest.mark.stall_guard  # the window is a wall-clock wake-up
@@ -227,3 +212,87 @@ def test_a_port_held_exclusively_makes_the_driver_say_to_retry(tmp_path, device)
     line = done.stdout.strip()
     assert "[Errno 16] Device or resource busy" in line, line
     assert line.endswith(f"); {BUSY}")
+
+
+def _reopen_at_once(prefix: list[str], n: int = 200) -> dict:
+    """bench/reopen_client.py (qbAPI's open, a ping, close, reopen at once; no retry) against
+    a qb-hand emulator, both run with ``prefix``: the client's JSON line."""
+    env = {**os.environ, "PYTHONPATH": str(REPO), "HOME": "/tmp"}
+    emulator = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate",
+                                 "qb-hand"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                cwd="/", env=env)
+    try:
+        port = read_line_matching(emulator.stdout, r"/dev/pts/\d+", 10)
+        done = subprocess.run([*prefix, sys.executable, str(REPO / "bench" / "reopen_client.py"),
+                               port, str(n)], capture_output=True, text=True, timeout=120,
+                              cwd="/", env=env)
+    finally:
+        stop_process(emulator)
+    assert done.returncode == 0, done.stderr[-500:]
+    return json.loads(done.stdout)
+
+
+def test_a_root_client_reopening_at_once_gets_in_200_times_with_its_settings_untouched():
+    """Root ignores TIOCEXCL, so it got in before the emulator had seen its close, and the
+    emulator's after-close reset then put the port back to blocking reads at 38400 baud."""
+    if sys.platform != "linux" or os.geteuid() != 0:
+        pytest.skip("needs root: only a root client reopens through the exclusive flag")
+    got = _reopen_at_once([])
+    assert got["errors"] == []
+    assert (got["opened"], got["answered"], got["settings_untouched"]) == (200, 200, 200), got
+    assert got["found_as_left"] == 199  # each reopen found what the last close left
+    assert got["final_settings_untouched"] is True
+
+
+def test_an_unprivileged_client_reopening_at_once_finds_its_settings_as_it_left_them():
+    """As ``nobody`` an open in the microseconds before the emulator has seen the close still
+    gets EBUSY (the kernel keeps a pty's exclusive flag; see the next test); every open that
+    gets in is answered and finds the settings the last client left, never a reset."""
+    got = _reopen_at_once(_unprivileged())
+    assert got["uid"] != 0 and got["errors"] == []
+    print(f"unprivileged immediate reopens: {got['opened']}/{got['tries']} in")
+    assert got["opened"] > 0
+    assert got["answered"] == got["settings_untouched"] == got["opened"], got
+    assert got["found_as_left"] == got["opened"] - 1
+    assert got["final_settings_untouched"] is True
+
+
+EXCLUSIVE_AFTER_CLOSE = r"""
+import errno, fcntl, os, sys, termios, time
+path = sys.argv[1]
+fd = os.open(path, os.O_RDWR | os.O_NOCTTY)
+fcntl.ioctl(fd, termios.TIOCEXCL)
+os.close(fd)  # the last descriptor on the slave: nobody else has it open
+time.sleep(0.2)
+try:
+    os.close(os.open(path, os.O_RDWR | os.O_NOCTTY))
+    print("in")
+except OSError as exc:
+    print(errno.errorcode[exc.errno])
+"""
+
+
+def test_a_ptys_exclusive_flag_outlives_its_last_client_so_the_emulator_must_clear_it():
+    """Why ``hardware.pty_link`` keeps a slave descriptor: on a USB adapter the flag goes with
+    the tty at the last close, but a pty's slave lives as long as its master. With no other
+    slave descriptor anywhere, the flag still refuses an unprivileged open 200 ms after the
+    last close, and only a descriptor already open can clear it. If a kernel ever drops the
+    flag at the slave's last close, this fails, and the link can stop holding one."""
+    import tty
+
+    prefix = _unprivileged()
+    master, slave = os.openpty()
+    try:
+        tty.setraw(slave)
+        path = os.ttyname(slave)
+        os.chmod(path, 0o666)
+        os.close(slave)  # no slave descriptor left anywhere
+        slave = -1
+        done = subprocess.run([*prefix, sys.executable, "-c", EXCLUSIVE_AFTER_CLOSE, path],
+                              capture_output=True, text=True, timeout=30, cwd="/")
+    finally:
+        os.close(master)
+        if slave >= 0:
+            os.close(slave)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "EBUSY"
