@@ -118,3 +118,16 @@ def test_get_info_type_1_on_firmware_7_is_framed():
     framed = emu.feed(codec.get_info(codec.INFO_USAGE, 1))
     assert framed[:4] == hx("3A 3A 01") + bytes((len(framed) // 32,))
     assert framed[5:25] == b"\r\nUSAGE STATISTICS\r\n"
+
+
+@pytest.mark.parametrize("url,why", [
+    ("qbsim://?serial=60010001", "a serial number needs firmware 7"),
+    ("qbsim://?acks=legacy", "acks must be one of firmware, qbapi, got 'legacy'"),
+])  # fmt: skip
+def test_a_qbsim_url_with_settings_that_cannot_work_is_refused(url, why):
+    from serial import SerialException
+
+    from hardware.urls.protocol_qbsim import emulator_for
+
+    with pytest.raises(SerialException, match=why):
+        emulator_for(url)
