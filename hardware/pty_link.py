@@ -28,6 +28,7 @@ import tty
 from pathlib import Path
 
 _IN_OPEN, _IN_CLOSE_WRITE, _IN_CLOSE_NOWRITE = 0x20, 0x08, 0x10
+TIOCGEXCL = getattr(termios, "TIOCGEXCL", 0x80045440)  # Linux 3.8+: is the flag set?
 _EVENT = struct.Struct("iIII")
 
 
@@ -56,6 +57,15 @@ class PtyLink:
     def connected(self) -> bool:
         """True while a client has the port open."""
         return self.clients > 0
+
+    def held_exclusively(self) -> bool:
+        """A client has the port open with ``TIOCEXCL`` set."""
+        if not self.connected:
+            return False
+        try:
+            return bool(struct.unpack("i", fcntl.ioctl(self._slave, TIOCGEXCL, b"\0" * 4))[0])
+        except OSError:
+            return False
 
     def update(self) -> None:
         """Take the open/close events that arrived; after the last close, let the next
@@ -108,18 +118,41 @@ class PtyLink:
         self.watch = None
 
 
+def _libc() -> ctypes.CDLL | None:
+    try:
+        return ctypes.CDLL(ctypes.util.find_library("c"), use_errno=True)
+    except OSError:
+        return None
+
+
+def inotify_fd() -> int | None:
+    """A non-blocking inotify descriptor, or None (off Linux)."""
+    libc = _libc()
+    try:
+        fd = libc.inotify_init1(os.O_NONBLOCK | os.O_CLOEXEC) if libc is not None else -1
+    except AttributeError:
+        return None
+    return fd if fd >= 0 else None
+
+
+def inotify_add(fd: int, path: str) -> int:
+    """Watch ``path`` for opens and closes on ``fd``: the watch descriptor (OSError if not)."""
+    libc = _libc()
+    mask = _IN_OPEN | _IN_CLOSE_WRITE | _IN_CLOSE_NOWRITE
+    wd = libc.inotify_add_watch(fd, os.fsencode(path), mask) if libc is not None else -1
+    if wd < 0:
+        raise OSError(ctypes.get_errno(), f"cannot watch {path}")
+    return int(wd)
+
+
 def _watch(path: str) -> int | None:
     """An inotify descriptor reporting opens and closes of ``path`` (None off Linux)."""
-    name = ctypes.util.find_library("c")
+    fd = inotify_fd()
+    if fd is None:
+        return None
     try:
-        libc = ctypes.CDLL(name, use_errno=True)
-        fd = libc.inotify_init1(os.O_NONBLOCK | os.O_CLOEXEC)
-    except (OSError, AttributeError):
-        return None
-    if fd < 0:
-        return None
-    mask = _IN_OPEN | _IN_CLOSE_WRITE | _IN_CLOSE_NOWRITE
-    if libc.inotify_add_watch(fd, os.fsencode(path), mask) < 0:
+        inotify_add(fd, path)
+    except OSError:
         os.close(fd)
         return None
     return fd
@@ -138,15 +171,26 @@ def make_link(link: str, target: str) -> str:
         raise ValueError(f"--link {link}: exists and is not a symlink; choose another path")
     if not path.parent.is_dir():
         raise ValueError(f"--link {link}: no directory {path.parent}")
-    temporary = path.with_name(f".{path.name}.{os.getpid()}")
     try:
-        os.symlink(target, temporary)
-        os.replace(temporary, path)  # atomic: a client never finds the name missing
+        point_link(str(path), target)
     except OSError as exc:
         hint = (f" (making a name in {path.parent} needs write access there: for /dev, run "
                 "the emulator with sudo)" if exc.errno in (errno.EACCES, errno.EPERM) else "")
         raise ValueError(f"--link {link}: {exc.strerror or exc}{hint}") from None
     return str(path)
+
+
+def point_link(link: str, target: str) -> None:
+    """Make (or turn) the symlink ``link`` to ``target`` in one step: a client opening it
+    never finds the name missing."""
+    path = Path(link)
+    temporary = path.with_name(f".{path.name}.{os.getpid()}")
+    os.symlink(target, temporary)
+    try:
+        os.replace(temporary, path)
+    except OSError:
+        os.unlink(temporary)
+        raise
 
 
 def remove_link(link: str, target: str) -> None:

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 
 from hardware.base import DEVICE_Q_MAX, Clock, FrameError, HandPhysics
 from hardware.pty_link import PtyLink
+from hardware.pty_relay import PtyRelay
 from hardware.qb import codec
 from hardware.qb import firmware as _firmware7
 from hardware.qb.wiretap import WireTap
@@ -405,28 +406,37 @@ class QbDeviceEmulator:
 
 
 def serve_fd(fd: int, emulator: QbDeviceEmulator, stop: threading.Event,
-             link: PtyLink | None = None) -> None:
+             link: PtyLink | None = None, relay: PtyRelay | None = None) -> None:
     """Answer requests arriving on ``fd`` (a pty master) until ``stop`` is set; with ``link``,
-    let each new client in after the last one closed (see :mod:`hardware.pty_link`)."""
+    let each new client in after the last one closed (see :mod:`hardware.pty_link`); with
+    ``relay``, also answer on the doors behind ``--link`` (see :mod:`hardware.pty_relay`)."""
     watch = link.watch if link is not None else None
-    fds = [fd] if watch is None else [fd, watch]
     while not stop.is_set():
-        ready, _, _ = select.select(fds, [], [], 0.05)
+        masters = [fd, *(relay.masters() if relay is not None else ())]
+        watches = [w for w in (watch, relay.watch if relay is not None else None)
+                   if w is not None]
+        ready, _, _ = select.select(masters + watches, [], [], 0.05)
         if watch is not None and watch in ready:
             link.update()  # type: ignore[union-attr]
-        if fd not in ready:
-            continue
-        try:
-            data = os.read(fd, 4096)
-        except OSError:  # EIO: nobody has the other side open right now
-            stop.wait(0.01)
-            continue
-        if not data:
-            continue
-        out = emulator.feed(data)
+        if relay is not None and relay.watch in ready and relay.update():
+            continue  # a door opened or went: the descriptors above may be stale
+        for master in masters:
+            if master in ready:
+                _answer(master, emulator, stop)
+
+
+def _answer(fd: int, emulator: QbDeviceEmulator, stop: threading.Event) -> None:
+    try:
+        data = os.read(fd, 4096)
+    except OSError:  # EIO: nobody has the other side open right now
+        stop.wait(0.01)
+        return
+    out = emulator.feed(data) if data else b""
+    try:
         while out:
-            n = os.write(fd, out)
-            out = out[n:]
+            out = out[os.write(fd, out):]
+    except OSError:  # the client went away mid-reply
+        pass
 
 
 def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
@@ -437,16 +447,23 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
     The first line printed is the device path for the driver to open; any number of clients
     may open it one after another (``TIOCEXCL`` included, see ``hardware.pty_link``).
     ``wiretap`` names a file that gets one ``<monotonic_ns> <hex>`` line per frame received
-    (see ``wiretap``). ``link`` is a symlink to make to the pty (removed at exit), ``mode``
-    the pty's permission bits (ValueError, saying why, if the link cannot be made). What the
-    emulated hand does not carry out goes to standard error, with the totals at exit.
+    (see ``wiretap``). ``link`` is a symlink that gives each client a fresh pty
+    (:mod:`hardware.pty_relay`; removed at exit), ``mode`` the ptys' permission bits
+    (ValueError, saying why, if the link cannot be made). What the emulated hand does not carry
+    out goes to standard error, with the totals at exit.
     """
     device_id, q_max, firmware = emulator.device_id, emulator.q_limits[1], emulator.firmware
-    pty = PtyLink(link=link, mode=mode)
-    if wiretap:
-        emulator.tap = WireTap(wiretap)
     if emulator.log is None:
         emulator.log = _say
+    pty = PtyLink(mode=mode)
+    try:
+        relay = (PtyRelay(link, mode, held_elsewhere=pty.held_exclusively, log=_say)
+                 if link is not None else None)
+    except BaseException:
+        pty.close()
+        raise
+    if wiretap:
+        emulator.tap = WireTap(wiretap)
     stop = threading.Event()
 
     def on_signal(signum: int, frame: object) -> None:
@@ -459,11 +476,13 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
     acks = "; ACKs as qbAPI v6.1.0 expects them" if emulator.acks == "qbapi" else ""
     _say(f"id {device_id}, limits [0, {q_max}], firmware {FIRMWARE_VERSIONS[firmware]}{sn}"
          f"{acks}; Ctrl-C stops")
-    if pty.link is not None:
-        _say(f"{pty.link} -> {pty.path}")
+    if relay is not None:
+        _say(f"{relay.link} -> a fresh pty for each client (now {relay.spare.path})")
     try:
-        serve_fd(pty.master, emulator, stop, pty)
+        serve_fd(pty.master, emulator, stop, pty, relay)
     finally:
+        if relay is not None:
+            relay.close()
         pty.close()
         if emulator.tap is not None:
             emulator.tap.close()
