@@ -4,8 +4,9 @@ its settings untouched: as root and as an unprivileged user.
     python bench/pty_reopen.py [--reopens 200] [--runs 3] [--device qb-hand]
 
 Each run starts ``handshake emulate`` (as the client's user) and runs bench/reopen_client.py
-against it: qbAPI's way of opening (TIOCEXCL, raw, VMIN = VTIME = 0), a ping, close, reopen
-with no pause, ``--reopens`` times. Printed per user: the immediate reopens that got in, those
+against it, on the printed pty and on ``--link`` (a fresh pty per client): qbAPI's way of
+opening (TIOCEXCL, raw, VMIN = VTIME = 0), a ping, close, reopen with no pause,
+``--reopens`` times. Printed per user and way in: the immediate reopens that got in, those
 refused with EBUSY, the connections whose settings were untouched, and whether the port still
 held the client's settings after the emulator had seen the last close. Baseline in the same
 run: the same client waiting 10 ms between close and reopen (the emulator has long cleared the
@@ -19,6 +20,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -27,12 +29,15 @@ from _pty import ROOT, Emulator, unprivileged_prefix  # noqa: E402
 CLIENT = ROOT / "bench" / "reopen_client.py"
 
 
-def measure(prefix: list[str], device: str, reopens: int, pause_ms: float) -> dict:
-    """One emulator, one client run: the client's JSON line."""
-    with Emulator(device, prefix=prefix) as port:
-        done = subprocess.run([*prefix, sys.executable, str(CLIENT), port, str(reopens),
-                               "--pause-ms", str(pause_ms)], capture_output=True, text=True,
-                              timeout=300, cwd="/", env={**os.environ, "PYTHONPATH": str(ROOT)})
+def measure(prefix: list[str], device: str, reopens: int, pause_ms: float,
+            link: str | None = None) -> dict:
+    """One emulator, one client run (on the printed pty, or on ``--link``): the client's
+    JSON line."""
+    with Emulator(device, *(["--link", link] if link else []), prefix=prefix) as port:
+        done = subprocess.run([*prefix, sys.executable, str(CLIENT), link or port,
+                               str(reopens), "--pause-ms", str(pause_ms)], capture_output=True,
+                              text=True, timeout=300, cwd="/",
+                              env={**os.environ, "PYTHONPATH": str(ROOT)})
     if done.returncode != 0:
         raise RuntimeError(f"reopen client failed: {done.stderr.strip()[-300:]}")
     return json.loads(done.stdout)
@@ -53,16 +58,22 @@ def main() -> int:
         print(f"unprivileged: skipped ({why})")
     else:
         users.append(("unprivileged", prefix))
-    for name, user_prefix in users:
+    folder = tempfile.mkdtemp(prefix="pty-reopen-")
+    os.chmod(folder, 0o777)  # the unprivileged emulator makes its link here
+    link = os.path.join(folder, "ttyUSB-hand")
+    rows = [(f"{name} client{where}", user_prefix, path) for name, user_prefix in users
+            for where, path in (("", None), (", --link", link))]
+    for name, user_prefix, path in rows:
         for run in range(1, args.runs + 1):
-            now = measure(user_prefix, args.device, args.reopens, 0.0)
-            paused = measure(user_prefix, args.device, args.reopens, 10.0)
+            now = measure(user_prefix, args.device, args.reopens, 0.0, path)
+            paused = measure(user_prefix, args.device, args.reopens, 10.0, path)
             ratio = now["opened"] / max(1, paused["opened"])
             print(f"{name} client, run {run}: immediate reopens in {now['opened']}/{now['tries']}"
                   f" (EBUSY {now['busy']}), answered {now['answered']}, settings untouched "
                   f"{now['settings_untouched']}/{now['opened']}, after the last close "
                   f"{'kept' if now['final_settings_untouched'] else 'RESET'}; baseline "
                   f"(10 ms pause) in {paused['opened']}/{paused['tries']}; ratio {ratio:.3f}")
+    os.rmdir(folder)
     return 0
 
 

@@ -214,18 +214,20 @@ def test_a_port_held_exclusively_makes_the_driver_say_to_retry(tmp_path, device)
     assert line.endswith(f"); {BUSY}")
 
 
-def _reopen_at_once(prefix: list[str], n: int = 200) -> dict:
+def _reopen_at_once(prefix: list[str], n: int = 200, link: Path | None = None) -> dict:
     """bench/reopen_client.py (qbAPI's open, a ping, close, reopen at once; no retry) against
-    a qb-hand emulator, both run with ``prefix``: the client's JSON line."""
+    a qb-hand emulator, both run with ``prefix``, on the printed pty or on ``--link``: the
+    client's JSON line."""
     env = {**os.environ, "PYTHONPATH": str(REPO), "HOME": "/tmp"}
+    extra = ["--link", str(link)] if link is not None else []
     emulator = subprocess.Popen([*prefix, sys.executable, "-m", "orchestrator", "emulate",
-                                 "qb-hand"], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
-                                cwd="/", env=env)
+                                 "qb-hand", *extra], stdout=subprocess.PIPE,
+                                stderr=subprocess.DEVNULL, cwd="/", env=env)
     try:
         port = read_line_matching(emulator.stdout, r"/dev/pts/\d+", 10)
         done = subprocess.run([*prefix, sys.executable, str(REPO / "bench" / "reopen_client.py"),
-                               port, str(n)], capture_output=True, text=True, timeout=120,
-                              cwd="/", env=env)
+                               str(link or port), str(n)], capture_output=True, text=True,
+                              timeout=120, cwd="/", env=env)
     finally:
         stop_process(emulator)
     assert done.returncode == 0, done.stderr[-500:]
@@ -255,6 +257,16 @@ def test_an_unprivileged_client_reopening_at_once_finds_its_settings_as_it_left_
     assert got["answered"] == got["settings_untouched"] == got["opened"], got
     assert got["found_as_left"] == got["opened"] - 1
     assert got["final_settings_untouched"] is True
+
+
+def test_an_unprivileged_client_reopening_the_link_at_once_gets_in_200_of_200(tmp_path):
+    """Through ``--link`` each open reaches a pty nobody has opened yet, so the flag the last
+    connection left cannot refuse it: every immediate reopen gets in and is answered. Each
+    connection starts from a fresh port's settings, as after replugging an adapter."""
+    tmp_path.chmod(0o777)
+    got = _reopen_at_once(_unprivileged(), link=tmp_path / "ttyUSB-hand")
+    assert got["uid"] != 0 and got["errors"] == []
+    assert (got["opened"], got["answered"], got["settings_untouched"]) == (200, 200, 200), got
 
 
 EXCLUSIVE_AFTER_CLOSE = r"""
