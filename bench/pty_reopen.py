@@ -43,6 +43,13 @@ def measure(prefix: list[str], device: str, reopens: int, pause_ms: float,
     return json.loads(done.stdout)
 
 
+def after(result: dict, link: str | None) -> str:
+    """What the port held once the emulator had seen the last close."""
+    if link:
+        return "a fresh pty (its own settings)"
+    return "kept" if result["final_settings_untouched"] else "RESET"
+
+
 def main() -> int:
     """Command line: see the module docstring."""
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -68,10 +75,10 @@ def main() -> int:
             now = measure(user_prefix, args.device, args.reopens, 0.0, path)
             paused = measure(user_prefix, args.device, args.reopens, 10.0, path)
             ratio = now["opened"] / max(1, paused["opened"])
-            print(f"{name} client, run {run}: immediate reopens in {now['opened']}/{now['tries']}"
+            print(f"{name}, run {run}: immediate reopens in {now['opened']}/{now['tries']}"
                   f" (EBUSY {now['busy']}), answered {now['answered']}, settings untouched "
                   f"{now['settings_untouched']}/{now['opened']}, after the last close "
-                  f"{'kept' if now['final_settings_untouched'] else 'RESET'}; baseline "
+                  f"{after(now, path)}; baseline "
                   f"(10 ms pause) in {paused['opened']}/{paused['tries']}; ratio {ratio:.3f}")
     os.rmdir(folder)
     return 0
