@@ -12,7 +12,8 @@ left unread and clears the flag. It never touches the port's settings: a client 
 at once (root ignores the flag) keeps the ones it set, and the next client finds those the
 last one left, as on a USB adapter. A client's exclusivity holds while it has the port open.
 The emulators sleep on ``watch``; an unprivileged open in the microseconds between a close and
-the clear still gets EBUSY (docs/hardware.md, "Reconnecting to an emulator").
+the clear still gets EBUSY, which the hand's ``--link`` avoids by giving each client a fresh
+pty (:mod:`hardware.pty_relay`; docs/hardware.md, "Reconnecting to an emulator").
 """
 
 from __future__ import annotations

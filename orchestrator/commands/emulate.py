@@ -39,11 +39,13 @@ def file_mode(text: str) -> int:
     return mode
 
 
-def _add_port_options(parser: argparse.ArgumentParser, example: str) -> None:
+def _add_port_options(parser: argparse.ArgumentParser, example: str, fresh: bool) -> None:
+    each = (" that gives each client a fresh pty, so an immediate reopen is never refused by "
+            "the exclusive flag" if fresh else "")
     parser.add_argument("--link", metavar="PATH", default=None,
-                        help=f"also reach the pty as PATH, a symlink removed at exit (e.g. "
-                             f"{example}; qbrobotics' tools list only /dev/ttyUSB* names, and "
-                             "a name in /dev needs sudo)")
+                        help=f"also reach the emulator as PATH, a symlink{each} (removed at "
+                             f"exit; e.g. {example}; qbrobotics' tools list only /dev/ttyUSB* "
+                             "names, and a name in /dev needs sudo)")
     parser.add_argument("--mode", type=file_mode, default=None, metavar="OCTAL",
                         help="permission bits of the pty (default: the system's, 0620, so only "
                              "you can open it); 0666 lets a client running as another user in")
@@ -70,7 +72,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                          "is what qbrobotics' qbAPI v6.1.0 waits for")
     qb.add_argument("--wiretap", metavar="PATH", default=None,
                     help="diagnostics: append '<monotonic_ns> <hex>' per received frame to PATH")
-    _add_port_options(qb, "/tmp/ttyUSB-hand")
+    _add_port_options(qb, "/tmp/ttyUSB-hand", fresh=True)
     fsr = sub.add_parser("fsr-board", help="the Arduino FSR board streaming framed samples")
     fsr.add_argument("--rate", type=float, default=100.0, help="sample rate in Hz (default 100)")
     fsr.add_argument(
@@ -78,7 +80,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="0,0,0",
         help="constant ADC counts per channel, comma separated (default 0,0,0)",
     )
-    _add_port_options(fsr, "/tmp/ttyUSB-fsr")
+    _add_port_options(fsr, "/tmp/ttyUSB-fsr", fresh=False)
 
 
 def run(args: argparse.Namespace) -> int:
