@@ -8,7 +8,9 @@ process on a pseudo-terminal with ``serve_pty`` (``handshake emulate fsr-board``
 
 from __future__ import annotations
 
+import collections
 import os
+import random
 import select
 import signal
 import sys
@@ -45,6 +47,12 @@ class FsrBoardEmulator:
     reader falls more than ``max_backlog_s`` behind, older samples are skipped but still
     numbered, as a full serial buffer would lose them, so the driver counts them as dropped.
     Thread-safe: a reader thread and a writer may share it.
+
+    A real board's clock is not the host's: ``drift_ppm`` makes its ``micros()`` run that much
+    fast (negative: slow), and ``usb_delay_s`` holds every sample frame back by a random delay
+    of up to that long (uniform, in order, from a generator seeded with ``seed``), as a USB path
+    does. Replies and banners are not held back, so a host waiting on a virtual clock for one
+    still gets it. Both 0 (the default): board time is clock time and bytes leave when sent.
     """
 
     def __init__(
@@ -55,9 +63,21 @@ class FsrBoardEmulator:
         channels: int = 3,
         *,
         max_backlog_s: float = 1.0,
+        drift_ppm: float = 0.0,
+        usb_delay_s: float = 0.0,
+        seed: int = 0,
     ) -> None:
         if channels not in (3, 4):
             raise ValueError(f"channels must be 3 or 4, not {channels}")
+        if not -10_000.0 <= drift_ppm <= 10_000.0:
+            raise ValueError(f"drift must be within +-10000 ppm, not {drift_ppm}")
+        if not 0.0 <= usb_delay_s <= 1.0:
+            raise ValueError(f"USB delay must be 0..1000 ms, not {usb_delay_s * 1e3:g} ms")
+        self.rate = 1.0 + drift_ppm * 1e-6  # board seconds per host second
+        self.usb_delay_s = float(usb_delay_s)
+        self._rng = random.Random(seed)
+        self._in_flight: collections.deque[tuple[float, bytes]] = collections.deque()
+        self._last_release = -float("inf")
         self.physics = physics
         self.clock = clock
         self.default_rate_hz = max(1, min(MAX_RATE_HZ, round(rate_hz)))
@@ -81,19 +101,28 @@ class FsrBoardEmulator:
     # -- board time ---------------------------------------------------------------------------
 
     def _now_us(self) -> int:
-        return round((self.clock.now() - self._boot_t) * 1e6)
+        return round((self.clock.now() - self._boot_t) * 1e6 * self.rate)
+
+    def host_time_of(self, board_us: int) -> float:
+        """The clock time at which the board's ``micros()`` read ``board_us`` (the truth the
+        host's clock fit estimates)."""
+        return self._boot_t + board_us / 1e6 / self.rate
 
     def next_frame_time(self) -> float | None:
-        """Clock time of the next sample frame, or None when not streaming."""
+        """Clock time the next bytes arrive (a frame in flight, else the next sample), or None
+        when nothing is in flight and the board does not stream."""
+        with self._lock:
+            if self._in_flight:
+                return self._in_flight[0][0]
         if not self.streaming:
             return None
-        return self._boot_t + self._next_due_us / 1e6
+        return self.host_time_of(self._next_due_us)
 
     def _advance(self) -> None:
         """Send every sample whose deadline has passed (caller holds the lock)."""
         if not self.streaming:
             return
-        now_us = round((self.clock.now() - self._boot_t) * 1e6)  # _now_us, inline: per read
+        now_us = round((self.clock.now() - self._boot_t) * 1e6 * self.rate)  # _now_us, inline
         if now_us < self._next_due_us:
             return  # nothing due yet
         due, period = self._next_due_us, self._period_us
@@ -102,12 +131,34 @@ class FsrBoardEmulator:
             self.seq = (self.seq + skipped) % codec.U32
             due += skipped * period
         out, sense, boot, channels = self._out, self.physics.adc_counts, self._boot_t, self.channels
+        slow = self.rate != 1.0 or self.usb_delay_s > 0.0
         while due <= now_us:
-            raw = sense(boot + due / 1e6)[:channels]
-            out += codec.encode_data(self.seq, due % codec.U32, raw)
+            t = boot + due / 1e6 if not slow else self.host_time_of(due)
+            frame = codec.encode_data(self.seq, due % codec.U32, sense(t)[:channels])
+            if slow:
+                self._send_at(frame, t)
+            else:
+                out += frame
             self.seq = (self.seq + 1) % codec.U32
             due += period
         self._next_due_us = due
+
+    def _send_at(self, data: bytes, t: float) -> None:
+        """Bytes the board sent at clock time ``t``, arriving after the USB delay, in order."""
+        if self.usb_delay_s <= 0.0:
+            self._out += data
+            return
+        arrive = max(self._last_release, t + self._rng.uniform(0.0, self.usb_delay_s))
+        self._last_release = arrive
+        self._in_flight.append((arrive, data))
+
+    def _arrived(self) -> None:
+        """Move the bytes whose delay is over to the host's side (caller holds the lock)."""
+        flight = self._in_flight
+        if flight:
+            now = self.clock.now()
+            while flight and flight[0][0] <= now:
+                self._out += flight.popleft()[1]
 
     # -- the port's two directions -------------------------------------------------------------
 
@@ -116,6 +167,8 @@ class FsrBoardEmulator:
         with self._lock:
             self._boot_t = self.clock.now()
             self._out.clear()
+            self._in_flight.clear()
+            self._last_release = -float("inf")
             self._cmd.clear()
             self._cmd_overflow = False
             self._set_power_on_state()
@@ -125,12 +178,14 @@ class FsrBoardEmulator:
         """Bytes the board has sent by now and nobody has read."""
         with self._lock:
             self._advance()
+            self._arrived()
             return len(self._out)
 
     def read(self, size: int) -> bytes:
         """Up to ``size`` of the bytes sent by now."""
         with self._lock:
             self._advance()
+            self._arrived()
             out = self._out
             if len(out) <= size:  # the usual read: everything sent since the last one
                 data = bytes(out)
@@ -144,6 +199,7 @@ class FsrBoardEmulator:
         """Drop everything sent so far (the host flushed its input buffer)."""
         with self._lock:
             self._advance()
+            self._arrived()
             self._out.clear()
 
     def write(self, data: bytes) -> None:
@@ -206,17 +262,21 @@ def serve_pty(
     clock: Clock | None = None,
     boot_delay_s: float = 0.1,
     out: TextIO | None = None,
+    drift_ppm: float = 0.0,
+    usb_delay_s: float = 0.0,
+    seed: int = 0,
 ) -> int:
     """Serve an emulated board on a new pty until SIGINT/SIGTERM; the first output line is the
     device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
     ``boot_delay_s`` later (the real bootloader waits ~1.5 s) and is silent while nobody has the
-    port open."""
+    port open. ``drift_ppm``, ``usb_delay_s`` and ``seed`` are ``FsrBoardEmulator``'s."""
     clock = clock or MonotonicClock()
     out = out or sys.stdout
     if len(counts) not in (3, 4):
         print(f"need 3 or 4 counts, got {counts!r}", file=sys.stderr)
         return 2
-    board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts))
+    board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts),
+                             drift_ppm=drift_ppm, usb_delay_s=usb_delay_s, seed=seed)
     link = PtyLink()  # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
     master, path = link.master, link.path
     os.set_blocking(master, False)

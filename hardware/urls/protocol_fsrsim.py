@@ -2,7 +2,9 @@
 
 ``NAME`` is a rig in ``hardware.sim.registry``: the board samples its ``sensors`` physics on its
 clock. Without a name (``fsrsim://?counts=0,0,0``) the board reads constant counts on a real
-clock. Opening the port resets the board (banner first), as the Uno's DTR reset does. A read
+clock. ``drift_ppm`` makes the board's clock run fast (or slow), ``usb_delay_ms`` holds each
+frame back by a random delay up to that long (``seed`` seeds it): a board whose clock is not
+the host's. Opening the port resets the board (banner first), as the Uno's DTR reset does. A read
 returns every byte the board has sent by ``clock.now()``; on a virtual clock it never blocks,
 on a real one it waits for the next frame up to the port's timeout.
 """
@@ -16,7 +18,8 @@ from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
 from hardware.urls.common import InProcessPort, split_url
 
-_USAGE = "expected fsrsim://[NAME][?rate=HZ&channels=3|4&counts=A0,A1,A2[,A3]]"
+_USAGE = ("expected fsrsim://[NAME][?rate=HZ&channels=3|4&counts=A0,A1,A2[,A3]"
+          "&drift_ppm=PPM&usb_delay_ms=MS&seed=N]")
 
 
 class Serial(InProcessPort):
@@ -29,11 +32,15 @@ class Serial(InProcessPort):
         self.is_open = True
 
     def _board_from_url(self, url: str) -> FsrBoardEmulator:
-        name, options = split_url(url, "fsrsim", ("rate", "channels", "counts"), _USAGE)
+        name, options = split_url(url, "fsrsim", ("rate", "channels", "counts", "drift_ppm",
+                                                  "usb_delay_ms", "seed"), _USAGE)
         try:
             rate = float(options.get("rate", 100))
             counts = tuple(int(c) for c in options.get("counts", "0,0,0").split(","))
             channels = int(options.get("channels", len(counts)))
+            drift_ppm = float(options.get("drift_ppm", 0))
+            usb_delay_s = float(options.get("usb_delay_ms", 0)) / 1e3
+            seed = int(options.get("seed", 0))
         except ValueError as exc:
             raise SerialException(f"{_USAGE}: {exc}") from None
         if name:
@@ -43,7 +50,8 @@ class Serial(InProcessPort):
         else:
             physics, clock = ConstantCounts(counts), MonotonicClock()
         try:
-            return FsrBoardEmulator(physics, clock, rate, channels)
+            return FsrBoardEmulator(physics, clock, rate, channels, drift_ppm=drift_ppm,
+                                    usb_delay_s=usb_delay_s, seed=seed)
         except ValueError as exc:
             raise SerialException(f"{_USAGE}: {exc}") from None
 

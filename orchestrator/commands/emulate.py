@@ -48,6 +48,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
         default="0,0,0",
         help="constant ADC counts per channel, comma separated (default 0,0,0)",
     )
+    fsr.add_argument("--drift-ppm", type=float, default=0.0, metavar="PPM",
+                     help="the board's clock runs this many ppm fast (negative: slow), as a "
+                          "real board's resonator does; the host's clock fit must find it "
+                          "(default 0: the host's clock)")
+    fsr.add_argument("--usb-delay-ms", type=float, default=0.0, metavar="MS",
+                     help="hold each frame back by a random delay of up to MS ms, as a USB "
+                          "path does (default 0)")
+    fsr.add_argument("--seed", type=int, default=0, help="seed of the USB delays (default 0)")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -69,4 +77,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"handshake emulate fsr-board: --counts {args.counts!r}: give 3 or 4 whole ADC "
               "counts 0..1023, comma separated (e.g. --counts 0,512,1023)", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    return ExitCode(serve_fsr(rate_hz=args.rate, counts=counts))
+    if not -10_000 <= args.drift_ppm <= 10_000 or not 0 <= args.usb_delay_ms <= 1000:
+        print(f"handshake emulate fsr-board: --drift-ppm {args.drift_ppm:g} / --usb-delay-ms "
+              f"{args.usb_delay_ms:g}: give a drift within +-10000 ppm and a delay of 0..1000 "
+              "ms", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    return ExitCode(serve_fsr(rate_hz=args.rate, counts=counts, drift_ppm=args.drift_ppm,
+                              usb_delay_s=args.usb_delay_ms / 1e3, seed=args.seed))
