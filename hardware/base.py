@@ -109,7 +109,15 @@ class SensorSample:
     raw: tuple[int, ...]
     seq: int
     board_time_us: int
-    host_time: float
+    host_time: float  # when the frame arrived
+    # when the board took it, on the host clock: the board's time through the clock fit
+    # (hardware.clock_fit); None from a source that does not fit one
+    sample_time: float | None = None
+
+    @property
+    def t_sample(self) -> float:
+        """The sample's time on the host clock: the fitted sample time, else the arrival."""
+        return self.host_time if self.sample_time is None else self.sample_time
 
 
 @dataclass(frozen=True, slots=True)

@@ -23,6 +23,7 @@ from typing import Any
 
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from hardware.fsr.model import FsrConversion, OriginCubic
+from orchestrator.clock_record import note_trial_clock
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -498,6 +499,7 @@ class Orchestrator(RunRecord):
         if self.writer is not None:
             self.writer.close()
             self.writer = None
+            note_trial_clock(self.session.manifest, self.plan.index, self.board)  # next write
         handler, self.handler = self.handler, None
         if handler is None:
             return

@@ -37,6 +37,9 @@ TRIAL_COLUMNS: list[str] = [
     "t", "F_h", "contact", "F_r", "current_mA",
     "FSR1_raw", "FSR2_raw", "FSR3_raw", "seq", "phase", "trial", "controller",
 ]  # fmt: skip
+# after every other column (the phase's own too): the board's clock, and the sample's time on
+# the host clock after the clock fit (hardware/clock_fit.py); empty before the first sample
+CLOCK_COLUMNS: list[str] = ["t_board_s", "t_sample_s"]
 RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5", "time_utc"]
 JOURNAL_SOURCES = frozenset({"operator", "loop", "safety", "machine", "timer", "lsl"})
 FLUSH_INTERVAL_S = 0.1
@@ -142,6 +145,7 @@ class TrialWriter:
         self._file.flush()
         self._last_flush = clock.now()
         self._tails: dict[tuple, str] = {}
+        self._clocked = self.columns[-len(CLOCK_COLUMNS):] == CLOCK_COLUMNS
         self.rows = 0
 
     def write(
@@ -153,10 +157,12 @@ class TrialWriter:
         controller: str | None,
         extra: Sequence[Any] = (),
     ) -> None:
-        """Append one loop tick in the ``TRIAL_COLUMNS`` order, then ``extra``."""
-        if len(self.columns) != len(TRIAL_COLUMNS) + len(extra):
-            raise ValueError(f"{self.path.name}: row has {len(TRIAL_COLUMNS) + len(extra)} "
-                             f"values for {len(self.columns)} columns")
+        """Append one loop tick in the ``TRIAL_COLUMNS`` order, then ``extra``, then the
+        ``CLOCK_COLUMNS`` when the file has them."""
+        n = len(TRIAL_COLUMNS) + len(extra) + (len(CLOCK_COLUMNS) if self._clocked else 0)
+        if len(self.columns) != n:
+            raise ValueError(f"{self.path.name}: row has {n} values for {len(self.columns)} "
+                             "columns")
         inp = rec.inputs
         f1, f2, f3 = inp.fsr_n
         s = inp.sample
@@ -175,6 +181,8 @@ class TrialWriter:
             tail = self._tails[key] = _csv_line([phase, trial, controller or "", *extra])
             if len(self._tails) > 64:  # extra columns that change every tick: no point keeping
                 self._tails.clear()
+        if self._clocked:
+            tail += ",," if s is None else f",{s.board_time_us / 1e6!r},{s.t_sample!r}"
         F_r = rec.F_r
         # one '%' with str() of each number, which is what csv.writer writes for int and float
         self._file.write(_ROW % (
@@ -353,7 +361,8 @@ class Session:
                 k += 1
             os.rename(path, aside)
             self.journal("machine", "trial_file_moved_aside", file=path.name, to=aside.name)
-        return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns], clock=self.clock)
+        return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns, *CLOCK_COLUMNS],
+                           clock=self.clock)
 
     def append_response(self, trial: int, controller: str, answers: Mapping[str, int],
                         questions: Sequence[str] = tuple(RESPONSE_COLUMNS[3:8]),

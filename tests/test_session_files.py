@@ -14,7 +14,7 @@ from orchestrator.control.clock import VirtualClock
 from orchestrator.control.loop import TickRecord
 from orchestrator.control.modes import TickInputs
 from orchestrator.ids import is_participant_id
-from orchestrator.session import TRIAL_COLUMNS, Session
+from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, Session
 
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=UTC)
 
@@ -81,13 +81,15 @@ def test_trial_csv_has_thesis_columns_first_and_round_trips(tmp_path, protocol):
         w.write(_record(0.02, F_r=None, sample=False), phase="user_study", trial=3, controller="C4")
     path = s.path / "03-user_study-C4.csv"
     rows = list(csv.reader(path.open()))
-    assert rows[0] == TRIAL_COLUMNS and rows[0][:5] == ["FSR1", "FSR2", "FSR3", "q_output", "q_ref"]
+    assert rows[0] == TRIAL_COLUMNS + CLOCK_COLUMNS  # the clock columns after all the others
+    assert rows[0][:5] == ["FSR1", "FSR2", "FSR3", "q_output", "q_ref"]
     first = dict(zip(rows[0], rows[1], strict=True))
     assert float(first["FSR1"]) + float(first["FSR2"]) == float(first["F_h"])
     assert (first["q_ref"], first["contact"], first["F_r"], first["FSR1_raw"]) == (
         "1234", "1", "17.4", "500")
     second = dict(zip(rows[0], rows[2], strict=True))
     assert second["F_r"] == "" and second["seq"] == "" and second["controller"] == "C4"
+    assert second["t_board_s"] == second["t_sample_s"] == ""  # no sample: no sample time
 
 
 def test_rows_reach_the_file_within_100ms_of_clock_time(tmp_path, protocol):
@@ -103,7 +105,8 @@ def test_rows_reach_the_file_within_100ms_of_clock_time(tmp_path, protocol):
         assert on_disk >= k + 1 - 10
     w.close()
     assert len(path.read_text().splitlines()) == 31 and w.rows == 30
-    with pytest.raises(ValueError, match="2 values for 18 columns"):
+    assert path.read_text().splitlines()[0].endswith(",delay_s,t_board_s,t_sample_s")
+    with pytest.raises(ValueError, match="2 values for 20 columns"):
         s.trial_writer(2, "step", extra_columns=["delay_s"]).write_row([1, 2])
 
 
@@ -111,7 +114,7 @@ def test_redone_trial_moves_the_old_file_aside_never_overwrites(tmp_path, protoc
     s = _make(tmp_path, protocol)
     for attempt in range(3):
         with s.trial_writer(5, "step") as w:
-            w.write_row([attempt] * len(TRIAL_COLUMNS))
+            w.write_row([attempt] * len(w.columns))
     names = sorted(p.name for p in s.path.glob("05-*"))
     assert names == ["05-step-interrupted-1.csv", "05-step-interrupted-2.csv", "05-step.csv"]
     assert (s.path / "05-step-interrupted-1.csv").read_text().splitlines()[1].startswith("0,")

@@ -29,6 +29,7 @@ from hardware.base import (
     SensorSample,
     open_advice,
 )
+from hardware.clock_fit import ClockFit, ClockSync
 from hardware.fsr import codec
 
 READ_CHUNK = 4096
@@ -78,6 +79,7 @@ class FsrBoard:
         self._last_seq: int | None = None
         self._last_t_raw = 0
         self._t_epoch = 0
+        self._clock_sync = ClockSync()  # the board's clock on ours, fitted frame by frame
         self._accepted = 0  # samples ever accepted: drain()'s cursor survives board resets
         self._drained = 0
         self._frames = 0
@@ -95,6 +97,7 @@ class FsrBoard:
         """Open the port, sync with the board, configure it and start streaming."""
         self.banner, self._error, self._configured = None, None, False  # a fresh start
         self._decoder.reset()
+        self._clock_sync.reset()
         try:
             # every pyserial URL handler (ours included) gives the reading API of serial.Serial
             self._serial = serial.serial_for_url(  # type: ignore[assignment]
@@ -291,7 +294,9 @@ class FsrBoard:
         self._last_seq = seq
         self._frames += 1
         self._last_frame_time = now
-        sample = SensorSample(frame.raw, seq, self._t_epoch + t_raw, now)
+        board_us = self._t_epoch + t_raw
+        t_sample = self._clock_sync.add(board_us * 1e-6, now)
+        sample = SensorSample(frame.raw, seq, board_us, now, t_sample)
         self._latest = sample
         self._recent.append(sample)
         self._accepted += 1
@@ -301,6 +306,7 @@ class FsrBoard:
         self._last_seq = None
         self._last_t_raw = 0
         self._t_epoch = 0
+        self._clock_sync.reset()  # a reset board counts its micros() from zero again
         if self._configured:  # the board reset under us: it is back at its defaults
             self.board_resets += 1
             if banner.channels != self.channels:
@@ -379,6 +385,12 @@ class FsrBoard:
     def stats(self) -> BoardStats:
         """Good frames, sequence gaps and corrupt frames since connect."""
         return BoardStats(self._frames, self._dropped, self._decoder.corrupt - self._corrupt_base)
+
+    @property
+    def clock_fit(self) -> ClockFit | None:
+        """The board's clock on the host's as fitted so far (None before the first frame)."""
+        with self._cond:
+            return self._clock_sync.fit
 
     def heartbeat_age(self) -> float:
         """Seconds since the last good sample arrived (inf before the first)."""

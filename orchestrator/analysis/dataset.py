@@ -152,6 +152,16 @@ def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | Non
                  dropped=dropped, flags=values.impossible_constants(cols, contact))
 
 
+def _sample_times(cols: dict[str, np.ndarray]) -> np.ndarray:
+    """When each row's sensor sample was taken: ``t_sample_s`` (the board's clock on the
+    host's) where the file has it in full, else the row's ``t`` (older sessions)."""
+    t_sample = cols.get("t_sample_s")
+    if t_sample is None or len(t_sample) != len(cols["t"]) or not (
+            np.isfinite(t_sample).all() and (np.diff(t_sample) >= 0).all()):
+        return cols["t"]
+    return t_sample
+
+
 def session_trial(path: Path, session: Session | None, data: bytes | None = None,
                   keep_going: bool = False) -> Trial:
     """A session trial CSV, its kind and controller from the row, the schedule or the name."""
@@ -174,6 +184,7 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
     controller = table.strings.get("controller", "") or str(entry.get("controller", "") or "")
     t = cols["t"]
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01
+    t = _sample_times(cols)
     participant = session.participant if session else table.strings.get("participant", "")
     return Trial(path, readers.SESSION, participant or path.parent.name, kind, controller, index,
                  cols["F_h"], cols["contact"] > 0.5, 1.0 / dt if dt > 0 else 100.0, t=t,

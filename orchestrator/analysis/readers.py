@@ -36,6 +36,7 @@ LEGACY_COLUMNS = ("FSR1", "FSR2", "FSR3", "q_ref", "current")
 NUMERIC_WANTED = (
     "FSR1", "FSR2", "FSR3", "q_output", "q_ref", "t", "F_h", "contact",
     "FSR1_raw", "FSR2_raw", "FSR3_raw", "load_cell_N", "delay_s", "level",
+    "t_board_s", "t_sample_s",  # the clock columns; sessions before them have neither
 )
 SESSION_REQUIRED = ("FSR1", "FSR2", "q_ref", "t", "F_h", "contact")
 STRING_COLUMNS = ("phase", "trial", "controller")

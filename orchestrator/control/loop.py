@@ -216,8 +216,9 @@ class ControlLoop:
         sample = board.latest()
         reading = self.chain.evaluate(sample.raw if sample is not None else _NO_RAW)
         if sample is not None and sample.seq != last_seq:
-            # the sample's own time stamp, so late or uneven frames are delayed correctly
-            self.delay.push(sample.host_time, reading.F_h)
+            # when the board took it (on the host clock, after the clock fit), so late or
+            # uneven frames are delayed correctly
+            self.delay.push(sample.t_sample, reading.F_h)
             last_seq = sample.seq
         inputs = TickInputs(
             now,

@@ -3,8 +3,9 @@
 Topics (JSON messages, each channel with a JSON Schema, so Foxglove opens the file with no
 configuration; docs/lab-integration.md lists every field):
 
-- ``/sensors``: one message per trial-CSV row: FSR1-3 and F_h in N, Contact, the raw counts
-  and the frame's sequence number;
+- ``/sensors``: one message per trial-CSV row: FSR1-3 and F_h in N, Contact, the raw counts,
+  the frame's sequence number and its times (``t_board_s``, ``t_sample_s``; null in sessions
+  recorded before the clock fit);
 - ``/hand``: one message per row: q_ref, q_output, motor current, F_r, the controller and the
   phase's own columns (``extra``);
 - ``/events``: one message per ``journal.jsonl`` line, as written.
@@ -29,7 +30,7 @@ from orchestrator import __version__
 PIP_HINT = "pip install 'handshake-orchestrator[mcap]'  (in a checkout: pip install mcap)"
 NS = 1_000_000_000
 SENSOR_FIELDS = ("FSR1", "FSR2", "FSR3", "F_h", "contact", "FSR1_raw", "FSR2_raw",
-                 "FSR3_raw", "seq")
+                 "FSR3_raw", "seq", "t_board_s", "t_sample_s")  # older sessions: no t_*_s
 HAND_FIELDS = ("q_ref", "q_output", "current_mA", "F_r")
 ROW_FIELDS = ("t", "trial", "phase", "file")  # on both topics, to join them back
 KNOWN = set(SENSOR_FIELDS) | set(HAND_FIELDS) | set(ROW_FIELDS) | {"controller"}
@@ -56,6 +57,9 @@ SCHEMAS: dict[str, tuple[str, bytes]] = {
         **{k: {**_INT, "description": "ADC counts"} for k in ("FSR1_raw", "FSR2_raw",
                                                               "FSR3_raw")},
         "seq": _INT,
+        "t_board_s": {**_NUM, "description": "the board's own clock, s"},
+        "t_sample_s": {**_NUM, "description": "when the board took the sample, on the "
+                                              "session clock (the clock fit), s"},
     }, ["t", "trial", "FSR1", "FSR2", "FSR3", "F_h"])),
     "/hand": ("handshake.Hand", _schema("handshake.Hand", {
         **_ROW,

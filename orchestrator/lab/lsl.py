@@ -9,7 +9,8 @@ waits for a consumer. A failure of liblsl (an outlet that cannot open, a push th
 reported once -- in the journal, written from the loop's thread, and on the panel -- and the
 run goes on without that stream.
 
-Time stamps are the time the loop read the sample (the row's ``t``), mapped onto
+Time stamps are the row's ``t`` for the hand and, for the sensors, the sample's own time on
+the host clock (the row's ``t_sample_s``: the board's clock through the clock fit), mapped onto
 ``pylsl.local_clock()`` by one offset measured when the outlets open: ``lsl = t + offset``. On
 the real rig both clocks are the host's monotonic clock. On a virtual-clock dry run the
 offset fixes virtual time 0 of the run to the LSL time of the run's start, so a dry run's
@@ -276,7 +277,7 @@ class LabStreams:
                     last_seq[0] = s.seq
                 f1, f2, f3 = inp.fsr_n
                 offer((inp.t, new, f1, f2, f3, inp.F_h, rec.q_ref, inp.q_output,
-                       inp.current_ma))
+                       inp.current_ma, s.t_sample if s is not None else inp.t))
             if self.inbox:
                 self.write_inbox()
 
@@ -333,7 +334,8 @@ class LabStreams:
             self._push("hand", a[:, 6:9].astype(np.int32), stamps.tolist())
             new = a[:, 1] != 0
             if new.any():
-                self._push("sensors", a[new, 2:6].astype(np.float32), stamps[new].tolist())
+                sampled = a[new, 9] + self.time.offset  # when the board took each sample
+                self._push("sensors", a[new, 2:6].astype(np.float32), sampled.tolist())
         for t, text in self.markers.take():
             self._push("markers", [text], self.time.to_lsl(t))
 
