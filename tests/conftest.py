@@ -148,6 +148,12 @@ class SimulatedArduino:
         self.proc.stdin.write(f"{channel} {millivolts}\n")
         self.proc.stdin.flush()
 
+    def boot_time(self, timeout_s: float = 5.0) -> float:
+        """CLOCK_MONOTONIC seconds of the AVR's last reset (``--drift-ppm`` harnesses print
+        it when the port opens)."""
+        line = read_line_matching(self.proc.stdout, r"boot \d+\.\d+", timeout_s)
+        return float(line.split()[1])
+
 
 @pytest.fixture
 def simavr(avr_firmware) -> Iterator:
@@ -155,8 +161,9 @@ def simavr(avr_firmware) -> Iterator:
     elf, harness = avr_firmware
     started: list[subprocess.Popen] = []
 
-    def start(realtime: bool = True) -> SimulatedArduino:
-        args = [str(harness), *(["--realtime"] if realtime else []), str(elf)]
+    def start(realtime: bool = True, drift_ppm: float | None = None) -> SimulatedArduino:
+        drift = [] if drift_ppm is None else ["--drift-ppm", str(drift_ppm)]
+        args = [str(harness), *(["--realtime"] if realtime else []), *drift, str(elf)]
         proc = subprocess.Popen(
             args,
             stdin=subprocess.PIPE,

@@ -1,7 +1,7 @@
 /*
  * harness.c: run the fsr_board firmware in simavr with UART0 on a pseudo-terminal.
  *
- *   harness [--realtime] [--no-reset-on-open] firmware.elf
+ *   harness [--realtime] [--drift-ppm N] [--no-reset-on-open] firmware.elf
  *
  * - an ATmega328P at 16 MHz, VCC = AVCC = AREF = 5000 mV (simavr's default is 3300 mV);
  * - UART0 bridged to a pty by simavr's uart_pty part; the slave path is printed on a line of
@@ -11,6 +11,11 @@
  * - --realtime: a 1 ms cycle timer sleeps while simulated time is ahead of the wall clock
  *   (simavr only paces itself on SLEEP, and Arduino busy-waits, so it would otherwise run
  *   several times faster than real time);
+ * - --drift-ppm N (with --realtime): the AVR's clock runs N ppm fast against the wall clock
+ *   (negative: slow), as a real board's resonator does, paced every 100 us instead of 1 ms so
+ *   a sample's simulated time is its wall time to within that; each reset on open prints
+ *   "boot <CLOCK_MONOTONIC seconds>" on stdout, the wall time of the AVR's cycle 0, so a test
+ *   knows the truth a host's clock fit should find;
  * - like an Uno's DTR auto-reset, the AVR is reset when the host opens the pty (seen as the
  *   master's POLLHUP clearing), after a 20 ms "bootloader" pause, so every open gets a fresh
  *   banner after pyserial has flushed its input. While no host has the port open the AVR is
@@ -49,6 +54,8 @@ static avr_cycle_count_t cycle_base = 0; /* simulated cycle at the last (re)star
 static volatile int millivolts[N_CHANNELS];
 static avr_irq_t *adc_irq_base;
 static struct timespec wall_start;
+static double drift = 0.0; /* --drift-ppm / 1e6: simulated seconds per wall second, minus 1 */
+static avr_cycle_count_t pace_cycles = 16000; /* cycles between pacing checks */
 static avr_t *avr;
 static uart_pty_t uart_pty;
 
@@ -78,12 +85,12 @@ static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
 /* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
 static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)param;
-	double ahead = (double)(when - cycle_base) / (double)a->frequency - wall_seconds();
+	double ahead = ((double)(when - cycle_base) / (double)a->frequency) / (1.0 + drift) - wall_seconds();
 	if (ahead > 0) {
 		struct timespec ts = {.tv_sec = (time_t)ahead, .tv_nsec = (long)((ahead - (time_t)ahead) * 1e9)};
 		nanosleep(&ts, NULL);
 	}
-	return when + a->frequency / 1000;
+	return when + pace_cycles;
 }
 
 static void *read_stdin(void *arg) {
@@ -132,11 +139,12 @@ int main(int argc, char **argv) {
 	const char *elf = NULL;
 	for (int i = 1; i < argc; i++) {
 		if (strcmp(argv[i], "--realtime") == 0) realtime = 1;
+		else if (strcmp(argv[i], "--drift-ppm") == 0 && i + 1 < argc) drift = atof(argv[++i]) * 1e-6;
 		else if (strcmp(argv[i], "--no-reset-on-open") == 0) reset_on_open = 0;
 		else elf = argv[i];
 	}
 	if (!elf) {
-		fprintf(stderr, "usage: %s [--realtime] [--no-reset-on-open] firmware.elf\n", argv[0]);
+		fprintf(stderr, "usage: %s [--realtime] [--drift-ppm N] [--no-reset-on-open] firmware.elf\n", argv[0]);
 		return 2;
 	}
 	struct sigaction sa;
@@ -182,9 +190,11 @@ int main(int argc, char **argv) {
 		pthread_detach(open_thread);
 	}
 
+	if (drift != 0.0) pace_cycles = avr->frequency / 10000;
+	else pace_cycles = avr->frequency / 1000;
 	clock_gettime(CLOCK_MONOTONIC, &wall_start);
 	cycle_base = avr->cycle;
-	if (realtime) avr_cycle_timer_register(avr, avr->frequency / 1000, pace, NULL);
+	if (realtime) avr_cycle_timer_register(avr, pace_cycles, pace, NULL);
 
 	int state = cpu_Running;
 	while (!stop_requested && state != cpu_Done && state != cpu_Crashed) {
@@ -202,7 +212,11 @@ int main(int argc, char **argv) {
 			cycle_base = avr->cycle;
 			if (realtime) {
 				avr_cycle_timer_cancel(avr, pace, NULL);
-				avr_cycle_timer_register(avr, avr->frequency / 1000, pace, NULL);
+				avr_cycle_timer_register(avr, pace_cycles, pace, NULL);
+			}
+			if (drift != 0.0) {
+				printf("boot %.9f\n", (double)wall_start.tv_sec + 1e-9 * (double)wall_start.tv_nsec);
+				fflush(stdout);
 			}
 			state = cpu_Running;
 		}

@@ -1,0 +1,148 @@
+"""How close the clock fit puts each sample to the time it was really taken.
+
+    python bench/clock.py [--seeds 10] [--seconds 30] [--figure clock.png]
+
+An emulated board (``fsrsim://``, through the real driver, on a virtual clock, so the truth is
+known to the nanosecond) whose clock runs 200 ppm fast and whose frames arrive up to 3 ms late
+at random. Per seed, after the first 10 s: how far each corrected sample time (``t_sample``) is
+from the truth, against the baseline of the same run, the arrival time (``host_time``) the
+samples had before the fit; and how far the fitted drift is from 200 ppm. Last, the fit's CPU
+cost per frame against the codec's decoding of the same frame. ``--figure`` draws one seed:
+the arrival delays, the fitted line and the corrected times' error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+import timeit
+from pathlib import Path
+from typing import Any
+
+from hardware import urls
+from hardware.clock_fit import ClockSync
+from hardware.fsr import codec
+from hardware.fsr.driver import FsrBoard
+from hardware.fsr.emulator import ConstantCounts
+from hardware.sim import registry
+from orchestrator.control.clock import VirtualClock
+
+DRIFT_PPM = 200.0
+USB_DELAY_MS = 3.0
+SETTLE_S = 10.0
+
+
+def one_board(seed: int, seconds: float) -> dict[str, Any]:
+    """Run one emulated board; the errors (s) of arrival and corrected times after SETTLE_S."""
+    clock = VirtualClock(2.0)
+    registry.register("bench-clock", registry.SimRig(clock, sensors=ConstantCounts((1, 2, 3))))
+    try:
+        board = FsrBoard(f"fsrsim://bench-clock?drift_ppm={DRIFT_PPM:g}"
+                         f"&usb_delay_ms={USB_DELAY_MS:g}&seed={seed}", clock=clock,
+                         history=int(seconds * 100) + 200)
+        board.connect()
+        emulator = board._serial.board  # type: ignore[attr-defined]
+        start = clock.now()
+        drift_at_settle = None
+        while clock.now() < start + seconds:
+            clock.sleep_until(emulator.next_frame_time())
+            board.poll()
+            if drift_at_settle is None and clock.now() >= start + SETTLE_S:
+                fit = board.clock_fit
+                drift_at_settle = fit.drift_ppm if fit is not None else float("nan")
+        samples = board.drain()
+        fit = board.clock_fit
+        board.close()
+    finally:
+        registry.unregister("bench-clock")
+    truth = [emulator.host_time_of(s.board_time_us) for s in samples]
+    return {"start": start, "samples": samples, "truth": truth, "fit": fit,
+            "drift_at_settle": drift_at_settle,
+            "raw": [s.host_time - t for s, t in zip(samples, truth, strict=True)
+                    if t >= start + SETTLE_S],
+            "corrected": [s.t_sample - t for s, t in zip(samples, truth, strict=True)
+                          if t >= start + SETTLE_S]}
+
+
+def spread(errors: list[float]) -> tuple[float, float, float]:
+    """p50, p99 and max of |error| in ms."""
+    a = sorted(abs(e) * 1e3 for e in errors)
+    return a[len(a) // 2], a[min(len(a) - 1, int(0.99 * len(a)))], a[-1]
+
+
+def fit_cost_us(frames: int = 20000) -> tuple[float, float]:
+    """(ClockSync.add per frame, codec decode per frame) in CPU microseconds."""
+    sync, k = ClockSync(), iter(range(10**9))
+
+    def add() -> None:
+        i = next(k)
+        sync.add(i * 0.01, 3.0 + i * 0.01 + (i * 7919 % 3000) * 1e-6)
+
+    line = codec.encode_data(1, 123_456_789, (100, 400, 900))
+    add_s = timeit.timeit(add, number=frames, timer=time.process_time) / frames
+    dec_s = timeit.timeit(lambda: codec.decode_line(line), number=frames,
+                          timer=time.process_time) / frames
+    return add_s * 1e6, dec_s * 1e6
+
+
+def draw(run: dict[str, Any], path: Path) -> None:
+    """The arrival delays of one run, the fitted line, and the corrected times' error."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = [x - run["start"] for x in run["truth"]]
+    arrival = [(s.host_time - x) * 1e3 for s, x in zip(run["samples"], run["truth"], strict=True)]
+    fixed = [(s.t_sample - x) * 1e3 for s, x in zip(run["samples"], run["truth"], strict=True)]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    ax.plot(t, arrival, ".", ms=2, color="0.6", label="arrival - truth (host_time)")
+    ax.plot(t, fixed, "-", lw=1.2, color="C3", label="corrected - truth (t_sample)")
+    ax.axvline(SETTLE_S, color="0.3", ls=":", lw=1)
+    ax.set_xlabel("host time since the board's reset (s)")
+    ax.set_ylabel("ms after the sample was taken")
+    fit = run["fit"]
+    ax.set_title(f"board {DRIFT_PPM:g} ppm fast, USB delay up to {USB_DELAY_MS:g} ms: fitted "
+                 f"{fit.drift_ppm:.1f} ppm, jitter {fit.jitter_ms:.2f} ms", fontsize=9)
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    print(f"figure: {path}")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=10, help="boards to run (default 10)")
+    parser.add_argument("--seconds", type=float, default=30.0,
+                        help="length of each run, > 10 s (default 30)")
+    parser.add_argument("--figure", type=Path, default=None, help="draw the first run here")
+    args = parser.parse_args()
+    if args.seconds <= SETTLE_S + 1:
+        parser.error(f"--seconds must be over {SETTLE_S + 1:g}")
+    urls.register()
+    runs = [one_board(seed, args.seconds) for seed in range(1, args.seeds + 1)]
+    raw = [e for r in runs for e in r["raw"]]
+    corrected = [e for r in runs for e in r["corrected"]]
+    drifts = [abs(r["drift_at_settle"] - DRIFT_PPM) for r in runs]
+    r50, r99, rmax = spread(raw)
+    c50, c99, cmax = spread(corrected)
+    print(f"{args.seeds} boards, {DRIFT_PPM:g} ppm fast, USB delay up to {USB_DELAY_MS:g} ms, "
+          f"judged after {SETTLE_S:g} s ({len(corrected)} samples)")
+    print(f"{'':34}{'p50':>10}{'p99':>10}{'max':>10}")
+    print(f"{'baseline: arrival time - truth':34}{r50:9.3f} {r99:9.3f} {rmax:9.3f}  ms")
+    print(f"{'corrected sample time - truth':34}{c50:9.3f} {c99:9.3f} {cmax:9.3f}  ms")
+    print(f"ratio corrected / baseline (max): {cmax / rmax:.3f}  (target: max < 0.2 ms)")
+    print(f"drift error at {SETTLE_S:g} s: median {statistics.median(drifts):.2f} ppm, "
+          f"max {max(drifts):.2f} ppm (target < 10 ppm)")
+    add_us, dec_us = fit_cost_us()
+    print(f"fit per frame {add_us:.2f} us CPU, against decoding the frame {dec_us:.2f} us: "
+          f"{add_us / dec_us:.2f}x")
+    if args.figure is not None:
+        draw(runs[0], args.figure)
+    return 0 if cmax < 0.2 and max(drifts) < 10.0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
