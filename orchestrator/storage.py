@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import IO, Any
 
-ROW_BYTES = 160  # a trial CSV row: 91 bytes on average in the shipped protocols, 129 at most
+ROW_BYTES = 200  # a trial CSV row: 138 bytes on average in the shipped protocols, 191 at most
 EXTRA_COLUMN_BYTES = 24  # per extra column (fsr_calibration's load cell)
 UNBOUNDED_TRIAL_S = 300.0  # a trial only the operator ends (manual q0, user study): assume 5 min
 BYTES_PER_TRIAL = 8 * 1024  # journal lines, a manifest rewrite, a questionnaire row
