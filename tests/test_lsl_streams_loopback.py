@@ -90,6 +90,9 @@ def test_dry_run_streams_equal_the_csv_rows_and_the_journal(tmp_path: Path) -> N
         lag = ts - rows["t"].to_numpy()
         assert np.max(np.abs(lag - np.median(lag))) < 1e-3
         assert abs(np.median(lag) - offset) < 1e-3
+    # a sensor sample is stamped when the board took it: the row's t_sample_s (the clock fit)
+    assert np.allclose(np.array(sensors["stamps"]) - rows["t_sample_s"].to_numpy(), offset,
+                       atol=1e-6)
 
     after = journal[journal.index(started):]
     marked = [e for e in after if e["event"] not in ("lsl_closed", "external_marker")]
