@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 PPM = 1e-6
 MIN_SLOPE_SPAN_S = 1.0  # below this span of device time only the offset is fitted
+BELOW_S = 1e-6  # a frame this far under the line moves it at once (finer is rounding noise)
+REFIT_BLOCKS = 4  # the window's line is refitted every this many blocks (a frame below it: at once)
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,10 +76,6 @@ class _Line:
         return self.a + self.s * b
 
 
-def _cross(o: tuple[float, float], p: tuple[float, float], q: tuple[float, float]) -> float:
-    return (p[0] - o[0]) * (q[1] - o[1]) - (p[1] - o[1]) * (q[0] - o[0])
-
-
 def envelope_line(points: list[tuple[float, float]], slope: float = 1.0) -> _Line | None:
     """The line under every ``(b, h)`` point (sorted by ``b``) closest to them in sum: the
     lower hull's edge over their mean ``b``. With fewer than two points, or a span under
@@ -88,10 +86,13 @@ def envelope_line(points: list[tuple[float, float]], slope: float = 1.0) -> _Lin
         return _Line(min(h - slope * b for b, h in points), slope)
     hull: list[tuple[float, float]] = []
     for p in points:  # Andrew's monotone chain, lower half (the points come sorted by b)
-        while len(hull) >= 2 and _cross(hull[-2], hull[-1], p) <= 0.0:
+        while len(hull) >= 2:
+            (ob, oh), (pb, ph) = hull[-2], hull[-1]  # _cross inline: it runs per point
+            if (pb - ob) * (p[1] - oh) - (ph - oh) * (p[0] - ob) > 0.0:
+                break
             hull.pop()
         hull.append(p)
-    mean_b = math.fsum(b for b, _ in points) / len(points)
+    mean_b = sum(b for b, _ in points) / len(points)
     for p, q in zip(hull, hull[1:], strict=False):
         if q[0] >= mean_b:
             s = (q[1] - p[1]) / (q[0] - p[0])
@@ -119,6 +120,7 @@ class ClockSync:
         self._block_end = -math.inf
         self._line: _Line | None = None
         self._newest = 0.0
+        self._blocks = 0
         self.frames = 0
 
     @property
@@ -136,7 +138,7 @@ class ClockSync:
         self.frames += 1
         self._newest = device_s
         line = self._line
-        if line is None or host_s < line.at(device_s):  # below the line: the line was wrong
+        if line is None or host_s < line.at(device_s) - BELOW_S:  # under it: the line was wrong
             self._refit(extra=(device_s, host_s))
             line = self._line
         assert line is not None
@@ -153,11 +155,14 @@ class ClockSync:
         newest = block[-1][0]
         while self._minima and self._minima[0][0] < newest - self.window_s:
             self._minima.popleft()
-        self._refit()
+        self._blocks += 1
+        if self._line is None or self._blocks % REFIT_BLOCKS == 0 or len(self._minima) < 8:
+            self._refit()  # drift moves the line slowly: a refit per second is enough
         line = self._line
         assert line is not None
-        r = [h - line.at(b) for b, h in block]
-        self._sums.append((len(r), math.fsum(r), math.fsum(x * x for x in r)))
+        a, s = line.a, line.s
+        r = [h - a - s * b for b, h in block]
+        self._sums.append((len(r), sum(r), sum(x * x for x in r)))
         while len(self._sums) > len(self._minima):
             self._sums.popleft()
 
