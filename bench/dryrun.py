@@ -277,15 +277,16 @@ def part_row(folder: Path) -> Callable[[int], None]:
     from orchestrator.control.clock import VirtualClock
     from orchestrator.control.loop import TickRecord
     from orchestrator.control.modes import TickInputs
-    from orchestrator.session import TRIAL_COLUMNS, TrialWriter
+    from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
 
     clock = VirtualClock()
-    writer = TrialWriter(folder / "bench-row.csv", TRIAL_COLUMNS, clock=clock)
+    writer = TrialWriter(folder / "bench-row.csv", [*TRIAL_COLUMNS, *CLOCK_COLUMNS],
+                         clock=clock)  # the columns a session's trial file has
 
     def tick(k: int) -> None:
         t = k * TICK_S
         clock.sleep_until(t)
-        s = SensorSample((400 + k % 7, 380, 120), k, k * 10_000, t)
+        s = SensorSample((400 + k % 7, 380, 120), k, k * 10_000, t, t - 1.3e-6)
         inp = TickInputs(t, s, (12.345678901, 10.1234567, 3.3), 22.469135601, 21.9, True,
                          9512, 131)
         writer.write(TickRecord(inp, 9600, 19.3456789, None, 0.0), phase="user_study",

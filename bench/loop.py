@@ -44,7 +44,7 @@ from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControllerMode, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.session import TRIAL_COLUMNS, TrialWriter
+from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
 
 
 class BenchHand:
@@ -98,7 +98,7 @@ def build(clock, rate, tmpdir: Path, name: str):
     fm = ForceMap()
     env = SafetyEnvelope(SafetyLimits(), hand.limits)
     env.set_participant(9000, fm)
-    writer = TrialWriter(tmpdir / f"{name}.csv", TRIAL_COLUMNS, clock=clock)
+    writer = TrialWriter(tmpdir / f"{name}.csv", [*TRIAL_COLUMNS, *CLOCK_COLUMNS], clock=clock)
 
     def on_tick(rec: TickRecord) -> None:
         writer.write(rec, phase="bench", trial=1, controller="C4")
