@@ -80,6 +80,9 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     # truth: t = boot + board time / (1 + 200 ppm); boot is the one unknown
     offsets = [s.t_sample - s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
     middle = statistics.median(offsets)
+    print(f"pty emulator: drift {fit.drift_ppm:.1f} ppm (set {DRIFT_PPM:g}), jitter "
+          f"{fit.jitter_ms:.3f} ms, corrected times within "
+          f"{max(abs(o - middle) for o in offsets) * 1e3:.3f} ms of one offset to the truth")
     assert len(samples) >= 150
     assert max(abs(o - middle) for o in offsets) < 0.2e-3
     assert all(s.t_sample <= s.host_time + 1e-9 for s in samples)  # never after it arrived
