@@ -154,6 +154,12 @@ class SimulatedArduino:
         line = read_line_matching(self.proc.stdout, r"boot \d+\.\d+", timeout_s)
         return float(line.split()[1])
 
+    def lag(self, timeout_s: float = 5.0) -> float:
+        """The most the real-time simulation fell behind its paced clock since the reset (s)."""
+        self.proc.stdin.write("lag\n")
+        self.proc.stdin.flush()
+        return float(read_line_matching(self.proc.stdout, r"lag \d+\.\d+", timeout_s).split()[1])
+
 
 @pytest.fixture
 def simavr(avr_firmware) -> Iterator:

@@ -15,6 +15,7 @@ pytestmark = [pytest.mark.avr, pytest.mark.stall_guard]
 
 DRIFT_PPM = 200.0
 FIT_S = 10.0
+MAX_LAG_S = 0.1e-3  # the simulation kept its clock: never more than this behind it
 
 
 def test_the_firmware_on_its_own_clock_is_fitted_within_10ppm_and_0_2ms(simavr):
@@ -30,6 +31,11 @@ def test_the_firmware_on_its_own_clock_is_fitted_within_10ppm_and_0_2ms(simavr):
     clock.sleep_until(start + FIT_S + 2.0)
     samples = board.drain()
     board.close()
+    lag = arduino.lag()
+    if lag > MAX_LAG_S:  # then its clock was not the one set, and the truth below is not it
+        pytest.skip(f"simavr fell {lag * 1e3:.2f} ms behind the wall clock on this host (a "
+                    f"busy machine): its clock was not {DRIFT_PPM:g} ppm fast, so there is no "
+                    "truth to judge the fit by")
     assert fit is not None and abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
     truth = [boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
     late = [s.t_sample - t for s, t in zip(samples, truth, strict=True)]

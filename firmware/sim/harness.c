@@ -15,7 +15,9 @@
  *   (negative: slow), as a real board's resonator does, paced every 100 us instead of 1 ms so
  *   a sample's simulated time is its wall time to within that; each reset on open prints
  *   "boot <CLOCK_MONOTONIC seconds>" on stdout, the wall time of the AVR's cycle 0, so a test
- *   knows the truth a host's clock fit should find;
+ *   knows the truth a host's clock fit should find, and a stdin line "lag" is answered with
+ *   "lag <seconds>": the most the simulation fell behind that clock since the reset (after
+ *   its first 0.5 s), since only while it keeps up is its clock the one asked for;
  * - like an Uno's DTR auto-reset, the AVR is reset when the host opens the pty (seen as the
  *   master's POLLHUP clearing), after a 20 ms "bootloader" pause, so every open gets a fresh
  *   banner after pyserial has flushed its input. While no host has the port open the AVR is
@@ -33,6 +35,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/prctl.h>
 #include <termios.h>
 #include <time.h>
 #include <unistd.h>
@@ -56,6 +59,7 @@ static avr_irq_t *adc_irq_base;
 static struct timespec wall_start;
 static double drift = 0.0; /* --drift-ppm / 1e6: simulated seconds per wall second, minus 1 */
 static avr_cycle_count_t pace_cycles = 16000; /* cycles between pacing checks */
+static volatile double max_behind = 0.0; /* the most the simulation lagged the paced clock */
 static avr_t *avr;
 static uart_pty_t uart_pty;
 
@@ -85,8 +89,10 @@ static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
 /* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
 static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)param;
-	double ahead = ((double)(when - cycle_base) / (double)a->frequency) / (1.0 + drift) - wall_seconds();
-	if (ahead > 0) {
+	double sim_s = (double)(when - cycle_base) / (double)a->frequency;
+	double ahead = sim_s / (1.0 + drift) - wall_seconds();
+	if (sim_s > 0.5 && -ahead > max_behind) max_behind = -ahead;
+	if (ahead > 20e-6) { /* shorter sleeps cost more than they keep */
 		struct timespec ts = {.tv_sec = (time_t)ahead, .tv_nsec = (long)((ahead - (time_t)ahead) * 1e9)};
 		nanosleep(&ts, NULL);
 	}
@@ -99,6 +105,11 @@ static void *read_stdin(void *arg) {
 	while (fgets(line, sizeof line, stdin)) {
 		int channel, mv;
 		if (strncmp(line, "quit", 4) == 0) break;
+		if (strncmp(line, "lag", 3) == 0) {
+			printf("lag %.9f\n", max_behind);
+			fflush(stdout);
+			continue;
+		}
 		if (sscanf(line, "%d %d", &channel, &mv) == 2 && channel >= 0 && channel < N_CHANNELS) {
 			if (mv < 0) mv = 0;
 			if (mv > 5000) mv = 5000;
@@ -190,8 +201,14 @@ int main(int argc, char **argv) {
 		pthread_detach(open_thread);
 	}
 
-	if (drift != 0.0) pace_cycles = avr->frequency / 10000;
-	else pace_cycles = avr->frequency / 1000;
+	if (drift != 0.0) {
+		pace_cycles = avr->frequency / 10000;
+		/* 10000 sleeps a second: the default 50 us timer slack would cost half of each
+		 * second and let the simulation fall behind the wall clock */
+		prctl(PR_SET_TIMERSLACK, 1UL, 0, 0, 0);
+	} else {
+		pace_cycles = avr->frequency / 1000;
+	}
 	clock_gettime(CLOCK_MONOTONIC, &wall_start);
 	cycle_base = avr->cycle;
 	if (realtime) avr_cycle_timer_register(avr, pace_cycles, pace, NULL);
@@ -210,6 +227,7 @@ int main(int argc, char **argv) {
 			avr_reset(avr);
 			clock_gettime(CLOCK_MONOTONIC, &wall_start);
 			cycle_base = avr->cycle;
+			max_behind = 0.0;
 			if (realtime) {
 				avr_cycle_timer_cancel(avr, pace, NULL);
 				avr_cycle_timer_register(avr, pace_cycles, pace, NULL);
