@@ -23,6 +23,7 @@ from typing import Any
 
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from hardware.fsr.model import FsrConversion, OriginCubic
+from orchestrator import plugin_faults as faults
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -146,12 +147,15 @@ class Orchestrator(RunRecord):
             mode=OpenHand(),
             on_tick=self._on_tick,
         )
+        self.calls = self.loop.calls  # every hook below is called through it (plugin_faults)
+        self.calls.name_of = faults.namer(protocol, registry())
         self.model = RunModel(self._record_change)
         initial = SETUP
         if start_index is not None:
             plan = self._plans[start_index]
             initial = f"{plan.phase_name}.t{int(plan.index):02d}.ready"
         self.machine = build_machine(self.schedule, self.model, initial=initial)
+        self._trigger = faults.trigger_check(self.machine.events)
 
         self._changes: list[tuple[str, str, str]] = []
         self._journal: list[tuple[str, str, dict[str, Any]]] = []
@@ -248,12 +252,16 @@ class Orchestrator(RunRecord):
         self._apply_changes(self.clock.now())
         result = None
         watch = StallWatch(self.loop, self.clock, self.envelope.limits.sensor_watchdog_s,
-                           lambda why: self._emergency(why, "safety", EXIT_FAILED, "tick_stalled"))
+                           lambda why: self._emergency(why, "safety", EXIT_FAILED, (
+                               "tick_stalled" if " one tick " in why else "plugin_stalled")),
+                           lambda why: faults.take_over(self, why))
         try:
             with watch:
                 result = self.loop.run()
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
+        except Exception as exc:  # a hook's or our own bug: one line, the traceback in a file
+            self._stop("loop", faults.escaped(self, exc), EXIT_FAILED)
         except BaseException as exc:  # the outcome is recorded; then the error goes on
             self._stop("loop", f"exception: {type(exc).__name__}: {exc}", EXIT_FAILED)
             self._finish(None)
@@ -299,7 +307,8 @@ class Orchestrator(RunRecord):
         if self.writer is not None:
             self.writer.write(rec, phase=self.plan.phase_name, trial=self.plan.index,
                               controller=self.handler.controller if self.handler else None,
-                              extra=self.handler.extra(rec) if self.handler else ())
+                              extra=self.calls.call(self.handler, "extra", self.handler.extra,
+                                                    rec) if self.handler else ())
         if rec.trip is not None:
             if not self._sensor_lost_on(rec, t):
                 self.note("safety" if rec.trip.source == "safety" else rec.trip.source, "trip",
@@ -317,7 +326,8 @@ class Orchestrator(RunRecord):
         for event in self.inputs.drain():
             self._on_event(event, t)
         if self.handler is not None and self._sub() == "running":
-            trigger = self.handler.on_tick(rec)
+            trigger = self.calls.call(self.handler, "on_tick", self.handler.on_tick, rec,
+                                      check=self._trigger)
             if trigger:
                 self._fire(trigger)
         self._apply_changes(t)
@@ -396,7 +406,8 @@ class Orchestrator(RunRecord):
                       reason=self._suspended_by)
             self._fire("suspend")
         elif sub == "running" and self.handler is not None:
-            trigger = self.handler.on_event(event, t)
+            trigger = self.calls.call(self.handler, "on_event", self.handler.on_event, event, t,
+                                      check=self._trigger)
             if trigger:
                 self._fire(trigger)
         elif sub == "questions" and self.questionnaire is not None:
@@ -483,9 +494,10 @@ class Orchestrator(RunRecord):
 
     def _open_trial(self, t: float) -> None:
         spec = self._phase_specs[self.plan.phase_name]
-        handler = self._kinds[self.plan.kind].handler(self, self.plan, spec)
+        cls = self._kinds[self.plan.kind].handler
+        handler = self.calls.call(cls, "__init__", cls, self, self.plan, spec)
         self.handler = handler
-        mode = handler.start(t)
+        mode = self.calls.call(handler, "start", handler.start, t, check=faults.mode_check)
         self.writer = self.session.trial_writer(
             int(self.plan.index), self.plan.phase_name, handler.controller,
             extra_columns=handler.extra_columns,
@@ -558,6 +570,7 @@ class Orchestrator(RunRecord):
                   hand_opened=opened, ticks=self.loop.stats.ticks,
                   late_ticks=self.loop.stats.late_ticks)
         self._safely(self._flush_journal)
+        faults.write_tracebacks(self)  # what self.calls kept, if anything failed
         status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path),
                           every_trial_done=self.model.state == COMPLETED)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import threading
+import time
 from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,6 +21,7 @@ import numpy as np
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.modes import Command, ControlMode, TickInputs
+from orchestrator.control.plugin_calls import Calls
 from orchestrator.control.record import TickRecord as TickRecord  # re-exported: its old home
 from orchestrator.control.safety import SafetyEnvelope, Trip
 from orchestrator.control.sensor_chain import SensorChain
@@ -110,6 +112,10 @@ class ControlLoop:
         self.idle: Callable[[float], None] | None = None
         self.in_tick = False
         self.tick_started = 0.0  # when the running tick began (the tick watchdog reads it)
+        # each mode's step is timed on the wall clock (plugin_calls.Calls); the run's own
+        # hooks use the same record, so the watchdog sees any call into outside code
+        self.calls = Calls(envelope.limits.sensor_watchdog_s)
+        self.stop_requested_at: float | None = None  # wall clock, when stop() was first called
 
     @property
     def mode(self) -> ControlMode:
@@ -130,6 +136,7 @@ class ControlLoop:
         with self._stop_lock:
             if self._stop_reason is None:
                 self._stop_reason = reason
+                self.stop_requested_at = time.monotonic()
 
     # ------------------------------------------------------------------------------------
     def run(self, *, max_ticks: int | None = None) -> LoopResult:
@@ -236,12 +243,8 @@ class ControlLoop:
         if trip is not None:
             wanted = Command(0.0)
         else:
-            wanted = self._mode.step(inputs)
-            took = self.clock.now() - now
-            if took > env.limits.sensor_watchdog_s:  # a mode that stalls the tick is a fault
-                wanted = Command(0.0, None, False, f"control mode {self._mode.name} took "
-                                 f"{took:.2f} s in one tick (limit: the sensor watchdog, "
-                                 f"{env.limits.sensor_watchdog_s:g} s)")
+            # timed on the wall clock, on every clock: an overrun is a faulted command
+            wanted = self.calls.step(self._mode, inputs)
         with env.lock:
             q = env.command(wanted, now)
             self.hand.set_reference(q)

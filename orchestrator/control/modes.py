@@ -12,6 +12,7 @@ from typing import Protocol
 from hardware.base import SensorSample
 from orchestrator.control.controllers import ControllerInputs, ControllerLaw
 from orchestrator.control.force_map import ForceMap
+from orchestrator.control.where import raised_at
 
 
 @dataclass(slots=True)
@@ -36,13 +37,15 @@ class Command:
     the envelope clamps it to the device and protocol limits but not to the participant ceiling
     ``q0 + force_map(f_max_n)``, because those trials are what the force map is measured from.
     ``fault`` says why the mode could not give a command (a controller returned nonsense or
-    raised): the envelope trips on it, so the hand opens and the reason is recorded.
+    raised): the envelope trips on it, so the hand opens and the reason is recorded; ``error``
+    is the exception behind it, for the session's traceback file.
     """
 
     q_ref: float
     F_r: float | None = None
     open_loop: bool = False
     fault: str | None = None
+    error: BaseException | None = None
 
 
 class ControlMode(Protocol):
@@ -151,7 +154,7 @@ class ControllerMode:
             value = self.controller.step(c)
         except Exception as exc:  # a plug-in's bug opens the hand like any other fault
             return Command(0.0, None, False, f"controller {self.name} raised "
-                           f"{type(exc).__name__}: {str(exc)[:80]}")
+                           f"{type(exc).__name__}: {str(exc)[:80]} (at {raised_at(exc)})", exc)
         if self._force:
             if not (isinstance(value, float | int) and 0.0 <= value <= self.f_limit_n):
                 return Command(0.0, None, False, f"controller {self.name} returned F_r = "

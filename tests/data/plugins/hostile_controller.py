@@ -26,6 +26,14 @@ class Hostile:
     def step(self, inp: ControllerInputs) -> float:
         if self.behaviour == "raises":
             raise RuntimeError("the plug-in's own bug")
+        if self.behaviour == "spins":  # pure Python that never returns
+            while True:
+                pass
+        if self.behaviour == "blocks":  # a C call that holds the thread (not the GIL)
+            time.sleep(3600)
+        if self.behaviour == "slow":  # every tick past the bound, returning each time
+            time.sleep(0.4)
+            return 10.0
         if self.behaviour == "sleeps":
             if not self.slept:
                 self.slept = True
@@ -49,7 +57,8 @@ def _build(name: str, params: Mapping[str, Any]) -> Hostile:
 
 
 HOSTILE = ControllerType(
-    "hostile", "returns NaN, inf, negative or huge forces, raises, sleeps 1 s in a tick, or "
-    "cannot be built",
-    {"behaviour": {"enum": [*VALUES, "raises", "sleeps", "unbuildable"]},
+    "hostile", "returns NaN, inf, negative or huge forces, raises, sleeps 1 s in a tick, spins "
+    "or blocks forever, takes 0.4 s every tick, or cannot be built",
+    {"behaviour": {"enum": [*VALUES, "raises", "sleeps", "spins", "blocks", "slow",
+                                    "unbuildable"]},
      "returns": {"enum": ["force", "closure"]}}, _build, ("behaviour",))

@@ -1,0 +1,29 @@
+"""Where code failed, in a few words: ``package/module.py:line in function``. Pure (reads
+frames and tracebacks only); the one-line messages of plug-in faults use it."""
+
+from __future__ import annotations
+
+from types import FrameType, TracebackType
+
+
+def where(frame: FrameType | None) -> str:
+    """``package/module.py:line in function`` of ``frame`` (short: the module's own path)."""
+    if frame is None:
+        return "an unknown place"
+    module = str(frame.f_globals.get("__name__", ""))
+    path = (module.replace(".", "/") + ".py" if module and module != "__main__"
+            else frame.f_code.co_filename.rsplit("/", 1)[-1])
+    return f"{path}:{frame.f_lineno} in {frame.f_code.co_name}"
+
+
+def innermost(tb: TracebackType | None) -> FrameType | None:
+    """The frame that raised (the last of a traceback)."""
+    frame = None
+    while tb is not None:
+        frame, tb = tb.tb_frame, tb.tb_next
+    return frame
+
+
+def raised_at(exc: BaseException) -> str:
+    """Where ``exc`` was raised (``where`` of its innermost frame)."""
+    return where(innermost(exc.__traceback__))
