@@ -194,7 +194,7 @@ def test_device_error_trips_names_device_and_opens():
     assert env.tripped.source == "loop" and hand.opens == 1
 
 
-def test_mode_exception_opens_then_reraises_and_is_recorded():
+def test_a_mode_that_raises_trips_the_envelope_naming_the_mode_and_where_with_its_traceback():
     class Broken:
         name = "broken"
 
@@ -205,12 +205,14 @@ def test_mode_exception_opens_then_reraises_and_is_recorded():
 
     clock = VirtualClock()
     hand = FakeHand(clock)
-    loop, _ = _loop(clock, hand, FakeBoard(clock), Broken())
-    with pytest.raises(RuntimeError, match="bug in mode"):
-        loop.run(max_ticks=100)
-    assert hand.opens == 1 and isinstance(loop.result.error, RuntimeError)
-    loop2, _ = _loop(clock, FakeHand(clock), FakeBoard(clock), Broken(), reraise=False)
-    assert "bug in mode" in loop2.run(max_ticks=100).reason
+    loop, env = _loop(clock, hand, FakeBoard(clock), Broken())
+    res = loop.run(max_ticks=100)  # a fault like any other: no exception escapes the loop
+    assert hand.opens == 1 and res.trip is env.tripped and env.tripped.source == "safety"
+    assert res.reason.startswith("safety: control mode broken raised RuntimeError in step at "
+                                 "tests/test_control_loop.py:"), res.reason
+    assert res.reason.endswith("in step: bug in mode")
+    (line, trace), = loop.calls.failures
+    assert line in res.reason and 'raise RuntimeError("bug in mode")' in trace
 
 
 def test_keyboard_interrupt_opens_then_reraises():

@@ -1,6 +1,7 @@
 """Whatever a plug-in controller returns passes the safety envelope, and it has no other path
 to the hand: NaN, inf, a negative force, a force far above the range, an exception, or a
-one-second stall inside a tick — in every case the hand is opened and the reason recorded."""
+one-second stall inside a tick — in every case the hand is opened and the reason recorded,
+naming the controller's package and version."""
 
 from __future__ import annotations
 
@@ -20,19 +21,20 @@ phases:
   - {{kind: calibrate_q0, mode: hand_size, hand_size: 3}}
   - {{kind: user_study, controllers: [H], repetitions: 1, order: fixed, max_trial_s: 30}}
 """
+H = "controller H (type 'hostile' from hostile-lab 1.0)"
 EXPECTED = {
-    "nan": "controller H returned F_r = nan",
-    "inf": "controller H returned F_r = inf",
-    "negative": "controller H returned F_r = -25.0",
-    "huge": "controller H returned F_r = 1000000000.0",
-    "raises": "controller H raised RuntimeError: the plug-in's own bug",
-    "sleeps": "control mode H stuck in one tick for 0.",  # the watchdog, mid-stall
+    "nan": f"{H} returned F_r = nan",
+    "inf": f"{H} returned F_r = inf",
+    "negative": f"{H} returned F_r = -25.0",
+    "huge": f"{H} returned F_r = 1000000000.0",
+    "raises": f"{H} raised RuntimeError in step at hostile_controller.py:",
+    "sleeps": f"{H} stuck in step for 0.",  # the watchdog, mid-stall
 }
 EXPECTED_CLOSURE = {  # the same nonsense from a controller that returns a closure
-    "nan": "controller H returned q_ref = nan",
-    "inf": "controller H returned q_ref = inf",
-    "negative": "controller H returned q_ref = -25.0",
-    "huge": "controller H returned q_ref = 1000000000.0",
+    "nan": f"{H} returned q_ref = nan",
+    "inf": f"{H} returned q_ref = inf",
+    "negative": f"{H} returned q_ref = -25.0",
+    "huge": f"{H} returned q_ref = 1000000000.0",
 }
 CASES = [("force", b, EXPECTED[b]) for b in sorted(EXPECTED)] + [
     ("closure", b, EXPECTED_CLOSURE[b]) for b in sorted(EXPECTED_CLOSURE)]
@@ -65,19 +67,24 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     assert manifest["status"] == "aborted" and manifest["hand_opened"] is True
     assert expected in manifest["reason"], manifest["reason"]
     journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
-    trips = [e for e in journal if e["event"] == "trip"]
+    event = "plugin_stalled" if behaviour == "sleeps" else "trip"
+    trips = [e for e in journal if e["event"] == event]
     assert len(trips) == 1 and expected in trips[0]["reason"]  # its own event
     ended = journal[-1]
     assert ended["event"] == "run_ended" and expected in ended["reason"]
     assert ended["source"] == "safety"
     rows = list(csv.DictReader((session / "02-user_study-H.csv").open()))
-    in_contact = [r for r in rows if r["contact"] == "1"]
-    assert in_contact, "the controller never ran"
-    # from the faulty tick on, every command that left the envelope was 0 (open)
-    first = rows.index(in_contact[0])
-    assert all(r["q_ref"] == "0" for r in rows[first:]), [r["q_ref"] for r in rows[first:]][:5]
+    if behaviour == "sleeps":  # the stuck tick is never written; its stack is in the session
+        assert "hostile_controller.py" in (session / "traceback.txt").read_text()
+        assert manifest["traceback"] == "traceback.txt"
+    else:
+        in_contact = [r for r in rows if r["contact"] == "1"]
+        assert in_contact, "the controller never ran"
+        # from the faulty tick on, every command that left the envelope was 0 (open)
+        first = rows.index(in_contact[0])
+        assert all(r["q_ref"] == "0" for r in rows[first:]), [r["q_ref"] for r in rows[first:]]
     if behaviour == "sleeps":  # opened while the controller still slept, not after its 1 s
-        stalled = next(e for e in journal if e["event"] == "tick_stalled")
+        stalled = trips[0]
         stuck_s = float(stalled["reason"].split(" for ")[1].split(" s")[0])
         assert 0.25 < stuck_s < 0.5, stalled["reason"]
 

@@ -1,12 +1,16 @@
 """The tick watchdog opens the hand while a tick is stuck, from outside the loop's thread,
-once; it never runs on a virtual clock (which moves only when the loop sleeps)."""
+once. On a virtual clock (which moves only when the loop sleeps) the tick is not timed, but
+a call into a mode or a hook is, on the wall clock; and a loop asked to stop that does not
+return within the grace is handed to ``on_stuck``."""
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass
 
 from orchestrator.control.clock import MonotonicClock, VirtualClock
+from orchestrator.control.plugin_calls import Calls
 from orchestrator.control.stall_watch import StallWatch
 
 
@@ -15,6 +19,12 @@ class Loop:
     in_tick: bool = False
     tick_started: float = 0.0
     mode_name: str = "C2"
+    calls: Calls | None = None
+    stop_requested_at: float | None = None
+
+
+class Spinner:
+    name = "spinner"
 
 
 def test_a_tick_stuck_past_the_limit_fires_once_while_it_is_still_stuck() -> None:
@@ -42,13 +52,56 @@ def test_ticks_that_end_in_time_never_fire() -> None:
     assert fired == []
 
 
-def test_no_watchdog_thread_on_a_virtual_clock() -> None:
+def test_a_virtual_clock_never_times_the_tick_itself() -> None:
     loop = Loop(True, 0.0)
     clock = VirtualClock()
     with StallWatch(loop, clock, 0.01, lambda why: None) as watch:
         clock.advance(10.0)
-        assert watch._thread is None
+        time.sleep(0.05)
     assert watch.fired is None
+
+
+def test_on_a_virtual_clock_a_call_past_its_wall_clock_bound_fires_naming_where_it_is() -> None:
+    calls = Calls(0.05)
+    loop = Loop(True, 0.0, calls=calls)
+    fired: list[str] = []
+    done = threading.Event()
+
+    def stuck_thread() -> None:
+        calls.enter(Spinner(), "step")
+        done.wait(2.0)  # a step that does not return while the watchdog looks
+        calls.current = None
+
+    t = threading.Thread(target=stuck_thread)
+    with StallWatch(loop, VirtualClock(), 0.05, fired.append):
+        t.start()
+        time.sleep(0.3)
+    done.set()
+    t.join()
+    assert len(fired) == 1, fired
+    assert fired[0].startswith("control mode spinner stuck in step for 0.0"), fired
+    assert "in stuck_thread" in fired[0]  # the stuck thread's own frame
+    assert calls.failures and "Stack of the stuck thread" in calls.failures[0][1]
+
+
+def test_a_loop_that_does_not_stop_within_the_grace_is_handed_to_on_stuck_once() -> None:
+    loop = Loop(stop_requested_at=time.monotonic())
+    stuck: list[float] = []
+    with StallWatch(loop, VirtualClock(), 0.25, lambda why: None,
+                    lambda why: stuck.append(time.monotonic()), grace_s=0.1):
+        time.sleep(0.4)
+    assert len(stuck) == 1
+    assert 0.1 < stuck[0] - (loop.stop_requested_at or 0) < 0.2
+
+
+def test_a_loop_that_stops_in_time_is_never_handed_over() -> None:
+    loop = Loop()
+    stuck: list[str] = []
+    with StallWatch(loop, VirtualClock(), 0.25, lambda why: None, stuck.append, grace_s=0.1):
+        loop.stop_requested_at = time.monotonic()
+        time.sleep(0.02)  # the loop returns: the with block ends
+    time.sleep(0.2)
+    assert stuck == []
 
 
 def test_under_a_real_time_loop_the_watchdog_runs_above_it() -> None:

@@ -96,7 +96,11 @@ class Calls:
             self.failures.append((line, ""))
             return Command(0.0, None, False, line)
         if wanted.error is not None:  # a controller's raise, turned into a fault by its mode
-            self._keep(f"{self.name_of(mode)}: {wanted.fault}", wanted.error)
+            return Command(0.0, None, False, self.failed(mode, "step", wanted.error))
+        if wanted.fault is not None:  # its mode refused what it returned: name its package
+            short, full = f"controller {getattr(mode, 'name', '')} ", self.name_of(mode)
+            if wanted.fault.startswith(short) and full.startswith(short):
+                return Command(0.0, None, False, full + wanted.fault[len(short) - 1:])
         took = time.monotonic() - started
         if took > self.limit_s and wanted.fault is None:
             return Command(0.0, None, False, f"{self.name_of(mode)} took {took:.2f} s in one "

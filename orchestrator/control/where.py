@@ -3,11 +3,25 @@ frames and tracebacks only); the one-line messages of plug-in faults use it."""
 
 from __future__ import annotations
 
+import sysconfig
 from types import FrameType, TracebackType
+
+_STDLIB = tuple({sysconfig.get_path("stdlib"), sysconfig.get_path("platstdlib")})
+
+
+def own_code(frame: FrameType | None) -> FrameType | None:
+    """The innermost frame outside the standard library, from ``frame`` outwards: the line
+    of the caller's own code that sleeps, waits or parses (``frame`` if there is none)."""
+    f = frame
+    while f is not None and f.f_code.co_filename.startswith(_STDLIB):
+        f = f.f_back
+    return f if f is not None else frame
 
 
 def where(frame: FrameType | None) -> str:
-    """``package/module.py:line in function`` of ``frame`` (short: the module's own path)."""
+    """``package/module.py:line in function`` of ``frame`` (short: the module's own path),
+    skipping frames of the standard library."""
+    frame = own_code(frame)
     if frame is None:
         return "an unknown place"
     module = str(frame.f_globals.get("__name__", ""))

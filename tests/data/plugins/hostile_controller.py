@@ -5,9 +5,11 @@ stalls the tick, chosen by its ``behaviour`` parameter. It is installed as a plu
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, ClassVar
 
 from orchestrator.control.controllers import ControllerInputs, ControllerType
@@ -26,6 +28,8 @@ class Hostile:
     def step(self, inp: ControllerInputs) -> float:
         if self.behaviour == "raises":
             raise RuntimeError("the plug-in's own bug")
+        if self.behaviour in ("spins", "blocks") and os.environ.get("HOSTILE_MARK"):
+            Path(os.environ["HOSTILE_MARK"]).write_text("stuck")  # a test's cue to signal
         if self.behaviour == "spins":  # pure Python that never returns
             while True:
                 pass
