@@ -82,6 +82,18 @@ def main(argv: list[str] | None = None) -> ExitCode:
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    finally:
+        if argv is None:  # the program itself, about to exit: see _skip_last_collection
+            _skip_last_collection()
+
+
+def _skip_last_collection() -> None:
+    """The interpreter's last garbage collection after a run took 0.6-2 s (measured after a
+    realtime dry run), so Ctrl-C took that long to give the prompt back. Everything that must
+    be written is closed by now; what is left is freed by the exit itself."""
+    import gc
+
+    gc.freeze()
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ from hardware.base import Clock
 from orchestrator.control import realtime as rt
 from orchestrator.control.plugin_calls import Calls
 
-GRACE_S = 0.4  # from a stop request to giving up on the loop's thread: Ctrl-C ends within 1 s
+GRACE_S = 0.25  # from a stop request to giving up on the loop's thread (Ctrl-C: out in 1 s)
 
 
 class Watched(Protocol):
@@ -89,7 +89,7 @@ class StallWatch:
             except OSError:
                 pass  # the loop got SCHED_FIFO, so this is not expected; the watch still runs
         # a quarter of the limit: a stall is caught within 1.25 x the limit at the latest
-        every = min(self.limit_s / 4, self.grace_s / 4)
+        every = min(self.limit_s / 4, self.grace_s / 5)
         while not self._done.wait(every):
             if self.fired is None:
                 self.fired = self._stalled()
