@@ -128,7 +128,7 @@ def prepare_new(
         completed_trials=[],
         resumes=[],
         status="created",
-        provenance=collect_provenance(),  # issue 18: commit, package versions, Python, OS
+        provenance=collect_provenance(protocol),  # commit, kinds' and types' packages, OS
         participant_info=participant_info,
     )
     session.journal("machine", "session_created", protocol=protocol.name,
@@ -162,7 +162,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": m.get("status"),
                     "previous_reason": m.get("reason"), "mode": mode,
-                    "provenance": collect_provenance()})  # issue 18: the code may differ
+                    "provenance": collect_provenance(protocol)})  # the code may differ
     session.update_manifest(resumes=resumes, status="resuming", reason=None)
     session.journal("operator", "resumed", at_trial=start, previous_status=m.get("status"),
                     previous_reason=m.get("reason"))

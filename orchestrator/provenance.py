@@ -1,12 +1,16 @@
 """Where a session's software came from: the git commit (when running from a checkout), the
-versions of the key packages, the Python and the OS. Stored in every manifest and printed by
+versions of the key packages, every phase kind and controller type the protocol uses with the
+distribution it came from, the Python and the OS. Stored in every manifest and printed by
 ``handshake doctor``, so a result can be traced to the code that produced it."""
 
 from __future__ import annotations
 
+import inspect
+import json
 import platform
 import subprocess
 import sys
+from functools import lru_cache
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -59,12 +63,78 @@ def os_release(path: str | Path = "/etc/os-release") -> str | None:
     return None
 
 
-def collect() -> dict[str, Any]:
-    """Everything above, for the manifest."""
+def checkout_of(path: Path) -> Path | None:
+    """The git checkout holding ``path`` (a clone's or a worktree's root), or None."""
+    for folder in [path, *path.parents]:
+        if (folder / ".git").exists():
+            return folder
+    return None
+
+
+def distribution_source(name: str, version: str, module_file: str | None) -> dict[str, Any]:
+    """``{"distribution", "version", "editable", "url"?, "loaded_from"?, "git"?}``: what pip
+    recorded of the distribution (``direct_url.json``: an editable install and its folder),
+    the file its code was loaded from, and the commit of the checkout holding that file when
+    it is not an installed copy."""
+    out: dict[str, Any] = {"distribution": name, "version": version, "editable": False}
+    try:
+        raw = metadata.distribution(name).read_text("direct_url.json")
+    except metadata.PackageNotFoundError:
+        raw = None
+    direct = json.loads(raw) if raw else {}
+    out["editable"] = bool(direct.get("dir_info", {}).get("editable", False))
+    if direct.get("url"):
+        out["url"] = direct["url"]
+    if module_file:
+        out["loaded_from"] = module_file
+        folder = Path(module_file).resolve().parent
+        installed = {"site-packages", "dist-packages"} & set(folder.parts)
+        checkout = None if installed else checkout_of(folder)  # a venv may sit in a clone
+        if checkout is not None:
+            out["git"] = _commit_of(checkout)
+    return out
+
+
+def plugins_used(protocol: Any, reg: Any) -> list[dict[str, Any]]:
+    """Every phase kind and controller type ``protocol`` uses, built-in or a plug-in's, each
+    with its distribution (``distribution_source``), in the protocol's order."""
+    versions = {(e.what, e.name): (e.package, e.version) for e in reg.entries()}
+    used: list[dict[str, Any]] = []
+    for kind in dict.fromkeys(p.kind for p in protocol.phases):
+        package, version = versions[("phase kind", kind)]
+        used.append({"role": "phase kind", "name": kind, **distribution_source(
+            package, version, _source_file(type(reg.phases[kind])))})
+    for ctype in dict.fromkeys(c.type for c in protocol.controllers.values()):
+        package, version = versions[("controller type", ctype)]
+        used.append({"role": "controller type", "name": ctype, **distribution_source(
+            package, version, _source_file(reg.controllers[ctype].build))})
+    return used
+
+
+@lru_cache(maxsize=16)
+def _commit_of(checkout: Path) -> dict[str, Any] | None:
+    return git_commit(checkout)  # once per checkout and process: most entries share one
+
+
+def _source_file(obj: Any) -> str | None:
+    try:
+        return inspect.getfile(obj)
+    except (TypeError, OSError):
+        return None
+
+
+def collect(protocol: Any = None) -> dict[str, Any]:
+    """Everything above, for the manifest (``plugins`` when the protocol is given)."""
     u = platform.uname()
+    extra: dict[str, Any] = {}
+    if protocol is not None:
+        from orchestrator.registry import registry
+
+        extra["plugins"] = plugins_used(protocol, registry())
     return {
         "git": git_commit(),
         "packages": package_versions(),
+        **extra,
         "python": {"version": platform.python_version(),
                    "implementation": platform.python_implementation(),
                    "executable": sys.executable},
