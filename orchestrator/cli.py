@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "run": ("run", "run a protocol on the real rig"),
     "resume": ("resume", "continue an interrupted session at the interrupted trial"),
     "validate": ("validate", "check protocol files without opening any port"),
+    "protocols": ("protocols", "list the shipped protocols, or copy one to edit it"),
     "schema": ("schema", "print the JSON Schema of the protocol format"),
     "diagram": ("diagram", "print the state machine of a protocol (mermaid or dot)"),
     "analyze": ("analyze", "turn recordings into the report, tables and figures"),

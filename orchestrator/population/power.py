@@ -110,6 +110,9 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         return f"--draws {args.draws!r}: expected independent or stratified"
     if not 0 < args.alpha < 1:
         return f"--alpha {args.alpha}: must be between 0 and 1"
+    from orchestrator import shipped
+
+    args.protocol = shipped.resolve(args.protocol)  # a shipped protocol's name works too
     if not args.protocol.exists():
         return f"{args.protocol}: no such protocol file"
     try:

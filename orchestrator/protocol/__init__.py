@@ -20,6 +20,7 @@ from typing import Any
 
 import yaml
 
+from orchestrator import shipped
 from orchestrator.protocol.build import build
 from orchestrator.protocol.checks import semantic_problems
 from orchestrator.protocol.explain import schema_problems
@@ -109,13 +110,14 @@ def parse_text(text: str, filename: str = "<protocol>", path: Path | None = None
 
 def load_protocol(path: str | Path) -> Protocol:
     """Read, validate and type a protocol file; raises ProtocolError. Never opens a port."""
-    p = Path(path)
-    name = str(path)
+    p = shipped.resolve(path)  # a bare name such as user_study: the shipped protocol
+    name = str(p)
     try:
         raw = p.read_bytes()
     except OSError as exc:
         raise ProtocolError([Problem(name, 1, 1, f"cannot read the file ({exc.strerror}); "
-                                     "allowed: a readable YAML file")]) from None
+                                     "allowed: a readable YAML file, or a shipped protocol's "
+                                     "name (`handshake protocols` lists them)")]) from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as exc:

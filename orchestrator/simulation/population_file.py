@@ -10,7 +10,9 @@ from typing import Any
 
 import yaml
 
-DEFAULT_PATH = Path(__file__).resolve().parents[2] / "protocols" / "simulation" / "population.yaml"
+from orchestrator import shipped
+
+DEFAULT_PATH = shipped.population_path()  # package data: found from a wheel too
 
 
 class PopulationError(ValueError):

@@ -1,0 +1,55 @@
+"""The protocols and data that ship with handshake, read with ``importlib.resources`` so an
+installed wheel finds them wherever it runs.
+
+One source of truth: ``orchestrator/shipped/protocols`` is a link to the checkout's top-level
+``protocols/`` folder, and the wheel packs what the link points at
+(``[tool.setuptools.package-data]``; ``tests/test_shipped_protocols.py`` checks the wheel's
+copy byte for byte). A lab's own drafts in ``protocols/local/`` are never shipped.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from importlib.resources.abc import Traversable
+from pathlib import Path
+
+SUFFIX = ".yaml"
+
+
+def folder() -> Traversable:
+    """The shipped ``protocols`` folder."""
+    return resources.files(__name__) / "protocols"
+
+
+def protocol_names() -> list[str]:
+    """The shipped protocols' names (file names without ``.yaml``), sorted."""
+    return sorted(f.name[: -len(SUFFIX)] for f in folder().iterdir()
+                  if f.is_file() and f.name.endswith(SUFFIX))
+
+
+def as_path(item: Traversable) -> Path:
+    """A shipped file as a path on disk (a wheel installed by pip is always unpacked)."""
+    return Path(str(item))
+
+
+def protocol_path(name: str) -> Path | None:
+    """The shipped protocol called ``name`` (``user_study`` or ``user_study.yaml``), or None."""
+    stem = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
+    if stem not in protocol_names():
+        return None
+    return as_path(folder() / f"{stem}{SUFFIX}")
+
+
+def resolve(arg: str | Path) -> Path:
+    """A protocol argument as a file: the path when it exists, else a shipped protocol when
+    ``arg`` is a bare name (no folder) that names one, else the path unchanged (so the
+    reader's own 'cannot read' message says what was given)."""
+    path = Path(arg)
+    if path.exists() or len(path.parts) != 1:
+        return path
+    return protocol_path(str(arg)) or path
+
+
+def population_path() -> Path:
+    """The shipped population of simulated participants (``simulation/population.yaml``)."""
+    return as_path(folder() / "simulation" / "population.yaml")
