@@ -13,6 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from orchestrator.api.scripting import next_simulated_id as next_simulated_id  # re-exported
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.exit_codes import ExitCode
 from orchestrator.lab.options import add_arguments as add_lsl_arguments
@@ -89,14 +90,6 @@ def run(args: argparse.Namespace) -> int:
         outcome = run_prepared(prepared, rig, clock, args, lab=lab, late=late)
     report(outcome)
     return ExitCode(outcome.exit_code)
-
-
-def next_simulated_id(sessions: Path) -> str:
-    """sim01, sim02, ...: the first one with no folder under ``sessions`` yet."""
-    k = 1
-    while (Path(sessions) / f"sim{k:02d}").exists():
-        k += 1
-    return f"sim{k:02d}"
 
 
 def _checklist(prepared: object, args: argparse.Namespace) -> object:
