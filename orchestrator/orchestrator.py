@@ -321,8 +321,8 @@ class Orchestrator(RunRecord):
         ):
             self.note("safety", "sensor_back", was=self._sensor_lost)
             self._sensor_lost = None
-        if self.agent is not None:
-            self.agent.on_tick(self, rec)
+        if self.agent is not None:  # the simulated operator runs the kind's own operate()
+            self.calls.call(self.agent, "on_tick", self.agent.on_tick, self, rec)
         for event in self.inputs.drain():
             self._on_event(event, t)
         if self.handler is not None and self._sub() == "running":

@@ -44,8 +44,10 @@ def namer(protocol: Any, reg: Registry) -> Callable[[object], str]:
             kind = str(getattr(owner.plan, "kind", "?"))
             return (f"phase kind '{kind}' (from "
                     f"{source.get(('phase kind', kind), 'an unknown package')})")
-        label = getattr(owner, "name", type(owner).__name__)
-        return f"control mode {label} ({_module_package(type(owner))})"
+        label = getattr(owner, "name", None)
+        if isinstance(label, str) and callable(getattr(owner, "step", None)):
+            return f"control mode {label} ({_module_package(type(owner))})"
+        return f"{type(owner).__name__} ({_module_package(type(owner))})"
 
     return name
 

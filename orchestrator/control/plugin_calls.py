@@ -66,7 +66,7 @@ class Calls:
         self.enter(owner, hook)
         try:
             result = fn(*args)
-        except PluginFault:
+        except (PluginFault, OSError):  # an OSError: a session write failed (run_record.py)
             raise
         except Exception as exc:
             raise PluginFault(self.failed(owner, hook, exc)) from exc
