@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.modes import ControllerMode
-from orchestrator.control.plugin_calls import PluginFault
+from orchestrator.control.plugin_calls import STEP, PluginFault
 from orchestrator.control.where import raised_at
 from orchestrator.phases.base import TrialHandler
 from orchestrator.registry import Registry
@@ -45,7 +45,7 @@ def namer(protocol: Any, reg: Registry) -> Callable[[object], str]:
             return (f"phase kind '{kind}' (from "
                     f"{source.get(('phase kind', kind), 'an unknown package')})")
         label = getattr(owner, "name", None)
-        if isinstance(label, str) and callable(getattr(owner, "step", None)):
+        if isinstance(label, str) and callable(getattr(owner, STEP, None)):
             return f"control mode {label} ({_module_package(type(owner))})"
         return f"{type(owner).__name__} ({_module_package(type(owner))})"
 
@@ -77,7 +77,7 @@ def trigger_check(events: Any) -> Callable[[object], str | None]:
 
 def mode_check(value: object) -> str | None:
     """A return check for ``start``: something with a ``step`` to call."""
-    return None if callable(getattr(value, "step", None)) else "a control mode (with step)"
+    return None if callable(getattr(value, STEP, None)) else f"a control mode (with {STEP})"
 
 
 def escaped(orch: Any, exc: Exception) -> str:

@@ -23,11 +23,9 @@ from orchestrator.registry import build_registry
 ROOT = Path(__file__).resolve().parent.parent
 ALLOWED = {"orchestrator/registry.py"}
 # data fields that merely share a kind's name: the thesis calls each level of a hold sequence
-# a step, and the step-means rows number them under "step" (orchestrator/analysis/transient.py);
-# the bounds on outside code name a control mode's method, step (control/plugin_calls.py)
+# a step, and the step-means rows number them under "step" (orchestrator/analysis/transient.py)
 FIELDS = {"step": {"orchestrator/analysis/transient.py", "orchestrator/analysis/report.py",
-                   "orchestrator/analysis/plots.py", "orchestrator/control/plugin_calls.py",
-                   "orchestrator/plugin_faults.py"}}
+                   "orchestrator/analysis/plots.py"}}
 
 
 def _docstrings(tree: ast.AST) -> set[int]:

@@ -23,6 +23,7 @@ from orchestrator.control.modes import Command, ControlMode, TickInputs
 from orchestrator.control.where import raised_at, where
 
 T = TypeVar("T")
+STEP = ControlMode.step.__name__  # the hook a mode has, by the method's own name
 Check = Callable[[object], str | None]  # what a hook returned -> why it is refused, or None
 
 
@@ -82,21 +83,21 @@ class Calls:
     def step(self, mode: ControlMode, inputs: TickInputs) -> Command:
         """One tick's command from ``mode``; a raise, a non-Command or an overrun of the bound
         is a faulted command (the envelope trips on it and the hand opens)."""
-        self.enter(mode, "step")
+        self.enter(mode, STEP)
         started = self.current[2] if self.current is not None else time.monotonic()
         try:
             wanted = mode.step(inputs)
         except Exception as exc:
-            return Command(0.0, None, False, self.failed(mode, "step", exc))
+            return Command(0.0, None, False, self.failed(mode, STEP, exc))
         finally:
             self.leave()
         if not isinstance(wanted, Command):
-            line = (f"{self.name_of(mode)} returned {wanted!r:.60} from step; allowed: a "
+            line = (f"{self.name_of(mode)} returned {wanted!r:.60} from {STEP}; allowed: a "
                     "Command")
             self.failures.append((line, ""))
             return Command(0.0, None, False, line)
         if wanted.error is not None:  # a controller's raise, turned into a fault by its mode
-            return Command(0.0, None, False, self.failed(mode, "step", wanted.error))
+            return Command(0.0, None, False, self.failed(mode, STEP, wanted.error))
         if wanted.fault is not None:  # its mode refused what it returned: name its package
             short, full = f"controller {getattr(mode, 'name', '')} ", self.name_of(mode)
             if wanted.fault.startswith(short) and full.startswith(short):
@@ -104,7 +105,7 @@ class Calls:
         took = time.monotonic() - started
         if took > self.limit_s and wanted.fault is None:
             return Command(0.0, None, False, f"{self.name_of(mode)} took {took:.2f} s in one "
-                           f"call to step (limit: {self.limit_s:g} s of wall-clock time)")
+                           f"call to {STEP} (limit: {self.limit_s:g} s of wall-clock time)")
         return wanted
 
     def failed(self, owner: object, hook: str, exc: BaseException) -> str:
