@@ -133,3 +133,20 @@ def test_under_a_real_time_loop_the_watchdog_runs_above_it() -> None:
     if "refused" in seen:
         pytest.skip("SCHED_FIFO refused here (no CAP_SYS_NICE or rtprio limit 0)")
     assert seen["watchdog"] == (os.SCHED_FIFO, 11)
+
+
+def test_a_loop_that_comes_back_after_the_hand_over_waits_for_the_watchdog_to_end_the_run(
+) -> None:
+    loop = Loop(stop_requested_at=time.monotonic())
+    events: list[tuple[str, float]] = []
+
+    def on_stuck(why: str) -> None:
+        events.append(("watchdog starts the end", time.monotonic()))
+        time.sleep(0.2)  # writing the session's end
+        events.append(("watchdog wrote the end", time.monotonic()))
+
+    with StallWatch(loop, VirtualClock(), 0.25, lambda why: None, on_stuck, grace_s=0.05):
+        time.sleep(0.15)  # the loop's thread comes back while the watchdog is writing
+    events.append(("loop thread goes on", time.monotonic()))
+    assert [e for e, _ in events] == ["watchdog starts the end", "watchdog wrote the end",
+                                      "loop thread goes on"]

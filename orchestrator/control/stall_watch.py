@@ -64,6 +64,8 @@ class StallWatch:
         self.took_over: str | None = None
         self._timed = not getattr(clock, "is_virtual", False)  # the tick itself: wall runs
         self._done = threading.Event()
+        self._end_lock = threading.Lock()
+        self._stuck_done = threading.Event()  # on_stuck returned (it ends the process, as a rule)
         self._thread: threading.Thread | None = None
         self._fifo: int | None = None  # the loop's SCHED_FIFO priority, when it has one
 
@@ -78,7 +80,11 @@ class StallWatch:
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._done.set()
+        with self._end_lock:  # either the loop came back in time, or on_stuck ends the run
+            self._done.set()
+            taken = self.took_over is not None
+        if taken:  # came back too late: wait while on_stuck writes the end (and exits)
+            self._stuck_done.wait()
         if self._thread is not None:
             self._thread.join(timeout=1.0)
 
@@ -97,10 +103,16 @@ class StallWatch:
                     self.on_stall(self.fired)
             asked = self.loop.stop_requested_at
             if (self.on_stuck is not None and asked is not None
-                    and time.monotonic() - asked > self.grace_s and not self._done.is_set()):
-                self.took_over = (f"the loop's thread did not stop within {self.grace_s:g} s "
-                                  "of the stop request")
-                self.on_stuck(self.took_over)
+                    and time.monotonic() - asked > self.grace_s):
+                with self._end_lock:
+                    if self._done.is_set():
+                        return
+                    self.took_over = (f"the loop's thread did not stop within "
+                                      f"{self.grace_s:g} s of the stop request")
+                try:
+                    self.on_stuck(self.took_over)
+                finally:
+                    self._stuck_done.set()
                 return
 
     def _stalled(self) -> str | None:
