@@ -64,7 +64,8 @@ def dry_run(protocol: str | Path, participant: str | None = None, *,
     virtual clock, as ``handshake dry-run`` does: the production drivers over emulated
     devices, a simulated participant (drawn from ``participant`` and ``seed``) and a
     simulated operator. ``participant`` defaults to the next free ``simNN``."""
-    from orchestrator.launch import LaunchError, prepare_new
+    from orchestrator.errors import LaunchError
+    from orchestrator.launch import prepare_new
     from orchestrator.rig import run_checklist
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
 
