@@ -128,7 +128,7 @@ def prepare_new(
         completed_trials=[],
         resumes=[],
         status="created",
-        provenance=collect_provenance(),  # issue 18: commit, package versions, Python, OS
+        provenance=collect_provenance(protocol),  # commit, kinds' and types' packages, OS
         participant_info=participant_info,
     )
     session.journal("machine", "session_created", protocol=protocol.name,
@@ -169,7 +169,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     resumes = list(m.get("resumes", []))
     resumes.append({"at_trial": start, "previous_status": status,
                     "previous_reason": reason, "mode": mode,
-                    "provenance": collect_provenance()})  # issue 18: the code may differ
+                    "provenance": collect_provenance(protocol)})  # the code may differ
     # until the run starts (``running``) the session stays aborted, so a resume that ends at
     # its checklist, however it ends, leaves a session the next resume reads right
     session.update_manifest(resumes=resumes, status="aborted", reason=reason)

@@ -1,5 +1,8 @@
 """The public API of handshake: everything a phase kind, a controller type or a script needs,
-importable from ``orchestrator.api`` alone (docs/plugins.md shows each name in use).
+importable from ``orchestrator.api`` alone (docs/plugins.md shows each name in use). A script
+that runs and analyses sessions uses ``orchestrator.scripting`` (docs/scripting.md), which sits
+on top of the whole tool, so it is not part of this package, which the tool itself builds on.
+Names not listed in ``__all__`` are internal and may change.
 
 Plug-ins import from here and nowhere else in ``orchestrator``; the built-in kinds do the same
 (an import contract in pyproject.toml holds both to it). Every signature is typed, and
