@@ -75,8 +75,8 @@ class HostileKind(PhaseKind):
         return {"hook": {"enum": list(HOOKS), "default": "on_tick"},
                 "does": {"enum": list(DOES), "default": "raises"}}
 
-    def operate(self, op: Any, orch: Any, rec: Any) -> None:
-        if orch.handler is not None and rec.inputs.t - orch.handler.t_start > 0.1:
+    def operate(self, op: Any, rec: Any) -> None:
+        if rec.inputs.t - op.trial.t_start > 0.1:
             op.send("jog", 1)  # reaches the handler's on_event
 
 
