@@ -232,6 +232,7 @@ def execute(
     run (the pre-run checklist), activate the hand, run, and always leave a closed session."""
     inputs = inputs or OperatorInput()
     session = prepared.session
+    guardian = None
     try:
         hand.connect()
         board.connect()
@@ -242,12 +243,13 @@ def execute(
             except BaseException:
                 _close_quietly(hand, board)
                 raise
+        guardian = _start_guardian(prepared, hand, board, clock, inputs)  # before the motor
         hand.activate()
     except DeviceError as exc:
         session.journal("safety", "device_not_ready", device=exc.device, port=exc.port,
                         error=str(exc))
         session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
-        _close_quietly(hand, board)
+        _close_quietly(guardian, hand, board)
         from orchestrator.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
@@ -270,8 +272,9 @@ def execute(
             box=box, agent=agent, start_index=prepared.start_index,
         )
         ctx = around(orch) if around is not None else None
+        orch.guardian = guardian
     except Exception as exc:  # the hand is on: open it before anything is said
-        _release_unstarted(session, hand, board, clock, exc)
+        _release_unstarted(session, hand, board, clock, exc, guardian)
     try:
         with signals_to_emergency(inputs), short_gil_slices():
             if ctx is not None:
@@ -279,11 +282,11 @@ def execute(
                     return orch.run()
             return orch.run()
     finally:
-        _close_quietly(hand, board)
+        _close_quietly(guardian, hand, board)
 
 
 def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
-                       exc: Exception) -> NoReturn:
+                       exc: Exception, guardian: Any = None) -> NoReturn:
     """The hand was activated but the run could not be set up: open it, record why, and end
     with one line (a plug-in's own failure names its package; exit 2 as for bad input)."""
     from orchestrator.control.release import open_and_release
@@ -294,7 +297,7 @@ def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
     session.journal("safety", "setup_failed", error=why, hand_opened=opened)
     session.update_manifest(status="aborted", reason=f"could not set up the run: {why}",
                             hand_opened=opened)
-    _close_quietly(hand, board)
+    _close_quietly(guardian, hand, board)
     raise LaunchError(f"run aborted before its first trial (the hand was opened): {why}",
                       EXIT_BAD_INPUT if isinstance(exc, PluginError) else 1) from None
 
@@ -316,8 +319,28 @@ def _check_device_limits(prepared: Prepared, hand: Any, board: Any) -> None:
             f"own current limit of {limit} mA (device parameter 13); allowed: at most {limit}")
 
 
+def _start_guardian(prepared: Prepared, hand: Any, board: Any, clock: Clock,
+                    inputs: OperatorInput) -> Any:
+    """The guardian process (orchestrator.control.guardian_link), before the hand is
+    activated; a guardian that cannot start refuses the run (exit 1), nothing moved."""
+    from orchestrator.control.guardian_link import GuardianError, start_for
+
+    try:
+        return start_for(hand, prepared.session, prepared.protocol.safety, clock,
+                         lambda why, _event: inputs.emergency(why, "safety"))
+    except GuardianError as exc:
+        _close_quietly(hand, board)
+        prepared.session.update_manifest(status="aborted", reason=str(exc))
+        from orchestrator.storage import discard_unstarted
+
+        discard_unstarted(prepared.session)
+        raise LaunchError(f"not started: {exc}; the hand was not activated", 1) from None
+
+
 def _close_quietly(*devices: Any) -> None:
     for dev in devices:
+        if dev is None:
+            continue
         try:
             dev.close()
         except Exception:  # closing after a fault must not hide the fault

@@ -176,6 +176,7 @@ class Orchestrator(RunRecord):
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
         self._quit = False  # the operator pressed q: the run ends early with exit code 0
+        self.guardian: Any = None  # control.guardian_link.GuardianLink, set by the launch
 
     # ------------------------------------------------------------------ context for handlers
     def set_mode(self, mode: ControlMode) -> None:
@@ -251,7 +252,14 @@ class Orchestrator(RunRecord):
                            lambda why: self._emergency(why, "safety", EXIT_FAILED, "tick_stalled"))
         try:
             with watch:
-                result = self.loop.run()
+                if self.guardian is not None:  # the heartbeat, each tick; trouble: the x path
+                    self.guardian.arm(self.loop, lambda why, event: self._emergency(
+                        why, "safety", EXIT_FAILED, event))
+                try:
+                    result = self.loop.run()
+                finally:
+                    if self.guardian is not None:
+                        self.guardian.disarm(self.loop)
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
         except BaseException as exc:  # the outcome is recorded; then the error goes on

@@ -224,6 +224,16 @@ class SoftHand:
             return
         self.set_reference(0)
 
+    def guardian_fd(self) -> int | None:
+        """A descriptor the guardian process (``hardware.guardian``) can still write the open
+        command to once this process is gone: the port's own, or an in-process emulated
+        port's byte pipe (``guardian_fd`` of the port); None before connect()."""
+        ser = self._ser
+        if ser is None:
+            return None
+        share = getattr(ser, "guardian_fd", None)
+        return share() if share is not None else self._fd
+
     def read_inputs(self) -> tuple[int, int]:
         """The references the device holds (after its own clamping)."""
         f = self._ask(

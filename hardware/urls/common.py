@@ -3,6 +3,8 @@ whose modem lines are those of a plugged-in USB serial device."""
 
 from __future__ import annotations
 
+import os
+import threading
 import urllib.parse
 from collections.abc import Iterable
 from typing import TYPE_CHECKING
@@ -52,6 +54,30 @@ class InProcessPort(SerialBase):
 
     def _deliver(self, data: bytes) -> int:
         raise NotImplementedError
+
+    def guardian_fd(self) -> int:
+        """The write end of a pipe whose bytes reach this port's device as if written here:
+        the guardian process (``hardware.guardian``) writes real bytes to an in-process device
+        through it. The pipe lives until the port closes."""
+        r, w = os.pipe()
+        self._guardian_w = w
+        threading.Thread(target=self._pump_guardian, args=(r,), name="guardian-pipe",
+                         daemon=True).start()
+        return w
+
+    def _pump_guardian(self, fd: int) -> None:
+        try:
+            while data := os.read(fd, 4096):  # EOF once the port and the guardian let go
+                if self.is_open:
+                    self._deliver(data)
+        finally:
+            os.close(fd)
+
+    def _close_guardian_pipe(self) -> None:
+        w = getattr(self, "_guardian_w", None)
+        self._guardian_w = None
+        if w is not None:
+            os.close(w)
 
     def _reconfigure_port(self) -> None:
         """Baud rate and framing mean nothing in process."""

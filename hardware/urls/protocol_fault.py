@@ -45,6 +45,7 @@ class Serial(InProcessPort):
         """Close the inner port."""
         if self.is_open:
             self.is_open = False
+            self._close_guardian_pipe()
             self._wait.set()
             try:
                 self.inner.close()

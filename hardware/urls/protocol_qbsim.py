@@ -86,6 +86,7 @@ class Serial(InProcessPort):
     def close(self) -> None:
         """Close the port (the device keeps its state)."""
         self.is_open = False
+        self._close_guardian_pipe()
         tap, self._tap = getattr(self, "_tap", None), None
         if tap is not None:
             if self.emulator.tap is tap:

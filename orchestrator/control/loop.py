@@ -110,6 +110,8 @@ class ControlLoop:
         self.idle: Callable[[float], None] | None = None
         self.in_tick = False
         self.tick_started = 0.0  # when the running tick began (the tick watchdog reads it)
+        # stamps the guardian's heartbeat at each tick's start (control.guardian_link)
+        self.beat: Callable[[], None] | None = None
 
     @property
     def mode(self) -> ControlMode:
@@ -152,6 +154,8 @@ class ControlLoop:
                     self.idle(deadline)
                 clock.sleep_until(deadline)
                 now = clock.now()
+                if self.beat is not None:
+                    self.beat()
                 self.tick_started = now
                 self.in_tick = True
                 late = now - deadline  # recorded raw: a stall shows in full

@@ -28,6 +28,8 @@ HARD_BOUNDS: dict[str, tuple[float, str]] = {
                         "the device's own limit, read at connect, bounds it further"),
     "sensor_watchdog_s": (1, "a hand that acts on sensor data older than a second is not "
                           "closed-loop any more"),
+    "guardian_timeout_s": (1, "the guardian opens a frozen run's hand no later than the "
+                           "sensor watchdog would open a running one's"),
     "rate_limit_ticks_per_s": (MOTOR_TOP_SPEED_TICKS_PER_S, "the motor's top speed: the hand "
                                "cannot follow a faster command ramp, so q_ref would run ahead "
                                "of it"),

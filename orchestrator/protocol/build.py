@@ -75,6 +75,9 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
             f_h_trip_n=float(safety["f_h_trip_n"]),
             current_trip_ma=float(safety["current_trip_ma"]),
             sensor_watchdog_s=float(safety["sensor_watchdog_s"]),
+            # left out, never above the watchdog (checks.py refuses a larger one given)
+            guardian_timeout_s=min(float(safety["guardian_timeout_s"]),
+                                   float(safety["sensor_watchdog_s"])),
         ),
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
         phases=tuple(_phase(ph) for ph in data["phases"]),

@@ -60,6 +60,7 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
 
     add_all = out.extend
     add_all(_watchdog_problems(doc, data, safety))
+    add_all(_guardian_problems(doc, safety))
 
     for path, message in field_problems(data.get("participant_info")):
         add(doc.problem(path, message))
@@ -148,6 +149,23 @@ def _watchdog_problems(doc: Doc, data: dict, safety: dict[str, Any]) -> list[Pro
                         f"control tick at rate_hz {loop_hz:g} ({shortest:.3g} s): every trial "
                         f"would stop on a stale heartbeat; allowed: at least {shortest:.3g} s, "
                         "or a faster sensor rate")]
+
+
+def _guardian_problems(doc: Doc, safety: dict[str, Any]) -> list[Problem]:
+    """A frozen run must be opened no later than a running one on stale sensors would be
+    (left out, the bound is the default or the watchdog, whichever is shorter)."""
+    if "guardian_timeout_s" not in safety:
+        return []
+    bound = safety["guardian_timeout_s"]
+    watchdog = _num(safety, "sensor_watchdog_s", CORE_DEFAULTS["safety"]["sensor_watchdog_s"])
+    if not all(isinstance(v, int | float) and v > 0 for v in (bound, watchdog)):
+        return []  # the schema reports these
+    if bound <= watchdog:
+        return []
+    return [doc.problem(("safety", "guardian_timeout_s"), f"safety.guardian_timeout_s {bound:g} s is longer than "
+                        f"safety.sensor_watchdog_s {watchdog:g} s: a frozen run would hold the "
+                        "hand closed longer than stale sensor data may; allowed: at most "
+                        f"{watchdog:g} s")]
 
 
 def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:

@@ -70,6 +70,7 @@ class SafetySpec:
     f_h_trip_n: float
     current_trip_ma: float
     sensor_watchdog_s: float
+    guardian_timeout_s: float = 0.150  # heartbeat silence before the guardian opens the hand
 
 
 

@@ -168,6 +168,10 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
                                                saf["current_trip_ma"], "current_trip_ma"),
                     "sensor_watchdog_s": bounded("open the hand after sensor silence",
                                                  saf["sensor_watchdog_s"], "sensor_watchdog_s"),
+                    "guardian_timeout_s": bounded(
+                        "heartbeat silence after which the guardian process opens the hand "
+                        "(at most sensor_watchdog_s)", saf["guardian_timeout_s"],
+                        "guardian_timeout_s"),
                 },
                 "limits of the safety envelope",
             ),

@@ -28,6 +28,7 @@ CORE_DEFAULTS: dict[str, Any] = {
         "f_h_trip_n": 80.0,
         "current_trip_ma": 740.0,
         "sensor_watchdog_s": 0.25,
+        "guardian_timeout_s": 0.150,
     },
     "controllers": {name: {"preset": name} for name in PRESETS},
 }
