@@ -260,6 +260,8 @@ class Orchestrator(RunRecord):
                 finally:
                     if self.guardian is not None:
                         self.guardian.disarm(self.loop)
+                        self.note("safety", "guardian_disarmed",
+                                  max_heartbeat_gap_ms=round(self.guardian.max_gap_ns / 1e6, 1))
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
         except BaseException as exc:  # the outcome is recorded; then the error goes on

@@ -53,6 +53,7 @@ class GuardianLink:
         self._life_r = life_r
         self._shm = shm
         self._last_ns = time.monotonic_ns()
+        self.max_gap_ns = 0  # the longest heartbeat gap while armed: the margin to the bound
         self._closing = False
         self._reported = False
         self._report_lock = threading.Lock()
@@ -114,8 +115,11 @@ class GuardianLink:
         now = time.monotonic_ns()
         shm = self._shm
         BEAT.pack_into(shm, 0, now)
+        gap = now - self._last_ns
+        if gap > self.max_gap_ns:
+            self.max_gap_ns = gap
         if shm[ACTED_AT] and not self._reported:
-            self._acted((now - self._last_ns) / 1e6)
+            self._acted(gap / 1e6)
         self._last_ns = now
 
     def arm(self, loop: Any, on_trouble: Callable[[str, str], None]) -> None:
@@ -123,6 +127,7 @@ class GuardianLink:
         and trouble goes to ``on_trouble(reason, journal event)`` (the run's emergency path)."""
         self.on_trouble = on_trouble
         self.beat()
+        self.max_gap_ns = 0
         loop.beat = self.beat
         self._say(b"a")
 
