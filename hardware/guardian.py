@@ -123,15 +123,15 @@ class Guardian:
 
     # -- acting -----------------------------------------------------------------------------
     def _act(self, cause: str, silence_ns: int) -> None:
-        """Open first, then say so: the shared flag, the run's pipe, the record."""
+        """Open first, then say so: the record, the shared flag, the run's pipe."""
         self._send(self.burst)
-        self.shm[ACTED_AT] = 1
-        self._tell(b"A")
         self.record = {"acted": True, "cause": cause, "silence_ms": round(silence_ns / 1e6, 1),
                        "opened_at_wall": _utc_now(), "opens_sent": self.opens_sent,
                        "main_pid": self.main_pid, "guardian_pid": os.getpid(),
                        "timeout_s": self.timeout_s, "port": self.port}
-        self._save()
+        self._save()  # before the run hears of it: what it reads back is already on disk
+        self.shm[ACTED_AT] = 1
+        self._tell(b"A")
 
     def _died(self) -> int:
         """The run's process is gone: open (again), repeat for a while, record, let go."""

@@ -26,6 +26,7 @@ from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
+from orchestrator.control.guardian_link import guarding
 from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.control.release import open_and_release
@@ -251,17 +252,10 @@ class Orchestrator(RunRecord):
         watch = StallWatch(self.loop, self.clock, self.envelope.limits.sensor_watchdog_s,
                            lambda why: self._emergency(why, "safety", EXIT_FAILED, "tick_stalled"))
         try:
-            with watch:
-                if self.guardian is not None:  # the heartbeat, each tick; trouble: the x path
-                    self.guardian.arm(self.loop, lambda why, event: self._emergency(
-                        why, "safety", EXIT_FAILED, event))
-                try:
-                    result = self.loop.run()
-                finally:
-                    if self.guardian is not None:
-                        self.guardian.disarm(self.loop)
-                        self.note("safety", "guardian_disarmed",
-                                  max_heartbeat_gap_ms=round(self.guardian.max_gap_ns / 1e6, 1))
+            # the guardian's heartbeat each tick; its trouble takes the x path
+            with watch, guarding(self.guardian, self.loop, lambda why, event: self._emergency(
+                    why, "safety", EXIT_FAILED, event), self.note, self.update_manifest):
+                result = self.loop.run()
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)
         except BaseException as exc:  # the outcome is recorded; then the error goes on

@@ -39,8 +39,8 @@ def emulators(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
                               "--counts", COUNTS], stdout=subprocess.PIPE,
                              stderr=subprocess.DEVNULL)
     try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 30)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 30)
         yield hand_port, board_port, tap
     finally:
         stop_process(hand)

@@ -15,12 +15,14 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock
 from hardware.guardian import ACTED_AT, BEAT, SHM_BYTES
+from hardware.guardian_record import read_guardian_record
 
 READY_TIMEOUT_S = 10.0  # a guardian that has not said ready by then is a failed start
 VIRTUAL_BOUND_S = 2.0  # a virtual-clock dry run keeps no real-time promise: a 2 s freeze
@@ -48,6 +50,7 @@ class GuardianLink:
         self.proc = proc
         self.pid = proc.pid
         self.timeout_s = timeout_s
+        self.session_dir = Path()
         self.on_trouble = on_trouble
         self._ctl_w = ctl_w
         self._life_r = life_r
@@ -92,6 +95,7 @@ class GuardianLink:
         for fd in (ctl_r, life_w, shm_fd):  # the guardian's ends: ours would hide its death
             os.close(fd)
         link = cls(proc, ctl_w, life_r, shm, timeout_s, on_trouble)
+        link.session_dir = Path(session_dir)
         link._await_ready()
         link._watcher.start()
         return link
@@ -112,10 +116,13 @@ class GuardianLink:
     # -- the loop's side --------------------------------------------------------------------
     def beat(self) -> None:
         """Every tick: stamp the heartbeat; trip if the guardian acted while we were away."""
-        now = time.monotonic_ns()
+        clock = time.monotonic_ns
+        now = clock()
         shm = self._shm
         BEAT.pack_into(shm, 0, now)
-        gap = now - self._last_ns
+        # the gap as the guardian sees it: from the last stamp to this one being in memory
+        # (a process starved between reading the clock and the write is silent that long)
+        gap = clock() - self._last_ns
         if gap > self.max_gap_ns:
             self.max_gap_ns = gap
         if shm[ACTED_AT] and not self._reported:
@@ -124,8 +131,11 @@ class GuardianLink:
 
     def arm(self, loop: Any, on_trouble: Callable[[str, str], None]) -> None:
         """The loop is about to tick: it stamps the heartbeat from now on, the bound applies,
-        and trouble goes to ``on_trouble(reason, journal event)`` (the run's emergency path)."""
+        and trouble goes to ``on_trouble(reason, journal event)`` (the run's emergency path).
+        Called on the loop's thread: a SCHED_FIFO loop (``--rt``) puts the guardian one
+        above it, as the key reader and the tick watchdog are, or it could starve it."""
         self.on_trouble = on_trouble
+        _above_the_loop(self.pid)
         self.beat()
         self.max_gap_ns = 0
         loop.beat = self.beat
@@ -195,6 +205,28 @@ class GuardianLink:
             pass
 
 
+@contextmanager
+def guarding(link: GuardianLink | None, loop: Any, on_trouble: Callable[[str, str], None],
+             note: Callable[..., None], update_manifest: Callable[..., None]) -> Iterator[None]:
+    """Arm ``link`` around ``loop.run()``; after it, journal the longest heartbeat gap and
+    put the guardian's record in the manifest when it acted. A run without one: nothing."""
+    if link is None:
+        yield
+        return
+    link.arm(loop, on_trouble)
+    try:
+        yield
+    finally:
+        link.disarm(loop)
+        note("safety", "guardian_disarmed", max_heartbeat_gap_ms=round(link.max_gap_ns / 1e6, 1))
+        record = read_guardian_record(link.session_dir)
+        if record is not None and record.get("guardian_pid") == link.pid:
+            try:
+                update_manifest(guardian=record)
+            except OSError:  # a full disk: the run's end reports it; guardian.json has it all
+                pass
+
+
 def start_for(hand: Any, session: Any, safety: Any, clock: Clock,
               on_trouble: Callable[[str, str], None]) -> GuardianLink | None:
     """The guardian of a run on ``hand`` (connected, not yet active), journaled; None when
@@ -211,6 +243,16 @@ def start_for(hand: Any, session: Any, safety: Any, clock: Clock,
                               port=str(getattr(hand, "port", "")), on_trouble=on_trouble)
     session.journal("safety", "guardian_started", pid=link.pid, timeout_s=bound)
     return link
+
+
+def _above_the_loop(pid: int) -> None:
+    try:
+        if os.sched_getscheduler(0) != os.SCHED_FIFO:
+            return
+        prio = min(os.sched_getparam(0).sched_priority + 1, 99)
+        os.sched_setscheduler(pid, os.SCHED_FIFO, os.sched_param(prio))
+    except (AttributeError, OSError):
+        pass  # the loop got SCHED_FIFO, so this is not expected; the guardian still runs
 
 
 def _shared_fd() -> int:
