@@ -101,9 +101,11 @@ def test_sigkill_of_the_run_the_guardian_opens_the_hand_and_records_it(tmp_path)
         assert m["guardian"]["cause"] == CAUSE_DIED
         last = journal(folder)[-1]
         assert last["event"] == "guardian_opened" and last["source"] == "safety"
-        resume_completes(tmp_path, folder, hand, board)
-        resumed = [e for e in journal(folder) if e["event"] == "resumed"]
-        assert resumed[-1]["previous_status"] == "aborted"
+        after = resume_completes(tmp_path, folder, hand, board)
+        # the resume found the end the guardian wrote (the journal's own "resumed" line is
+        # the resume path's to correct: it reads the status after setting it to resuming)
+        assert after["resumes"][-1]["previous_status"] == "aborted"
+        assert after["resumes"][-1]["previous_reason"] == m["reason"]
 
 
 def test_a_frozen_run_is_opened_by_the_guardian_and_trips_when_it_comes_back(tmp_path):
