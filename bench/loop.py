@@ -10,6 +10,10 @@ in for the hand and the board, so only our code is timed). Printed per rate: tic
 p50/p99/max, missed deadlines, drift; the naive ``time.sleep(period)`` loop doing the same
 work; cyclictest (rt-tests) at 1 kHz when installed; per-tick work median; and the ratios.
 
+``--guardian`` measures what the guardian (orchestrator.control.guardian_link) costs the loop:
+1 kHz runs without and with a live guardian process, alternated (``--pairs`` of each, so a
+change in the machine's load hits both), pooled. Target: p99 lateness with it <= 1.1x without.
+
 ``--load N`` starts N CPU-hog processes for the measurement (stopped afterwards) and prints, at
 1 kHz, side by side: the ControlLoop at normal priority, the ControlLoop as ``--rt PRIO`` runs
 it (SCHED_FIFO loop thread, garbage collection only in its idle slack:
@@ -135,6 +139,79 @@ def run_control_loop(rate, seconds, tmpdir):
         "deadlines": loop.stats.ticks + loop.stats.missed,
         "drift": loop.stats.drift_s,
     }
+
+
+def run_guarded_loop(rate, seconds, tmpdir, guarded, trips, k=0):
+    """The ControlLoop alone, or with a live guardian process stamped every tick (its hand
+    port is /dev/null: the bench hand has none)."""
+    from orchestrator.control.guardian_link import GuardianLink
+
+    clock = MonotonicClock()
+    loop, writer = build(clock, rate, tmpdir, f"guard-{guarded}-{rate:g}-{k}")
+    link, fd = None, None
+    if guarded:
+        fd = os.open(os.devnull, os.O_WRONLY)
+        link = GuardianLink.start(hand_fd=fd, device_id=1, session_dir=tmpdir, timeout_s=0.15,
+                                  clock=clock, port=os.devnull,
+                                  on_trouble=lambda why, _event: trips.append(why))
+        link.arm(loop, link.on_trouble)
+    try:
+        loop.run(max_ticks=int(rate * seconds))
+    finally:
+        writer.close()
+        if link is not None:
+            link.disarm(loop)
+            link.close()
+            os.close(fd)
+    return np.frombuffer(loop.stats.lateness_s, dtype=np.float64).copy()
+
+
+def guardian_overhead(seconds, pairs) -> bool:
+    """Loop lateness without and with the guardian, alternated in one run."""
+    trips: list[str] = []
+    plain, guarded = [], []
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(pairs):
+            plain.append(run_guarded_loop(1000.0, seconds, Path(d), False, trips, k))
+            guarded.append(run_guarded_loop(1000.0, seconds, Path(d), True, trips, k))
+    a, b = np.concatenate(plain), np.concatenate(guarded)
+    ratio = pct(b, 99) / max(pct(a, 99), 1e-9)
+    beat_ns = _beat_cost_ns()
+    load = os.getloadavg()
+    print(f"\nthe guardian's cost: 1 kHz, {pairs} x {seconds:g} s without and with it, "
+          f"alternated (load average {load[0]:.1f} on {os.cpu_count()} CPUs)")
+    print(f"{'':22}{'p50 late':>12}{'p99 late':>12}{'max late':>12}")
+    for name, r in (("without the guardian", a), ("with the guardian", b)):
+        print(f"{name:22}{us(pct(r, 50)):>12}{us(pct(r, 99)):>12}{us(float(r.max())):>12}")
+    ok = ratio <= 1.1 and not trips
+    print(f"p99 with / without = {ratio:.2f} (target <= 1.1: {'ok' if ratio <= 1.1 else 'MISSED'})"
+          f"; guardian trips: {len(trips)}; one heartbeat stamp (beat()) costs the loop "
+          f"{beat_ns:.0f} ns (median of 200k)")
+    return ok
+
+
+def _beat_cost_ns(n=200_000):
+    from types import SimpleNamespace
+
+    from orchestrator.control.guardian_link import GuardianLink
+
+    fd = os.open(os.devnull, os.O_WRONLY)
+    with tempfile.TemporaryDirectory() as d:
+        link = GuardianLink.start(hand_fd=fd, device_id=1, session_dir=Path(d), timeout_s=1.0,
+                                  clock=MonotonicClock(), port=os.devnull,
+                                  on_trouble=lambda why, _event: None)
+        try:
+            link.arm(SimpleNamespace(beat=None), link.on_trouble)
+            beat, pc = link.beat, time.perf_counter_ns
+            samples = np.empty(n)
+            for i in range(n):
+                t0 = pc()
+                beat()
+                samples[i] = pc() - t0
+        finally:
+            link.close()
+            os.close(fd)
+    return float(np.median(samples))
 
 
 def run_rt_loop(rate, seconds, tmpdir, prio):
@@ -338,8 +415,14 @@ def main(argv=None) -> int:
     ap.add_argument("--rates", default="100,1000", help="loop rates in Hz (default 100,1000)")
     ap.add_argument("--rt", type=int, default=0, metavar="PRIO",
                     help="run loops SCHED_FIFO at PRIO (and cyclictest -p PRIO); needs root")
+    ap.add_argument("--guardian", action="store_true",
+                    help="measure the guardian's cost to the loop (and nothing else)")
+    ap.add_argument("--pairs", type=int, default=3, help="with --guardian: runs of each")
     add_load_argument(ap)
     args = ap.parse_args(argv)
+    if args.guardian:
+        with cpu_load(args.load):
+            return 0 if guardian_overhead(args.seconds, args.pairs) else 1
     if args.load:
         return 0 if under_load(args.load, args.seconds, args.rt or 80) else 1
     rates = [float(r) for r in args.rates.split(",")]
