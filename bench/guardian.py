@@ -138,7 +138,7 @@ def kills(n: int, seed: int) -> int:
             print(f"\rkill {k + 1}/{n}: {done}", end="", flush=True, file=sys.stderr)
     print(file=sys.stderr)
     arr = np.array(lat)
-    print(f"SIGKILL at random moments of real-clock runs (emulators in their own processes)")
+    print("SIGKILL at random moments of real-clock runs (emulators in their own processes)")
     print(f"  opened: {len(lat)}/{n}")
     if len(arr):
         p50, p99, mx = (float(np.percentile(arr, 50)), float(np.percentile(arr, 99)),
@@ -163,8 +163,8 @@ def soak(minutes: float, load: int, rt: int | None) -> int:
                str(work / "sessions")] + (["--rt", str(rt)] if rt else [])
         t0 = time.monotonic()
         with cpu_load(load):
-            proc = subprocess.run(cmd, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                  stderr=subprocess.PIPE, text=True)
+            proc = subprocess.run(cmd, stdin=subprocess.DEVNULL, capture_output=True,
+                                  text=True)
         wall = time.monotonic() - t0
         folder = next(iter((work / "sessions").glob("*/*/manifest.json"))).parent
         manifest = json.loads((folder / "manifest.json").read_text())

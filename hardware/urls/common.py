@@ -60,7 +60,7 @@ class InProcessPort(SerialBase):
         the guardian process (``hardware.guardian``) writes real bytes to an in-process device
         through it. The pipe lives until the port closes."""
         r, w = os.pipe()
-        self._guardian_w = w
+        self._guardian_w: int | None = w
         threading.Thread(target=self._pump_guardian, args=(r,), name="guardian-pipe",
                          daemon=True).start()
         return w

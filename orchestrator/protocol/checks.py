@@ -162,7 +162,8 @@ def _guardian_problems(doc: Doc, safety: dict[str, Any]) -> list[Problem]:
         return []  # the schema reports these
     if bound <= watchdog:
         return []
-    return [doc.problem(("safety", "guardian_timeout_s"), f"safety.guardian_timeout_s {bound:g} s is longer than "
+    return [doc.problem(("safety", "guardian_timeout_s"),
+                        f"safety.guardian_timeout_s {bound:g} s is longer than "
                         f"safety.sensor_watchdog_s {watchdog:g} s: a frozen run would hold the "
                         "hand closed longer than stale sensor data may; allowed: at most "
                         f"{watchdog:g} s")]
