@@ -171,6 +171,13 @@ def soak(minutes: float, load: int, rt: int | None) -> int:
         events = [json.loads(line) for line in (folder / "journal.jsonl").read_text()
                   .splitlines() if line.strip()]
         acted = (folder / "guardian.json").exists()
+        record = (folder / "guardian.json").read_text() if acted else ""
+        if acted:  # keep the evidence: the bench's folder is temporary
+            import shutil
+
+            kept = Path(tempfile.gettempdir()) / f"guardian-soak-failed-{os.getpid()}"
+            shutil.copytree(folder, kept)
+            print(f"  the session is kept in {kept}")
         gaps = [e["max_heartbeat_gap_ms"] for e in events if e["event"] == "guardian_disarmed"]
         bound = [e["timeout_s"] for e in events if e["event"] == "guardian_started"]
         ended = [e for e in events if e["event"] == "run_ended"]
@@ -182,6 +189,8 @@ def soak(minutes: float, load: int, rt: int | None) -> int:
     print(f"  guardian bound {bound[0] * 1e3 if bound else float('nan'):.0f} ms; longest "
           f"heartbeat gap {gaps[0] if gaps else float('nan'):.1f} ms")
     print(f"  false guardian trips: {int(acted)}")
+    if acted:
+        print(f"  guardian.json: {record}")
     if proc.returncode != 0:
         print(proc.stderr[-800:], file=sys.stderr)
     ok = not acted and manifest["status"] == "completed"

@@ -29,7 +29,6 @@ import json
 import mmap
 import os
 import select
-import struct
 import sys
 import time
 from datetime import UTC, datetime
@@ -40,8 +39,17 @@ from hardware import guardian_record as rec
 from hardware.qb import codec
 
 SHM_BYTES = 64
-BEAT = struct.Struct("<Q")  # offset 0: the loop's last tick, monotonic ns
-ACTED_AT = 8  # byte: 1 once the guardian acted
+# The shared bytes as native 64-bit words (``stamps``): one aligned 8-byte store or load,
+# never torn. struct.pack_into writes byte by byte, so a reader could see half a stamp
+# (new low bytes, old high ones: seconds in the past) and act on a live run.
+BEAT = 0  # word 0: the loop's last tick, monotonic ns
+ACTED_AT = 8  # byte 8 (in word 1): 1 once the guardian acted
+ACTED_NS = 2  # word 2: when it acted, monotonic ns (written before the flag)
+
+
+def stamps(shm: mmap.mmap) -> memoryview:
+    """The shared bytes as 64-bit words (release it before closing ``shm``)."""
+    return memoryview(shm).cast("Q")
 REPEAT_S = 0.010  # the open command again every 10 ms ...
 DEATH_BURST_S = 0.3  # ... for 0.3 s after the run died, then the guardian lets the port go
 WRITE_BUDGET_S = 0.05  # a port that takes no bytes for this long is not waited for
@@ -77,6 +85,7 @@ class Guardian:
         self.open_frame = codec.set_inputs(0, 0, int(cfg.get("device_id", 1)))
         self.burst = open_burst(int(cfg.get("device_id", 1)))
         self.shm = mmap.mmap(int(cfg["shm_fd"]), SHM_BYTES)
+        self.words = stamps(self.shm)
         self.armed = False
         self.record: dict[str, Any] | None = None
         self.opens_sent = 0
@@ -106,7 +115,7 @@ class Guardian:
                         self.armed = ch == ord("a")
 
     def _silence_ns(self) -> int:
-        return time.monotonic_ns() - int(BEAT.unpack_from(self.shm, 0)[0])
+        return time.monotonic_ns() - int(self.words[BEAT])
 
     def _due(self) -> float | None:
         """Act or repeat when it is time; how long select() may then wait (None: forever)."""
@@ -130,6 +139,7 @@ class Guardian:
                        "main_pid": self.main_pid, "guardian_pid": os.getpid(),
                        "timeout_s": self.timeout_s, "port": self.port}
         self._save()  # before the run hears of it: what it reads back is already on disk
+        self.words[ACTED_NS] = time.monotonic_ns()
         self.shm[ACTED_AT] = 1
         self._tell(b"A")
 

@@ -79,7 +79,8 @@ def test_a_hostile_controller_opens_the_hand_and_the_reason_is_recorded(
     if behaviour == "sleeps":  # opened while the controller still slept, not after its 1 s
         stalled = next(e for e in journal if e["event"] == "tick_stalled")
         stuck_s = float(stalled["reason"].split(" for ")[1].split(" s")[0])
-        assert 0.25 < stuck_s < 0.5, stalled["reason"]
+        # the guardian's heartbeat bound (0.15 s) comes before the tick watchdog's (0.25 s)
+        assert 0.15 <= stuck_s < 0.5, stalled["reason"]
 
 
 @pytest.mark.parametrize("command", ["validate", "dry-run"])

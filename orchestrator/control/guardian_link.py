@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock
-from hardware.guardian import ACTED_AT, BEAT, SHM_BYTES
+from hardware.guardian import ACTED_AT, ACTED_NS, BEAT, SHM_BYTES, stamps
 from hardware.guardian_record import read_guardian_record
 
 READY_TIMEOUT_S = 10.0  # a guardian that has not said ready by then is a failed start
@@ -35,6 +35,12 @@ class GuardianError(Exception):
 def frozen_reason(frozen_ms: float) -> str:
     """The run's reason when it comes back from a freeze the guardian acted on."""
     return f"frozen for {frozen_ms:.0f} ms; the guardian opened the hand"
+
+
+def stuck_reason(mode: str, stuck_s: float) -> str:
+    """The reason when the process was alive but its loop stuck inside one tick."""
+    return (f"control mode {mode} stuck in one tick for {stuck_s:.2f} s; the guardian opened "
+            "the hand")
 
 
 def bound_for(clock: Clock, timeout_s: float) -> float:
@@ -55,11 +61,13 @@ class GuardianLink:
         self._ctl_w = ctl_w
         self._life_r = life_r
         self._shm = shm
+        self._words = stamps(shm)
         self._last_ns = time.monotonic_ns()
         self.max_gap_ns = 0  # the longest heartbeat gap while armed: the margin to the bound
         self._closing = False
         self._reported = False
         self._report_lock = threading.Lock()
+        self._loop: Any = None
         self._watcher = threading.Thread(target=self._watch, name="guardian-watch",
                                          daemon=True)
 
@@ -73,7 +81,9 @@ class GuardianLink:
 
         shm_fd = _shared_fd()
         shm = mmap.mmap(shm_fd, SHM_BYTES)
-        BEAT.pack_into(shm, 0, time.monotonic_ns())
+        words = stamps(shm)
+        words[BEAT] = time.monotonic_ns()
+        words.release()
         ctl_r, ctl_w = os.pipe()
         life_r, life_w = os.pipe()
         offset = None if getattr(clock, "is_virtual", False) else time.perf_counter() - (
@@ -118,14 +128,13 @@ class GuardianLink:
         """Every tick: stamp the heartbeat; trip if the guardian acted while we were away."""
         clock = time.monotonic_ns
         now = clock()
-        shm = self._shm
-        BEAT.pack_into(shm, 0, now)
+        self._words[BEAT] = now
         # the gap as the guardian sees it: from the last stamp to this one being in memory
         # (a process starved between reading the clock and the write is silent that long)
         gap = clock() - self._last_ns
         if gap > self.max_gap_ns:
             self.max_gap_ns = gap
-        if shm[ACTED_AT] and not self._reported:
+        if self._shm[ACTED_AT] and not self._reported:
             self._acted(gap / 1e6)
         self._last_ns = now
 
@@ -135,6 +144,7 @@ class GuardianLink:
         Called on the loop's thread: a SCHED_FIFO loop (``--rt``) puts the guardian one
         above it, as the key reader and the tick watchdog are, or it could starve it."""
         self.on_trouble = on_trouble
+        self._loop = loop
         _above_the_loop(self.pid)
         self.beat()
         self.max_gap_ns = 0
@@ -168,7 +178,7 @@ class GuardianLink:
             except OSError:
                 data = b""
             if b"A" in data:
-                self._acted((time.monotonic_ns() - self._last_ns) / 1e6)
+                self._heard_act()
             if not data:
                 if not self._closing:
                     try:
@@ -179,12 +189,27 @@ class GuardianLink:
                                     "a run is never left unguarded", "guardian_lost")
                 return
 
-    def _acted(self, frozen_ms: float) -> None:
+    def _heard_act(self) -> None:
+        """The guardian's notice, on this thread: heard at once, this process was running and
+        only its loop was stuck (in a tick: a controller that never returns); heard late,
+        the whole process was frozen and has just come back."""
+        now = time.monotonic_ns()
+        late_ms = (now - int(self._words[ACTED_NS])) / 1e6
+        loop = self._loop
+        if getattr(loop, "in_tick", False) and late_ms < 0.5e3 * self.timeout_s:
+            stuck = loop.clock.now() - loop.tick_started
+            self._acted((now - self._last_ns) / 1e6, stuck_reason(loop.mode_name, stuck),
+                        "tick_stalled")
+        else:
+            self._acted((now - self._last_ns) / 1e6)
+
+    def _acted(self, frozen_ms: float, reason: str | None = None,
+               event: str = "guardian_opened") -> None:
         with self._report_lock:
             if self._reported:
                 return
             self._reported = True
-        self.on_trouble(frozen_reason(frozen_ms), "guardian_opened")
+        self.on_trouble(reason or frozen_reason(frozen_ms), event)
 
     # -- plumbing ---------------------------------------------------------------------------
     def _say(self, what: bytes) -> None:
@@ -200,6 +225,7 @@ class GuardianLink:
             except OSError:
                 pass
         try:
+            self._words.release()
             self._shm.close()
         except (BufferError, ValueError):
             pass
