@@ -14,8 +14,9 @@ inherits what it needs as file descriptors, so it never opens anything of the ru
 - ``life_fd``: the write end of a pipe the run reads. The guardian never writes it except
   ``A`` (it acted) and ``R`` (it is ready); when the guardian dies the run reads EOF and trips;
 - ``shm_fd``: 64 shared bytes. The control loop stamps ``time.monotonic_ns()`` into the first
-  8 every tick (a memory write: the loop pays no system call); the guardian sets byte 8 when
-  it acted, so a frozen run that comes back sees it before its next command.
+  8 at each tick's start and before its command (a memory write: the loop pays no system
+  call); the guardian sets byte 8 when it acted, so a frozen run that comes back sees it
+  before its next command.
 
 While armed, a stamp older than ``timeout_s`` is a frozen run. The guardian then writes the
 open command (after a resynchronisation run of zero bytes), repeats it, and records what it

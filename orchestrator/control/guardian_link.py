@@ -1,8 +1,9 @@
 """The run's side of the guardian (:mod:`hardware.guardian`): start it before the hand is
 activated, stamp the heartbeat every tick, and trip when it acted or died.
 
-The heartbeat is a shared-memory stamp: each tick the loop writes ``time.monotonic_ns()``
-into 8 bytes the guardian maps too, and reads one byte back (did the guardian act while this
+The heartbeat is a shared-memory stamp: twice a tick (at its start and before its command)
+the loop writes ``time.monotonic_ns()`` into 8 bytes the guardian maps too, and reads one
+byte back (did the guardian act while this
 process was frozen?). No system call, no lock: the loop pays a few hundred nanoseconds
 (bench/loop.py measures it). A thread of this process blocks on the guardian's pipe: ``A``
 (it acted) or EOF (it died) take the emergency path at once, even between ticks.

@@ -246,6 +246,8 @@ class ControlLoop:
                 wanted = Command(0.0, None, False, f"control mode {self._mode.name} took "
                                  f"{took:.2f} s in one tick (limit: the sensor watchdog, "
                                  f"{env.limits.sensor_watchdog_s:g} s)")
+        if self.beat is not None:  # again just before the command: a process stopped in
+            self.beat()  # this tick must not close a hand the guardian opened meanwhile
         with env.lock:
             q = env.command(wanted, now)
             self.hand.set_reference(q)
