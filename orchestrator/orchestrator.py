@@ -28,6 +28,7 @@ from orchestrator.clock_record import note_trial_clock
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
+from orchestrator.control.guardian_link import guarding
 from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.control.release import open_and_release
@@ -181,6 +182,7 @@ class Orchestrator(RunRecord):
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
         self._quit = False  # the operator pressed q: the run ends early with exit code 0
+        self.guardian: Any = None  # control.guardian_link.GuardianLink, set by the launch
 
     # ------------------------------------------------------------------ context for handlers
     def set_mode(self, mode: ControlMode) -> None:
@@ -262,7 +264,9 @@ class Orchestrator(RunRecord):
                                "tick_stalled" if " one tick " in why else "plugin_stalled")),
                            lambda why: faults.take_over(self, why))
         try:
-            with watch:
+            # the guardian's heartbeat each tick; its trouble takes the x path
+            with watch, guarding(self.guardian, self.loop, lambda why, event: self._emergency(
+                    why, "safety", EXIT_FAILED, event), self.note, self.update_manifest):
                 result = self.loop.run()
         except KeyboardInterrupt:
             self._stop("operator", "interrupted (Ctrl-C)", EXIT_INTERRUPTED)

@@ -116,6 +116,8 @@ class ControlLoop:
         # hooks use the same record, so the watchdog sees any call into outside code
         self.calls = Calls(envelope.limits.sensor_watchdog_s)
         self.stop_requested_at: float | None = None  # wall clock, when stop() was first called
+        # stamps the guardian's heartbeat at each tick's start (control.guardian_link)
+        self.beat: Callable[[], None] | None = None
 
     @property
     def mode(self) -> ControlMode:
@@ -159,6 +161,8 @@ class ControlLoop:
                     self.idle(deadline)
                 clock.sleep_until(deadline)
                 now = clock.now()
+                if self.beat is not None:
+                    self.beat()
                 self.tick_started = now
                 self.in_tick = True
                 late = now - deadline  # recorded raw: a stall shows in full
@@ -246,6 +250,8 @@ class ControlLoop:
         else:
             # timed on the wall clock, on every clock: an overrun is a faulted command
             wanted = self.calls.step(self._mode, inputs)
+        if self.beat is not None:  # again just before the command: a process stopped in
+            self.beat()  # this tick must not close a hand the guardian opened meanwhile
         with env.lock:
             q = env.command(wanted, now)
             self.hand.set_reference(q)
