@@ -122,6 +122,7 @@ def take_over(orch: Any, why: str) -> None:
               traceback=TRACEBACK_FILE)
     try:
         outcome = orch._finish(None)
+        _dismiss_guardian(orch)
         _restore_terminal()
         print(f"run {outcome.status}: {outcome.reason}", file=sys.stderr)
         print(f"the loop's thread was stuck; its stack is in {outcome.session_path}/"
@@ -135,6 +136,15 @@ def take_over(orch: Any, why: str) -> None:
               f"session {orch.session.path}", file=sys.stderr, flush=True)
         code = 1
     os._exit(code)
+
+
+def _dismiss_guardian(orch: Any) -> None:
+    """The hand is open and the session's end is written: the guardian need not act on the
+    exit that follows (it would journal a death that was an orderly end)."""
+    guardian = getattr(orch, "guardian", None)
+    if guardian is not None:
+        guardian.disarm(orch.loop)
+        guardian.close()
 
 
 def _restore_terminal() -> None:

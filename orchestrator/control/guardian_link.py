@@ -199,8 +199,11 @@ class GuardianLink:
         loop = self._loop
         if getattr(loop, "in_tick", False) and late_ms < 0.5e3 * self.timeout_s:
             stuck = loop.clock.now() - loop.tick_started
-            self._acted((now - self._last_ns) / 1e6, stuck_reason(loop.mode_name, stuck),
-                        "tick_stalled")
+            calls = getattr(loop, "calls", None)  # a call into plug-in code names that code
+            in_call = calls.in_call() if calls is not None else None
+            reason = (f"{in_call}; the guardian opened the hand" if in_call is not None
+                      else stuck_reason(loop.mode_name, stuck))
+            self._acted((now - self._last_ns) / 1e6, reason, "tick_stalled")
         else:
             self._acted((now - self._last_ns) / 1e6)
 

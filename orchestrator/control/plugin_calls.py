@@ -123,17 +123,25 @@ class Calls:
         """The one line for a call past the bound, with the stuck thread's stack kept; None
         while every call is within it."""
         current = self.current
+        if current is None or time.monotonic() - current[2] <= self.limit_s:
+            return None
+        stuck = self.in_call()
+        if stuck is None or self.current is not current:
+            return None
+        line = f"{stuck} (limit: {self.limit_s:g} s of wall-clock time per call)"
+        self.failures.append((line, self.stack()))
+        return line
+
+    def in_call(self) -> str | None:
+        """Which outside code the loop's thread is in now, for how long and where, or None
+        (the guardian names it when it opened the hand during that call)."""
+        current = self.current
         if current is None:
             return None
         owner, hook, started = current
-        stuck = time.monotonic() - started
-        if stuck <= self.limit_s or self.current is not current:
-            return None
         frame = sys._current_frames().get(self.thread_id or -1)
-        line = (f"{self.name_of(owner)} stuck in {hook} for {stuck:.2f} s at {where(frame)} "
-                f"(limit: {self.limit_s:g} s of wall-clock time per call)")
-        self.failures.append((line, self.stack()))
-        return line
+        return (f"{self.name_of(owner)} stuck in {hook} for {time.monotonic() - started:.2f} s "
+                f"at {where(frame)}")
 
     def stack(self) -> str:
         """The loop thread's stack now (most recent call last), or an empty string."""
