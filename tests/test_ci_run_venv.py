@@ -17,7 +17,7 @@ RECORDER = """#!/bin/sh
 echo "{who} $(basename "$0") $*" >> "{log}"
 if [ "$1" = "-m" ] && [ "$2" = "venv" ]; then
   mkdir -p "$3/bin"
-  for tool in python3 lint-imports; do
+  for tool in python3 python lint-imports handshake; do
     sed "s/^echo \\"{who} /echo \\"venv /" "$0" > "$3/bin/$tool"
     chmod +x "$3/bin/$tool"
   done
@@ -58,7 +58,8 @@ def test_the_project_is_installed_into_the_ci_venv_not_the_first_python3(tmp_pat
     assert calls[0] == "host python3 -m venv .venv-ci"
     host_calls = [c for c in calls if c.startswith("host ")]
     assert host_calls == [calls[0]]  # the python3 on PATH only made the venv
-    installs = [c for c in calls if " pip install " in c]
+    # the project and the example; the wheel check installs its wheel into a venv of its own
+    installs = [c for c in calls if " pip install " in c and ".whl" not in c]
     assert len(installs) == 2
     assert all(c.startswith("venv python3 -m pip install") for c in installs)
     assert any("-e examples/force_matching" in c for c in installs)

@@ -23,9 +23,10 @@ from orchestrator.registry import build_registry
 ROOT = Path(__file__).resolve().parent.parent
 ALLOWED = {"orchestrator/registry.py"}
 # data fields that merely share a kind's name: the thesis calls each level of a hold sequence
-# a step, and the step-means rows number them under "step" (orchestrator/analysis/transient.py)
+# a step, and the step-means rows number them under "step" (orchestrator/analysis/transient.py;
+# columns.py declares those tables' columns)
 FIELDS = {"step": {"orchestrator/analysis/transient.py", "orchestrator/analysis/report.py",
-                   "orchestrator/analysis/plots.py"}}
+                   "orchestrator/analysis/plots.py", "orchestrator/analysis/columns.py"}}
 
 
 def _docstrings(tree: ast.AST) -> set[int]:
@@ -38,7 +39,11 @@ def _docstrings(tree: ast.AST) -> set[int]:
 def _keys(tree: ast.AST) -> set[int]:
     """The string constants that stand as a dict display's key or a subscript."""
     keys = {id(k) for n in ast.walk(tree) if isinstance(n, ast.Dict) for k in n.keys if k}
-    return keys | {id(n.slice) for n in ast.walk(tree) if isinstance(n, ast.Subscript)}
+    # a table's declared column names (analysis/columns.py) are the same fields, listed
+    columns = {id(e) for n in ast.walk(tree) if isinstance(n, ast.Dict) for v in n.values
+               if isinstance(v, ast.List) for e in v.elts}
+    return keys | columns | {id(n.slice) for n in ast.walk(tree)
+                             if isinstance(n, ast.Subscript)}
 
 
 def kind_names_in(source: str, rel: str, kinds: set[str]) -> list[tuple[int, str]]:

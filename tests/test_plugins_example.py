@@ -65,7 +65,7 @@ def test_a_dry_run_of_the_example_writes_targets_errors_and_the_lead_then_follow
     session = Path(proc.stdout.strip().splitlines()[-1])
     header = (session / "02-force_matching.csv").read_text().splitlines()[0].split(",")
     assert header[:5] == ["FSR1", "FSR2", "FSR3", "q_output", "q_ref"]
-    assert header[-3:] == ["target_n", "error_n", "matched"]
+    assert header[-5:] == ["target_n", "error_n", "matched", "t_board_s", "t_sample_s"]
     assert sorted(p.name for p in session.glob("0[4-7]-user_study-*.csv"))
     trials = json.loads((session / "manifest.json").read_text())["schedule"]["trials"]
     assert [t["controller"] for t in trials if t["kind"] == "user_study"].count("LF") == 2

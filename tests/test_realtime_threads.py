@@ -109,7 +109,7 @@ def test_memory_lock_is_granted_and_released(tmp_path):
             status = open("/proc/self/status").read()
             locked.append(int(status.split("VmLck:")[1].split()[0]))
 
-    outcome = realtime_dry_run(tmp_path, step_protocol(tmp_path, 0.1), probe, lock_memory=True)
+    outcome = realtime_dry_run(tmp_path, step_protocol(tmp_path, 0.2), probe, lock_memory=True)
     assert outcome.status == "completed", outcome.reason
     assert locked[0] > 0
     after = int(open("/proc/self/status").read().split("VmLck:")[1].split()[0])

@@ -134,9 +134,10 @@ def test_exception_inside_a_phase_aborts_with_its_name_and_opens(tmp_path, monke
     step = registry().phase("step")
     monkeypatch.setattr(step, "handler", _BrokenStep)
     rig = run_faulty(tmp_path, [])
-    assert isinstance(rig.error, RuntimeError)  # the error still reaches the caller
-    m = _aborted(rig, "exception: RuntimeError: bug in the step phase")
+    assert rig.error is None  # one line and the session's end, not an escaping traceback
+    m = _aborted(rig, "raised RuntimeError in on_tick at", "bug in the step phase")
     assert m["hand_opened"] is True
+    assert "bug in the step phase" in (rig.session / "traceback.txt").read_text()
     rows = _trial_rows(rig, 1)
     check_contiguous(rows, RATE, float(rows[0]["t"]) + 0.5)
     monkeypatch.setattr(step, "handler", StepTrial)
