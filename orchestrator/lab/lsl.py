@@ -1,13 +1,15 @@
 """Lab Streaming Layer outlets for a run: ``<prefix>-sensors``, ``<prefix>-hand`` and
 ``<prefix>-markers`` (docs/lab-integration.md says what each carries).
 
-The control loop's one thread owns the hardware and must never wait on LSL. So the loop's
-only work per tick is to put one small tuple in a bounded deque (``offer``: no lock, no
-wake-up; when the deque is full the sample is dropped and counted). A publisher thread of its
-own drains the deques every few milliseconds and pushes chunks; liblsl's push itself never
-waits for a consumer. A failure of liblsl (an outlet that cannot open, a push that raises) is
-reported once -- in the journal, written from the loop's thread, and on the panel -- and the
-run goes on without that stream.
+The control loop's one thread owns the hardware and must never wait on LSL, nor share its
+interpreter lock with LSL's work. So the outlets live in a child process of their own, the
+publisher (orchestrator/lab/lsl_publisher.py), and the loop's only work per tick is to pack
+one fixed-size record into a shared-memory ring (orchestrator/lab/ring.py: no lock, no
+wake-up, no system call; when the ring is full the record is dropped and counted). Journal
+lines go the same way, in order, through a second ring. A failure of liblsl (an outlet that
+cannot open, a push that raises) or of the publisher itself (it dies) is reported once -- in
+the journal, written from the loop's thread, and on the panel -- and the run goes on without
+it.
 
 Time stamps are the time the loop read the sample (the row's ``t``), mapped onto
 ``pylsl.local_clock()`` by one offset measured when the outlets open: ``lsl = t + offset``. On
@@ -19,28 +21,32 @@ streams are as regular as its rows, but run ahead of the wall clock.
 from __future__ import annotations
 
 import json
+import multiprocessing
+import os
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from typing import Any
 
-import numpy as np
-
 from orchestrator import __version__
+from orchestrator.lab import lsl_publisher as pub
+from orchestrator.lab.ring import Ring
 
 PIP_HINT = "pip install 'handshake-orchestrator[lsl]'  (in a checkout: pip install pylsl)"
-TICK_QUEUE = 8192  # samples: 80 s of a 100 Hz loop the publisher could fall behind by
-MARKER_QUEUE = 4096
-POLL_S = 0.02  # the publisher wakes this often (a marker reaches the network within it):
-# seldom enough that its wake-ups cost the loop nothing measurable (bench/lsl.py)
-LINGER_S = 0.5  # after the last push, before the outlets close: lets inlets take the tail
+TICK_QUEUE = 8192  # records: 80 s of a 100 Hz loop the publisher could fall behind by
+MARKER_QUEUE = 4096  # records of up to 1 KB of a journal line each
+OPEN_TIMEOUT_S = 10.0  # for the publisher to open its outlets, before the run
+CLOSE_TIMEOUT_S = 10.0  # for it to push what is left and close, after the run
+CHECK_S = 0.1  # how often the loop's side looks at the publisher's status table
 SENSOR_CHANNELS = (("FSR1", "N", "Force"), ("FSR2", "N", "Force"), ("FSR3", "N", "Force"),
                    ("F_h", "N", "Force"))
 HAND_CHANNELS = (("q_ref", "ticks", "Position"), ("q_output", "ticks", "Position"),
                  ("current_mA", "mA", "Current"))
 NOT_MARKED = frozenset({"external_marker", "lsl_closed"})  # journal events not sent back out
+PUBLISHER = "publisher"
 
 
 class LslMissing(Exception):
@@ -57,33 +63,6 @@ def load_pylsl() -> Any:
         raise LslMissing(f"LSL needs the lsl extra ({type(exc).__name__}: {exc}); "
                          f"install it with: {PIP_HINT}") from None
     return pylsl
-
-
-class Bounded:
-    """A bounded queue for one producer that never blocks: ``offer`` drops and counts when
-    full. (``queue.Queue`` takes a lock and wakes the consumer on every put: a cost in the
-    tick this one does not have.)"""
-
-    def __init__(self, capacity: int) -> None:
-        self.capacity = capacity
-        self.items: deque[Any] = deque()
-        self.dropped = 0
-
-    def offer(self, item: Any) -> bool:
-        """Append ``item``, or count it as dropped when the queue is full."""
-        if len(self.items) >= self.capacity:
-            self.dropped += 1
-            return False
-        self.items.append(item)
-        return True
-
-    def take(self) -> list[Any]:
-        """Everything queued so far, oldest first."""
-        out = []
-        pop = self.items.popleft
-        while self.items:
-            out.append(pop())
-        return out
 
 
 @dataclass
@@ -133,36 +112,6 @@ def session_id(session: Any) -> str:
     return f"{path.parent.name}/{path.name}"
 
 
-def _stream_info(pylsl: Any, ids: StreamIds, kind: str, type_: str,
-                 channels: tuple[tuple[str, str, str], ...], rate: float, fmt: Any,
-                 meta: dict[str, str]) -> Any:
-    """A StreamInfo with the XDF ``desc``: channels (label, unit, type), device, session."""
-    info = pylsl.StreamInfo(ids.name(kind), type_, len(channels), rate, fmt,
-                            ids.source_id(kind))
-    desc = info.desc()
-    chans = desc.append_child("channels")
-    for label, unit, ctype in channels:
-        ch = chans.append_child("channel")
-        ch.append_child_value("label", label)
-        ch.append_child_value("unit", unit)
-        ch.append_child_value("type", ctype)
-    acq = desc.append_child("acquisition")
-    acq.append_child_value("manufacturer", "handshake")
-    acq.append_child_value("model", meta["device"])
-    for key in ("participant", "session_id", "software_version", "protocol", "mode",
-                "hand", "sensors", "clock"):
-        desc.append_child_value(key, meta.get(key, ""))
-    return info
-
-
-@dataclass
-class _Outlet:
-    name: str
-    outlet: Any
-    pushed: int = 0
-    failed: str | None = None
-
-
 @dataclass
 class Counts:
     """What the streams carried, for the journal and the manifest."""
@@ -175,7 +124,7 @@ class Counts:
 
 
 class LabStreams:
-    """The three outlets of one run, their publisher thread, and the loop-side hooks."""
+    """The three outlets of one run (in the publisher process) and the loop-side hooks."""
 
     def __init__(self, pylsl: Any, session: Any, protocol: Any, clock: Any, *,
                  prefix: str = "handshake", mode: str = "run",
@@ -188,21 +137,28 @@ class LabStreams:
         self.ids = StreamIds(prefix, session_id(session))
         self.mode = mode
         self.ports = ports  # --hand / --sensors, when they override the protocol's URLs
-        self._make_outlet = outlet_factory or pylsl.StreamOutlet
-        self.ticks = Bounded(TICK_QUEUE)
-        self.markers = Bounded(MARKER_QUEUE)
+        self._outlet_factory = outlet_factory  # in the publisher instead of StreamOutlet
+        self.ticks = Ring(pub.TICK, TICK_QUEUE, complete=pub.tick_complete)
+        self.markers = Ring(pub.MARKER, MARKER_QUEUE)
+        self.status = pub.Status()
+        self._marker_lock = threading.Lock()  # journal lines may come from any thread
         self.inbox: deque[tuple[str, str, dict[str, Any]]] = deque()  # journal lines to write
         self._warnings: dict[str, str] = {}  # one panel line per kind of trouble
         self.time = TimeBase.measure(clock, pylsl.local_clock)
-        self.outlets: dict[str, _Outlet] = {}
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
+        self.outlets: dict[str, str] = {}  # kind -> stream name, of the outlets that opened
+        self._stop = threading.Event()  # set once closing began
+        self._proc: Any = None
+        self._alive = False  # the publisher runs and takes records
+        self._reported: set[str] = set()  # what was reported failed (once each)
+        self._checked_at = 0.0
         self._drop_reported = False
         self._controller: dict[Any, str | None] = {}  # trial -> its controller
 
     # ------------------------------------------------------------------ opening
     def open(self) -> None:
-        """Open the outlets (a failure is recorded, the run goes on), start the publisher."""
+        """Start the publisher and wait (before the run) until it opened the outlets; an
+        outlet that cannot open, or a publisher that does not start, is recorded and the
+        run goes on."""
         hw = self.protocol.hardware
         m = self.session.manifest
         meta = {"participant": str(m.get("participant", "")), "session_id": self.ids.session_id,
@@ -219,26 +175,48 @@ class LabStreams:
             ("markers", "Markers", (("event", "", "Marker"),), p.IRREGULAR_RATE, p.cf_string,
              "handshake orchestrator"),
         )
-        for kind, type_, chans, rate, fmt, device in specs:
-            try:
-                info = _stream_info(p, self.ids, kind, type_, chans, rate, fmt,
-                                    {**meta, "device": device})
-                self.outlets[kind] = _Outlet(info.name(), self._make_outlet(info))
-            except Exception as exc:  # noqa: BLE001 - liblsl or the network: report, go on
-                self._fail(kind, exc, now=True)
-        self._thread = threading.Thread(target=self._publish_loop, name="lsl-publisher",
-                                        daemon=True)
-        self._thread.start()
+        plan = pub.Plan(tuple((kind, self.ids.name(kind), type_, chans, float(rate), int(fmt),
+                               self.ids.source_id(kind), {**meta, "device": device})
+                              for kind, type_, chans, rate, fmt, device in specs),
+                        self.time.offset, os.getpid(), self._outlet_factory)
+        methods = multiprocessing.get_all_start_methods()
+        ctx: Any = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        try:
+            self._proc = ctx.Process(target=pub.serve, name="lsl-publisher", daemon=True,
+                                     args=(plan, self.ticks, self.markers, self.status))
+            self._proc.start()
+        except Exception as exc:  # noqa: BLE001 - no process, no streams: say so, go on
+            self._fail(PUBLISHER, f"{type(exc).__name__}: {exc}", now=True)
+            return
+        pause = threading.Event()
+        deadline = time.monotonic() + OPEN_TIMEOUT_S  # wall time: the run has not started
+        while not self.status.flags[pub.READY] and self._proc.is_alive():
+            if time.monotonic() > deadline:
+                self._end_publisher()
+                break
+            pause.wait(0.01)
+        if not self.status.flags[pub.READY]:
+            self._fail(PUBLISHER, self._why_gone(), now=True)
+            return
+        self._alive = True
+        for kind, _type, *_rest in specs:
+            if self.status.row(kind)["state"] == pub.NOT_OPENED:
+                self._fail(kind, self.status.error(kind), now=True)
+            else:
+                self.outlets[kind] = self.ids.name(kind)
+
+    def _consumers(self) -> dict[str, bool]:
+        return {k: bool(self.status.row(k)["consumers"]) and self._alive for k in self.outlets}
 
     def wait_for_consumers(self, seconds: float, tell: Callable[[str], None]) -> bool:
         """Before the run: wait up to ``seconds`` (wall time) for an inlet on every outlet."""
         if seconds <= 0 or not self.outlets:
             return True
-        names = ", ".join(o.name for o in self.outlets.values())
+        names = ", ".join(self.outlets.values())
         tell(f"waiting up to {seconds:g} s for an LSL inlet (LabRecorder) on {names} ...")
         pause = threading.Event()
         for _ in range(max(1, int(seconds / 0.05))):
-            if all(_has_consumers(o) for o in self.outlets.values()):
+            if all(self._consumers().values()):
                 return True
             pause.wait(0.05)  # wall time on purpose: the run has not started
         tell("no inlet on every stream yet; going on (streams are open for late inlets)")
@@ -248,15 +226,15 @@ class LabStreams:
         """From here on every journal line is also a marker (``lsl_started`` first)."""
         self.session.add_journal_listener(self._on_journal)
         self.session.journal(
-            "lsl", "lsl_started", streams={k: o.name for k, o in self.outlets.items()},
+            "lsl", "lsl_started", streams=dict(self.outlets),
             source_ids={k: self.ids.source_id(k) for k in self.outlets},
             lsl_offset_s=self.time.offset, virtual_clock=self.time.virtual,
-            consumers={k: _has_consumers(o) for k, o in self.outlets.items()})
+            consumers=self._consumers())
 
     # ------------------------------------------------------------------ loop-side hooks
     @contextmanager
     def attach(self, orch: Any) -> Iterator[None]:
-        """Tap the loop's per-tick callback (recorded rows -> the queue) and add the LSL
+        """Tap the loop's per-tick callback (recorded rows -> the ring) and add the LSL
         warnings to the panel, for the length of the run."""
         loop = orch.loop
         inner = loop.on_tick
@@ -268,17 +246,21 @@ class LabStreams:
             w = orch.writer
             before = w.rows if w is not None else -1
             inner(rec)
-            if publish and w is not None and w.rows != before:  # the row went to the CSV
+            if publish and self._alive and w is not None and w.rows != before:  # a CSV row
                 inp = rec.inputs
                 s = inp.sample
                 new = s is not None and s.seq != last_seq[0]
                 if new:
                     last_seq[0] = s.seq
                 f1, f2, f3 = inp.fsr_n
-                offer((inp.t, new, f1, f2, f3, inp.F_h, rec.q_ref, inp.q_output,
-                       inp.current_ma))
+                # (a 10th value, the sample's time on the host clock, stamps the sensors;
+                # left out, it is the tick's t)
+                if not offer((inp.t, new, f1, f2, f3, inp.F_h, rec.q_ref, inp.q_output,
+                              inp.current_ma)) and not self._drop_reported:
+                    self._report_drop()
             if self.inbox:
                 self.write_inbox()
+            self.check()
 
         loop.on_tick = tap
         box = orch.box
@@ -299,63 +281,59 @@ class LabStreams:
             self.session.journal(source, event, **details)
 
     def _on_journal(self, line: dict[str, Any]) -> None:
-        if line["event"] in NOT_MARKED:
+        if line["event"] in NOT_MARKED or not self._alive:
             return
         marker = dict(line)
         if line["event"] == "trial_started":
             self._controller[line.get("trial")] = line.get("controller")
         elif line["event"] == "trial_ended" and "controller" not in marker:
             marker["controller"] = self._controller.get(line.get("trial"))
-        self.markers.offer((line["t"], json.dumps(marker, default=str)))
+        text = json.dumps(marker, default=str).encode()
+        n = pub.MARKER_TEXT
+        parts = [text[i:i + n] for i in range(0, len(text), n)] or [b""]
+        records = [(line["t"], i < len(parts) - 1, len(part), part)
+                   for i, part in enumerate(parts)]
+        with self._marker_lock:  # one writer at a time: the ring has one writer's counter
+            if not self.markers.offer_all(records) and not self._drop_reported:
+                self._report_drop()
 
-    # ------------------------------------------------------------------ publisher thread
-    def _publish_loop(self) -> None:
-        while True:
-            stopping = self._stop.wait(POLL_S)
-            try:
-                self._push_pending()
-            except Exception as exc:  # noqa: BLE001 - never let the thread die silently
-                self._fail("publisher", exc)
-            if stopping and not self.ticks.items and not self.markers.items:
-                return
+    def _report_drop(self) -> None:
+        self._drop_reported = True
+        self.inbox.append(("lsl", "lsl_samples_dropped",
+                           {"dropped": self.ticks.dropped + self.markers.dropped,
+                            "why": "the publisher fell behind the loop"}))
+        self._warn("dropped", "LSL: the publisher fell behind; samples dropped")
 
-    def _push_pending(self) -> None:
-        rows = self.ticks.take()
-        if self.ticks.dropped and not self._drop_reported:
-            self._drop_reported = True
-            self.inbox.append(("lsl", "lsl_samples_dropped",
-                               {"dropped": self.ticks.dropped,
-                                "why": "the publisher fell behind the loop"}))
-            self._warn("dropped", "LSL: the publisher fell behind; samples dropped")
-        if rows:  # one numpy pass: the least time holding the interpreter lock
-            a = np.array(rows, dtype=np.float64)
-            stamps = a[:, 0] + self.time.offset
-            self._push("hand", a[:, 6:9].astype(np.int32), stamps.tolist())
-            new = a[:, 1] != 0
-            if new.any():
-                self._push("sensors", a[new, 2:6].astype(np.float32), stamps[new].tolist())
-        for t, text in self.markers.take():
-            self._push("markers", [text], self.time.to_lsl(t))
-
-    def _push(self, kind: str, data: Any, stamps: Any) -> None:
-        o = self.outlets.get(kind)
-        if o is None or o.failed is not None:
+    # ------------------------------------------------------------------ the publisher's status
+    def check(self, *, now: bool = False) -> None:
+        """Report (once each) the streams the publisher stopped and the publisher's own end;
+        reads the shared status table at most every ``CHECK_S`` (wall time)."""
+        t = time.monotonic()
+        if not now and t - self._checked_at < CHECK_S:
             return
-        try:
-            if kind == "markers":
-                o.outlet.push_sample(data, stamps)
-                o.pushed += 1
-            else:
-                o.outlet.push_chunk(data, stamps)
-                o.pushed += len(data)
-        except Exception as exc:  # noqa: BLE001 - liblsl or the network: report once, go on
-            o.failed = f"{type(exc).__name__}: {exc}"
-            self._fail(kind, exc)
+        self._checked_at = t
+        for kind in (*self.outlets, PUBLISHER):
+            if kind not in self._reported and self.status.row(kind)["state"] == pub.STOPPED:
+                self._reported.add(kind)
+                self._fail(kind, self.status.error(kind))
+        if self._alive and not self._proc.is_alive() and not self.status.flags[pub.DONE]:
+            self._alive = False
+            if PUBLISHER not in self._reported:
+                self._reported.add(PUBLISHER)
+                self._fail(PUBLISHER, self._why_gone())
 
-    def _fail(self, kind: str, exc: BaseException, now: bool = False) -> None:
-        name = self.ids.name(kind)
-        error = f"{type(exc).__name__}: {exc}"
-        details = {"stream": name, "error": error, "effect": "this stream stopped; the run goes on"}
+    def _why_gone(self) -> str:
+        code = None if self._proc is None else self._proc.exitcode
+        if code is None:
+            return f"the publisher process did not start in {OPEN_TIMEOUT_S:g} s"
+        return (f"the publisher process ended (killed by signal {-code})" if code < 0 else
+                f"the publisher process ended (exit code {code})")
+
+    def _fail(self, kind: str, error: str, now: bool = False) -> None:
+        name = "LSL publisher process" if kind == PUBLISHER else self.ids.name(kind)
+        effect = ("no more LSL samples or markers; the run goes on" if kind == PUBLISHER else
+                  "this stream stopped; the run goes on")
+        details = {"stream": name, "error": error, "effect": effect}
         if now:  # before the run: this thread owns the journal
             self.session.journal("lsl", "lsl_failed", **details)
         else:
@@ -368,26 +346,34 @@ class LabStreams:
     @property
     def warnings(self) -> tuple[str, ...]:
         """The lines the panel shows (empty while all is well)."""
+        self.check()
         return tuple(self._warnings.values())
 
     # ------------------------------------------------------------------ closing
     def counts(self) -> Counts:
-        o = self.outlets
-        return Counts(sensors=o["sensors"].pushed if "sensors" in o else 0,
-                      hand=o["hand"].pushed if "hand" in o else 0,
-                      markers=o["markers"].pushed if "markers" in o else 0,
-                      dropped=self.ticks.dropped + self.markers.dropped,
-                      failures=[f"{x.name}: {x.failed}" for x in o.values() if x.failed])
+        pushed = {k: int(self.status.row(k)["pushed"]) for k in self.outlets}
+        failures = [f"{self.ids.name(k)}: {self.status.error(k)}" for k in self.outlets
+                    if self.status.row(k)["state"] == pub.STOPPED]
+        if PUBLISHER in self._reported:
+            failures.append(f"LSL publisher process: {self._why_gone()}")
+        return Counts(sensors=pushed.get("sensors", 0), hand=pushed.get("hand", 0),
+                      markers=pushed.get("markers", 0),
+                      dropped=self.ticks.dropped + self.markers.dropped, failures=failures)
 
     def close(self) -> None:
-        """Stop marking, push what is queued, let inlets take it, close the outlets, and
-        record what was sent."""
+        """Stop marking, let the publisher push what is queued (and inlets take it) and
+        close the outlets, and record what was sent."""
         self.session.remove_journal_listener(self._on_journal)
         self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=5.0)
-        if any(_has_consumers(o) for o in self.outlets.values()):
-            threading.Event().wait(LINGER_S)  # wall time: the run is over
+        self.status.flags[pub.STOP] = 1
+        if self._proc is not None:
+            self._proc.join(timeout=CLOSE_TIMEOUT_S)
+            if self._proc.is_alive():
+                self._end_publisher()
+                self._fail(PUBLISHER, f"the publisher did not finish in {CLOSE_TIMEOUT_S:g} s; "
+                           "stopped", now=True)
+                self._reported.add(PUBLISHER)
+            self.check(now=True)
         self.write_inbox()
         c = self.counts()
         summary = {"sensors_samples": c.sensors, "hand_samples": c.hand,
@@ -397,14 +383,16 @@ class LabStreams:
         runs.append({"source_ids": {k: self.ids.source_id(k) for k in self.outlets},
                      "lsl_offset_s": self.time.offset, **summary})
         self.session.update_manifest(lsl=runs)
-        self.outlets.clear()  # liblsl closes an outlet when its last reference goes
+        self._alive = False
+        for block in (self.ticks, self.markers, self.status):
+            block.close()
 
-
-def _has_consumers(o: _Outlet) -> bool:
-    try:
-        return bool(o.outlet.have_consumers())
-    except Exception:  # noqa: BLE001 - a broken outlet has no consumers
-        return False
+    def _end_publisher(self) -> None:
+        self._proc.terminate()
+        self._proc.join(1.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join(1.0)
 
 
 class _PanelBox:
