@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 LSL_CONFIG = "[ports]\nIPv6 = disable\n[multicast]\nResolveScope = machine\n" \
-             "KnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
+             "[lab]\nKnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
 TARGET_RATIO = 1.1
 CONSUMER = """
 import sys, time, pylsl
@@ -145,6 +145,15 @@ HOLD_S = {True: 1.0, False: 1.5}
 
 def _p99(values: list[float]) -> float:
     return float(np.percentile(values, 99))
+
+
+def _iqr(values: list[float]) -> str:
+    q1, q3 = np.percentile(values, [25, 75])
+    return f"{q1 * 1e3:.3f}-{q3 * 1e3:.3f} ms"
+
+
+def _load(avg: tuple[float, float, float]) -> str:
+    return " ".join(f"{x:.1f}" for x in avg)
 PREFIX = f"bench{os.getpid()}"
 
 
@@ -182,6 +191,7 @@ def main() -> int:
         stress: dict[bool, list[float]] = {False: [], True: []}
         work: dict[bool, list[float]] = {False: [], True: []}
         k = 0
+        load_before = os.getloadavg()
         try:
             for _ in range(args.runs):  # alternate, so a load change hits both sides alike
                 for side in (False, True):
@@ -203,10 +213,14 @@ def main() -> int:
             consumer.kill()
             consumer.wait()
     ok = True
+    load_after = os.getloadavg()
     print(f"LSL side by side: {args.runs} real-clock runs per side ({args.seconds:g} s trial, x "
           f"pressed in its second hold) and {args.presses} virtual-clock x presses per side")
+    print(f"  load average (1, 5, 15 min): before {_load(load_before)}, after "
+          f"{_load(load_after)} on {os.cpu_count()} cores")
     rows = (("loop lateness p99", late, np.median, "median of the runs' p99", True),
             ("x -> open", lat, _p99, "p99 of the real-clock presses", True),
+            ("x -> open, median", lat, np.median, "median of the real-clock presses", False),
             ("x -> open, stress", stress, _p99, "virtual clock, loop flat out: not the target",
              False),
             ("wall time per tick", work, np.median, "virtual clock, flat out: not the target",
@@ -222,6 +236,13 @@ def main() -> int:
             ok &= ratio <= TARGET_RATIO
         print(f"  {label:<18} without {without * 1e3:7.3f} ms   with --lsl {with_ * 1e3:7.3f} ms"
               f"   ratio {ratio:5.2f}x  ({per})")
+        if stat is np.median:
+            print(f"  {'':<18} IQR     {_iqr(data[False])}   with --lsl {_iqr(data[True])}")
+    pairs = [b / a for a, b in zip(late[False], late[True], strict=False) if a > 0]
+    if pairs:
+        q1, q2, q3 = np.percentile(pairs, [25, 50, 75])
+        print(f"  lateness p99 ratio of each run with --lsl to the run before it without: "
+              f"median {q2:.2f}x, IQR {q1:.2f}-{q3:.2f}x ({len(pairs)} pairs)")
     print(f"  target: both ratios <= {TARGET_RATIO}x")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1

@@ -14,6 +14,7 @@ LSL_CONFIG = """\
 IPv6 = disable
 [multicast]
 ResolveScope = machine
+[lab]
 KnownPeers = {127.0.0.1}
 [log]
 level = -2
