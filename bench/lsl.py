@@ -110,6 +110,13 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
 
     streams = None
     around = None
+    if RT_PRIORITY is not None:  # as --rt PRIO runs it: the loop on SCHED_FIFO
+        from orchestrator.control.realtime import RealtimeSettings
+        from orchestrator.realtime import RealtimePlan, wrap_around
+
+        rt_plan: object = RealtimePlan(RealtimeSettings(priority=RT_PRIORITY))
+    else:
+        rt_plan = None
     if lsl:
         streams = LabStreams(pylsl, prepared.session, prepared.protocol, clock,
                              prefix=PREFIX, mode="dry-run")
@@ -121,6 +128,8 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
         thread.start()
     t_start = time.perf_counter()
     try:
+        if rt_plan is not None:
+            around = wrap_around(rt_plan, around)  # type: ignore[arg-type]
         execute(prepared, clock=clock, hand=hand, board=board, sessions_root=tmp / "s",
                 inputs=inputs, agent=Agent(person), around=around)
         seen["wall"] = time.perf_counter() - t_start  # the run only, not opening or closing
@@ -141,6 +150,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
 
 
 HOLD_S = {True: 1.0, False: 1.5}
+RT_PRIORITY: int | None = None
 
 
 def _p99(values: list[float]) -> float:
@@ -158,7 +168,7 @@ PREFIX = f"bench{os.getpid()}"
 
 
 def main() -> int:
-    global HOLD_S
+    global HOLD_S, RT_PRIORITY
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.0,
                     help="length of each real-clock run's trial (default 1)")
@@ -166,7 +176,10 @@ def main() -> int:
     ap.add_argument("--presses", type=int, default=20,
                     help="virtual-clock x presses per side (default 20)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rt", type=int, default=None, metavar="PRIO",
+                    help="run the loop as --rt PRIO runs it (SCHED_FIFO), both sides")
     args = ap.parse_args()
+    RT_PRIORITY = args.rt
     HOLD_S = {True: args.seconds / 2, False: 1.5}
     from hardware import urls
 
@@ -215,7 +228,8 @@ def main() -> int:
     ok = True
     load_after = os.getloadavg()
     print(f"LSL side by side: {args.runs} real-clock runs per side ({args.seconds:g} s trial, x "
-          f"pressed in its second hold) and {args.presses} virtual-clock x presses per side")
+          f"pressed in its second hold) and {args.presses} virtual-clock x presses per side; "
+          + (f"the loop on SCHED_FIFO {args.rt} (--rt)" if args.rt else "normal priority"))
     print(f"  load average (1, 5, 15 min): before {_load(load_before)}, after "
           f"{_load(load_after)} on {os.cpu_count()} cores")
     rows = (("loop lateness p99", late, np.median, "median of the runs' p99", True),

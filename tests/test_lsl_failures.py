@@ -30,24 +30,37 @@ def pylsl(tmp_path: Path):
     return pylsl_or_skip()
 
 
-def _failing_factory(pylsl, kind: str, after: int):
-    class PushFails(pylsl.StreamOutlet):
-        calls = 0
+class _FailingOutlets:
+    """An outlet factory (it runs in the publisher process, so it is picklable): the
+    ``kind`` outlet cannot open (``after`` < 0) or its pushes raise after ``after`` chunks."""
 
-        def push_chunk(self, *a, **k):
-            PushFails.calls += 1
-            if PushFails.calls > after:
-                raise OSError("network is unreachable")
-            return super().push_chunk(*a, **k)
+    def __init__(self, kind: str, after: int) -> None:
+        self.kind = kind
+        self.after = after
 
-    def make(info):
-        if info.name().endswith(f"-{kind}"):
+    def __call__(self, info):
+        import pylsl
+
+        after = self.after
+
+        class PushFails(pylsl.StreamOutlet):
+            calls = 0
+
+            def push_chunk(self, *a, **k):
+                PushFails.calls += 1
+                if PushFails.calls > after:
+                    raise OSError("network is unreachable")
+                return super().push_chunk(*a, **k)
+
+        if info.name().endswith(f"-{self.kind}"):
             if after < 0:
                 raise RuntimeError("could not create outlet")
             return PushFails(info)
         return pylsl.StreamOutlet(info)
 
-    return make
+
+def _failing_factory(pylsl, kind: str, after: int):
+    return _FailingOutlets(kind, after)
 
 
 def _run(tmp_path: Path, factory) -> tuple[object, Path]:

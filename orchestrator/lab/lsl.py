@@ -138,9 +138,10 @@ class LabStreams:
         self.mode = mode
         self.ports = ports  # --hand / --sensors, when they override the protocol's URLs
         self._outlet_factory = outlet_factory  # in the publisher instead of StreamOutlet
-        self.ticks = Ring(pub.TICK, TICK_QUEUE, complete=pub.tick_complete)
-        self.markers = Ring(pub.MARKER, MARKER_QUEUE)
-        self.status = pub.Status()
+        # the shared-memory blocks, made by open() (a listen-only run has none)
+        self.ticks: Ring
+        self.markers: Ring
+        self.status: pub.Status
         self._marker_lock = threading.Lock()  # journal lines may come from any thread
         self.inbox: deque[tuple[str, str, dict[str, Any]]] = deque()  # journal lines to write
         self._warnings: dict[str, str] = {}  # one panel line per kind of trouble
@@ -167,6 +168,9 @@ class LabStreams:
                 "hand": f"SoftHand id {hw.hand.id} at {self.ports[0] or hw.hand.url}",
                 "sensors": f"FSR board at {self.ports[1] or hw.sensors.url}",
                 "clock": "virtual (dry run)" if self.time.virtual else "monotonic"}
+        self.ticks = Ring(pub.TICK, TICK_QUEUE, complete=pub.tick_complete)
+        self.markers = Ring(pub.MARKER, MARKER_QUEUE)
+        self.status = pub.Status()
         p = self.pylsl
         specs = (
             ("sensors", "Force", SENSOR_CHANNELS, hw.sensors.rate_hz, p.cf_float32,
@@ -179,8 +183,10 @@ class LabStreams:
                                self.ids.source_id(kind), {**meta, "device": device})
                               for kind, type_, chans, rate, fmt, device in specs),
                         self.time.offset, os.getpid(), self._outlet_factory)
-        methods = multiprocessing.get_all_start_methods()
-        ctx: Any = multiprocessing.get_context("fork" if "fork" in methods else "spawn")
+        # a fresh interpreter, not a fork: a forked child would share the loop process's
+        # memory copy-on-write, so the loop's first write to every page (and any garbage
+        # collection) would fault and copy during the run
+        ctx: Any = multiprocessing.get_context("spawn")
         try:
             self._proc = ctx.Process(target=pub.serve, name="lsl-publisher", daemon=True,
                                      args=(plan, self.ticks, self.markers, self.status))
@@ -239,14 +245,14 @@ class LabStreams:
         loop = orch.loop
         inner = loop.on_tick
         last_seq = [None]
-        offer = self.ticks.offer
         publish = bool(self.outlets)  # listen-only: the tap just writes the inbox
+        offer = self.ticks.offer if publish else None
 
         def tap(rec: Any) -> None:
             w = orch.writer
             before = w.rows if w is not None else -1
             inner(rec)
-            if publish and self._alive and w is not None and w.rows != before:  # a CSV row
+            if offer is not None and self._alive and w is not None and w.rows != before:
                 inp = rec.inputs
                 s = inp.sample
                 new = s is not None and s.seq != last_seq[0]
@@ -309,7 +315,7 @@ class LabStreams:
         """Report (once each) the streams the publisher stopped and the publisher's own end;
         reads the shared status table at most every ``CHECK_S`` (wall time)."""
         t = time.monotonic()
-        if not now and t - self._checked_at < CHECK_S:
+        if self._proc is None or (not now and t - self._checked_at < CHECK_S):
             return
         self._checked_at = t
         for kind in (*self.outlets, PUBLISHER):

@@ -22,9 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.lab.ring import Ring
+from orchestrator.lab.ring import Ring, untracked
 
 POLL_S = 0.02  # how often the rings are drained (a marker reaches the network within it)
+CONSUMERS_EVERY = 5  # wakes between two looks at whether the outlets have consumers
 LINGER_S = 0.5  # after the last push, before the outlets close: lets inlets take the tail
 NICE = 5  # below the loop's process: on a busy machine the loop gets the processor first
 KINDS = ("sensors", "hand", "markers", "publisher")  # rows of the status table
@@ -60,6 +61,8 @@ class Status:
         if self.owner:
             self.flags[:] = 0
             self.rows[:] = 0
+        else:
+            untracked(self.shm)
 
     def __reduce__(self) -> Any:
         return (Status, (self.shm.name,))
@@ -111,14 +114,18 @@ def serve(plan: Plan, ticks: Ring, markers: Ring, status: Status) -> None:
             status.set_error(kind, NOT_OPENED, exc)
     status.flags[READY] = 1
     pusher = _Pusher(outlets, status, plan.offset)
+    wakes = 0
     while True:
         stopping = bool(status.flags[STOP]) or os.getppid() != plan.parent
         try:
-            pusher.push(ticks.take(), markers.take())
+            if ticks.pending or markers.pending:
+                pusher.push(ticks.take(), markers.take())
         except Exception as exc:  # noqa: BLE001 - say why, never die silently
             status.set_error("publisher", STOPPED, exc)
             break
-        pusher.note_consumers()
+        if wakes % CONSUMERS_EVERY == 0 or stopping:
+            pusher.note_consumers()
+        wakes += 1
         if stopping and not ticks.pending and not markers.pending:
             break
         time.sleep(POLL_S)
