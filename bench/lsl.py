@@ -3,13 +3,16 @@ latency, with and without the LSL outlets, side by side in one run.
 
     python bench/lsl.py                 # about 3 min
     python bench/lsl.py --seconds 1 --runs 8 --presses 10
+    python bench/lsl.py --rt 50         # the loop on SCHED_FIFO, as a --rt run has it
 
 Real-clock runs of the production Orchestrator (emulated devices, simulated participant, a
 step trial of ``--seconds``), alternately without and with the LSL outlets (all three open, a
 real pylsl inlet in another process pulling every stream); in each, ``x`` is pressed during
 the trial's second hold and timed to the open frame on the hand's wire. Each run gives its
 tick lateness p99 and one press. Target: with/without within 1.1x for the lateness (median of
-the runs' p99) and the x latency (p99 of the presses).
+the runs' p99, printed with the interquartile range of the runs' p99 and the load average)
+and the x latency (p99 of the presses). The outlets are in the LSL publisher process, as in a
+run (orchestrator/lab/lsl_publisher.py).
 
 Also printed, not a target: a stress figure for ``x`` from short virtual-clock runs (as in
 bench/emergency.py), where the loop runs flat out and the publisher has 100 times the samples

@@ -43,6 +43,7 @@ def _read_in_a_spawned_process(ring: Ring, n: int, out: multiprocessing.Queue) -
     while len(got) < n and time.monotonic() < deadline:
         got.extend(ring.take().tolist())
         time.sleep(0.001)
+    ring.close()
     out.put(got)
 
 

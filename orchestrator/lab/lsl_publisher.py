@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from orchestrator.lab.ring import Ring, untracked
+from orchestrator.lab.ring import Ring
 
 POLL_S = 0.02  # how often the rings are drained (a marker reaches the network within it)
 CONSUMERS_EVERY = 5  # wakes between two looks at whether the outlets have consumers
@@ -61,8 +61,6 @@ class Status:
         if self.owner:
             self.flags[:] = 0
             self.rows[:] = 0
-        else:
-            untracked(self.shm)
 
     def __reduce__(self) -> Any:
         return (Status, (self.shm.name,))
@@ -133,6 +131,8 @@ def serve(plan: Plan, ticks: Ring, markers: Ring, status: Status) -> None:
         time.sleep(LINGER_S)
     outlets.clear()  # liblsl closes an outlet when its last reference goes
     status.flags[DONE] = 1
+    for block in (ticks, markers, status):
+        block.close()  # this side only lets go; the loop's side removes the blocks
 
 
 class _Pusher:

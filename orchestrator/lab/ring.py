@@ -54,8 +54,6 @@ class Ring:
         self._count: Any = buf[:16].cast("Q")  # [written, read]
         if self.owner:
             self._count[0] = self._count[1] = 0
-        else:
-            untracked(self.shm)
         self.records: np.ndarray = np.ndarray((capacity,), self.dtype, buffer=self._buf,
                                               offset=HEAD)
         self._pack = struct.Struct(struct_format(self.dtype)).pack_into
@@ -121,13 +119,3 @@ class Ring:
 def _attach(descr: Any, capacity: int, name: str) -> Ring:
     return Ring(np.dtype(descr), capacity, name=name)
 
-
-def untracked(shm: shared_memory.SharedMemory) -> None:
-    """Leave removing ``shm`` to the process that made it: Python (before 3.13) would also
-    track a block merely attached to, and remove it when this process ends."""
-    from multiprocessing import resource_tracker
-
-    try:
-        resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
-    except Exception:  # noqa: BLE001 - no tracker: nothing to undo
-        pass
