@@ -24,8 +24,9 @@ import numpy as np
 
 from orchestrator.lab.ring import Ring
 
-POLL_S = 0.02  # how often the rings are drained (a marker reaches the network within it)
-CONSUMERS_EVERY = 5  # wakes between two looks at whether the outlets have consumers
+POLL_S = 0.05  # how often the rings are drained (a marker reaches the network within it):
+# each wake-up (and liblsl's sends after it) is a moment the loop may find the CPUs busy
+CONSUMERS_EVERY = 2  # wakes between two looks at whether the outlets have consumers
 LINGER_S = 0.5  # after the last push, before the outlets close: lets inlets take the tail
 NICE = 5  # below the loop's process: on a busy machine the loop gets the processor first
 KINDS = ("sensors", "hand", "markers", "publisher")  # rows of the status table
@@ -213,8 +214,8 @@ def _detach_from_the_terminal() -> None:
     for name in ("SIGINT", "SIGTSTP", "SIGHUP", "SIGQUIT", "SIGTTOU", "SIGTTIN"):
         if hasattr(signal, name):
             signal.signal(getattr(signal, name), signal.SIG_IGN)
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
+    try:  # SCHED_BATCH: a publisher waking never preempts the loop, which does preempt it
+        os.sched_setscheduler(0, getattr(os, "SCHED_BATCH", os.SCHED_OTHER), os.sched_param(0))
     except (AttributeError, OSError):
         pass
     try:
