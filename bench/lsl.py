@@ -3,13 +3,16 @@ latency, with and without the LSL outlets, side by side in one run.
 
     python bench/lsl.py                 # about 3 min
     python bench/lsl.py --seconds 1 --runs 8 --presses 10
+    python bench/lsl.py --rt 50         # the loop on SCHED_FIFO, as a --rt run has it
 
 Real-clock runs of the production Orchestrator (emulated devices, simulated participant, a
 step trial of ``--seconds``), alternately without and with the LSL outlets (all three open, a
 real pylsl inlet in another process pulling every stream); in each, ``x`` is pressed during
 the trial's second hold and timed to the open frame on the hand's wire. Each run gives its
 tick lateness p99 and one press. Target: with/without within 1.1x for the lateness (median of
-the runs' p99) and the x latency (p99 of the presses).
+the runs' p99, printed with the interquartile range of the runs' p99 and the load average)
+and the x latency (p99 of the presses). The outlets are in the LSL publisher process, as in a
+run (orchestrator/lab/lsl_publisher.py).
 
 Also printed, not a target: a stress figure for ``x`` from short virtual-clock runs (as in
 bench/emergency.py), where the loop runs flat out and the publisher has 100 times the samples
@@ -32,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 LSL_CONFIG = "[ports]\nIPv6 = disable\n[multicast]\nResolveScope = machine\n" \
-             "KnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
+             "[lab]\nKnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
 TARGET_RATIO = 1.1
 CONSUMER = """
 import sys, time, pylsl
@@ -110,6 +113,13 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
 
     streams = None
     around = None
+    if RT_PRIORITY is not None:  # as --rt PRIO runs it: the loop on SCHED_FIFO
+        from orchestrator.control.realtime import RealtimeSettings
+        from orchestrator.realtime import RealtimePlan, wrap_around
+
+        rt_plan: object = RealtimePlan(RealtimeSettings(priority=RT_PRIORITY))
+    else:
+        rt_plan = None
     if lsl:
         streams = LabStreams(pylsl, prepared.session, prepared.protocol, clock,
                              prefix=PREFIX, mode="dry-run")
@@ -121,6 +131,8 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
         thread.start()
     t_start = time.perf_counter()
     try:
+        if rt_plan is not None:
+            around = wrap_around(rt_plan, around)  # type: ignore[arg-type]
         execute(prepared, clock=clock, hand=hand, board=board, sessions_root=tmp / "s",
                 inputs=inputs, agent=Agent(person), around=around)
         seen["wall"] = time.perf_counter() - t_start  # the run only, not opening or closing
@@ -141,15 +153,25 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
 
 
 HOLD_S = {True: 1.0, False: 1.5}
+RT_PRIORITY: int | None = None
 
 
 def _p99(values: list[float]) -> float:
     return float(np.percentile(values, 99))
+
+
+def _iqr(values: list[float]) -> str:
+    q1, q3 = np.percentile(values, [25, 75])
+    return f"{q1 * 1e3:.3f}-{q3 * 1e3:.3f} ms"
+
+
+def _load(avg: tuple[float, float, float]) -> str:
+    return " ".join(f"{x:.1f}" for x in avg)
 PREFIX = f"bench{os.getpid()}"
 
 
 def main() -> int:
-    global HOLD_S
+    global HOLD_S, RT_PRIORITY
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=1.0,
                     help="length of each real-clock run's trial (default 1)")
@@ -157,7 +179,10 @@ def main() -> int:
     ap.add_argument("--presses", type=int, default=20,
                     help="virtual-clock x presses per side (default 20)")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--rt", type=int, default=None, metavar="PRIO",
+                    help="run the loop as --rt PRIO runs it (SCHED_FIFO), both sides")
     args = ap.parse_args()
+    RT_PRIORITY = args.rt
     HOLD_S = {True: args.seconds / 2, False: 1.5}
     from hardware import urls
 
@@ -182,6 +207,7 @@ def main() -> int:
         stress: dict[bool, list[float]] = {False: [], True: []}
         work: dict[bool, list[float]] = {False: [], True: []}
         k = 0
+        load_before = os.getloadavg()
         try:
             for _ in range(args.runs):  # alternate, so a load change hits both sides alike
                 for side in (False, True):
@@ -203,10 +229,15 @@ def main() -> int:
             consumer.kill()
             consumer.wait()
     ok = True
+    load_after = os.getloadavg()
     print(f"LSL side by side: {args.runs} real-clock runs per side ({args.seconds:g} s trial, x "
-          f"pressed in its second hold) and {args.presses} virtual-clock x presses per side")
+          f"pressed in its second hold) and {args.presses} virtual-clock x presses per side; "
+          + (f"the loop on SCHED_FIFO {args.rt} (--rt)" if args.rt else "normal priority"))
+    print(f"  load average (1, 5, 15 min): before {_load(load_before)}, after "
+          f"{_load(load_after)} on {os.cpu_count()} cores")
     rows = (("loop lateness p99", late, np.median, "median of the runs' p99", True),
             ("x -> open", lat, _p99, "p99 of the real-clock presses", True),
+            ("x -> open, median", lat, np.median, "median of the real-clock presses", False),
             ("x -> open, stress", stress, _p99, "virtual clock, loop flat out: not the target",
              False),
             ("wall time per tick", work, np.median, "virtual clock, flat out: not the target",
@@ -222,6 +253,13 @@ def main() -> int:
             ok &= ratio <= TARGET_RATIO
         print(f"  {label:<18} without {without * 1e3:7.3f} ms   with --lsl {with_ * 1e3:7.3f} ms"
               f"   ratio {ratio:5.2f}x  ({per})")
+        if stat is np.median:
+            print(f"  {'':<18} IQR     {_iqr(data[False])}   with --lsl {_iqr(data[True])}")
+    pairs = [b / a for a, b in zip(late[False], late[True], strict=False) if a > 0]
+    if pairs:
+        q1, q2, q3 = np.percentile(pairs, [25, 50, 75])
+        print(f"  lateness p99 ratio of each run with --lsl to the run before it without: "
+              f"median {q2:.2f}x, IQR {q1:.2f}-{q3:.2f}x ({len(pairs)} pairs)")
     print(f"  target: both ratios <= {TARGET_RATIO}x")
     print("PASS" if ok else "FAIL")
     return 0 if ok else 1
