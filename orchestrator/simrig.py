@@ -157,7 +157,8 @@ def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interacti
     """The live panel and keys for ``--realtime``; a progress bar for fast runs."""
     from orchestrator.rig import operator_terminal
 
-    if realtime and box is not None:
+    if realtime and box is not None and not (quiet and not _stdout_is_terminal()):
+        # --quiet without a terminal: no status line each second (the panel's plain form)
         with operator_terminal(inputs, box, keys=interactive, protocol=orch.protocol):
             yield
         return
@@ -174,6 +175,13 @@ def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interacti
 
             stack.enter_context(TrialProgress(orch))
         yield
+
+
+def _stdout_is_terminal() -> bool:
+    try:
+        return sys.stdout.isatty()
+    except (AttributeError, ValueError):
+        return False
 
 
 def _stdin_is_terminal() -> bool:

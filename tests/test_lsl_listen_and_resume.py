@@ -25,18 +25,16 @@ from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 SENDER = """
 import json, sys, time, pylsl
-info = pylsl.StreamInfo(sys.argv[1], "Markers", 1, 0, "string", "mocap-trigger-1")
-out = pylsl.StreamOutlet(info)
-end = time.monotonic() + 60
-while not out.have_consumers() and time.monotonic() < end:
-    time.sleep(0.01)
-sent = []
-for k in range(20):
+name, seconds = sys.argv[1], float(sys.argv[2])
+out = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name + "-id"))
+print("up", flush=True)
+sent, end, k = [], time.monotonic() + seconds, 0
+while time.monotonic() < end:  # from the start: the listener must be connected in time
     ts = pylsl.local_clock()
     out.push_sample([f"trigger-{k}"], ts)
     sent.append([f"trigger-{k}", ts])
+    k += 1
     time.sleep(0.05)
-time.sleep(1.0)
 print(json.dumps(sent), flush=True)
 """
 
@@ -45,36 +43,55 @@ def _journal(session: Path) -> list[dict]:
     return [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
 
 
-def test_external_markers_reach_the_journal_with_both_clocks(tmp_path: Path) -> None:
+def _sender(env: dict, name: str, seconds: float) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", SENDER, name, str(seconds)], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "up"
+    return proc
+
+
+def test_listened_markers_from_half_a_second_on_reach_the_journal_and_breaks_are_told(
+        tmp_path: Path) -> None:
     pylsl_or_skip()
     env = lsl_environment(tmp_path)
     protocol, _ = short_protocol(tmp_path)
-    name = f"mocap{uuid.uuid4().hex[:8]}"
-    sender = subprocess.Popen([sys.executable, "-c", SENDER, name], env=env,
-                              stdout=subprocess.PIPE, text=True)
+    tag = uuid.uuid4().hex[:8]
+    steady, breaker, missing = f"mocap{tag}", f"breaks{tag}", f"mocpa{tag}"
+    senders = {steady: _sender(env, steady, 60.0), breaker: _sender(env, breaker, 7.0)}
     run = subprocess.run(
         [sys.executable, "-m", "orchestrator", "dry-run", str(protocol), "--realtime",
-         "--sessions", str(tmp_path / "s"), "--quiet", "--lsl-listen", name],
+         "--sessions", str(tmp_path / "s"), "--quiet", "--lsl-wait", "2",
+         "--lsl-listen", steady, "--lsl-listen", breaker, "--lsl-listen", missing],
         env=env, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
-    sent = json.loads(sender.communicate(timeout=60)[0])
+    senders[steady].kill()
+    sent = json.loads(senders[breaker].communicate(timeout=30)[0])
     assert run.returncode == 0, run.stderr
+    # --quiet without a terminal: the session path only, no status line each second
+    assert len(run.stdout.strip().splitlines()) == 1, run.stdout
     (session,) = (tmp_path / "s").glob("*/*")
     journal = _journal(session)
     base = next(e for e in journal if e["event"] == "lsl_listening")
-    got = [e for e in journal if e["event"] == "external_marker"]
-    assert [[e["marker"], e["lsl_time"]] for e in got] == sent  # all, in order, sender's stamp
+    began = base["t"] + base["lsl_offset_s"]  # the listeners' start on the LSL clock
+    got = [e for e in journal if e["event"] == "external_marker" and e["stream"] == breaker]
+    expected = [m for m in sent if m[1] >= began + 0.5]
+    assert len(expected) >= 20
+    assert [[e["marker"], e["lsl_time"]] for e in got if e["lsl_time"] >= began + 0.5] == \
+        expected  # every one, in order, with the sender's stamp
     for e in got:
-        assert e["source"] == "lsl" and e["stream"] == name
-        assert e["source_id"] == "mocap-trigger-1"
+        assert e["source_id"] == f"{breaker}-id"
         assert abs(e["lsl_time_local"] - e["lsl_time"]) < 1e-3  # one host: no real offset
         assert e["session_t"] == pytest.approx(e["lsl_time_local"] - base["lsl_offset_s"])
-    # once the listener is connected (its first time_correction takes a moment, markers wait
-    # in the inlet meanwhile) a marker is journaled within a few ticks of the session time
-    # it maps to
-    lag = np.array([e["t"] - e["session_t"] for e in got])
-    assert (lag > -1e-3).all()
-    live = [e["t"] - e["session_t"] for e in got if e["session_t"] > got[0]["t"]]
-    assert len(live) >= 5 and max(live) < 0.05
+    first = next(e["t"] for e in journal if e["event"] == "trial_started")
+    live = [e["t"] - e["session_t"] for e in got if e["session_t"] > first]
+    assert len(live) >= 5 and 0 <= min(live) and max(live) < 0.05  # journaled within ticks
+    lost = [e for e in journal if e["event"] == "lsl_stream_lost"]
+    assert [e["stream"] for e in lost] == [breaker]
+    assert lost[0]["t"] > got[-1]["t"]
+    (not_found,) = [e for e in journal if e["event"] == "lsl_listen_not_found"]
+    assert not_found["stream"] == missing and not_found["waited_s"] == 2.0
+    assert any(e["event"] == "external_marker" and e["stream"] == steady for e in journal)
+    # liblsl's own lines went to the session's log, not to the terminal
+    assert (session / "lsl.log").is_file()
 
 
 class _StopsInTrial2(SimulatedOperator):

@@ -1,38 +1,57 @@
 """``--lsl-listen NAME``: other LSL marker streams recorded into ``journal.jsonl``.
 
-One thread per name resolves the stream (it may appear after the run starts), opens an inlet
-and pulls. Each marker is handed to ``deliver`` -- which queues it for the loop's thread, the
-journal's one writer -- with both clocks: the sender's time stamp, the same instant on this
-host's LSL clock (``time_correction``), and on the session's clock.
+One thread per name. A continuous resolver (liblsl keeps asking the network in the
+background) finds the stream the moment it appears -- before or after the run starts -- and
+the thread opens an inlet and pulls. Each marker is handed to ``deliver`` -- which queues it
+for the loop's thread, the journal's one writer -- with both clocks: the sender's time stamp,
+the same instant on this host's LSL clock (``time_correction``), and on the session's clock.
+
+An inlet only receives what is pushed after it connects, so the run waits (``--lsl-wait``)
+for the listeners as it waits for LabRecorder. A stream that breaks is reported
+(``lsl_stream_lost``) and resolved again; one not found within the wait is reported
+(``lsl_listen_not_found``), and still listened for.
 """
 
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterable
 from typing import Any
 
-RESOLVE_S = 0.5  # one resolve attempt; repeated until the stream appears or the run ends
+POLL_S = 0.01  # how often the resolver's results are looked at while the stream is missing
 PULL_S = 0.2  # a pull waits at most this long, so a stop is noticed quickly
 CORRECTION_EVERY = 50  # markers between two time_correction() refreshes
+NOT_FOUND_GRACE_S = 2.0  # with no --lsl-wait: how long before a missing stream is reported
+FORGET_S = 2.0  # the resolver forgets a stream that stopped answering for this long
+
+Report = Callable[[str, dict[str, Any], str], None]  # event, journal details, panel line
 
 
 class MarkerListener:
     """Pulls the markers of the LSL stream called ``name`` until ``stop``."""
 
     def __init__(self, pylsl: Any, name: str, deliver: Callable[[dict[str, Any]], None],
-                 to_session: Callable[[float], float],
-                 on_error: Callable[[str, BaseException], None]) -> None:
+                 to_session: Callable[[float], float], report: Report, *,
+                 not_found_after_s: float | None = None) -> None:
         self.pylsl = pylsl
         self.name = name
         self.deliver = deliver
         self.to_session = to_session
-        self.on_error = on_error
+        self.report = report
+        self.not_found_after_s = (NOT_FOUND_GRACE_S if not_found_after_s is None
+                                  else max(not_found_after_s, 0.0))
         self.received = 0
+        self.connected = threading.Event()
         self._stop = threading.Event()
+        self._started = 0.0
         self._thread = threading.Thread(target=self._run, name=f"lsl-listen-{name}", daemon=True)
+        util = getattr(pylsl, "util", None)
+        self._lost: type[BaseException] = getattr(pylsl, "LostError", None) or getattr(
+            util, "LostError", RuntimeError)
 
     def start(self) -> None:
+        self._started = time.monotonic()
         self._thread.start()
 
     def stop(self) -> None:
@@ -41,33 +60,84 @@ class MarkerListener:
 
     def _run(self) -> None:
         try:
-            inlet = self._resolve()
-            if inlet is None:
-                return
-            info = inlet.info()
-            source_id = info.source_id()
-            correction = inlet.time_correction(timeout=2.0)
+            resolver = self.pylsl.ContinuousResolver(prop="name", value=self.name,
+                                                     forget_after=FORGET_S)
+            lost_at: float | None = None
             while not self._stop.is_set():
-                sample, ts = inlet.pull_sample(timeout=PULL_S)
-                if sample is None:
-                    continue
-                self.received += 1
-                if self.received % CORRECTION_EVERY == 0:
-                    correction = inlet.time_correction(timeout=0.5)
-                local = ts + correction
-                self.deliver({"stream": self.name, "source_id": source_id,
-                              "marker": sample[0] if len(sample) == 1 else list(sample),
-                              "lsl_time": ts, "lsl_time_local": local,
-                              "session_t": self.to_session(local)})
+                inlet = self._resolve(resolver, lost_at)
+                if inlet is None:
+                    return
+                self._pull(inlet)
+                if self._stop.is_set():
+                    return
+                lost_at = time.monotonic()
+                self.connected.clear()
+                self.report("lsl_stream_lost",
+                            {"stream": self.name, "received": self.received,
+                             "effect": "its markers are missing until it comes back; the run "
+                                       "goes on"},
+                            f"LSL {self.name}: stream lost; listening for it again")
         except Exception as exc:  # noqa: BLE001 - liblsl or the network: report, go on
-            self.on_error(self.name, exc)
+            self.report("lsl_failed",
+                        {"stream": self.name, "error": f"{type(exc).__name__}: {exc}",
+                         "effect": "no more markers from it; the run goes on"},
+                        f"LSL {self.name} stopped: {type(exc).__name__}: {exc}")
 
-    def _resolve(self) -> Any:
-        p = self.pylsl
+    def _resolve(self, resolver: Any, lost_at: float | None) -> Any:
+        """An open inlet on the stream, or None when stopped first. Reports a stream not
+        found within the wait once, and a lost one that came back."""
+        warned = False
         while not self._stop.is_set():
-            found = p.resolve_byprop("name", self.name, 1, RESOLVE_S)
+            found = resolver.results()
             if found:
-                inlet = p.StreamInlet(found[0], max_buflen=360, recover=True)
+                inlet = self.pylsl.StreamInlet(found[0], max_buflen=360, recover=False)
                 inlet.open_stream(timeout=5.0)
+                self.connected.set()
+                if lost_at is not None:
+                    self.report("lsl_stream_back",
+                                {"stream": self.name, "source_id": found[0].source_id(),
+                                 "gone_s": round(time.monotonic() - lost_at, 3)},
+                                f"LSL {self.name}: back (was lost)")
+                elif warned:
+                    self.report("lsl_listen_found",
+                                {"stream": self.name, "source_id": found[0].source_id(),
+                                 "after_s": round(time.monotonic() - self._started, 3)},
+                                f"LSL {self.name}: found late; earlier markers are missing")
                 return inlet
+            if (not warned and lost_at is None
+                    and time.monotonic() - self._started >= self.not_found_after_s):
+                warned = True
+                self.report("lsl_listen_not_found",
+                            {"stream": self.name, "waited_s": self.not_found_after_s,
+                             "effect": "still listening; its markers before it appears are "
+                                       "not recorded (check the name)"},
+                            f"LSL: no stream called {self.name!r} found; check the name")
+            self._stop.wait(POLL_S)
         return None
+
+    def _pull(self, inlet: Any) -> None:
+        """Pull until stopped or the stream is lost (returns in both cases)."""
+        source_id = inlet.info().source_id()
+        correction = inlet.time_correction(timeout=2.0)
+        while not self._stop.is_set():
+            try:
+                sample, ts = inlet.pull_sample(timeout=PULL_S)
+                if sample is not None and self.received % CORRECTION_EVERY == CORRECTION_EVERY - 1:
+                    correction = inlet.time_correction(timeout=0.5)
+            except self._lost:
+                return
+            if sample is None:
+                continue
+            self.received += 1
+            local = ts + correction
+            self.deliver({"stream": self.name, "source_id": source_id,
+                          "marker": sample[0] if len(sample) == 1 else list(sample),
+                          "lsl_time": ts, "lsl_time_local": local,
+                          "session_t": self.to_session(local)})
+
+
+def wait_connected(listeners: Iterable[MarkerListener], seconds: float) -> None:
+    """Before the run: wait up to ``seconds`` (wall time) for every listener's inlet."""
+    deadline = time.monotonic() + seconds
+    for listener in listeners:
+        listener.connected.wait(max(0.0, deadline - time.monotonic()))

@@ -72,38 +72,56 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
         session.journal("lsl", "lsl_unavailable", error=str(exc))
         session.update_manifest(status="aborted", reason=str(exc))
         raise
-    from orchestrator.lab.lsl import LabStreams
-    from orchestrator.lab.lsl_listen import MarkerListener
+    from orchestrator.lab.lsl_log import liblsl_stderr_to
 
+    with liblsl_stderr_to(session.path):
+        with _opened(pylsl, settings, args, prepared, clock, mode, outlet_factory) as around:
+            yield around
+
+
+@contextmanager
+def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, clock: Any,
+            mode: str, outlet_factory: Callable[[Any], Any] | None) -> Iterator[Around]:
+    """The outlets and listeners of ``lab_streams``, open for the body."""
+    from orchestrator.lab.lsl import LabStreams
+    from orchestrator.lab.lsl_listen import MarkerListener, wait_connected
+    from orchestrator.launch import LaunchError
+
+    session = prepared.session
     streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,
                          mode=mode, outlet_factory=outlet_factory,
                          ports=(getattr(args, "hand", None), getattr(args, "sensors", None)))
-    listeners: list[MarkerListener] = []
+    wait_s = settings.wait_for_consumers_s
+
+    def report(event: str, details: dict[str, Any], panel: str) -> None:
+        streams.inbox.append(("lsl", event, details))
+        streams._warn(f"listen:{details['stream']}", panel)
+
+    listeners = [MarkerListener(pylsl, name,
+                                lambda m: streams.inbox.append(("lsl", "external_marker", m)),
+                                streams.time.from_lsl, report,
+                                not_found_after_s=wait_s if wait_s > 0 else None)
+                 for name in settings.listen]
     try:
-        if settings.enabled:
-            streams.open()
-            try:
-                streams.wait_for_consumers(settings.wait_for_consumers_s, _tell)
-            except KeyboardInterrupt:
-                session.update_manifest(status="aborted",
-                                        reason="interrupted while waiting for LSL inlets")
-                raise LaunchError("not started: interrupted while waiting for LSL inlets",
-                                  ExitCode.INTERRUPTED) from None
-            streams.start_markers()
-        if settings.listen:
+        if settings.listen:  # first: an inlet only gets what is pushed after it connects
             session.journal("lsl", "lsl_listening", streams=list(settings.listen),
                             lsl_offset_s=streams.time.offset,
                             virtual_clock=streams.time.virtual)
-        for name in settings.listen:
-            listener = MarkerListener(
-                pylsl, name, lambda m: streams.inbox.append(("lsl", "external_marker", m)),
-                streams.time.from_lsl,
-                lambda n, e: streams.inbox.append(
-                    ("lsl", "lsl_failed", {"stream": n, "error": f"{type(e).__name__}: {e}",
-                                           "effect": "no more markers from it; the run goes "
-                                                     "on"})))
-            listener.start()
-            listeners.append(listener)
+            for listener in listeners:
+                listener.start()
+        try:
+            if settings.enabled:
+                streams.open()
+                streams.wait_for_consumers(wait_s, _tell)
+            wait_connected(listeners, wait_s)
+        except KeyboardInterrupt:
+            session.update_manifest(status="aborted",
+                                    reason="interrupted while waiting for LSL inlets")
+            raise LaunchError("not started: interrupted while waiting for LSL inlets",
+                              ExitCode.INTERRUPTED) from None
+        if settings.enabled:
+            streams.start_markers()
+        streams.write_inbox()  # what the listeners found (or not) during the wait
         yield streams.attach
     finally:
         for listener in listeners:
