@@ -12,7 +12,6 @@ import sys
 import uuid
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from orchestrator.cli import main
