@@ -35,6 +35,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "study": ("study", "a whole study: roster, counterbalanced orders, progress, one report"),
     "schedule": ("schedule", "print the frozen trial order a participant will get"),
     "export": ("export", "write sessions in another format (--to mcap, for Foxglove)"),
+    "xdf": ("xdf", "cut an LSL recording (XDF) by trial: EMG, motion capture, ... per trial"),
 }
 
 

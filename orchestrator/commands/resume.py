@@ -34,7 +34,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
-    from orchestrator.lab.options import check_extra, lab_streams
+    from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
@@ -55,6 +55,7 @@ def run(args: argparse.Namespace) -> int:
 
     preflight.record(args, prepared.session, forced)
     args.sessions = Path(args.session).resolve().parent.parent
+    resume_wait(args, args.session)
     with lab_streams(args, prepared, clock, "dry-run" if dry else "run") as lab:
         if dry:
             from orchestrator.simrig import build_sim_rig, run_prepared

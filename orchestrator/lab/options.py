@@ -6,15 +6,18 @@ opens the streams around a run.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
+from pathlib import Path
 from typing import Any
 
 from orchestrator.exit_codes import ExitCode
 from orchestrator.spec.lsl import with_command_line
 
 Around = Callable[[Any], Any]
+RESUME_WAIT_S = 15.0  # a LabRecorder that recorded the part before reconnects within seconds
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,7 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "journal.jsonl, with both clocks (repeatable)")
     g.add_argument("--lsl-wait", metavar="SECONDS", type=float, default=None,
                    help="before the first trial, wait up to SECONDS for an inlet "
-                        "(LabRecorder) on every outlet (default: the protocol's, else 0)")
+                        "(LabRecorder) on every outlet and for the --lsl-listen streams "
+                        "(default: the protocol's, else 0; on resume 15 when an inlet was "
+                        "connected before)")
 
 
 def check_extra(args: argparse.Namespace) -> None:
@@ -130,6 +135,29 @@ def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, 
             streams.close()
         else:
             streams.write_inbox()
+
+
+def resume_wait(args: argparse.Namespace, session: Path) -> None:
+    """On a resume without ``--lsl-wait``: when an inlet (LabRecorder) was on the streams of
+    the part before, wait up to RESUME_WAIT_S for it to reconnect -- an inlet only gets what
+    is pushed after it connects, and the resumed part's ``lsl_started`` comes first."""
+    if getattr(args, "lsl_wait", None) is not None:
+        return
+    try:
+        lines = (Path(session) / "journal.jsonl").read_text().splitlines()
+    except OSError:
+        return
+    for text in reversed(lines):
+        if '"lsl_started"' not in text:
+            continue
+        try:
+            line = json.loads(text)
+        except ValueError:
+            continue
+        if line.get("event") == "lsl_started":
+            if any((line.get("consumers") or {}).values()):
+                args.lsl_wait = RESUME_WAIT_S
+            return
 
 
 def compose(around: Around | None, lab: Around | None) -> Around | None:
