@@ -184,3 +184,20 @@ def test_the_session_streams_segments_match_the_trial_csvs(recorded, tmp_path: P
         with (out / name).open() as f:
             session_t = [float(r["session_t"]) for r in csv.DictReader(f)]
         assert np.allclose(session_t, t, atol=1e-4, rtol=0)  # the CSV's own clock, row by row
+
+
+def test_the_docs_pyxdf_snippet_runs_and_lists_each_trial_once(recorded) -> None:
+    text = (Path(__file__).resolve().parent.parent / "docs" / "lab-integration.md").read_text()
+    section = text[text.index("### Reading the XDF with pyxdf yourself"):]
+    snippet = section[section.index("```python") + len("```python"):]
+    snippet = snippet[:snippet.index("```")]
+    snippet = (snippet.replace("sub-P07_ses-S001_task-Default_run-001_eeg.xdf",
+                               str(recorded["xdf"]))
+               .replace('"handshake-', f'"{recorded["prefix"]}-')
+               .replace('"EMG-forearm"', f'"{recorded["emg"]}"'))
+    scope: dict = {}
+    exec(compile(snippet, "docs/lab-integration.md", "exec"), scope)  # noqa: S102 - the doc
+    assert [t["trial"] for t in scope["trials"]] == [1, 2]  # the redone trial once
+    assert len(scope["attempts"]) == 3
+    for trial in scope["trials"]:
+        assert len(trial["emg"]) > 0.9 * (trial["end"] - trial["start"]) * EMG_HZ
