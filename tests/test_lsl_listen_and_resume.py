@@ -124,3 +124,39 @@ def test_source_ids_survive_a_resume(tmp_path: Path, monkeypatch) -> None:
     runs = json.loads((session / "manifest.json").read_text())["lsl"]
     assert len(runs) == 2 and runs[0]["source_ids"] == runs[1]["source_ids"]
     assert os.environ["LSLAPICFG"]
+
+
+def test_a_listened_name_not_found_is_warned_on_the_panel(tmp_path: Path) -> None:
+    pylsl_or_skip()
+    env = lsl_environment(tmp_path)
+    protocol, _ = short_protocol(tmp_path)
+    missing = f"EMG-trigers{uuid.uuid4().hex[:6]}"
+    run = subprocess.run(  # no terminal: the panel prints its plain lines
+        [sys.executable, "-m", "orchestrator", "dry-run", str(protocol), "--realtime",
+         "--sessions", str(tmp_path / "s"), "--lsl-wait", "0.5", "--lsl-listen", missing],
+        env=env, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
+    assert run.returncode == 0, run.stderr
+    assert f"no stream called '{missing}' found; check the name" in run.stdout
+    (session,) = (tmp_path / "s").glob("*/*")
+    (told,) = [e for e in _journal(session) if e["event"] == "lsl_listen_not_found"]
+    assert told["stream"] == missing and told["waited_s"] == 0.5
+
+
+LIBLSL_LIKE = """
+import os, sys
+from pathlib import Path
+from orchestrator.lab.lsl_log import liblsl_stderr_to
+with liblsl_stderr_to(Path(sys.argv[1])):
+    os.write(2, b"[liblsl] stream went away\\n")  # as liblsl writes: the descriptor itself
+    print("our own one-line message", file=sys.stderr)
+os.write(2, b"after the run\\n")
+"""
+
+
+def test_liblsl_stderr_goes_to_the_session_log_and_ours_to_the_terminal(tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-c", LIBLSL_LIKE, str(tmp_path)],
+                          env=lsl_environment(tmp_path), capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "our own one-line message\nafter the run\n"
+    assert (tmp_path / "lsl.log").read_text() == "[liblsl] stream went away\n"
