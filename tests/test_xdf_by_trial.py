@@ -201,3 +201,16 @@ def test_the_docs_pyxdf_snippet_runs_and_lists_each_trial_once(recorded) -> None
     assert len(scope["attempts"]) == 3
     for trial in scope["trials"]:
         assert len(trial["emg"]) > 0.9 * (trial["end"] - trial["start"]) * EMG_HZ
+
+
+def test_a_session_not_in_the_recording_is_named_with_what_is(recorded, tmp_path: Path) -> None:
+    other = tmp_path / "sim01" / "20260101T000000Z-other"
+    other.mkdir(parents=True)
+    (other / "manifest.json").write_text("{}")
+    run = subprocess.run([sys.executable, "-m", "orchestrator", "xdf", str(recorded["xdf"]),
+                          str(other)], env=recorded["env"], capture_output=True, text=True,
+                         timeout=60)
+    assert run.returncode == 2 and "Traceback" not in run.stderr
+    assert "no marker stream of session sim01/20260101T000000Z-other" in run.stderr
+    assert f"{recorded['prefix']}-markers (handshake:sim01/" in run.stderr  # what it holds
+    assert not (other / f"xdf-{recorded['xdf'].stem}").exists()

@@ -119,6 +119,10 @@ def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, 
                 streams.open()
                 streams.wait_for_consumers(wait_s, _tell)
             wait_connected(listeners, wait_s)
+            for listener in listeners:
+                if wait_s > 0 and not listener.connected.is_set():
+                    _tell(f"no LSL stream called {listener.name!r} within {wait_s:g} s; "
+                          "going on, still listening (check the name)")
         except KeyboardInterrupt:
             session.update_manifest(status="aborted",
                                     reason="interrupted while waiting for LSL inlets")

@@ -1,0 +1,104 @@
+"""Cutting streams by trial from the session's markers (orchestrator.lab.xdf_trials), on
+streams built here as pyxdf returns them: redone trials, handshakes, a crash inside a trial."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from orchestrator.lab.xdf_trials import attempts, cut, handshake_of, kept, streams_of
+
+
+def _markers(events: list[tuple[float, dict]]) -> dict:
+    return {"info": {"name": ["hs-markers"], "source_id": ["handshake:P1/S:markers"],
+                     "channel_count": ["1"]},
+            "time_stamps": np.array([ts for ts, _ in events]),
+            "time_series": [[json.dumps(m)] for _, m in events]}
+
+
+def _emg(t0: float, t1: float, hz: float) -> dict:
+    stamps = t0 + np.arange(int((t1 - t0) * hz)) / hz  # 64 Hz: exact in binary
+    return {"info": {"name": ["EMG"], "source_id": ["amp-1"], "channel_count": ["2"],
+                     "desc": [{"channels": [{"channel": [{"label": ["flexor"]},
+                                                         {"label": ["extensor"]}]}]}]},
+            "time_stamps": stamps,
+            "time_series": np.column_stack([stamps, -stamps]).astype(np.float32)}
+
+
+EVENTS = [
+    (100.0, {"event": "lsl_started", "lsl_offset_s": 90.0}),
+    (101.0, {"event": "trial_started", "trial": 1, "controller": "impedance", "phase": "p"}),
+    (101.5, {"event": "handshake_started", "n": 1}),
+    (102.5, {"event": "handshake_ended", "n": 1}),
+    (103.0, {"event": "trial_ended", "trial": 1, "completed": True}),
+    (104.0, {"event": "trial_started", "trial": 2, "controller": "pi", "phase": "p"}),
+    (105.0, {"event": "emergency_stop", "reason": "x"}),
+    (105.1, {"event": "trial_ended", "trial": 2, "completed": False}),
+    (105.2, {"event": "run_ended", "status": "aborted"}),
+    (200.0, {"event": "lsl_started", "lsl_offset_s": 195.0}),
+    (201.0, {"event": "trial_started", "trial": 2, "controller": "pi", "phase": "p"}),
+    (203.0, {"event": "trial_ended", "trial": 2, "completed": True}),
+    (204.0, {"event": "trial_started", "trial": 3, "controller": "pi", "phase": "p"}),
+    (204.5, {"event": "run_ended", "status": "failed"}),
+]
+
+
+def test_the_aborted_attempt_of_a_redone_trial_is_skipped() -> None:
+    markers, _emg_stream = streams_of([_markers(EVENTS), _emg(100, 210, 64)])
+    every = attempts(markers)
+    assert [(a.trial, a.completed) for a in every] == [(1, True), (2, False), (2, True),
+                                                       (3, False)]
+    chosen = kept(every)
+    assert [(a.trial, a.start, a.end) for a in chosen] == [(1, 101.0, 103.0),
+                                                          (2, 201.0, 203.0),
+                                                          (3, 204.0, 204.5)]
+    assert chosen[1].lsl_offset_s == 195.0  # the resumed part's clock
+    assert chosen[2].completed is False  # cut short and never redone: kept, marked so
+
+
+def test_samples_inside_a_trial_and_its_handshakes_are_cut_with_their_labels() -> None:
+    markers, emg = streams_of([_markers(EVENTS), _emg(100, 210, 64)])
+    assert emg.labels == ["flexor", "extensor"] and emg.numeric
+    first = kept(attempts(markers))[0]
+    idx, samples = cut(emg, first)
+    assert emg.stamps[idx[0]] == 101.0 and emg.stamps[idx[-1]] == 103.0  # ends included
+    assert len(samples) == len(idx) == 129  # 2 s at 64 Hz, both ends
+    assert samples[0].tolist() == [101.0, -101.0]
+    shakes = handshake_of(emg.stamps[idx], first)
+    inside = [ts for ts, n in zip(emg.stamps[idx], shakes, strict=True) if n == 1]
+    assert min(inside) >= 101.5 and max(inside) <= 102.5 and len(inside) == 65
+    assert set(shakes) == {None, 1}
+
+
+def _cli(*argv: str, block_pyxdf: bool = False):
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent
+    code = ("import sys\n" + ("sys.modules['pyxdf'] = None\n" if block_pyxdf else "") +
+            f"from orchestrator.cli import main\nsys.exit(main({list(argv)!r}))")
+    return subprocess.run([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(root)),
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_xdf_without_pyxdf_or_with_a_bad_file_says_so_in_one_line(tmp_path) -> None:
+    session = tmp_path / "P1" / "S"
+    session.mkdir(parents=True)
+    (session / "manifest.json").write_text("{}")
+    bad = tmp_path / "rec.xdf"
+    bad.write_bytes(b"not an xdf file")
+    missing = _cli("xdf", str(bad), str(session), block_pyxdf=True)
+    assert missing.returncode == 2
+    assert missing.stderr.strip() == ("reading XDF needs the xdf extra; install it with: pip "
+                                      "install 'handshake-orchestrator[xdf]'  (in a checkout: "
+                                      "pip install pyxdf)")
+    damaged = _cli("xdf", str(bad), str(session))
+    assert damaged.returncode == 2 and "Traceback" not in damaged.stderr
+    assert damaged.stderr.startswith(f"{bad}: not a readable XDF file")
+    assert len(damaged.stderr.strip().splitlines()) == 1
+    nosession = _cli("xdf", str(bad), str(tmp_path / "P1" / "nope"))
+    assert nosession.returncode == 2
+    assert nosession.stderr.strip() == f"{tmp_path / 'P1' / 'nope'}: not a session folder (no manifest.json)"
