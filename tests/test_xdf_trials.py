@@ -101,4 +101,5 @@ def test_xdf_without_pyxdf_or_with_a_bad_file_says_so_in_one_line(tmp_path) -> N
     assert len(damaged.stderr.strip().splitlines()) == 1
     nosession = _cli("xdf", str(bad), str(tmp_path / "P1" / "nope"))
     assert nosession.returncode == 2
-    assert nosession.stderr.strip() == f"{tmp_path / 'P1' / 'nope'}: not a session folder (no manifest.json)"
+    assert nosession.stderr.strip() == (f"{tmp_path / 'P1' / 'nope'}: not a session folder "
+                                        "(no manifest.json)")
