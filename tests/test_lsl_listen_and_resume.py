@@ -20,6 +20,7 @@ from orchestrator.lab.options import lab_streams
 from orchestrator.launch import prepare_new
 from orchestrator.simrig import build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
+from tests.lsl_ports import own_ports
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 SENDER = """
@@ -52,7 +53,7 @@ def _sender(env: dict, name: str, seconds: float) -> subprocess.Popen:
 def test_listened_markers_from_half_a_second_on_reach_the_journal_and_breaks_are_told(
         tmp_path: Path) -> None:
     pylsl_or_skip()
-    env = lsl_environment(tmp_path)
+    env = own_ports(lsl_environment(tmp_path))
     protocol, _ = short_protocol(tmp_path)
     tag = uuid.uuid4().hex[:8]
     steady, breaker, missing = f"mocap{tag}", f"breaks{tag}", f"mocpa{tag}"
@@ -128,7 +129,7 @@ def test_source_ids_survive_a_resume(tmp_path: Path, monkeypatch) -> None:
 
 def test_a_listened_name_not_found_is_warned_on_the_panel(tmp_path: Path) -> None:
     pylsl_or_skip()
-    env = lsl_environment(tmp_path)
+    env = own_ports(lsl_environment(tmp_path))
     protocol, _ = short_protocol(tmp_path)
     missing = f"EMG-trigers{uuid.uuid4().hex[:6]}"
     run = subprocess.run(  # no terminal: the panel prints its plain lines

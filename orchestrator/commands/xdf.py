@@ -22,7 +22,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="the XDF file LabRecorder wrote")
     parser.add_argument("sessions", nargs="+", type=Path, metavar="SESSION",
                         help="the session folders recorded in it")
-    parser.add_argument("--out", type=Path, default=None,
+    parser.add_argument("--out", type=Path, default=None, metavar="DIR",
                         help="where the segments go (default SESSION/xdf-<recording name>; "
                              "with several sessions, one sub-folder each)")
     parser.add_argument("--dejitter", action="store_true",
@@ -41,6 +41,8 @@ def run(args: argparse.Namespace) -> ExitCode:
             print(f"{session}: not a session folder (no manifest.json)", file=sys.stderr)
             return ExitCode.BAD_INPUT
     try:
+        if sys.stderr.isatty():  # a long recording takes a while to read
+            print(f"reading {args.recording} ...", file=sys.stderr, flush=True)
         streams = read(args.recording, dejitter=args.dejitter)
     except XdfError as exc:
         print(exc, file=sys.stderr)
