@@ -14,12 +14,14 @@ from pathlib import Path
 
 CONFIG = ("[ports]\nIPv6 = disable\nBasePort = {base}\nPortRange = 64\n"
           "[multicast]\nResolveScope = machine\nMulticastPort = {mcast}\n"
-          "[lab]\nKnownPeers = {{127.0.0.1}}\n[log]\nlevel = -2\n")
+          "[lab]\nKnownPeers = {{127.0.0.1}}\n[log]\nlevel = {level}\n")
 
 
-def own_ports(env: dict[str, str]) -> dict[str, str]:
+def own_ports(env: dict[str, str], log_level: int = -2) -> dict[str, str]:
     """``env`` (from ``lsl_environment``) with its LSLAPICFG file rewritten to ports of this
-    process's own (64 from 20000 + 64 * (pid mod 300))."""
+    process's own (64 from 20000 + 64 * (pid mod 300)); liblsl's messages from ``log_level``
+    up (-2 errors only, 0 information too)."""
     base = 20000 + (os.getpid() % 300) * 64
-    Path(env["LSLAPICFG"]).write_text(CONFIG.format(base=base, mcast=base - 1))
+    Path(env["LSLAPICFG"]).write_text(CONFIG.format(base=base, mcast=base - 1,
+                                                    level=log_level))
     return env

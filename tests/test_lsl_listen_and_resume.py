@@ -53,7 +53,7 @@ def _sender(env: dict, name: str, seconds: float) -> subprocess.Popen:
 def test_listened_markers_from_half_a_second_on_reach_the_journal_and_breaks_are_told(
         tmp_path: Path) -> None:
     pylsl_or_skip()
-    env = own_ports(lsl_environment(tmp_path))
+    env = own_ports(lsl_environment(tmp_path), log_level=0)  # liblsl tells of the break
     protocol, _ = short_protocol(tmp_path)
     tag = uuid.uuid4().hex[:8]
     steady, breaker, missing = f"mocap{tag}", f"breaks{tag}", f"mocpa{tag}"
@@ -91,7 +91,8 @@ def test_listened_markers_from_half_a_second_on_reach_the_journal_and_breaks_are
     assert not_found["stream"] == missing and not_found["waited_s"] == 2.0
     assert any(e["event"] == "external_marker" and e["stream"] == steady for e in journal)
     # liblsl's own lines went to the session's log, not to the terminal
-    assert (session / "lsl.log").is_file()
+    assert "Stream transmission broke off" in (session / "lsl.log").read_text()
+    assert "broke off" not in run.stderr and "INFO|" not in run.stderr
 
 
 class _StopsInTrial2(SimulatedOperator):
