@@ -103,3 +103,47 @@ def test_xdf_without_pyxdf_or_with_a_bad_file_says_so_in_one_line(tmp_path) -> N
     assert nosession.returncode == 2
     assert nosession.stderr.strip() == (f"{tmp_path / 'P1' / 'nope'}: not a session folder "
                                         "(no manifest.json)")
+
+
+def _sensors(t0: float, t1: float) -> dict:
+    stamps = t0 + np.arange(int((t1 - t0) * 64)) / 64
+    f_h = np.where((stamps >= 101.5) & (stamps <= 102.5), 20.0, 0.0)
+    labels = [{"label": [x]} for x in ("FSR1", "FSR2", "FSR3", "F_h")]
+    return {"info": {"name": ["hs-sensors"], "source_id": ["handshake:P1/S:sensors"],
+                     "channel_count": ["4"], "desc": [{"channels": [{"channel": labels}]}]},
+            "time_stamps": stamps,
+            "time_series": np.column_stack([f_h, f_h, f_h, f_h]).astype(np.float32)}
+
+
+def test_segments_carry_the_trial_its_controller_completion_and_handshakes(tmp_path) -> None:
+    import csv
+
+    from orchestrator.lab.xdf_files import write_session
+    from orchestrator.lab.xdf_plot import plot_trial
+
+    mocap = {"info": {"name": ["mocap triggers"], "source_id": ["vicon-1"],
+                      "channel_count": ["1"]},
+             "time_stamps": np.array([101.2, 102.0, 150.0, 202.0]),
+             "time_series": [["a"], ["b"], ["between"], ["c"]]}
+    streams = streams_of([_markers(EVENTS), _sensors(100, 210), _emg(100, 210, 64), mocap])
+    session = tmp_path / "P1" / "S"
+    written = write_session(streams, session, tmp_path / "out", plot_trial)
+    assert (written.trials, written.skipped) == (3, 1)
+    names = sorted(p.name for p in written.files)
+    assert "trial-001_mocap_triggers.csv" in names and "trial-002.png" in names
+    with (tmp_path / "out" / "trial-001_EMG.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["trial", "controller", "completed", "handshake", "lsl_time",
+                             "session_t", "flexor", "extensor"]
+    assert {(r["trial"], r["controller"], r["completed"]) for r in rows} == {
+        ("1", "impedance", "True")}
+    assert float(rows[0]["session_t"]) == 101.0 - 90.0  # minus the part's lsl_offset_s
+    assert {r["handshake"] for r in rows} == {"", "1"}
+    with (tmp_path / "out" / "trial-002_mocap_triggers.csv").open() as f:
+        marks = list(csv.DictReader(f))
+    assert [(m["ch1"], m["session_t"]) for m in marks] == [("c", "7.000000")]  # 202 - 195
+    with (tmp_path / "out" / "segments.csv").open() as f:
+        index = list(csv.DictReader(f))
+    assert [(r["trial"], r["completed"]) for r in index if r["stream"] == "EMG"] == [
+        ("1", "True"), ("2", "True"), ("3", "False")]
+    assert (tmp_path / "out" / "trial-001.png").stat().st_size > 10_000
