@@ -32,7 +32,6 @@ from orchestrator.lab.xdf_trials import (
 )
 
 PIP_HINT = "pip install 'handshake-orchestrator[xdf]'  (in a checkout: pip install pyxdf)"
-F_H = "F_h"
 
 
 @dataclass
