@@ -12,7 +12,6 @@ import sys
 import uuid
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from orchestrator.cli import main
@@ -21,22 +20,21 @@ from orchestrator.lab.options import lab_streams
 from orchestrator.launch import prepare_new
 from orchestrator.simrig import build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
+from tests.lsl_ports import own_ports
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 SENDER = """
 import json, sys, time, pylsl
-info = pylsl.StreamInfo(sys.argv[1], "Markers", 1, 0, "string", "mocap-trigger-1")
-out = pylsl.StreamOutlet(info)
-end = time.monotonic() + 60
-while not out.have_consumers() and time.monotonic() < end:
-    time.sleep(0.01)
-sent = []
-for k in range(20):
+name, seconds = sys.argv[1], float(sys.argv[2])
+out = pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name + "-id"))
+print("up", flush=True)
+sent, end, k = [], time.monotonic() + seconds, 0
+while time.monotonic() < end:  # from the start: the listener must be connected in time
     ts = pylsl.local_clock()
     out.push_sample([f"trigger-{k}"], ts)
     sent.append([f"trigger-{k}", ts])
+    k += 1
     time.sleep(0.05)
-time.sleep(1.0)
 print(json.dumps(sent), flush=True)
 """
 
@@ -45,36 +43,56 @@ def _journal(session: Path) -> list[dict]:
     return [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]
 
 
-def test_external_markers_reach_the_journal_with_both_clocks(tmp_path: Path) -> None:
+def _sender(env: dict, name: str, seconds: float) -> subprocess.Popen:
+    proc = subprocess.Popen([sys.executable, "-c", SENDER, name, str(seconds)], env=env,
+                            stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "up"
+    return proc
+
+
+def test_listened_markers_from_half_a_second_on_reach_the_journal_and_breaks_are_told(
+        tmp_path: Path) -> None:
     pylsl_or_skip()
-    env = lsl_environment(tmp_path)
+    env = own_ports(lsl_environment(tmp_path), log_level=0)  # liblsl tells of the break
     protocol, _ = short_protocol(tmp_path)
-    name = f"mocap{uuid.uuid4().hex[:8]}"
-    sender = subprocess.Popen([sys.executable, "-c", SENDER, name], env=env,
-                              stdout=subprocess.PIPE, text=True)
+    tag = uuid.uuid4().hex[:8]
+    steady, breaker, missing = f"mocap{tag}", f"breaks{tag}", f"mocpa{tag}"
+    senders = {steady: _sender(env, steady, 60.0), breaker: _sender(env, breaker, 7.0)}
     run = subprocess.run(
         [sys.executable, "-m", "orchestrator", "dry-run", str(protocol), "--realtime",
-         "--sessions", str(tmp_path / "s"), "--quiet", "--lsl-listen", name],
+         "--sessions", str(tmp_path / "s"), "--quiet", "--lsl-wait", "2",
+         "--lsl-listen", steady, "--lsl-listen", breaker, "--lsl-listen", missing],
         env=env, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
-    sent = json.loads(sender.communicate(timeout=60)[0])
+    senders[steady].kill()
+    sent = json.loads(senders[breaker].communicate(timeout=30)[0])
     assert run.returncode == 0, run.stderr
+    # --quiet without a terminal: the session path only, no status line each second
+    assert len(run.stdout.strip().splitlines()) == 1, run.stdout
     (session,) = (tmp_path / "s").glob("*/*")
     journal = _journal(session)
     base = next(e for e in journal if e["event"] == "lsl_listening")
-    got = [e for e in journal if e["event"] == "external_marker"]
-    assert [[e["marker"], e["lsl_time"]] for e in got] == sent  # all, in order, sender's stamp
+    began = base["t"] + base["lsl_offset_s"]  # the listeners' start on the LSL clock
+    got = [e for e in journal if e["event"] == "external_marker" and e["stream"] == breaker]
+    expected = [m for m in sent if m[1] >= began + 0.5]
+    assert len(expected) >= 20
+    assert [[e["marker"], e["lsl_time"]] for e in got if e["lsl_time"] >= began + 0.5] == \
+        expected  # every one, in order, with the sender's stamp
     for e in got:
-        assert e["source"] == "lsl" and e["stream"] == name
-        assert e["source_id"] == "mocap-trigger-1"
+        assert e["source_id"] == f"{breaker}-id"
         assert abs(e["lsl_time_local"] - e["lsl_time"]) < 1e-3  # one host: no real offset
         assert e["session_t"] == pytest.approx(e["lsl_time_local"] - base["lsl_offset_s"])
-    # once the listener is connected (its first time_correction takes a moment, markers wait
-    # in the inlet meanwhile) a marker is journaled within a few ticks of the session time
-    # it maps to
-    lag = np.array([e["t"] - e["session_t"] for e in got])
-    assert (lag > -1e-3).all()
-    live = [e["t"] - e["session_t"] for e in got if e["session_t"] > got[0]["t"]]
-    assert len(live) >= 5 and max(live) < 0.05
+    first = next(e["t"] for e in journal if e["event"] == "trial_started")
+    live = [e["t"] - e["session_t"] for e in got if e["session_t"] > first]
+    assert len(live) >= 5 and 0 <= min(live) and max(live) < 0.05  # journaled within ticks
+    lost = [e for e in journal if e["event"] == "lsl_stream_lost"]
+    assert [e["stream"] for e in lost] == [breaker]
+    assert lost[0]["t"] > got[-1]["t"]
+    (not_found,) = [e for e in journal if e["event"] == "lsl_listen_not_found"]
+    assert not_found["stream"] == missing and not_found["waited_s"] == 2.0
+    assert any(e["event"] == "external_marker" and e["stream"] == steady for e in journal)
+    # liblsl's own lines went to the session's log, not to the terminal
+    assert "Stream transmission broke off" in (session / "lsl.log").read_text()
+    assert "broke off" not in run.stderr and "INFO|" not in run.stderr
 
 
 class _StopsInTrial2(SimulatedOperator):
@@ -108,3 +126,39 @@ def test_source_ids_survive_a_resume(tmp_path: Path, monkeypatch) -> None:
     runs = json.loads((session / "manifest.json").read_text())["lsl"]
     assert len(runs) == 2 and runs[0]["source_ids"] == runs[1]["source_ids"]
     assert os.environ["LSLAPICFG"]
+
+
+def test_a_listened_name_not_found_is_warned_on_the_panel(tmp_path: Path) -> None:
+    pylsl_or_skip()
+    env = own_ports(lsl_environment(tmp_path))
+    protocol, _ = short_protocol(tmp_path)
+    missing = f"EMG-trigers{uuid.uuid4().hex[:6]}"
+    run = subprocess.run(  # no terminal: the panel prints its plain lines
+        [sys.executable, "-m", "orchestrator", "dry-run", str(protocol), "--realtime",
+         "--sessions", str(tmp_path / "s"), "--lsl-wait", "0.5", "--lsl-listen", missing],
+        env=env, capture_output=True, text=True, timeout=90, stdin=subprocess.DEVNULL)
+    assert run.returncode == 0, run.stderr
+    assert f"no stream called '{missing}' found; check the name" in run.stdout
+    (session,) = (tmp_path / "s").glob("*/*")
+    (told,) = [e for e in _journal(session) if e["event"] == "lsl_listen_not_found"]
+    assert told["stream"] == missing and told["waited_s"] == 0.5
+
+
+LIBLSL_LIKE = """
+import os, sys
+from pathlib import Path
+from orchestrator.lab.lsl_log import liblsl_stderr_to
+with liblsl_stderr_to(Path(sys.argv[1])):
+    os.write(2, b"[liblsl] stream went away\\n")  # as liblsl writes: the descriptor itself
+    print("our own one-line message", file=sys.stderr)
+os.write(2, b"after the run\\n")
+"""
+
+
+def test_liblsl_stderr_goes_to_the_session_log_and_ours_to_the_terminal(tmp_path: Path) -> None:
+    done = subprocess.run([sys.executable, "-c", LIBLSL_LIKE, str(tmp_path)],
+                          env=lsl_environment(tmp_path), capture_output=True, text=True,
+                          timeout=30)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr == "our own one-line message\nafter the run\n"
+    assert (tmp_path / "lsl.log").read_text() == "[liblsl] stream went away\n"

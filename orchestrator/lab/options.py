@@ -6,15 +6,18 @@ opens the streams around a run.
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
+from pathlib import Path
 from typing import Any
 
 from orchestrator.exit_codes import ExitCode
 from orchestrator.spec.lsl import with_command_line
 
 Around = Callable[[Any], Any]
+RESUME_WAIT_S = 15.0  # a LabRecorder that recorded the part before reconnects within seconds
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -29,7 +32,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "journal.jsonl, with both clocks (repeatable)")
     g.add_argument("--lsl-wait", metavar="SECONDS", type=float, default=None,
                    help="before the first trial, wait up to SECONDS for an inlet "
-                        "(LabRecorder) on every outlet (default: the protocol's, else 0)")
+                        "(LabRecorder) on every outlet and for the --lsl-listen streams "
+                        "(default: the protocol's, else 0; on resume 15 when an inlet was "
+                        "connected before)")
 
 
 def check_extra(args: argparse.Namespace) -> None:
@@ -72,38 +77,60 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
         session.journal("lsl", "lsl_unavailable", error=str(exc))
         session.update_manifest(status="aborted", reason=str(exc))
         raise
-    from orchestrator.lab.lsl import LabStreams
-    from orchestrator.lab.lsl_listen import MarkerListener
+    from orchestrator.lab.lsl_log import liblsl_stderr_to
 
+    with liblsl_stderr_to(session.path):
+        with _opened(pylsl, settings, args, prepared, clock, mode, outlet_factory) as around:
+            yield around
+
+
+@contextmanager
+def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, clock: Any,
+            mode: str, outlet_factory: Callable[[Any], Any] | None) -> Iterator[Around]:
+    """The outlets and listeners of ``lab_streams``, open for the body."""
+    from orchestrator.lab.lsl import LabStreams
+    from orchestrator.lab.lsl_listen import MarkerListener, wait_connected
+    from orchestrator.launch import LaunchError
+
+    session = prepared.session
     streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,
                          mode=mode, outlet_factory=outlet_factory,
                          ports=(getattr(args, "hand", None), getattr(args, "sensors", None)))
-    listeners: list[MarkerListener] = []
+    wait_s = settings.wait_for_consumers_s
+
+    def report(event: str, details: dict[str, Any], panel: str) -> None:
+        streams.inbox.append(("lsl", event, details))
+        streams._warn(f"listen:{details['stream']}", panel)
+
+    listeners = [MarkerListener(pylsl, name,
+                                lambda m: streams.inbox.append(("lsl", "external_marker", m)),
+                                streams.time.from_lsl, report,
+                                not_found_after_s=wait_s if wait_s > 0 else None)
+                 for name in settings.listen]
     try:
-        if settings.enabled:
-            streams.open()
-            try:
-                streams.wait_for_consumers(settings.wait_for_consumers_s, _tell)
-            except KeyboardInterrupt:
-                session.update_manifest(status="aborted",
-                                        reason="interrupted while waiting for LSL inlets")
-                raise LaunchError("not started: interrupted while waiting for LSL inlets",
-                                  ExitCode.INTERRUPTED) from None
-            streams.start_markers()
-        if settings.listen:
+        if settings.listen:  # first: an inlet only gets what is pushed after it connects
             session.journal("lsl", "lsl_listening", streams=list(settings.listen),
                             lsl_offset_s=streams.time.offset,
                             virtual_clock=streams.time.virtual)
-        for name in settings.listen:
-            listener = MarkerListener(
-                pylsl, name, lambda m: streams.inbox.append(("lsl", "external_marker", m)),
-                streams.time.from_lsl,
-                lambda n, e: streams.inbox.append(
-                    ("lsl", "lsl_failed", {"stream": n, "error": f"{type(e).__name__}: {e}",
-                                           "effect": "no more markers from it; the run goes "
-                                                     "on"})))
-            listener.start()
-            listeners.append(listener)
+            for listener in listeners:
+                listener.start()
+        try:
+            if settings.enabled:
+                streams.open()
+                streams.wait_for_consumers(wait_s, _tell)
+            wait_connected(listeners, wait_s)
+            for listener in listeners:
+                if wait_s > 0 and not listener.connected.is_set():
+                    _tell(f"no LSL stream called {listener.name!r} within {wait_s:g} s; "
+                          "going on, still listening (check the name)")
+        except KeyboardInterrupt:
+            session.update_manifest(status="aborted",
+                                    reason="interrupted while waiting for LSL inlets")
+            raise LaunchError("not started: interrupted while waiting for LSL inlets",
+                              ExitCode.INTERRUPTED) from None
+        if settings.enabled:
+            streams.start_markers()
+        streams.write_inbox()  # what the listeners found (or not) during the wait
         yield streams.attach
     finally:
         for listener in listeners:
@@ -112,6 +139,29 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
             streams.close()
         else:
             streams.write_inbox()
+
+
+def resume_wait(args: argparse.Namespace, session: Path) -> None:
+    """On a resume without ``--lsl-wait``: when an inlet (LabRecorder) was on the streams of
+    the part before, wait up to RESUME_WAIT_S for it to reconnect -- an inlet only gets what
+    is pushed after it connects, and the resumed part's ``lsl_started`` comes first."""
+    if getattr(args, "lsl_wait", None) is not None:
+        return
+    try:
+        lines = (Path(session) / "journal.jsonl").read_text().splitlines()
+    except OSError:
+        return
+    for text in reversed(lines):
+        if '"lsl_started"' not in text:
+            continue
+        try:
+            line = json.loads(text)
+        except ValueError:
+            continue
+        if line.get("event") == "lsl_started":
+            if any((line.get("consumers") or {}).values()):
+                args.lsl_wait = RESUME_WAIT_S
+            return
 
 
 def compose(around: Around | None, lab: Around | None) -> Around | None:
