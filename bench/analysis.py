@@ -13,7 +13,7 @@ handshakes, lengths and forces), then times, interleaved in the same run,
   analysis, one process: the same with no worker processes, for the CPU cost alone.
 The figures (matplotlib) are timed apart: they do not grow with the data's size.
 
-Target (the issue's): the whole analysis, as ``analyze`` runs it, takes at most 1.0x the wall
+Target: the whole analysis, as ``analyze`` runs it, takes at most 1.0x the wall
 time of ``pandas.read_csv`` alone on the same files. The one-process CPU ratio is printed
 beside it, not judged: it is what the analysis costs a core, and on a busy machine (no idle
 core, so no workers) it is also what the wall time comes to. ``--files``/``--rows`` shrink it.

@@ -59,7 +59,7 @@ from orchestrator.simulation.participant import SimulatedParticipant
 
 OPEN_FRAME = codec.set_inputs(0, 0, 1)
 TARGET_S = 0.020
-TARGET_LOADED_S = 0.005  # with --load 2 --rt 80 (issue 16)
+TARGET_LOADED_S = 0.005  # with --load 2 --rt 80: real-time scheduling (docs/rig-pc.md)
 STATES = ("ready", "holds", "jogging", "handshakes", "questionnaire", "suspended")
 CONDITIONS = ("normal", "frozen-display", "blocked-read")
 

@@ -5,7 +5,7 @@
 1. Dry run (CPU time per tick): one 100 Hz loop tick = advance the virtual clock 10 ms,
    ``poll()``, ``latest()`` through ``fsrsim://`` (emulator encodes, driver decodes and
    checks). Baseline in the same run: the bare codec work for one frame (encode + incremental
-   decode). The speed-up over real time is 10 ms / tick cost; the issue wants > 500x.
+   decode). The speed-up over real time is 10 ms / tick cost; the target is > 500x.
 2. Pty delivery: another process writes frames to a raw pty as a board would; the threaded driver's
    ``host_time`` minus the write time, p50/p99/max. Baseline in the same run: the same board
    process read by a bare select() + read() loop (the OS's own wake-up cost).

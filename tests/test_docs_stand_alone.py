@@ -1,5 +1,5 @@
-"""The repository stands alone: no tracked file points at a path outside it, and every
-relative link in the Markdown docs reaches a file inside it.
+"""The repository stands alone: no tracked file points at a path outside it or cites an issue
+by its number, and every relative link in the Markdown docs reaches a file inside it.
 
 The development notes the project was built from (a spec, an architecture page, device
 research notes, a shared folder) are not shipped; a citation of them is a dead end for whoever
@@ -25,6 +25,11 @@ OUTSIDE = {
     "a folder beside the repository": re.compile(r"\.\./shared\b"),
     "an absolute path of the build machine": re.compile(r"(?<![\w.~-])/work/\w"),
 }
+# "issue 18", "Issue #3", "issues 13 and 16", "ticket 7": a number of a tracker the clone does not
+# carry. Say what is meant instead (a URL of an upstream project's issue is not caught).
+ISSUE_CITATION = re.compile(r"\b(?:[Ii]ssues?|[Tt]ickets?)\s*(?:no\.?\s*)?[#-]?\s*\d+")
+# every tracked text file under these (README.md is the file itself)
+CITATION_FREE = ("orchestrator", "hardware", "docs", "examples", "bench", "tests", "README.md")
 MD_LINK = re.compile(r"\]\(([^)\s]+)\)")
 
 
@@ -67,6 +72,28 @@ def test_the_check_catches_each_kind_of_outside_reference():
     for fine in ["docs/model.md", "the reference position", "sessions/ref01/", "~/work/x",
                  "hardware/qb/codec.py: reference frames"]:
         assert not any(p.search(fine) for p in OUTSIDE.values()), fine
+
+
+def test_no_comment_or_doc_cites_an_issue_number():
+    found = []
+    for path in tracked_text_files():
+        rel = path.relative_to(ROOT)
+        if rel.parts[0] not in CITATION_FREE:
+            continue
+        text = path.read_text(errors="replace")
+        for m in ISSUE_CITATION.finditer(text):
+            line = text.count("\n", 0, m.start()) + 1
+            found.append(f"{rel}:{line}: {m.group(0)!r}")
+    assert found == [], "say what is meant, not which issue asked for it:\n" + "\n".join(found)
+
+
+def test_the_check_catches_each_way_of_citing_an_issue():
+    for sample in ["(issue 18)", "# issue 16: the realtime section", "Issue #3", "issues 13",
+                   "see issue#4", "ticket 7", "issue no. 12", "Issue-9"]:
+        assert ISSUE_CITATION.search(sample), sample
+    for fine in ["the issue is the cable", "issue_16_fix", "https://github.com/pyserial/"
+                 "pyserial/issues/123", "issued 2 frames", "tissue 3 mm"]:
+        assert not ISSUE_CITATION.search(fine), fine
 
 
 def test_every_relative_link_in_the_docs_reaches_a_file_inside_the_repository():

@@ -238,7 +238,7 @@ def test_run_refuses_on_a_doctor_failure_unless_forced(tmp_path, capsys, force):
         return
     assert code == 1  # forced past the doctor, then the port really is missing
     assert f"not started: SoftHand on {missing}: cannot open the port" in err
-    # a run that never started keeps no session folder (issue 18: failed port opens)
+    # a run that never started keeps no session folder (a port that fails to open)
     assert not list((tmp_path / "s").glob("p01/*"))
 
 

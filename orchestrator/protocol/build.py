@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.controllers import shorthand_type
-from orchestrator.control.realtime import RealtimeSettings  # issue 16
+from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
 from orchestrator.participant_info import InfoField, fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
@@ -21,7 +21,7 @@ from orchestrator.protocol.model import (
     SensorPortSpec,
 )
 from orchestrator.spec.defaults import merged
-from orchestrator.spec.lsl import build_lsl  # lab (issue 13)
+from orchestrator.spec.lsl import build_lsl  # the `lsl:` block (docs/lab-integration.md)
 
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:
@@ -92,6 +92,6 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
         phases=phases,
         participant_info=_asked(phases, fields_from(data.get("participant_info"))),
-        realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # issue 16
-        lsl=build_lsl(data.get("lsl")),  # lab (issue 13)
+        realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # docs/rig-pc.md
+        lsl=build_lsl(data.get("lsl")),  # docs/lab-integration.md
     )

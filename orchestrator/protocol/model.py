@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.control.realtime import RealtimeSettings  # issue 16: the realtime: section
+from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
 from orchestrator.participant_info import InfoField
 from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
-from orchestrator.spec.lsl import LslSettings  # lab (issue 13)
+from orchestrator.spec.lsl import LslSettings  # the `lsl:` block
 
 
 @dataclass(frozen=True, slots=True)
@@ -105,8 +105,8 @@ class Protocol:
     controllers: dict[str, ControllerSpec]
     phases: tuple[Any, ...]  # each a phase kind's spec (orchestrator/phases/)
     participant_info: tuple[InfoField, ...] = ()  # asked before the session
-    realtime: RealtimeSettings = RealtimeSettings()  # issue 16: the `realtime:` section
-    lsl: LslSettings = LslSettings()  # lab (issue 13): the ``lsl:`` block
+    realtime: RealtimeSettings = RealtimeSettings()  # the `realtime:` section (docs/rig-pc.md)
+    lsl: LslSettings = LslSettings()  # the ``lsl:`` block (docs/lab-integration.md)
 
     def phase(self, name: str) -> Any:
         """The phase called ``name`` (KeyError if none)."""

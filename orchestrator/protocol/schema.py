@@ -25,7 +25,7 @@ from orchestrator.spec.fragments import (
     positive,
     tick,
 )
-from orchestrator.spec.lsl import LSL_SCHEMA  # lab (issue 13)
+from orchestrator.spec.lsl import LSL_SCHEMA  # the `lsl:` block (docs/lab-integration.md)
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry
@@ -179,8 +179,8 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
             },
             "phases": {"type": "array", "minItems": 1, "items": {"$ref": "#/$defs/phase"}},
             "participant_info": INFO_SCHEMA,
-            "realtime": REALTIME_SCHEMA,  # issue 16: orchestrator/control/realtime.py
-            "lsl": LSL_SCHEMA,  # lab (issue 13)
+            "realtime": REALTIME_SCHEMA,  # orchestrator/control/realtime.py
+            "lsl": LSL_SCHEMA,  # orchestrator/spec/lsl.py
         },
         "$defs": {"phase": phase_dispatch, "controller": controller, **typed, **phases},
     }
