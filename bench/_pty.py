@@ -47,7 +47,9 @@ def unprivileged_prefix() -> tuple[list[str] | None, str]:
     read = ["--inh-caps=+dac_read_search", "--ambient-caps=+dac_read_search"]
     probe = "import os, serial, rich, transitions; print(os.geteuid())"
     why = ""
-    for prefix in (base, base + read):
+    # with the read capability first: a test's files sit in root's 0700 temp folders, and a
+    # venv's python may run for nobody while those stay unreadable to it
+    for prefix in (base + read, base):
         done = subprocess.run([*prefix, sys.executable, "-c", probe], capture_output=True,
                               text=True, cwd="/", env={**os.environ, "PYTHONPATH": str(ROOT)})
         if done.returncode == 0 and done.stdout.strip() == "65534":

@@ -83,7 +83,9 @@ def _rows(session: Path) -> int:
     return sum(len(f.read_text().splitlines()) - 1 for f in session.glob("[0-9][0-9]-*.csv"))
 
 
-@pytest.mark.parametrize("after", [2, -1], ids=["push_raises", "outlet_cannot_open"])
+# the first push raises: how many chunks the publisher pushes in a short dry run depends on
+# the wall time it takes (it drains every 50 ms), so a later failure might never come
+@pytest.mark.parametrize("after", [0, -1], ids=["push_raises", "outlet_cannot_open"])
 def test_a_failing_outlet_is_reported_once_and_the_run_completes(tmp_path, pylsl, after):
     outcome, session = _run(tmp_path, _failing_factory(pylsl, "hand", after))
     assert outcome.exit_code == 0 and outcome.status == "completed"
