@@ -8,14 +8,11 @@ q_ref above 5000 soon after Enter.
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from tests.conftest import read_line_matching, stop_process
-from tests.terminal_drive import Term, confirm_checklist, journal, refs
+from tests.terminal_drive import Term, confirm_checklist, journal, pty_emulators, refs
 
 STUDY = """\
 name: guarded_study
@@ -30,21 +27,10 @@ CLOSED = 5000  # mid-handshake: q_ref above this on the wire
 @contextmanager
 def emulators(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
     """``handshake emulate qb-hand --wiretap`` and ``handshake emulate fsr-board --counts``,
-    each in its own process: (hand port, board port, tap file)."""
-    tap = tmp_path / "hand.tap"
-    hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
-                             "--wiretap", str(tap)], stdout=subprocess.PIPE,
-                            stderr=subprocess.DEVNULL)
-    board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board",
-                              "--counts", COUNTS], stdout=subprocess.PIPE,
-                             stderr=subprocess.DEVNULL)
-    try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 30)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 30)
-        yield hand_port, board_port, tap
-    finally:
-        stop_process(hand)
-        stop_process(board)
+    each in its own process: (hand port, board port, tap file). The terminal tests' pair,
+    given longer to start: these tests run beside a guardian process and a run at once."""
+    with pty_emulators(tmp_path, ("--counts", COUNTS), wait_s=30) as ports:
+        yield ports
 
 
 def start_run(tmp_path: Path, hand: str, board: str, *extra: str) -> tuple[Term, Path]:

@@ -53,10 +53,11 @@ def refs(tap: Path) -> list[tuple[int, int]]:
 
 
 @contextmanager
-def pty_emulators(tmp_path: Path, board_args: tuple[str, ...] = ()
+def pty_emulators(tmp_path: Path, board_args: tuple[str, ...] = (), wait_s: float = 10.0
                   ) -> Iterator[tuple[str, str, Path]]:
     """A SoftHand (with a wire tap) and an FSR board (``board_args``: e.g. ``--counts``),
-    each served on its own pty: (hand port, board port, tap file)."""
+    each served on its own pty: (hand port, board port, tap file); each must print its port
+    within ``wait_s``."""
     tap = tmp_path / "hand.tap"
     hand = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "qb-hand",
                              "--wiretap", str(tap)], stdout=subprocess.PIPE,
@@ -64,8 +65,8 @@ def pty_emulators(tmp_path: Path, board_args: tuple[str, ...] = ()
     board = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", "fsr-board",
                               *board_args], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL)
     try:
-        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", 10)
-        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", 10)
+        hand_port = read_line_matching(hand.stdout, r"/dev/pts/\d+", wait_s)
+        board_port = read_line_matching(board.stdout, r"/dev/pts/\d+", wait_s)
         yield hand_port, board_port, tap
     finally:
         stop_process(hand)
