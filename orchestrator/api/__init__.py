@@ -22,6 +22,27 @@ from orchestrator.api.context import (
     SimulatedPerson,
     Trial,
 )
+from orchestrator.api.devices import (
+    BoardStats,
+    Clock,
+    DeviceError,
+    DeviceLostError,
+    DeviceTimeoutError,
+    Emulator,
+    ForceModel,
+    ForceReading,
+    ForceSensor,
+    GuardianOpen,
+    Hand,
+    HandKind,
+    HandLimits,
+    HandState,
+    SensorKind,
+    SensorSample,
+    Settings,
+    SimulatedWorld,
+    simulated_world,
+)
 from orchestrator.api.handler import HandshakeCounter, HoldSequence, TrialHandler, TrialOutcome
 from orchestrator.api.kind import (
     API_VERSION,
@@ -65,6 +86,11 @@ __all__ = [
     "HoldPosition", "Ramp", "ControllerMode", "ForceMap",
     # its dry run: what the simulated operator sees
     "OperateContext", "SimulatedPerson",
+    # a device: a hand or a force sensor (docs/devices.md)
+    "HandKind", "SensorKind", "Hand", "ForceSensor", "ForceModel", "ForceReading",
+    "GuardianOpen", "Emulator", "Settings", "HandLimits", "HandState", "SensorSample",
+    "BoardStats", "Clock", "DeviceError", "DeviceTimeoutError", "DeviceLostError",
+    "SimulatedWorld", "simulated_world",
     # a controller type
     "ControllerType", "ControllerLaw", "ControllerInputs",
 ]

@@ -1,0 +1,207 @@
+"""The device interfaces a hand or force-sensor plug-in implements (docs/devices.md).
+
+A device package registers a :class:`HandKind` or a :class:`SensorKind` under the
+``handshake.hands`` or ``handshake.sensors`` entry-point group. The kind names its driver
+(``open``: a port URL, the one clock and the rig's driver settings give a device that is not
+connected yet), the settings it takes (declared once, as :class:`Param`), its emulator (so the
+device can be dry-run) and, for a hand, the bytes the guardian writes to open it.
+
+Lifecycle, the same for every device::
+
+    created --connect()--> connected --activate()--> active --deactivate()--> connected
+    any --close()--> closed
+
+(a force sensor has no activate/deactivate). Errors are :class:`DeviceError` and its two
+subclasses: :class:`DeviceTimeoutError` when the device does not answer in time, and
+:class:`DeviceLostError` when the port vanishes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Literal, NamedTuple, Protocol, runtime_checkable
+
+from hardware.base import (
+    BoardStats,
+    Clock,
+    DeviceError,
+    DeviceLostError,
+    DeviceTimeoutError,
+    HandLimits,
+    HandState,
+    SensorSample,
+)
+from orchestrator.api.kind import API_VERSION
+from orchestrator.api.params import JSON, Param
+
+__all__ = [
+    "BoardStats", "Clock", "DeviceError", "DeviceLostError", "DeviceTimeoutError",
+    "Emulator", "ForceModel", "ForceReading", "ForceSensor", "GuardianOpen", "Hand",
+    "HandKind", "HandLimits", "HandState", "SensorKind", "SensorSample", "Settings",
+    "SimulatedWorld", "simulated_world",
+]
+
+Settings = Mapping[str, JSON]
+"""A device's driver settings (or its sensor model's calibration), as the rig profile gives
+them after the kind's declared :class:`Param` defaults and checks were applied."""
+
+
+@dataclass(frozen=True, slots=True)
+class GuardianOpen:
+    """What the guardian writes on the hand's port when it acts (docs/safety.md): ``first``
+    once (bytes that bring the device's receiver back to a frame start, then the open
+    command), then ``repeat`` every 10 ms until the run ends. The guardian imports nothing of
+    the device's package: these bytes are all it knows of the device."""
+
+    first: bytes
+    repeat: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class Emulator:
+    """How a device is dry-run.
+
+    - ``register()`` teaches pyserial the URL scheme of the in-process emulator (idempotent);
+    - ``sim_url(world, settings)`` is the URL of the in-process emulated device that samples the
+      simulated world registered under the name ``world`` (a dry run's rig);
+    - ``command`` is the ``handshake emulate`` arguments that serve the device on a pty in a
+      process of its own (``("qb-hand", "--device", "softhand2")``), for the guardian and
+      reconnect drills; empty when the package ships no such emulator.
+    """
+
+    register: Callable[[], None]
+    sim_url: Callable[[str, Settings], str]
+    command: tuple[str, ...] = ()
+
+
+@runtime_checkable
+class Hand(Protocol):
+    """A robot hand as the run sees it: one closure in wire ticks (``q_ref`` commanded,
+    ``q_output`` measured). A hand with several motors maps the closure onto them itself."""
+
+    device: str
+    port: str
+
+    def connect(self) -> None: ...
+    def activate(self) -> None: ...
+    def set_reference(self, q_ref: int) -> None: ...
+    def read_state(self) -> HandState: ...
+    def open(self) -> None:
+        """Command the hand open now. Safe to call from any thread, at any time."""
+        ...
+
+    def deactivate(self) -> None: ...
+    @property
+    def limits(self) -> HandLimits:
+        """The limits read from the device at connect."""
+        ...
+
+    def close(self) -> None: ...
+
+
+@runtime_checkable
+class ForceSensor(Protocol):
+    """A force sensor as the run sees it: frames stamped with the device's own time."""
+
+    device: str
+    port: str
+
+    def connect(self) -> None: ...
+    def poll(self) -> None:
+        """Parse whatever bytes are waiting, without blocking (used on the virtual clock)."""
+        ...
+
+    def latest(self) -> SensorSample | None: ...
+    @property
+    def rate_hz(self) -> float: ...
+    def heartbeat_age(self) -> float:
+        """Seconds since the last good frame arrived (inf before the first)."""
+        ...
+
+    @property
+    def stats(self) -> BoardStats: ...
+    def close(self) -> None: ...
+
+
+class ForceReading(NamedTuple):
+    """One sample through a sensor's model: the three force columns of the trial file in
+    newtons (FSR1, FSR2, FSR3; a single-channel sensor fills the first, zeros the rest), the
+    human force ``F_h`` and contact."""
+
+    fsr_n: tuple[float, float, float]
+    F_h: float
+    contact: bool
+
+
+class ForceModel(Protocol):
+    """A sensor's model from raw sample values to newtons and contact. Pure: no I/O."""
+
+    def evaluate(self, raw: Sequence[int]) -> ForceReading: ...
+
+
+@dataclass(frozen=True, slots=True)
+class HandKind:
+    """A hand driver a rig profile can name (``devices: hand: {driver: NAME}``)."""
+
+    name: str
+    description: str
+    open: Callable[[str, Clock, Settings], Hand]
+    guardian_open: Callable[[Settings], GuardianOpen]
+    emulator: Emulator
+    settings: tuple[Param, ...] = ()
+    motors: int = 1
+    requires_api: str = API_VERSION
+
+
+@dataclass(frozen=True, slots=True)
+class SensorKind:
+    """A force-sensor driver a rig profile can name (``devices: sensors: {driver: NAME}``).
+
+    ``channels`` is how many force channels the sensor gives with these settings (a phase
+    that needs more is refused at validate time); ``reports`` says whether its raw values
+    are ADC counts (a model such as the FSR cubic turns them into newtons) or already
+    force (``"newtons"``: raw values are millinewtons). ``model`` builds the :class:`ForceModel`
+    from the rig's calibration of the sensor (its ``calibration: sensor_model:`` mapping, after
+    ``model_params`` were applied) and the contact threshold in newtons."""
+
+    name: str
+    description: str
+    open: Callable[[str, Clock, Settings], ForceSensor]
+    model: Callable[[Settings, float], ForceModel]
+    emulator: Emulator
+    channels: Callable[[Settings], int]
+    reports: Literal["counts", "newtons"] = "counts"
+    settings: tuple[Param, ...] = ()
+    model_params: tuple[Param, ...] = ()
+    requires_api: str = API_VERSION
+
+
+class SimulatedWorld(Protocol):
+    """What a plug-in's in-process emulator may sample of a dry run's simulated world: its
+    clock and the true force the participant's palm sees (newtons)."""
+
+    @property
+    def clock(self) -> Clock: ...
+    def true_F_h(self, t: float) -> float: ...
+
+
+def simulated_world(name: str) -> SimulatedWorld:
+    """The simulated world registered under ``name`` (the ``world`` of ``Emulator.sim_url``);
+    ``serial.SerialException`` naming the known worlds when there is none."""
+    from hardware.sim import registry  # a dry run's business: the real rig never gets here
+
+    rig = registry.lookup(name)
+    world = rig.sensors
+    if world is None or not hasattr(world, "true_F_h"):
+        raise LookupError(f"the simulated rig {name!r} has no simulated world")
+    return _World(rig.clock, world)
+
+
+@dataclass(frozen=True, slots=True)
+class _World:
+    clock: Clock
+    _world: object
+
+    def true_F_h(self, t: float) -> float:
+        return float(self._world.true_F_h(t))  # type: ignore[attr-defined]
