@@ -65,9 +65,10 @@ class Emulator:
     - ``register()`` teaches pyserial the URL scheme of the in-process emulator (idempotent);
     - ``sim_url(world, settings)`` is the URL of the in-process emulated device that samples the
       simulated world registered under the name ``world`` (a dry run's rig);
-    - ``command`` is the ``handshake emulate`` arguments that serve the device on a pty in a
-      process of its own (``("qb-hand", "--device", "softhand2")``), for the guardian and
-      reconnect drills; empty when the package ships no such emulator.
+    - ``command`` is the arguments of ``python -m`` that serve the device on a pty in a
+      process of its own and print the pty's path as the first line on stdout (the built-in
+      hand: ``("orchestrator", "emulate", "qb-hand")``); ``handshake emulate NAME`` runs it for
+      a plug-in device. Empty when the package ships no such emulator.
     """
 
     register: Callable[[], None]
