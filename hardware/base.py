@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import errno
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 
 @runtime_checkable
@@ -118,6 +118,16 @@ class SensorSample:
     def t_sample(self) -> float:
         """The sample's time on the host clock: the fitted sample time, else the arrival."""
         return self.host_time if self.sample_time is None else self.sample_time
+
+
+class ForceReading(NamedTuple):
+    """One sample through a sensor's model: the three force columns of the trial file in
+    newtons (FSR1, FSR2, FSR3; a single-channel sensor fills the first, zeros the rest), the
+    human force ``F_h`` and contact. A NamedTuple: one is made every tick."""
+
+    fsr_n: tuple[float, float, float]
+    F_h: float
+    contact: bool
 
 
 @dataclass(frozen=True, slots=True)

@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# the commands that open devices: each builds the device registry before anything else
+DEVICE_COMMANDS = ("run", "dry-run", "resume", "emulate", "validate")
+
+
 def main(argv: list[str] | None = None) -> ExitCode:
     """Entry point of the ``handshake`` console script."""
     from orchestrator.registry import PluginError
@@ -80,6 +84,10 @@ def main(argv: list[str] | None = None) -> ExitCode:
         print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
         return ExitCode.FAILED
     try:
+        if args.command in DEVICE_COMMANDS:  # a broken device plug-in: refused before any port
+            from orchestrator.devices import device_registry
+
+            device_registry()
         return ExitCode(args._run(args) or ExitCode.OK)
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)

@@ -155,6 +155,17 @@ def set_inputs(ref1: int, ref2: int = 0, device_id: int = 1) -> bytes:
     return encode(CMD_SET_INPUTS, pack_int16(ref1, ref2), device_id)
 
 
+# Enough zero bytes to end any frame a writer was cut off in: the device's receive state
+# machine reads LEN <= 128 bytes after a header, and outside a frame zeros are skipped (a zero
+# ID byte then a zero LEN is a frame it drops). docs/protocol-qb.md §2.3.
+RESYNC = bytes(MAX_LEN)
+
+
+def open_burst(device_id: int = 1) -> bytes:
+    """What the guardian writes first when it acts: the resync run, then the open command."""
+    return RESYNC + set_inputs(0, 0, device_id)
+
+
 def get_inputs(device_id: int = 1) -> bytes:
     """CMD_GET_INPUTS; reply: two int16 references after clamping."""
     return encode(CMD_GET_INPUTS, b"", device_id)

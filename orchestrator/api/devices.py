@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal, NamedTuple, Protocol, runtime_checkable
+from typing import Literal, Protocol, runtime_checkable
 
 from hardware.base import (
     BoardStats,
@@ -28,6 +28,7 @@ from hardware.base import (
     DeviceError,
     DeviceLostError,
     DeviceTimeoutError,
+    ForceReading,
     HandLimits,
     HandState,
     SensorSample,
@@ -123,16 +124,6 @@ class ForceSensor(Protocol):
     @property
     def stats(self) -> BoardStats: ...
     def close(self) -> None: ...
-
-
-class ForceReading(NamedTuple):
-    """One sample through a sensor's model: the three force columns of the trial file in
-    newtons (FSR1, FSR2, FSR3; a single-channel sensor fills the first, zeros the rest), the
-    human force ``F_h`` and contact."""
-
-    fsr_n: tuple[float, float, float]
-    F_h: float
-    contact: bool
 
 
 class ForceModel(Protocol):

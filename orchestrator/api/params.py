@@ -44,6 +44,10 @@ class Param:
     required: bool = False  # the YAML must give it (the schema says so)
     absent: str | None = None  # no default, not required: what the missing-key message adds
     items: Mapping[str, JSON] | None = None  # an item schema the types cannot express
+    # a device setting is declared as a Param of its own (HandKind.settings): its key in the
+    # rig profile and its value when the profile leaves it out
+    name: str = ""
+    default: JSON = None
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

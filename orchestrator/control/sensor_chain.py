@@ -9,19 +9,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import NamedTuple
 
+from hardware.base import ForceReading
 from hardware.fsr.model import ADC_MAX, THESIS_FSR_CUBIC, FsrConversion, OriginCubic
 
-
-class ChainReading(NamedTuple):
-    """One evaluated sample: per-sensor force (N), the human force ``F_h`` (N), contact.
-
-    A NamedTuple: one is made every tick, and a frozen dataclass costs a setattr per field."""
-
-    fsr_n: tuple[float, float, float]
-    F_h: float
-    contact: bool
+# the sensor model's reading is the device API's ForceReading (orchestrator.api): one type
+ChainReading = ForceReading
 
 
 def _split_exact(F_h: float, g1: float, g2: float, scale: float) -> tuple[float, float]:
