@@ -38,6 +38,7 @@ import numpy as np
 from _load import add_load_argument, cpu_load
 
 from hardware.base import HandLimits, HandState, SensorSample
+from hardware.qb import codec
 from orchestrator.control import realtime as rt
 from orchestrator.control.clock import MonotonicClock
 from orchestrator.control.controllers import PRESETS
@@ -151,8 +152,9 @@ def run_guarded_loop(rate, seconds, tmpdir, guarded, trips, k=0):
     link, fd = None, None
     if guarded:
         fd = os.open(os.devnull, os.O_WRONLY)
-        link = GuardianLink.start(hand_fd=fd, device_id=1, session_dir=tmpdir, timeout_s=0.15,
-                                  clock=clock, port=os.devnull,
+        link = GuardianLink.start(hand_fd=fd, open_first=codec.open_burst(1),
+                                  open_repeat=codec.set_inputs(0, 0, 1), session_dir=tmpdir,
+                                  timeout_s=0.15, clock=clock, port=os.devnull,
                                   on_trouble=lambda why, _event: trips.append(why))
         link.arm(loop, link.on_trouble)
     try:
@@ -197,8 +199,9 @@ def _beat_cost_ns(n=200_000):
 
     fd = os.open(os.devnull, os.O_WRONLY)
     with tempfile.TemporaryDirectory() as d:
-        link = GuardianLink.start(hand_fd=fd, device_id=1, session_dir=Path(d), timeout_s=1.0,
-                                  clock=MonotonicClock(), port=os.devnull,
+        link = GuardianLink.start(hand_fd=fd, open_first=codec.open_burst(1),
+                                  open_repeat=codec.set_inputs(0, 0, 1), session_dir=Path(d),
+                                  timeout_s=1.0, clock=MonotonicClock(), port=os.devnull,
                                   on_trouble=lambda why, _event: None)
         try:
             link.arm(SimpleNamespace(beat=None), link.on_trouble)

@@ -1,5 +1,5 @@
 """The guardian: a small process that opens the hand when the run's process dies or freezes
-(docs/safety.md, "The guardian"; docs/protocol-qb.md §2.3 for the bytes it sends).
+(docs/safety.md, "The guardian"; docs/protocol-qb.md §2.3 for the bytes it sends to a SoftHand).
 
     python -m hardware.guardian '<json settings>'
 
@@ -19,9 +19,11 @@ inherits what it needs as file descriptors, so it never opens anything of the ru
   before its next command.
 
 While armed, a stamp older than ``timeout_s`` is a frozen run. The guardian then writes the
-open command (after a resynchronisation run of zero bytes), repeats it, and records what it
-did in ``guardian.json`` (:mod:`hardware.guardian_record`). Standard library and the pure
-codec only: it must start fast and keep working whatever the run's process is doing.
+hand kind's open bytes (``open_first``: for the SoftHand a resynchronisation run of zero bytes
+and the open command), repeats ``open_repeat``, and records what it did in ``guardian.json``
+(:mod:`hardware.guardian_record`). Both come as hex in its settings, so it knows no device's
+codec. Standard library only: it must start fast and keep working whatever the run's process
+is doing.
 """
 
 from __future__ import annotations
@@ -37,7 +39,6 @@ from pathlib import Path
 from typing import Any
 
 from hardware import guardian_record as rec
-from hardware.qb import codec
 
 SHM_BYTES = 64
 # The shared bytes as native 64-bit words (``stamps``): one aligned 8-byte store or load,
@@ -54,17 +55,6 @@ def stamps(shm: mmap.mmap) -> memoryview:
 REPEAT_S = 0.010  # the open command again every 10 ms ...
 DEATH_BURST_S = 0.3  # ... for 0.3 s after the run died, then the guardian lets the port go
 WRITE_BUDGET_S = 0.05  # a port that takes no bytes for this long is not waited for
-
-# Enough zero bytes to end any frame the run's process was cut off in: the device's receive
-# state machine reads LEN <= 128 bytes after a header, and outside a frame zeros are skipped
-# (a zero ID byte then a zero LEN is a frame it drops). docs/protocol-qb.md §2.3.
-RESYNC = bytes(codec.MAX_LEN)
-
-
-def open_burst(device_id: int) -> bytes:
-    """The first write when the guardian acts: the resync run, then the open command."""
-    return RESYNC + codec.set_inputs(0, 0, device_id)
-
 
 def _utc_now() -> str:
     return datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%S.%fZ")
@@ -83,8 +73,9 @@ class Guardian:
         self.session = Path(cfg["session"])
         self.port = str(cfg.get("port", ""))
         self.clock_offset = cfg.get("clock_offset")
-        self.open_frame = codec.set_inputs(0, 0, int(cfg.get("device_id", 1)))
-        self.burst = open_burst(int(cfg.get("device_id", 1)))
+        # the hand kind's GuardianOpen, as hex: all the guardian knows of the device
+        self.burst = bytes.fromhex(str(cfg["open_first"]))
+        self.open_frame = bytes.fromhex(str(cfg["open_repeat"]))
         self.shm = mmap.mmap(int(cfg["shm_fd"]), SHM_BYTES)
         self.words = stamps(self.shm)
         self.armed = False

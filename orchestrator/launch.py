@@ -342,10 +342,12 @@ def _start_guardian(prepared: Prepared, hand: Any, board: Any, clock: Clock,
     """The guardian process (orchestrator.control.guardian_link), before the hand is
     activated; a guardian that cannot start refuses the run (exit 1), nothing moved."""
     from orchestrator.control.guardian_link import GuardianError, start_for
+    from orchestrator.devices.chosen import guardian_open, rig_devices
 
     try:
         return start_for(hand, prepared.session, prepared.protocol.safety, clock,
-                         lambda why, _event: inputs.emergency(why, "safety"))
+                         lambda why, _event: inputs.emergency(why, "safety"),
+                         guardian_open(rig_devices(prepared.protocol)))
     except GuardianError as exc:
         _close_quietly(hand, board)
         prepared.session.update_manifest(status="aborted", reason=str(exc))

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
-from hardware.fsr.model import FsrConversion, OriginCubic
+from hardware.fsr.model import OriginCubic
 from orchestrator import plugin_faults as faults
 from orchestrator.clock_record import note_trial_clock
 from orchestrator.control.controllers import controller_from_spec
@@ -33,8 +33,8 @@ from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
 from orchestrator.control.release import open_and_release
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
-from orchestrator.control.sensor_chain import SensorChain
 from orchestrator.control.stall_watch import StallWatch
+from orchestrator.devices.chosen import force_model, rig_devices
 from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
@@ -104,11 +104,7 @@ class Orchestrator(RunRecord):
         self.start_index = start_index
 
         cal = protocol.calibration
-        self.chain = SensorChain(
-            FsrConversion(rm_ohm=cal.fsr.rm_ohm, noise_counts=cal.fsr.noise_counts),
-            OriginCubic(*cal.fsr.cubic),
-            contact_threshold_n=cal.contact_threshold_n,
-        )
+        self.chain = force_model(rig_devices(protocol))  # the sensor kind's model
         self.force_map = ForceMap(OriginCubic(*cal.force_map))
         self.delay = DelayLine(protocol.delay_s)
         s = protocol.safety

@@ -36,22 +36,16 @@ def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
                 "on the simulated rig with `handshake dry-run`")
 
 
-def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,
+def open_devices(protocol: Any, clock: Clock, *, hand_url: str | None = None,
                  sensors_url: str | None = None) -> tuple[Any, Any]:
-    """The production drivers for the protocol's hardware (nothing is opened yet)."""
-    from hardware.fsr.driver import FsrBoard
-    from hardware.qb.driver import SoftHand
-    from hardware.urls import register as register_url_handlers
+    """The drivers of the protocol's rig, through their device kinds (nothing is opened
+    yet); ``hand_url`` / ``sensors_url`` (the command line) replace the rig's ports."""
+    from orchestrator.devices.chosen import open_rig_devices, rig_devices
 
-    # a protocol may name an emulated port (qbsim://, fsrsim://) or a fault:// drill
-    register_url_handlers()
-
-    hand = SoftHand(hand_url or hw.hand.url, clock=clock, device_id=hw.hand.id,
-                    baudrate=hw.hand.baudrate, timeout_s=hw.hand.timeout_s,
-                    retries=hw.hand.retries)
-    board = FsrBoard(sensors_url or hw.sensors.url, clock=clock, baudrate=hw.sensors.baudrate,
-                     rate_hz=hw.sensors.rate_hz, channels=hw.sensors.channels)
-    return hand, board
+    d = rig_devices(protocol)
+    return open_rig_devices(d.hand_kind, hand_url or d.hand_url, d.hand_settings,
+                            d.sensor_kind, sensors_url or d.sensor_url, d.sensor_settings,
+                            clock)
 
 
 def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None = None,

@@ -63,17 +63,18 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
     ``wiretap`` (a file path) records every frame the emulated hand receives, time-stamped
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
-    from hardware.fsr.driver import FsrBoard
-    from hardware.qb.driver import SoftHand
     from hardware.sim.world import SimWorld
-    from hardware.urls import register as register_url_handlers
+    from orchestrator.devices import device_registry
+    from orchestrator.devices.chosen import open_rig_devices, rig_devices
     from orchestrator.simulation import population
     from orchestrator.simulation.participant import SimulatedParticipant
 
-    register_url_handlers()  # qbsim:// and fsrsim:// below
-
     protocol = prepared.protocol
-    hw = protocol.hardware
+    d = rig_devices(protocol)
+    reg = device_registry()
+    hand_kind, sensor_kind = reg.hand(d.hand_kind), reg.sensor(d.sensor_kind)
+    hand_kind.emulator.register()  # the kinds' in-process emulators, below
+    sensor_kind.emulator.register()
     # The simulated person depends on the id and --seed only, so the same participant has the
     # same hand in every protocol and on resume.
     if seed is None:
@@ -81,16 +82,18 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     prepared.session.update_manifest(sim_seed=seed)
     profile = population.draw(prepared.participant, seed)
     participant = SimulatedParticipant(profile)
-    world = SimWorld(clock, participant, channels=hw.sensors.channels)
+    # the world's FSR counts (a sensor reporting newtons samples its true force instead)
+    channels = sensor_kind.channels(d.sensor_settings) if sensor_kind.reports == "counts" else 3
+    world = SimWorld(clock, participant, channels=max(3, channels))
     name = unique_rig_name()
     world.register(name)
-    hand_url = f"qbsim://{name}?id={hw.hand.id}"
+    hand_url = hand_kind.emulator.sim_url(name, d.hand_settings)
     if wiretap:
-        hand_url += "&wiretap=" + urllib.parse.quote(str(wiretap), safe="")
-    hand = SoftHand(hand_url, clock=clock, device_id=hw.hand.id,
-                    timeout_s=hw.hand.timeout_s, retries=hw.hand.retries)
-    board = FsrBoard(f"fsrsim://{name}?rate={hw.sensors.rate_hz:g}", clock=clock,
-                     rate_hz=hw.sensors.rate_hz, channels=hw.sensors.channels)
+        hand_url += ("&" if "?" in hand_url else "?") + "wiretap=" + urllib.parse.quote(
+            str(wiretap), safe="")
+    hand, board = open_rig_devices(d.hand_kind, hand_url, d.hand_settings, d.sensor_kind,
+                                   sensor_kind.emulator.sim_url(name, d.sensor_settings),
+                                   d.sensor_settings, clock)
     return SimRigParts(name, world, participant, hand, board)
 
 

@@ -14,7 +14,6 @@ from types import SimpleNamespace
 
 import pytest
 
-from hardware.guardian import RESYNC, open_burst
 from hardware.guardian_record import (
     CAUSE_SILENT,
     RECORD_NAME,
@@ -34,10 +33,9 @@ from orchestrator.control.guardian_link import (
 
 ROOT = Path(__file__).resolve().parents[1]
 OPEN = codec.set_inputs(0, 0, 1)
-# what may load besides the standard library: our pure codec and the interfaces it needs, and
-# the packaging's own import hooks of an editable install
-OURS = {"hardware", "hardware.qb", "hardware.qb.codec", "hardware.base", "hardware.guardian",
-        "hardware.guardian_record"}
+# what may load besides the standard library: the guardian and its record, and the
+# packaging's own import hooks of an editable install (no device's codec: it gets bytes)
+OURS = {"hardware", "hardware.guardian", "hardware.guardian_record"}
 
 
 def _imports(*args: str) -> tuple[subprocess.CompletedProcess[str], set[str]]:
@@ -48,7 +46,7 @@ def _imports(*args: str) -> tuple[subprocess.CompletedProcess[str], set[str]]:
     return out, loaded - {"imported package"}
 
 
-def test_the_guardian_imports_only_the_standard_library_and_the_pure_codec():
+def test_the_guardian_imports_only_the_standard_library_and_no_device_codec():
     out, loaded = _imports("-m", "hardware.guardian")
     assert out.returncode == 2 and "usage" in out.stderr  # no settings: refused, one line
     _, startup = _imports("-c", "pass")  # this interpreter's own site hooks, before any of ours
@@ -57,7 +55,7 @@ def test_the_guardian_imports_only_the_standard_library_and_the_pure_codec():
     foreign = {m for m in added if m.split(".")[0] not in sys.stdlib_module_names
                and m not in OURS and importlib.util.find_spec(m.split(".")[0]) is not None}
     assert foreign == set(), foreign
-    assert "hardware.qb.codec" in added
+    assert not any(m.startswith(("hardware.qb", "hardware.fsr")) for m in added)
     assert not {"numpy", "rich", "serial", "orchestrator", "transitions", "yaml"} & loaded
 
 
@@ -69,7 +67,7 @@ def test_the_open_command_is_obeyed_after_a_frame_cut_off_at_any_byte(frame):
         hand = standalone_hand(1, 19000, None)
         hand.feed(codec.activate(True, 1) + codec.set_inputs(9000, 0, 1))
         assert hand.refs[0] == 9000
-        hand.feed(frame[:cut] + open_burst(1))  # the run died after ``cut`` bytes
+        hand.feed(frame[:cut] + codec.open_burst(1))  # the run died after ``cut`` bytes
         assert hand.refs[0] == 0, f"cut after {cut} bytes of {frame.hex(' ')}"
 
 
@@ -78,7 +76,7 @@ def test_without_the_resync_run_a_cut_frame_swallows_the_open_command():
     hand.feed(codec.activate(True, 1) + codec.set_inputs(9000, 0, 1))
     hand.feed(codec.set_inputs(9500, 0, 1)[:4] + OPEN)  # why RESYNC is there
     assert hand.refs[0] == 9000
-    assert RESYNC == bytes(codec.MAX_LEN)
+    assert codec.RESYNC == bytes(codec.MAX_LEN)
 
 
 def test_the_record_is_written_whole_keeps_earlier_runs_and_reads_none_when_absent(tmp_path):
@@ -134,7 +132,8 @@ def test_a_silent_loop_gets_the_open_command_as_real_bytes_on_the_emulated_hand(
     assert device.refs[0] == 9000
     troubles: list[tuple[str, str]] = []
     came = threading.Event()
-    link = GuardianLink.start(hand_fd=hand.guardian_fd(), device_id=1, session_dir=tmp_path,
+    link = GuardianLink.start(hand_fd=hand.guardian_fd(), open_first=codec.open_burst(1),
+                              open_repeat=OPEN, session_dir=tmp_path,
                               timeout_s=0.15, clock=MonotonicClock(), port=url,
                               on_trouble=lambda why, ev: (troubles.append((why, ev)),
                                                           came.set()))

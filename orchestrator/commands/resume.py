@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
 
         protocol = Path(args.session) / "protocol.yaml"
         if protocol.is_file():  # else prepare_resume says what is missing
-            hw = load_checked_protocol(protocol).hardware
+            checked = load_checked_protocol(protocol)
+            hw = checked.hardware
             check_real_ports(hw, hand_url=args.hand, sensors_url=args.sensors,
                              command="resume")
             from orchestrator.control.clock import MonotonicClock
@@ -54,7 +55,7 @@ def run(args: argparse.Namespace) -> int:
             from orchestrator.rig import open_devices
 
             once = MonotonicClock()
-            hand, _board = open_devices(hw, once, hand_url=args.hand)  # nothing opened yet
+            hand, _board = open_devices(checked, once, hand_url=args.hand)  # nothing opened yet
             open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched

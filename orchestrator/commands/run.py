@@ -90,8 +90,7 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     from orchestrator.realtime import wrap_around
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
 
-    hw = prepared.protocol.hardware
-    hand, board = open_devices(hw, clock, hand_url=getattr(args, "hand", None),
+    hand, board = open_devices(prepared.protocol, clock, hand_url=getattr(args, "hand", None),
                                sensors_url=getattr(args, "sensors", None))
     # a protocol that calibrates q0 asks "calibration is loaded" after that phase
     late = LateChecklist(prepared.session) if defers_calibration(prepared.protocol) else None

@@ -19,11 +19,14 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hardware.base import Clock
 from hardware.guardian import ACTED_AT, ACTED_NS, BEAT, SHM_BYTES, stamps
 from hardware.guardian_record import read_guardian_record
+
+if TYPE_CHECKING:  # a type only: the API builds on control/, never the other way
+    from orchestrator.api.devices import GuardianOpen
 
 READY_TIMEOUT_S = 10.0  # a guardian that has not said ready by then is a failed start
 VIRTUAL_BOUND_S = 2.0  # a virtual-clock dry run keeps no real-time promise: a 2 s freeze
@@ -74,9 +77,11 @@ class GuardianLink:
 
     # -- starting ---------------------------------------------------------------------------
     @classmethod
-    def start(cls, *, hand_fd: int, device_id: int, session_dir: Path, timeout_s: float,
-              clock: Clock, port: str, on_trouble: Callable[[str, str], None]) -> GuardianLink:
-        """Spawn the guardian with its own copy of ``hand_fd``; return once it is ready."""
+    def start(cls, *, hand_fd: int, open_first: bytes, open_repeat: bytes, session_dir: Path,
+              timeout_s: float, clock: Clock, port: str,
+              on_trouble: Callable[[str, str], None]) -> GuardianLink:
+        """Spawn the guardian with its own copy of ``hand_fd``; return once it is ready.
+        ``open_first`` / ``open_repeat`` are the hand kind's ``GuardianOpen`` bytes."""
         import json
         import mmap
 
@@ -90,7 +95,8 @@ class GuardianLink:
         offset = None if getattr(clock, "is_virtual", False) else time.perf_counter() - (
             clock.now())
         cfg = {"hand_fd": hand_fd, "ctl_fd": ctl_r, "life_fd": life_w, "shm_fd": shm_fd,
-               "main_pid": os.getpid(), "timeout_s": timeout_s, "device_id": device_id,
+               "main_pid": os.getpid(), "timeout_s": timeout_s,
+               "open_first": open_first.hex(), "open_repeat": open_repeat.hex(),
                "session": str(session_dir), "port": port, "clock_offset": offset}
         try:
             # its own session: Ctrl-C, a closed terminal or tmux going away signal the run's
@@ -258,9 +264,11 @@ def guarding(link: GuardianLink | None, loop: Any, on_trouble: Callable[[str, st
 
 
 def start_for(hand: Any, session: Any, safety: Any, clock: Clock,
-              on_trouble: Callable[[str, str], None]) -> GuardianLink | None:
-    """The guardian of a run on ``hand`` (connected, not yet active), journaled; None when
-    the port has no descriptor to share (a test double), which the journal says too."""
+              on_trouble: Callable[[str, str], None],
+              opening: GuardianOpen) -> GuardianLink | None:
+    """The guardian of a run on ``hand`` (connected, not yet active), writing the hand kind's
+    ``opening`` bytes when it acts, journaled; None when the port has no descriptor to share
+    (a test double), which the journal says too."""
     fd_of = getattr(hand, "guardian_fd", None)
     fd = fd_of() if fd_of is not None else None
     if fd is None:
@@ -268,8 +276,9 @@ def start_for(hand: Any, session: Any, safety: Any, clock: Clock,
                         why=f"the hand's port {getattr(hand, 'port', '?')} has no descriptor")
         return None
     bound = bound_for(clock, float(safety.guardian_timeout_s))
-    link = GuardianLink.start(hand_fd=fd, device_id=int(getattr(hand, "device_id", 1)),
-                              session_dir=Path(session.path), timeout_s=bound, clock=clock,
+    link = GuardianLink.start(hand_fd=fd, open_first=opening.first,
+                              open_repeat=opening.repeat, session_dir=Path(session.path),
+                              timeout_s=bound, clock=clock,
                               port=str(getattr(hand, "port", "")), on_trouble=on_trouble)
     session.journal("safety", "guardian_started", pid=link.pid, timeout_s=bound)
     return link

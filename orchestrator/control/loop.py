@@ -15,6 +15,7 @@ import time
 from array import array
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -24,7 +25,9 @@ from orchestrator.control.modes import Command, ControlMode, TickInputs
 from orchestrator.control.plugin_calls import Calls
 from orchestrator.control.record import TickRecord as TickRecord  # re-exported: its old home
 from orchestrator.control.safety import SafetyEnvelope, Trip
-from orchestrator.control.sensor_chain import SensorChain
+
+if TYPE_CHECKING:  # a type only: the API builds on control/, never the other way
+    from orchestrator.api.devices import ForceModel
 
 _NO_RAW = (0, 0, 0)
 MAX_LATE_EVENTS = 10_000
@@ -75,7 +78,7 @@ class ControlLoop:
         rate_hz: float,
         hand: Hand,
         board: SensorBoard,
-        chain: SensorChain,
+        chain: ForceModel,  # the sensor kind's model (the FSR chain on the built-in board)
         delay: DelayLine,
         envelope: SafetyEnvelope,
         mode: ControlMode,
