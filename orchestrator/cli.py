@@ -29,7 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("analyze", "turn recordings into the report, tables and figures"),
     "calibrate": ("calibrate", "fit the FSR cubic or the force map from recordings"),
     "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
-    "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
+    "emulate": ("emulate", "serve an emulated qb-hand, fsr-board or plug-in device on a pty"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
     "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
     "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),

@@ -1,4 +1,7 @@
-"""``handshake emulate qb-hand|fsr-board``: serve an emulated device on a pseudo-terminal.
+"""``handshake emulate qb-hand|fsr-board|NAME``: serve an emulated device on a pseudo-terminal.
+
+``NAME`` is a device kind of an installed plug-in package (``handshake plugins``): its
+emulator's ``python -m`` command runs in a process of its own, with the options after NAME.
 
 The first line of output is the device path (e.g. ``/dev/pts/7``) so scripts can read it;
 the emulator serves until Ctrl-C or SIGTERM. ``--link PATH`` adds a symlink to that path for
@@ -89,10 +92,37 @@ def configure(parser: argparse.ArgumentParser) -> None:
                           "path does (default 0)")
     fsr.add_argument("--seed", type=int, default=0, help="seed of the USB delays (default 0)")
     _add_port_options(fsr, "/tmp/ttyUSB-fsr", fresh=False)
+    for name, (package, command) in plugin_emulators().items():
+        sp = sub.add_parser(name, help=f"a plug-in device of {package} (python -m "
+                                       f"{' '.join(command)}; its own options follow NAME)")
+        sp.add_argument("options", nargs=argparse.REMAINDER,
+                        help="passed to the plug-in's emulator as they are")
+        sp.set_defaults(plugin_command=command)
+
+
+def plugin_emulators() -> dict[str, tuple[str, tuple[str, ...]]]:
+    """Each plug-in device kind with an own-process emulator: name -> (package, command).
+    A broken plug-in adds nothing here; the command itself refuses it (cli.DEVICE_COMMANDS)."""
+    from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
+    from orchestrator.registry import CORE_PACKAGE, PluginError
+
+    try:
+        reg = device_registry()
+    except PluginError:
+        return {}
+    found: dict[str, tuple[str, tuple[str, ...]]] = {}
+    for what, kinds in ((HAND_WHAT, reg.hands), (SENSOR_WHAT, reg.sensors)):
+        for name, kind in kinds.items():
+            package = reg.package(what, name)
+            if package != CORE_PACKAGE and kind.emulator.command and name not in found:
+                found[name] = (package, kind.emulator.command)
+    return found
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve the chosen emulator until stopped."""
+    if getattr(args, "plugin_command", None):
+        return _run_plugin(args.plugin_command, args.options)
     if args.device == "qb-hand":
         return _run_hand(args)
     from hardware.fsr.emulator import serve_pty as serve_fsr
@@ -117,6 +147,28 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:  # --link
         print(f"handshake emulate fsr-board: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+
+
+def _run_plugin(command: tuple[str, ...], options: list[str]) -> int:
+    """``python -m COMMAND OPTIONS`` in its own process; its stdout (the pty's path first) is
+    ours. Ctrl-C reaches it through the terminal, SIGTERM is passed on."""
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen([sys.executable, "-m", *command, *options])
+    old = signal.signal(signal.SIGTERM, lambda _sig, _frame: proc.terminate())
+    try:
+        while True:
+            try:
+                code = proc.wait()
+                break
+            except KeyboardInterrupt:  # the emulator got it too: let it finish its own way
+                continue
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    if code < 0:  # stopped by a signal: as asked when it was Ctrl-C or SIGTERM
+        return ExitCode.OK if -code in (signal.SIGINT, signal.SIGTERM) else ExitCode.FAILED
+    return code if code in set(ExitCode) else ExitCode.FAILED
 
 
 def _run_hand(args: argparse.Namespace) -> int:

@@ -1,5 +1,6 @@
-"""``handshake plugins``: the experiment kinds and controller types this installation knows —
-the built-ins and those of every installed plug-in package (docs/plugins.md)."""
+"""``handshake plugins``: the experiment kinds, controller types, hand drivers and force sensors
+this installation knows — the built-ins and those of every installed plug-in package
+(docs/plugins.md, docs/devices.md)."""
 
 from __future__ import annotations
 
@@ -13,19 +14,21 @@ from orchestrator.exit_codes import ExitCode
 def configure(parser: argparse.ArgumentParser) -> None:
     """Add the plugins options."""
     parser.description = (
-        "List the phase kinds (usable as `kind:` in a protocol's phases) and controller types "
-        "(usable as `type:` under `controllers:`), built in or added by installed packages "
-        "through the handshake.phases and handshake.controllers entry points. A package that "
-        "fails to load is named, with exit code 2.")
+        "List the phase kinds (usable as `kind:` in a protocol's phases), controller types "
+        "(usable as `type:` under `controllers:`), hand drivers and force sensors (usable as "
+        "`driver:` of a rig's devices), built in or added by installed packages through the "
+        "handshake.phases, handshake.controllers, handshake.hands and handshake.sensors entry "
+        "points. A package that fails to load is named, with exit code 2.")
     parser.add_argument("--json", action="store_true",
                         help="print the same list as JSON, for scripts")
 
 
 def run(args: argparse.Namespace) -> int:
     """Print what is installed."""
+    from orchestrator.devices import device_registry
     from orchestrator.registry import registry
 
-    entries = registry().entries()
+    entries = registry().entries() + device_registry().entries()
     if args.json:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
                            "version": e.version, "description": e.description}
