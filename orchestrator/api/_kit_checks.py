@@ -30,7 +30,7 @@ from orchestrator.api.devices import (
 from orchestrator.api.params import JSON
 
 Figures = dict[str, float]
-FUZZ_S = 1.0
+FUZZ_S = 0.6
 MODEL_TOLERANCE_N = 0.5  # the model's F_h against the world's true force: this or ...
 MODEL_TOLERANCE = 0.2  # ... this share of it, whichever is larger
 

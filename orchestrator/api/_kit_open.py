@@ -113,16 +113,16 @@ def _opens(hand: Hand, fail: Fail) -> None:
     """open() from another thread reaches the device: the hand opens."""
     lim = hand.limits
     hand.set_reference(lim.q_min + (lim.q_max - lim.q_min) // 3)
-    time.sleep(0.5)
+    time.sleep(0.3)
     closed = hand.read_state().q_output
     t = threading.Thread(target=hand.open, name="kit-open")
     t.start()
     t.join(timeout=1.0)
-    time.sleep(0.5)
+    time.sleep(0.3)
     opened = hand.read_state().q_output
     if opened > lim.q_min + (lim.q_max - lim.q_min) * 0.05:
         raise fail("open_from_thread", f"open() from another thread did not open the hand: "
-                   f"q_output {closed} -> {opened} after 0.5 s (q_min {lim.q_min})")
+                   f"q_output {closed} -> {opened} after 0.3 s (q_min {lim.q_min})")
 
 
 def _quantile(values: list[float], q: float) -> float:

@@ -21,7 +21,13 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 from hardware.clock import MonotonicClock
-from orchestrator.api._kit_checks import sensor_fuzz, sensor_lifecycle, sensor_lost, sensor_silence
+from orchestrator.api._kit_checks import (
+    FUZZ_S,
+    sensor_fuzz,
+    sensor_lifecycle,
+    sensor_lost,
+    sensor_silence,
+)
 from orchestrator.api._kit_open import OPEN_BOUND_S, open_from_thread
 from orchestrator.api._kit_ports import (
     HAND_MEMBERS,
@@ -52,7 +58,6 @@ __all__ = ["HAND_CHECKS", "OPEN_BOUND_S", "SENSOR_CHECKS", "ServedLimits", "chec
 HAND_CHECKS = ("lifecycle", "open_from_thread", "timeout", "lost", "limits", "fuzz")
 SENSOR_CHECKS = ("lifecycle", "timeout", "lost", "fuzz")
 HOST_MARGIN_S = 0.1  # scheduling on a busy host, on top of the device's own timeout
-FUZZ_S = 1.0
 
 
 @dataclass(frozen=True)
@@ -105,7 +110,7 @@ def check_hand(kind: HandKind, settings: Settings | None = None, *, limits: Serv
 
 
 def check_sensor(kind: SensorKind, settings: Settings | None = None, *,
-                 emulator_options: Sequence[str] = (), timeout_s: float = 1.0,
+                 emulator_options: Sequence[str] = (), timeout_s: float = 0.5,
                  connect_timeout_s: float = 5.0, checks: Sequence[str] | None = None,
                  seed: int = 0) -> dict[str, float]:
     """Run the sensor checks (all of ``SENSOR_CHECKS`` by default) against ``kind``'s

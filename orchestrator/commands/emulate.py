@@ -93,10 +93,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     fsr.add_argument("--seed", type=int, default=0, help="seed of the USB delays (default 0)")
     _add_port_options(fsr, "/tmp/ttyUSB-fsr", fresh=False)
     for name, (package, command) in plugin_emulators().items():
+        # every word after NAME is the plug-in emulator's own (its --help included): a
+        # parser that knows no option prefix passes them on as they are
         sp = sub.add_parser(name, help=f"a plug-in device of {package} (python -m "
-                                       f"{' '.join(command)}; its own options follow NAME)")
-        sp.add_argument("options", nargs=argparse.REMAINDER,
-                        help="passed to the plug-in's emulator as they are")
+                                       f"{' '.join(command)}; its own options follow NAME)",
+                            prefix_chars="+", add_help=False)
+        sp.add_argument("options", nargs="*", help="passed to the plug-in's emulator")
         sp.set_defaults(plugin_command=command)
 
 
