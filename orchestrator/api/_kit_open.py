@@ -27,6 +27,7 @@ OPEN_BOUND_S = 0.001  # open() from another thread returns within this
 OPEN_QUANTILE = 0.9  # ... for this share of the calls of each phase (the worst is reported)
 CALLS = 100  # per phase
 SPACING_S = 0.002
+PHASE_BUDGET_S = 3.0  # a phase's calls stop after this long
 # a run shortens the interpreter's switch interval to this (orchestrator.launch:
 # short_gil_slices), so a waking thread is not queued 5 ms behind the loop; so does the check
 RUN_GIL_SLICE_S = 0.0005
@@ -72,7 +73,10 @@ def _while_looping(hand: Hand, q: int, fail: Fail) -> list[float]:
 
     def emergency() -> None:  # neither the thread that connected nor the loop's
         time.sleep(0.02)  # the loop is under way
+        end = time.monotonic() + PHASE_BUDGET_S  # an open() that queues: fewer calls, judged
         for _ in range(CALLS):
+            if time.monotonic() > end:
+                break
             t0 = time.perf_counter()
             hand.open()
             took.append(time.perf_counter() - t0)
