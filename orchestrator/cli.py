@@ -29,7 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "analyze": ("analyze", "turn recordings into the report, tables and figures"),
     "calibrate": ("calibrate", "fit the FSR cubic or the force map from recordings"),
     "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
-    "emulate": ("emulate", "serve an emulated qb-hand or fsr-board on a pseudo-terminal"),
+    "emulate": ("emulate", "serve an emulated qb-hand, fsr-board or plug-in device on a pty"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
     "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
     "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),
@@ -63,6 +63,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+# the commands that open devices: each builds the device registry before anything else
+DEVICE_COMMANDS = ("run", "dry-run", "resume", "emulate", "validate")
+
+
 def main(argv: list[str] | None = None) -> ExitCode:
     """Entry point of the ``handshake`` console script."""
     from orchestrator.registry import PluginError
@@ -80,6 +84,10 @@ def main(argv: list[str] | None = None) -> ExitCode:
         print(f"handshake {args._missing}: not available in this build", file=sys.stderr)
         return ExitCode.FAILED
     try:
+        if args.command in DEVICE_COMMANDS:  # a broken device plug-in: refused before any port
+            from orchestrator.devices import device_registry
+
+            device_registry()
         return ExitCode(args._run(args) or ExitCode.OK)
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)
