@@ -18,8 +18,6 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from orchestrator import shipped
 from orchestrator.protocol.build import build
 from orchestrator.protocol.checks import semantic_problems
@@ -37,13 +35,8 @@ from orchestrator.protocol.model import (
 )
 from orchestrator.protocol.schema import json_schema, validator
 from orchestrator.spec.problems import Problem, ProtocolError
-from orchestrator.spec.yamldoc import (
-    Doc,
-    normalise,
-    reader_problem,
-    structure_problems,
-    yaml_problem,
-)
+from orchestrator.spec.yamldoc import Doc
+from orchestrator.spec.yamlfile import UnreadableFile, analyse, read_text
 
 __all__ = [
     "CORE_DEFAULTS", "CalibrationSpec", "ControllerSpec", "FsrSpec", "HandPortSpec",
@@ -53,45 +46,15 @@ __all__ = [
 
 
 
+def _checks(doc: Doc, data: Any) -> list[Problem]:
+    return [*schema_problems(doc, data, validator()), *semantic_problems(doc, data)]
+
+
 def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | None]:
     """Every problem in ``text``, and the normalised data when there are none."""
-    try:
-        loader = yaml.SafeLoader(text)
-    except yaml.reader.ReaderError as exc:
-        return [reader_problem(filename, text, exc)], None
-    try:
-        try:
-            root = loader.get_single_node()
-        except yaml.MarkedYAMLError as exc:
-            return [yaml_problem(filename, exc, text)], None
-        except yaml.reader.ReaderError as exc:
-            return [reader_problem(filename, text, exc)], None
-        except RecursionError:
-            return [Problem(filename, 1, 1, "YAML nested too deeply; allowed: the shallow "
-                            "structure of `handshake schema`")], None
-        if root is None:
-            return [Problem(filename, 1, 1, "the file is empty; allowed: a mapping with at "
-                            "least name: and phases:")], None
-        doc = Doc(filename, root)
-        problems, fatal = structure_problems(doc)
-        if fatal:
-            return problems, None  # construction would recurse forever or fail on the keys
-        try:
-            raw = loader.construct_document(root)
-        except yaml.MarkedYAMLError as exc:
-            return [*problems, yaml_problem(filename, exc, text)], None
-        except (ValueError, TypeError, RecursionError, OverflowError) as exc:
-            m = root.start_mark
-            return [*problems, Problem(filename, m.line + 1, m.column + 1,
-                                       f"cannot read a value: {str(exc)[:120]}; allowed: plain "
-                                       "numbers, text, lists and mappings")], None
-    finally:
-        loader.dispose()
-    data = normalise(raw, (), doc, problems)
-    problems.extend(schema_problems(doc, data, validator()))
-    problems.extend(semantic_problems(doc, data))
-    problems = sorted(set(problems), key=lambda p: (p.line, p.col, p.message))
-    return problems, (data if not problems else None)
+    problems, data, _doc = analyse(text, filename, _checks,
+                                   "a mapping with at least name: and phases:")
+    return problems, data
 
 
 def validate_text(text: str, filename: str) -> list[Problem]:
@@ -113,18 +76,10 @@ def load_protocol(path: str | Path) -> Protocol:
     p = shipped.resolve(path)  # a bare name such as user_study: the shipped protocol
     name = str(p)
     try:
-        raw = p.read_bytes()
-    except OSError as exc:
-        raise ProtocolError([Problem(name, 1, 1, f"cannot read the file ({exc.strerror}); "
-                                     "allowed: a readable YAML file, or a shipped protocol's "
-                                     "name (`handshake protocols` lists them)")]) from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        line = raw[: exc.start].count(b"\n") + 1
-        col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
-        raise ProtocolError([Problem(name, line, col, "the file is not UTF-8 text; allowed: "
-                                     "UTF-8")]) from None
+        text, raw = read_text(p, "a readable YAML file, or a shipped protocol's name "
+                                 "(`handshake protocols` lists them)")
+    except UnreadableFile as exc:
+        raise ProtocolError([exc.problem]) from None
     problems, data = _analyse(text, name)
     if problems or data is None:
         raise ProtocolError(problems)

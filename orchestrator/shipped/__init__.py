@@ -4,7 +4,9 @@ installed wheel finds them wherever it runs.
 One source of truth: ``orchestrator/shipped/protocols`` is a link to the checkout's top-level
 ``protocols/`` folder, and the wheel packs what the link points at
 (``[tool.setuptools.package-data]``; ``tests/test_shipped_protocols.py`` checks the wheel's
-copy byte for byte). A lab's own drafts in ``protocols/local/`` are never shipped.
+copy byte for byte). A lab's own drafts in ``protocols/local/`` are never shipped. The rig
+profiles in ``rigs/`` (the simulated rig dry runs use) ship the same way, through the link
+``orchestrator/shipped/rigs``.
 """
 
 from __future__ import annotations
@@ -53,3 +55,18 @@ def resolve(arg: str | Path) -> Path:
 def population_path() -> Path:
     """The shipped population of simulated participants (``simulation/population.yaml``)."""
     return as_path(folder() / "simulation" / "population.yaml")
+
+
+def rig_names() -> list[str]:
+    """The shipped rig profiles' names (``sim``, ...), sorted."""
+    folder = resources.files(__name__) / "rigs"
+    return sorted(f.name[: -len(SUFFIX)] for f in folder.iterdir()
+                  if f.is_file() and f.name.endswith(SUFFIX))
+
+
+def rig_path(name: str = "sim") -> Path | None:
+    """The shipped rig profile called ``name`` (``sim`` or ``sim.yaml``), or None."""
+    stem = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
+    if stem not in rig_names():
+        return None
+    return as_path(resources.files(__name__) / "rigs" / f"{stem}{SUFFIX}")

@@ -1,0 +1,171 @@
+"""The JSON Schema of a rig profile (``rigs/*.yaml``): its devices, its calibration with each
+fit's source, the safety bounds that may only tighten a protocol's, and the history of fits.
+
+The built-in drivers' settings and the FSR sensor model are checked here with the protocol
+format's own fragments; a plug-in driver's settings are left to its kind's declared params."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+from jsonschema import Draft202012Validator, validators
+
+from orchestrator.spec.defaults import CORE_DEFAULTS
+from orchestrator.spec.fragments import (
+    NAME,
+    cubic,
+    integer,
+    is_integer,
+    is_number,
+    number,
+    obj,
+    positive,
+    tick,
+)
+
+SHA256 = {"type": "string", "pattern": "^[0-9a-f]{64}$", "description": "SHA-256, hex"}
+DATE = {"type": "string", "pattern": "^[0-9]{4}-[0-9]{2}-[0-9]{2}([T ].*)?$",
+        "description": "ISO date (YYYY-MM-DD), optionally with a time"}
+
+SOURCE = {
+    "type": "object",
+    "description": "where a fit came from: the fit file or the session, when, and its hash; "
+                   "or a published reference",
+    "properties": {
+        "file": {"type": "string", "minLength": 1, "description": "fit input file"},
+        "session": {"type": "string", "minLength": 1, "description": "session folder"},
+        "reference": {"type": "string", "minLength": 1, "description": "a published value"},
+        "date": DATE,
+        "sha256": SHA256,
+        "command": {"type": "string", "description": "the command that made the fit"},
+        "points": integer("data points the fit used", minimum=0),
+        "r2": number("coefficient of determination of the fit"),
+    },
+    "additionalProperties": False,
+}
+
+
+def _device(what: str) -> dict[str, Any]:
+    return obj({
+        "driver": {**NAME, "description": f"the {what}'s driver (`handshake plugins` lists "
+                                           "them)"},
+        "port": {"type": "string", "minLength": 1,
+                 "description": "serial port or URL; prefer /dev/serial/by-id/... on a real "
+                                "rig (stable across replugging)"},
+        "settings": {"type": "object", "description": "the driver's settings"},
+    }, f"the {what}", ("driver", "port"))
+
+
+def _builtin_settings() -> dict[str, dict[str, Any]]:
+    """The settings of the two built-in drivers (the protocol format's hardware: ranges)."""
+    h, s = CORE_DEFAULTS["hand"], CORE_DEFAULTS["sensors"]
+    return {
+        "softhand": obj({
+            "id": integer("device id", h["id"], minimum=1, maximum=128),
+            "baudrate": {"enum": [2_000_000, 460_800], "default": h["baudrate"]},
+            "timeout_s": positive("per request", h["timeout_s"]),
+            "retries": integer("per request", h["retries"], minimum=0, maximum=10),
+        }, "SoftHand settings"),
+        "fsr_board": obj({
+            "baudrate": integer("bits/s", s["baudrate"], minimum=300),
+            "rate_hz": number("samples/s", s["rate_hz"], minimum=1, maximum=5000),
+            "channels": integer("analog channels streamed (FSR1..FSR3, then a load cell)",
+                                s["channels"], minimum=3, maximum=4),
+        }, "FSR board settings"),
+    }
+
+
+def fsr_model() -> dict[str, Any]:
+    f = CORE_DEFAULTS["fsr"]
+    return obj({
+        "rm_ohm": positive("divider resistor", f["rm_ohm"]),
+        "noise_counts": integer("counts read as 0", f["noise_counts"], minimum=0, maximum=1022),
+        "cubic": cubic("gram-force sum -> F_h: a3, a2, a1", f["cubic"]),
+        "source": SOURCE,
+    }, "the FSR chain and its cubic (2.6)", ("cubic", "source"))
+
+
+def _fit(key: str, value: dict[str, Any], desc: str) -> dict[str, Any]:
+    return obj({key: value, "source": SOURCE}, desc, (key, "source"))
+
+
+def _when_driver(device: str, driver: str, then: dict[str, Any]) -> dict[str, Any]:
+    return {"if": {"properties": {"devices": {"properties": {device: {
+                "properties": {"driver": {"const": driver}}, "required": ["driver"]}},
+                "required": [device]}}, "required": ["devices"]},
+            "then": then}
+
+
+def _settings_of(device: str, schema: dict[str, Any]) -> dict[str, Any]:
+    return {"properties": {"devices": {"properties": {device: {"properties": {
+        "settings": schema}}}}}}
+
+
+@lru_cache(maxsize=1)
+def rig_schema() -> dict[str, Any]:
+    """The JSON Schema (Draft 2020-12) of a rig profile."""
+    from orchestrator.protocol.schema import json_schema
+
+    cal = CORE_DEFAULTS["calibration"]
+    protocol_safety = json_schema()["properties"]["safety"]
+    builtin = _builtin_settings()
+    fits = {
+        "contact_threshold_n": positive("Contact when the force reads at least",
+                                        cal["contact_threshold_n"]),
+        "sensor_model": {"type": "object", "required": ["source"],
+                         "description": "the force sensor's model from raw values to newtons "
+                                        "(for fsr_board: rm_ohm, noise_counts, cubic)"},
+        "force_map": _fit("coefficients", cubic("F_r [N] -> q_ref - q0 [ticks]: a3, a2, a1",
+                                                cal["force_map"]), "the force map (4.6)"),
+        "q0_by_hand_size": _fit("table", {
+            "type": "object", "propertyNames": {"pattern": "^[1-9][0-9]?$"},
+            "additionalProperties": tick("q0 for this hand-size code"), "minProperties": 1,
+        }, "q0 for each hand-size code"),
+    }
+    history_item = obj({
+        "calibration": {"enum": ["sensor_model", "force_map", "q0_by_hand_size"]},
+        "replaced": DATE,
+        "fit": {"type": "object", "description": "the fit as it was, with its source"},
+    }, "an earlier fit, as it was before it was replaced", ("calibration", "replaced", "fit"))
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$id": "https://example.org/handshake/rig.schema.json",
+        "title": "handshake rig profile",
+        "type": "object",
+        "additionalProperties": False,
+        "required": ["name", "devices"],
+        "properties": {
+            "name": {**NAME, "description": "rig name, recorded in each session's manifest"},
+            "description": {"type": "string"},
+            "devices": obj({"hand": _device("hand"), "sensors": _device("force sensor")},
+                           "the rig's devices", ("hand", "sensors")),
+            "calibration": obj(fits, "the rig's calibration; each fit names its source"),
+            "safety": {**protocol_safety,
+                       "description": "bounds that may only tighten a protocol's safety:"},
+            "history": {"type": "array", "items": history_item,
+                        "description": "earlier fits, newest last"},
+        },
+        "allOf": [
+            _when_driver("hand", "softhand", _settings_of("hand", builtin["softhand"])),
+            _when_driver("sensors", "fsr_board", {
+                **_settings_of("sensors", builtin["fsr_board"]),
+                "properties": {
+                    **_settings_of("sensors", builtin["fsr_board"])["properties"],
+                    "calibration": {"properties": {"sensor_model": fsr_model()}},
+                },
+            }),
+        ],
+    }
+
+
+_Validator = validators.extend(
+    Draft202012Validator,
+    type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
+        {"number": is_number, "integer": is_integer}),
+)
+
+
+@lru_cache(maxsize=1)
+def rig_validator() -> Any:
+    return _Validator(rig_schema())
