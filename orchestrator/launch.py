@@ -80,11 +80,15 @@ def prepare_new(
     info: Mapping[str, str] | None = None,
     controller_order: list[str] | None = None,
     elsewhere: str = "or choose another --sessions folder",
+    rig: Any = None,
+    cli: Mapping[str, Any] | None = None,
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it.
     ``info``: the protocol's participant information as typed (a dry run makes up what is
     missing); ``controller_order``: a study's frozen controller order (``build_schedule``);
-    ``elsewhere``: the way out a free-space refusal ends with."""
+    ``elsewhere``: the way out a free-space refusal ends with; ``rig``: the rig profile
+    (default: the one ``rigfile.locate`` chooses for ``mode``); ``cli``: the command line's
+    values (``{"--hand": ...}``), the top layer."""
     from orchestrator.participant_info import InfoError, collect
     from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
@@ -100,6 +104,14 @@ def prepare_new(
     except InfoError as exc:
         raise LaunchError(f"{protocol.path}: {exc}") from None
     q0 = load_stored_q0(sessions_root, participant)
+    from orchestrator.rigfile.layers import participant_values
+    from orchestrator.session import q0_store_path
+
+    rig = rig if rig is not None else rig_for_mode(mode)
+    lay = on_rig(protocol, rig, cli=cli, participant=participant_values(
+        q0, q0_store_path(sessions_root, participant) if q0 is not None else None,
+        participant_info))
+    protocol = lay.protocol
     kinds = registry().phases
     needs_q0 = [p.kind for p in schedule.trials if kinds[p.kind].needs_q0]
     has_cal = any(kinds[p.kind].provides_q0 for p in schedule.trials)
@@ -131,14 +143,17 @@ def prepare_new(
         provenance=collect_provenance(protocol),  # commit, kinds' and types' packages, OS
         participant_info=participant_info,
     )
+    record_rig(session, lay)
     session.journal("machine", "session_created", protocol=protocol.name,
                     sha256=protocol.sha256, seed=schedule.seed, trials=len(schedule.trials),
                     mode=mode)
     return Prepared(protocol, session, list(schedule.trials), participant, schedule.seed, None, q0)
 
 
-def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
-    """Reopen an interrupted session at its first unfinished trial, schedule unchanged."""
+def prepare_resume(session_dir: Path, clock: Clock, mode: str,
+                   cli: Mapping[str, Any] | None = None) -> Prepared:
+    """Reopen an interrupted session at its first unfinished trial, schedule unchanged, on
+    the session's copy of its rig profile (``rig.yaml``) with ``cli`` on top."""
     from orchestrator.schedule import Schedule
     from orchestrator.session import Session
 
@@ -152,6 +167,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     if protocol.sha256 != m.get("protocol_sha256"):
         raise LaunchError(f"{session_dir}/protocol.yaml: its SHA-256 no longer matches the "
                           "manifest; the session's protocol copy was changed", 1)
+    protocol = session_rig(session_dir, protocol, cli).protocol  # the rig it was made on
     schedule = Schedule.from_json(m["schedule"])
     done = set(m.get("completed_trials", []))
     remaining = [p for p in schedule.trials if int(p.index) not in done]
@@ -177,6 +193,69 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
                     previous_reason=reason)
     return Prepared(protocol, session, list(schedule.trials), m["participant"], m.get("seed"),
                     start, m.get("q0"))
+
+
+def rig_for_mode(mode: str) -> Any:
+    """The rig profile ``rigfile.locate`` chooses when none is given: a run looks in the
+    default locations, a dry run takes the shipped simulated rig."""
+    from orchestrator.rigfile.locate import rig_for
+
+    return rig_for(None, real=mode == "run")
+
+
+def on_rig(protocol: Any, rig: Any, cli: Mapping[str, Any] | None = None,
+           participant: Mapping[str, Any] | None = None) -> Any:
+    """The protocol's effective values on ``rig`` (``rigfile.layers.Layered``), or
+    LaunchError (exit 2) with every problem when the rig cannot run it (a looser safety bound,
+    a phase its sensor cannot serve): before any folder is made or port opened."""
+    from orchestrator.rigfile.capability import rig_problems_for
+    from orchestrator.rigfile.layers import layered
+
+    if rig is not None:
+        problems = rig_problems_for(protocol, rig)
+        if problems:
+            raise LaunchError("\n".join(str(p) for p in problems))
+    return layered(protocol, rig, cli=cli, participant=participant)
+
+
+def effective_protocol(path: str | Path, rig: Any, cli: Mapping[str, Any] | None = None) -> Any:
+    """The checked protocol with the rig's and the command line's values applied."""
+    return on_rig(load_checked_protocol(path), rig, cli).protocol
+
+
+def record_rig(session: Any, lay: Any) -> None:
+    """Keep the rig profile beside the protocol (``rig.yaml``, for resume), name it in the
+    manifest with every effective value's layer and source, and report a protocol that
+    overrides the rig (stderr and the journal)."""
+    from orchestrator.storage import atomic_write_text
+
+    rig = lay.rig
+    if rig is not None:
+        atomic_write_text(session.path / "rig.yaml", rig.text, prefix=".rig-")
+    session.update_manifest(
+        rig=None if rig is None else {"name": rig.name, "file": rig.shown,
+                                      "sha256": rig.sha256},
+        effective=lay.effective_json())
+    note = lay.override_note()
+    if note:
+        print(note, file=sys.stderr, flush=True)
+        session.journal("machine", "protocol_overrides_rig", keys=list(lay.overrides),
+                        rig=rig.shown if rig is not None else None)
+
+
+def session_rig(session_dir: Path, protocol: Any, cli: Mapping[str, Any] | None) -> Any:
+    """The layers of a resumed session: its own copy of the rig profile (none for a session
+    made before rig profiles: the protocol alone), with the command line on top."""
+    from orchestrator.rigfile import RigError, load_rig
+
+    copy = Path(session_dir) / "rig.yaml"
+    if not copy.is_file():
+        return on_rig(protocol, None, cli)
+    try:
+        rig = load_rig(copy)
+    except RigError as exc:
+        raise LaunchError("\n".join(str(p) for p in exc.problems)) from None
+    return on_rig(protocol, rig, cli)
 
 
 def take_session_lock(folder: Path) -> Any:

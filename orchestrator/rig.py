@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import ExitStack, contextmanager
 from typing import Any
 
@@ -18,22 +18,25 @@ SIMULATED_SCHEMES = ("qbsim://", "fsrsim://")
 
 
 def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
-                     command: str = "run") -> None:
+                     command: str = "run", where: Mapping[str, str] | None = None) -> None:
     """LaunchError (exit 2) before anything opens when a device would be the simulated rig's:
-    ``handshake run`` needs the real ports (the shipped protocols name ``qbsim://rig``)."""
+    ``handshake run`` needs the real ports (the shipped sim rig names ``qbsim://rig``).
+    ``where``: option -> the ``file:line`` the port came from (``rigfile.layers``)."""
     from orchestrator.launch import LaunchError
 
     for option, given, url, what in (("--hand", hand_url, hw.hand.url, "hand's"),
                                      ("--sensors", sensors_url, hw.sensors.url,
                                       "sensor board's")):
-        # an explicit simulated URL is the caller's choice; the protocol's default is not
+        # an explicit simulated URL is the caller's choice; the rig's default is not
         if not given and (not url or url.startswith(SIMULATED_SCHEMES)):
-            source = (f"the protocol's hardware url ({url}) is the simulated rig" if url else
-                      "the protocol names none")
+            at = (where or {}).get(option)
+            source = (f"the {what} port ({url}{', from ' + at if at else ''}) is the simulated "
+                      "rig" if url else "the rig profile names none")
             raise LaunchError(
                 f"handshake {command} needs the {what} port: {source}; "
-                f"pass {option} PORT (find it with `handshake ports`), or try the protocol "
-                "on the simulated rig with `handshake dry-run`")
+                f"pass {option} PORT (find it with `handshake ports`) or --rig FILE with the "
+                "rig's ports (`handshake rig init` writes one), or try the protocol on the "
+                "simulated rig with `handshake dry-run`")
 
 
 def open_devices(hw: Any, clock: Clock, *, hand_url: str | None = None,

@@ -9,10 +9,6 @@
 name: calibrate_q0
 description: Find the participant's q0 by jogging the hand closed and confirming.
 
-hardware:
-  hand:    {url: "qbsim://rig"}     # overridden by --hand on a real run
-  sensors: {url: "fsrsim://rig"}    # overridden by --sensors
-
 safety:
   q_max: 19000
   f_max_n: 40

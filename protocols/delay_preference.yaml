@@ -7,10 +7,6 @@
 name: delay_preference
 description: C1 with a live-adjustable delay; the participant's preferred delay is recorded.
 
-hardware:
-  hand:    {url: "qbsim://rig"}
-  sensors: {url: "fsrsim://rig"}
-
 delay_s: 0.12           # the delay of the other phases; this phase sets its own live
 
 controllers:

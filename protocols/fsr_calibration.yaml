@@ -2,14 +2,11 @@
 # again while FSR1, FSR2 and the load cell are recorded together; `handshake calibrate` then
 # fits the cubic through the origin (2.6) from FSR1 + FSR2 to the load-cell force.
 # The thesis recorded six runs (three subjects). The hand stays open throughout.
+# The load cell is the sensor board's fourth analog channel, so the rig's board streams 4
+# (rigs/sim.yaml: devices.sensors.settings.channels).
 
 name: fsr_calibration
 description: Record FSRs and the load cell together, six runs of 20 s.
-
-hardware:
-  hand:    {url: "qbsim://rig"}
-  # The load cell is the board's fourth analog channel here, so the board streams 4.
-  sensors: {url: "fsrsim://rig", rate_hz: 100, channels: 4}
 
 phases:
   - kind: fsr_calibration

@@ -4,6 +4,7 @@
 #
 #   handshake dry-run protocols/full_study.yaml
 #
+# The rig's devices and calibration are the rig profile's (rigs/sim.yaml; docs/rig.md).
 # Every key below except name and phases may be left out: the defaults are the thesis's.
 
 name: full_study
@@ -11,22 +12,8 @@ description: >-
   q0, 5 step trials, 5 pseudorandom trials, delay preference, then the user study
   (Vigni et al., RA-L 2019).
 
-hardware:
-  # The simulated rig by default; a real run overrides the URLs with --hand / --sensors.
-  hand:    {url: "qbsim://rig", id: 1, baudrate: 2000000, timeout_s: 0.05, retries: 2}
-  sensors: {url: "fsrsim://rig", baudrate: 115200, rate_hz: 100, channels: 3}
-
 rate_hz: 100          # control loop and logging rate (the thesis sampled at 100 Hz)
 delay_s: 0.12         # sensorimotor delay tau applied to F_h before the controller (4.3.3)
-
-calibration:
-  contact_threshold_n: 0.1                  # Contact = 1 when any FSR reads >= 0.1 N (2.1)
-  fsr:
-    rm_ohm: 3300                            # divider resistor of each FSR
-    noise_counts: 3                         # ADC counts at or below this read as 0
-    cubic: [2.86e-9, -1.85e-5, 0.049]       # F_h = a3 x^3 + a2 x^2 + a1 x, x = FSR1+FSR2 in g (2.6)
-  force_map: [0.02, -2.86, 157.2]           # q_ref - q0 = a3 F^3 + a2 F^2 + a1 F (4.6)
-  q0_by_hand_size: {1: 8500, 2: 9000, 3: 10000, 4: 11000, 5: 12000}
 
 safety:
   q_max: 19000                  # closure ceiling in ticks (never above the device's own limit)

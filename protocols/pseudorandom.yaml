@@ -5,10 +5,6 @@
 name: pseudorandom
 description: 44 distinct seeded levels in 4000..17000 ticks, 3 s each, 5 repeats.
 
-hardware:
-  hand:    {url: "qbsim://rig"}
-  sensors: {url: "fsrsim://rig", rate_hz: 100}
-
 rate_hz: 100
 
 safety:

@@ -5,10 +5,6 @@
 name: step
 description: Open-loop steps 8000 -> 15000 ticks, 3 s each, 5 repeats.
 
-hardware:
-  hand:    {url: "qbsim://rig"}
-  sensors: {url: "fsrsim://rig", rate_hz: 100}
-
 rate_hz: 100
 
 safety:

@@ -46,9 +46,10 @@ def test_run_without_hand_asks_for_the_port_and_suggests_ports_or_dry_run(tmp_pa
                      "--sessions", str(tmp_path / "s"))
     assert done.returncode == 2
     assert one_line(done) == (
-        "handshake run needs the hand's port: the protocol's hardware url (qbsim://rig) is the "
-        "simulated rig; pass --hand PORT (find it with `handshake ports`), or try the protocol "
-        "on the simulated rig with `handshake dry-run`")
+        "handshake run needs the hand's port: the hand's port (qbsim://rig, from "
+        "rigs/sim.yaml:12) is the simulated rig; pass --hand PORT (find it with `handshake "
+        "ports`) or --rig FILE with the rig's ports (`handshake rig init` writes one), or try "
+        "the protocol on the simulated rig with `handshake dry-run`")
     assert "register" not in done.stderr and "power supply" not in done.stderr
     assert not (tmp_path / "s").exists()
 
@@ -58,7 +59,8 @@ def test_run_with_a_hand_but_no_sensors_asks_for_the_board_port(tmp_path):
                      "/dev/ttyUSB7", "--sessions", str(tmp_path / "s"))
     assert done.returncode == 2
     assert one_line(done).startswith("handshake run needs the sensor board's port: the "
-                                     "protocol's hardware url (fsrsim://rig) is the simulated")
+                                     "sensor board's port (fsrsim://rig, from rigs/sim.yaml:16)"
+                                     " is the simulated")
     assert not (tmp_path / "s").exists()
 
 

@@ -54,7 +54,7 @@ from orchestrator.api.kind import (
     ReportSection,
 )
 from orchestrator.api.params import JSON, Param, PhaseSpec, Schema
-from orchestrator.api.roles import AnalysisRole, Behaviour, Roles
+from orchestrator.api.roles import AnalysisRole, Behaviour, Needs, Roles
 from orchestrator.control.controllers import ControllerInputs, ControllerLaw, ControllerType
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import (
@@ -75,7 +75,7 @@ __all__ = [
     # the version plug-ins can require
     "API_VERSION",
     # a phase kind: its spec, parameters, roles, plans, checks and report
-    "PhaseKind", "PhaseSpec", "Param", "Roles", "Behaviour", "AnalysisRole", "PlanDraft",
+    "PhaseKind", "PhaseSpec", "Param", "Roles", "Needs", "Behaviour", "AnalysisRole", "PlanDraft",
     "PlanContext", "CheckContext", "PhaseCheck", "ReportSection", "Trial", "Question",
     "InfoField",
     "THESIS_QUESTIONS", "pseudorandom_levels", "study_order", "JSON", "Schema", "Path_",

@@ -24,6 +24,17 @@ Q0Role = Literal["provides", "needs", None]
 
 
 @dataclass(frozen=True, slots=True)
+class Needs:
+    """What a kind's trials need of the rig's force sensor, checked at validate time against
+    the rig profile's sensor (its kind's ``channels`` and ``reports``): ``force_channels``
+    channels, and with ``raw_counts`` the raw ADC counts (a calibration fits a model to them,
+    so a sensor that reports newtons cannot serve it)."""
+
+    force_channels: int = 1
+    raw_counts: bool = False
+
+
+@dataclass(frozen=True, slots=True)
 class Roles:
     """A kind's roles.
 
@@ -35,7 +46,8 @@ class Roles:
       follows ``PlanContext.controller_order`` when one is given;
     - ``analysis``: how the analysis reads its trial files;
     - ``behaviour``: what the simulated participant does in its trials; ``planned``: they
-      make a planned number of handshakes and say when they are done.
+      make a planned number of handshakes and say when they are done;
+    - ``needs``: what its trials need of the rig's force sensor (:class:`Needs`).
     """
 
     q0: Q0Role = None
@@ -44,6 +56,7 @@ class Roles:
     analysis: AnalysisRole = None
     behaviour: Behaviour = "idle"
     planned: bool = False
+    needs: Needs = Needs()
 
 
 # what each role needs of the spec: field -> (the type's words, the check of a field's type)
@@ -64,6 +77,10 @@ def role_problems(kind_name: str, roles: Roles, spec: object) -> list[str]:
     if roles.analysis not in get_args(AnalysisRole):
         out.append(f"analysis role {roles.analysis!r} is unknown; allowed: "
                    f"{', '.join(str(a) for a in get_args(AnalysisRole))}")
+    needs = roles.needs
+    if not (isinstance(needs, Needs) and isinstance(needs.force_channels, int)
+            and needs.force_channels >= 1):
+        out.append(f"needs {needs!r} is not Needs(force_channels >= 1, raw_counts: bool)")
     if roles.q0 not in get_args(Q0Role):
         out.append(f"q0 role {roles.q0!r} is unknown; allowed: provides, needs or None")
     for role, needs in _NEEDS.items():

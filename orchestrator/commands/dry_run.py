@@ -46,7 +46,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="diagnostics: append '<monotonic_ns> <hex>' for every frame the "
                              "emulated hand receives to PATH")
     from orchestrator import preflight
+    from orchestrator.commands import rig_option
 
+    rig_option.add_argument(parser, real=False)
     preflight.add_arguments(parser, real_rig=False)
     add_lsl_arguments(parser)
 
@@ -55,6 +57,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator import preflight
+    from orchestrator.commands.rig_option import cli_values, rig_of
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
@@ -68,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
                               "(stdin is not one); leave it out to let the simulated operator "
                               "press them")
         args.realtime = True
+    rig = rig_of(args, real=False)  # a bad profile: exit 2 before anything else
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     preflight.check_host(args, args.protocol, real_rig=False)
@@ -79,7 +83,8 @@ def run(args: argparse.Namespace) -> int:
         raise LaunchError(str(exc)) from None
     info = simulated_answers(args.protocol, args.participant, args.seed, info)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="dry-run", info=info)
+                           seed=args.seed, mode="dry-run", info=info, rig=rig,
+                           cli=cli_values(args))
     preflight.record(args, prepared.session, [])
     try:
         late = _checklist(prepared, args)

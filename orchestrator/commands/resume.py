@@ -22,7 +22,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
                         help="continue on the simulated rig (for sessions made by dry-run)")
     parser.add_argument("--realtime", action="store_true",
                         help="with --dry-run: pace at wall-clock speed")
-    parser.add_argument("--hand", help="hand port or URL (real rig; default: the protocol's)")
+    parser.add_argument("--hand", help="hand port or URL (real rig; default: the session's "
+                                       "rig profile's, kept in the session as rig.yaml)")
     parser.add_argument("--sensors", help="sensor board port or URL (real rig)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
     from orchestrator import preflight
@@ -34,6 +35,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
+    from orchestrator.commands.rig_option import cli_values
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
@@ -41,14 +43,17 @@ def run(args: argparse.Namespace) -> int:
     check_extra(args)
     dry = args.dry_run or _was_dry_run(args.session)
     if not dry:
-        from orchestrator.launch import load_checked_protocol
+        from orchestrator.launch import load_checked_protocol, session_rig
         from orchestrator.rig import check_real_ports
 
         protocol = Path(args.session) / "protocol.yaml"
         if protocol.is_file():  # else prepare_resume says what is missing
-            hw = load_checked_protocol(protocol).hardware
+            lay = session_rig(Path(args.session), load_checked_protocol(protocol), None)
+            hw = lay.protocol.hardware
             check_real_ports(hw, hand_url=args.hand, sensors_url=args.sensors,
-                             command="resume")
+                             command="resume",
+                             where={"--hand": lay.values["hardware.hand.port"].at,
+                                    "--sensors": lay.values["hardware.sensors.port"].at})
             from orchestrator.control.clock import MonotonicClock
             from orchestrator.resume_state import open_at_once
             from orchestrator.rig import open_devices
@@ -58,7 +63,8 @@ def run(args: argparse.Namespace) -> int:
             open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
-    prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
+    prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run",
+                              cli=cli_values(args))
     from orchestrator import preflight
 
     preflight.record(args, prepared.session, forced)

@@ -21,9 +21,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("protocol", help="protocol YAML file, e.g. protocols/user_study.yaml")
     parser.add_argument("--participant", required=True, help="pseudonymous participant id")
     parser.add_argument("--hand", help="SoftHand port or URL, e.g. /dev/ttyUSB0 "
-                                       "(default: the protocol's hardware.hand.url)")
+                                       "(default: the rig profile's devices.hand.port)")
     parser.add_argument("--sensors", help="sensor board port or URL, e.g. /dev/ttyACM0 "
-                                          "(default: the protocol's hardware.sensors.url)")
+                                          "(default: the rig profile's devices.sensors.port)")
+    from orchestrator.commands import rig_option
+
+    rig_option.add_argument(parser, real=True)
     parser.add_argument("--sessions", type=Path, default=Path("sessions"),
                         help="where session folders go (default ./sessions)")
     parser.add_argument("--seed", type=int, default=None, help="override the schedule's seed")
@@ -40,19 +43,24 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator import preflight
+    from orchestrator.commands.rig_option import cli_values, rig_of
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
-    from orchestrator.launch import load_checked_protocol, prepare_new, report
+    from orchestrator.launch import load_checked_protocol, on_rig, prepare_new, report
     from orchestrator.rig import check_real_ports
 
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
-    check_real_ports(load_checked_protocol(args.protocol).hardware, hand_url=args.hand,
-                     sensors_url=args.sensors)
+    rig = rig_of(args, real=True)
+    lay = on_rig(load_checked_protocol(args.protocol), rig)  # the rig's refusals: exit 2 here
+    check_real_ports(lay.protocol.hardware, hand_url=args.hand, sensors_url=args.sensors,
+                     where={"--hand": lay.values["hardware.hand.port"].at,
+                            "--sensors": lay.values["hardware.sensors.port"].at})
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
     forced = preflight.check_host(args, args.protocol, real_rig=True)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="run", info=_info(args))
+                           seed=args.seed, mode="run", info=_info(args), rig=rig,
+                           cli=cli_values(args))
     preflight.record(args, prepared.session, forced)
     with lab_streams(args, prepared, clock, "run") as lab:
         outcome = run_on_rig(prepared, clock, args, lab=lab)

@@ -16,6 +16,7 @@ from orchestrator.api import (
     JSON,
     Cell,
     ControlMode,
+    Needs,
     OpenHand,
     Param,
     PhaseCheck,
@@ -94,7 +95,9 @@ class FsrCalibrationKind(PhaseKind[FsrCalibrationSpec, FsrCalibration]):
     thesis_section = "2.2.1"
     spec = FsrCalibrationSpec
     handler = FsrCalibration
-    roles = Roles(behaviour="palm", analysis="fsr")
+    # the cubic is fitted to FSR1 + FSR2 in raw counts, with FSR3 streamed beside them
+    roles = Roles(behaviour="palm", analysis="fsr", needs=Needs(force_channels=3,
+                                                                raw_counts=True))
 
     def build(self, values: Mapping[str, JSON]) -> FsrCalibrationSpec:
         """A file source has no channel unless one is given; newton_per_count defaults by
@@ -121,8 +124,9 @@ class FsrCalibrationKind(PhaseKind[FsrCalibrationSpec, FsrCalibration]):
               and cell.channel >= at.sensor_channels):
             channels = at.sensor_channels
             at.add((*where, "channel"), f"load cell channel {cell.channel} is not streamed: "
-                   f"hardware.sensors.channels is {channels}; allowed: channels: "
-                   f"{cell.channel + 1} or more, or channel below {channels}")
+                   f"the rig's sensors stream {channels} channels; allowed: a rig whose sensor "
+                   f"settings have channels: {cell.channel + 1} or more, or channel below "
+                   f"{channels}")
 
     def plans(self, spec: FsrCalibrationSpec, ctx: PlanContext) -> list[PlanDraft]:
         return [PlanDraft(hold_s=spec.duration_s, repetition=r) for r in range(1, spec.runs + 1)]

@@ -138,9 +138,10 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
 
 
 def _channels(data: dict) -> int | None:
-    """The channels the board streams (written or default); None when mistyped."""
-    n = _num(_sub(_sub(data, "hardware"), "sensors"), "channels",
-             CORE_DEFAULTS["sensors"]["channels"])
+    """The channels the board streams as the protocol writes them; None when it does not
+    (the rig profile's sensor says, checked with the rig: ``rigfile.capability``) or when
+    mistyped."""
+    n = _num(_sub(_sub(data, "hardware"), "sensors"), "channels")
     return n if is_integer(None, n) else None
 
 
