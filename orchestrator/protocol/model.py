@@ -108,6 +108,9 @@ class Protocol:
     participant_info: tuple[InfoField, ...] = ()  # asked before the session
     realtime: RealtimeSettings = RealtimeSettings()  # the `realtime:` section (docs/rig-pc.md)
     lsl: LslSettings = LslSettings()  # the ``lsl:`` block (docs/lab-integration.md)
+    # the rig's devices as kinds (orchestrator.devices.chosen.RigDevices), set when the rig
+    # profile's layers are applied (rigfile.layers); None: from hardware: and calibration:
+    devices: Any = None
 
     def phase(self, name: str) -> Any:
         """The phase called ``name`` (KeyError if none)."""

@@ -95,13 +95,6 @@ class Layered:
         """``manifest["effective"]``: key -> {value, layer, at}."""
         return {k: v.as_json() for k, v in sorted(self.values.items())}
 
-    def sensor_model(self) -> dict[str, Any]:
-        """The rig's ``calibration: sensor_model:`` mapping as the run uses it (no source)."""
-        rig = dict((self.rig.calibration.get("sensor_model") or {}) if self.rig else {})
-        rig.pop("source", None)
-        return {**rig, **{k.rsplit(".", 1)[1]: v.value for k, v in self.values.items()
-                          if k.startswith("calibration.sensor_model.")}}
-
     def override_note(self) -> str | None:
         """The one line a run prints when its protocol overrides the rig, or None."""
         if not self.overrides:
@@ -163,13 +156,30 @@ def layered(protocol: Protocol, rig: RigProfile | None, *,
             values[key] = Value(r, "rig", rig.at(r_path))
         else:
             values[key] = Value(default, "default", DEFAULTS_AT)
+    _sensor_model(values, rig)
     values.update(_safety(protocol, rig, data, doc))
     for option, value in (cli or {}).items():
         if value is not None:
             values[CLI_KEYS.get(option, option.lstrip("-"))] = Value(value, "command line",
                                                                       option)
     values.update(participant or {})
-    return Layered(_apply(protocol, values), rig, values, tuple(overrides))
+    return Layered(_apply(protocol, values, rig), rig, values, tuple(overrides))
+
+
+def _sensor_model(values: dict[str, Value], rig: RigProfile | None) -> None:
+    """The rig's sensor model keys beyond the FSR chain's (another sensor kind's model); the
+    FSR chain's defaults are no effective value of a rig whose sensor is not an FSR board."""
+    if rig is None:
+        return
+    model = rig.calibration.get("sensor_model") or {}
+    for k, v in model.items():
+        if k != "source" and f"calibration.sensor_model.{k}" not in values:
+            values[f"calibration.sensor_model.{k}"] = Value(
+                v, "rig", rig.at(("calibration", "sensor_model", k)))
+    if rig.sensors.driver != "fsr_board":
+        for k in _FSR:
+            if values[f"calibration.sensor_model.{k}"].layer == "default":
+                del values[f"calibration.sensor_model.{k}"]
 
 
 def _safety(protocol: Protocol, rig: RigProfile | None, data: dict[str, Any],
@@ -208,9 +218,11 @@ def safety_problems(protocol: Protocol, rig: RigProfile) -> list[Problem]:
     return out
 
 
-def _apply(protocol: Protocol, values: Mapping[str, Value]) -> Protocol:
+def _apply(protocol: Protocol, values: Mapping[str, Value], rig: RigProfile | None
+           ) -> Protocol:
     """``protocol`` with the effective hardware, calibration and safety."""
     v = {k: x.value for k, x in values.items()}
+    fsr = CORE_DEFAULTS["fsr"]  # a rig whose sensor is not an FSR board: the model unused
     hw = HardwareSpec(
         hand=HandPortSpec(url=v["hardware.hand.port"], id=int(v["hardware.hand.id"]),
                           baudrate=int(v["hardware.hand.baudrate"]),
@@ -222,15 +234,52 @@ def _apply(protocol: Protocol, values: Mapping[str, Value]) -> Protocol:
                                channels=int(v["hardware.sensors.channels"])))
     cal = CalibrationSpec(
         contact_threshold_n=float(v["calibration.contact_threshold_n"]),
-        fsr=FsrSpec(rm_ohm=float(v["calibration.sensor_model.rm_ohm"]),
-                    noise_counts=int(v["calibration.sensor_model.noise_counts"]),
-                    cubic=_three(v["calibration.sensor_model.cubic"])),
+        fsr=FsrSpec(rm_ohm=float(v.get("calibration.sensor_model.rm_ohm", fsr["rm_ohm"])),
+                    noise_counts=int(v.get("calibration.sensor_model.noise_counts",
+                                           fsr["noise_counts"])),
+                    cubic=_three(v.get("calibration.sensor_model.cubic", fsr["cubic"]))),
         force_map=_three(v["calibration.force_map"]),
         q0_by_hand_size={int(k): int(q) for k, q in v["calibration.q0_by_hand_size"].items()})
     s = {name: v[f"safety.{name}"] for name in SAFETY}
     s["guardian_timeout_s"] = min(s["guardian_timeout_s"], s["sensor_watchdog_s"])
     safety = SafetySpec(q_max=int(s.pop("q_max")), **{k: float(x) for k, x in s.items()})
-    return dataclasses.replace(protocol, hardware=hw, calibration=cal, safety=safety)
+    return dataclasses.replace(protocol, hardware=hw, calibration=cal, safety=safety,
+                               devices=_devices(values, rig))
+
+
+_SETTINGS_OF = {"hand": _HAND, "sensors": _SENSORS}
+
+
+def _settings(values: Mapping[str, Value], rig: RigProfile | None, device: str
+              ) -> dict[str, Any]:
+    """A device's driver settings: the rig's as written, with what a protocol's own
+    ``hardware:`` sets on top; the kind's declared defaults fill in the rest (without a
+    rig, every value the protocol model holds)."""
+    out = dict(getattr(rig, device).settings) if rig is not None else {}
+    for k in _SETTINGS_OF[device]:
+        v = values[f"hardware.{device}.{k}"]
+        if rig is None or v.layer in ("protocol", "command line"):
+            out[k] = v.value
+    return out
+
+
+def _devices(values: Mapping[str, Value], rig: RigProfile | None) -> Any:
+    from orchestrator.devices.chosen import RigDevices
+
+    model = dict((rig.calibration.get("sensor_model") or {}) if rig is not None else {})
+    model.pop("source", None)
+    for k in _FSR:  # the FSR chain's keys, when the rig or a protocol's calibration: gives them
+        v = values.get(f"calibration.sensor_model.{k}", Value(None, "default", ""))
+        if rig is None or v.layer in ("protocol", "rig"):
+            model[k] = list(v.value) if isinstance(v.value, list | tuple) else v.value
+    return RigDevices(
+        hand_kind=values["hardware.hand.driver"].value,
+        hand_url=values["hardware.hand.port"].value,
+        hand_settings=_settings(values, rig, "hand"),
+        sensor_kind=values["hardware.sensors.driver"].value,
+        sensor_url=values["hardware.sensors.port"].value,
+        sensor_settings=_settings(values, rig, "sensors"), sensor_model=model,
+        contact_threshold_n=float(values["calibration.contact_threshold_n"].value))
 
 
 def _three(c: Any) -> tuple[float, float, float]:
