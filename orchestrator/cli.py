@@ -31,6 +31,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sim": ("sim", "simulations without hardware (robot-vs-robot)"),
     "emulate": ("emulate", "serve an emulated qb-hand, fsr-board or plug-in device on a pty"),
     "ports": ("ports", "list serial ports, marking a likely SoftHand and Arduino"),
+    "rig": ("rig", "the rig profile: write one from the ports found, show effective values"),
     "plugins": ("plugins", "list the experiment kinds and controller types, with their packages"),
     "doctor": ("doctor", "check this PC before a session (ports, limits, timer latency, ...)"),
     "study": ("study", "a whole study: roster, counterbalanced orders, progress, one report"),

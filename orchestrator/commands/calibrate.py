@@ -1,5 +1,7 @@
 """``handshake calibrate fsr FILE...`` and ``handshake calibrate force-map SESSION...``: fit
-the cubic through the origin and print the YAML snippet for a protocol."""
+the cubic through the origin and print it; with ``--rig FILE`` the fit is written into the rig
+profile (atomically, comments kept) and the fit it replaces moves to the profile's
+``history:`` with its source (docs/rig.md)."""
 
 from __future__ import annotations
 
@@ -28,6 +30,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     for p in (fsr, fm):
         p.add_argument("--plot", type=Path, default=None,
                        help="residual plot path (default: <what>_fit.png beside the first input)")
+        p.add_argument("--rig", metavar="FILE", default=None,
+                       help="write the fit into this rig profile (its calibration: "
+                            "sensor_model or force_map), the old fit kept in its history:")
 
 
 def _yaml(key: str, coefficients: list[float]) -> str:
@@ -163,5 +168,47 @@ def run(args: argparse.Namespace) -> int:
     print(f"a3 = {a3:.6g}\na2 = {a2:.6g}\na1 = {a1:.6g}")
     print(f"R^2 = {fit.r2:.5f}  RMSE = {fit.rmse:.4g}")
     print(f"residual plot: {plot}")
-    print(_yaml(key, fit.coefficients))
+    if args.rig is None:
+        print(_yaml(key, fit.coefficients))
+        return ExitCode.OK
+    return _into_rig(args, key, fit)
+
+
+def _inputs(files: list[Path]) -> list[Path]:
+    """The files a fit read: each file given, and the trial CSVs of each folder."""
+    return [g for f in files for g in (sorted(f.rglob("*.csv")) if f.is_dir() else [f])]
+
+
+def _into_rig(args: argparse.Namespace, key: str, fit) -> int:
+    """Write the fit into ``--rig`` with its source (the inputs, today, their hash)."""
+    import datetime
+    import hashlib
+
+    from orchestrator.rigfile import RigError, load_rig
+    from orchestrator.rigfile.edit import write_fit
+
+    digest = hashlib.sha256()
+    for f in _inputs(args.files):
+        digest.update(f.read_bytes())
+    today = datetime.date.today().isoformat()
+    origin = "session" if args.files[0].is_dir() else "file"
+    source = {origin: ", ".join(str(f) for f in args.files), "date": today,
+              "sha256": digest.hexdigest(), "command": f"handshake calibrate {args.what}",
+              "points": int(len(fit.x)), "r2": round(float(fit.r2), 6)}
+    coefficients = [float(f"{c:.6g}") for c in fit.coefficients]
+    if key == "fsr":
+        rig_key = "sensor_model"
+        entry = {"rm_ohm": args.rm_ohm, "noise_counts": args.noise_counts,
+                 "cubic": coefficients, "source": source}
+    else:
+        rig_key, entry = "force_map", {"coefficients": coefficients, "source": source}
+    try:
+        rig = write_fit(load_rig(args.rig), rig_key, entry, today)
+    except RigError as exc:
+        for problem in exc.problems:
+            print(problem, file=sys.stderr)
+        print(f"handshake calibrate: {args.rig} was not changed", file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    print(f"written: {args.rig} calibration.{rig_key} (line "
+          f"{rig.line(('calibration', rig_key))}); the fit it replaces is in its history:")
     return ExitCode.OK
