@@ -78,7 +78,7 @@ def capability_problems(protocol: Protocol, rig: RigProfile) -> list[Problem]:
         if not (short or raw):
             continue
         want = _words(needs.force_channels, needs.raw_counts)
-        line, col = doc.locate(("phases", i, "kind"))
+        line, col = doc.locate(("phases", i, "kind"), key=True)
         has = f"{gives.channels} channel{'s' if gives.channels != 1 else ''}" + (
             " in newtons" if gives.reports == "newtons" else " of raw counts")
         out.append(Problem(str(protocol.path), line, col,
