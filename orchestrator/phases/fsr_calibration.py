@@ -124,9 +124,9 @@ class FsrCalibrationKind(PhaseKind[FsrCalibrationSpec, FsrCalibration]):
               and cell.channel >= at.sensor_channels):
             channels = at.sensor_channels
             at.add((*where, "channel"), f"load cell channel {cell.channel} is not streamed: "
-                   f"the rig's sensors stream {channels} channels; allowed: a rig whose sensor "
-                   f"settings have channels: {cell.channel + 1} or more, or channel below "
-                   f"{channels}")
+                   f"the sensor board streams {channels} channels; allowed: a board set to "
+                   f"channels: {cell.channel + 1} or more (the rig profile's sensor settings), "
+                   f"or channel below {channels}")
 
     def plans(self, spec: FsrCalibrationSpec, ctx: PlanContext) -> list[PlanDraft]:
         return [PlanDraft(hold_s=spec.duration_s, repetition=r) for r in range(1, spec.runs + 1)]

@@ -1,5 +1,7 @@
-# expect 5:26: is not streamed
+# expect 7:26: is not streamed
 name: bad
+hardware:
+  sensors: {channels: 3}
 phases:
   - kind: fsr_calibration
     load_cell: {channel: 3}
