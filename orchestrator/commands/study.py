@@ -70,6 +70,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("--hand", help="SoftHand port or URL, e.g. /dev/ttyUSB0")
     p.add_argument("--sensors", help="sensor board port or URL, e.g. /dev/ttyACM0")
+    from orchestrator.commands import rig_option
+
+    rig_option.add_argument(p, real=True)
     p.add_argument("--dry-run", action="store_true", help="on the simulated rig instead")
     p.add_argument("--realtime", action="store_true",
                    help="with --dry-run: wall-clock speed, the live panel and the checklist")
@@ -234,9 +237,9 @@ def _next(args: argparse.Namespace) -> int:
     from orchestrator.study.roster import load_study
     from orchestrator.study.state import next_participant, participant_states
 
-    if not args.dry_run and not (args.hand and args.sensors):
-        raise StudyError("study next needs the rig's ports (--hand PORT --sensors PORT; "
-                         "`handshake ports` lists them) or --dry-run")
+    if not args.dry_run and not (args.hand and args.sensors) and not args.rig:
+        raise StudyError("study next needs the rig's ports (--rig FILE, or --hand PORT "
+                         "--sensors PORT; `handshake ports` lists them) or --dry-run")
     if args.dry_run and (args.hand or args.sensors):
         raise StudyError("--dry-run runs on the simulated rig: leave out --hand/--sensors")
     if args.realtime and not args.dry_run:
@@ -298,7 +301,10 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     forced = preflight.check_host(args, protocol_file, real_rig=True)
     args.protocol = str(protocol_file)
     info = _info(args) if state.resume is None else None
-    prepared = prepare(study, state, clock, "run", info=info)
+    from orchestrator.commands.rig_option import cli_values, rig_of
+
+    prepared = prepare(study, state, clock, "run", info=info, rig=rig_of(args, real=True),
+                       cli=cli_values(args))
     preflight.record(args, prepared.session, forced)
     session = relative(study, prepared.session.path)
     journal_start(study, state, session, "run")

@@ -35,15 +35,18 @@ class Ran:
 
 
 def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
-            info: dict[str, str] | None = None) -> Any:
-    """A launch.Prepared for ``state``: the interrupted session reopened, or a new session
-    whose user-study order is the participant's frozen one. LaunchError becomes StudyError."""
+            info: dict[str, str] | None = None, rig: Any = None,
+            cli: dict[str, Any] | None = None) -> Any:
+    """A launch.Prepared for ``state``: the interrupted session reopened (on its own copy of
+    the rig profile), or a new session whose user-study order is the participant's frozen one,
+    on ``rig`` (default: the one ``rigfile.locate`` chooses for ``mode``) with the command
+    line's ``cli`` values on top. LaunchError becomes StudyError."""
     from orchestrator.launch import LaunchError, prepare_new, prepare_resume
 
     entry = study.participant(state.id)
     try:
         if state.resume is not None:
-            prepared = prepare_resume(state.resume, clock, mode)
+            prepared = prepare_resume(state.resume, clock, mode, cli=cli)
         else:
             if mode == "dry-run":  # the simulated participant answers about themselves
                 from orchestrator.simrig import simulated_answers
@@ -51,7 +54,8 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
                 info = simulated_answers(study.protocol_file, state.id, None, info or {})
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
                                    mode=mode, info=info, controller_order=entry.order or None,
-                                   elsewhere="there (a study's sessions stay in its folder)")
+                                   elsewhere="there (a study's sessions stay in its folder)",
+                                   rig=rig, cli=cli)
             prepared.session.update_manifest(study={
                 "folder": str(study.path.resolve()), "design": study.design,
                 "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})
