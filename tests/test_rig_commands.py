@@ -96,3 +96,24 @@ def test_calibrate_fsr_into_the_rig_keeps_its_comments_and_the_old_fit_in_histor
         "sensor_model:")[1].split("force_map:")[0]  # the fit's own lines are new
     assert "# the FSR chain: F_h from FSR1 + FSR2 in gram-force" in text  # its key line's
     assert "# q_ref - q0 = a3 F^3 + a2 F^2 + a1 F (4.6)" in text  # the other fits untouched
+
+
+def test_a_first_force_map_goes_under_calibration_and_a_second_starts_the_history() -> None:
+    from orchestrator.rigfile import parse_rig
+    from orchestrator.rigfile.edit import with_fit
+
+    text = ("name: lab  # our rig\ndevices:\n"
+            "  hand: {driver: softhand, port: /dev/x}\n"
+            "  sensors: {driver: fsr_board, port: /dev/y}\n"
+            "calibration:\n  contact_threshold_n: 0.1   # palm contact\n")
+    fit = {"coefficients": [0.03, -2.5, 150.0],
+           "source": {"session": "s/P01/x", "date": "2026-12-21", "sha256": "c" * 64}}
+    first = parse_rig(with_fit(parse_rig(text, "lab.yaml"), "force_map", fit, "2026-12-21"),
+                      "lab.yaml")
+    assert first.calibration["force_map"] == fit and first.history == []
+    assert "# our rig" in first.text and "# palm contact" in first.text
+    newer = {**fit, "coefficients": [0.02, -2.9, 160.0]}
+    second = parse_rig(with_fit(first, "force_map", newer, "2026-12-22"), "lab.yaml")
+    assert second.calibration["force_map"] == newer
+    assert second.history == [{"calibration": "force_map", "replaced": "2026-12-22",
+                               "fit": fit}]
