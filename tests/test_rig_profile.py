@@ -139,3 +139,25 @@ def test_validate_refuses_a_three_channel_phase_on_a_one_channel_newton_sensor(
     assert main(["dry-run", "fsr_calibration", "--rig", str(rig), "--sessions",
                  str(tmp_path / "s")]) == 2  # refused before any folder or port
     assert not (tmp_path / "s").exists()
+
+
+def test_the_profile_is_the_option_then_the_variable_then_the_default_files(
+        tmp_path, monkeypatch) -> None:
+    from orchestrator.rigfile.locate import ENV, choose
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv(ENV, raising=False)
+    monkeypatch.setenv("XDG_CONFIG_HOME", str(tmp_path / "config"))
+    assert choose(None, real=True).shown == "rigs/sim.yaml"  # nothing found: the sim rig
+    user = tmp_path / "config" / "handshake" / "rig.yaml"
+    user.parent.mkdir(parents=True)
+    user.write_text("x")
+    assert choose(None, real=True).path == user
+    Path("rig.yaml").write_text("x")
+    assert choose(None, real=True).path == Path("rig.yaml")  # the folder's before the user's
+    assert choose(None, real=False).shown == "rigs/sim.yaml"  # a dry run skips both
+    monkeypatch.setenv(ENV, str(tmp_path / "env.yaml"))
+    assert (choose(None, real=False).path, choose(None, real=True).how) == (
+        tmp_path / "env.yaml", ENV)
+    assert choose("other.yaml", real=True).how == "--rig"
+    assert choose("sim", real=True).shown == "rigs/sim.yaml"  # a shipped profile's name
