@@ -167,8 +167,8 @@ def layered(protocol: Protocol, rig: RigProfile | None, *,
 
 
 def _sensor_model(values: dict[str, Value], rig: RigProfile | None) -> None:
-    """The rig's sensor model keys beyond the FSR chain's (another sensor kind's model); the
-    FSR chain's defaults are no effective value of a rig whose sensor is not an FSR board."""
+    """The rig's settings and sensor model keys beyond the built-in drivers' (another kind's);
+    a built-in default the rig's driver does not take is no effective value of the run."""
     if rig is None:
         return
     model = rig.calibration.get("sensor_model") or {}
@@ -180,6 +180,24 @@ def _sensor_model(values: dict[str, Value], rig: RigProfile | None) -> None:
         for k in _FSR:
             if values[f"calibration.sensor_model.{k}"].layer == "default":
                 del values[f"calibration.sensor_model.{k}"]
+    for device, keys in _SETTINGS_OF.items():  # a default the rig's driver does not take
+        for k, v in getattr(rig, device).settings.items():  # settings of another kind's
+            values.setdefault(f"hardware.{device}.{k}", Value(
+                v, "rig", rig.at(("devices", device, "settings", k))))
+        declared = _declared(device, getattr(rig, device).driver)
+        for k in keys:
+            if declared is not None and k not in declared and (
+                    values[f"hardware.{device}.{k}"].layer == "default"):
+                del values[f"hardware.{device}.{k}"]
+
+
+def _declared(device: str, driver: str) -> set[str] | None:
+    """The settings the driver's kind declares (None when it is not installed)."""
+    from orchestrator.devices import device_registry
+
+    reg = device_registry()
+    kind = (reg.hands if device == "hand" else reg.sensors).get(driver)
+    return None if kind is None else {p.name for p in kind.settings if p.name}
 
 
 def _safety(protocol: Protocol, rig: RigProfile | None, data: dict[str, Any],
@@ -221,7 +239,8 @@ def safety_problems(protocol: Protocol, rig: RigProfile) -> list[Problem]:
 def _apply(protocol: Protocol, values: Mapping[str, Value], rig: RigProfile | None
            ) -> Protocol:
     """``protocol`` with the effective hardware, calibration and safety."""
-    v = {k: x.value for k, x in values.items()}
+    v = {**{f"hardware.{d}.{k}": CORE_DEFAULTS[d][k] for d, keys in _SETTINGS_OF.items()
+            for k in keys}, **{k: x.value for k, x in values.items()}}
     fsr = CORE_DEFAULTS["fsr"]  # a rig whose sensor is not an FSR board: the model unused
     hw = HardwareSpec(
         hand=HandPortSpec(url=v["hardware.hand.port"], id=int(v["hardware.hand.id"]),
@@ -257,7 +276,7 @@ def _settings(values: Mapping[str, Value], rig: RigProfile | None, device: str
     rig, every value the protocol model holds)."""
     out = dict(getattr(rig, device).settings) if rig is not None else {}
     for k in _SETTINGS_OF[device]:
-        v = values[f"hardware.{device}.{k}"]
+        v = values.get(f"hardware.{device}.{k}", Value(None, "default", ""))
         if rig is None or v.layer in ("protocol", "command line"):
             out[k] = v.value
     return out
