@@ -86,8 +86,9 @@ def test_a_protocol_with_its_own_hardware_and_calibration_runs_as_a_reported_ove
     (note,) = [ln for ln in err.splitlines() if ln.startswith("note:")]
     assert "carries calibration: and hardware:" in note and f"override {rig}'s" in note
     m, folder = _manifest(sessions)
+    at = f"{old}:{_line(old, 'force_map')}"
     assert m["effective"]["calibration.force_map"] == {
-        "value": [0.02, -2.86, 157.2], "layer": "protocol", "at": f"{old}:{_line(old, 'force_map')}"}
+        "value": [0.02, -2.86, 157.2], "layer": "protocol", "at": at}
     events = [json.loads(ln) for ln in (folder / "journal.jsonl").read_text().splitlines()]
     (ev,) = [e for e in events if e.get("event") == "protocol_overrides_rig"]
     assert "calibration.force_map" in ev["keys"] and "hardware.sensors.port" in ev["keys"]
