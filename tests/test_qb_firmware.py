@@ -94,8 +94,9 @@ def test_the_driver_takes_either_firmware_and_says_which(fw, family, kind, digit
 def test_the_driver_refuses_a_softhand_2_by_its_type_code():
     hand = SoftHand("qbsim://?firmware=7&serial=60200001", clock=MonotonicClock())
     with pytest.raises(UnsupportedDeviceError,
-                       match=r"SoftHand 2 \(two motors\) is not supported yet \(serial number "
-                             r"0060200001, type 006/020\)"):
+                       match=r"SoftHand 2 \(two motors\) is not supported yet by the one-motor "
+                             r"driver `softhand` \(serial number 0060200001, type 006/020\).*"
+                             r"drive it with the driver `softhand2`"):
         hand.connect()
     hand.close()
 
@@ -155,7 +156,8 @@ def test_handshake_run_on_a_softhand_2_exits_2_and_never_drives_it(tmp_path):
     assert "Traceback" not in done.stderr
     line = done.stderr.strip().splitlines()[-1]  # after the doctor's findings, if any (--force)
     assert line.startswith(f"not started: SoftHand on {hand_port}: SoftHand 2 (two "
-                           "motors) is not supported yet")
+                           "motors) is not supported yet by the one-motor driver `softhand`")
+    assert "the driver `softhand2`" in line
     frames = [f for _, f in read_tap(tap)]
     assert frames[0] == codec.ping(1)  # it was asked what it is ...
     assert {f[4] for f in frames} == {codec.CMD_PING}  # ... and nothing else was sent

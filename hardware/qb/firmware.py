@@ -70,15 +70,21 @@ class DeviceType:
             return "qbmove"
         return _NAMES.get(code, f"unknown device type {code[0]}/{code[1]}")
 
+    @property
+    def is_softhand2(self) -> bool:
+        """The ping named the two-motor SoftHand 2 (006/020)."""
+        return self.code == SOFTHAND_2
+
     def refusal(self) -> str | None:
         """Why this device must not be driven as a one-motor SoftHand, or None."""
         code = self.code
         if code is None or code == SOFTHAND:
             return None
         if code == SOFTHAND_2:
-            return (f"SoftHand 2 (two motors) is not supported yet (serial number {self.digits},"
-                    " type 006/020): it needs two references and reports four positions; "
-                    "use a one-motor SoftHand (type 006/001)")
+            return (f"SoftHand 2 (two motors) is not supported yet by the one-motor driver "
+                    f"`softhand` (serial number {self.digits}, type 006/020): it needs two "
+                    "references and reports four positions; drive it with the driver "
+                    "`softhand2` (rig profile: devices: hand: driver: softhand2)")
         return (f"device type {code[0]}/{code[1]} ({self.name}, serial number {self.digits}) "
                 "is not a one-motor SoftHand (006/001); check which device is on this port")
 
