@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import errno
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 
 @runtime_checkable
@@ -92,13 +92,25 @@ class HandLimits:
     current_ma: int | None = None
 
 
+class MotorState(NamedTuple):
+    """One motor of a hand with several: its position (wire ticks), its current (mA) and the
+    reference last sent to it (wire ticks)."""
+
+    position: int
+    current_ma: int
+    reference: int
+
+
 @dataclass(frozen=True, slots=True)
 class HandState:
-    """One reading of the hand: measured closure, motor current, when it was read."""
+    """One reading of the hand: measured closure, motor current, when it was read. A hand
+    with several motors gives each motor's state in ``motors`` (empty for a one-motor hand)
+    and the current of largest magnitude in ``current_ma``, so a trip on it covers them all."""
 
     q_output: int
     current_ma: int
     host_time: float
+    motors: tuple[MotorState, ...] = ()
 
 
 @dataclass(frozen=True, slots=True)

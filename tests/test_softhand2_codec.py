@@ -91,14 +91,14 @@ def test_the_7x_replies_a_host_accepts():
 
 
 def test_multiplicative_synergies_put_the_closure_on_both_motors():
-    l, L = -3000, 22000
-    assert synergy.closure_span(l, L) == 19000
-    assert synergy.motor_references(1.0, 0.0, l, L) == (9500, 9500)
-    assert synergy.motor_references(0.0, 0.0, l, L) == (0, 0)
+    inf, sup = -3000, 22000
+    assert synergy.closure_span(inf, sup) == 19000
+    assert synergy.motor_references(1.0, 0.0, inf, sup) == (9500, 9500)
+    assert synergy.motor_references(0.0, 0.0, inf, sup) == (0, 0)
     # m = 1: motor 1 closes the hand, motor 2 holds at the lower limit
-    assert synergy.motor_references(1.0, 1.0, l, L) == (22000, -3000)
-    assert synergy.motor_references(0.0, 1.0, l, L) == (3000, -3000)
-    assert synergy.motor_references(0.5, -0.5, l, L) == (875, 8625)
+    assert synergy.motor_references(1.0, 1.0, inf, sup) == (22000, -3000)
+    assert synergy.motor_references(0.0, 1.0, inf, sup) == (3000, -3000)
+    assert synergy.motor_references(0.5, -0.5, inf, sup) == (875, 8625)
 
 
 @pytest.mark.parametrize("m", [-1.0, -0.3, 0.0, 0.25, 1.0])

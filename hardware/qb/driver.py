@@ -133,17 +133,30 @@ class SoftHand:
             raise
         self.device_type = firmware.device_type(ping)  # 6.x: empty; 7.x: the serial number
         self.serial_number = self.device_type.serial_number
+        self._check_device_type()
+        self._take_params(self._read_param_list())
+        self.firmware = self._read_firmware()
+
+    def _check_device_type(self) -> None:
+        """Refuse what the ping says is not a one-motor SoftHand."""
         refusal = self.device_type.refusal()
         if refusal is not None:  # never drive a two-motor hand as a one-motor one
             raise UnsupportedDeviceError(self.device, self.port, refusal)
-        params = self._read_param_list()
+
+    def _take_params(self, params: codec.ParamList) -> None:
+        """The limits and resolutions from the parameter list."""
+        if len(params.values(codec.PARAM_POS_LIMITS)) == 4:  # a 6.x SoftHand 2: no type in ping
+            raise UnsupportedDeviceError(
+                self.device, self.port, "parameter 11 holds four position limits: this is a "
+                "two-motor SoftHand 2, which the one-motor driver `softhand` must not drive; "
+                "drive it with the driver `softhand2` (rig profile: devices: hand: driver: "
+                "softhand2)")
         lo, hi = params.position_limits
         lo, hi = max(lo, -32768), min(hi, 32767)  # SET_INPUTS carries int16
         if lo >= hi:
             raise DeviceError(self.device, self.port, f"implausible position limits [{lo}, {hi}]")
         self._limits = HandLimits(lo, hi, params.current_limit)
         self.resolutions = params.resolutions
-        self.firmware = self._read_firmware()
 
     def _refuse_if_swapped(self, exc: DeviceTimeoutError) -> None:
         """No answer to ping: if the port talks like the sensor board, say the ports look

@@ -64,6 +64,8 @@ class EmulatorStats:
 class QbDeviceEmulator:
     """The device side of one SoftHand on one serial line."""
 
+    kind = "SoftHand"  # what the device is, for the emulator's first line on standard error
+
     def __init__(
         self,
         physics: HandPhysics,
@@ -452,7 +454,7 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
     (ValueError, saying why, if the link cannot be made). What the emulated hand does not carry
     out goes to standard error, with the totals at exit.
     """
-    device_id, q_max, firmware = emulator.device_id, emulator.q_limits[1], emulator.firmware
+    device_id, (q_min, q_max), firmware = emulator.device_id, emulator.q_limits, emulator.firmware
     if emulator.log is None:
         emulator.log = _say
     pty = PtyLink(mode=mode)
@@ -474,8 +476,8 @@ def serve_pty(emulator: QbDeviceEmulator, wiretap: str | None = None, *,
     print(pty.path, flush=True)
     sn = f", S/N {emulator.serial_number:010d}" if firmware == 7 else ""
     acks = "; ACKs as qbAPI v6.1.0 expects them" if emulator.acks == "qbapi" else ""
-    _say(f"id {device_id}, limits [0, {q_max}], firmware {FIRMWARE_VERSIONS[firmware]}{sn}"
-         f"{acks}; Ctrl-C stops")
+    _say(f"{emulator.kind}, id {device_id}, limits [{q_min}, {q_max}], firmware "
+         f"{FIRMWARE_VERSIONS[firmware]}{sn}{acks}; Ctrl-C stops")
     if relay is not None:
         _say(f"{relay.link} -> a fresh pty for each client (now {relay.spare.path})")
     try:

@@ -9,6 +9,7 @@ from __future__ import annotations
 from hardware.base import DEVICE_Q_MAX
 from hardware.clock import MonotonicClock
 from hardware.qb.emulator import QbDeviceEmulator
+from hardware.qb.softhand2_emulator import INF, SUP, SoftHand2Emulator, softhand2_for
 from hardware.sim.motor import MotorPlant
 
 
@@ -26,3 +27,13 @@ def standalone_hand(
         plant = MotorPlant(q_max=q_max, t_start=0.0, speed_ticks_per_s=float(speed))
     return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max),
                             firmware=firmware, serial_number=serial_number, acks=acks)
+
+
+def standalone_softhand2(device_id: int = 1, *, firmware: int = 7,
+                         serial_number: int | None = None,
+                         acks: str = "firmware") -> SoftHand2Emulator:
+    """A fresh SoftHand 2 Motors on wall time: its two motors drive a bare closure (the
+    emulator's limits, ``hardware.qb.softhand2_emulator``), answering as ``firmware``."""
+    clock = MonotonicClock(spin_s=0.0)
+    return softhand2_for(MotorPlant(q_max=SUP + INF, t_start=0.0), clock, device_id,
+                         firmware=firmware, serial_number=serial_number, acks=acks)

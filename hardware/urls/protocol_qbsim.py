@@ -1,5 +1,9 @@
 """pyserial URL handler ``qbsim://[NAME][?id=1&q_max=19000&speed=20000&wiretap=PATH&firmware=6
-&serial=N&acks=firmware]``: an in-process SoftHand.
+&serial=N&acks=firmware&device=softhand]``: an in-process SoftHand.
+
+``device=softhand2`` serves a SoftHand 2 Motors instead (:mod:`hardware.qb.softhand2_emulator`):
+its two motors drive the rig's one closure; it answers as the 7.x firmware with its type in
+the ping unless ``firmware=6`` is given (``q_max`` and ``speed`` are the one-motor hand's).
 
 ``qbsim://NAME`` answers from the rig registered as NAME in :mod:`hardware.sim.registry`
 (its ``hand`` physics and its ``clock``); the device state (activation, references,
@@ -24,22 +28,24 @@ from serial.serialutil import PortNotOpenError, SerialException
 from hardware.base import DEVICE_Q_MAX
 from hardware.qb import firmware
 from hardware.qb.emulator import QbDeviceEmulator
+from hardware.qb.softhand2_emulator import softhand2_for
 from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
-from hardware.sim.standalone import standalone_hand
+from hardware.sim.standalone import standalone_hand, standalone_softhand2
 from hardware.urls.common import InProcessPort, split_url
 
-_EMULATORS: dict[tuple[str, int], tuple[registry.SimRig, QbDeviceEmulator]] = {}
+_EMULATORS: dict[tuple[str, int, str], tuple[registry.SimRig, QbDeviceEmulator]] = {}
 _EMULATORS_LOCK = threading.Lock()
 
 
 _USAGE = ("expected qbsim://[NAME][?id=N&q_max=TICKS&speed=TICKS_PER_S&wiretap=PATH"
-          "&firmware=6|7&serial=N&acks=firmware|qbapi]")
+          "&firmware=6|7&serial=N&acks=firmware|qbapi&device=softhand|softhand2]")
+DEVICES = ("softhand", "softhand2")
 
 
 def _options(url: str) -> tuple[str, dict[str, str]]:
     return split_url(url, "qbsim", ("id", "q_max", "speed", "wiretap", "firmware",
-                                   "serial", "acks"), _USAGE)
+                                   "serial", "acks", "device"), _USAGE)
 
 
 def emulator_for(url: str) -> QbDeviceEmulator:
@@ -49,9 +55,14 @@ def emulator_for(url: str) -> QbDeviceEmulator:
         device_id = int(opts.get("id", 1))
         q_max = int(opts.get("q_max", DEVICE_Q_MAX))
         speed = float(opts["speed"]) if "speed" in opts else None
-        fw = int(opts.get("firmware", 6))
+        device = opts.get("device", "softhand")
+        if device not in DEVICES:
+            raise ValueError(f"device={device!r} is not one of {', '.join(DEVICES)}")
+        fw = int(opts.get("firmware", 7 if device == "softhand2" else 6))
         serial = firmware.check_serial_number(int(opts["serial"])) if "serial" in opts else None
         acks = opts.get("acks", "firmware")
+        if not name and device == "softhand2":
+            return standalone_softhand2(device_id, firmware=fw, serial_number=serial, acks=acks)
         if not name:
             return standalone_hand(device_id, q_max, speed, firmware=fw, serial_number=serial,
                                    acks=acks)
@@ -61,16 +72,21 @@ def emulator_for(url: str) -> QbDeviceEmulator:
     if rig.hand is None:
         raise SerialException(f"{url}: rig {name!r} has no hand physics")
     with _EMULATORS_LOCK:
-        known = _EMULATORS.get((name, device_id))
+        known = _EMULATORS.get((name, device_id, device))
         if known is not None and known[0] is rig:
             return known[1]
         try:
-            emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id,
-                                   q_limits=(0, q_max), firmware=fw, serial_number=serial,
-                                   acks=acks)
+            if device == "softhand2":
+                emu: QbDeviceEmulator = softhand2_for(rig.hand, rig.clock, device_id,
+                                                      firmware=fw, serial_number=serial,
+                                                      acks=acks)
+            else:
+                emu = QbDeviceEmulator(rig.hand, rig.clock, device_id=device_id,
+                                       q_limits=(0, q_max), firmware=fw, serial_number=serial,
+                                       acks=acks)
         except ValueError as exc:
             raise SerialException(f"{_USAGE}: {exc} in {url!r}") from None
-        _EMULATORS[(name, device_id)] = (rig, emu)
+        _EMULATORS[(name, device_id, device)] = (rig, emu)
         return emu
 
 

@@ -55,13 +55,20 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Add the emulate options."""
     sub = parser.add_subparsers(dest="device", metavar="DEVICE", required=True)
     qb = sub.add_parser("qb-hand", help="a SoftHand speaking the legacy qbrobotics protocol")
+    qb.add_argument("--device", dest="hand_device", choices=("softhand", "softhand2"),
+                    default="softhand",
+                    help="softhand (default): the one-motor SoftHand; softhand2: the SoftHand 2 "
+                         "Motors (two references, four encoders, two currents, parameter 11 "
+                         "with four values, the synergy commands its homing uses), answering "
+                         "as the 7.x firmware with serial number 60200001 unless --firmware 6")
     qb.add_argument("--id", type=int, default=1, help="device id (default 1)")
     qb.add_argument("--q-max", type=int, default=DEVICE_Q_MAX,
                     help=f"upper position limit (ticks, default {DEVICE_Q_MAX})")
     qb.add_argument("--speed", type=float, default=None, help="max closing speed, ticks/s")
-    qb.add_argument("--firmware", type=int, choices=(6, 7), default=6,
-                    help="answer as the legacy 6.x firmware (default) or the 7.x one (its ping "
-                         "carries the serial number, GET_INFO is framed, writes are ACKed)")
+    qb.add_argument("--firmware", type=int, choices=(6, 7), default=None,
+                    help="answer as the legacy 6.x firmware (the SoftHand's default) or the 7.x "
+                         "one (the SoftHand 2's default: its ping carries the serial number, "
+                         "GET_INFO is framed, writes are ACKed)")
     qb.add_argument("--serial-number", type=serial_number, default=None, metavar="N",
                     help="the 7.x serial number; its first digits give the device type "
                          "(default 60010001 = 0060010001, a SoftHand; 60200001 = SoftHand 2)")
@@ -121,15 +128,26 @@ def run(args: argparse.Namespace) -> int:
 
 def _run_hand(args: argparse.Namespace) -> int:
     from hardware.qb.emulator import serve_pty
-    from hardware.sim.standalone import standalone_hand
+    from hardware.sim.standalone import standalone_hand, standalone_softhand2
 
-    if args.serial_number is not None and args.firmware != 7:
+    two = args.hand_device == "softhand2"
+    firmware = args.firmware if args.firmware is not None else (7 if two else 6)
+    if args.serial_number is not None and firmware != 7:
         print("handshake emulate qb-hand: --serial-number needs --firmware 7 (the 6.x ping "
               "carries no serial number): add --firmware 7 or drop --serial-number",
               file=sys.stderr)
         return ExitCode.BAD_INPUT
-    hand = standalone_hand(args.id, args.q_max, args.speed, firmware=args.firmware,
-                           serial_number=args.serial_number, acks=args.acks)
+    if two and (args.speed is not None or args.q_max != DEVICE_Q_MAX):
+        print("handshake emulate qb-hand: --q-max and --speed are the one-motor SoftHand's; "
+              "the SoftHand 2's limits are its parameter 11 (four values): drop them",
+              file=sys.stderr)
+        return ExitCode.BAD_INPUT
+    if two:
+        hand = standalone_softhand2(args.id, firmware=firmware,
+                                    serial_number=args.serial_number, acks=args.acks)
+    else:
+        hand = standalone_hand(args.id, args.q_max, args.speed, firmware=firmware,
+                               serial_number=args.serial_number, acks=args.acks)
     try:
         return ExitCode(serve_pty(hand, wiretap=args.wiretap, link=args.link, mode=args.mode))
     except ValueError as exc:  # --link
