@@ -132,6 +132,16 @@ class SensorSample:
         return self.host_time if self.sample_time is None else self.sample_time
 
 
+class ForceReading(NamedTuple):
+    """One sample through a sensor's model: the three force columns of the trial file in
+    newtons (FSR1, FSR2, FSR3; a single-channel sensor fills the first, zeros the rest), the
+    human force ``F_h`` and contact. A NamedTuple: one is made every tick."""
+
+    fsr_n: tuple[float, float, float]
+    F_h: float
+    contact: bool
+
+
 @dataclass(frozen=True, slots=True)
 class BoardStats:
     """Counters the watchdog and the operator display read."""
