@@ -22,7 +22,7 @@ from orchestrator.registry import CORE_PACKAGE, Entry, PluginError, _check_api, 
 
 HAND_GROUP = "handshake.hands"
 SENSOR_GROUP = "handshake.sensors"
-BUILTIN_HAND_MODULES = ("orchestrator.devices.softhand",)
+BUILTIN_HAND_MODULES = ("orchestrator.devices.softhand", "orchestrator.devices.softhand2")
 BUILTIN_SENSOR_MODULES = ("orchestrator.devices.fsr_board",)
 HAND_WHAT = "hand driver"
 SENSOR_WHAT = "force sensor"
