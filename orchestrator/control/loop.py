@@ -258,6 +258,7 @@ class ControlLoop:
         state = self.hand.read_state()
         inputs.q_output = self._q_output = state.q_output
         inputs.current_ma = self._current_ma = state.current_ma
+        inputs.motors = state.motors
         if trip is None and env.check(inputs, board.heartbeat_age()) is not None:
             with env.lock:
                 q = env.command(Command(0.0), now)

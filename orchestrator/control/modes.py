@@ -9,7 +9,7 @@ import math
 from dataclasses import dataclass
 from typing import Protocol
 
-from hardware.base import SensorSample
+from hardware.base import MotorState, SensorSample
 from orchestrator.control.controllers import ControllerInputs, ControllerLaw
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.where import raised_at
@@ -27,6 +27,9 @@ class TickInputs:
     contact: bool
     q_output: int
     current_ma: int
+    # each motor's state, for a hand with several (hardware.base.HandState.motors): empty for
+    # a one-motor hand; read after the command, with q_output
+    motors: tuple[MotorState, ...] = ()
 
 
 @dataclass(slots=True)

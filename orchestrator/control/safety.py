@@ -138,9 +138,11 @@ class SafetyEnvelope:
             return self.trip(
                 f"F_h {inp.F_h:.1f} N above the {lim.f_h_trip_n:g} N limit", "safety", t
             )
-        if abs(inp.current_ma) > lim.current_trip_ma:
+        if abs(inp.current_ma) > lim.current_trip_ma:  # a hand with several: the largest
+            motor = next((f"motor {k} " for k, m in enumerate(inp.motors, 1)
+                          if abs(m.current_ma) > lim.current_trip_ma), "motor ")
             return self.trip(
-                f"motor current {inp.current_ma} mA above the {lim.current_trip_ma} mA limit",
+                f"{motor}current {inp.current_ma} mA above the {lim.current_trip_ma} mA limit",
                 "safety",
                 t,
             )
