@@ -118,7 +118,7 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
     if late is not None:
         agent = Agents(late, agent)
     box = (GatedBox(late) if late is not None else SnapshotBox()) if realtime else None
-    identity = {"hand": f"emulated SoftHand ({rig.name})",
+    identity = {"hand": f"emulated {rig.hand.device} ({rig.name})",
                 "sensors": f"emulated FSR board ({rig.name})",
                 "participant_profile": _profile_dict(rig.participant)}
 

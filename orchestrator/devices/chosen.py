@@ -38,9 +38,10 @@ def rig_devices(protocol: Any) -> RigDevices:
     """The devices of ``protocol``'s rig (today: its ``hardware:`` and ``calibration:``)."""
     hw, cal = protocol.hardware, protocol.calibration
     return RigDevices(
-        hand_kind=DEFAULT_HAND, hand_url=hw.hand.url,
+        hand_kind=hw.hand.driver, hand_url=hw.hand.url,
         hand_settings={"id": hw.hand.id, "baudrate": hw.hand.baudrate,
-                       "timeout_s": hw.hand.timeout_s, "retries": hw.hand.retries},
+                       "timeout_s": hw.hand.timeout_s, "retries": hw.hand.retries,
+                       **hw.hand.settings},
         sensor_kind=DEFAULT_SENSOR, sensor_url=hw.sensors.url,
         sensor_settings={"baudrate": hw.sensors.baudrate, "rate_hz": hw.sensors.rate_hz,
                          "channels": hw.sensors.channels},

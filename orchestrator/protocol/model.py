@@ -4,6 +4,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -16,13 +17,17 @@ from orchestrator.spec.lsl import LslSettings  # the `lsl:` block
 
 @dataclass(frozen=True, slots=True)
 class HandPortSpec:
-    """Where the SoftHand is and how to talk to it."""
+    """Where the SoftHand is and how to talk to it; ``driver`` names the hand kind (a rig
+    profile's ``devices: hand: driver:``) and ``settings`` holds that driver's own settings
+    beyond these (e.g. the SoftHand 2's ``direction``)."""
 
     url: str
     id: int
     baudrate: int
     timeout_s: float
     retries: int
+    driver: str = "softhand"
+    settings: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
