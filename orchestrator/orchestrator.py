@@ -507,7 +507,7 @@ class Orchestrator(RunRecord):
         mode = self.calls.call(handler, "start", handler.start, t, check=faults.mode_check)
         self.writer = self.session.trial_writer(
             int(self.plan.index), self.plan.phase_name, handler.controller,
-            extra_columns=handler.extra_columns,
+            extra_columns=handler.extra_columns, motors=getattr(self.hand, "motors", 1),
         )
         self.set_mode(mode)
         self.note("machine", "trial_started", trial=self.plan.index, phase=self.plan.phase_name,

@@ -40,6 +40,18 @@ TRIAL_COLUMNS: list[str] = [
 # after every other column (the phase's own too): the board's clock, and the sample's time on
 # the host clock after the clock fit (hardware/clock_fit.py); empty before the first sample
 CLOCK_COLUMNS: list[str] = ["t_board_s", "t_sample_s"]
+# last, and only for a hand with several motors: each motor's position, its reference and its
+# current (hardware.base.MotorState); q_output and q_ref stay the hand's one closure
+
+
+def motor_columns(motors: int) -> list[str]:
+    """``motor1_q, motor2_q, motor1_ref, motor2_ref, motor1_mA, motor2_mA`` for two motors;
+    none for a one-motor hand."""
+    if motors < 2:
+        return []
+    ks = range(1, motors + 1)
+    return ([f"motor{k}_q" for k in ks] + [f"motor{k}_ref" for k in ks]
+            + [f"motor{k}_mA" for k in ks])
 RESPONSE_COLUMNS = ["participant", "trial", "controller", "Q1", "Q2", "Q3", "Q4", "Q5", "time_utc"]
 #: the answers of one questionnaire phase: its own file, so that each header holds exactly its
 #: phase's question ids (one file for every phase filed a second phase's answers under the
@@ -112,6 +124,14 @@ def _csv_line(values: Sequence[Any]) -> str:
     return out.getvalue()[:-1]
 
 
+def _motor_text(motors: Sequence[Any], n: int) -> str:
+    """The motor columns of one row (empty fields before the first reading)."""
+    if len(motors) != n:
+        return "," * (3 * n)
+    return "".join(f",{m.position}" for m in motors) + "".join(
+        f",{m.reference}" for m in motors) + "".join(f",{m.current_ma}" for m in motors)
+
+
 class TrialWriter:
     """One trial CSV: header, then rows appended and flushed at least every 100 ms of clock time."""
 
@@ -122,9 +142,11 @@ class TrialWriter:
         *,
         clock: Clock,
         flush_interval_s: float = FLUSH_INTERVAL_S,
+        motors: int = 1,
     ) -> None:
         self.path = path
         self.columns = list(columns)
+        self._motors = motors if motors >= 2 else 0  # the motor columns close the row
         self._clock = clock
         self._flush_interval_s = flush_interval_s
         self._file = storage.open_text(path, "x", newline="")  # long-lived
@@ -133,7 +155,8 @@ class TrialWriter:
         self._file.flush()
         self._last_flush = clock.now()
         self._tails: dict[tuple, str] = {}
-        self._clocked = self.columns[-len(CLOCK_COLUMNS):] == CLOCK_COLUMNS
+        body = self.columns[:len(self.columns) - len(motor_columns(motors))]
+        self._clocked = body[-len(CLOCK_COLUMNS):] == CLOCK_COLUMNS
         self.rows = 0
 
     def write(
@@ -148,6 +171,7 @@ class TrialWriter:
         """Append one loop tick in the ``TRIAL_COLUMNS`` order, then ``extra``, then the
         ``CLOCK_COLUMNS`` when the file has them."""
         n = len(TRIAL_COLUMNS) + len(extra) + (len(CLOCK_COLUMNS) if self._clocked else 0)
+        n += 3 * self._motors
         if len(self.columns) != n:
             raise ValueError(f"{self.path.name}: row has {n} values for {len(self.columns)} "
                              "columns")
@@ -171,6 +195,8 @@ class TrialWriter:
                 self._tails.clear()
         if self._clocked:
             tail += ",," if s is None else f",{s.board_time_us / 1e6!r},{s.t_sample!r}"
+        if self._motors:
+            tail += _motor_text(inp.motors, self._motors)
         F_r = rec.F_r
         # one '%' with str() of each number, which is what csv.writer writes for int and float
         self._file.write(_ROW % (
@@ -340,8 +366,10 @@ class Session:
         phase: str,
         controller: str | None = None,
         extra_columns: Sequence[str] = (),
+        motors: int = 1,
     ) -> TrialWriter:
-        """A writer for trial ``index``; an earlier file (a redone trial) is moved aside."""
+        """A writer for trial ``index``; an earlier file (a redone trial) is moved aside. A
+        hand of several ``motors`` adds each motor's columns after all the others."""
         path = self.trial_path(index, phase, controller)
         if path.exists():
             k = 1
@@ -349,8 +377,8 @@ class Session:
                 k += 1
             os.rename(path, aside)
             self.journal("machine", "trial_file_moved_aside", file=path.name, to=aside.name)
-        return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns, *CLOCK_COLUMNS],
-                           clock=self.clock)
+        return TrialWriter(path, [*TRIAL_COLUMNS, *extra_columns, *CLOCK_COLUMNS,
+                                  *motor_columns(motors)], clock=self.clock, motors=motors)
 
     def append_response(self, trial: int, controller: str | None, answers: Mapping[str, int],
                         questions: Sequence[str] = tuple(RESPONSE_COLUMNS[3:8]),
