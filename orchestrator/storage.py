@@ -342,7 +342,8 @@ def open_text(path: str | Path, mode: str, **kwargs: Any) -> Any:
 
 
 # ------------------------------------------------------------------------- unstarted runs
-_BORN_WITH = {"manifest.json", "protocol.yaml", "journal.jsonl", RESERVE_NAME, ".session.lock"}
+_BORN_WITH = {"manifest.json", "protocol.yaml", "rig.yaml", "journal.jsonl", RESERVE_NAME,
+              ".session.lock"}  # rig.yaml: the copy of the rig profile kept for resume
 
 
 def discard_unstarted(session: Any) -> bool:

@@ -16,9 +16,10 @@ from hardware.qb import codec, synergy
 from hardware.qb import softhand2_codec as sh2
 from hardware.qb.driver import SoftHand
 from hardware.qb.softhand2 import SoftHand2
-from hardware.qb.softhand2_emulator import INF, SUP, softhand2_for
+from hardware.qb.softhand2_emulator import INF, SUP
 from hardware.qb.wiretap import read_tap
 from hardware.sim.motor import MotorPlant
+from hardware.sim.two_motors import softhand2_for
 from orchestrator.control.clock import MonotonicClock, VirtualClock
 from tests.conftest import read_line_matching, stop_process
 

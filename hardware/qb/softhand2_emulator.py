@@ -11,19 +11,20 @@ The same device as :class:`hardware.qb.emulator.QbDeviceEmulator` (framing, firm
   GET_SYNERGIES (149) reads them back from the encoders, ``((p1 + p2) / 2, (p1 - p2) / 2)``:
   what a host's homing waits on.
 
-Its physics is a :class:`hardware.sim.two_motors.TwoMotorHand`. By default it answers as the
+Its physics is a ``TwoMotorPhysics``, in a dry run ``hardware.sim.two_motors.TwoMotorHand``
+(``hardware.sim.two_motors.softhand2_for`` builds both). By default it answers as the
 7.x firmware with the serial number 0060200001, so the host can tell it is a SoftHand 2.
 """
 
 from __future__ import annotations
 
 import struct
+from typing import Protocol
 
 from hardware.base import DEVICE_Q_MAX, Clock, FrameError, HandPhysics
 from hardware.qb import codec
 from hardware.qb import softhand2_codec as sh2
 from hardware.qb.emulator import FIRMWARE_VERSIONS, QbDeviceEmulator
-from hardware.sim.two_motors import TwoMotorHand
 
 SERIAL_SOFTHAND2 = 60200001  # 0060200001: type 006, sub-type 020
 # The emulated hand's position limits: its motors wind 3000 ticks past open (homing drives
@@ -32,12 +33,25 @@ INF, SUP = -3000, DEVICE_Q_MAX + 3000
 STATE_BOTH = 0x03  # bits 0 and 1: motor 1 and motor 2
 
 
+class TwoMotorPhysics(HandPhysics, Protocol):
+    """What the SoftHand 2 emulator drives (``hardware.sim.two_motors.TwoMotorHand``): two
+    motors between the limits ``[inf, sup]``, and, as ``HandPhysics``, their one closure."""
+
+    inf: int
+    sup: int
+
+    def set_references(self, r1: int, r2: int, t: float) -> None: ...
+    def positions(self, t: float) -> tuple[int, int]: ...
+    def currents(self, t: float) -> tuple[int, int]: ...
+    def set_enabled(self, on: bool, t: float) -> None: ...
+
+
 class SoftHand2Emulator(QbDeviceEmulator):
     """The device side of one SoftHand 2 Motors on one serial line."""
 
     kind = "SoftHand 2 Motors"
 
-    def __init__(self, hand: TwoMotorHand, clock: Clock, device_id: int = 1, *,
+    def __init__(self, hand: TwoMotorPhysics, clock: Clock, device_id: int = 1, *,
                  firmware: int = 7, serial_number: int | None = None,
                  acks: str = "firmware", current_limit_ma: int = 750) -> None:
         if serial_number is None and firmware == 7:
@@ -161,13 +175,3 @@ class SoftHand2Emulator(QbDeviceEmulator):
     @property
     def _version(self) -> str:
         return FIRMWARE_VERSIONS[self.firmware]
-
-
-def softhand2_for(closure: HandPhysics, clock: Clock, device_id: int = 1, *,
-                  firmware: int = 7, serial_number: int | None = None,
-                  acks: str = "firmware") -> SoftHand2Emulator:
-    """A SoftHand 2 whose summed motors drive ``closure`` (the simulated world's hand or a
-    bare motor), with the emulator's limits ``[INF, SUP]``."""
-    hand = TwoMotorHand(closure, INF, SUP, t_start=clock.now())
-    return SoftHand2Emulator(hand, clock, device_id, firmware=firmware,
-                             serial_number=serial_number, acks=acks)

@@ -9,8 +9,9 @@ from __future__ import annotations
 from hardware.base import DEVICE_Q_MAX
 from hardware.clock import MonotonicClock
 from hardware.qb.emulator import QbDeviceEmulator
-from hardware.qb.softhand2_emulator import INF, SUP, SoftHand2Emulator, softhand2_for
+from hardware.qb.softhand2_emulator import INF, SUP, SoftHand2Emulator
 from hardware.sim.motor import MotorPlant
+from hardware.sim.two_motors import softhand2_for
 
 
 def standalone_hand(

@@ -14,7 +14,8 @@ motor (a fault drill for the current trip).
 
 from __future__ import annotations
 
-from hardware.base import MOTOR_TOP_SPEED_TICKS_PER_S, HandPhysics
+from hardware.base import MOTOR_TOP_SPEED_TICKS_PER_S, Clock, HandPhysics
+from hardware.qb.softhand2_emulator import INF, SUP, SoftHand2Emulator
 from hardware.sim.motor import MotorPlant
 
 
@@ -78,3 +79,13 @@ class TwoMotorHand:
         p1, p2 = self.positions(t)
         i1, i2 = self.currents(t)
         return p1 + p2, i1 if abs(i1) >= abs(i2) else i2
+
+
+def softhand2_for(closure: HandPhysics, clock: Clock, device_id: int = 1, *,
+                  firmware: int = 7, serial_number: int | None = None,
+                  acks: str = "firmware") -> SoftHand2Emulator:
+    """A SoftHand 2 emulator whose summed motors drive ``closure`` (the simulated world's hand
+    or a bare motor), with the emulator's limits ``[INF, SUP]``."""
+    hand = TwoMotorHand(closure, INF, SUP, t_start=clock.now())
+    return SoftHand2Emulator(hand, clock, device_id, firmware=firmware,
+                             serial_number=serial_number, acks=acks)

@@ -28,10 +28,10 @@ from serial.serialutil import PortNotOpenError, SerialException
 from hardware.base import DEVICE_Q_MAX
 from hardware.qb import firmware
 from hardware.qb.emulator import QbDeviceEmulator
-from hardware.qb.softhand2_emulator import softhand2_for
 from hardware.qb.wiretap import WireTap
 from hardware.sim import registry
 from hardware.sim.standalone import standalone_hand, standalone_softhand2
+from hardware.sim.two_motors import softhand2_for
 from hardware.urls.common import InProcessPort, split_url
 
 _EMULATORS: dict[tuple[str, int, str], tuple[registry.SimRig, QbDeviceEmulator]] = {}

@@ -179,7 +179,7 @@ def _run_plugin(command: tuple[str, ...], options: list[str]) -> int:
 
 
 def _run_hand(args: argparse.Namespace) -> int:
-    from hardware.qb.emulator import serve_pty
+    from hardware.qb.emulator import QbDeviceEmulator, serve_pty
     from hardware.sim.standalone import standalone_hand, standalone_softhand2
 
     two = args.hand_device == "softhand2"
@@ -194,6 +194,7 @@ def _run_hand(args: argparse.Namespace) -> int:
               "the SoftHand 2's limits are its parameter 11 (four values): drop them",
               file=sys.stderr)
         return ExitCode.BAD_INPUT
+    hand: QbDeviceEmulator
     if two:
         hand = standalone_softhand2(args.id, firmware=firmware,
                                     serial_number=args.serial_number, acks=args.acks)

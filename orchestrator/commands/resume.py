@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
             from orchestrator.rig import open_devices
 
             once = MonotonicClock()
-            hand, _board = open_devices(lay.protocol, once, hand_url=args.hand)  # nothing opened yet
+            hand, _board = open_devices(lay.protocol, once, hand_url=args.hand)  # none opened
             open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
     forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
