@@ -77,10 +77,10 @@ def role_problems(kind_name: str, roles: Roles, spec: object) -> list[str]:
     if roles.analysis not in get_args(AnalysisRole):
         out.append(f"analysis role {roles.analysis!r} is unknown; allowed: "
                    f"{', '.join(str(a) for a in get_args(AnalysisRole))}")
-    needs = roles.needs
-    if not (isinstance(needs, Needs) and isinstance(needs.force_channels, int)
-            and needs.force_channels >= 1):
-        out.append(f"needs {needs!r} is not Needs(force_channels >= 1, raw_counts: bool)")
+    sensor = roles.needs
+    if not (isinstance(sensor, Needs) and isinstance(sensor.force_channels, int)
+            and sensor.force_channels >= 1):
+        out.append(f"needs {sensor!r} is not Needs(force_channels >= 1, raw_counts: bool)")
     if roles.q0 not in get_args(Q0Role):
         out.append(f"q0 role {roles.q0!r} is unknown; allowed: provides, needs or None")
     for role, needs in _NEEDS.items():

@@ -4,7 +4,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -17,17 +16,13 @@ from orchestrator.spec.lsl import LslSettings  # the `lsl:` block
 
 @dataclass(frozen=True, slots=True)
 class HandPortSpec:
-    """Where the SoftHand is and how to talk to it; ``driver`` names the hand kind (a rig
-    profile's ``devices: hand: driver:``) and ``settings`` holds that driver's own settings
-    beyond these (e.g. the SoftHand 2's ``direction``)."""
+    """Where the SoftHand is and how to talk to it."""
 
     url: str
     id: int
     baudrate: int
     timeout_s: float
     retries: int
-    driver: str = "softhand"
-    settings: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, slots=True)
@@ -113,6 +108,9 @@ class Protocol:
     participant_info: tuple[InfoField, ...] = ()  # asked before the session
     realtime: RealtimeSettings = RealtimeSettings()  # the `realtime:` section (docs/rig-pc.md)
     lsl: LslSettings = LslSettings()  # the ``lsl:`` block (docs/lab-integration.md)
+    # the rig's devices as kinds (orchestrator.devices.chosen.RigDevices), set when the rig
+    # profile's layers are applied (rigfile.layers); None: from hardware: and calibration:
+    devices: Any = None
 
     def phase(self, name: str) -> Any:
         """The phase called ``name`` (KeyError if none)."""
