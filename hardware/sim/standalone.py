@@ -31,10 +31,11 @@ def standalone_hand(
 
 
 def standalone_softhand2(device_id: int = 1, *, firmware: int = 7,
-                         serial_number: int | None = None,
-                         acks: str = "firmware") -> SoftHand2Emulator:
-    """A fresh SoftHand 2 Motors on wall time: its two motors drive a bare closure (the
-    emulator's limits, ``hardware.qb.softhand2_emulator``), answering as ``firmware``."""
+                         serial_number: int | None = None, acks: str = "firmware",
+                         limits: tuple[int, int] = (INF, SUP)) -> SoftHand2Emulator:
+    """A fresh SoftHand 2 Motors on wall time: its two motors (each within ``limits``, the
+    emulator's by default) drive a bare closure, answering as ``firmware``."""
     clock = MonotonicClock(spin_s=0.0)
-    return softhand2_for(MotorPlant(q_max=SUP + INF, t_start=0.0), clock, device_id,
-                         firmware=firmware, serial_number=serial_number, acks=acks)
+    return softhand2_for(MotorPlant(q_max=limits[0] + limits[1], t_start=0.0), clock,
+                         device_id, firmware=firmware, serial_number=serial_number, acks=acks,
+                         limits=limits)

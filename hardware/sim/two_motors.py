@@ -83,9 +83,10 @@ class TwoMotorHand:
 
 def softhand2_for(closure: HandPhysics, clock: Clock, device_id: int = 1, *,
                   firmware: int = 7, serial_number: int | None = None,
-                  acks: str = "firmware") -> SoftHand2Emulator:
+                  acks: str = "firmware", limits: tuple[int, int] = (INF, SUP)
+                  ) -> SoftHand2Emulator:
     """A SoftHand 2 emulator whose summed motors drive ``closure`` (the simulated world's hand
-    or a bare motor), with the emulator's limits ``[INF, SUP]``."""
-    hand = TwoMotorHand(closure, INF, SUP, t_start=clock.now())
+    or a bare motor), each motor within ``limits`` (default the emulator's ``[INF, SUP]``)."""
+    hand = TwoMotorHand(closure, limits[0], limits[1], t_start=clock.now())
     return SoftHand2Emulator(hand, clock, device_id, firmware=firmware,
                              serial_number=serial_number, acks=acks)

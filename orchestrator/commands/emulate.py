@@ -30,6 +30,19 @@ def serial_number(text: str) -> int:
         ) from None
 
 
+def motor_limits(text: str) -> tuple[int, int]:
+    """An argparse type: a SoftHand 2's ``INF,SUP`` position limits (INF < 0 < SUP, |INF| <
+    SUP)."""
+    try:
+        inf, sup = (int(x) for x in text.split(","))
+    except ValueError:
+        inf = sup = 0
+    if not (-32768 <= inf < 0 < sup <= 32767 and inf + sup > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give INF,SUP with INF negative and SUP "
+                                         "positive and larger than |INF|, e.g. -3000,22000")
+    return inf, sup
+
+
 def file_mode(text: str) -> int:
     """An argparse type: permission bits in octal, e.g. ``0666`` or ``660``."""
     try:
@@ -64,6 +77,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
                          "Motors (two references, four encoders, two currents, parameter 11 "
                          "with four values, the synergy commands its homing uses), answering "
                          "as the 7.x firmware with serial number 60200001 unless --firmware 6")
+    qb.add_argument("--motor-limits", type=motor_limits, default=None, metavar="INF,SUP",
+                    help="--device softhand2 only: each motor's position limits (parameter "
+                         "11), the lower one negative, written with '=' since it starts "
+                         "with a minus: --motor-limits=-2000,18000 (default -3000,22000: a "
+                         "closure of 0..19000 ticks)")
     qb.add_argument("--id", type=int, default=1, help="device id (default 1)")
     qb.add_argument("--q-max", type=int, default=DEVICE_Q_MAX,
                     help=f"upper position limit (ticks, default {DEVICE_Q_MAX})")
@@ -194,10 +212,17 @@ def _run_hand(args: argparse.Namespace) -> int:
               "the SoftHand 2's limits are its parameter 11 (four values): drop them",
               file=sys.stderr)
         return ExitCode.BAD_INPUT
+    if args.motor_limits is not None and not two:
+        print("handshake emulate qb-hand: --motor-limits is the SoftHand 2's (four position "
+              "limits): add --device softhand2, or give --q-max for a SoftHand",
+              file=sys.stderr)
+        return ExitCode.BAD_INPUT
     hand: QbDeviceEmulator
     if two:
         hand = standalone_softhand2(args.id, firmware=firmware,
-                                    serial_number=args.serial_number, acks=args.acks)
+                                    serial_number=args.serial_number, acks=args.acks,
+                                    **({"limits": args.motor_limits} if args.motor_limits
+                                       else {}))
     else:
         hand = standalone_hand(args.id, args.q_max, args.speed, firmware=firmware,
                                serial_number=args.serial_number, acks=args.acks)
