@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -158,3 +159,37 @@ def test_the_guardian_bytes_open_both_motors_of_the_emulator_in_its_own_process(
             hand.close()
     finally:
         stop_process(emu)
+
+
+def test_the_guardian_process_opens_both_motors_of_a_silent_runs_softhand_2(tmp_path):
+    """The guardian in its own process, given the softhand2 kind's bytes, acts on a run
+    whose loop went silent: both motors of the in-process emulator are sent to 0."""
+    from types import SimpleNamespace
+
+    from hardware import urls
+    from orchestrator.control.guardian_link import GuardianLink
+
+    urls.register()
+    guard = build_device_registry(False).hand("softhand2").guardian_open({"id": 1})
+    url = "qbsim://?id=1&device=softhand2"
+    hand = SoftHand2(url, clock=MonotonicClock(), direction=-0.5)
+    hand.connect()
+    hand.activate()
+    hand.set_reference(12000)
+    device = hand._ser.emulator  # type: ignore[union-attr]
+    assert device.refs == list(synergy.references_for_ticks(12000, -0.5, INF, SUP))
+    came = threading.Event()
+    link = GuardianLink.start(hand_fd=hand.guardian_fd(), open_first=guard.first,
+                              open_repeat=guard.repeat, session_dir=tmp_path,
+                              timeout_s=0.15, clock=MonotonicClock(), port=url,
+                              on_trouble=lambda why, ev: came.set())
+    try:
+        link.arm(SimpleNamespace(beat=None), link.on_trouble)
+        assert came.wait(5.0)  # no heartbeat after arming: the guardian acts
+        deadline = time.monotonic() + 5
+        while device.refs != [0, 0] and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert device.refs == [0, 0]
+    finally:
+        link.close()
+        hand.close()
