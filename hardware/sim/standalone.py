@@ -9,7 +9,9 @@ from __future__ import annotations
 from hardware.base import DEVICE_Q_MAX
 from hardware.clock import MonotonicClock
 from hardware.qb.emulator import QbDeviceEmulator
+from hardware.qb.softhand2_emulator import INF, SUP, SoftHand2Emulator
 from hardware.sim.motor import MotorPlant
+from hardware.sim.two_motors import softhand2_for
 
 
 def standalone_hand(
@@ -26,3 +28,14 @@ def standalone_hand(
         plant = MotorPlant(q_max=q_max, t_start=0.0, speed_ticks_per_s=float(speed))
     return QbDeviceEmulator(plant, clock, device_id=device_id, q_limits=(0, q_max),
                             firmware=firmware, serial_number=serial_number, acks=acks)
+
+
+def standalone_softhand2(device_id: int = 1, *, firmware: int = 7,
+                         serial_number: int | None = None, acks: str = "firmware",
+                         limits: tuple[int, int] = (INF, SUP)) -> SoftHand2Emulator:
+    """A fresh SoftHand 2 Motors on wall time: its two motors (each within ``limits``, the
+    emulator's by default) drive a bare closure, answering as ``firmware``."""
+    clock = MonotonicClock(spin_s=0.0)
+    return softhand2_for(MotorPlant(q_max=limits[0] + limits[1], t_start=0.0), clock,
+                         device_id, firmware=firmware, serial_number=serial_number, acks=acks,
+                         limits=limits)

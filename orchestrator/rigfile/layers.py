@@ -156,6 +156,12 @@ def layered(protocol: Protocol, rig: RigProfile | None, *,
             values[key] = Value(r, "rig", rig.at(r_path))
         else:
             values[key] = Value(default, "default", DEFAULTS_AT)
+    if rig is not None:  # provenance of the hand driver's own settings (e.g. direction)
+        own = _get(rig.data, ("devices", "hand", "settings"))[1] or {}
+        for k, r in own.items() if isinstance(own, dict) else ():
+            if k not in _HAND:
+                values[f"hardware.hand.{k}"] = Value(r, "rig",
+                                                     rig.at(("devices", "hand", "settings", k)))
     _sensor_model(values, rig)
     values.update(_safety(protocol, rig, data, doc))
     for option, value in (cli or {}).items():
