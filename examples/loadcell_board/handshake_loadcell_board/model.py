@@ -1,0 +1,58 @@
+"""The load cell's model: millinewtons from the board -> the trial file's force columns.
+
+Pure: no I/O. The board already reports force (its sketch applies the cell's scale), so the
+host's calibration is a fine correction: ``F_h = scale * (raw / 1000 - tare_n)``. A single
+channel: FSR1 is ``F_h``, FSR2 and FSR3 are 0. Contact is ``F_h`` at or above the threshold.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from orchestrator.api import ForceReading, Param, Settings
+
+MODEL_PARAMS = (
+    Param("tare_n: the cell's reading at rest, subtracted (newtons)", unit="N",
+          minimum=-1000.0, maximum=1000.0),
+    Param("scale: the gain correction from a calibration with known weights", unit="",
+          above=0.0, maximum=10.0),
+)
+"""What ``calibration: sensor_model:`` of a rig may set for this sensor (docs/devices.md)."""
+
+DEFAULTS = {"tare_n": 0.0, "scale": 1.0}
+
+
+class LoadCellModel:
+    """``evaluate((force_mN,))`` -> ForceReading with ``F_h`` in newtons."""
+
+    __slots__ = ("contact_threshold_n", "scale", "tare_n")
+
+    def __init__(self, tare_n: float = 0.0, scale: float = 1.0,
+                 contact_threshold_n: float = 0.1) -> None:
+        if not scale > 0.0:
+            raise ValueError(f"the load cell's scale must be > 0, got {scale!r}")
+        if not contact_threshold_n > 0.0:
+            raise ValueError(f"contact threshold must be > 0 N, got {contact_threshold_n!r}")
+        self.tare_n = float(tare_n)
+        self.scale = float(scale)
+        self.contact_threshold_n = float(contact_threshold_n)
+
+    def evaluate(self, raw: Sequence[int]) -> ForceReading:
+        """One sample's ``(force_mN,)``."""
+        if len(raw) != 1:
+            raise ValueError(f"a load-cell sample has one channel, got {len(raw)}: {tuple(raw)!r}")
+        F_h = self.scale * (raw[0] * 1e-3 - self.tare_n)
+        return ForceReading((F_h, 0.0, 0.0), F_h, F_h >= self.contact_threshold_n)
+
+
+def model_from(calibration: Settings, contact_threshold_n: float) -> LoadCellModel:
+    """The model from a rig's ``calibration: sensor_model:`` mapping (absent keys default)."""
+    values = {**DEFAULTS, **calibration}
+    unknown = sorted(set(values) - set(DEFAULTS) - {"source"})
+    if unknown:
+        raise ValueError(f"unknown load-cell calibration key(s): {', '.join(unknown)} "
+                         f"(known: {', '.join(DEFAULTS)})")
+    tare, scale = values["tare_n"], values["scale"]
+    if not isinstance(tare, int | float) or not isinstance(scale, int | float):
+        raise ValueError(f"tare_n and scale must be numbers, got {tare!r} and {scale!r}")
+    return LoadCellModel(float(tare), float(scale), contact_threshold_n)
