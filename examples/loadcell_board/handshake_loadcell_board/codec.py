@@ -78,7 +78,7 @@ Frame = Sample | Banner | BoardFault
 
 
 def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE of ``data`` (the sketch's ``_crc_ccitt_update`` loop from 0xFFFF)."""
+    """CRC-16/CCITT-FALSE of ``data`` (the sketch's ``_crc_xmodem_update`` loop from 0xFFFF)."""
     return binascii.crc_hqx(data, 0xFFFF)
 
 

@@ -11,15 +11,15 @@ from collections.abc import Sequence
 
 from orchestrator.api import ForceReading, Param, Settings
 
+from handshake_loadcell_board.settings import numbers_for
+
 MODEL_PARAMS = (
-    Param("tare_n: the cell's reading at rest, subtracted (newtons)", unit="N",
+    Param("the cell's reading at rest, subtracted", unit="N", name="tare_n", default=0.0,
           minimum=-1000.0, maximum=1000.0),
-    Param("scale: the gain correction from a calibration with known weights", unit="",
-          above=0.0, maximum=10.0),
+    Param("the gain correction a calibration with known weights found", name="scale",
+          default=1.0, above=0.0, maximum=10.0),
 )
 """What ``calibration: sensor_model:`` of a rig may set for this sensor (docs/devices.md)."""
-
-DEFAULTS = {"tare_n": 0.0, "scale": 1.0}
 
 
 class LoadCellModel:
@@ -46,13 +46,8 @@ class LoadCellModel:
 
 
 def model_from(calibration: Settings, contact_threshold_n: float) -> LoadCellModel:
-    """The model from a rig's ``calibration: sensor_model:`` mapping (absent keys default)."""
-    values = {**DEFAULTS, **calibration}
-    unknown = sorted(set(values) - set(DEFAULTS) - {"source"})
-    if unknown:
-        raise ValueError(f"unknown load-cell calibration key(s): {', '.join(unknown)} "
-                         f"(known: {', '.join(DEFAULTS)})")
-    tare, scale = values["tare_n"], values["scale"]
-    if not isinstance(tare, int | float) or not isinstance(scale, int | float):
-        raise ValueError(f"tare_n and scale must be numbers, got {tare!r} and {scale!r}")
-    return LoadCellModel(float(tare), float(scale), contact_threshold_n)
+    """The model from a rig's ``calibration: sensor_model:`` mapping (absent keys default; its
+    ``source``, the calibration's provenance, is not the model's business)."""
+    c = numbers_for(MODEL_PARAMS, calibration, "force sensor 'loadcell_board' model",
+                    ignore=("source",))
+    return LoadCellModel(c["tare_n"], c["scale"], contact_threshold_n)
