@@ -149,9 +149,9 @@ class FrameDecoder:
     """Incremental decoder: feed it bytes as they arrive, get the valid frames back.
 
     Bytes before a sync pair, a frame of unknown kind and a frame whose checksum fails are
-    dropped and counted in ``corrupt`` (one count per stretch between good frames); the search for the next
-    frame restarts one byte after the bad sync pair, so a frame glued to garbage or to a torn
-    frame is still found. Never raises.
+    dropped and counted in ``corrupt`` (one count per stretch between good frames); the search
+    for the next frame restarts one byte after the bad sync pair, so a frame glued to garbage
+    or to a torn frame is still found. Never raises.
     """
 
     __slots__ = ("_buf", "_dropping", "corrupt")

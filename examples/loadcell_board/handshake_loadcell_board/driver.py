@@ -16,6 +16,9 @@ import math
 import threading
 
 import serial
+
+from handshake_loadcell_board import codec
+from handshake_loadcell_board.board_clock import BoardClock
 from orchestrator.api import (
     BoardStats,
     Clock,
@@ -24,9 +27,6 @@ from orchestrator.api import (
     DeviceTimeoutError,
     SensorSample,
 )
-
-from handshake_loadcell_board import codec
-from handshake_loadcell_board.board_clock import BoardClock
 
 READ_CHUNK = 4096
 THREAD_READ_TIMEOUT_S = 0.05  # how long close() may wait for the reader thread to notice

@@ -109,7 +109,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line and serve the board."""
     args = parser().parse_args(argv)
     clock = WallClock()
-    base, wave = args.force_n, args.wave_n
+    base, wave = float(args.force_n), float(args.wave_n)
 
     def force_n(t: float) -> float:
         return base + wave * math.sin(math.pi * t)

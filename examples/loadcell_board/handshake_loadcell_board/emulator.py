@@ -15,9 +15,8 @@ import random
 import threading
 from collections.abc import Callable
 
-from orchestrator.api import Clock
-
 from handshake_loadcell_board import codec
+from orchestrator.api import Clock
 
 FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in loadcell_board.ino
 RATES_HZ = (10, 80)  # the HX711's RATE pin: low 10, high 80 samples a second

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 import urllib.parse
 
-from orchestrator.api import Clock, Emulator, ForceModel, Param, SensorKind, Settings
-
 from handshake_loadcell_board import urls
 from handshake_loadcell_board.driver import LoadCellBoard
 from handshake_loadcell_board.model import MODEL_PARAMS, model_from
 from handshake_loadcell_board.settings import numbers_for
+from orchestrator.api import Clock, Emulator, ForceModel, Param, SensorKind, Settings
 
 NAME = "loadcell_board"
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from orchestrator.api import ForceReading, Param, Settings
-
 from handshake_loadcell_board.settings import numbers_for
+from orchestrator.api import ForceReading, Param, Settings
 
 MODEL_PARAMS = (
     Param("the cell's reading at rest, subtracted", unit="N", name="tare_n", default=0.0,

@@ -12,6 +12,7 @@ from conftest import PtyBoard
 from handshake_loadcell_board import codec
 from handshake_loadcell_board.driver import LoadCellBoard
 from handshake_loadcell_board.wall_clock import WallClock
+
 from orchestrator.api import (
     BoardStats,
     DeviceError,

@@ -18,6 +18,7 @@ from handshake_loadcell_board import codec
 from handshake_loadcell_board.emulator import LoadCellEmulator
 from handshake_loadcell_board.kind import KIND
 from handshake_loadcell_board.wall_clock import WallClock
+
 from orchestrator.api import DeviceError
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import pytest
 from handshake_loadcell_board.kind import KIND
 from handshake_loadcell_board.model import LoadCellModel
+
 from orchestrator.api import ForceReading
 
 

@@ -17,7 +17,10 @@ import serial
 from handshake_loadcell_board import codec
 from handshake_loadcell_board.driver import LoadCellBoard
 from handshake_loadcell_board.wall_clock import WallClock
+
 from orchestrator.api import DeviceError
+
+pytestmark = pytest.mark.avr
 
 PACKAGE = Path(__file__).resolve().parent.parent
 SKETCH = PACKAGE / "firmware" / "loadcell_board" / "loadcell_board.c"

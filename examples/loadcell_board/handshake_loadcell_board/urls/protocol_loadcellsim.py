@@ -13,11 +13,11 @@ from __future__ import annotations
 import urllib.parse
 from typing import TYPE_CHECKING
 
-from orchestrator.api import simulated_world
 from serial.serialutil import PortNotOpenError, SerialBase, SerialException
 
 from handshake_loadcell_board.emulator import LoadCellEmulator
 from handshake_loadcell_board.wall_clock import WallClock
+from orchestrator.api import simulated_world
 
 if TYPE_CHECKING:
     from typing_extensions import Buffer
