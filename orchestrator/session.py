@@ -160,7 +160,11 @@ class TrialWriter:
         seq: int | str
         if s is not None:
             raw = s.raw
-            r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq
+            if len(raw) >= 3:
+                r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq
+            else:  # a sensor with fewer channels (a load cell: millinewtons in the first)
+                r1, r2, r3 = (*raw, "", "")[:3]
+                seq = s.seq
         else:
             r1 = r2 = r3 = seq = ""
         key = (phase, trial, controller, *extra)

@@ -1,8 +1,11 @@
 """The load cell's model: millinewtons from the board -> the trial file's force columns.
 
 Pure: no I/O. The board already reports force (its sketch applies the cell's scale), so the
-host's calibration is a fine correction: ``F_h = scale * (raw / 1000 - tare_n)``. A single
-channel: FSR1 is ``F_h``, FSR2 and FSR3 are 0. Contact is ``F_h`` at or above the threshold.
+host's calibration is a fine correction: ``F_h = scale * (raw / 1000 - tare_n)``, and never
+below 0: a palm cannot pull on the cell, so a reading under the tare is the amplifier's noise
+around zero (the controllers take ``F_h >= 0``, as the FSR chain gives it; the trial file's raw
+column keeps the signed millinewtons). A single channel: FSR1 is ``F_h``, FSR2 and FSR3 are 0.
+Contact is ``F_h`` at or above the threshold.
 """
 
 from __future__ import annotations
@@ -37,10 +40,13 @@ class LoadCellModel:
         self.contact_threshold_n = float(contact_threshold_n)
 
     def evaluate(self, raw: Sequence[int]) -> ForceReading:
-        """One sample's ``(force_mN,)``."""
-        if len(raw) != 1:
-            raise ValueError(f"a load-cell sample has one channel, got {len(raw)}: {tuple(raw)!r}")
+        """One sample's ``(force_mN,)``. Only the first value is read: before the first
+        sample the run evaluates a row of zeros as wide as the FSR board's, which reads 0 N."""
+        if not raw:
+            raise ValueError("a load-cell sample needs its one channel, got none")
         F_h = self.scale * (raw[0] * 1e-3 - self.tare_n)
+        if F_h < 0.0:
+            F_h = 0.0
         return ForceReading((F_h, 0.0, 0.0), F_h, F_h >= self.contact_threshold_n)
 
 

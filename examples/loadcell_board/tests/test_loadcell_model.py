@@ -26,8 +26,8 @@ def test_the_rigs_tare_and_scale_correct_the_boards_newtons() -> None:
     reading = model.evaluate((1200,))
     assert reading.F_h == pytest.approx(1.1 * (1.2 - 0.2))
     assert reading.fsr_n == (reading.F_h, 0.0, 0.0)
-    assert model.evaluate((150,)).F_h == pytest.approx(-0.055)  # below the tare: negative
-    assert not model.evaluate((150,)).contact
+    below = model.evaluate((150,))  # under the tare: noise around zero, never a pull
+    assert below == ForceReading((0.0, 0.0, 0.0), 0.0, False)
 
 
 @pytest.mark.parametrize("calibration, message", [
@@ -41,9 +41,10 @@ def test_a_calibration_the_model_does_not_take_is_refused_saying_what_is_allowed
         KIND.model(calibration, 0.1)  # type: ignore[arg-type]
 
 
-def test_a_sample_with_more_than_one_channel_is_refused() -> None:
+def test_a_sample_without_its_channel_is_refused_and_the_runs_zero_row_reads_zero() -> None:
     with pytest.raises(ValueError, match="one channel"):
-        LoadCellModel().evaluate((1, 2, 3))
+        LoadCellModel().evaluate(())
+    assert LoadCellModel().evaluate((0, 0, 0)) == ForceReading((0.0, 0.0, 0.0), 0.0, False)
 
 
 def test_the_kind_says_one_channel_in_newtons() -> None:
