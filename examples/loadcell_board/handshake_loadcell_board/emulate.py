@@ -107,7 +107,10 @@ def serve(board: LoadCellEmulator, clock: WallClock, boot_delay_s: float,
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Parse the command line and serve the board."""
-    args = parser().parse_args(argv)
+    given = list(sys.argv[1:] if argv is None else argv)
+    if given[:1] == ["--"]:  # `handshake emulate loadcell_board -- --force-n 2` passes it on
+        given = given[1:]
+    args = parser().parse_args(given)
     clock = WallClock()
     base, wave = float(args.force_n), float(args.wave_n)
 
