@@ -1,10 +1,11 @@
 """The devices a run uses: which hand and force-sensor kinds, on which ports, with which
 settings and sensor calibration, and opening them through their kinds.
 
-:func:`rig_devices` is the one place that says where that choice comes from (today the
-protocol's ``hardware:`` and ``calibration:`` blocks, whose drivers are ``softhand`` and
-``fsr_board``); everything else — the real rig, the simulated rig, the guardian's bytes, the
-sensor model — asks it.
+:func:`rig_devices` is the one place that says where that choice comes from (the rig
+profile's ``devices:`` and ``calibration: sensor_model:`` with the layers applied,
+``rigfile.layers``; a protocol never put on a rig: its ``hardware:`` and ``calibration:``,
+whose drivers are ``softhand`` and ``fsr_board``); everything else — the real rig, the
+simulated rig, the guardian's bytes, the sensor model — asks it.
 """
 
 from __future__ import annotations
@@ -35,7 +36,10 @@ class RigDevices:
 
 
 def rig_devices(protocol: Any) -> RigDevices:
-    """The devices of ``protocol``'s rig (today: its ``hardware:`` and ``calibration:``)."""
+    """The devices of ``protocol``'s rig: the rig profile's as layered, else its own
+    ``hardware:`` and ``calibration:``."""
+    if getattr(protocol, "devices", None) is not None:
+        return protocol.devices  # type: ignore[no-any-return]
     hw, cal = protocol.hardware, protocol.calibration
     return RigDevices(
         hand_kind=DEFAULT_HAND, hand_url=hw.hand.url,

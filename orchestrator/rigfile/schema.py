@@ -1,8 +1,9 @@
 """The JSON Schema of a rig profile (``rigs/*.yaml``): its devices, its calibration with each
 fit's source, the safety bounds that may only tighten a protocol's, and the history of fits.
 
-The built-in drivers' settings and the FSR sensor model are checked here with the protocol
-format's own fragments; a plug-in driver's settings are left to its kind's declared params."""
+Each driver's settings and its sensor model are checked with what its device kind declares
+(``HandKind.settings``, ``SensorKind.settings`` and ``.model_params``), so a bad setting is a
+problem at its ``file:line:col`` before any port opens."""
 
 from __future__ import annotations
 
@@ -46,10 +47,10 @@ SOURCE = {
 }
 
 
-def _device(what: str) -> dict[str, Any]:
+def _device(what: str, drivers: list[str]) -> dict[str, Any]:
     return obj({
-        "driver": {**NAME, "description": f"the {what}'s driver (`handshake plugins` lists "
-                                           "them)"},
+        "driver": {"enum": drivers, "description": f"the {what}'s driver (`handshake "
+                                                   "plugins` lists them)"},
         "port": {"type": "string", "minLength": 1,
                  "description": "serial port or URL; prefer /dev/serial/by-id/... on a real "
                                 "rig (stable across replugging)"},
@@ -57,33 +58,14 @@ def _device(what: str) -> dict[str, Any]:
     }, f"the {what}", ("driver", "port"))
 
 
-def _builtin_settings() -> dict[str, dict[str, Any]]:
-    """The settings of the two built-in drivers (the protocol format's hardware: ranges)."""
-    h, s = CORE_DEFAULTS["hand"], CORE_DEFAULTS["sensors"]
-    return {
-        "softhand": obj({
-            "id": integer("device id", h["id"], minimum=1, maximum=128),
-            "baudrate": {"enum": [2_000_000, 460_800], "default": h["baudrate"]},
-            "timeout_s": positive("per request", h["timeout_s"]),
-            "retries": integer("per request", h["retries"], minimum=0, maximum=10),
-        }, "SoftHand settings"),
-        "fsr_board": obj({
-            "baudrate": integer("bits/s", s["baudrate"], minimum=300),
-            "rate_hz": number("samples/s", s["rate_hz"], minimum=1, maximum=5000),
-            "channels": integer("analog channels streamed (FSR1..FSR3, then a load cell)",
-                                s["channels"], minimum=3, maximum=4),
-        }, "FSR board settings"),
-    }
+def _model(params: Any) -> dict[str, Any]:
+    """A sensor kind's model parameters, with the fit's ``source:``."""
+    from orchestrator.devices.settings import settings_schema
 
-
-def fsr_model() -> dict[str, Any]:
-    f = CORE_DEFAULTS["fsr"]
-    return obj({
-        "rm_ohm": positive("divider resistor", f["rm_ohm"]),
-        "noise_counts": integer("counts read as 0", f["noise_counts"], minimum=0, maximum=1022),
-        "cubic": cubic("gram-force sum -> F_h: a3, a2, a1", f["cubic"]),
-        "source": SOURCE,
-    }, "the FSR chain and its cubic (2.6)", ("cubic", "source"))
+    schema: dict[str, Any] = dict(settings_schema(params, "the force sensor's model (raw "
+                                                          "values -> newtons)"))
+    return {**schema, "properties": {**dict(schema["properties"]), "source": SOURCE},
+            "required": ["source"]}
 
 
 def _fit(key: str, value: dict[str, Any], desc: str) -> dict[str, Any]:
@@ -105,11 +87,13 @@ def _settings_of(device: str, schema: dict[str, Any]) -> dict[str, Any]:
 @lru_cache(maxsize=1)
 def rig_schema() -> dict[str, Any]:
     """The JSON Schema (Draft 2020-12) of a rig profile."""
+    from orchestrator.devices import device_registry
+    from orchestrator.devices.settings import settings_schema
     from orchestrator.protocol.schema import json_schema
 
+    reg = device_registry()
     cal = CORE_DEFAULTS["calibration"]
     protocol_safety = json_schema()["properties"]["safety"]
-    builtin = _builtin_settings()
     fits = {
         "contact_threshold_n": positive("Contact when the force reads at least",
                                         cal["contact_threshold_n"]),
@@ -138,7 +122,8 @@ def rig_schema() -> dict[str, Any]:
         "properties": {
             "name": {**NAME, "description": "rig name, recorded in each session's manifest"},
             "description": {"type": "string"},
-            "devices": obj({"hand": _device("hand"), "sensors": _device("force sensor")},
+            "devices": obj({"hand": _device("hand", sorted(reg.hands)),
+                            "sensors": _device("force sensor", sorted(reg.sensors))},
                            "the rig's devices", ("hand", "sensors")),
             "calibration": obj(fits, "the rig's calibration; each fit names its source"),
             "safety": {**protocol_safety,
@@ -147,14 +132,13 @@ def rig_schema() -> dict[str, Any]:
                         "description": "earlier fits, newest last"},
         },
         "allOf": [
-            _when_driver("hand", "softhand", _settings_of("hand", builtin["softhand"])),
-            _when_driver("sensors", "fsr_board", {
-                **_settings_of("sensors", builtin["fsr_board"]),
-                "properties": {
-                    **_settings_of("sensors", builtin["fsr_board"])["properties"],
-                    "calibration": {"properties": {"sensor_model": fsr_model()}},
-                },
-            }),
+            *(_when_driver("hand", name, _settings_of("hand", settings_schema(
+                kind.settings, f"{name} settings"))) for name, kind in reg.hands.items()),
+            *(_when_driver("sensors", name, {"properties": {
+                "devices": {"properties": {"sensors": {"properties": {
+                    "settings": settings_schema(kind.settings, f"{name} settings")}}}},
+                "calibration": {"properties": {"sensor_model": _model(kind.model_params)}},
+            }}) for name, kind in reg.sensors.items()),
         ],
     }
 
