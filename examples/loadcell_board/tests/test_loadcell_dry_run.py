@@ -87,3 +87,19 @@ def test_a_user_study_dry_run_on_the_load_cell_rig_records_the_simulated_force(
                 checked += 1
                 strongest = max(strongest, true_n)
     assert checked > 5 * 1000 and strongest > 20.0  # real handshakes, not a resting cell
+
+
+def test_the_rig_file_validates_and_the_user_study_fits_it(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(RIG)]) == 0
+    assert "sensors loadcell_board on loadcellsim://rig" in capsys.readouterr().out
+    assert main(["validate", "user_study", "--rig", str(RIG)]) == 0
+
+
+def test_a_phase_that_needs_three_fsr_channels_is_refused_on_the_load_cell_at_validate(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", "fsr_calibration", "--rig", str(RIG)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert "needs raw counts on 3 force channels" in err and "loadcell_board" in err
+    assert "fsr_calibration.yaml:" in err and "1 channel in newtons" in err
