@@ -4,10 +4,13 @@ sleeps on it, as in a dry run) and a pty whose other end the test plays the boar
 from __future__ import annotations
 
 import os
+import time
 import tty
 from collections.abc import Iterator
 
 import pytest
+
+from orchestrator.api import ForceSensor
 
 
 class VirtualClock:
@@ -48,6 +51,14 @@ class PtyBoard:
         if self.master >= 0:
             os.close(self.master)
             self.master = -1
+
+
+def wait_frames(sensor: ForceSensor, frames: int, timeout_s: float = 3.0) -> None:
+    """Poll ``sensor`` on the wall clock until it has taken ``frames`` good frames."""
+    deadline = time.monotonic() + timeout_s
+    while sensor.stats.frames < frames and time.monotonic() < deadline:
+        time.sleep(0.005)
+        sensor.poll()
 
 
 @pytest.fixture

@@ -8,7 +8,7 @@ import threading
 import time
 
 import pytest
-from conftest import PtyBoard
+from conftest import PtyBoard, wait_frames
 from handshake_loadcell_board import codec
 from handshake_loadcell_board.driver import LoadCellBoard
 from handshake_loadcell_board.wall_clock import WallClock
@@ -31,14 +31,6 @@ def later(pty: PtyBoard, data: bytes, delay_s: float = 0.05) -> threading.Timer:
     return timer
 
 
-def settle(board: LoadCellBoard, until: int, timeout_s: float = 2.0) -> None:
-    """Poll until ``until`` good frames have arrived."""
-    end = time.monotonic() + timeout_s
-    while board.stats.frames < until and time.monotonic() < end:
-        board.poll()
-        time.sleep(0.005)
-
-
 def connected(pty: PtyBoard, first: bytes = BANNER, **kwargs: object) -> LoadCellBoard:
     board = LoadCellBoard(pty.path, clock=WallClock(), threaded=False, banner_timeout_s=1.0,
                           **kwargs)  # type: ignore[arg-type]
@@ -54,7 +46,7 @@ def test_it_is_a_force_sensor_and_streams_newtons_stamped_with_board_time(
     assert board.latest() is None and board.heartbeat_age() == float("inf")
     pty_board.send(b"".join(codec.encode_sample(i, 5_000 + 12_500 * i, 1000 + i)
                             for i in range(4)))
-    settle(board, 4)
+    wait_frames(board, 4)
     sample = board.latest()
     assert sample is not None
     assert (sample.raw, sample.seq, sample.board_time_us) == ((1003,), 3, 5_000 + 3 * 12_500)
@@ -72,7 +64,7 @@ def test_corrupt_frames_are_counted_never_passed_on_and_gaps_count_as_dropped(
     bad[10] ^= 0x40  # the force field, the checksum now fails
     gap = codec.encode_sample(5, 62_500, 200)  # 1..4 never came
     pty_board.send(good + bytes(bad) + b"\x00\xff" + gap)
-    settle(board, 2)
+    wait_frames(board, 2)
     sample = board.latest()
     assert sample is not None and sample.raw == (200,)
     assert board.stats.frames == 2 and board.stats.dropped == 4 and board.stats.corrupt >= 1
@@ -139,9 +131,9 @@ def test_a_board_reset_restarts_its_numbers_without_counting_drops(
         pty_board: PtyBoard) -> None:
     board = connected(pty_board)
     pty_board.send(codec.encode_sample(40, 500_000, 10) + codec.encode_sample(41, 512_500, 10))
-    settle(board, 2)
+    wait_frames(board, 2)
     pty_board.send(BANNER + codec.encode_sample(0, 12_500, 20))
-    settle(board, 3)
+    wait_frames(board, 3)
     assert board.board_resets == 1 and board.stats.dropped == 0
     sample = board.latest()
     assert sample is not None and (sample.seq, sample.board_time_us) == (0, 12_500)
@@ -152,7 +144,7 @@ def test_board_time_carries_on_across_the_micros_wrap(pty_board: PtyBoard) -> No
     board = connected(pty_board)
     top = 2**32 - 6_000
     pty_board.send(codec.encode_sample(0, top, 0) + codec.encode_sample(1, 6_500, 0))
-    settle(board, 2)
+    wait_frames(board, 2)
     sample = board.latest()
     assert sample is not None and sample.board_time_us == 2**32 + 6_500
     board.close()

@@ -13,7 +13,7 @@ from collections.abc import Iterator
 
 import pytest
 import serial
-from conftest import VirtualClock
+from conftest import VirtualClock, wait_frames
 from handshake_loadcell_board import codec
 from handshake_loadcell_board.emulator import LoadCellEmulator
 from handshake_loadcell_board.kind import KIND
@@ -105,10 +105,7 @@ def test_the_in_process_port_serves_the_driver() -> None:
     KIND.emulator.register()
     sensor = KIND.open("loadcellsim://?force_n=3.5&noise_mn=0", WallClock(), {})
     sensor.connect()
-    deadline = time.monotonic() + 2
-    while sensor.stats.frames < 5 and time.monotonic() < deadline:
-        time.sleep(0.02)
-        sensor.poll()
+    wait_frames(sensor, 5)
     sample = sensor.latest()
     assert sample is not None and sample.raw == (3500,)
     sensor.close()
@@ -148,10 +145,7 @@ def test_the_own_process_emulator_prints_its_pty_and_serves_the_driver_there(
     for _ in range(2):  # each open resets the board: a fresh banner, numbers from 0
         time.sleep(0.1)  # a pty shows no DTR: the emulator sees the reopen by the hang-up
         sensor.connect()
-        deadline = time.monotonic() + 3
-        while sensor.stats.frames < 8 and time.monotonic() < deadline:
-            time.sleep(0.02)
-            sensor.poll()
+        wait_frames(sensor, 8)
         sample = sensor.latest()
         assert sample is not None and sample.raw == (1500,) and sample.seq < 40
         sensor.close()
