@@ -71,7 +71,9 @@ class LoadCellBoard:
     def connect(self) -> None:
         """Open the port, meet the board's banner, check its rate and start reading."""
         if self._serial is not None:
-            raise DeviceError(self.device, self.port, "already connected; close() it first")
+            if self._error is None:
+                raise DeviceError(self.device, self.port, "already connected; close() it first")
+            self.close()  # reconnecting after the port was lost: let the dead one go first
         self.banner, self._error = None, None
         self._decoder.reset()
         self._board_clock.reset()

@@ -110,6 +110,26 @@ def test_a_vanished_port_is_the_lost_error_on_the_next_poll(pty_board: PtyBoard)
     board.close()
 
 
+def test_connect_after_a_lost_port_opens_it_again(pty_board: PtyBoard) -> None:
+    board = connected(pty_board)
+    with pytest.raises(DeviceError, match="already connected"):
+        board.connect()
+    again = PtyBoard()
+    try:
+        board.port = again.path  # the board came back on another node, as a re-plug may do
+        pty_board.unplug()
+        with pytest.raises(DeviceLostError):
+            for _ in range(50):
+                board.poll()
+                time.sleep(0.01)
+        later(again, BANNER)
+        board.connect()
+        assert board.banner is not None and board.latest() is None
+        board.close()
+    finally:
+        again.unplug()
+
+
 def test_a_board_at_another_rate_than_the_rigs_is_refused_naming_the_rate_pin(
         pty_board: PtyBoard) -> None:
     with pytest.raises(DeviceError, match="RATE pin"):
