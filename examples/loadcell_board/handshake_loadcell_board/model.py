@@ -44,7 +44,7 @@ class LoadCellModel:
         sample the run evaluates a row of zeros as wide as the FSR board's, which reads 0 N."""
         if not raw:
             raise ValueError("a load-cell sample needs its one channel, got none")
-        F_h = self.scale * (raw[0] * 1e-3 - self.tare_n)
+        F_h = self.scale * (raw[0] / 1000 - self.tare_n)  # / 1000: 566 mN is 0.566, not 0.56600..01
         if F_h < 0.0:
             F_h = 0.0
         return ForceReading((F_h, 0.0, 0.0), F_h, F_h >= self.contact_threshold_n)

@@ -79,7 +79,7 @@ def test_a_user_study_dry_run_on_the_load_cell_rig_records_the_simulated_force(
                 if not row["FSR1_raw"]:
                     continue  # before the first sample
                 mn = int(row["FSR1_raw"])
-                assert float(row["F_h"]) == pytest.approx(max(0.0, mn / 1000), abs=1e-9)
+                assert row["F_h"] == str(max(0.0, mn / 1000))  # 566 mN is written 0.566
                 assert row["FSR1"] == row["F_h"] and float(row["FSR2"]) == 0.0
                 assert float(row["FSR3"]) == 0.0 and row["FSR2_raw"] == row["FSR3_raw"] == ""
                 true_n = seen[round(float(row["t_board_s"]) * 1e6)]
