@@ -163,8 +163,9 @@ class TrialWriter:
             if len(raw) >= 3:
                 r1, r2, r3, seq = raw[0], raw[1], raw[2], s.seq
             else:  # a sensor with fewer channels (a load cell: millinewtons in the first)
-                r1, r2, r3 = (*raw, "", "")[:3]
-                seq = s.seq
+                r1 = raw[0] if raw else ""
+                r2 = raw[1] if len(raw) > 1 else ""
+                r3, seq = "", s.seq
         else:
             r1 = r2 = r3 = seq = ""
         key = (phase, trial, controller, *extra)

@@ -80,19 +80,25 @@ def simulated_uno(tmp_path: Path) -> Iterator[str]:
 def test_in_simavr_the_sketch_greets_answers_v_and_reports_the_missing_amplifier(
         simulated_uno: str) -> None:
     port = serial.Serial(simulated_uno, 115200, timeout=0.05)
+    banner = codec.Banner("1.0.0", 80, 128)
+    fault = codec.BoardFault(codec.ERROR_NO_AMPLIFIER)
     decoder = codec.FrameDecoder()
     frames: list[codec.Frame] = []
-    end = time.monotonic() + 1.6
-    asked = False
-    while time.monotonic() < end:
+    asked_at: int | None = None
+    # simavr paces itself to the wall clock but falls behind it on a busy host: wait for what
+    # is expected rather than for a fixed time
+    end = time.monotonic() + 15.0
+    while time.monotonic() < end and not (
+            asked_at is not None and banner in frames[asked_at:] and fault in frames):
         frames += decoder.feed(port.read(256))
-        if frames and not asked:
+        if frames and asked_at is None:
             port.write(codec.COMMAND_BANNER)
-            asked = True
+            asked_at = len(frames)
     port.close()
-    banner = codec.Banner("1.0.0", 80, 128)
-    assert frames[:2] == [banner, banner], frames
-    assert codec.BoardFault(codec.ERROR_NO_AMPLIFIER) in frames  # DT pulled up, never ready
+    assert frames[:1] == [banner], frames  # the greeting at reset
+    assert asked_at is not None and banner in frames[asked_at:], frames  # the answer to V
+    assert fault in frames  # DT pulled up: the amplifier never signals a sample
+    assert not any(isinstance(f, codec.Sample) for f in frames)
     assert decoder.corrupt == 0
 
 
@@ -100,8 +106,9 @@ def test_in_simavr_the_driver_meets_the_sketch_and_names_the_wiring(simulated_un
     board = LoadCellBoard(simulated_uno, clock=WallClock(), threaded=False)
     board.connect()
     assert board.banner == codec.Banner("1.0.0", 80, 128)
+    end = time.monotonic() + 15.0  # the fault comes after a simulated second (see above)
     with pytest.raises(DeviceError, match="DT, SCK"):
-        for _ in range(300):
+        while time.monotonic() < end:
             board.poll()
             time.sleep(0.01)
     board.close()
