@@ -29,7 +29,7 @@ def ports() -> Iterator[tuple[str, str]]:
     procs = [subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", *args],
                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
              for args in (("qb-hand",),
-                          ("loadcell_board", "--", "--force-n", str(FORCE_MN / 1000)))]
+                          ("loadcell_board", "--force-n", str(FORCE_MN / 1000)))]
     try:
         paths = [p.stdout.readline().strip() for p in procs if p.stdout is not None]
         assert all(p.startswith("/dev/") for p in paths), paths
