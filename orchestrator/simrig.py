@@ -119,7 +119,7 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
         agent = Agents(late, agent)
     box = (GatedBox(late) if late is not None else SnapshotBox()) if realtime else None
     identity = {"hand": f"emulated {rig.hand.device} ({rig.name})",
-                "sensors": f"emulated FSR board ({rig.name})",
+                "sensors": f"emulated {rig.board.device} ({rig.name})",
                 "participant_profile": _profile_dict(rig.participant)}
 
     def around(orch: Any) -> Any:

@@ -19,7 +19,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hardware.base import Clock, DeviceError, Hand, SensorBoard
+from hardware.base import Clock, DeviceError, ForceReading, Hand, SensorBoard
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.modes import Command, ControlMode, TickInputs
 from orchestrator.control.plugin_calls import Calls
@@ -29,7 +29,8 @@ from orchestrator.control.safety import SafetyEnvelope, Trip
 if TYPE_CHECKING:  # a type only: the API builds on control/, never the other way
     from orchestrator.api.devices import ForceModel
 
-_NO_RAW = (0, 0, 0)
+# before the first frame: no force, no contact (a model is never asked about values it never sent)
+_NO_READING = ForceReading((0.0, 0.0, 0.0), 0.0, False)
 MAX_LATE_EVENTS = 10_000
 MAX_LATENESS_SAMPLES = 1 << 19  # 4 MB; then every 2nd, 4th, ... tick, so a long run stays flat
 
@@ -228,7 +229,7 @@ class ControlLoop:
         board, env = self.board, self.envelope
         board.poll()  # cheap no-op when the board has its own reader thread
         sample = board.latest()
-        reading = self.chain.evaluate(sample.raw if sample is not None else _NO_RAW)
+        reading = self.chain.evaluate(sample.raw) if sample is not None else _NO_READING
         if sample is not None and sample.seq != last_seq:
             # when the board took it (on the host clock, after the clock fit), so late or
             # uneven frames are delayed correctly
