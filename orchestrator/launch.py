@@ -45,12 +45,13 @@ class Prepared:
     extra_manifest: dict[str, Any] = field(default_factory=dict)
 
 
-def load_checked_protocol(path: str | Path) -> Any:
-    """The validated protocol, or LaunchError with every problem, one per line."""
+def load_checked_protocol(path: str | Path, registry: Any = None) -> Any:
+    """The validated protocol, or LaunchError with every problem, one per line; its kinds
+    resolved from ``registry`` (the command's; left out: the installed plug-ins')."""
     from orchestrator.protocol import ProtocolError, load_protocol
 
     try:
-        return load_protocol(path)
+        return load_protocol(path, registry)
     except ProtocolError as exc:
         lines = [f"{p.file}:{p.line}:{p.col}: {p.message}" for p in exc.problems]
         raise LaunchError("\n".join(lines) or str(exc)) from None
@@ -80,17 +81,18 @@ def prepare_new(
     info: Mapping[str, str] | None = None,
     controller_order: list[str] | None = None,
     elsewhere: str = "or choose another --sessions folder",
+    registry: Any = None,
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it.
     ``info``: the protocol's participant information as typed (a dry run makes up what is
     missing); ``controller_order``: a study's frozen controller order (``build_schedule``);
-    ``elsewhere``: the way out a free-space refusal ends with."""
+    ``elsewhere``: the way out a free-space refusal ends with; ``registry``: the command's
+    (left out: the installed plug-ins')."""
     from orchestrator.participant_info import InfoError, collect
-    from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
     from orchestrator.session import Session
 
-    protocol = load_checked_protocol(protocol_path)
+    protocol = load_checked_protocol(protocol_path, registry)
     check_participant(participant)
     schedule = build_schedule(protocol, participant, seed_override=seed,
                               controller_order=controller_order)
@@ -100,9 +102,9 @@ def prepare_new(
     except InfoError as exc:
         raise LaunchError(f"{protocol.path}: {exc}") from None
     q0 = load_stored_q0(sessions_root, participant)
-    kinds = registry().phases
-    needs_q0 = [p.kind for p in schedule.trials if kinds[p.kind].needs_q0]
-    has_cal = any(kinds[p.kind].provides_q0 for p in schedule.trials)
+    kind_of = protocol.kind_of  # each phase's kind, resolved when the protocol was built
+    needs_q0 = [p.kind for p in schedule.trials if kind_of(p.phase_name).needs_q0]
+    has_cal = any(kind_of(p.phase_name).provides_q0 for p in schedule.trials)
     if needs_q0 and not has_cal and q0 is None:
         raise LaunchError(
             f"{protocol.path}: the protocol's {needs_q0[0]} phase needs q0 but the protocol does "
@@ -137,7 +139,7 @@ def prepare_new(
     return Prepared(protocol, session, list(schedule.trials), participant, schedule.seed, None, q0)
 
 
-def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
+def prepare_resume(session_dir: Path, clock: Clock, mode: str, registry: Any = None) -> Prepared:
     """Reopen an interrupted session at its first unfinished trial, schedule unchanged."""
     from orchestrator.schedule import Schedule
     from orchestrator.session import Session
@@ -148,7 +150,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str) -> Prepared:
     lock = take_session_lock(session_dir)  # a live owner: exit 2 before anything changes
     session = Session.open_existing(session_dir, clock=clock)
     m = session.manifest
-    protocol = load_checked_protocol(session_dir / "protocol.yaml")
+    protocol = load_checked_protocol(session_dir / "protocol.yaml", registry)
     if protocol.sha256 != m.get("protocol_sha256"):
         raise LaunchError(f"{session_dir}/protocol.yaml: its SHA-256 no longer matches the "
                           "manifest; the session's protocol copy was changed", 1)

@@ -52,13 +52,13 @@ class TrialNode:
         return f"{self.phase}{SEP}t{self.index:02d}"
 
 
-def trial_nodes(schedule: Sequence[Any]) -> list[TrialNode]:
-    """One node per planned trial (objects with ``index``, ``phase_name`` and ``kind``)."""
-    from orchestrator.registry import registry  # lazy: keeps the machine importable alone
-
-    kinds = registry().phases
+def trial_nodes(schedule: Sequence[Any], kind_of: Callable[[str], Any]) -> list[TrialNode]:
+    """One node per planned trial (objects with ``index``, ``phase_name`` and ``kind``);
+    ``kind_of(phase_name)`` is the phase's kind as the protocol resolved it
+    (``Protocol.kind_of``)."""
     return [
-        TrialNode(int(p.index), str(p.phase_name), str(p.kind), kinds[p.kind].questionnaire)
+        TrialNode(int(p.index), str(p.phase_name), str(p.kind),
+                  bool(kind_of(str(p.phase_name)).questionnaire))
         for p in schedule
     ]
 
@@ -120,16 +120,18 @@ class RunModel:
 def build_machine(
     schedule: Sequence[Any],
     model: RunModel,
+    kind_of: Callable[[str], Any],
     initial: str = SETUP,
 ) -> HierarchicalMachine:
     """The run's machine over ``model``; ``initial`` may be a trial's ``ready`` (resume)."""
-    states, transitions = machine_definition(trial_nodes(schedule))
+    states, transitions = machine_definition(trial_nodes(schedule, kind_of))
     return _Machine(model=model, states=states, transitions=transitions, initial=initial,
                     auto_transitions=False, queued=True, send_event=True,
                     after_state_change="_changed", model_attribute="state")
 
 
-def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
+def diagram(schedule: Sequence[Any], kind_of: Callable[[str], Any], title: str,
+            fmt: str = "mermaid") -> str:
     """The machine as Mermaid or Graphviz dot source (``transitions``' own diagram support)."""
     from transitions.extensions import HierarchicalGraphMachine
 
@@ -148,7 +150,7 @@ def diagram(schedule: Sequence[Any], title: str, fmt: str = "mermaid") -> str:
         style_attributes["node"]["active"] = dict(style_attributes["node"]["inactive"])
         style_attributes["graph"]["active"] = dict(style_attributes["graph"]["default"])
 
-    states, transitions = machine_definition(trial_nodes(schedule))
+    states, transitions = machine_definition(trial_nodes(schedule, kind_of))
     engine: Literal["graphviz", "mermaid"] = "mermaid" if fmt == "mermaid" else "graphviz"
     if engine == "graphviz":
         states, transitions = _flat_trials(states, transitions)

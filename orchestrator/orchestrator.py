@@ -50,7 +50,6 @@ from orchestrator.operator.panel_state import snapshot
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
-from orchestrator.registry import registry
 from orchestrator.run_record import RunRecord
 from orchestrator.session import JOURNAL_SOURCES, store_q0
 
@@ -125,10 +124,9 @@ class Orchestrator(RunRecord):
         )
         if q0 is not None:
             self.envelope.set_participant(q0, self.force_map)
-        self._kinds = registry().phases
-        types = registry().controllers
-        self._controllers = {
-            name: controller_from_spec(name, spec.mapping(), types)
+        self._kinds = dict(zip((p.name for p in protocol.phases), protocol.kinds, strict=True))
+        self._controllers = {  # the types of the registry the protocol was built with
+            name: controller_from_spec(name, spec.mapping(), protocol.plugins.controllers)
             for name, spec in protocol.controllers.items()
         }
         self._phase_specs = {p.name: p for p in protocol.phases}
@@ -150,13 +148,13 @@ class Orchestrator(RunRecord):
             on_tick=self._on_tick,
         )
         self.calls = self.loop.calls  # every hook below is called through it (plugin_faults)
-        self.calls.name_of = faults.namer(protocol, registry())
+        self.calls.name_of = faults.namer(protocol, protocol.plugins)
         self.model = RunModel(self._record_change)
         initial = SETUP
         if start_index is not None:
             plan = self._plans[start_index]
             initial = f"{plan.phase_name}.t{int(plan.index):02d}.ready"
-        self.machine = build_machine(self.schedule, self.model, initial=initial)
+        self.machine = build_machine(self.schedule, self.model, protocol.kind_of, initial)
         self._trigger = faults.trigger_check(self.machine.events)
 
         self._changes: list[tuple[str, str, str]] = []
@@ -505,7 +503,7 @@ class Orchestrator(RunRecord):
 
     def _open_trial(self, t: float) -> None:
         spec = self._phase_specs[self.plan.phase_name]
-        cls = self._kinds[self.plan.kind].handler
+        cls = self._kinds[self.plan.phase_name].handler
         handler = self.calls.call(cls, "__init__", cls, self, self.plan, spec)
         self.handler = handler
         mode = self.calls.call(handler, "start", handler.start, t, check=faults.mode_check)
@@ -530,7 +528,7 @@ class Orchestrator(RunRecord):
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
-        if completed and not self._kinds[self.plan.kind].questionnaire:
+        if completed and not self._kinds[self.plan.phase_name].questionnaire:
             # a trial with a questionnaire is done once it is answered
             self._trial_done(self.plan)
 

@@ -32,13 +32,13 @@ def add_arguments(parser: argparse.ArgumentParser, *, real_rig: bool) -> None:
 
 
 def check_host(args: argparse.Namespace, protocol_path: str | Path, *,
-               real_rig: bool) -> list[str]:
+               real_rig: bool, registry: Any = None) -> list[str]:
     """Check before anything opens; the real-time plan is kept as ``args.realtime_plan``.
     Returns the doctor's ✗ lines a ``--force`` start must record (empty when none)."""
     from orchestrator.launch import load_checked_protocol
     from orchestrator.realtime import plan_from_args
 
-    protocol = load_checked_protocol(protocol_path)
+    protocol = load_checked_protocol(protocol_path, registry)
     use_protocol = real_rig or bool(getattr(args, "realtime", False))
     args.realtime_plan = plan_from_args(args, protocol, use_protocol=use_protocol)
     if not real_rig:

@@ -128,9 +128,7 @@ def collect(protocol: Any = None) -> dict[str, Any]:
     u = platform.uname()
     extra: dict[str, Any] = {}
     if protocol is not None:
-        from orchestrator.registry import registry
-
-        extra["plugins"] = plugins_used(protocol, registry())
+        extra["plugins"] = plugins_used(protocol, protocol.plugins)
     return {
         "git": git_commit(),
         "packages": package_versions(),

@@ -255,5 +255,12 @@ def build_registry(entry_points: bool = True) -> Registry:
 
 @lru_cache(maxsize=1)
 def registry() -> Registry:
-    """The process's registry, built on first use."""
+    """The process's registry, built on first use: the commands load it once and pass it
+    down (the core never calls this; tests/test_registry_passed_in.py checks)."""
     return build_registry()
+
+
+def or_installed(reg: Registry | None) -> Registry:
+    """``reg``, or, for a caller that passes none (a script on a public function's older
+    signature), the installed plug-ins' registry."""
+    return reg if reg is not None else registry()

@@ -108,16 +108,14 @@ def build_schedule(
     into trials (``PhaseKind.plans``); a phase without repeats still gets one plan, since each
     trial writes a file. ``controller_order`` is a study's frozen, counterbalanced order."""
     from orchestrator.phases.kind import PlanContext  # lazy: the phases import this module
-    from orchestrator.registry import registry
 
     if not PARTICIPANT_ID.fullmatch(participant_id):
         raise ValueError(f"participant id {participant_id!r}: {PARTICIPANT_ID_RULE}")
     plans: list[TrialPlan] = []
     seeds: dict[str, int] = {}
     ctx = PlanContext(participant_id, seed_override, participant_seed, seeds, controller_order)
-    kinds = registry().phases
-    for ph in protocol.phases:
-        for d in kinds[ph.kind].plans(ph, ctx):
+    for ph, kind in zip(protocol.phases, protocol.kinds, strict=True):  # resolved at build
+        for d in kind.plans(ph, ctx):
             plans.append(TrialPlan(len(plans) + 1, ph.name, ph.kind, d.controller,
                                    tuple(int(q) for q in d.levels), d.hold_s, d.repetition))
     first = next(iter(seeds.values()), None)

@@ -42,14 +42,14 @@ def clock_for(realtime: bool) -> Clock:
 
 
 def simulated_answers(protocol_path: str | Path, participant: str, seed: int | None,
-                      info: Mapping[str, str]) -> dict[str, str]:
+                      info: Mapping[str, str], registry: Any = None) -> dict[str, str]:
     """``info`` plus the simulated participant's own answer to each field a phase asks of
     them (``InfoField.simulated_by``, e.g. their hand size), so a dry run uses the same person
     the world simulates (drawn from the id and ``seed``, as ``build_sim_rig`` does)."""
     from orchestrator.launch import load_checked_protocol
     from orchestrator.simulation import population
 
-    fields = [f for f in load_checked_protocol(protocol_path).participant_info
+    fields = [f for f in load_checked_protocol(protocol_path, registry).participant_info
               if f.simulated_by is not None and f.id not in info]
     if not fields:
         return dict(info)

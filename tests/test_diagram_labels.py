@@ -21,7 +21,8 @@ CHAR_PT, LINE_PT = 7.0, 14.0  # Times at 14 pt, as Graphviz draws the labels
 
 def _dot(name: str) -> str:
     protocol = load_protocol(ROOT / "protocols" / f"{name}.yaml")
-    return diagram(build_schedule(protocol, "P01").trials, protocol.name, "dot")
+    return diagram(build_schedule(protocol, "P01").trials, protocol.kind_of, protocol.name,
+                   "dot")
 
 
 def _boxes(svg: str) -> list[tuple[str, float, float, float, float]]:

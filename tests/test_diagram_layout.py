@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def _dot(name: str) -> str:
     protocol = load_protocol(ROOT / "protocols" / f"{name}.yaml")
-    return diagram(build_schedule(protocol, "P01").trials, protocol.name, "dot")
+    return diagram(build_schedule(protocol, "P01").trials, protocol.kind_of, protocol.name,
+                   "dot")
 
 
 def test_no_state_is_coloured_active_and_the_layout_runs_top_to_bottom() -> None:

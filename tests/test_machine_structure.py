@@ -26,7 +26,7 @@ from tests.test_protocol_shipped import SHIPPED as PROTOCOLS  # noqa: E402
 
 def _schedule(name: str = "full_study.yaml"):
     protocol = load_protocol(Path(__file__).resolve().parents[1] / "protocols" / name)
-    return build_schedule(protocol, "P01").trials
+    return build_schedule(protocol, "P01").trials, protocol.kind_of
 
 
 def _leaf_states(states: list[dict], prefix: str = "") -> list[str]:
@@ -43,13 +43,13 @@ def _leaf_states(states: list[dict], prefix: str = "") -> list[str]:
 
 
 def test_every_live_state_reaches_emergency_and_emergency_only_leads_to_aborted():
-    schedule = _schedule()
-    states, _ = machine_definition(trial_nodes(schedule))
+    schedule, kind_of = _schedule()
+    states, _ = machine_definition(trial_nodes(schedule, kind_of))
     for leaf in _leaf_states(states):
         if leaf in (ABORTED, COMPLETED):
             continue
         model = RunModel()
-        build_machine(schedule, model, initial=leaf)
+        build_machine(schedule, model, kind_of, initial=leaf)
         model.emergency()
         assert model.state == EMERGENCY, leaf
         model.halt()
@@ -58,16 +58,17 @@ def test_every_live_state_reaches_emergency_and_emergency_only_leads_to_aborted(
 
 def test_final_states_accept_no_more_events():
     model = RunModel()
-    build_machine(_schedule("calibrate_q0.yaml"), model, initial=COMPLETED)
+    schedule, kind_of = _schedule("calibrate_q0.yaml")
+    build_machine(schedule, model, kind_of, initial=COMPLETED)
     with pytest.raises(MachineError):
         model.emergency()
 
 
 def test_a_user_study_trial_walks_ready_running_questions_then_the_next_trial():
-    schedule = _schedule("user_study.yaml")
+    schedule, kind_of = _schedule("user_study.yaml")
     changes = []
     model = RunModel(lambda a, b, e: changes.append((a, b, e)))
-    build_machine(schedule, model)
+    build_machine(schedule, model, kind_of)
     model.go()
     assert model.state == "calibrate_q0.t01.ready"
     model.begin()
@@ -83,7 +84,8 @@ def test_a_user_study_trial_walks_ready_running_questions_then_the_next_trial():
 
 def test_a_suspended_trial_is_redone_only_after_retry():
     model = RunModel()
-    build_machine(_schedule("step.yaml"), model)
+    schedule, kind_of = _schedule("step.yaml")
+    build_machine(schedule, model, kind_of)
     model.go()
     model.begin()
     model.suspend()
@@ -96,7 +98,8 @@ def test_a_suspended_trial_is_redone_only_after_retry():
 
 def test_the_machine_is_queued_and_has_no_auto_transitions():
     model = RunModel()
-    machine = build_machine(_schedule("step.yaml"), model)
+    schedule, kind_of = _schedule("step.yaml")
+    machine = build_machine(schedule, model, kind_of)
     assert machine.has_queue
     assert not hasattr(model, "to_completed")
 

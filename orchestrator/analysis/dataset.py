@@ -22,7 +22,7 @@ import numpy as np
 
 from orchestrator.analysis import legacy, likert, readers, selection, values
 from orchestrator.analysis.errors import AnalysisInputError, natural_key
-from orchestrator.registry import registry
+from orchestrator.registry import Registry, or_installed
 
 LEGACY_RATE_HZ = 1000.0
 LEGACY_NAME = legacy.LEGACY_NAME
@@ -83,6 +83,7 @@ class Dataset:
     inventory: legacy.Inventory | None = None  # an original-rig tree's experiments
     q0_search_rows: dict[Path, int] = field(default_factory=dict)
     keep_going: bool = False  # skip what cannot be read (files, a kind's report section)
+    kinds: Registry | None = None  # the kinds the trials were sorted by (LoadOptions.kinds)
 
 
 @dataclass
@@ -100,6 +101,8 @@ class LoadOptions:
     #: original-rig files read by worker processes: None decides (a pool when there are many
     #: files and a core is idle), 1 reads in this process, n uses n workers
     workers: int | None = None
+    #: the phase kinds (a command passes the registry it loaded); left out: the installed
+    kinds: Registry | None = None
 
 
 def _q0(manifest: dict) -> float | None:
@@ -109,10 +112,8 @@ def _q0(manifest: dict) -> float | None:
     return float(value) if isinstance(value, int | float) else None
 
 
-def _kind(text: str) -> str:
-    # looked up per call, never at import: a broken plug-in is then refused by the command
-    # that loads it, with its one-line message
-    for k in sorted(registry().kinds(), key=len, reverse=True):  # longest first: a prefix
+def _kind(text: str, kinds: tuple[str, ...]) -> str:
+    for k in sorted(kinds, key=len, reverse=True):  # longest first: a prefix
         if text == k or text.startswith(k):
             return k
     return ""
@@ -134,10 +135,11 @@ def _checked(path: Path, cols: dict[str, np.ndarray], keep_going: bool, skip: in
 
 
 def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | None = None,
-                 experiment: str = legacy.TRIALS, keep_going: bool = False) -> Trial:
+                 experiment: str = legacy.TRIALS, keep_going: bool = False,
+                 study_kind: str | None = None) -> Trial:
     """An original-rig file: F_h = FSR1 + FSR2, all-zero rows separate handshakes; closures
     outside the hand's range (the rig did not clamp its references) are read as recorded and
-    flagged."""
+    flagged. ``study_kind``: the kind of the user study (left out: the installed registry's)."""
     cols, dropped, flagged = _checked(path, readers.read_legacy(path, data), keep_going, 0,
                                       flag_closures=True)
     # A separator row is all zero (no in-contact row can have FSR1..3 all zero, 2.1, but the
@@ -151,7 +153,8 @@ def legacy_trial(path: Path, data: bytes | None = None, *, controller: str | Non
     if controller is None:
         folder = path.parent.name
         controller = f"C{folder}" if folder.isdigit() else folder
-    kind = registry().kinds("handshakes")[0]  # original-rig files are the user study's
+    # original-rig files are the user study's
+    kind = study_kind if study_kind is not None else or_installed(None).kinds("handshakes")[0]
     if experiment != legacy.TRIALS:  # never pooled with the controllers' trials
         kind = controller = ""
     return Trial(path, readers.LEGACY, participant, kind, controller, index,
@@ -171,8 +174,10 @@ def _sample_times(cols: dict[str, np.ndarray]) -> np.ndarray:
 
 
 def session_trial(path: Path, session: Session | None, data: bytes | None = None,
-                  keep_going: bool = False) -> Trial:
-    """A session trial CSV, its kind and controller from the row, the schedule or the name."""
+                  keep_going: bool = False, kinds: tuple[str, ...] | None = None) -> Trial:
+    """A session trial CSV, its kind and controller from the row, the schedule or the name
+    (``kinds``: the kind names to match; left out: the installed registry's)."""
+    names = kinds if kinds is not None else or_installed(None).kinds()
     table = readers.read_session_trial(path, data)
     cols, dropped, _flagged = _checked(path, table.columns, keep_going, 1)
     m = TRIAL_NAME.match(path.name)
@@ -186,9 +191,10 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
         if isinstance(e, dict) and e.get("index") == index:
             entry = e
             break
-    kind = _kind(str(entry.get("kind", ""))) or _kind(table.strings.get("phase", ""))
+    kind = _kind(str(entry.get("kind", "")), names) or _kind(table.strings.get("phase", ""),
+                                                            names)
     if not kind and m:
-        kind = _kind(m["rest"])
+        kind = _kind(m["rest"], names)
     controller = table.strings.get("controller", "") or str(entry.get("controller", "") or "")
     t = cols["t"]
     dt = float(np.median(np.diff(t))) if len(t) > 1 else 0.01
@@ -200,16 +206,16 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
                  flags=values.impossible_constants(cols, cols["contact"] > 0.5))
 
 
-def _legacy_worker(job: tuple[Path, str | None, str, bool]
+def _legacy_worker(job: tuple[Path, str | None, str, bool, str]
                    ) -> tuple[Trial | None, list[str], AnalysisInputError | None]:
     """``legacy_trial`` returning its warnings and its input error, so that both survive a
     worker process (and one bad file does not stop the others under --keep-going)."""
-    path, controller, experiment, keep_going = job
+    path, controller, experiment, keep_going, study_kind = job
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
             trial = legacy_trial(path, controller=controller, experiment=experiment,
-                                 keep_going=keep_going)
+                                 keep_going=keep_going, study_kind=study_kind)
         except AnalysisInputError as exc:
             return None, [str(w.message) for w in caught], exc
     return trial, [str(w.message) for w in caught], None
@@ -359,6 +365,7 @@ def load(paths: Iterable[Path], fmt: str = "auto",
          options: LoadOptions | None = None) -> Dataset:
     """Read every trial under ``paths`` (``fmt`` is auto, session or legacy-ros)."""
     opts = options or LoadOptions(fmt=fmt)
+    reg = or_installed(opts.kinds)
     paths = list(paths)
     found = discover(paths)
     if not found.files and not found.responses:
@@ -395,9 +402,11 @@ def load(paths: Iterable[Path], fmt: str = "auto",
         inventory = legacy.classify([*(p for p, _ in files), *found.others],
                                     opts.controller_map)
         ok = set(readable)
-        jobs: list[tuple[Path, str | None, str, bool]] = [
-            (p, c, legacy.TRIALS, opts.keep_going) for p, c in inventory.trials if p in ok]
-        jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going) for p in inventory.delays
+        study = reg.kinds("handshakes")[0]
+        jobs: list[tuple[Path, str | None, str, bool, str]] = [
+            (p, c, legacy.TRIALS, opts.keep_going, study) for p, c in inventory.trials
+            if p in ok]
+        jobs += [(p, None, legacy.DELAY_TEST, opts.keep_going, study) for p in inventory.delays
                  if p in ok]
         with _legacy_pool(len(jobs), opts.workers) as pool:
             # pool.map submits (forks) at once, before a progress thread starts
@@ -417,13 +426,14 @@ def load(paths: Iterable[Path], fmt: str = "auto",
             folder = folder_of[path]
             try:
                 trials.append(session_trial(path, sessions.get(folder) if folder else None,
-                                            keep_going=opts.keep_going))
+                                            keep_going=opts.keep_going, kinds=reg.kinds()))
             except AnalysisInputError as exc:
                 skip(path, exc)
     responses = []
     for f in response_files:
         session = sessions.get(f.parent)
-        by_trial = (likert.phase_of_trial(session.manifest, likert.session_phases(f.parent))
+        by_trial = (likert.phase_of_trial(session.manifest,
+                                          likert.session_phases(f.parent, reg))
                     if session is not None else None)
         try:
             responses += readers.read_responses(f, by_trial)
@@ -436,7 +446,7 @@ def load(paths: Iterable[Path], fmt: str = "auto",
                    unreadable=unreadable, inventory=inventory,
                    q0_search_rows={p: readers.count_rows(p) for p in
                                    (inventory.q0_search if inventory else [])},
-                   keep_going=opts.keep_going)
+                   keep_going=opts.keep_going, kinds=reg)
 
 
 def rich_progress(description: str = "reading recordings") -> Callable[[Iterable, int],

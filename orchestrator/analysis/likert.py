@@ -6,11 +6,14 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
 from orchestrator.analysis.errors import AnalysisInputError
+
+if TYPE_CHECKING:
+    from orchestrator.registry import Registry
 
 DEFAULT_SCALE = 7  # the thesis's 1-7 items
 
@@ -24,12 +27,12 @@ class PhaseQuestions:
     scale: int
 
 
-def questionnaire_phases(doc: Any) -> list[PhaseQuestions]:
+def questionnaire_phases(doc: Any, reg: Registry | None = None) -> list[PhaseQuestions]:
     """The phases of a protocol document that ask a questionnaire, with their kind's defaults
     where the phase leaves ``questions`` or ``scale`` out (a user_study asks Q1..Q5 on 1-7)."""
-    from orchestrator.registry import registry
+    from orchestrator.registry import or_installed
 
-    kinds = registry().phases
+    kinds = or_installed(reg).phases
     out: list[PhaseQuestions] = []
     for phase in (doc or {}).get("phases", []) if isinstance(doc, dict) else []:
         if not isinstance(phase, dict):
@@ -51,7 +54,7 @@ def questionnaire_phases(doc: Any) -> list[PhaseQuestions]:
     return out
 
 
-def session_phases(folder: Path) -> list[PhaseQuestions]:
+def session_phases(folder: Path, reg: Registry | None = None) -> list[PhaseQuestions]:
     """The questionnaire phases of the protocol a session ran (none when its copy is
     missing or unreadable: the answers' own header is then all there is)."""
     path = Path(folder) / "protocol.yaml"
@@ -59,7 +62,7 @@ def session_phases(folder: Path) -> list[PhaseQuestions]:
         doc = yaml.safe_load(path.read_text(encoding="utf-8")) if path.is_file() else None
     except (OSError, UnicodeDecodeError, yaml.YAMLError):
         return []
-    return questionnaire_phases(doc)
+    return questionnaire_phases(doc, reg)
 
 
 def phase_of_trial(manifest: dict, phases: Iterable[PhaseQuestions]

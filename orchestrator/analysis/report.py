@@ -27,7 +27,7 @@ from orchestrator.analysis import (
 )
 from orchestrator.analysis.dataset import Dataset
 from orchestrator.analysis.report_text import markdown_table, write_report  # noqa: F401
-from orchestrator.registry import registry
+from orchestrator.registry import or_installed
 
 QUESTIONNAIRE_FIGURE = "Questionnaire (Fig. 6.3)"
 
@@ -114,8 +114,8 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     summary["flagged_rows"] = tables["flagged_rows"]
     summary["flags"] = tables["flags"]
 
-    # the registry is read per report, not at import (plug-ins' kinds, a broken one's message)
-    handshake_kinds = registry().kinds("handshakes")  # segmented into handshakes (6.1.1)
+    kinds = or_installed(data.kinds)  # the kinds the dataset was read with
+    handshake_kinds = kinds.kinds("handshakes")  # segmented into handshakes (6.1.1)
     raw = [handshakes.segment(t) for t in data.trials
            if t.kind in handshake_kinds or (t.kind == "" and t.controller)]
     hs = [rules.apply(h, r) for h in raw]
@@ -164,7 +164,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     tables["force_comparison"] = comparisons
 
     res = Results(summary, tables, handshakes=hs)
-    for kind in registry().kinds("holds"):  # open-loop holds: transient filter, force map
+    for kind in kinds.kinds("holds"):  # open-loop holds: transient filter, force map
         holds = [h for t in data.trials if t.kind == kind for h in transient.find_holds(t)]
         if not holds:
             continue
@@ -242,7 +242,7 @@ def analyse(data: Dataset, tw_s: float = transient.DEFAULT_TW_S,
     elif data.source != readers.LEGACY:
         absent["preferred_delay"] = ("no session chose a delay (no delay_chosen event in a "
                                       "journal, no preferred_delay_s in a manifest)")
-    sections.add_kind_sections(data.trials, summary, tables, data.keep_going)
+    sections.add_kind_sections(data.trials, summary, tables, data.keep_going, kinds)
     res.summary = _clean(summary)
     return res
 

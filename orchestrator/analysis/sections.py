@@ -8,9 +8,12 @@ traceback; under ``--keep-going`` the section is skipped with the reason."""
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.analysis.errors import AnalysisInputError
+
+if TYPE_CHECKING:
+    from orchestrator.registry import Registry
 
 #: how many files a message names before "and N more"
 NAMED_FILES = 3
@@ -41,16 +44,17 @@ def report_error(name: str, kind: Any, trials: Sequence[Any], exc: Exception, hi
 
 
 def add_kind_sections(trials: Sequence[Any], summary: dict[str, Any],
-                      tables: dict[str, list[dict[str, Any]]], keep_going: bool = False) -> None:
+                      tables: dict[str, list[dict[str, Any]]], keep_going: bool = False,
+                      reg: Registry | None = None) -> None:
     """Ask every registered kind about its trials; keep its sections in ``summary["sections"]``
     and its tables beside the others. A report that raises is refused (AnalysisInputError),
     or with ``keep_going`` listed in ``summary["skipped_sections"]`` and under absent."""
-    from orchestrator.registry import registry
+    from orchestrator.registry import or_installed
 
     by_kind: dict[str, list[Any]] = {}
     for t in trials:
         by_kind.setdefault(t.kind, []).append(t)
-    for name, kind in registry().phases.items():
+    for name, kind in or_installed(reg).phases.items():
         if name not in by_kind:
             continue
         try:

@@ -17,7 +17,7 @@ from scipy.signal import lfilter
 
 from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.analysis.readers import TRIAL_COLUMNS
-from orchestrator.registry import registry
+from orchestrator.registry import Registry, or_installed
 
 #: ground-truth force map (F_r [N] -> q_ref - q0 [ticks]); deliberately not the thesis's
 TRUE_FORCE_MAP = OriginCubic(0.025, -3.2, 170.0)
@@ -164,10 +164,11 @@ def write_session(root: Path, participant: str, q0: float, *, seed: int = 0,
                   pseudorandom_repeats: int = 0, step_repeats: int = 0,
                   responses: dict[str, list[list[int]]] | None = None,
                   delay_s: float | None = None, delay_in_manifest: bool = False,
-                  fsr_calibration_rows: int = 0) -> SessionTruth:
+                  fsr_calibration_rows: int = 0, reg: Registry | None = None) -> SessionTruth:
     """A session folder; what is in it is chosen by the arguments."""
     rng = np.random.default_rng(seed)
-    kinds = registry()  # the trials are of the thesis's experiments: found by section and role
+    # the trials are of the thesis's experiments: found by section and role
+    kinds = or_installed(reg)
     step_kind, pseudorandom_kind = kinds.thesis_kind("4.2"), kinds.thesis_kind("4.3")
     fsr_kind, user_study_kind = kinds.kinds("fsr")[0], kinds.kinds("handshakes")[0]
     folder = root / participant / "20260101T000000Z-study"

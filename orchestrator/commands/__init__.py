@@ -6,10 +6,23 @@ import argparse
 import functools
 import sys
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from orchestrator.exit_codes import ExitCode
 
+if TYPE_CHECKING:
+    from orchestrator.registry import Registry
+
 Command = Callable[[argparse.Namespace], int]
+
+
+def loaded_registry() -> Registry:
+    """The built-in and installed phase kinds and controller types, loaded once per process
+    (a broken plug-in is refused here, in one line, before any protocol is read). A command
+    takes it here and passes it down; the core never fetches it."""
+    from orchestrator.registry import registry
+
+    return registry()
 
 
 def refuses_on_launch_error(command: Command) -> Command:

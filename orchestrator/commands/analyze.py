@@ -108,8 +108,9 @@ def add_choice_arguments(parser: argparse.ArgumentParser, study: bool = False) -
 def choice_options(args: argparse.Namespace, fmt: str = "auto"):
     """The dataset.LoadOptions the "which recordings" options ask for."""
     from orchestrator.analysis import dataset
+    from orchestrator.commands import loaded_registry
 
-    return dataset.LoadOptions(fmt=fmt, keep_going=args.keep_going,
+    return dataset.LoadOptions(fmt=fmt, kinds=loaded_registry(), keep_going=args.keep_going,
                                include_aborted=args.include_aborted,
                                allow_mixed_protocols=args.allow_mixed_protocols,
                                protocol=args.protocol, protocol_sha=args.protocol_sha)

@@ -43,11 +43,12 @@ def _force_map_points(args: argparse.Namespace):
     session is usable when its manifest has a q0 above 0 and it holds pseudorandom trials."""
     from orchestrator.analysis import dataset, fits, transient
     from orchestrator.analysis.errors import AnalysisInputError
-    from orchestrator.registry import registry
+    from orchestrator.commands import loaded_registry
 
-    map_kind = registry().thesis_kind("4.3")  # the thesis fitted its map (4.5) on these
+    reg = loaded_registry()
+    map_kind = reg.thesis_kind("4.3")  # the thesis fitted its map (4.5) on these
 
-    options = dataset.LoadOptions(fmt="session", include_aborted=True,
+    options = dataset.LoadOptions(fmt="session", kinds=reg, include_aborted=True,
                                   allow_mixed_protocols=True)
     data = dataset.load(args.files, progress=dataset.rich_progress(), options=options)
     by_folder: dict = {}
@@ -81,12 +82,12 @@ def _fsr_points(args: argparse.Namespace):
     from hardware.fsr.model import FsrConversion
     from orchestrator.analysis import fits, saturation
     from orchestrator.analysis.errors import AnalysisInputError
-    from orchestrator.registry import registry
+    from orchestrator.commands import loaded_registry
 
     conv = FsrConversion(rm_ohm=args.rm_ohm, noise_counts=args.noise_counts)
     # a folder's FSR calibration trials: <index>-<kind>[-...].csv, the kind whose analysis
     # role is the FSR calibration
-    pattern = f"*-{registry().kinds('fsr')[0]}*.csv"
+    pattern = f"*-{loaded_registry().kinds('fsr')[0]}*.csv"
     files = [g for f in args.files for g in (sorted(f.rglob(pattern)) if f.is_dir() else [f])]
     if not files:
         raise AnalysisInputError(args.files[0], None, "no FSR calibration trials found")

@@ -19,15 +19,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the diagram of the protocol's machine."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError, load_checked_protocol
     from orchestrator.machine import diagram
     from orchestrator.schedule import build_schedule
 
     try:
-        protocol = load_checked_protocol(args.protocol)
+        protocol = load_checked_protocol(args.protocol, loaded_registry())
     except LaunchError as exc:
         print(exc, file=sys.stderr)
         return ExitCode(exc.exit_code)
     schedule = build_schedule(protocol, args.participant)
-    print(diagram(schedule.trials, protocol.name, args.format))
+    print(diagram(schedule.trials, protocol.kind_of, protocol.name, args.format))
     return ExitCode.OK

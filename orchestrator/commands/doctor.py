@@ -29,11 +29,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run every check and print them."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.doctor import MARKS, failures
     from orchestrator.doctor.diagnose import diagnose
     from orchestrator.launch import load_checked_protocol
 
-    protocol = load_checked_protocol(args.protocol) if args.protocol else None
+    protocol = (load_checked_protocol(args.protocol, loaded_registry()) if args.protocol
+                else None)
     found = diagnose(hand=args.hand, sensors=args.sensors, protocol=protocol,
                      sessions=args.sessions, probe_s=max(0.05, args.probe_seconds))
     bad = failures(found)

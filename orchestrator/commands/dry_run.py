@@ -55,6 +55,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator import preflight
+    from orchestrator.commands import loaded_registry
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
@@ -68,18 +69,19 @@ def run(args: argparse.Namespace) -> int:
                               "(stdin is not one); leave it out to let the simulated operator "
                               "press them")
         args.realtime = True
+    reg = loaded_registry()
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
-    preflight.check_host(args, args.protocol, real_rig=False)
+    preflight.check_host(args, args.protocol, real_rig=False, registry=reg)
     from orchestrator.participant_info import InfoError, parse_assignments
 
     try:
         info = parse_assignments(args.info)
     except InfoError as exc:
         raise LaunchError(str(exc)) from None
-    info = simulated_answers(args.protocol, args.participant, args.seed, info)
+    info = simulated_answers(args.protocol, args.participant, args.seed, info, reg)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="dry-run", info=info)
+                           seed=args.seed, mode="dry-run", info=info, registry=reg)
     preflight.record(args, prepared.session, [])
     try:
         late = _checklist(prepared, args)

@@ -23,9 +23,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print what is installed."""
-    from orchestrator.registry import registry
+    from orchestrator.commands import loaded_registry
 
-    entries = registry().entries()
+    entries = loaded_registry().entries()
     if args.json:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
                            "version": e.version, "description": e.description}

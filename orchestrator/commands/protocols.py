@@ -40,13 +40,15 @@ def _list(as_json: bool) -> int:
     import json
 
     from orchestrator import shipped
+    from orchestrator.commands import loaded_registry
     from orchestrator.protocol import ProtocolError, load_protocol
 
+    reg = loaded_registry()
     rows = []
     for name in shipped.protocol_names():
         path = shipped.protocol_path(name)
         try:
-            description = load_protocol(path or name).description.strip().splitlines()[0]
+            description = load_protocol(path or name, reg).description.strip().splitlines()[0]
         except (ProtocolError, IndexError):
             description = ""
         rows.append({"name": name, "description": description, "path": str(path)})

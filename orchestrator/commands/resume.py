@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.exit_codes import ExitCode
@@ -34,11 +35,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
     check_extra(args)
+    reg = loaded_registry()
     dry = args.dry_run or _was_dry_run(args.session)
     if not dry:
         from orchestrator.launch import load_checked_protocol
@@ -46,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
 
         protocol = Path(args.session) / "protocol.yaml"
         if protocol.is_file():  # else prepare_resume says what is missing
-            hw = load_checked_protocol(protocol).hardware
+            hw = load_checked_protocol(protocol, reg).hardware
             check_real_ports(hw, hand_url=args.hand, sensors_url=args.sensors,
                              command="resume")
             from orchestrator.control.clock import MonotonicClock
@@ -57,8 +60,8 @@ def run(args: argparse.Namespace) -> int:
             hand, _board = open_devices(hw, once, hand_url=args.hand)  # nothing opened yet
             open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
-    forced = _check_host(args, dry)  # exit 2 here leaves the session untouched
-    prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run")
+    forced = _check_host(args, dry, reg)  # exit 2 here leaves the session untouched
+    prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run", reg)
     from orchestrator import preflight
 
     preflight.record(args, prepared.session, forced)
@@ -78,14 +81,14 @@ def run(args: argparse.Namespace) -> int:
     return ExitCode(outcome.exit_code)
 
 
-def _check_host(args: argparse.Namespace, dry: bool) -> list[str]:
+def _check_host(args: argparse.Namespace, dry: bool, registry: Any) -> list[str]:
     """As ``run`` does (real rig) or ``dry-run`` (simulated), on the session's protocol copy."""
     protocol_copy = Path(args.session) / "protocol.yaml"
     if not protocol_copy.is_file():
         return []  # prepare_resume says what is wrong with the folder
     from orchestrator import preflight
 
-    return preflight.check_host(args, protocol_copy, real_rig=not dry)
+    return preflight.check_host(args, protocol_copy, real_rig=not dry, registry=registry)
 
 
 def _was_dry_run(session: Path) -> bool:

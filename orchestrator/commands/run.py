@@ -40,19 +40,21 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator import preflight
+    from orchestrator.commands import loaded_registry
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import load_checked_protocol, prepare_new, report
     from orchestrator.rig import check_real_ports
 
     check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
-    check_real_ports(load_checked_protocol(args.protocol).hardware, hand_url=args.hand,
+    reg = loaded_registry()
+    check_real_ports(load_checked_protocol(args.protocol, reg).hardware, hand_url=args.hand,
                      sensors_url=args.sensors)
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
-    forced = preflight.check_host(args, args.protocol, real_rig=True)
+    forced = preflight.check_host(args, args.protocol, real_rig=True, registry=reg)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="run", info=_info(args))
+                           seed=args.seed, mode="run", info=_info(args, reg), registry=reg)
     preflight.record(args, prepared.session, forced)
     with lab_streams(args, prepared, clock, "run") as lab:
         outcome = run_on_rig(prepared, clock, args, lab=lab)
@@ -60,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     return ExitCode(outcome.exit_code)
 
 
-def _info(args: argparse.Namespace) -> dict[str, str]:
+def _info(args: argparse.Namespace, registry: Any) -> dict[str, str]:
     """``--info`` values, and at a terminal the protocol's missing fields asked one by one
     (before any port opens; ``x`` and Ctrl-C stop there too: ``operator.info_prompt``)."""
     import sys
@@ -75,7 +77,7 @@ def _info(args: argparse.Namespace) -> dict[str, str]:
         raise LaunchError(str(exc)) from None
     if not sys.stdin.isatty():
         return given
-    return ask_missing(load_checked_protocol(args.protocol).participant_info, given)
+    return ask_missing(load_checked_protocol(args.protocol, registry).participant_info, given)
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = None) -> Any:

@@ -31,10 +31,12 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print the schedule; exit 2 on bad input."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError, check_participant, load_checked_protocol
     from orchestrator.schedule import build_schedule
     from orchestrator.study.roster import StudyError
 
+    reg = loaded_registry()
     try:
         order = None
         if args.study is not None:
@@ -46,9 +48,9 @@ def run(args: argparse.Namespace) -> int:
 
             study = load_study(args.study)
             order = study.participant(args.participant).order or None
-            protocol = checked_protocol(study)
+            protocol = checked_protocol(study, registry=reg)
         elif args.protocol:
-            protocol = load_checked_protocol(args.protocol)
+            protocol = load_checked_protocol(args.protocol, reg)
             check_participant(args.participant)
         else:
             raise StudyError("give a PROTOCOL file, or --study DIR")
@@ -75,11 +77,9 @@ def run(args: argparse.Namespace) -> int:
                       levels or "-", "-" if t.hold_s is None else f"{t.hold_s:g}")
     console = table_console()
     console.print(table)
-    from orchestrator.registry import registry
-
-    kinds = registry()  # the study's trials: those of the kind that declares its conditions
+    # the study's trials: those of the kind that declares its conditions
     study_order = [str(t.controller) for t in schedule.trials
-                   if kinds.counterbalanced(t.kind) and t.controller]
+                   if protocol.kind_of(t.phase_name).roles.conditions and t.controller]
     if study_order:
         console.print("controller order: " + " ".join(study_order), soft_wrap=True)
     return ExitCode.OK

@@ -121,12 +121,14 @@ def _accept(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the step; StudyError and LaunchError leave with their one-line reason."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError
 
     if args.study_command == "power":
         from orchestrator.population import power
 
         return power.run(args)
+    args.registry = loaded_registry()  # loaded once, passed to every stage below
     step = {"init": _init, "status": _status, "next": _next, "withdraw": _withdraw,
             "dry-run": _dry_run, "analyze": _analyze}[args.study_command]
     try:
@@ -141,7 +143,7 @@ def _init(args: argparse.Namespace) -> int:
     from orchestrator.study.plan import create_study
 
     study = create_study(args.dir, args.protocol, args.participants, prefix=args.prefix,
-                         design=args.design, seed=args.seed)
+                         design=args.design, seed=args.seed, registry=args.registry)
     print(f"study {study.path}: {len(study.participants)} participants, {study.design} design, "
           f"{study.trials_per_participant} trials each; roster {study.file}")
     warning = balance_warning(study.design, len(study.controllers), len(study.participants))
@@ -157,7 +159,7 @@ def _status(args: argparse.Namespace) -> int:
     from orchestrator.study.state import next_step, participant_states
 
     study = load_study(args.dir)
-    states = participant_states(study)
+    states = participant_states(study, args.registry)
     step = next_step(study, states)
     if args.json:
         print(json.dumps({"study": str(study.path), "protocol": study.protocol_file,
@@ -223,7 +225,7 @@ def _checked(study: Any, args: argparse.Namespace) -> Any:
     """The protocol, after the hash check (recording an accepted change)."""
     from orchestrator.study.plan import accept_protocol_change, checked_protocol
 
-    protocol = checked_protocol(study, args.accept_protocol_change)
+    protocol = checked_protocol(study, args.accept_protocol_change, args.registry)
     if args.accept_protocol_change:
         accept_protocol_change(study, protocol, args.accept_protocol_change)
     return protocol
@@ -246,10 +248,11 @@ def _next(args: argparse.Namespace) -> int:
         study.participant(args.participant)  # unknown id: refused here
     from orchestrator.study.plan import checked_protocol
 
-    checked_protocol(study, args.accept_protocol_change)  # refuse before taking the lock
+    # refuse before taking the lock
+    checked_protocol(study, args.accept_protocol_change, args.registry)
     with StudyLock(study, "study next"):
         _checked(study, args)
-        states = participant_states(study, holding_lock=True)
+        states = participant_states(study, args.registry, holding_lock=True)
         state: ParticipantState | None
         if args.participant:
             state = next(s for s in states if s.id == args.participant)
@@ -282,7 +285,7 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     if args.dry_run:
         # --rt, --lock-memory (the protocol's realtime: with --realtime) as `dry-run` takes
         # them: a refusal is exit 2 here, before any session folder is made
-        preflight.check_host(args, protocol_file, real_rig=False)
+        preflight.check_host(args, protocol_file, real_rig=False, registry=args.registry)
         ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime,
                                  realtime_plan=args.realtime_plan)
         if ran.status != "completed":
@@ -295,10 +298,10 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
 
     clock = MonotonicClock()
     # the real-time permission and the doctor, as `run` does: exit 2 before any port opens
-    forced = preflight.check_host(args, protocol_file, real_rig=True)
+    forced = preflight.check_host(args, protocol_file, real_rig=True, registry=args.registry)
     args.protocol = str(protocol_file)
-    info = _info(args) if state.resume is None else None
-    prepared = prepare(study, state, clock, "run", info=info)
+    info = _info(args, args.registry) if state.resume is None else None
+    prepared = prepare(study, state, clock, "run", info=info, registry=args.registry)
     preflight.record(args, prepared.session, forced)
     session = relative(study, prepared.session.path)
     journal_start(study, state, session, "run")
@@ -332,10 +335,10 @@ def _dry_run(args: argparse.Namespace) -> int:
     from orchestrator.study.state import next_step, participant_states
 
     study = load_study(args.dir)
-    checked_protocol(study, args.accept_protocol_change)
+    checked_protocol(study, args.accept_protocol_change, args.registry)
     with StudyLock(study, f"study dry-run -j {args.jobs}"):
         _checked(study, args)
-        states = participant_states(study, holding_lock=True)
+        states = participant_states(study, args.registry, holding_lock=True)
         todo = remaining(states)
         if not todo:
             print(next_step(study, states))
@@ -352,7 +355,7 @@ def _dry_run(args: argparse.Namespace) -> int:
         print(f"{r.participant}: {r.status}: {r.reason}", file=sys.stderr)
     print(f"{len(result.ran) - len(bad)}/{len(todo)} participants completed in "
           f"{result.wall_s:.1f} s wall with -j {args.jobs} ({result.sim_s:.0f} s simulated)")
-    print(next_step(study, participant_states(study)))
+    print(next_step(study, participant_states(study, args.registry)))
     if result.interrupted:
         return ExitCode.INTERRUPTED
     return ExitCode.FAILED if bad or result.errors else ExitCode.OK
@@ -363,4 +366,4 @@ def _analyze(args: argparse.Namespace) -> int:
     from orchestrator.study.report import analyse_study
 
     return analyse_study(args.dir, out=args.out, pdf=args.pdf, as_json=args.json,
-                         options=choice_options(args))
+                         options=choice_options(args), reg=args.registry)

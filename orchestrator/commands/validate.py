@@ -20,12 +20,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Validate each file; report all problems of all files."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.protocol import ProtocolError, load_protocol
 
+    reg = loaded_registry()
     bad = 0
     for name in args.files:
         try:
-            p = load_protocol(name)
+            p = load_protocol(name, reg)
         except ProtocolError as exc:
             bad += 1
             for problem in exc.problems:

@@ -48,11 +48,7 @@ RESUMED_HAND = ChecklistItem(
 
 def defers_calibration(protocol: Any) -> bool:
     """True when the protocol has a calibrate_q0 phase: its q0 exists only after it."""
-    from orchestrator.registry import registry  # lazy: the registry loads the phases
-
-    kinds = registry()
-    return any(kinds.calibrates_q0(getattr(p, "kind", None))
-               for p in getattr(protocol, "phases", ()))
+    return any(kind.roles.q0 == "provides" for kind in getattr(protocol, "kinds", ()))
 
 
 def items_for(protocol: Any, resuming: bool = False) -> tuple[ChecklistItem, ...]:

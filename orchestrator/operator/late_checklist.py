@@ -17,7 +17,6 @@ from orchestrator.machine import trial_state
 from orchestrator.operator.checklist import Checklist, ChecklistItem
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
-from orchestrator.registry import registry
 
 CALIBRATION_AFTER_Q0 = ChecklistItem(
     "calibration", "Calibration is loaded (q0 from the calibrate_q0 phase, and the FSR cubic "
@@ -45,7 +44,7 @@ class LateChecklist:
         parts = trial_state(state)
         self.q0 = orch.q0
         self.armed = bool(self.pending and parts and parts[2] == "ready" and orch.q0 is not None
-                          and not registry().calibrates_q0(getattr(plan, "kind", None)))
+                          and orch.protocol.kind_of(plan.phase_name).roles.q0 != "provides")
 
     def on_tick(self, orch: Any, rec: Any) -> None:
         return None

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from orchestrator.registry import registry
+from orchestrator.registry import Registry, or_installed
 
 if TYPE_CHECKING:  # only a type here: importing the analysis (scipy, statsmodels) costs ~0.8 s
     from orchestrator.analysis import report
@@ -125,11 +125,11 @@ def force_map_error(cubic: list[float] | None, lo: float = 5.0, hi: float = 40.0
     return float(100 * np.max(np.abs(fit - ref) / ref))
 
 
-def std_shape_errors(res: report.Results) -> float:
+def std_shape_errors(res: report.Results, reg: Registry | None = None) -> float:
     """How far the pseudorandom std-vs-TW curve is from the thesis's shape (Fig. 4.8): each
     rise between TW points is an error, and so is a curve that does not flatten (the fall
     over the second second larger than over the first)."""
-    tr = res.transients.get(registry().thesis_kind("4.3"))  # the pseudorandom trial
+    tr = res.transients.get(or_installed(reg).thesis_kind("4.3"))  # the pseudorandom trial
     if tr is None:
         return float("nan")
     curve = tr.mean_curve[np.isfinite(tr.mean_curve)]
@@ -140,8 +140,10 @@ def std_shape_errors(res: report.Results) -> float:
     return float(errors + (second >= first))
 
 
-def figures(res: report.Results) -> dict[str, float | None]:
-    """Every band's figure from one simulated study's analysis."""
+def figures(res: report.Results, reg: Registry | None = None) -> dict[str, float | None]:
+    """Every band's figure from one simulated study's analysis (``reg``: the registry the
+    study was simulated with; left out: the installed)."""
+    kinds = or_installed(reg)
     s = res.summary
     h = s["handshakes"]
     fc: dict = next((c for c in s.get("force_comparison", [])
@@ -162,8 +164,8 @@ def figures(res: report.Results) -> dict[str, float | None]:
     q4 = [r["M"] for r in (s.get("questionnaire") or {}).get("descriptive", [])
           if r["question"] == "Q4"]
     figs["Q4 highest controller mean (leader end)"] = max(q4) if q4 else None
-    step = registry().thesis_kind("4.2")  # the thesis's step trial
-    pseudorandom = registry().thesis_kind("4.3")
+    step = kinds.thesis_kind("4.2")  # the thesis's step trial
+    pseudorandom = kinds.thesis_kind("4.3")
     tr = (s.get("transient") or {}).get(step)
     figs["step: share of F_h std removed at TW = 1 s (%)"] = (
         100 * tr["share_removed"] if tr and tr["share_removed"] is not None else None)
@@ -179,7 +181,7 @@ def figures(res: report.Results) -> dict[str, float | None]:
     figs["pseudorandom: force map's largest error over 5-40 N (%)"] = (
         force_map_error(fm["cubic"]) if fm else None)
     figs["pseudorandom: std-vs-TW shape errors"] = (
-        std_shape_errors(res) if pseudorandom in res.transients else None)
+        std_shape_errors(res, kinds) if pseudorandom in res.transients else None)
     d = s.get("preferred_delay")
     figs["preferred delay, population mean (ms)"] = 1000 * d["mean_s"] if d else None
     figs["SD of participant means of F_h (N)"] = _sd(by_p)

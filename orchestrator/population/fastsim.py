@@ -35,7 +35,6 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, HoldPosition, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.registry import registry
 from orchestrator.schedule import TrialPlan, build_schedule
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 
@@ -44,10 +43,10 @@ START_PAUSE_S = 0.5
 SLIDER_INTERVAL_S = 0.5
 
 
-def behaviour_of(plan: TrialPlan) -> tuple[str, bool]:
+def behaviour_of(plan: TrialPlan, protocol: Any) -> tuple[str, bool]:
     """What the participant is asked to do in ``plan``'s trial (the phase kind declares it),
     and whether the trial has a planned number of handshakes."""
-    roles = registry().phase(plan.kind).roles
+    roles = protocol.kind_of(plan.phase_name).roles
     return roles.behaviour, roles.planned
 
 
@@ -120,7 +119,7 @@ class FastSession:
         self.motor = MotorPlant(q_max=s.q_max)
         self.fr_of = TabulatedInverse(world.force_map, float(s.q_max), 1.0)
         self.delay = DelayLine(protocol.delay_s)
-        types = registry().controllers
+        types = protocol.plugins.controllers
         self.controllers = {name: controller_from_spec(name, spec.mapping(), types)
                             for name, spec in protocol.controllers.items()}
         self.phases = phases
@@ -236,7 +235,7 @@ class FastSession:
             return None
         rest, hold = float(spec.rest_s), float(plan.hold_s or spec.hold_s)
         total = 2 * rest + len(levels) * hold
-        p.set_task(behaviour_of(plan)[0], t0)
+        p.set_task(behaviour_of(plan, self.protocol)[0], t0)
         modes = {q: HoldPosition(q) for q in {0, *levels}}
         level_col: list[int] = []
         current = {"mode": modes[0], "level": 0}
@@ -264,7 +263,7 @@ class FastSession:
     def user_study(self, plan: TrialPlan, spec: Any) -> tuple[Trial | None, readers.Response]:
         """One user-study trial until the participant is done (or a limit), then answers."""
         p = self.participant
-        behaviour, planned = behaviour_of(plan)
+        behaviour, planned = behaviour_of(plan, self.protocol)
         p.set_task(behaviour, self.t, controller=plan.controller, planned=planned)
         trial = None
         if self.force_controllers is None or plan.controller in self.force_controllers:
@@ -337,10 +336,9 @@ class FastSession:
         trials: list[Trial] = []
         responses: list[readers.Response] = []
         journal: list[dict] = []
-        kinds = registry()
         for plan in schedule.trials:
             spec = specs[plan.phase_name]
-            roles = kinds.phase(plan.kind).roles
+            roles = self.protocol.kind_of(plan.phase_name).roles
             self.t += START_PAUSE_S
             if (self.phases is not None and plan.kind not in self.phases
                     and not (roles.q0 == "provides" or roles.questionnaire)):

@@ -25,7 +25,6 @@ from typing import Any
 
 from orchestrator.exit_codes import ExitCode
 from orchestrator.population import bands
-from orchestrator.registry import registry
 from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
 
 DEFAULT_SIZES = "8,10,15,20"
@@ -88,7 +87,7 @@ def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, 
     pop = population.load(population_path) if population_path else None
     pairs = bands.force_pairs(list(effects))
     forced = frozenset(c for pair in pairs for c in pair)
-    study = frozenset(registry().kinds("handshakes"))  # the user study's trials
+    study = frozenset(protocol.plugins.kinds("handshakes"))  # the user study's trials
     design = StudyDesign(n, 0, phases=study, force_controllers=forced)
     res = analyse(simulate(protocol, design, seed, pop, draws=draws), compare=pairs)
     return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
@@ -119,7 +118,7 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         protocol = _protocol(str(args.protocol))
     except ProtocolError as exc:
         return str(exc).splitlines()[0] if str(exc) else f"{args.protocol}: invalid protocol"
-    study = [ph for ph in protocol.phases if ph.kind in registry().kinds("handshakes")]
+    study = [ph for ph in protocol.phases if ph.kind in protocol.plugins.kinds("handshakes")]
     if not study:
         return f"{args.protocol}: no user_study phase to estimate power for"
     effects = list(args.effect) or [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]

@@ -10,7 +10,6 @@ from typing import Any
 from orchestrator.analysis import report
 from orchestrator.analysis.dataset import Dataset
 from orchestrator.population.fastsim import FastSession, ParticipantRun, World
-from orchestrator.registry import registry
 from orchestrator.simulation import population as _population
 
 
@@ -39,7 +38,7 @@ def simulate(protocol: Any, design: StudyDesign, seed: int,
     """Every participant's fast-path session for one study seed; ``draws`` as in
     ``population.draw`` (power needs "independent": a real recruitment's variance)."""
     runs = []
-    open_loop = set(registry().kinds("holds"))  # the step and pseudorandom trials
+    open_loop = set(protocol.plugins.kinds("holds"))  # the step and pseudorandom trials
     for i, pid in enumerate(participant_ids(design.participants)):
         phases = set(design.phases) if design.phases is not None else None
         if i >= design.open_loop_participants:

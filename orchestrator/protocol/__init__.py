@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import hashlib
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
@@ -45,6 +45,9 @@ from orchestrator.spec.yamldoc import (
     yaml_problem,
 )
 
+if TYPE_CHECKING:
+    from orchestrator.registry import Registry
+
 __all__ = [
     "CORE_DEFAULTS", "CalibrationSpec", "ControllerSpec", "FsrSpec", "HandPortSpec",
     "HardwareSpec", "Problem", "Protocol", "ProtocolError", "SafetySpec", "SensorPortSpec",
@@ -53,7 +56,8 @@ __all__ = [
 
 
 
-def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | None]:
+def _analyse(text: str, filename: str,
+             reg: Registry) -> tuple[list[Problem], dict[str, Any] | None]:
     """Every problem in ``text``, and the normalised data when there are none."""
     try:
         loader = yaml.SafeLoader(text)
@@ -88,28 +92,40 @@ def _analyse(text: str, filename: str) -> tuple[list[Problem], dict[str, Any] | 
     finally:
         loader.dispose()
     data = normalise(raw, (), doc, problems)
-    problems.extend(schema_problems(doc, data, validator()))
-    problems.extend(semantic_problems(doc, data))
+    problems.extend(schema_problems(doc, data, validator(reg)))
+    problems.extend(semantic_problems(doc, data, reg))
     problems = sorted(set(problems), key=lambda p: (p.line, p.col, p.message))
     return problems, (data if not problems else None)
 
 
-def validate_text(text: str, filename: str) -> list[Problem]:
-    """Every problem in a protocol's text (empty when it is valid). Never raises for bad text."""
-    return _analyse(text, filename)[0]
+def validate_text(text: str, filename: str, registry: Registry | None = None) -> list[Problem]:
+    """Every problem in a protocol's text (empty when it is valid). Never raises for bad text.
+    ``registry``: the kinds and controller types to check against (left out: the installed)."""
+    from orchestrator.registry import or_installed
+
+    return _analyse(text, filename, or_installed(registry))[0]
 
 
-def parse_text(text: str, filename: str = "<protocol>", path: Path | None = None) -> Protocol:
+def parse_text(text: str, filename: str = "<protocol>", path: Path | None = None,
+               registry: Registry | None = None) -> Protocol:
     """A Protocol from text (raises ProtocolError); ``path`` defaults to ``filename``."""
-    problems, data = _analyse(text, filename)
+    from orchestrator.registry import or_installed
+
+    reg = or_installed(registry)
+    problems, data = _analyse(text, filename, reg)
     if problems or data is None:
         raise ProtocolError(problems)
     sha = hashlib.sha256(text.encode("utf-8")).hexdigest()
-    return build(data, Path(path if path is not None else filename), text, sha)
+    return build(data, Path(path if path is not None else filename), text, sha, reg)
 
 
-def load_protocol(path: str | Path) -> Protocol:
-    """Read, validate and type a protocol file; raises ProtocolError. Never opens a port."""
+def load_protocol(path: str | Path, registry: Registry | None = None) -> Protocol:
+    """Read, validate and type a protocol file; raises ProtocolError. Never opens a port.
+    Each phase's kind is resolved here, once, from ``registry`` (left out: the installed
+    plug-ins'), and the Protocol carries it (``Protocol.kind_of``)."""
+    from orchestrator.registry import or_installed
+
+    reg = or_installed(registry)
     p = shipped.resolve(path)  # a bare name such as user_study: the shipped protocol
     name = str(p)
     try:
@@ -125,7 +141,7 @@ def load_protocol(path: str | Path) -> Protocol:
         col = exc.start - (raw.rfind(b"\n", 0, exc.start) + 1) + 1
         raise ProtocolError([Problem(name, line, col, "the file is not UTF-8 text; allowed: "
                                      "UTF-8")]) from None
-    problems, data = _analyse(text, name)
+    problems, data = _analyse(text, name, reg)
     if problems or data is None:
         raise ProtocolError(problems)
-    return build(data, p, text, hashlib.sha256(raw).hexdigest())
+    return build(data, p, text, hashlib.sha256(raw).hexdigest(), reg)

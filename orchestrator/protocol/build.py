@@ -4,7 +4,7 @@ its kind)."""
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.control.controllers import shorthand_type
 from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
@@ -23,35 +23,36 @@ from orchestrator.protocol.model import (
 from orchestrator.spec.defaults import merged
 from orchestrator.spec.lsl import build_lsl  # the `lsl:` block (docs/lab-integration.md)
 
+if TYPE_CHECKING:
+    from orchestrator.api import PhaseKind
+    from orchestrator.registry import Registry
+
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:
     kind = c.get("type") or shorthand_type(c) or "preset"
     return ControllerSpec(name=name, type=kind, params={k: v for k, v in c.items() if k != "type"})
 
 
-def _phase(ph: dict[str, Any]) -> Any:
-    from orchestrator.registry import registry  # lazy: the registry imports the phases
-
-    kind = registry().phase(ph["kind"])
+def _phase(ph: dict[str, Any], kind: PhaseKind) -> Any:
     v = merged(dict(kind.defaults), ph)
     v.setdefault("name", kind.name)
     v.pop("kind")
     return kind.build(v)
 
 
-def _asked(phases: tuple[Any, ...], own: tuple[InfoField, ...]) -> tuple[InfoField, ...]:
+def _asked(phases: tuple[Any, ...], kinds: tuple[PhaseKind, ...],
+           own: tuple[InfoField, ...]) -> tuple[InfoField, ...]:
     """The protocol's participant information, then what its phases' kinds ask for."""
-    from orchestrator.registry import registry
-
     out = list(own)
-    for spec in phases:
-        for f in registry().phase(spec.kind).asks(spec):
+    for spec, kind in zip(phases, kinds, strict=True):
+        for f in kind.asks(spec):
             if f.id not in {g.id for g in out}:
                 out.append(f)
     return tuple(out)
 
 
-def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
+def build(data: dict[str, Any], path: Path, text: str, sha256: str, reg: Registry) -> Protocol:
+    """The typed protocol; each phase's kind is resolved here, once, and carried."""
     hw = data.get("hardware") or {}
     cal = data.get("calibration") or {}
     hand = merged(CORE_DEFAULTS["hand"], hw.get("hand"))
@@ -60,7 +61,8 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
     calib = merged(CORE_DEFAULTS["calibration"], cal)
     safety = merged(CORE_DEFAULTS["safety"], data.get("safety"))
     ctrls = data.get("controllers", CORE_DEFAULTS["controllers"])
-    phases = tuple(_phase(ph) for ph in data["phases"])
+    kinds = tuple(reg.phase(ph["kind"]) for ph in data["phases"])
+    phases = tuple(_phase(ph, kind) for ph, kind in zip(data["phases"], kinds, strict=True))
     return Protocol(
         name=data["name"],
         description=data.get("description", ""),
@@ -94,7 +96,9 @@ def build(data: dict[str, Any], path: Path, text: str, sha256: str) -> Protocol:
         ),
         controllers={n: _controller(n, c) for n, c in ctrls.items()},
         phases=phases,
-        participant_info=_asked(phases, fields_from(data.get("participant_info"))),
+        participant_info=_asked(phases, kinds, fields_from(data.get("participant_info"))),
         realtime=RealtimeSettings.from_mapping(data.get("realtime")),  # docs/rig-pc.md
         lsl=build_lsl(data.get("lsl")),  # docs/lab-integration.md
+        kinds=kinds,
+        registry=reg,
     )

@@ -4,7 +4,7 @@ its own keys (``PhaseKind.check``); this module checks the rest and calls them."
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from jsonschema import Draft202012Validator, validators
@@ -17,6 +17,9 @@ from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import is_integer, is_number, obj
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_
+
+if TYPE_CHECKING:
+    from orchestrator.registry import Registry
 
 _Validator = validators.extend(Draft202012Validator,
                                type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
@@ -44,7 +47,7 @@ def _cubic_of(v: Any) -> OriginCubic | None:
     return None
 
 
-def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
+def semantic_problems(doc: Doc, data: Any, reg: Registry) -> list[Problem]:
     if not isinstance(data, dict):
         return []
     out: list[Problem] = []
@@ -103,16 +106,16 @@ def semantic_problems(doc: Doc, data: Any) -> list[Problem]:
     for name, c in (ctrl.items() if isinstance(ctrl, dict) else ()):
         if isinstance(c, dict):
             found = _controller_problems(doc, name, c, f_max)
-            out.extend(found or _controller_builds(doc, name, c))
+            out.extend(found or _controller_builds(doc, name, c, reg))
 
     # phases: each kind checks its own
     from orchestrator.phases.kind import CheckContext  # lazy: the phases import this package
-    from orchestrator.registry import guarded, registry
+    from orchestrator.registry import guarded
 
     phases = data.get("phases")
     if not isinstance(phases, list):
         return out
-    kinds = registry().phases
+    kinds = reg.phases
     ctx = CheckContext(doc, data, q_max, f_max, defined, out, f_h_trip_n=f_trip,
                        rate_limit_ticks_per_s=_num(safety, "rate_limit_ticks_per_s",
                                                    CORE_DEFAULTS["safety"]["rate_limit_ticks_per_s"]),
@@ -194,13 +197,12 @@ def _guardian_problems(doc: Doc, safety: dict[str, Any]) -> list[Problem]:
                         f"{watchdog:g} s")]
 
 
-def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
+def _controller_builds(doc: Doc, name: str, c: dict, reg: Registry) -> list[Problem]:
     """Build the controller now, so a type's own refusal (or a plug-in's failure) is a
     problem at its YAML entry, never an exception once the hand is on."""
     from orchestrator.control.controllers import controller_from_spec
-    from orchestrator.registry import registry
 
-    types = registry().controllers
+    types = reg.controllers
     ctype = types.get(c.get("type") or shorthand_type(c) or "")
     if ctype is None or not _Validator(obj({"type": {"const": ctype.name}, **ctype.properties},
                                            ctype.description, ctype.required)).is_valid(
@@ -211,7 +213,7 @@ def _controller_builds(doc: Doc, name: str, c: dict) -> list[Problem]:
     except Exception as exc:  # a type's build is any package's code
         source = ""
         if c.get("type") in types:
-            package = registry().controller_package(c["type"])
+            package = reg.controller_package(c["type"])
             source = f" (type '{c['type']}' from package '{package}')"
         if not isinstance(exc, KeyError | ValueError | TypeError):  # not about the values:
             # the failure itself is the news (a file the type reads is missing, ...)

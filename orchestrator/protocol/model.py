@@ -6,12 +6,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
 from orchestrator.participant_info import InfoField
 from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
 from orchestrator.spec.lsl import LslSettings  # the `lsl:` block
+
+if TYPE_CHECKING:
+    from orchestrator.api import PhaseKind
+    from orchestrator.registry import Registry
 
 
 @dataclass(frozen=True, slots=True)
@@ -108,6 +112,10 @@ class Protocol:
     participant_info: tuple[InfoField, ...] = ()  # asked before the session
     realtime: RealtimeSettings = RealtimeSettings()  # the `realtime:` section (docs/rig-pc.md)
     lsl: LslSettings = LslSettings()  # the ``lsl:`` block (docs/lab-integration.md)
+    # each phase's kind, resolved once when the protocol was built (same order as phases),
+    # and the registry it came from (its controller types; the roles of the other kinds)
+    kinds: tuple[PhaseKind, ...] = field(default=(), compare=False, repr=False)
+    registry: Registry | None = field(default=None, compare=False, repr=False)
 
     def phase(self, name: str) -> Any:
         """The phase called ``name`` (KeyError if none)."""
@@ -115,4 +123,24 @@ class Protocol:
             if p.name == name:
                 return p
         raise KeyError(name)
+
+    def kind_of(self, phase_name: str) -> PhaseKind:
+        """The kind of the phase called ``phase_name``, as resolved at build (KeyError if
+        none)."""
+        for p, kind in zip(self.phases, self.kinds, strict=True):
+            if p.name == phase_name:
+                return kind
+        raise KeyError(phase_name)
+
+    @property
+    def kinds_by_name(self) -> dict[str, PhaseKind]:
+        """This protocol's kinds by kind name (each phase's, resolved at build)."""
+        return {kind.name: kind for kind in self.kinds}
+
+    @property
+    def plugins(self) -> Registry:
+        """The registry the protocol was built with (every kind and controller type)."""
+        if self.registry is None:
+            raise ValueError(f"protocol {self.name!r} was built without a registry")
+        return self.registry
 

@@ -48,10 +48,11 @@ def _phase_schema(kind: Any) -> dict[str, Any]:
 
 def json_schema(reg: Registry | None = None) -> dict[str, Any]:
     """The JSON Schema (Draft 2020-12) of the protocol format, for editors and validation:
-    the core keys, then every registered phase kind's and controller type's fragment."""
-    from orchestrator.registry import registry  # lazy: the registry imports the phases
+    the core keys, then every registered phase kind's and controller type's fragment
+    (``reg`` left out: the installed plug-ins', for scripts)."""
+    from orchestrator.registry import or_installed  # lazy: the registry imports the phases
 
-    reg = reg if reg is not None else registry()
+    reg = or_installed(reg)
     d = CORE_DEFAULTS
     h, s, cal, fsr, saf = d["hand"], d["sensors"], d["calibration"], d["fsr"], d["safety"]
     phases = {k.name: _phase_schema(k) for k in reg.phases.values()}
@@ -203,8 +204,6 @@ def _validator_for(reg: Registry) -> Any:
     return _Validator(json_schema(reg))
 
 
-def validator() -> Any:
-    """The validator of the current registry's schema (built once)."""
-    from orchestrator.registry import registry
-
-    return _validator_for(registry())
+def validator(reg: Registry) -> Any:
+    """The validator of ``reg``'s schema (built once per registry)."""
+    return _validator_for(reg)

@@ -12,7 +12,6 @@ from __future__ import annotations
 from typing import Any
 
 from orchestrator.machine import trial_state
-from orchestrator.registry import registry
 
 SOURCE = "simulated-operator"
 
@@ -20,7 +19,7 @@ SOURCE = "simulated-operator"
 def start_participant_task(participant: Any, orch: Any, plan: Any, t: float) -> None:
     """Tell the simulated participant what the trial that just started asks of them (the
     behaviour its kind declares, ``Roles.behaviour`` and ``Roles.planned``)."""
-    roles = registry().phase(plan.kind).roles
+    roles = orch.protocol.kind_of(plan.phase_name).roles  # resolved when it was built
     handler = orch.handler
     controller = handler.controller if handler is not None else None
     participant.set_task(roles.behaviour, t, controller=controller, planned=roles.planned)
@@ -95,7 +94,7 @@ class SimulatedOperator:
         self._slip_pending = slip_once
         self._due = 0.0
         self._sub: str | None = None
-        self._kind: str | None = None
+        self._kind: Any = None  # the running trial's PhaseKind
         self._answers: list[int] = []
         self._typed = 0
         self._scale = 7
@@ -118,7 +117,7 @@ class SimulatedOperator:
         t = orch.clock.now()
         parts = trial_state(state)
         self._sub = parts[2] if parts else None
-        self._kind = getattr(plan, "kind", None)
+        self._kind = orch.protocol.kind_of(plan.phase_name) if plan is not None else None
         self._due = t + self.start_pause_s
         if self._sub == "running":
             start_participant_task(self.participant, orch, plan, t)
@@ -146,7 +145,7 @@ class SimulatedOperator:
             self._orch, self._t = orch, t
             if self._operating is None:
                 self._operating = Operating(self, orch)
-            registry().phase(self._kind).operate(self._operating, rec)
+            self._kind.operate(self._operating, rec)
         elif self._sub == "questions":
             self._questions(t, send)
         elif self._sub == "suspended":

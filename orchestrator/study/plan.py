@@ -19,12 +19,12 @@ from orchestrator.study.roster import (
 )
 
 
-def load_protocol_or_refuse(path: str | Path) -> Any:
+def load_protocol_or_refuse(path: str | Path, registry: Any = None) -> Any:
     """The validated protocol, or StudyError with its problems (file:line:col)."""
     from orchestrator.launch import LaunchError, load_checked_protocol
 
     try:
-        return load_checked_protocol(path)
+        return load_checked_protocol(path, registry)
     except LaunchError as exc:
         raise StudyError(str(exc)) from None
 
@@ -32,10 +32,8 @@ def load_protocol_or_refuse(path: str | Path) -> Any:
 def user_study_phase(protocol: Any) -> Any | None:
     """The protocol's one phase whose kind declares the conditions a study counterbalances
     (``Roles.conditions``; None without one); more than one is refused."""
-    from orchestrator.registry import registry
-
-    kinds = registry()
-    phases = [p for p in protocol.phases if kinds.counterbalanced(p.kind)]
+    phases = [p for p, kind in zip(protocol.phases, protocol.kinds, strict=True)
+              if kind.roles.conditions]  # the kinds resolved when the protocol was built
     if len(phases) > 1:
         names = ", ".join(f"{p.name} ({p.kind})" for p in phases)
         raise StudyError(f"{protocol.path}: a study counterbalances the conditions of one "
@@ -51,7 +49,8 @@ def participant_ids(n: int, prefix: str) -> list[str]:
 
 
 def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: str = "P",
-                 design: str = "williams", seed: int | None = None) -> Study:
+                 design: str = "williams", seed: int | None = None,
+                 registry: Any = None) -> Study:
     """Check everything, then write ``study.yaml``, ``sessions/`` and the journal's first
     event. Nothing is written when a check fails."""
     from orchestrator.schedule import build_schedule
@@ -71,7 +70,7 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
                          "digits, '_' or '-', 32 characters in all")
     if study_dir.exists() and not study_dir.is_dir():
         raise StudyError(f"{study_dir}: exists and is not a folder")
-    protocol = load_protocol_or_refuse(protocol_path)
+    protocol = load_protocol_or_refuse(protocol_path, registry)
     phase = user_study_phase(protocol)
     if phase is None:
         raise StudyError(f"{protocol_path}: no user_study phase (nor another kind that "
@@ -97,11 +96,12 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
     return study
 
 
-def checked_protocol(study: Study, accept_reason: str | None = None) -> Any:
+def checked_protocol(study: Study, accept_reason: str | None = None,
+                     registry: Any = None) -> Any:
     """The study's protocol, refused (exit 2) when its SHA-256 changed, unless
     ``accept_reason`` is given: then the old and new hash and the reason go to the journal
     and the roster takes the new hash. The controllers must still match the design."""
-    protocol = load_protocol_or_refuse(study.protocol_file)
+    protocol = load_protocol_or_refuse(study.protocol_file, registry)
     if protocol.sha256 != study.protocol_sha256 and not accept_reason:
         raise StudyError(
             f"{study.protocol_file}: its SHA-256 ({protocol.sha256[:12]}...) no longer matches "

@@ -25,7 +25,7 @@ from orchestrator.analysis.report_text import (
     markdown_table,
 )
 from orchestrator.exit_codes import ExitCode
-from orchestrator.registry import registry
+from orchestrator.registry import Registry, or_installed
 from orchestrator.study import order_effect
 from orchestrator.study.roster import Study, StudyError, load_study
 from orchestrator.study.state import ParticipantState, participant_states
@@ -55,16 +55,17 @@ def _schedule_trials(manifest: dict) -> list[dict]:
     return list(sched.get("trials", []) if isinstance(sched, dict) else sched)
 
 
-def _protocol_questions(session_dir: Path) -> list[tuple[str, list[Any], int]]:
+def _protocol_questions(session_dir: Path, reg: Registry) -> list[tuple[str, list[Any], int]]:
     """(phase, questions, scale) of each questionnaire phase of the protocol a session ran."""
     from orchestrator.protocol import ProtocolError, load_protocol
 
     try:
-        protocol = load_protocol(session_dir / "protocol.yaml")
+        protocol = load_protocol(session_dir / "protocol.yaml", reg)
     except ProtocolError:
         return []
-    return [(p.name, list(p.questions), p.scale) for p in protocol.phases
-            if registry().has_questionnaire(p.kind)]
+    return [(p.name, list(p.questions), p.scale)
+            for p, kind in zip(protocol.phases, protocol.kinds, strict=True)
+            if kind.roles.questionnaire]
 
 
 def outcome_name(phase: str, question: str, several: bool) -> str:
@@ -75,10 +76,11 @@ def outcome_name(phase: str, question: str, several: bool) -> str:
 
 def order_rows(data: Any, hs: list[Any], several: bool = False) -> list[order_effect.OrderRow]:
     """Every user-study trial with its position and predecessor, answers and mean F_h."""
+    kinds = or_installed(data.kinds)  # the registry the dataset was read with
     schedules: dict[str, list[tuple[int, str]]] = {}
     for s in data.sessions:
         seq = [(int(t["index"]), str(t["controller"])) for t in _schedule_trials(s.manifest)
-               if registry().counterbalanced(t.get("kind"))]
+               if kinds.counterbalanced(t.get("kind"))]
         if seq:
             schedules[s.participant] = seq
     answers = {(r.participant, int(r.trial)): {outcome_name(r.phase, q, several): v
@@ -129,15 +131,17 @@ def recordings(sessions: list[Path]) -> list[Path]:
 
 
 def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False,
-                  as_json: bool = False, options: Any = None) -> ExitCode:
+                  as_json: bool = False, options: Any = None,
+                  reg: Registry | None = None) -> ExitCode:
     """Analyse, write ``report.md``, tables and figures; StudyError (exit 2) when nothing is
     usable. ``options`` (dataset.LoadOptions) picks a protocol version or pools them."""
     from orchestrator.analysis import dataset, provenance
     from orchestrator.analysis.errors import AnalysisInputError
 
-    options = options or dataset.LoadOptions()
+    kinds = or_installed(reg if reg is not None else getattr(options, "kinds", None))
+    options = options or dataset.LoadOptions(kinds=kinds)
     study = load_study(study_dir)
-    states = participant_states(study)
+    states = participant_states(study, kinds)
     used, excluded = split(states, options.include_aborted)
     if not used:
         raise StudyError(f"{study.path}: no participant has completed the study yet, nothing "
@@ -163,7 +167,7 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
         res = single.analyse(data)
     except AnalysisInputError as exc:
         raise StudyError(f"handshake study analyze: {exc}") from None
-    phases = _protocol_questions(sessions[0])
+    phases = _protocol_questions(sessions[0], kinds)
     several = len(phases) > 1
     qids = [outcome_name(ph, q.id, several) for ph, questions, _ in phases for q in questions
             ] or sorted({k for r in data.responses for k in r.answers})

@@ -35,7 +35,7 @@ class Ran:
 
 
 def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
-            info: dict[str, str] | None = None) -> Any:
+            info: dict[str, str] | None = None, registry: Any = None) -> Any:
     """A launch.Prepared for ``state``: the interrupted session reopened, or a new session
     whose user-study order is the participant's frozen one. LaunchError becomes StudyError."""
     from orchestrator.launch import LaunchError, prepare_new, prepare_resume
@@ -43,15 +43,17 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
     entry = study.participant(state.id)
     try:
         if state.resume is not None:
-            prepared = prepare_resume(state.resume, clock, mode)
+            prepared = prepare_resume(state.resume, clock, mode, registry)
         else:
             if mode == "dry-run":  # the simulated participant answers about themselves
                 from orchestrator.simrig import simulated_answers
 
-                info = simulated_answers(study.protocol_file, state.id, None, info or {})
+                info = simulated_answers(study.protocol_file, state.id, None, info or {},
+                                         registry)
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
                                    mode=mode, info=info, controller_order=entry.order or None,
-                                   elsewhere="there (a study's sessions stay in its folder)")
+                                   elsewhere="there (a study's sessions stay in its folder)",
+                                   registry=registry)
             prepared.session.update_manifest(study={
                 "folder": str(study.path.resolve()), "design": study.design,
                 "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})

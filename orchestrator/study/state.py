@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.registry import registry
+from orchestrator.registry import Registry, or_installed
 from orchestrator.study.lock import live_holder
 from orchestrator.study.roster import Study
 
@@ -64,8 +64,9 @@ class ParticipantState:
                 "session_details": [s.to_json() for s in self.sessions]}
 
 
-def read_session(folder: Path) -> SessionInfo | None:
-    """A session folder's state, None when its manifest cannot be read."""
+def read_session(folder: Path, reg: Registry) -> SessionInfo | None:
+    """A session folder's state, None when its manifest cannot be read (``reg``: whose kinds
+    declare the counterbalanced conditions)."""
     try:
         m = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -77,16 +78,19 @@ def read_session(folder: Path) -> SessionInfo | None:
         "-interrupted-" not in f.name for f in folder.glob(f"{i:02d}-*.csv"))]
     q0 = m.get("q0")
     order = [str(t.get("controller")) for t in trials
-             if isinstance(t, dict) and registry().counterbalanced(t.get("kind"))]
+             if isinstance(t, dict) and reg.counterbalanced(t.get("kind"))]
     return SessionInfo(folder, str(m.get("status", "?")), len(done), len(trials),
                        q0 if isinstance(q0, int) else None, m.get("started_utc"),
                        m.get("ended_utc"), m.get("reason"), missing, order)
 
 
-def participant_states(study: Study, *, holding_lock: bool = False) -> list[ParticipantState]:
+def participant_states(study: Study, reg: Registry | None = None, *,
+                       holding_lock: bool = False) -> list[ParticipantState]:
     """Every roster participant's state, in roster order. A session left mid-run is
     ``running`` while another process holds the study lock, else ``aborted``;
-    ``holding_lock`` says the caller holds it (so such a session is its to resume)."""
+    ``holding_lock`` says the caller holds it (so such a session is its to resume); ``reg``:
+    the command's registry (left out: the installed)."""
+    kinds = or_installed(reg)
     recorded: dict[str, list[str]] = {}
     events = study.read_journal()
     for e in events:
@@ -97,7 +101,7 @@ def participant_states(study: Study, *, holding_lock: bool = False) -> list[Part
     out = []
     for p in study.participants:
         folders = sorted(f.parent for f in (study.sessions_root / p.id).glob("*/manifest.json"))
-        sessions = [s for s in map(read_session, folders) if s is not None]
+        sessions = [s for s in (read_session(f, kinds) for f in folders) if s is not None]
         gone = [s for s in dict.fromkeys(recorded.get(p.id, []))
                 if s not in unstarted and not (study.path / s).is_dir()]
         last = sessions[-1] if sessions else None
