@@ -3,8 +3,8 @@ from the command line to the threads of a running session.
 
 Shared by ``run``, ``dry-run``, ``resume`` (and any later command that starts a session):
 
-    add_arguments(parser)                      # --rt, --rt-optional, --lock-memory
-    plan = plan_from_args(args, protocol)      # checks permission: LaunchError (exit 2) before
+    request = RealtimeRequest(rt=80)           # --rt, --rt-optional, --lock-memory, typed
+    plan = plan_for(request, protocol)         # checks permission: LaunchError (exit 2) before
                                                # any port opens, or a warning with --rt-optional
     plan.record(session)                       # what was asked, and any refusal, in the manifest
     around = wrap_around(plan, around)         # applies it once setup is done (see ``engaged``)
@@ -20,7 +20,6 @@ actually granted (read back per thread) into the manifest.
 
 from __future__ import annotations
 
-import argparse
 import functools
 import os
 import threading
@@ -39,44 +38,24 @@ ABOVE_THE_LOOP = {KEY_READER_THREAD: "key_reader", "signal-watch": "signal_watch
 DISPLAY_THREAD = "display"
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The real-time options of a command that starts a session."""
-    g = parser.add_argument_group("real-time (Linux; docs/rig-pc.md)")
-    g.add_argument("--rt", type=fifo_priority, metavar="PRIO", default=None,
-                   help="run the control loop SCHED_FIFO at PRIO (1-98; the key and sensor "
-                        "readers one above; overrides the protocol's realtime.priority). "
-                        "Refused with exit 2, before any port opens, without the permission")
-    g.add_argument("--rt-optional", action="store_true",
-                   help="if the OS refuses --rt or the memory lock, run without them and record "
-                        "the refusal in the manifest instead of stopping")
-    g.add_argument("--lock-memory", action="store_true",
-                   help="mlockall(MCL_CURRENT | MCL_FUTURE) once setup is done (as the "
-                        "protocol's realtime.lock_memory)")
+@dataclass(frozen=True)
+class RealtimeRequest:
+    """What the command line asks for (``--rt PRIO``, ``--rt-optional``, ``--lock-memory``;
+    the options are in orchestrator/commands/options.py)."""
+
+    rt: int | None = None
+    rt_optional: bool = False
+    lock_memory: bool = False
 
 
-def fifo_priority(text: str) -> int:
-    """An argparse type: a SCHED_FIFO priority a run may ask for (1-98)."""
-    lo, hi = rt.PRIORITY_MIN, rt.PRIORITY_MAX
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a priority; use {lo}-{hi} "
-                                         "(80 is usual)") from None
-    if not lo <= value <= hi:
-        raise argparse.ArgumentTypeError(f"{value} is outside {lo}-{hi} (the key and sensor "
-                                         f"readers run one above it); use {lo}-{hi}, e.g. 80")
-    return value
-
-
-def settings_from(args: argparse.Namespace, protocol: Any,
+def settings_from(request: RealtimeRequest, protocol: Any,
                   use_protocol: bool = True) -> rt.RealtimeSettings:
     """The protocol's ``realtime:`` settings, overridden by the command line."""
     base = getattr(protocol, "realtime", None) if use_protocol else None
     base = base if isinstance(base, rt.RealtimeSettings) else rt.RealtimeSettings()
-    prio = getattr(args, "rt", None)
     return rt.RealtimeSettings(
-        priority=base.priority if prio is None else int(prio),
-        lock_memory=base.lock_memory or bool(getattr(args, "lock_memory", False)),
+        priority=base.priority if request.rt is None else int(request.rt),
+        lock_memory=base.lock_memory or request.lock_memory,
         cpu=base.cpu,
     )
 
@@ -103,18 +82,18 @@ class RealtimePlan:
                 "granted": granted.as_dict() if granted is not None else None}
 
 
-def plan_from_args(args: argparse.Namespace, protocol: Any, *,
-                   use_protocol: bool = True) -> RealtimePlan | None:
+def plan_for(request: RealtimeRequest, protocol: Any, *,
+             use_protocol: bool = True) -> RealtimePlan | None:
     """Check what the run asks for before anything opens; None when nothing real-time is.
 
     A refusal raises ``LaunchError`` (exit 2) with the exact way to grant the permission,
     unless ``--rt-optional``: then it is printed as a warning and kept for the manifest."""
     from orchestrator.launch import LaunchError
 
-    settings = settings_from(args, protocol, use_protocol)
+    settings = settings_from(request, protocol, use_protocol)
     if not settings.wanted:
         return None
-    optional = bool(getattr(args, "rt_optional", False))
+    optional = request.rt_optional
     refused = rt.refusals(settings)
     problems = [r.text for r in refused]
     plan = RealtimePlan(settings, optional, problems)

@@ -6,7 +6,6 @@ raise :class:`ScriptError` with the same one-line messages where a command would
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,7 +66,7 @@ def dry_run(protocol: str | Path, participant: str | None = None, *,
     from orchestrator.errors import LaunchError
     from orchestrator.launch import prepare_new
     from orchestrator.rig import run_checklist
-    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+    from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     root = Path(sessions)
     who = participant if participant is not None else next_simulated_id(root)
@@ -78,10 +77,10 @@ def dry_run(protocol: str | Path, participant: str | None = None, *,
         raise ScriptError(str(exc)) from None
     run_checklist(prepared.session, skip=True,
                   skip_reason="dry run from a script: confirmed by the simulated operator")
-    args = argparse.Namespace(realtime=False, operator=None, quiet=True, sessions=root)
+    options = SimRunOptions(quiet=True, sessions=root)
     rig = build_sim_rig(prepared, clock, seed=seed)
     try:
-        outcome = run_prepared(prepared, rig, clock, args)
+        outcome = run_prepared(prepared, rig, clock, options)
     except LaunchError as exc:
         raise ScriptError(str(exc)) from None
     return RunResult(who, outcome.status, outcome.reason, int(outcome.exit_code),

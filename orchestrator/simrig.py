@@ -6,7 +6,6 @@ Used by ``handshake dry-run`` and ``handshake resume --dry-run``.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import urllib.parse
 from collections.abc import Iterator, Mapping
@@ -21,7 +20,7 @@ from orchestrator.launch import Prepared, execute, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import RunOutcome
-from orchestrator.realtime import wrap_around
+from orchestrator.realtime import RealtimePlan, wrap_around
 from orchestrator.simulation.operator import SimulatedOperator
 
 
@@ -94,8 +93,22 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     return SimRigParts(name, world, participant, hand, board)
 
 
+@dataclass(frozen=True)
+class SimRunOptions:
+    """How a simulated run is shown and driven: ``realtime`` (wall-clock pace, the live
+    panel), who presses the keys (``operator``: None for the simulated operator, or
+    ``"keyboard"``), ``quiet`` (no progress bar), where sessions go (None: above the
+    session's folder) and the real-time plan (``preflight.check_host``'s)."""
+
+    realtime: bool = False
+    operator: str | None = None
+    quiet: bool = False
+    sessions: Path | None = None
+    realtime_plan: RealtimePlan | None = None
+
+
 def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
-                 args: argparse.Namespace, agent: Any = None, lab: Any = None,
+                 options: SimRunOptions, agent: Any = None, lab: Any = None,
                  late: Any = None) -> RunOutcome:
     """Run on the simulated rig, with the live panel and keyboard when asked for; ``agent``
     replaces the simulated operator (scripts and tests that press keys of their own); ``lab``
@@ -106,8 +119,8 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
     from orchestrator.operator.late_checklist import Agents, GatedBox, GatedInput
 
     inputs = GatedInput(late) if late is not None else OperatorInput()
-    realtime = bool(getattr(args, "realtime", False))
-    keyboard = getattr(args, "operator", None) == "keyboard"
+    realtime = options.realtime
+    keyboard = options.operator == "keyboard"
     interactive = realtime and sys.stdin.isatty()
     if agent is None:
         agent = _ParticipantOnly(rig.participant) if keyboard else (
@@ -121,15 +134,14 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
 
     def around(orch: Any) -> Any:
         return _operator_terminal(inputs, box, interactive, realtime, orch,
-                                  quiet=bool(getattr(args, "quiet", False)))
+                                  quiet=options.quiet)
 
     try:
         return execute(prepared, clock=clock, hand=rig.hand, board=rig.board,
-                       sessions_root=args.sessions if hasattr(args, "sessions") else
+                       sessions_root=options.sessions if options.sessions is not None else
                        prepared.session.path.parent.parent,
                        inputs=inputs, box=box, agent=agent, hardware_identity=identity,
-                       around=wrap_around(getattr(args, "realtime_plan", None),
-                                          compose(around, lab)))
+                       around=wrap_around(options.realtime_plan, compose(around, lab)))
     finally:
         registry.unregister(rig.name)
 

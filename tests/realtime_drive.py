@@ -3,7 +3,6 @@ sensor reader, the key reader on a pty and the live panel, under ``orchestrator.
 
 from __future__ import annotations
 
-import argparse
 import io
 import os
 import pty
@@ -18,7 +17,7 @@ from orchestrator.control.clock import MonotonicClock
 from orchestrator.launch import execute, prepare_new
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.realtime import plan_from_args, wrap_around
+from orchestrator.realtime import RealtimeRequest, plan_for, wrap_around
 from orchestrator.rig import operator_terminal
 from orchestrator.simrig import build_sim_rig
 from orchestrator.simulation.operator import SimulatedOperator
@@ -63,11 +62,11 @@ def realtime_dry_run(tmp: Path, protocol: Path, probe: Any, *, prio: int = PRIO,
                      lock_memory: bool = False) -> Any:
     """Run ``protocol`` at wall-clock speed with ``--rt prio``; ``probe`` sees every tick."""
     clock = MonotonicClock()
-    args = argparse.Namespace(rt=prio, rt_optional=False, lock_memory=lock_memory)
+    request = RealtimeRequest(rt=prio, lock_memory=lock_memory)
     prepared = prepare_new(protocol, "rt01", tmp / "sessions", clock, mode="dry-run")
     from orchestrator.launch import load_checked_protocol
 
-    plan = plan_from_args(args, load_checked_protocol(protocol))
+    plan = plan_for(request, load_checked_protocol(protocol))
     plan.record(prepared.session)
     rig = build_sim_rig(prepared, clock)
     inputs, box = OperatorInput(), SnapshotBox()

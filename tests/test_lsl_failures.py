@@ -15,10 +15,10 @@ import pytest
 
 from orchestrator.control.clock import VirtualClock
 from orchestrator.lab.lsl import LabStreams
-from orchestrator.lab.options import lab_streams
+from orchestrator.lab.options import LabOptions, lab_streams
 from orchestrator.launch import prepare_new
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,11 +66,11 @@ def _failing_factory(pylsl, kind: str, after: int):
 def _run(tmp_path: Path, factory) -> tuple[object, Path]:
     protocol, _prefix = short_protocol(tmp_path)
     clock = VirtualClock()
-    args = argparse.Namespace(lsl=True, lsl_listen=[], lsl_wait=0.0, sessions=tmp_path / "s",
-                              quiet=True, realtime=False)
+    args = SimRunOptions(quiet=True, sessions=tmp_path / "s")
+    lab_options = LabOptions(lsl=True, wait_s=0.0)
     prepared = prepare_new(protocol, "sim01", tmp_path / "s", clock, mode="dry-run")
     rig = build_sim_rig(prepared, clock)
-    with lab_streams(args, prepared, clock, "dry-run", outlet_factory=factory) as lab:
+    with lab_streams(lab_options, prepared, clock, "dry-run", outlet_factory=factory) as lab:
         outcome = run_prepared(prepared, rig, clock, args, lab=lab)
     return outcome, prepared.session.path
 

@@ -4,7 +4,6 @@ reconnects)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -16,9 +15,9 @@ import pytest
 
 from orchestrator.cli import main
 from orchestrator.control.clock import VirtualClock
-from orchestrator.lab.options import lab_streams
+from orchestrator.lab.options import LabOptions, lab_streams
 from orchestrator.launch import prepare_new
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 from tests.lsl_ports import own_ports
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
@@ -107,10 +106,10 @@ def test_source_ids_survive_a_resume(tmp_path: Path, monkeypatch) -> None:
     pylsl_or_skip()
     protocol, prefix = short_protocol(tmp_path)
     clock = VirtualClock()
-    args = argparse.Namespace(lsl=True, lsl_listen=[], lsl_wait=0.0, sessions=tmp_path / "s",
-                              quiet=True, realtime=False)
+    args = SimRunOptions(quiet=True, sessions=tmp_path / "s")
+    lab_options = LabOptions(lsl=True, wait_s=0.0)
     prepared = prepare_new(protocol, "sim01", tmp_path / "s", clock, mode="dry-run")
-    with lab_streams(args, prepared, clock, "dry-run") as lab:
+    with lab_streams(lab_options, prepared, clock, "dry-run") as lab:
         rig = build_sim_rig(prepared, clock)
         outcome = run_prepared(prepared, rig, clock, args,
                                agent=_StopsInTrial2(rig.participant), lab=lab)

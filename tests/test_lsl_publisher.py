@@ -5,7 +5,6 @@ the run (it is journaled)."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import multiprocessing
 import os
@@ -20,10 +19,10 @@ from orchestrator.control.clock import VirtualClock
 from orchestrator.lab import lsl as lsl_module
 from orchestrator.lab import lsl_publisher as pub
 from orchestrator.lab.lsl import LabStreams
-from orchestrator.lab.options import compose, lab_streams
+from orchestrator.lab.options import LabOptions, compose, lab_streams
 from orchestrator.lab.ring import Ring
 from orchestrator.launch import prepare_new
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 
@@ -117,10 +116,10 @@ def test_a_long_journal_line_arrives_whole_and_in_order(tmp_path, pylsl):
 def _run_with(tmp_path: Path, act) -> tuple[object, list[dict], float]:
     """A virtual-clock dry run with --lsl; ``act(publisher pid)`` is called on tick 100."""
     prepared, clock = _prepared(tmp_path)
-    args = argparse.Namespace(lsl=True, lsl_listen=[], lsl_wait=0.0, sessions=tmp_path / "s",
-                              quiet=True, realtime=False)
+    args = SimRunOptions(quiet=True, sessions=tmp_path / "s")
+    lab_options = LabOptions(lsl=True, wait_s=0.0)
     rig = build_sim_rig(prepared, clock)
-    with lab_streams(args, prepared, clock, "dry-run") as lab:
+    with lab_streams(lab_options, prepared, clock, "dry-run") as lab:
         streams = lab.__self__
 
         @contextmanager

@@ -4,12 +4,11 @@ with the partial recording kept aside — never automatically."""
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 
 from orchestrator.launch import prepare_new
-from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 
 PROTOCOL = """\
@@ -52,7 +51,7 @@ def test_operator_suspend_opens_the_hand_waits_for_confirm_and_redoes_the_trial(
     prepared = prepare_new(protocol, "U01", tmp_path, clock, mode="dry-run")
     rig = build_sim_rig(prepared, clock)
     operator = SuspendingOperator(rig.participant)
-    args = argparse.Namespace(sessions=tmp_path, realtime=False, quiet=True, operator=None)
+    args = SimRunOptions(sessions=tmp_path, quiet=True)
     outcome = run_prepared(prepared, rig, clock, args, agent=operator)
 
     assert outcome.status == "completed"

@@ -4,14 +4,13 @@ pause key's journal event is not named like `handshake resume`."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 from typing import Any
 
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -43,7 +42,7 @@ def test_the_user_study_panel_counts_15_trials_and_keeps_the_handshakes_on_quest
     prepared = prepare_new(protocol, "PC01", tmp_path, clock, mode="dry-run")
     rig = build_sim_rig(prepared, clock)
     watcher = Watcher(rig.participant)
-    args = argparse.Namespace(sessions=tmp_path, quiet=True, realtime=False)
+    args = SimRunOptions(sessions=tmp_path, quiet=True)
     assert run_prepared(prepared, rig, clock, args, agent=watcher).status == "completed"
     paths = [p for p, _ in watcher.seen if len(p) > 1]
     assert ("calibrate_q0", "trial 1/1") == paths[0][:2]

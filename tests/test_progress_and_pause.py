@@ -3,7 +3,6 @@ journal events are paused/unpaused, never 'resumed', which is `handshake resume`
 
 from __future__ import annotations
 
-import argparse
 import io
 import json
 from pathlib import Path
@@ -15,7 +14,7 @@ from orchestrator import progress
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
 from orchestrator.machine import trial_state
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -26,7 +25,7 @@ def _run(tmp_path: Path, agent_for: Any = None, quiet: bool = True) -> Path:
     prepared = prepare_new(ROOT / "protocols" / "step.yaml", "PB01", tmp_path, clock,
                            mode="dry-run")
     rig = build_sim_rig(prepared, clock)
-    args = argparse.Namespace(sessions=tmp_path, quiet=quiet, realtime=False)
+    args = SimRunOptions(sessions=tmp_path, quiet=quiet)
     agent = agent_for(rig.participant) if agent_for else None
     assert run_prepared(prepared, rig, clock, args, agent=agent).status == "completed"
     return prepared.session.path

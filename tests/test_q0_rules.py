@@ -3,7 +3,6 @@ q0 confirmed with no contact ever seen needs a second, journaled confirmation.""
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -12,7 +11,7 @@ from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
 from orchestrator.machine import trial_state
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -58,7 +57,7 @@ def _run(tmp_path: Path, presses: int) -> tuple[dict, list[dict]]:
     prepared = prepare_new(ROOT / "protocols" / "calibrate_q0.yaml", "Q0Z", tmp_path, clock,
                            mode="dry-run")
     rig = build_sim_rig(prepared, clock)
-    args = argparse.Namespace(sessions=tmp_path, quiet=True, realtime=False)
+    args = SimRunOptions(sessions=tmp_path, quiet=True)
     run_prepared(prepared, rig, clock, args, agent=ConfirmAtOnce(presses))
     session = prepared.session.path
     journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]

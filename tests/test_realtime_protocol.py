@@ -3,14 +3,13 @@ overridden by ``--rt`` on the command line."""
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 import pytest
 
 from orchestrator.control.realtime import RealtimeSettings
 from orchestrator.protocol import ProtocolError, parse_text, validate_text
-from orchestrator.realtime import settings_from
+from orchestrator.realtime import RealtimeRequest, settings_from
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = (ROOT / "protocols/step.yaml").read_text()
@@ -38,11 +37,10 @@ def test_bad_realtime_settings_are_refused_with_a_line(section, word):
 
 def test_command_line_overrides_the_protocol():
     p = parse_text(BASE + "realtime: {priority: 70, cpu: [1]}\n")
-    args = argparse.Namespace(rt=85, lock_memory=True)
-    assert settings_from(args, p) == RealtimeSettings(85, True, (1,))
-    assert settings_from(argparse.Namespace(rt=None, lock_memory=False), p).priority == 70
-    assert settings_from(argparse.Namespace(rt=None, lock_memory=False), p,
-                         use_protocol=False) == RealtimeSettings()
+    asked = RealtimeRequest(rt=85, lock_memory=True)
+    assert settings_from(asked, p) == RealtimeSettings(85, True, (1,))
+    assert settings_from(RealtimeRequest(), p).priority == 70
+    assert settings_from(RealtimeRequest(), p, use_protocol=False) == RealtimeSettings()
 
 
 @pytest.mark.parametrize("prio", ["0", "99", "120", "-5", "high"])

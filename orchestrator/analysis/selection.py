@@ -95,15 +95,3 @@ def choose(sessions: list[Session], include_aborted: bool = False, allow_mixed: 
     out.used = sorted(candidates, key=lambda s: (natural_key(s.participant), str(s.path)))
     return out
 
-
-def sha_prefix(text: str) -> str:
-    """An argparse type: the first 6 to 64 hex digits of a protocol's SHA-256 (the report's
-    sessions table and `study status` show them)."""
-    import argparse
-
-    value = text.strip().lower()
-    if not 6 <= len(value) <= 64 or any(c not in "0123456789abcdef" for c in value):
-        raise argparse.ArgumentTypeError(
-            f"{text!r} is not the start of a SHA-256: give 6 to 64 hex digits, e.g. the "
-            "8 shown after 'sha' in the error or the report")
-    return value

@@ -84,7 +84,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def add_choice_arguments(parser: argparse.ArgumentParser, study: bool = False) -> None:
     """The "which recordings" options, shared by ``analyze`` and ``study analyze``
     (``study``): every option the analysis's messages suggest is one of these."""
-    from orchestrator.analysis.selection import sha_prefix
+    from orchestrator.commands.options import sha_prefix
 
     pick = parser.add_argument_group("which recordings")
     pick.add_argument("--keep-going", action="store_true",

@@ -14,8 +14,8 @@ import sys
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
 from orchestrator.exit_codes import ExitCode
-from orchestrator.lab.options import add_arguments as add_lsl_arguments
 from orchestrator.scripting import next_simulated_id as next_simulated_id  # re-exported
 
 
@@ -45,9 +45,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wiretap", metavar="PATH", default=None,
                         help="diagnostics: append '<monotonic_ns> <hex>' for every frame the "
                              "emulated hand receives to PATH")
-    from orchestrator import preflight
-
-    preflight.add_arguments(parser, real_rig=False)
+    add_host_arguments(parser, real_rig=False)
     add_lsl_arguments(parser)
 
 
@@ -56,13 +54,15 @@ def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator import preflight
     from orchestrator.commands import loaded_registry
+    from orchestrator.commands.options import check_host, lab_options, sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
 
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)
-    check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    lab = lab_options(args)
+    check_extra(lab)  # --lsl without the extra: exit 2 before any folder or port
     if args.operator == "keyboard":  # a human operator needs the panel and real time
         if not sys.stdin.isatty():
             raise LaunchError("--operator keyboard needs a terminal to read the keys from "
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     reg = loaded_registry()
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
-    preflight.check_host(args, args.protocol, real_rig=False, registry=reg)
+    check = check_host(args, args.protocol, real_rig=False, registry=reg)
     from orchestrator.participant_info import InfoError, parse_assignments
 
     try:
@@ -82,15 +82,15 @@ def run(args: argparse.Namespace) -> int:
     info = simulated_answers(args.protocol, args.participant, args.seed, info, reg)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="dry-run", info=info, registry=reg)
-    preflight.record(args, prepared.session, [])
+    preflight.record(check, prepared.session)
     try:
         late = _checklist(prepared, args)
     except LaunchError as exc:  # a folder kept (it had data) is named in the message
         print(exc, file=sys.stderr)
         return ExitCode(exc.exit_code)
-    with lab_streams(args, prepared, clock, "dry-run") as lab:
+    with lab_streams(lab, prepared, clock, "dry-run") as tap:
         rig = build_sim_rig(prepared, clock, seed=args.seed, wiretap=args.wiretap)
-        outcome = run_prepared(prepared, rig, clock, args, lab=lab, late=late)
+        outcome = run_prepared(prepared, rig, clock, sim_run_options(args), lab=tap, late=late)
     report(outcome)
     return ExitCode(outcome.exit_code)
 

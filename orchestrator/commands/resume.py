@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
 from orchestrator.exit_codes import ExitCode
-from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -26,9 +26,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand", help="hand port or URL (real rig; default: the protocol's)")
     parser.add_argument("--sensors", help="sensor board port or URL (real rig)")
     parser.add_argument("--quiet", action="store_true", help="print only the session path")
-    from orchestrator import preflight
-
-    preflight.add_arguments(parser, real_rig=True)
+    add_host_arguments(parser, real_rig=True)
     add_lsl_arguments(parser)
 
 
@@ -36,11 +34,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
     from orchestrator.commands import loaded_registry
+    from orchestrator.commands.options import lab_options, sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
-    check_extra(args)
+    lab = lab_options(args)
+    check_extra(lab)
     reg = loaded_registry()
     dry = args.dry_run or _was_dry_run(args.session)
     if not dry:
@@ -60,35 +60,36 @@ def run(args: argparse.Namespace) -> int:
             hand, _board = open_devices(hw, once, hand_url=args.hand)  # nothing opened yet
             open_at_once(hand, once)  # the last run may have died with the hand closed
     clock = clock_for(args.realtime or not dry)
-    forced = _check_host(args, dry, reg)  # exit 2 here leaves the session untouched
+    check = _check_host(args, dry, reg)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run", reg)
     from orchestrator import preflight
 
-    preflight.record(args, prepared.session, forced)
+    preflight.record(check, prepared.session)
     args.sessions = Path(args.session).resolve().parent.parent
-    resume_wait(args, args.session)
-    with lab_streams(args, prepared, clock, "dry-run" if dry else "run") as lab:
+    lab = resume_wait(lab, args.session)
+    with lab_streams(lab, prepared, clock, "dry-run" if dry else "run") as tap:
         if dry:
             from orchestrator.simrig import build_sim_rig, run_prepared
 
             rig = build_sim_rig(prepared, clock)
-            outcome = run_prepared(prepared, rig, clock, args, lab=lab)
+            outcome = run_prepared(prepared, rig, clock, sim_run_options(args), lab=tap)
         else:
             from orchestrator.commands.run import run_on_rig
 
-            outcome = run_on_rig(prepared, clock, args, lab=lab)
+            outcome = run_on_rig(prepared, clock, args, lab=tap)
     report(outcome)
     return ExitCode(outcome.exit_code)
 
 
-def _check_host(args: argparse.Namespace, dry: bool, registry: Any) -> list[str]:
+def _check_host(args: argparse.Namespace, dry: bool, registry: Any) -> Any:
     """As ``run`` does (real rig) or ``dry-run`` (simulated), on the session's protocol copy."""
     protocol_copy = Path(args.session) / "protocol.yaml"
-    if not protocol_copy.is_file():
-        return []  # prepare_resume says what is wrong with the folder
-    from orchestrator import preflight
+    from orchestrator.commands.options import check_host
+    from orchestrator.preflight import HostCheck
 
-    return preflight.check_host(args, protocol_copy, real_rig=not dry, registry=registry)
+    if not protocol_copy.is_file():
+        return HostCheck()  # prepare_resume says what is wrong with the folder
+    return check_host(args, protocol_copy, real_rig=not dry, registry=registry)
 
 
 def _was_dry_run(session: Path) -> bool:

@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
 from orchestrator.exit_codes import ExitCode
-from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -30,9 +30,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
                         help="participant information the protocol asks for (participant_info:"
                              "), e.g. --info handedness=right; asked at the terminal if missing")
-    from orchestrator import preflight
-
-    preflight.add_arguments(parser, real_rig=True)
+    add_host_arguments(parser, real_rig=True)
     add_lsl_arguments(parser)
 
 
@@ -41,23 +39,25 @@ def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator import preflight
     from orchestrator.commands import loaded_registry
+    from orchestrator.commands.options import check_host, lab_options
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import load_checked_protocol, prepare_new, report
     from orchestrator.rig import check_real_ports
 
-    check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    lab = lab_options(args)
+    check_extra(lab)  # --lsl without the extra: exit 2 before any folder or port
     reg = loaded_registry()
     check_real_ports(load_checked_protocol(args.protocol, reg).hardware, hand_url=args.hand,
                      sensors_url=args.sensors)
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
-    forced = preflight.check_host(args, args.protocol, real_rig=True, registry=reg)
+    check = check_host(args, args.protocol, real_rig=True, registry=reg)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
                            seed=args.seed, mode="run", info=_info(args, reg), registry=reg)
-    preflight.record(args, prepared.session, forced)
-    with lab_streams(args, prepared, clock, "run") as lab:
-        outcome = run_on_rig(prepared, clock, args, lab=lab)
+    preflight.record(check, prepared.session)
+    with lab_streams(lab, prepared, clock, "run") as tap:
+        outcome = run_on_rig(prepared, clock, args, lab=tap)
     report(outcome)
     return ExitCode(outcome.exit_code)
 

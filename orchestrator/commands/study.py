@@ -21,8 +21,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.commands.options import add_host_arguments, int_between
 from orchestrator.exit_codes import ExitCode
-from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
+from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS
 from orchestrator.study.roster import StudyError
 
 if TYPE_CHECKING:
@@ -78,9 +79,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                    help="participant information the protocol asks for, as for `run` "
                    "(asked at the terminal if missing)")
     _accept(p)
-    from orchestrator import preflight
-
-    preflight.add_arguments(p, real_rig=True)
+    add_host_arguments(p, real_rig=True)
     p = sub.add_parser("withdraw", help="mark a participant withdrawn (files are kept)")
     p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("participant", metavar="ID", help="the participant's id, e.g. P04")
@@ -106,9 +105,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from orchestrator.commands.analyze import add_choice_arguments
 
     add_choice_arguments(p, study=True)
-    from orchestrator.population import power
+    from orchestrator.commands import study_power
 
-    power.configure(sub.add_parser(
+    study_power.configure(sub.add_parser(
         "power", help="probability of finding each effect, by study size, under the simulated "
                       "population (docs/simulation.md)"))
 
@@ -125,9 +124,9 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.launch import LaunchError
 
     if args.study_command == "power":
-        from orchestrator.population import power
+        from orchestrator.commands import study_power
 
-        return power.run(args)
+        return study_power.run(args)
     args.registry = loaded_registry()  # loaded once, passed to every stage below
     step = {"init": _init, "status": _status, "next": _next, "withdraw": _withdraw,
             "dry-run": _dry_run, "analyze": _analyze}[args.study_command]
@@ -272,6 +271,7 @@ def _next(args: argparse.Namespace) -> int:
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     from orchestrator import preflight
+    from orchestrator.commands.options import check_host
     from orchestrator.launch import report
     from orchestrator.study.sessions import (
         journal_not_started,
@@ -285,7 +285,7 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     if args.dry_run:
         # --rt, --lock-memory (the protocol's realtime: with --realtime) as `dry-run` takes
         # them: a refusal is exit 2 here, before any session folder is made
-        preflight.check_host(args, protocol_file, real_rig=False, registry=args.registry)
+        check_host(args, protocol_file, real_rig=False, registry=args.registry)
         ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime,
                                  realtime_plan=args.realtime_plan)
         if ran.status != "completed":
@@ -298,11 +298,11 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
 
     clock = MonotonicClock()
     # the real-time permission and the doctor, as `run` does: exit 2 before any port opens
-    forced = preflight.check_host(args, protocol_file, real_rig=True, registry=args.registry)
+    check = check_host(args, protocol_file, real_rig=True, registry=args.registry)
     args.protocol = str(protocol_file)
     info = _info(args, args.registry) if state.resume is None else None
     prepared = prepare(study, state, clock, "run", info=info, registry=args.registry)
-    preflight.record(args, prepared.session, forced)
+    preflight.record(check, prepared.session)
     session = relative(study, prepared.session.path)
     journal_start(study, state, session, "run")
     args.sessions = study.sessions_root

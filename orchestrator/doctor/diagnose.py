@@ -2,16 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from orchestrator.control import realtime as rt
 from orchestrator.doctor import Check, failures
 from orchestrator.doctor import checks as c
 from orchestrator.doctor.host import Host
 from orchestrator.doctor.probe import ProbeResult, timer_probe
+
+if TYPE_CHECKING:
+    from orchestrator.preflight import HostOptions
 
 PROBE_S = 2.0
 RUN_PROBE_S = 0.5  # before a run: enough to catch a machine that cannot keep 1 kHz
@@ -46,28 +48,20 @@ def diagnose(*, hand: str | None = None, sensors: str | None = None, protocol: A
     return out
 
 
-def add_force_argument(parser: argparse.ArgumentParser) -> None:
-    """``--force``: start despite the doctor's ✗ lines (recorded in the manifest)."""
-    parser.add_argument("--force", action="store_true",
-                        help="start even when `handshake doctor` finds a problem (✗); the "
-                             "forced start and the problems are recorded in the manifest")
-
-
-def preflight(args: argparse.Namespace, protocol: Any,
+def preflight(options: HostOptions, protocol: Any,
               settings: rt.RealtimeSettings | None = None) -> list[str]:
     """Before ``run`` opens a port: print the doctor's ✗ lines and refuse (exit 2) unless
     ``--force``. Returns the ✗ lines a forced start must record (empty when none)."""
     from orchestrator.launch import LaunchError
 
-    found = failures(diagnose(hand=getattr(args, "hand", None),
-                              sensors=getattr(args, "sensors", None), protocol=protocol,
-                              sessions=Path(getattr(args, "sessions", "sessions")),
+    found = failures(diagnose(hand=options.hand, sensors=options.sensors, protocol=protocol,
+                              sessions=Path(options.sessions),
                               probe_s=RUN_PROBE_S, settings=settings))
     lines = [f.line() for f in found]
     if not lines:
         return []
     text = "\n".join(lines)
-    if not getattr(args, "force", False):
+    if not options.force:
         raise LaunchError(f"{text}\nnot started (no port was opened): `handshake doctor` "
                           "found the problems above; fix them, or pass --force to start "
                           "anyway (recorded in the manifest)")

@@ -1,15 +1,16 @@
-"""``--lsl``, ``--lsl-listen`` and ``--lsl-wait`` for ``run``, ``dry-run`` and ``resume``: the
-options, the check that the extra is installed (before any port opens), and the context that
-opens the streams around a run.
+"""``--lsl``, ``--lsl-listen`` and ``--lsl-wait`` for ``run``, ``dry-run`` and ``resume``: their
+typed form (``LabOptions``; the command-line options are in orchestrator/commands/options.py),
+the check that the extra is installed (before any port opens), and the context that opens the
+streams around a run.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -20,27 +21,22 @@ Around = Callable[[Any], Any]
 RESUME_WAIT_S = 15.0  # a LabRecorder that recorded the part before reconnects within seconds
 
 
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """Add the LSL options to a command that runs a protocol."""
-    g = parser.add_argument_group("Lab Streaming Layer (needs: pip install "
-                                  "'handshake-orchestrator[lsl]')")
-    g.add_argument("--lsl", action="store_true",
-                   help="publish the streams handshake-sensors, handshake-hand and "
-                        "handshake-markers (as the protocol's lsl: enabled: true)")
-    g.add_argument("--lsl-listen", metavar="NAME", action="append", default=[],
-                   help="record the markers of another LSL stream called NAME into "
-                        "journal.jsonl, with both clocks (repeatable)")
-    g.add_argument("--lsl-wait", metavar="SECONDS", type=float, default=None,
-                   help="before the first trial, wait up to SECONDS for an inlet "
-                        "(LabRecorder) on every outlet and for the --lsl-listen streams "
-                        "(default: the protocol's, else 0; on resume 15 when an inlet was "
-                        "connected before)")
+@dataclass(frozen=True)
+class LabOptions:
+    """What the command line asks of the Lab Streaming Layer: ``--lsl``, ``--lsl-listen``
+    (stream names), ``--lsl-wait`` (None: the protocol's), and the ports the streams name."""
+
+    lsl: bool = False
+    listen: tuple[str, ...] = ()
+    wait_s: float | None = None
+    hand: str | None = None
+    sensors: str | None = None
 
 
-def check_extra(args: argparse.Namespace) -> None:
+def check_extra(options: LabOptions) -> None:
     """Exit 2 with the ``pip install`` to run when LSL is asked for on the command line and
     ``pylsl`` cannot load liblsl -- before the session folder or any port is opened."""
-    if getattr(args, "lsl", False) or getattr(args, "lsl_listen", None):
+    if options.lsl or options.listen:
         _require()
 
 
@@ -55,7 +51,7 @@ def _require() -> Any:
 
 
 @contextmanager
-def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, *,
+def lab_streams(options: LabOptions, prepared: Any, clock: Any, mode: str, *,
                 outlet_factory: Callable[[Any], Any] | None = None) -> Iterator[Around | None]:
     """Open the LSL outlets and listeners the protocol and the options ask for (before the
     devices connect), yield the ``around`` hook that taps the run, and close them after.
@@ -64,9 +60,8 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
     from orchestrator.launch import LaunchError
 
     settings = with_command_line(getattr(prepared.protocol, "lsl", None) or _off(),
-                                 lsl=bool(getattr(args, "lsl", False)),
-                                 listen=getattr(args, "lsl_listen", None),
-                                 wait_s=getattr(args, "lsl_wait", None))
+                                 lsl=options.lsl, listen=list(options.listen),
+                                 wait_s=options.wait_s)
     if not settings.wanted:
         yield None
         return
@@ -80,12 +75,13 @@ def lab_streams(args: argparse.Namespace, prepared: Any, clock: Any, mode: str, 
     from orchestrator.lab.lsl_log import liblsl_stderr_to
 
     with liblsl_stderr_to(session.path):
-        with _opened(pylsl, settings, args, prepared, clock, mode, outlet_factory) as around:
+        with _opened(pylsl, settings, options, prepared, clock, mode,
+                     outlet_factory) as around:
             yield around
 
 
 @contextmanager
-def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, clock: Any,
+def _opened(pylsl: Any, settings: Any, options: LabOptions, prepared: Any, clock: Any,
             mode: str, outlet_factory: Callable[[Any], Any] | None) -> Iterator[Around]:
     """The outlets and listeners of ``lab_streams``, open for the body."""
     from orchestrator.lab.lsl import LabStreams
@@ -95,7 +91,7 @@ def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, 
     session = prepared.session
     streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,
                          mode=mode, outlet_factory=outlet_factory,
-                         ports=(getattr(args, "hand", None), getattr(args, "sensors", None)))
+                         ports=(options.hand, options.sensors))
     wait_s = settings.wait_for_consumers_s
 
     def report(event: str, details: dict[str, Any], panel: str) -> None:
@@ -141,16 +137,16 @@ def _opened(pylsl: Any, settings: Any, args: argparse.Namespace, prepared: Any, 
             streams.write_inbox()
 
 
-def resume_wait(args: argparse.Namespace, session: Path) -> None:
+def resume_wait(options: LabOptions, session: Path) -> LabOptions:
     """On a resume without ``--lsl-wait``: when an inlet (LabRecorder) was on the streams of
     the part before, wait up to RESUME_WAIT_S for it to reconnect -- an inlet only gets what
     is pushed after it connects, and the resumed part's ``lsl_started`` comes first."""
-    if getattr(args, "lsl_wait", None) is not None:
-        return
+    if options.wait_s is not None:
+        return options
     try:
         lines = (Path(session) / "journal.jsonl").read_text().splitlines()
     except OSError:
-        return
+        return options
     for text in reversed(lines):
         if '"lsl_started"' not in text:
             continue
@@ -160,8 +156,9 @@ def resume_wait(args: argparse.Namespace, session: Path) -> None:
             continue
         if line.get("event") == "lsl_started":
             if any((line.get("consumers") or {}).values()):
-                args.lsl_wait = RESUME_WAIT_S
-            return
+                return replace(options, wait_s=RESUME_WAIT_S)
+            return options
+    return options
 
 
 def compose(around: Around | None, lab: Around | None) -> Around | None:

@@ -5,17 +5,15 @@ thread at a steady rate, reading ``box.value``. The loop only assigns ``box.valu
 frozen display can never delay it. When stdout is not a terminal (a log file, CI), the display
 prints one plain line per state change and per second of the run instead.
 
-``python -m orchestrator.operator.display --svg FILE`` exports the panel for a representative
+``python -m orchestrator.commands.panel_svg --svg FILE`` exports the panel for a representative
 snapshot; with ``--from-ansi CAPTURE`` it converts a capture of a real terminal instead (the
 user guide's screenshot, ``docs/panel.svg``, is a tmux capture of a realtime dry run).
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import math
-import sys
 import threading
 from collections.abc import Callable, Sequence
 from itertools import groupby
@@ -28,7 +26,6 @@ from rich.progress_bar import ProgressBar
 from rich.table import Table
 from rich.text import Text
 
-from orchestrator.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 from orchestrator.operator.terminal_watch import is_terminal_loss
 
@@ -440,32 +437,3 @@ def sample_snapshot() -> Snapshot:
         ),
         trace=trace,
     )
-
-
-def main(argv: list[str] | None = None) -> ExitCode:
-    """Print the sample panel, or export it (or a real terminal's capture) as SVG."""
-    parser = argparse.ArgumentParser(description=main.__doc__)
-    parser.add_argument("--svg", help="write the panel as SVG to this file")
-    parser.add_argument("--from-ansi", metavar="FILE",
-                        help="use a capture of a real terminal instead of the sample snapshot "
-                             "(e.g. `tmux capture-pane -e -p -t SESSION > FILE`)")
-    parser.add_argument("--title", default="handshake run", help="the SVG window's title")
-    args = parser.parse_args(argv)
-    console = Console(record=bool(args.svg), width=80)
-    try:
-        if args.from_ansi:
-            with open(args.from_ansi, encoding="utf-8") as capture:
-                console.print(Text.from_ansi(capture.read().rstrip("\n")), crop=True)
-        else:
-            console.print(render(sample_snapshot()))
-        if args.svg:
-            console.save_svg(args.svg, title=args.title)
-    except (OSError, UnicodeDecodeError) as exc:
-        print(f"{getattr(exc, 'filename', None) or args.from_ansi}: cannot read or write it "
-              f"({getattr(exc, 'strerror', None) or exc})", file=sys.stderr)
-        return ExitCode.BAD_INPUT
-    return ExitCode.OK
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -13,56 +13,39 @@ docs/simulation.md for what that changes).
 
 from __future__ import annotations
 
-import argparse
 import functools
 import json
-import os
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from orchestrator.exit_codes import ExitCode
 from orchestrator.population import bands
-from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
+from orchestrator.spec.bounds import MAX_PARTICIPANTS
 
 DEFAULT_SIZES = "8,10,15,20"
 
 
-def configure(parser: argparse.ArgumentParser) -> None:
-    """Add the power options."""
-    parser.description = (
-        "Probability of detecting each effect against the number of participants, from "
-        "studies simulated with the population model (protocols/simulation/population.yaml). "
-        "Example: handshake study power protocols/user_study.yaml --participants 8,10,15,20 "
-        "--studies 100 --effect Q1:C2-C4 --effect F_h:C2-C3")
-    parser.add_argument("protocol", type=Path, help="a protocol with a user_study phase")
-    parser.add_argument("--participants", default=DEFAULT_SIZES, metavar="N,N,...",
-                        help=f"study sizes, each 2 to {MAX_PARTICIPANTS} (default "
-                        f"{DEFAULT_SIZES})")
-    parser.add_argument("--studies", type=int, default=100,
-                        help="simulated studies per size (default 100)")
-    parser.add_argument("-j", "--jobs", type=int_between(1, MAX_JOBS),
-                        default=os.cpu_count() or 1,
-                        help=f"worker processes, 1 to {MAX_JOBS} (default: every core)")
-    parser.add_argument("--effect", action="append", default=[], metavar="MEASURE:A-B",
-                        help="an effect of interest, e.g. Q1:C2-C4 or F_h:C2-C3 (repeatable; "
-                        "default: the thesis's effects and Q4:none)")
-    parser.add_argument("--alpha", type=float, default=bands.ALPHA,
-                        help="significance level (default 0.05, the thesis's)")
-    parser.add_argument("--seed", type=int, default=1, help="first study seed (default 1)")
-    parser.add_argument("--population", type=Path, default=None,
-                        help="population parameters (default protocols/simulation/"
-                        "population.yaml)")
-    parser.add_argument("--draws", default="independent", metavar="independent|stratified",
-                        help="how each study's participants are drawn: independently, as a "
-                        "real recruitment (default), or balanced over their numbers as in dry "
-                        "runs (hides the variance between studies)")
-    parser.add_argument("--out", type=Path, default=None,
-                        help="folder for power.csv, power.json and power.png (default: none)")
-    parser.add_argument("--json", action="store_true", help="print one JSON object")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+@dataclass(frozen=True)
+class PowerOptions:
+    """What ``handshake study power`` is asked (its options are in
+    orchestrator/commands/study_power.py)."""
+
+    protocol: Path
+    participants: str = DEFAULT_SIZES
+    studies: int = 100
+    jobs: int = 1
+    effect: tuple[str, ...] = ()
+    alpha: float = bands.ALPHA
+    seed: int = 1
+    population: Path | None = None
+    draws: str = "independent"
+    out: Path | None = None
+    json: bool = False
+    quiet: bool = False
 
 
 def _fail(message: str) -> ExitCode:
@@ -93,7 +76,7 @@ def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, 
     return {"n": n, "seed": seed, "found": bands.effects(res, list(effects), alpha)}
 
 
-def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | str:
+def _validate(args: PowerOptions) -> tuple[PowerOptions, list[int], list[str]] | str:
     from orchestrator.protocol import ProtocolError
 
     try:
@@ -111,7 +94,8 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
         return f"--alpha {args.alpha}: must be between 0 and 1"
     from orchestrator import shipped
 
-    args.protocol = shipped.resolve(args.protocol)  # a shipped protocol's name works too
+    # a shipped protocol's name works too
+    args = replace(args, protocol=Path(shipped.resolve(args.protocol)))
     if not args.protocol.exists():
         return f"{args.protocol}: no such protocol file"
     try:
@@ -143,7 +127,7 @@ def _validate(args: argparse.Namespace) -> tuple[Any, list[int], list[str]] | st
             population.load(args.population)
         except population.PopulationError as exc:
             return str(exc)
-    return protocol, sizes, effects
+    return args, sizes, effects
 
 
 def wilson(k: int, n: int) -> tuple[float, float]:
@@ -253,12 +237,12 @@ def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds
     table_console().print(table)
 
 
-def run(args: argparse.Namespace) -> ExitCode:
+def run(args: PowerOptions) -> ExitCode:
     """Simulate, count, report."""
     checked = _validate(args)
     if isinstance(checked, str):
         return _fail(checked)
-    _, sizes, effects = checked
+    args, sizes, effects = checked
     pop = str(args.population) if args.population else None
     jobs = [(str(args.protocol), n, args.seed + i, tuple(effects), float(args.alpha), pop,
              args.draws) for n in sizes for i in range(args.studies)]

@@ -4,7 +4,6 @@ and run it on the simulated rig for the study's dry run."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Callable
@@ -97,7 +96,7 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     import sys
 
     from orchestrator.rig import run_checklist
-    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+    from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")
@@ -115,9 +114,9 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     agent = ReportingOperator(rig.participant, on_trial) if on_trial is not None else None
     if agent_factory is not None:
         agent = agent_factory(rig.participant)
-    args = argparse.Namespace(sessions=study.sessions_root, realtime=realtime, quiet=quiet,
-                              operator=None, realtime_plan=realtime_plan)
-    outcome = run_prepared(prepared, rig, clock, args, agent=agent)
+    options = SimRunOptions(realtime=realtime, quiet=quiet, sessions=study.sessions_root,
+                            realtime_plan=realtime_plan)
+    outcome = run_prepared(prepared, rig, clock, options, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
     return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
                float(clock.now()), state.resume is not None)
