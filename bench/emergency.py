@@ -93,7 +93,7 @@ class Press:
 
 
 def _reached(state: str, orch, rec) -> bool:
-    sub = orch._sub()
+    sub = orch.sub_state
     handler = orch.handler
     if state == "ready":
         return sub == "ready"
@@ -123,7 +123,7 @@ class _Agent(SimulatedOperator):
 
     def on_tick(self, orch, rec) -> None:
         self.orch = orch
-        if self.state == "suspended" and orch._sub() == "running" and orch.handler and (
+        if self.state == "suspended" and orch.sub_state == "running" and orch.handler and (
             rec.inputs.t - orch.handler.t_start > 0.3 and not self.plans["board"].silent
         ):
             self.plans["board"].silence()

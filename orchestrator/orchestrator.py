@@ -14,7 +14,6 @@ the journal says who ended the run.
 from __future__ import annotations
 
 import threading
-from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
@@ -46,7 +45,7 @@ from orchestrator.machine import (
     trial_state,
 )
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
-from orchestrator.operator.panel_state import snapshot
+from orchestrator.operator.panel_state import PanelFeed, RunView
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
@@ -171,7 +170,7 @@ class Orchestrator(RunRecord):
         self._end_source = "machine"
         self._exit_code = EXIT_OK
         self._stop_lock = threading.Lock()
-        self._trace: deque[tuple[float, float, float]] = deque(maxlen=200)
+        self._panel = PanelFeed()  # the live panel's snapshots (operator/panel_state.py)
         self._snapshot_every = max(1, int(protocol.rate_hz // 20))
         self._ticks = 0
         self._sub_of: str | None = None  # the state _sub last parsed, and its sub-state
@@ -333,7 +332,7 @@ class Orchestrator(RunRecord):
             self.calls.call(self.agent, "on_tick", self.agent.on_tick, self, rec)
         for event in self.inputs.drain():
             self._on_event(event, t)
-        if self.handler is not None and self._sub() == "running":
+        if self.handler is not None and self.sub_state == "running":
             trigger = self.calls.call(self.handler, "on_tick", self.handler.on_tick, rec,
                                       check=self._trigger)
             if trigger:
@@ -343,7 +342,7 @@ class Orchestrator(RunRecord):
             self._flush_journal()
         self._ticks += 1
         if self.box is not None and self._ticks % self._snapshot_every == 0:
-            self._publish(rec)
+            self.box.value = self._panel.snapshot(self.view(), rec)
         if self.model.state in FINAL_STATES:
             self._stop("machine", "completed" if self.model.state == COMPLETED else
                        (self._end_reason or "aborted"), self._exit_code)
@@ -365,13 +364,15 @@ class Orchestrator(RunRecord):
         if self._sensor_lost is None:
             self._sensor_lost = trip.reason
             self.note("safety", "sensor_lost", reason=trip.reason, state=self.model.state)
-        if self._sub() == "running":
+        if self.sub_state == "running":
             self._suspended_by = trip.reason
             self.note("safety", "trial_suspended", trial=self.plan.index, reason=trip.reason)
             self._fire("suspend")
         return True
 
-    def _sub(self) -> str | None:
+    @property
+    def sub_state(self) -> str | None:
+        """The trial's sub-state: ready, running, questions or suspended (None outside)."""
         state = self.model.state
         if state != self._sub_of:  # asked every tick; parse only when the state changed
             parts = trial_state(state)
@@ -379,7 +380,7 @@ class Orchestrator(RunRecord):
         return self._sub_part
 
     def _on_event(self, event: OperatorEvent, t: float) -> None:
-        sub = self._sub()
+        sub = self.sub_state
         if event.kind == "note":
             self.note(event.source, "operator_note", text=str(event.value))
             return
@@ -445,9 +446,6 @@ class Orchestrator(RunRecord):
                       controller=self.plan.controller, **answers)
             self._trial_done(self.plan)
             self._fire("answered")
-
-    def _questions(self) -> Sequence[Any]:
-        return self._phase_specs[self.plan.phase_name].questions
 
     def _fire(self, trigger: str) -> None:
         try:
@@ -543,9 +541,14 @@ class Orchestrator(RunRecord):
             self.session.journal(source, event, **details)
 
     # ------------------------------------------------------------------ display
-    def _publish(self, rec: TickRecord) -> None:
-        assert self.box is not None  # only called with a panel
-        self.box.value = snapshot(self, rec)
+    def view(self) -> RunView:
+        """The run as the panel may read it (a frozen copy of what it shows)."""
+        plan = self.plan
+        return RunView(plan, self.handler, self.sub_state,
+                       self._in_phase[int(plan.index)] if plan is not None else (0, 0),
+                       self._state_since, self._last_handshakes, self.questionnaire,
+                       self.paused, self.board.stats, self.delay.tau_s,
+                       self.loop.stats.late_ticks, self.protocol.safety.f_h_trip_n)
 
     # ------------------------------------------------------------------ the end
     def _finish(self, result: Any) -> RunOutcome:
@@ -584,7 +587,6 @@ class Orchestrator(RunRecord):
         status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path),
                           every_trial_done=self.model.state == COMPLETED)
-
 
 
 def _operator_code(reason: str) -> ExitCode:

@@ -31,7 +31,7 @@ class SuspendingOperator(SimulatedOperator):
 
     def on_tick(self, orch, rec) -> None:
         t = rec.inputs.t
-        sub = orch._sub()
+        sub = orch.sub_state
         if sub == "running" and self.suspended_at is None and t - orch.handler.t_start >= 1.0:
             self.suspended_at = t
             orch.inputs.send("suspend", source="simulated-operator")

@@ -9,7 +9,7 @@ from typing import Any
 
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
-from orchestrator.operator.snapshot import SnapshotBox
+from orchestrator.operator.panel_state import snapshot
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 
@@ -24,10 +24,7 @@ class Watcher(SimulatedOperator):
         self.seen: list[tuple[tuple[str, ...], int]] = []
 
     def on_tick(self, orch: Any, rec: Any) -> None:
-        if orch.box is None:
-            orch.box = SnapshotBox()
-        orch._publish(rec)
-        snap = orch.box.value
+        snap = snapshot(orch.view(), rec)  # the panel, from the run's public view alone
         self.seen.append((snap.state_path, snap.handshakes))
         super().on_tick(orch, rec)
 

@@ -20,7 +20,7 @@ class EmergencyOperator(SimulatedOperator):
 
     def on_tick(self, orch, rec) -> None:
         handler = orch.handler
-        if (orch._sub() == "running" and orch.plan is not None and orch.plan.index == 2
+        if (orch.sub_state == "running" and orch.plan is not None and orch.plan.index == 2
                 and rec.inputs.t - handler.t_start >= 1.0):
             orch.inputs.emergency("operator pressed x", "operator")
             return

@@ -1,62 +1,97 @@
 """What the operator's panel shows, built from the run each few ticks: the state path with
 trials counted within their phase, the values, the keys that work now and the warnings. The
-display (``display.py``) only draws it; the orchestrator only publishes it."""
+display (``display.py``) only draws it; the orchestrator only publishes it, from a read-only
+``RunView`` of itself."""
 
 from __future__ import annotations
 
+from collections import deque
+from dataclasses import dataclass
 from typing import Any
 
 from orchestrator.operator.keys import key_help
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import Snapshot
 
+TRACE_POINTS = 200  # the F_h / F_r plot's points (at 20 snapshots a second: the last 10 s)
 
-def snapshot(orch: Any, rec: Any) -> Snapshot:
-    """The panel's state after tick ``rec`` of the run ``orch``."""
+
+@dataclass(frozen=True, slots=True)
+class RunView:
+    """What the panel may read of a run at one tick (``Orchestrator.view``): values, and the
+    trial's handler and questionnaire to ask for their status, keys and prompt."""
+
+    plan: Any  # the trial in progress (a schedule.TrialPlan), None before the first
+    handler: Any  # the running trial's TrialHandler, None between trials
+    sub_state: str | None  # ready | running | questions | suspended; None outside trials
+    trial_in_phase: tuple[int, int]  # (k, n): the k-th of the phase's n trials
+    state_since: float  # when the current state was entered
+    last_handshakes: int  # the handshakes of the trial just ended (shown with its questions)
+    questionnaire: Questionnaire | None
+    paused: bool
+    sensor_stats: Any  # the board's frame counters (dropped, corrupt)
+    delay_s: float
+    late_ticks: int
+    f_h_trip_n: float  # the safety limit F_h is warned against
+
+
+class PanelFeed:
+    """The panel's snapshots of one run, with the F_h / F_r trace they draw."""
+
+    def __init__(self) -> None:
+        self.trace: deque[tuple[float, float, float]] = deque(maxlen=TRACE_POINTS)
+
+    def snapshot(self, view: RunView, rec: Any) -> Snapshot:
+        """The panel after tick ``rec``."""
+        inp = rec.inputs
+        self.trace.append((inp.t, inp.F_h, rec.F_r if rec.F_r is not None else 0.0))
+        return snapshot(view, rec, tuple(self.trace))
+
+
+def snapshot(view: RunView, rec: Any, trace: tuple[tuple[float, float, float], ...] = ()
+             ) -> Snapshot:
+    """The panel's state after tick ``rec`` of the run seen through ``view``."""
     inp = rec.inputs
-    f_r = rec.F_r if rec.F_r is not None else 0.0
-    orch._trace.append((inp.t, inp.F_h, f_r))
-    plan = orch.plan
-    handler = orch.handler
-    sub = orch._sub()
+    plan = view.plan
+    handler = view.handler
+    sub = view.sub_state
     path: list[str] = []
     if plan is not None:  # counted within the phase: a study's q0 trial is not trial 1
-        k, n = orch._in_phase[int(plan.index)]
+        k, n = view.trial_in_phase
         path = [plan.phase_name, f"trial {k}/{n}"]
         if handler is not None and handler.controller:
             path.append(handler.controller)
         path.append(handler.status() if (handler and sub == "running") else (sub or ""))
     total = handler.total_s if (handler and sub == "running") else None
-    elapsed = inp.t - (handler.t_start if handler else orch._state_since)
-    keys = keys_for(sub, handler, orch.questionnaire)
-    stats = orch.board.stats
+    elapsed = inp.t - (handler.t_start if handler else view.state_since)
+    keys = keys_for(sub, handler, view.questionnaire)
+    stats = view.sensor_stats
     warnings = []  # not late ticks: the panel has a counter for them (it was shown twice)
-    if orch.paused:  # say it took effect, and how to leave it: Enter does nothing now
+    if view.paused:  # say it took effect, and how to leave it: Enter does nothing now
         warnings.append("PAUSED: r resumes (Enter does not start a trial while paused)")
         keys = tuple(k for k in keys if k[0] not in ("Enter", "p / r")) + (
             ("r", "resume"),)
     if stats.dropped or stats.corrupt:
         warnings.append(f"sensor frames: {stats.dropped} dropped, {stats.corrupt} corrupt")
-    if inp.F_h > 0.8 * orch.protocol.safety.f_h_trip_n:
+    if inp.F_h > 0.8 * view.f_h_trip_n:
         warnings.append("F_h near its limit")
-    q = orch.questionnaire
+    q = view.questionnaire
     return Snapshot(
         t=inp.t, state_path=tuple(path), phase=plan.phase_name if plan else "",
-        trial_index=orch._in_phase[int(plan.index)][0] if plan else 0,
-        trial_count=orch._in_phase[int(plan.index)][1] if plan else 0,
+        trial_index=view.trial_in_phase[0] if plan else 0,
+        trial_count=view.trial_in_phase[1] if plan else 0,
         controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
         q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
         contact=inp.contact,
         handshakes=(getattr(getattr(handler, "handshakes", None), "count", 0) if handler
-                    else orch._last_handshakes if sub == "questions" else 0),
-        phase_elapsed_s=elapsed, phase_total_s=total, delay_s=orch.delay.tau_s,
-        late_ticks=orch.loop.stats.late_ticks, dropped_frames=stats.dropped,
+                    else view.last_handshakes if sub == "questions" else 0),
+        phase_elapsed_s=elapsed, phase_total_s=total, delay_s=view.delay_s,
+        late_ticks=view.late_ticks, dropped_frames=stats.dropped,
         corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,
         prompt=q.text() if q is not None else None,
         answers=tuple(q.answers) if q is not None else (),
-        trace=tuple(orch._trace), message=q.message if q is not None else None,
+        trace=trace, message=q.message if q is not None else None,
     )
-
 
 
 def keys_for(sub: str | None, handler: Any,

@@ -72,7 +72,7 @@ class FaultOperator(SimulatedOperator):
         t = rec.inputs.t
         for f in self.at:
             if f.t is None and orch.handler is not None and orch.plan.index == f.trial and (
-                orch._sub() == "running" and t - orch.handler.t_start >= f.after_s
+                orch.sub_state == "running" and t - orch.handler.t_start >= f.after_s
             ):
                 f.t, f.perf = t, time.perf_counter()
                 f.action(self.rig)

@@ -159,7 +159,7 @@ def test_sensor_loss_suspends_and_waits_for_the_operator(tmp_path, kind):
     seen = []
 
     def operator_at_the_rig(rig, orch, rec):
-        if orch._sub() != "suspended":
+        if orch.sub_state != "suspended":
             return
         seen.append((rec.inputs.t, rec.q_ref))
         waited = rec.inputs.t - seen[0][0]
