@@ -3,8 +3,9 @@
 It owns the control loop (the one thread that touches the hardware), the state machine (which
 only decides), the session files and the operator input. Every tick the loop calls
 ``Orchestrator._on_tick`` in its own thread: the row is logged, operator events are applied,
-the active trial handler is consulted, and machine triggers fire. State changes are applied
-after a trigger returns — the machine's callback only records them.
+the active trial handler is consulted, and machine triggers fire. The machine's own callbacks
+and guards say which state is entered (``run_states.py``); what that asks of the loop is done
+after the trigger returns.
 
 Every way out — the normal end, ``x``, Ctrl-C, SIGTERM, an exception, a device fault — ends in
 ``_finish``: the hand is opened (again), the session's manifest gets its status and reason, and
@@ -14,7 +15,7 @@ the journal says who ended the run.
 from __future__ import annotations
 
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,12 +38,10 @@ from orchestrator.control.stall_watch import StallWatch
 from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
-    EMERGENCY,
     FINAL_STATES,
     SETUP,
     RunModel,
     build_machine,
-    trial_state,
 )
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.panel_state import PanelFeed, RunView
@@ -50,6 +49,7 @@ from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
 from orchestrator.run_record import RunRecord
+from orchestrator.run_states import RunStates
 from orchestrator.session import JOURNAL_SOURCES, store_q0
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
@@ -67,7 +67,7 @@ class RunOutcome:
     every_trial_done: bool = False  # all trials recorded (an aborted end: only its record failed)
 
 
-class Orchestrator(RunRecord):
+class Orchestrator(RunRecord, RunStates):
     """Runs the trials of a frozen schedule on a hand and a sensor board."""
 
     def __init__(
@@ -148,7 +148,7 @@ class Orchestrator(RunRecord):
         )
         self.calls = self.loop.calls  # every hook below is called through it (plugin_faults)
         self.calls.name_of = faults.namer(protocol, protocol.plugins)
-        self.model = RunModel(self._record_change)
+        self.model = RunModel(listener=self)  # the machine's callbacks land below
         initial = SETUP
         if start_index is not None:
             plan = self._plans[start_index]
@@ -156,7 +156,8 @@ class Orchestrator(RunRecord):
         self.machine = build_machine(self.schedule, self.model, protocol.kind_of, initial)
         self._trigger = faults.trigger_check(self.machine.events)
 
-        self._changes: list[tuple[str, str, str]] = []
+        # what the machine's callbacks ask of the loop, applied after the trigger returns
+        self._changes: list[Callable[[float], None]] = []
         self._journal: list[tuple[str, str, dict[str, Any]]] = []
         self.handler: TrialHandler | None = None
         self.writer: Any = None
@@ -173,8 +174,8 @@ class Orchestrator(RunRecord):
         self._panel = PanelFeed()  # the live panel's snapshots (operator/panel_state.py)
         self._snapshot_every = max(1, int(protocol.rate_hz // 20))
         self._ticks = 0
-        self._sub_of: str | None = None  # the state _sub last parsed, and its sub-state
-        self._sub_part: str | None = None
+        # ready, running, questions or suspended (None outside trials): as the machine enters
+        self.sub_state: str | None = "ready" if start_index is not None else None
         self._state_since = 0.0
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
@@ -253,7 +254,12 @@ class Orchestrator(RunRecord):
         if self.model.state == SETUP:
             self._fire("go")
         else:
-            self._changes.append(("resume", self.model.state, "resume"))
+            # a resume starts in its trial's ready: entered as the machine would enter it
+            state, index = self.model.state, int(self.start_index or 0)
+            self.before_change("resume", state, "resume")
+            self.trial_entered(index)
+            self.entered("ready")
+            self.after_change("resume", state, "resume")
         self._apply_changes(self.clock.now())
         result = None
         watch = StallWatch(self.loop, self.clock, self.envelope.limits.sensor_watchdog_s,
@@ -370,15 +376,6 @@ class Orchestrator(RunRecord):
             self._fire("suspend")
         return True
 
-    @property
-    def sub_state(self) -> str | None:
-        """The trial's sub-state: ready, running, questions or suspended (None outside)."""
-        state = self.model.state
-        if state != self._sub_of:  # asked every tick; parse only when the state changed
-            parts = trial_state(state)
-            self._sub_of, self._sub_part = state, parts[2] if parts else None
-        return self._sub_part
-
     def _on_event(self, event: OperatorEvent, t: float) -> None:
         sub = self.sub_state
         if event.kind == "note":
@@ -396,18 +393,18 @@ class Orchestrator(RunRecord):
             self._quit = True
             self._stop(event.source, "operator ended the run (q)", EXIT_OK)
             return
-        if sub in ("ready", "suspended") and event.kind in ("start", "confirm") and (
-            self._sensor_lost is not None
-        ):
-            self.note(event.source, "start_refused", state=sub,
-                      why=f"sensor board still silent ({self._sensor_lost})")
-            return
-        if sub == "ready" and event.kind in ("start", "confirm") and self.paused:
-            self.note(event.source, "start_refused", state=sub, why="paused: r resumes")
-            return
-        if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
-            self.note(event.source, "trial_start_requested")
-            self._fire("begin")
+        if sub in ("ready", "suspended") and event.kind in ("start", "confirm"):
+            # the machine's guards of begin and retry, asked first to say why not
+            why = (f"sensor board still silent ({self._sensor_lost})" if not self.sensor_present()
+                   else "paused: r resumes" if sub == "ready" and not self.not_paused() else None)
+            if why is not None:
+                self.note(event.source, "start_refused", state=sub, why=why)
+            elif sub == "ready":
+                self.note(event.source, "trial_start_requested")
+                self._fire("begin")
+            elif event.kind == "confirm":
+                self.note(event.source, "suspension_confirmed")
+                self._fire("retry")
         elif sub == "running" and event.kind == "suspend":
             # e.g. the participant pulled out: the hand opens, the trial waits for a confirm
             self._suspended_by = "operator suspended the trial"
@@ -421,9 +418,6 @@ class Orchestrator(RunRecord):
                 self._fire(trigger)
         elif sub == "questions" and self.questionnaire is not None:
             self._on_answer(event)
-        elif sub == "suspended" and event.kind == "confirm":
-            self.note(event.source, "suspension_confirmed")
-            self._fire("retry")
 
     def _on_answer(self, event: OperatorEvent) -> None:
         q = self.questionnaire
@@ -457,48 +451,7 @@ class Orchestrator(RunRecord):
                 raise
             self.note("machine", "ignored_trigger", trigger=trigger, state=self.model.state)
 
-    def _record_change(self, source: str, dest: str, event: str) -> None:
-        self._changes.append((source, dest, event))
-
     # ------------------------------------------------------------------ state changes
-    def _apply_changes(self, t: float) -> None:
-        while self._changes:
-            source, dest, event = self._changes.pop(0)
-            self._enter(source, dest, event, t)
-
-    def _enter(self, source: str, state: str, event: str, t: float) -> None:
-        self.note("machine", "state", src=source, dest=state, trigger=event)
-        self._state_since = t
-        left = trial_state(source) if source not in ("resume",) else None
-        if left is not None and left[2] == "running":
-            self._close_trial(t, completed=event == "finish")
-        if state == EMERGENCY:
-            self.set_mode(OpenHand())
-            self._fire("halt")
-            return
-        if state in FINAL_STATES:
-            self.set_mode(OpenHand())
-            return
-        parts = trial_state(state)
-        if parts is None:
-            return
-        _phase, index, sub = parts
-        self.plan = self._plans[index]
-        if sub == "ready":
-            self.set_mode(OpenHand())
-            self.questionnaire = None
-            self._suspended_by = None
-        elif sub == "running":
-            self._open_trial(t)
-        elif sub == "questions":
-            self.set_mode(OpenHand())
-            spec = self._phase_specs[self.plan.phase_name]
-            self.questionnaire = Questionnaire(spec.questions, scale=spec.scale)
-        elif sub == "suspended":
-            self.set_mode(OpenHand())
-        if self.agent is not None:
-            self.agent.on_state(self, state, self.plan)
-
     def _open_trial(self, t: float) -> None:
         spec = self._phase_specs[self.plan.phase_name]
         cls = self._kinds[self.plan.phase_name].handler

@@ -152,12 +152,9 @@ class _ParticipantOnly:
     def __init__(self, participant: Any) -> None:
         self.participant = participant
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        from orchestrator.machine import trial_state
-
-        parts = trial_state(state)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
         t = orch.clock.now()
-        if parts and parts[2] == "running":
+        if sub == "running":
             from orchestrator.simulation.operator import start_participant_task
 
             start_participant_task(self.participant, orch, plan, t)

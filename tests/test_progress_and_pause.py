@@ -13,7 +13,6 @@ from rich.console import Console
 from orchestrator import progress
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
-from orchestrator.machine import trial_state
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 
@@ -47,8 +46,7 @@ class PausesOnce(SimulatedOperator):
         self.done = False
 
     def on_tick(self, orch: Any, rec: Any) -> None:
-        parts = trial_state(orch.model.state)
-        if not self.done and parts and parts[2] == "ready":
+        if not self.done and orch.sub_state == "ready":
             orch.inputs.send("pause", source="test")
             orch.inputs.send("resume", source="test")
             self.done = True

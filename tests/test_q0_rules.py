@@ -10,7 +10,6 @@ from typing import Any
 from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
-from orchestrator.machine import trial_state
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -33,9 +32,8 @@ class ConfirmAtOnce:
         self.sub: str | None = None
         self.next_t = 0.0
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        parts = trial_state(state)
-        self.sub = parts[2] if parts else None
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        self.sub = sub
         self.next_t = orch.clock.now() + 0.5
 
     def on_tick(self, orch: Any, rec: Any) -> None:

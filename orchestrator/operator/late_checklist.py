@@ -13,7 +13,6 @@ from __future__ import annotations
 from dataclasses import replace
 from typing import Any
 
-from orchestrator.machine import trial_state
 from orchestrator.operator.checklist import Checklist, ChecklistItem
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
@@ -40,10 +39,9 @@ class LateChecklist:
             i.id for i in self.checklist.pending}
 
     # agent hooks (orchestrator.orchestrator calls them in the loop thread)
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        parts = trial_state(state)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
         self.q0 = orch.q0
-        self.armed = bool(self.pending and parts and parts[2] == "ready" and orch.q0 is not None
+        self.armed = bool(self.pending and sub == "ready" and orch.q0 is not None
                           and orch.protocol.kind_of(plan.phase_name).roles.q0 != "provides")
 
     def on_tick(self, orch: Any, rec: Any) -> None:
@@ -108,9 +106,9 @@ class Agents:
     def __init__(self, *agents: Any) -> None:
         self.agents = [a for a in agents if a is not None]
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
         for a in self.agents:
-            a.on_state(orch, state, plan)
+            a.on_state(orch, sub, plan)
 
     def on_tick(self, orch: Any, rec: Any) -> None:
         for a in self.agents:

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from orchestrator.machine import trial_state
-
 SOURCE = "simulated-operator"
 
 
@@ -112,11 +110,10 @@ class SimulatedOperator:
         self._due = self._t + seconds
 
     # Called by the orchestrator after each state change.
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        """Note the new state and tell the participant what is happening."""
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        """Note the trial's new sub-state and tell the participant what is happening."""
         t = orch.clock.now()
-        parts = trial_state(state)
-        self._sub = parts[2] if parts else None
+        self._sub = sub
         self._kind = orch.protocol.kind_of(plan.phase_name) if plan is not None else None
         self._due = t + self.start_pause_s
         if self._sub == "running":

@@ -77,8 +77,8 @@ class ReportingOperator(SimulatedOperator):
         super().__init__(participant)
         self._report = report
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        super().on_state(orch, state, plan)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        super().on_state(orch, sub, plan)
         self._report(len(orch.completed_trials))
 
 

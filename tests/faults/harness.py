@@ -64,9 +64,9 @@ class FaultOperator(SimulatedOperator):
         self.states: list[tuple[float, str]] = []
         self.each_tick: Callable[[Any, Any], None] | None = None
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        self.states.append((orch.clock.now(), state))
-        super().on_state(orch, state, plan)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        self.states.append((orch.clock.now(), sub))
+        super().on_state(orch, sub, plan)
 
     def on_tick(self, orch: Any, rec: Any) -> None:
         t = rec.inputs.t
