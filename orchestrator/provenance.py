@@ -100,10 +100,9 @@ def plugins_used(protocol: Any, reg: Any) -> list[dict[str, Any]]:
     with its distribution (``distribution_source``), in the protocol's order."""
     versions = {(e.what, e.name): (e.package, e.version) for e in reg.entries()}
     used: list[dict[str, Any]] = []
-    for kind in dict.fromkeys(p.kind for p in protocol.phases):
-        package, version = versions[("phase kind", kind)]
-        used.append({"role": "phase kind", "name": kind, **distribution_source(
-            package, version, _source_file(type(reg.phases[kind])))})
+    for kind in {k.name: k for k in protocol.kinds}.values():  # resolved when it was built
+        used.append({"role": "phase kind", "name": kind.name, **distribution_source(
+            kind.package, kind.version, _source_file(type(kind)))})
     for ctype in dict.fromkeys(c.type for c in protocol.controllers.values()):
         package, version = versions[("controller type", ctype)]
         used.append({"role": "controller type", "name": ctype, **distribution_source(

@@ -133,11 +133,6 @@ class Protocol:
         raise KeyError(phase_name)
 
     @property
-    def kinds_by_name(self) -> dict[str, PhaseKind]:
-        """This protocol's kinds by kind name (each phase's, resolved at build)."""
-        return {kind.name: kind for kind in self.kinds}
-
-    @property
     def plugins(self) -> Registry:
         """The registry the protocol was built with (every kind and controller type)."""
         if self.registry is None:
