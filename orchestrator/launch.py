@@ -45,12 +45,13 @@ class Prepared:
     extra_manifest: dict[str, Any] = field(default_factory=dict)
 
 
-def load_checked_protocol(path: str | Path) -> Any:
-    """The validated protocol, or LaunchError with every problem, one per line."""
+def load_checked_protocol(path: str | Path, registry: Any = None) -> Any:
+    """The validated protocol, or LaunchError with every problem, one per line; its kinds
+    resolved from ``registry`` (the command's; left out: the installed plug-ins')."""
     from orchestrator.protocol import ProtocolError, load_protocol
 
     try:
-        return load_protocol(path)
+        return load_protocol(path, registry)
     except ProtocolError as exc:
         lines = [f"{p.file}:{p.line}:{p.col}: {p.message}" for p in exc.problems]
         raise LaunchError("\n".join(lines) or str(exc)) from None
@@ -82,19 +83,20 @@ def prepare_new(
     elsewhere: str = "or choose another --sessions folder",
     rig: Any = None,
     cli: Mapping[str, Any] | None = None,
+    registry: Any = None,
 ) -> Prepared:
     """Validate everything, then create the session and store what reproduces it.
     ``info``: the protocol's participant information as typed (a dry run makes up what is
     missing); ``controller_order``: a study's frozen controller order (``build_schedule``);
     ``elsewhere``: the way out a free-space refusal ends with; ``rig``: the rig profile
     (default: the one ``rigfile.locate`` chooses for ``mode``); ``cli``: the command line's
-    values (``{"--hand": ...}``), the top layer."""
+    values (``{"--hand": ...}``), the top layer; ``registry``: the command's (left out: the
+    installed plug-ins')."""
     from orchestrator.participant_info import InfoError, collect
-    from orchestrator.registry import registry
     from orchestrator.schedule import build_schedule
     from orchestrator.session import Session
 
-    protocol = load_checked_protocol(protocol_path)
+    protocol = load_checked_protocol(protocol_path, registry)
     check_participant(participant)
     schedule = build_schedule(protocol, participant, seed_override=seed,
                               controller_order=controller_order)
@@ -112,9 +114,9 @@ def prepare_new(
         q0, q0_store_path(sessions_root, participant) if q0 is not None else None,
         participant_info))
     protocol = lay.protocol
-    kinds = registry().phases
-    needs_q0 = [p.kind for p in schedule.trials if kinds[p.kind].needs_q0]
-    has_cal = any(kinds[p.kind].provides_q0 for p in schedule.trials)
+    kind_of = protocol.kind_of  # each phase's kind, resolved when the protocol was built
+    needs_q0 = [p.kind for p in schedule.trials if kind_of(p.phase_name).needs_q0]
+    has_cal = any(kind_of(p.phase_name).provides_q0 for p in schedule.trials)
     if needs_q0 and not has_cal and q0 is None:
         raise LaunchError(
             f"{protocol.path}: the protocol's {needs_q0[0]} phase needs q0 but the protocol does "
@@ -151,7 +153,7 @@ def prepare_new(
 
 
 def prepare_resume(session_dir: Path, clock: Clock, mode: str,
-                   cli: Mapping[str, Any] | None = None) -> Prepared:
+                   cli: Mapping[str, Any] | None = None, registry: Any = None) -> Prepared:
     """Reopen an interrupted session at its first unfinished trial, schedule unchanged, on
     the session's copy of its rig profile (``rig.yaml``) with ``cli`` on top."""
     from orchestrator.schedule import Schedule
@@ -163,7 +165,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str,
     lock = take_session_lock(session_dir)  # a live owner: exit 2 before anything changes
     session = Session.open_existing(session_dir, clock=clock)
     m = session.manifest
-    protocol = load_checked_protocol(session_dir / "protocol.yaml")
+    protocol = load_checked_protocol(session_dir / "protocol.yaml", registry)
     if protocol.sha256 != m.get("protocol_sha256"):
         raise LaunchError(f"{session_dir}/protocol.yaml: its SHA-256 no longer matches the "
                           "manifest; the session's protocol copy was changed", 1)

@@ -3,8 +3,9 @@
 It owns the control loop (the one thread that touches the hardware), the state machine (which
 only decides), the session files and the operator input. Every tick the loop calls
 ``Orchestrator._on_tick`` in its own thread: the row is logged, operator events are applied,
-the active trial handler is consulted, and machine triggers fire. State changes are applied
-after a trigger returns — the machine's callback only records them.
+the active trial handler is consulted, and machine triggers fire. The machine's own callbacks
+and guards say which state is entered (``run_states.py``); what that asks of the loop is done
+after the trigger returns.
 
 Every way out — the normal end, ``x``, Ctrl-C, SIGTERM, an exception, a device fault — ends in
 ``_finish``: the hand is opened (again), the session's manifest gets its status and reason, and
@@ -14,8 +15,7 @@ the journal says who ended the run.
 from __future__ import annotations
 
 import threading
-from collections import deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -38,20 +38,18 @@ from orchestrator.devices.chosen import force_model, rig_devices
 from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
-    EMERGENCY,
     FINAL_STATES,
     SETUP,
     RunModel,
     build_machine,
-    trial_state,
 )
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
-from orchestrator.operator.panel_state import snapshot
+from orchestrator.operator.panel_state import PanelFeed, RunView
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
-from orchestrator.registry import registry
 from orchestrator.run_record import RunRecord
+from orchestrator.run_states import RunStates
 from orchestrator.session import JOURNAL_SOURCES, store_q0
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
@@ -69,7 +67,7 @@ class RunOutcome:
     every_trial_done: bool = False  # all trials recorded (an aborted end: only its record failed)
 
 
-class Orchestrator(RunRecord):
+class Orchestrator(RunRecord, RunStates):
     """Runs the trials of a frozen schedule on a hand and a sensor board."""
 
     def __init__(
@@ -121,10 +119,9 @@ class Orchestrator(RunRecord):
         )
         if q0 is not None:
             self.envelope.set_participant(q0, self.force_map)
-        self._kinds = registry().phases
-        types = registry().controllers
-        self._controllers = {
-            name: controller_from_spec(name, spec.mapping(), types)
+        self._kinds = dict(zip((p.name for p in protocol.phases), protocol.kinds, strict=True))
+        self._controllers = {  # the types of the registry the protocol was built with
+            name: controller_from_spec(name, spec.mapping(), protocol.plugins.controllers)
             for name, spec in protocol.controllers.items()
         }
         self._phase_specs = {p.name: p for p in protocol.phases}
@@ -146,16 +143,17 @@ class Orchestrator(RunRecord):
             on_tick=self._on_tick,
         )
         self.calls = self.loop.calls  # every hook below is called through it (plugin_faults)
-        self.calls.name_of = faults.namer(protocol, registry())
-        self.model = RunModel(self._record_change)
+        self.calls.name_of = faults.namer(protocol, protocol.plugins)
+        self.model = RunModel(listener=self)  # the machine's callbacks land below
         initial = SETUP
         if start_index is not None:
             plan = self._plans[start_index]
             initial = f"{plan.phase_name}.t{int(plan.index):02d}.ready"
-        self.machine = build_machine(self.schedule, self.model, initial=initial)
+        self.machine = build_machine(self.schedule, self.model, protocol.kind_of, initial)
         self._trigger = faults.trigger_check(self.machine.events)
 
-        self._changes: list[tuple[str, str, str]] = []
+        # what the machine's callbacks ask of the loop, applied after the trigger returns
+        self._changes: list[Callable[[float], None]] = []
         self._journal: list[tuple[str, str, dict[str, Any]]] = []
         self.handler: TrialHandler | None = None
         self.writer: Any = None
@@ -169,11 +167,11 @@ class Orchestrator(RunRecord):
         self._end_source = "machine"
         self._exit_code = EXIT_OK
         self._stop_lock = threading.Lock()
-        self._trace: deque[tuple[float, float, float]] = deque(maxlen=200)
+        self._panel = PanelFeed()  # the live panel's snapshots (operator/panel_state.py)
         self._snapshot_every = max(1, int(protocol.rate_hz // 20))
         self._ticks = 0
-        self._sub_of: str | None = None  # the state _sub last parsed, and its sub-state
-        self._sub_part: str | None = None
+        # ready, running, questions or suspended (None outside trials): as the machine enters
+        self.sub_state: str | None = "ready" if start_index is not None else None
         self._state_since = 0.0
         self.last_record: TickRecord | None = None
         self._last_handshakes = 0
@@ -252,7 +250,12 @@ class Orchestrator(RunRecord):
         if self.model.state == SETUP:
             self._fire("go")
         else:
-            self._changes.append(("resume", self.model.state, "resume"))
+            # a resume starts in its trial's ready: entered as the machine would enter it
+            state, index = self.model.state, int(self.start_index or 0)
+            self.before_change("resume", state, "resume")
+            self.trial_entered(index)
+            self.entered("ready")
+            self.after_change("resume", state, "resume")
         self._apply_changes(self.clock.now())
         result = None
         watch = StallWatch(self.loop, self.clock, self.envelope.limits.sensor_watchdog_s,
@@ -331,7 +334,7 @@ class Orchestrator(RunRecord):
             self.calls.call(self.agent, "on_tick", self.agent.on_tick, self, rec)
         for event in self.inputs.drain():
             self._on_event(event, t)
-        if self.handler is not None and self._sub() == "running":
+        if self.handler is not None and self.sub_state == "running":
             trigger = self.calls.call(self.handler, "on_tick", self.handler.on_tick, rec,
                                       check=self._trigger)
             if trigger:
@@ -341,7 +344,7 @@ class Orchestrator(RunRecord):
             self._flush_journal()
         self._ticks += 1
         if self.box is not None and self._ticks % self._snapshot_every == 0:
-            self._publish(rec)
+            self.box.value = self._panel.snapshot(self.view(), rec)
         if self.model.state in FINAL_STATES:
             self._stop("machine", "completed" if self.model.state == COMPLETED else
                        (self._end_reason or "aborted"), self._exit_code)
@@ -363,21 +366,14 @@ class Orchestrator(RunRecord):
         if self._sensor_lost is None:
             self._sensor_lost = trip.reason
             self.note("safety", "sensor_lost", reason=trip.reason, state=self.model.state)
-        if self._sub() == "running":
+        if self.sub_state == "running":
             self._suspended_by = trip.reason
             self.note("safety", "trial_suspended", trial=self.plan.index, reason=trip.reason)
             self._fire("suspend")
         return True
 
-    def _sub(self) -> str | None:
-        state = self.model.state
-        if state != self._sub_of:  # asked every tick; parse only when the state changed
-            parts = trial_state(state)
-            self._sub_of, self._sub_part = state, parts[2] if parts else None
-        return self._sub_part
-
     def _on_event(self, event: OperatorEvent, t: float) -> None:
-        sub = self._sub()
+        sub = self.sub_state
         if event.kind == "note":
             self.note(event.source, "operator_note", text=str(event.value))
             return
@@ -393,18 +389,18 @@ class Orchestrator(RunRecord):
             self._quit = True
             self._stop(event.source, "operator ended the run (q)", EXIT_OK)
             return
-        if sub in ("ready", "suspended") and event.kind in ("start", "confirm") and (
-            self._sensor_lost is not None
-        ):
-            self.note(event.source, "start_refused", state=sub,
-                      why=f"sensor board still silent ({self._sensor_lost})")
-            return
-        if sub == "ready" and event.kind in ("start", "confirm") and self.paused:
-            self.note(event.source, "start_refused", state=sub, why="paused: r resumes")
-            return
-        if sub == "ready" and event.kind in ("start", "confirm") and not self.paused:
-            self.note(event.source, "trial_start_requested")
-            self._fire("begin")
+        if sub in ("ready", "suspended") and event.kind in ("start", "confirm"):
+            # the machine's guards of begin and retry, asked first to say why not
+            why = (f"sensor board still silent ({self._sensor_lost})" if not self.sensor_present()
+                   else "paused: r resumes" if sub == "ready" and not self.not_paused() else None)
+            if why is not None:
+                self.note(event.source, "start_refused", state=sub, why=why)
+            elif sub == "ready":
+                self.note(event.source, "trial_start_requested")
+                self._fire("begin")
+            elif event.kind == "confirm":
+                self.note(event.source, "suspension_confirmed")
+                self._fire("retry")
         elif sub == "running" and event.kind == "suspend":
             # e.g. the participant pulled out: the hand opens, the trial waits for a confirm
             self._suspended_by = "operator suspended the trial"
@@ -418,9 +414,6 @@ class Orchestrator(RunRecord):
                 self._fire(trigger)
         elif sub == "questions" and self.questionnaire is not None:
             self._on_answer(event)
-        elif sub == "suspended" and event.kind == "confirm":
-            self.note(event.source, "suspension_confirmed")
-            self._fire("retry")
 
     def _on_answer(self, event: OperatorEvent) -> None:
         q = self.questionnaire
@@ -444,9 +437,6 @@ class Orchestrator(RunRecord):
             self._trial_done(self.plan)
             self._fire("answered")
 
-    def _questions(self) -> Sequence[Any]:
-        return self._phase_specs[self.plan.phase_name].questions
-
     def _fire(self, trigger: str) -> None:
         try:
             getattr(self.model, trigger)()
@@ -457,51 +447,10 @@ class Orchestrator(RunRecord):
                 raise
             self.note("machine", "ignored_trigger", trigger=trigger, state=self.model.state)
 
-    def _record_change(self, source: str, dest: str, event: str) -> None:
-        self._changes.append((source, dest, event))
-
     # ------------------------------------------------------------------ state changes
-    def _apply_changes(self, t: float) -> None:
-        while self._changes:
-            source, dest, event = self._changes.pop(0)
-            self._enter(source, dest, event, t)
-
-    def _enter(self, source: str, state: str, event: str, t: float) -> None:
-        self.note("machine", "state", src=source, dest=state, trigger=event)
-        self._state_since = t
-        left = trial_state(source) if source not in ("resume",) else None
-        if left is not None and left[2] == "running":
-            self._close_trial(t, completed=event == "finish")
-        if state == EMERGENCY:
-            self.set_mode(OpenHand())
-            self._fire("halt")
-            return
-        if state in FINAL_STATES:
-            self.set_mode(OpenHand())
-            return
-        parts = trial_state(state)
-        if parts is None:
-            return
-        _phase, index, sub = parts
-        self.plan = self._plans[index]
-        if sub == "ready":
-            self.set_mode(OpenHand())
-            self.questionnaire = None
-            self._suspended_by = None
-        elif sub == "running":
-            self._open_trial(t)
-        elif sub == "questions":
-            self.set_mode(OpenHand())
-            spec = self._phase_specs[self.plan.phase_name]
-            self.questionnaire = Questionnaire(spec.questions, scale=spec.scale)
-        elif sub == "suspended":
-            self.set_mode(OpenHand())
-        if self.agent is not None:
-            self.agent.on_state(self, state, self.plan)
-
     def _open_trial(self, t: float) -> None:
         spec = self._phase_specs[self.plan.phase_name]
-        cls = self._kinds[self.plan.kind].handler
+        cls = self._kinds[self.plan.phase_name].handler
         handler = self.calls.call(cls, "__init__", cls, self, self.plan, spec)
         self.handler = handler
         mode = self.calls.call(handler, "start", handler.start, t, check=faults.mode_check)
@@ -526,7 +475,7 @@ class Orchestrator(RunRecord):
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
-        if completed and not self._kinds[self.plan.kind].questionnaire:
+        if completed and not self._kinds[self.plan.phase_name].questionnaire:
             # a trial with a questionnaire is done once it is answered
             self._trial_done(self.plan)
 
@@ -541,9 +490,14 @@ class Orchestrator(RunRecord):
             self.session.journal(source, event, **details)
 
     # ------------------------------------------------------------------ display
-    def _publish(self, rec: TickRecord) -> None:
-        assert self.box is not None  # only called with a panel
-        self.box.value = snapshot(self, rec)
+    def view(self) -> RunView:
+        """The run as the panel may read it (a frozen copy of what it shows)."""
+        plan = self.plan
+        return RunView(plan, self.handler, self.sub_state,
+                       self._in_phase[int(plan.index)] if plan is not None else (0, 0),
+                       self._state_since, self._last_handshakes, self.questionnaire,
+                       self.paused, self.board.stats, self.delay.tau_s,
+                       self.loop.stats.late_ticks, self.protocol.safety.f_h_trip_n)
 
     # ------------------------------------------------------------------ the end
     def _finish(self, result: Any) -> RunOutcome:
@@ -582,7 +536,6 @@ class Orchestrator(RunRecord):
         status, reason, code = self._write_end(t, status, reason, code, opened, torn, _utc())
         return RunOutcome(status, reason, code, Path(self.session.path),
                           every_trial_done=self.model.state == COMPLETED)
-
 
 
 def _operator_code(reason: str) -> ExitCode:

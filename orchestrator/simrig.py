@@ -6,7 +6,6 @@ Used by ``handshake dry-run`` and ``handshake resume --dry-run``.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import urllib.parse
 from collections.abc import Iterator, Mapping
@@ -21,7 +20,7 @@ from orchestrator.launch import Prepared, execute, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import RunOutcome
-from orchestrator.realtime import wrap_around
+from orchestrator.realtime import RealtimePlan, wrap_around
 from orchestrator.simulation.operator import SimulatedOperator
 
 
@@ -42,14 +41,14 @@ def clock_for(realtime: bool) -> Clock:
 
 
 def simulated_answers(protocol_path: str | Path, participant: str, seed: int | None,
-                      info: Mapping[str, str]) -> dict[str, str]:
+                      info: Mapping[str, str], registry: Any = None) -> dict[str, str]:
     """``info`` plus the simulated participant's own answer to each field a phase asks of
     them (``InfoField.simulated_by``, e.g. their hand size), so a dry run uses the same person
     the world simulates (drawn from the id and ``seed``, as ``build_sim_rig`` does)."""
     from orchestrator.launch import load_checked_protocol
     from orchestrator.simulation import population
 
-    fields = [f for f in load_checked_protocol(protocol_path).participant_info
+    fields = [f for f in load_checked_protocol(protocol_path, registry).participant_info
               if f.simulated_by is not None and f.id not in info]
     if not fields:
         return dict(info)
@@ -97,8 +96,22 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     return SimRigParts(name, world, participant, hand, board)
 
 
+@dataclass(frozen=True)
+class SimRunOptions:
+    """How a simulated run is shown and driven: ``realtime`` (wall-clock pace, the live
+    panel), who presses the keys (``operator``: None for the simulated operator, or
+    ``"keyboard"``), ``quiet`` (no progress bar), where sessions go (None: above the
+    session's folder) and the real-time plan (``preflight.check_host``'s)."""
+
+    realtime: bool = False
+    operator: str | None = None
+    quiet: bool = False
+    sessions: Path | None = None
+    realtime_plan: RealtimePlan | None = None
+
+
 def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
-                 args: argparse.Namespace, agent: Any = None, lab: Any = None,
+                 options: SimRunOptions, agent: Any = None, lab: Any = None,
                  late: Any = None) -> RunOutcome:
     """Run on the simulated rig, with the live panel and keyboard when asked for; ``agent``
     replaces the simulated operator (scripts and tests that press keys of their own); ``lab``
@@ -109,8 +122,8 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
     from orchestrator.operator.late_checklist import Agents, GatedBox, GatedInput
 
     inputs = GatedInput(late) if late is not None else OperatorInput()
-    realtime = bool(getattr(args, "realtime", False))
-    keyboard = getattr(args, "operator", None) == "keyboard"
+    realtime = options.realtime
+    keyboard = options.operator == "keyboard"
     interactive = realtime and sys.stdin.isatty()
     if agent is None:
         agent = _ParticipantOnly(rig.participant) if keyboard else (
@@ -124,15 +137,14 @@ def run_prepared(prepared: Prepared, rig: SimRigParts, clock: Clock,
 
     def around(orch: Any) -> Any:
         return _operator_terminal(inputs, box, interactive, realtime, orch,
-                                  quiet=bool(getattr(args, "quiet", False)))
+                                  quiet=options.quiet)
 
     try:
         return execute(prepared, clock=clock, hand=rig.hand, board=rig.board,
-                       sessions_root=args.sessions if hasattr(args, "sessions") else
+                       sessions_root=options.sessions if options.sessions is not None else
                        prepared.session.path.parent.parent,
                        inputs=inputs, box=box, agent=agent, hardware_identity=identity,
-                       around=wrap_around(getattr(args, "realtime_plan", None),
-                                          compose(around, lab)))
+                       around=wrap_around(options.realtime_plan, compose(around, lab)))
     finally:
         registry.unregister(rig.name)
 
@@ -143,12 +155,9 @@ class _ParticipantOnly:
     def __init__(self, participant: Any) -> None:
         self.participant = participant
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        from orchestrator.machine import trial_state
-
-        parts = trial_state(state)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
         t = orch.clock.now()
-        if parts and parts[2] == "running":
+        if sub == "running":
             from orchestrator.simulation.operator import start_participant_task
 
             start_participant_task(self.participant, orch, plan, t)

@@ -3,7 +3,6 @@ q0 confirmed with no contact ever seen needs a second, journaled confirmation.""
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 from typing import Any
@@ -11,8 +10,7 @@ from typing import Any
 from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
 from orchestrator.launch import prepare_new
-from orchestrator.machine import trial_state
-from orchestrator.simrig import build_sim_rig, run_prepared
+from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -34,9 +32,8 @@ class ConfirmAtOnce:
         self.sub: str | None = None
         self.next_t = 0.0
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        parts = trial_state(state)
-        self.sub = parts[2] if parts else None
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        self.sub = sub
         self.next_t = orch.clock.now() + 0.5
 
     def on_tick(self, orch: Any, rec: Any) -> None:
@@ -58,7 +55,7 @@ def _run(tmp_path: Path, presses: int) -> tuple[dict, list[dict]]:
     prepared = prepare_new(ROOT / "protocols" / "calibrate_q0.yaml", "Q0Z", tmp_path, clock,
                            mode="dry-run")
     rig = build_sim_rig(prepared, clock)
-    args = argparse.Namespace(sessions=tmp_path, quiet=True, realtime=False)
+    args = SimRunOptions(sessions=tmp_path, quiet=True)
     run_prepared(prepared, rig, clock, args, agent=ConfirmAtOnce(presses))
     session = prepared.session.path
     journal = [json.loads(x) for x in (session / "journal.jsonl").read_text().splitlines()]

@@ -25,10 +25,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Print what is installed."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.devices import device_registry
-    from orchestrator.registry import registry
 
-    entries = registry().entries() + device_registry().entries()
+    entries = loaded_registry().entries() + device_registry().entries()
     if args.json:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
                            "version": e.version, "description": e.description}

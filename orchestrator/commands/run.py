@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
+from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
 from orchestrator.exit_codes import ExitCode
-from orchestrator.lab.options import add_arguments as add_lsl_arguments
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -33,9 +33,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
                         help="participant information the protocol asks for (participant_info:"
                              "), e.g. --info handedness=right; asked at the terminal if missing")
-    from orchestrator import preflight
-
-    preflight.add_arguments(parser, real_rig=True)
+    add_host_arguments(parser, real_rig=True)
     add_lsl_arguments(parser)
 
 
@@ -43,32 +41,37 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
     from orchestrator import preflight
+    from orchestrator.commands import loaded_registry
+    from orchestrator.commands.options import check_host, lab_options
     from orchestrator.commands.rig_option import cli_values, rig_of
     from orchestrator.control.clock import MonotonicClock
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import load_checked_protocol, on_rig, prepare_new, report
     from orchestrator.rig import check_real_ports
 
-    check_extra(args)  # --lsl without the extra: exit 2 before any folder or port
+    lab = lab_options(args)
+    check_extra(lab)  # --lsl without the extra: exit 2 before any folder or port
+    reg = loaded_registry()
     rig = rig_of(args, real=True)
-    lay = on_rig(load_checked_protocol(args.protocol), rig)  # the rig's refusals: exit 2 here
+    # the rig's refusals: exit 2 here
+    lay = on_rig(load_checked_protocol(args.protocol, reg), rig)
     check_real_ports(lay.protocol.hardware, hand_url=args.hand, sensors_url=args.sensors,
                      where={"--hand": lay.values["hardware.hand.port"].at,
                             "--sensors": lay.values["hardware.sensors.port"].at})
     clock = MonotonicClock()
     # the real-time permission and the doctor: exit 2 here, no folder made, no port opened
-    forced = preflight.check_host(args, args.protocol, real_rig=True)
+    check = check_host(args, args.protocol, real_rig=True, registry=reg)
     prepared = prepare_new(args.protocol, args.participant, args.sessions, clock,
-                           seed=args.seed, mode="run", info=_info(args), rig=rig,
-                           cli=cli_values(args))
-    preflight.record(args, prepared.session, forced)
-    with lab_streams(args, prepared, clock, "run") as lab:
-        outcome = run_on_rig(prepared, clock, args, lab=lab)
+                           seed=args.seed, mode="run", info=_info(args, reg), rig=rig,
+                           cli=cli_values(args), registry=reg)
+    preflight.record(check, prepared.session)
+    with lab_streams(lab, prepared, clock, "run") as tap:
+        outcome = run_on_rig(prepared, clock, args, lab=tap)
     report(outcome)
     return ExitCode(outcome.exit_code)
 
 
-def _info(args: argparse.Namespace) -> dict[str, str]:
+def _info(args: argparse.Namespace, registry: Any) -> dict[str, str]:
     """``--info`` values, and at a terminal the protocol's missing fields asked one by one
     (before any port opens; ``x`` and Ctrl-C stop there too: ``operator.info_prompt``)."""
     import sys
@@ -83,7 +86,7 @@ def _info(args: argparse.Namespace) -> dict[str, str]:
         raise LaunchError(str(exc)) from None
     if not sys.stdin.isatty():
         return given
-    return ask_missing(load_checked_protocol(args.protocol).participant_info, given)
+    return ask_missing(load_checked_protocol(args.protocol, registry).participant_info, given)
 
 
 def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = None) -> Any:

@@ -21,8 +21,9 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from orchestrator.commands.options import add_host_arguments, int_between
 from orchestrator.exit_codes import ExitCode
-from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS, int_between
+from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS
 from orchestrator.study.roster import StudyError
 
 if TYPE_CHECKING:
@@ -81,9 +82,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
                    help="participant information the protocol asks for, as for `run` "
                    "(asked at the terminal if missing)")
     _accept(p)
-    from orchestrator import preflight
-
-    preflight.add_arguments(p, real_rig=True)
+    add_host_arguments(p, real_rig=True)
     p = sub.add_parser("withdraw", help="mark a participant withdrawn (files are kept)")
     p.add_argument("dir", type=Path, help=DIR_HELP)
     p.add_argument("participant", metavar="ID", help="the participant's id, e.g. P04")
@@ -109,9 +108,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     from orchestrator.commands.analyze import add_choice_arguments
 
     add_choice_arguments(p, study=True)
-    from orchestrator.population import power
+    from orchestrator.commands import study_power
 
-    power.configure(sub.add_parser(
+    study_power.configure(sub.add_parser(
         "power", help="probability of finding each effect, by study size, under the simulated "
                       "population (docs/simulation.md)"))
 
@@ -124,12 +123,14 @@ def _accept(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the step; StudyError and LaunchError leave with their one-line reason."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError
 
     if args.study_command == "power":
-        from orchestrator.population import power
+        from orchestrator.commands import study_power
 
-        return power.run(args)
+        return study_power.run(args)
+    args.registry = loaded_registry()  # loaded once, passed to every stage below
     step = {"init": _init, "status": _status, "next": _next, "withdraw": _withdraw,
             "dry-run": _dry_run, "analyze": _analyze}[args.study_command]
     try:
@@ -144,7 +145,7 @@ def _init(args: argparse.Namespace) -> int:
     from orchestrator.study.plan import create_study
 
     study = create_study(args.dir, args.protocol, args.participants, prefix=args.prefix,
-                         design=args.design, seed=args.seed)
+                         design=args.design, seed=args.seed, registry=args.registry)
     print(f"study {study.path}: {len(study.participants)} participants, {study.design} design, "
           f"{study.trials_per_participant} trials each; roster {study.file}")
     warning = balance_warning(study.design, len(study.controllers), len(study.participants))
@@ -160,7 +161,7 @@ def _status(args: argparse.Namespace) -> int:
     from orchestrator.study.state import next_step, participant_states
 
     study = load_study(args.dir)
-    states = participant_states(study)
+    states = participant_states(study, args.registry)
     step = next_step(study, states)
     if args.json:
         print(json.dumps({"study": str(study.path), "protocol": study.protocol_file,
@@ -226,7 +227,7 @@ def _checked(study: Any, args: argparse.Namespace) -> Any:
     """The protocol, after the hash check (recording an accepted change)."""
     from orchestrator.study.plan import accept_protocol_change, checked_protocol
 
-    protocol = checked_protocol(study, args.accept_protocol_change)
+    protocol = checked_protocol(study, args.accept_protocol_change, args.registry)
     if args.accept_protocol_change:
         accept_protocol_change(study, protocol, args.accept_protocol_change)
     return protocol
@@ -249,10 +250,11 @@ def _next(args: argparse.Namespace) -> int:
         study.participant(args.participant)  # unknown id: refused here
     from orchestrator.study.plan import checked_protocol
 
-    checked_protocol(study, args.accept_protocol_change)  # refuse before taking the lock
+    # refuse before taking the lock
+    checked_protocol(study, args.accept_protocol_change, args.registry)
     with StudyLock(study, "study next"):
         _checked(study, args)
-        states = participant_states(study, holding_lock=True)
+        states = participant_states(study, args.registry, holding_lock=True)
         state: ParticipantState | None
         if args.participant:
             state = next(s for s in states if s.id == args.participant)
@@ -272,6 +274,7 @@ def _next(args: argparse.Namespace) -> int:
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     from orchestrator import preflight
+    from orchestrator.commands.options import check_host
     from orchestrator.launch import report
     from orchestrator.study.sessions import (
         journal_not_started,
@@ -285,7 +288,7 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
     if args.dry_run:
         # --rt, --lock-memory (the protocol's realtime: with --realtime) as `dry-run` takes
         # them: a refusal is exit 2 here, before any session folder is made
-        preflight.check_host(args, protocol_file, real_rig=False)
+        check_host(args, protocol_file, real_rig=False, registry=args.registry)
         ran = run_next_simulated(study, state, quiet=False, realtime=args.realtime,
                                  realtime_plan=args.realtime_plan)
         if ran.status != "completed":
@@ -298,14 +301,14 @@ def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
 
     clock = MonotonicClock()
     # the real-time permission and the doctor, as `run` does: exit 2 before any port opens
-    forced = preflight.check_host(args, protocol_file, real_rig=True)
+    check = check_host(args, protocol_file, real_rig=True, registry=args.registry)
     args.protocol = str(protocol_file)
-    info = _info(args) if state.resume is None else None
+    info = _info(args, args.registry) if state.resume is None else None
     from orchestrator.commands.rig_option import cli_values, rig_of
 
     prepared = prepare(study, state, clock, "run", info=info, rig=rig_of(args, real=True),
-                       cli=cli_values(args))
-    preflight.record(args, prepared.session, forced)
+                       cli=cli_values(args), registry=args.registry)
+    preflight.record(check, prepared.session)
     session = relative(study, prepared.session.path)
     journal_start(study, state, session, "run")
     args.sessions = study.sessions_root
@@ -338,10 +341,10 @@ def _dry_run(args: argparse.Namespace) -> int:
     from orchestrator.study.state import next_step, participant_states
 
     study = load_study(args.dir)
-    checked_protocol(study, args.accept_protocol_change)
+    checked_protocol(study, args.accept_protocol_change, args.registry)
     with StudyLock(study, f"study dry-run -j {args.jobs}"):
         _checked(study, args)
-        states = participant_states(study, holding_lock=True)
+        states = participant_states(study, args.registry, holding_lock=True)
         todo = remaining(states)
         if not todo:
             print(next_step(study, states))
@@ -358,7 +361,7 @@ def _dry_run(args: argparse.Namespace) -> int:
         print(f"{r.participant}: {r.status}: {r.reason}", file=sys.stderr)
     print(f"{len(result.ran) - len(bad)}/{len(todo)} participants completed in "
           f"{result.wall_s:.1f} s wall with -j {args.jobs} ({result.sim_s:.0f} s simulated)")
-    print(next_step(study, participant_states(study)))
+    print(next_step(study, participant_states(study, args.registry)))
     if result.interrupted:
         return ExitCode.INTERRUPTED
     return ExitCode.FAILED if bad or result.errors else ExitCode.OK
@@ -369,4 +372,4 @@ def _analyze(args: argparse.Namespace) -> int:
     from orchestrator.study.report import analyse_study
 
     return analyse_study(args.dir, out=args.out, pdf=args.pdf, as_json=args.json,
-                         options=choice_options(args))
+                         options=choice_options(args), reg=args.registry)

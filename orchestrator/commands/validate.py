@@ -41,12 +41,14 @@ def _is_rig(name: str) -> bool:
 
 def run(args: argparse.Namespace) -> int:
     """Validate each file; report all problems of all files."""
+    from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError
     from orchestrator.protocol import ProtocolError, load_protocol
     from orchestrator.rigfile import RigError, load_rig
     from orchestrator.rigfile.capability import rig_problems_for
     from orchestrator.rigfile.locate import choose, load_chosen
 
+    reg = loaded_registry()
     bad = 0
     rig = None
     for name in args.files:
@@ -64,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                       f"{r.sha256[:12]}")
             continue
         try:
-            p = load_protocol(name)
+            p = load_protocol(name, reg)
         except ProtocolError as exc:
             bad += 1
             for problem in exc.problems:

@@ -60,8 +60,6 @@ def _words(n: int, raw: bool) -> str:
 
 def capability_problems(protocol: Protocol, rig: RigProfile) -> list[Problem]:
     """Every phase that needs more of the force sensor than the rig's gives, at its kind:."""
-    from orchestrator.registry import registry
-
     gives = sensor_gives(rig)
     if gives is None:
         return []
@@ -69,10 +67,9 @@ def capability_problems(protocol: Protocol, rig: RigProfile) -> list[Problem]:
     if doc is None:
         return []
     device = rig.at(("devices", "sensors"))
-    kinds = registry().phases
     out: list[Problem] = []
     for i, spec in enumerate(protocol.phases):
-        needs = kinds[spec.kind].roles.needs
+        needs = protocol.kind_of(spec.name).roles.needs  # resolved when it was built
         short = needs.force_channels > gives.channels
         raw = needs.raw_counts and gives.reports != "counts"
         if not (short or raw):
@@ -101,10 +98,10 @@ def _rechecked(protocol: Protocol, rig: RigProfile, data: dict[str, Any], doc: A
     if overlay_sensors == mine:
         return []
     overlay = {**data, "hardware": {**(data.get("hardware") or {}), "sensors": overlay_sensors}}
-    before = set(semantic_problems(doc, data))
+    before = set(semantic_problems(doc, data, protocol.plugins))
     where = rig.at(("devices", "sensors", "settings"))
     return [Problem(p.file, p.line, p.col, f"{p.message} (the rig's sensor settings: {where})")
-            for p in semantic_problems(doc, overlay) if p not in before]
+            for p in semantic_problems(doc, overlay, protocol.plugins) if p not in before]
 
 
 def rig_problems_for(protocol: Protocol, rig: RigProfile) -> list[Problem]:

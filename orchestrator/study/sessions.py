@@ -4,7 +4,6 @@ and run it on the simulated rig for the study's dry run."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import time
 from collections.abc import Callable
@@ -36,7 +35,7 @@ class Ran:
 
 def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
             info: dict[str, str] | None = None, rig: Any = None,
-            cli: dict[str, Any] | None = None) -> Any:
+            cli: dict[str, Any] | None = None, registry: Any = None) -> Any:
     """A launch.Prepared for ``state``: the interrupted session reopened (on its own copy of
     the rig profile), or a new session whose user-study order is the participant's frozen one,
     on ``rig`` (default: the one ``rigfile.locate`` chooses for ``mode``) with the command
@@ -46,16 +45,17 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
     entry = study.participant(state.id)
     try:
         if state.resume is not None:
-            prepared = prepare_resume(state.resume, clock, mode, cli=cli)
+            prepared = prepare_resume(state.resume, clock, mode, cli=cli, registry=registry)
         else:
             if mode == "dry-run":  # the simulated participant answers about themselves
                 from orchestrator.simrig import simulated_answers
 
-                info = simulated_answers(study.protocol_file, state.id, None, info or {})
+                info = simulated_answers(study.protocol_file, state.id, None, info or {},
+                                         registry)
             prepared = prepare_new(study.protocol_file, state.id, study.sessions_root, clock,
                                    mode=mode, info=info, controller_order=entry.order or None,
                                    elsewhere="there (a study's sessions stay in its folder)",
-                                   rig=rig, cli=cli)
+                                   rig=rig, cli=cli, registry=registry)
             prepared.session.update_manifest(study={
                 "folder": str(study.path.resolve()), "design": study.design,
                 "order": entry.order, "order_sha256": order_sha256(entry.id, entry.order)})
@@ -80,8 +80,8 @@ class ReportingOperator(SimulatedOperator):
         super().__init__(participant)
         self._report = report
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        super().on_state(orch, state, plan)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        super().on_state(orch, sub, plan)
         self._report(len(orch.completed_trials))
 
 
@@ -99,7 +99,7 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     import sys
 
     from orchestrator.rig import run_checklist
-    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared
+    from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")
@@ -117,9 +117,9 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     agent = ReportingOperator(rig.participant, on_trial) if on_trial is not None else None
     if agent_factory is not None:
         agent = agent_factory(rig.participant)
-    args = argparse.Namespace(sessions=study.sessions_root, realtime=realtime, quiet=quiet,
-                              operator=None, realtime_plan=realtime_plan)
-    outcome = run_prepared(prepared, rig, clock, args, agent=agent)
+    options = SimRunOptions(realtime=realtime, quiet=quiet, sessions=study.sessions_root,
+                            realtime_plan=realtime_plan)
+    outcome = run_prepared(prepared, rig, clock, options, agent=agent)
     done = len(prepared.session.manifest.get("completed_trials") or [])
     return Ran(state.id, session, outcome.status, outcome.reason, outcome.exit_code, done,
                float(clock.now()), state.resume is not None)

@@ -64,15 +64,15 @@ class FaultOperator(SimulatedOperator):
         self.states: list[tuple[float, str]] = []
         self.each_tick: Callable[[Any, Any], None] | None = None
 
-    def on_state(self, orch: Any, state: str, plan: Any) -> None:
-        self.states.append((orch.clock.now(), state))
-        super().on_state(orch, state, plan)
+    def on_state(self, orch: Any, sub: str, plan: Any) -> None:
+        self.states.append((orch.clock.now(), sub))
+        super().on_state(orch, sub, plan)
 
     def on_tick(self, orch: Any, rec: Any) -> None:
         t = rec.inputs.t
         for f in self.at:
             if f.t is None and orch.handler is not None and orch.plan.index == f.trial and (
-                orch._sub() == "running" and t - orch.handler.t_start >= f.after_s
+                orch.sub_state == "running" and t - orch.handler.t_start >= f.after_s
             ):
                 f.t, f.perf = t, time.perf_counter()
                 f.action(self.rig)
