@@ -292,6 +292,7 @@ def serve_pty(
     poller.register(master, select.POLLIN)
     if pty.watch is not None:
         poller.register(pty.watch, select.POLLIN)
+    readable = [master] if pty.watch is None else [master, pty.watch]
     pending = b""
     boot_at: float | None = None  # clock time the pending reset completes
     host_open = False
@@ -340,8 +341,8 @@ def serve_pty(
                 pending = pending[-4096:]  # the host stopped reading: the oldest bytes are lost
             due = board.next_frame_time()
             wait = 0.05 if due is None else max(0.0, min(0.05, due - clock.now()))
-            if wait > 0:
-                poller.poll(wait * 1000)
+            if wait > 0:  # select, not poll: poll rounds up to whole ms, which would hold
+                select.select(readable, [], [], wait)  # every frame up to 1 ms past its time
     finally:
         pty.close()
         for s, handler in previous.items():
