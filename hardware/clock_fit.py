@@ -29,6 +29,12 @@ PPM = 1e-6
 MIN_SLOPE_SPAN_S = 1.0  # below this span of device time only the offset is fitted
 BELOW_S = 1e-6  # a frame this far under the line moves it at once (finer is rounding noise)
 REFIT_BLOCKS = 4  # the window's line is refitted every this many blocks (a frame below it: at once)
+KEEP = 2  # frames of least delay kept per block
+LOW_FRACTION = 0.01  # of the window's frames, this many may lie under the line
+SEARCH_PPM = 50.0  # the robust line's slope is sought this far either side of the hull's
+SEARCH_TOL = 1e-8  # ... to this (0.01 ppm)
+NEAR_S = 1e-3  # only points this close above the hull shape the robust line
+STARTUP_BLOCKS = 8  # until then every frame under the line moves it at once
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,6 +106,47 @@ def envelope_line(points: list[tuple[float, float]], slope: float = 1.0) -> _Lin
     return _Line(hull[-1][1] - slope * hull[-1][0], slope)  # unreachable: mean_b <= max b
 
 
+def _below_cost(points: list[tuple[float, float]], s: float, m: int) -> tuple[float, float]:
+    """For slope ``s``: the offset that leaves ``m`` points under the line, and the quantile
+    regression's loss there (``tau`` = the share of points under it)."""
+    r = sorted(h - s * b for b, h in points)
+    a = r[m]
+    tau = (m + 0.5) / len(r)
+    return sum(tau * (x - a) if x >= a else (tau - 1.0) * (x - a) for x in r), a
+
+
+def robust_line(points: list[tuple[float, float]], below: int, slope: float = 1.0) -> _Line | None:
+    """The lower envelope that lets ``below`` points lie under it: a low-quantile regression
+    line, so one frame that came through unusually fast (the host's latency floor dips for a
+    moment) cannot tilt it, as it tilts the hull's edge. Found by golden-section search of the
+    slope near the hull's (the loss is convex in it); the hull's line is kept unless the
+    search beats it, so points on one line give that line exactly."""
+    hull = envelope_line(points, slope)
+    if hull is None or below < 1 or points[-1][0] - points[0][0] < MIN_SLOPE_SPAN_S:
+        return hull
+    # only points near the floor have a say: a stretch of late frames (a USB hiccup) has none
+    points = [p for p in points if p[1] - hull.at(p[0]) <= NEAR_S]
+    if len(points) <= 4 * below or points[-1][0] - points[0][0] < MIN_SLOPE_SPAN_S:
+        return hull
+    best_cost, _ = _below_cost(points, hull.s, below)
+    lo, hi = hull.s - SEARCH_PPM * PPM, hull.s + SEARCH_PPM * PPM
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = _below_cost(points, x1, below)[0], _below_cost(points, x2, below)[0]
+    while hi - lo > SEARCH_TOL:
+        if f1 < f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = _below_cost(points, x1, below)[0]
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = _below_cost(points, x2, below)[0]
+    s = (lo + hi) / 2.0
+    cost, a = _below_cost(points, s, below)
+    return _Line(a, s) if cost < best_cost * (1.0 - 1e-9) else hull
+
+
 class ClockSync:
     """The online fit of one device clock. ``add(b, h)`` for every frame returns its sample
     time on the host clock, from the fit made so far; ``fit`` is the latest fit."""
@@ -114,7 +161,7 @@ class ClockSync:
 
     def reset(self) -> None:
         """Forget everything (the device restarted its clock)."""
-        self._minima: deque[tuple[float, float]] = deque()  # (b, h) of least delay per block
+        self._kept: deque[list[tuple[float, float]]] = deque()  # per block: least delay (b, h)
         self._sums: deque[tuple[int, float, float]] = deque()  # (n, sum r, sum r^2) per block
         self._block: list[tuple[float, float]] = []
         self._block_end = -math.inf
@@ -138,11 +185,13 @@ class ClockSync:
         self.frames += 1
         self._newest = device_s
         line = self._line
-        if line is None or host_s < line.at(device_s) - BELOW_S:  # under it: the line was wrong
+        if line is None or (host_s < line.at(device_s) - BELOW_S
+                            and len(self._kept) < STARTUP_BLOCKS):  # the line was wrong
             self._refit(extra=(device_s, host_s))
             line = self._line
         assert line is not None
-        return line.at(device_s)
+        t = line.at(device_s)
+        return t if t <= host_s else host_s  # one of the few under the line: never after it
 
     # -- the fit --------------------------------------------------------------------------
     def _close_block(self) -> None:
@@ -151,37 +200,47 @@ class ClockSync:
             return
         self._block = []
         s = self._line.s if self._line is not None else 1.0
-        self._minima.append(min(block, key=lambda p: p[1] - s * p[0]))
+        self._kept.append(sorted(sorted(block, key=lambda p: p[1] - s * p[0])[:KEEP]))
+        self._sums.append((len(block), 0.0, 0.0))  # its residuals are added below
         newest = block[-1][0]
-        while self._minima and self._minima[0][0] < newest - self.window_s:
-            self._minima.popleft()
+        while self._kept and self._kept[0][0][0] < newest - self.window_s:
+            self._kept.popleft()
+            self._sums.popleft()
         self._blocks += 1
-        if self._line is None or self._blocks % REFIT_BLOCKS == 0 or len(self._minima) < 8:
+        if (self._line is None or self._blocks % REFIT_BLOCKS == 0
+                or len(self._kept) < STARTUP_BLOCKS):
             self._refit()  # drift moves the line slowly: a refit per second is enough
         line = self._line
         assert line is not None
         a, s = line.a, line.s
         r = [h - a - s * b for b, h in block]
-        self._sums.append((len(r), sum(r), sum(x * x for x in r)))
-        while len(self._sums) > len(self._minima):
-            self._sums.popleft()
+        self._sums[-1] = (len(r), sum(r), sum(x * x for x in r))
+
+    def _points(self) -> list[tuple[float, float]]:
+        return [p for kept in self._kept for p in kept]
+
+    def _below(self, share: float = 1.0) -> int:
+        """How many points the robust line may leave under it (none while starting up)."""
+        if len(self._kept) < STARTUP_BLOCKS:
+            return 0
+        return int(LOW_FRACTION * share * sum(n for n, _, _ in self._sums))
 
     def _refit(self, extra: tuple[float, float] | None = None) -> None:
-        points = list(self._minima)
+        points = self._points()
         if extra is not None:
             points.append(extra)
         slope = self._line.s if self._line is not None else 1.0
-        self._line = envelope_line(points, slope)
+        self._line = robust_line(points, self._below(), slope)
 
     def _summary(self, newest_b: float) -> ClockFit:
         line = self._line
         assert line is not None
-        points = list(self._minima) or self._block[:1]
+        points = self._points() or self._block[:1]
         off_u = drift_u = 0.0
         half = len(points) // 2
         if half >= 2 and points[-1][0] - points[0][0] >= 2 * MIN_SLOPE_SPAN_S:
-            first = envelope_line(points[:half], line.s)
-            second = envelope_line(points[half:], line.s)
+            first = robust_line(points[:half], self._below(0.5), line.s)
+            second = robust_line(points[half:], self._below(0.5), line.s)
             if first is not None and second is not None:
                 off_u = abs(first.at(newest_b) - second.at(newest_b)) / 2 * 1e3
                 drift_u = abs(1.0 / first.s - 1.0 / second.s) / 2 / PPM

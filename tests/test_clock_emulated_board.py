@@ -54,15 +54,9 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
     assert fit_after_10s.jitter_ms == pytest.approx(USB_DELAY_MS / 12 ** 0.5, rel=0.2)
 
 
-@pytest.mark.xfail(strict=False, reason="known open gap: over a pty on the wall clock the "
-                   "host's scheduling-latency floor can shift by 0.3-0.7 ms within the 10 s "
-                   "window, which one-way stamps cannot tell from drift; the fit then misses "
-                   "10 ppm (seen at load 1 and above). The in-process test above holds the "
-                   "bound; this one reports how the real path does")
-@pytest.mark.stall_guard
 def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
-    """The emulator in a process of its own, on the wall clock; the test cannot see its boot
-    time, so it judges the drift and that the corrected times keep one offset to the truth."""
+    """The emulator in a process of its own, on the wall clock, through a real pty: the truth
+    is the emulator's own (it prints the CLOCK_MONOTONIC time of its board time 0 at reset)."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "orchestrator", "emulate", "fsr-board", "--drift-ppm",
          f"{DRIFT_PPM:g}", "--usb-delay-ms", f"{USB_DELAY_MS:g}", "--seed", "7"],
@@ -72,6 +66,8 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
         clock = MonotonicClock()
         board = FsrBoard(path, clock=clock, history=4096)
         board.connect()
+        boot_line = read_line_matching(proc.stdout, r"boot \d+\.\d+", 5.0)
+        boot = float(boot_line.split()[1]) - clock._t0  # both clocks are CLOCK_MONOTONIC
         start = clock.now()
         clock.sleep_until(start + FIT_S)
         fit = board.clock_fit
@@ -81,13 +77,20 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
         board.close()
     finally:
         stop_process(proc)
+    errors = [s.t_sample - (boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6))
+              for s in samples]
+    delays = [s.host_time - (boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6))
+              for s in samples]
+    print(f"pty emulator: drift {fit.drift_ppm if fit else float('nan'):.2f} ppm (set "
+          f"{DRIFT_PPM:g}), corrected times {min(errors) * 1e3:+.3f}..{max(errors) * 1e3:+.3f} "
+          f"ms from the truth (arrivals {min(delays) * 1e3:.3f}..{max(delays) * 1e3:.3f} ms "
+          f"late), jitter {fit.jitter_ms if fit else float('nan'):.3f} ms")
     assert fit is not None and abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
-    # truth: t = boot + board time / (1 + 200 ppm); boot is the one unknown
-    offsets = [s.t_sample - s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
-    middle = statistics.median(offsets)
-    print(f"pty emulator: drift {fit.drift_ppm:.1f} ppm (set {DRIFT_PPM:g}), jitter "
-          f"{fit.jitter_ms:.3f} ms, corrected times within "
-          f"{max(abs(o - middle) for o in offsets) * 1e3:.3f} ms of one offset to the truth")
     assert len(samples) >= 150
-    assert max(abs(o - middle) for o in offsets) < 0.2e-3
+    assert max(delays) > 2e-3  # the delays were there to be removed
+    # what one-way stamps cannot see: the path's fixed latency (pty, wake-ups), the same for
+    # every frame; around it, every corrected time is within 0.2 ms of the truth
+    latency = statistics.median(errors)
+    assert 0.0 <= latency < 0.5e-3
+    assert max(abs(e - latency) for e in errors) < 0.2e-3
     assert all(s.t_sample <= s.host_time + 1e-9 for s in samples)  # never after it arrived

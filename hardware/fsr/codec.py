@@ -97,6 +97,13 @@ def encode_data(seq: int, t_us: int, raw: tuple[int, ...] | list[int]) -> bytes:
     return b"$%s*%04X\n" % (body, binascii.crc_hqx(body, 0xFFFF))
 
 
+def data_frame_size(frame: DataFrame) -> int:
+    """How many bytes ``frame`` takes on the wire (``$D,<fields>*CRC\n``): a frame with more
+    digits takes longer to send, and the host only sees it once its last byte is in."""
+    fields = (frame.seq, frame.t_us, *frame.raw)
+    return 8 + len(fields) + sum(len(str(v)) for v in fields)
+
+
 def encode_banner(version: str, rate_hz: int, channels: int) -> bytes:
     """The reset banner."""
     return _frame(b"B,%s,%s,%d,%d" % (BOARD_NAME.encode(), version.encode("ascii"), rate_hz,

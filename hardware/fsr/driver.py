@@ -81,6 +81,7 @@ class FsrBoard:
         self._last_t_raw = 0
         self._t_epoch = 0
         self._clock_sync = ClockSync()  # the board's clock on ours, fitted frame by frame
+        self._wire_s_per_byte = 0.0  # a UART byte's time (8N1: 10 bits), 0 for an instant port
         self._accepted = 0  # samples ever accepted: drain()'s cursor survives board resets
         self._drained = 0
         self._frames = 0
@@ -120,6 +121,9 @@ class FsrBoard:
                     "other program (a serial monitor) holds it"),
             ) from exc
         exclusive.forbid_other_opens(self._serial)
+        # an in-process emulator says whether its bytes take a wire's time; a port does
+        instant = not getattr(self._serial, "wire_time", True)
+        self._wire_s_per_byte = 0.0 if instant else 10.0 / self.baudrate
         try:
             self._sync()
             self._configure()
@@ -250,9 +254,14 @@ class FsrBoard:
 
     def _reader(self) -> None:
         port = self._serial
+        clock = self.clock
         while not self._stopping and port is not None:
             try:
-                data = port.read(max(1, port.in_waiting))
+                data = port.read(max(1, port.in_waiting))  # waits in select() for bytes
+                now = clock.now()  # their arrival: stamped before anything else is done
+                waiting = port.in_waiting  # the rest of a burst, already here
+                if waiting:
+                    data += port.read(waiting)
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if not self._stopping:
                     with self._cond:
@@ -260,7 +269,7 @@ class FsrBoard:
                         self._cond.notify_all()
                 return
             if data:
-                self._ingest(data)
+                self._ingest(data, now)
 
     def _lost(self, exc: BaseException) -> DeviceLostError:
         return DeviceLostError(
@@ -269,11 +278,13 @@ class FsrBoard:
             f"the port went away ({exc}); check the USB cable and that the board is powered",
         )
 
-    def _ingest(self, data: bytes) -> None:
+    def _ingest(self, data: bytes, now: float | None = None) -> None:
+        """Decode ``data``, which arrived at clock time ``now`` (default: the clock's now)."""
         frames = self._decoder.feed(data)
         if not frames:
             return
-        now = self.clock.now()
+        if now is None:
+            now = self.clock.now()
         with self._cond:
             for frame in frames:
                 if type(frame) is codec.DataFrame:
@@ -301,7 +312,10 @@ class FsrBoard:
         self._frames += 1
         self._last_frame_time = now
         board_us = self._t_epoch + t_raw
-        t_sample = self._clock_sync.add(board_us * 1e-6, now)
+        # the fit takes when the frame's first byte was sent: its length is known, and a
+        # frame grows a byte each time a counter gains a digit (at 115200 baud, 87 us)
+        sent = now - self._wire_s_per_byte * codec.data_frame_size(frame)
+        t_sample = self._clock_sync.add(board_us * 1e-6, sent)
         sample = SensorSample(frame.raw, seq, board_us, now, t_sample)
         self._latest = sample
         self._recent.append(sample)

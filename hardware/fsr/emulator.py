@@ -15,6 +15,7 @@ import select
 import signal
 import sys
 import threading
+import time
 from dataclasses import dataclass
 from typing import TextIO
 
@@ -24,8 +25,10 @@ from hardware.fsr import codec
 from hardware.pty_link import PtyLink
 
 FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
+BAUD = 115200  # the firmware's UART
 MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz
 MAX_COMMAND = 15  # the firmware's command buffer (16 bytes with the terminator)
+SPIN_S = 0.0002  # on a pty, the last this much before a frame is due is spun, not slept
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,8 +54,10 @@ class FsrBoardEmulator:
     A real board's clock is not the host's: ``drift_ppm`` makes its ``micros()`` run that much
     fast (negative: slow), and ``usb_delay_s`` holds every sample frame back by a random delay
     of up to that long (uniform, in order, from a generator seeded with ``seed``), as a USB path
-    does. Replies and banners are not held back, so a host waiting on a virtual clock for one
-    still gets it. Both 0 (the default): board time is clock time and bytes leave when sent.
+    does. ``wire_baud`` makes a sample frame's last byte arrive its length in bytes times 10
+    bits later, as on the board's UART at that baud rate (a longer frame later). Replies and
+    banners are not held back, so a host waiting on a virtual clock for one still gets it. All
+    0 (the default): board time is clock time and bytes leave when sent.
     """
 
     def __init__(
@@ -66,6 +71,7 @@ class FsrBoardEmulator:
         drift_ppm: float = 0.0,
         usb_delay_s: float = 0.0,
         seed: int = 0,
+        wire_baud: int = 0,
     ) -> None:
         if channels not in (3, 4):
             raise ValueError(f"channels must be 3 or 4, not {channels}")
@@ -75,6 +81,7 @@ class FsrBoardEmulator:
             raise ValueError(f"USB delay must be 0..1000 ms, not {usb_delay_s * 1e3:g} ms")
         self.rate = 1.0 + drift_ppm * 1e-6  # board seconds per host second
         self.usb_delay_s = float(usb_delay_s)
+        self.wire_baud = int(wire_baud)
         self._rng = random.Random(seed)
         self._in_flight: collections.deque[tuple[float, bytes]] = collections.deque()
         self._last_release = -float("inf")
@@ -131,7 +138,7 @@ class FsrBoardEmulator:
             self.seq = (self.seq + skipped) % codec.U32
             due += skipped * period
         out, sense, boot, channels = self._out, self.physics.adc_counts, self._boot_t, self.channels
-        slow = self.rate != 1.0 or self.usb_delay_s > 0.0
+        slow = self.rate != 1.0 or self.usb_delay_s > 0.0 or self.wire_baud > 0
         while due <= now_us:
             t = boot + due / 1e6 if not slow else self.host_time_of(due)
             frame = codec.encode_data(self.seq, due % codec.U32, sense(t)[:channels])
@@ -144,11 +151,16 @@ class FsrBoardEmulator:
         self._next_due_us = due
 
     def _send_at(self, data: bytes, t: float) -> None:
-        """Bytes the board sent at clock time ``t``, arriving after the USB delay, in order."""
-        if self.usb_delay_s <= 0.0:
+        """Bytes the board sent at clock time ``t``, arriving after their time on the wire and
+        the USB delay, in order."""
+        if self.usb_delay_s <= 0.0 and self.wire_baud <= 0:
             self._out += data
             return
-        arrive = max(self._last_release, t + self._rng.uniform(0.0, self.usb_delay_s))
+        if self.wire_baud > 0:
+            t += len(data) * 10.0 / self.wire_baud
+        if self.usb_delay_s > 0.0:
+            t += self._rng.uniform(0.0, self.usb_delay_s)
+        arrive = max(self._last_release, t)
         self._last_release = arrive
         self._in_flight.append((arrive, data))
 
@@ -267,11 +279,16 @@ def serve_pty(
     drift_ppm: float = 0.0,
     usb_delay_s: float = 0.0,
     seed: int = 0,
+    wire_baud: int = BAUD,
 ) -> int:
     """Serve an emulated board on a new pty until SIGINT/SIGTERM; the first output line is the
     device path. Like the Uno, the board resets whenever the port is opened: it sends its banner
     ``boot_delay_s`` later (the real bootloader waits ~1.5 s) and is silent while nobody has the
-    port open. ``drift_ppm``, ``usb_delay_s`` and ``seed`` are ``FsrBoardEmulator``'s."""
+    port open. ``drift_ppm``, ``usb_delay_s``, ``seed`` and ``wire_baud`` are
+    ``FsrBoardEmulator``'s; a pty passes bytes at once, so by default each sample frame takes
+    the time it takes on the board's UART, as the driver, which cannot tell, expects. A board
+    with a clock of its own (drift or USB delay) prints ``boot SECONDS`` at each reset: the
+    CLOCK_MONOTONIC time of its board time 0, the truth a host's clock fit is judged by."""
     clock = clock or MonotonicClock()
     out = out or sys.stdout
     if len(counts) not in (3, 4):
@@ -280,7 +297,8 @@ def serve_pty(
     # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
     pty = PtyLink(link=link, mode=mode)
     board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts),
-                             drift_ppm=drift_ppm, usb_delay_s=usb_delay_s, seed=seed)
+                             drift_ppm=drift_ppm, usb_delay_s=usb_delay_s, seed=seed,
+                             wire_baud=wire_baud)
     master, path = pty.master, pty.path
     os.set_blocking(master, False)
     stop = threading.Event()
@@ -293,6 +311,7 @@ def serve_pty(
     if pty.watch is not None:
         poller.register(pty.watch, select.POLLIN)
     readable = [master] if pty.watch is None else [master, pty.watch]
+    own_clock = drift_ppm != 0.0 or usb_delay_s > 0.0
     pending = b""
     boot_at: float | None = None  # clock time the pending reset completes
     host_open = False
@@ -325,6 +344,9 @@ def serve_pty(
                     continue
                 board.reset()
                 boot_at = None
+                if own_clock:  # the truth a host's clock fit is judged by (both MONOTONIC)
+                    print(f"boot {board.host_time_of(0) - clock.now() + time.perf_counter():.9f}",
+                          file=out, flush=True)
             if events.get(master, 0) & select.POLLIN:
                 try:
                     board.write(os.read(master, 4096))
@@ -341,8 +363,11 @@ def serve_pty(
                 pending = pending[-4096:]  # the host stopped reading: the oldest bytes are lost
             due = board.next_frame_time()
             wait = 0.05 if due is None else max(0.0, min(0.05, due - clock.now()))
-            if wait > 0:  # select, not poll: poll rounds up to whole ms, which would hold
-                select.select(readable, [], [], wait)  # every frame up to 1 ms past its time
+            if wait > SPIN_S:  # select, not poll: poll rounds up to whole ms, which would
+                select.select(readable, [], [], wait - SPIN_S)  # hold every frame up to 1 ms
+            elif due is not None:  # the last moments: a wake-up comes up to ~0.1 ms late
+                while clock.now() < due:
+                    pass
     finally:
         pty.close()
         for s, handler in previous.items():

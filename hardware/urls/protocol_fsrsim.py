@@ -50,14 +50,24 @@ class Serial(InProcessPort):
         else:
             physics, clock = ConstantCounts(counts), MonotonicClock()
         try:
+            # a board with a clock of its own also spends its UART's time on each frame; the
+            # simulated rig's (on the host's clock) sends at once, so dry runs stay as they were
+            own_clock = drift_ppm != 0.0 or usb_delay_s > 0.0
             return FsrBoardEmulator(physics, clock, rate, channels, drift_ppm=drift_ppm,
-                                    usb_delay_s=usb_delay_s, seed=seed)
+                                    usb_delay_s=usb_delay_s, seed=seed,
+                                    wire_baud=round(self.baudrate) if own_clock else 0)
         except ValueError as exc:
             raise SerialException(f"{_USAGE}: {exc}") from None
 
     def close(self) -> None:
         """Close the port (the board keeps nothing)."""
         self.is_open = False
+
+    @property
+    def wire_time(self) -> bool:
+        """Whether a frame's bytes take their UART time to arrive (the driver then takes it
+        off the arrival time); a real port's always do."""
+        return self.is_open and self.board.wire_baud > 0
 
     @property
     def in_waiting(self) -> int:
