@@ -1,6 +1,6 @@
 """How close the clock fit puts each sample to the time it was really taken.
 
-    python bench/clock.py [--seeds 10] [--seconds 30] [--figure clock.png]
+    python bench/clock.py [--seeds 10] [--seconds 30] [--figure clock.png] [--pty RUNS]
 
 An emulated board (``fsrsim://``, through the real driver, on a virtual clock, so the truth is
 known to the nanosecond) whose clock runs 200 ppm fast and whose frames arrive up to 3 ms late
@@ -8,13 +8,19 @@ at random. Per seed, after the first 10 s: how far each corrected sample time (`
 from the truth, against the baseline of the same run, the arrival time (``host_time``) the
 samples had before the fit; and how far the fitted drift is from 200 ppm. Last, the fit's CPU
 cost per frame against the codec's decoding of the same frame. ``--figure`` draws one seed:
-the arrival delays, the fitted line and the corrected times' error.
+the arrival delays, the fitted line and the corrected times' error. ``--pty RUNS`` then runs
+the real path RUNS times: ``handshake emulate fsr-board`` in a process of its own on the wall
+clock (it prints its boot time, the truth), read through its pty by the real driver; per run
+the machine's load, the drift error after 10 s, and how far the next 2 s of corrected times
+are from the truth (their median, the path's fixed latency, and their spread around it).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
+import subprocess
 import sys
 import time
 import timeit
@@ -27,7 +33,7 @@ from hardware.fsr import codec
 from hardware.fsr.driver import FsrBoard
 from hardware.fsr.emulator import ConstantCounts
 from hardware.sim import registry
-from orchestrator.control.clock import VirtualClock
+from orchestrator.control.clock import MonotonicClock, VirtualClock
 
 DRIFT_PPM = 200.0
 USB_DELAY_MS = 3.0
@@ -64,6 +70,55 @@ def one_board(seed: int, seconds: float) -> dict[str, Any]:
                     if t >= start + SETTLE_S],
             "corrected": [s.t_sample - t for s, t in zip(samples, truth, strict=True)
                           if t >= start + SETTLE_S]}
+
+
+def one_pty_board(seed: int) -> tuple[float, float, float]:
+    """The emulator in its own process through a pty: (drift error ppm after SETTLE_S, median
+    and max spread around it of the next 2 s of corrected times - truth, in ms)."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "orchestrator", "emulate", "fsr-board", "--drift-ppm",
+         f"{DRIFT_PPM:g}", "--usb-delay-ms", f"{USB_DELAY_MS:g}", "--seed", str(seed)],
+        stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout is not None
+        path = proc.stdout.readline().strip()  # the first line: the pty's path
+        clock = MonotonicClock()
+        board = FsrBoard(path, clock=clock, history=4096)
+        board.connect()
+        boot_line = proc.stdout.readline().split()  # "boot SECONDS" once the port opened
+        boot = float(boot_line[1]) - clock._t0  # both on CLOCK_MONOTONIC
+        start = clock.now()
+        clock.sleep_until(start + SETTLE_S)
+        fit = board.clock_fit
+        board.drain()
+        clock.sleep_until(start + SETTLE_S + 2.0)
+        samples = board.drain()
+        board.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+    errors = [s.t_sample - boot - s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6)
+              for s in samples]
+    latency = statistics.median(errors)
+    drift = fit.drift_ppm - DRIFT_PPM if fit is not None else float("nan")
+    return drift, latency * 1e3, max(abs(e - latency) for e in errors) * 1e3
+
+
+def pty_runs(runs: int) -> bool:
+    """Print RUNS runs of the real path; whether every one met 10 ppm and 0.2 ms."""
+    print(f"\nover a pty, in its own process, on the wall clock ({runs} runs of 12 s)")
+    print(f"{'run':>4}{'load 1 min':>12}{'drift error':>14}{'latency':>10}{'spread':>10}")
+    ok = True
+    drifts = []
+    for k in range(1, runs + 1):
+        load = os.getloadavg()[0]
+        drift, latency, spread_ms = one_pty_board(k)
+        drifts.append(abs(drift))
+        ok = ok and abs(drift) < 10.0 and spread_ms < 0.2
+        print(f"{k:4d}{load:12.2f}{drift:+11.2f} ppm{latency:7.3f} ms{spread_ms:7.3f} ms")
+    print(f"drift error: median {statistics.median(drifts):.2f} ppm, max {max(drifts):.2f} ppm "
+          f"(target < 10 ppm); {os.cpu_count()} cores")
+    return ok
 
 
 def spread(errors: list[float]) -> tuple[float, float, float]:
@@ -118,6 +173,8 @@ def main() -> int:
     parser.add_argument("--seconds", type=float, default=30.0,
                         help="length of each run, > 10 s (default 30)")
     parser.add_argument("--figure", type=Path, default=None, help="draw the first run here")
+    parser.add_argument("--pty", type=int, default=0, metavar="RUNS",
+                        help="also run the emulator in its own process over a pty RUNS times")
     args = parser.parse_args()
     if args.seconds <= SETTLE_S + 1:
         parser.error(f"--seconds must be over {SETTLE_S + 1:g}")
@@ -141,7 +198,8 @@ def main() -> int:
           f"{add_us / dec_us:.2f}x")
     if args.figure is not None:
         draw(runs[0], args.figure)
-    return 0 if cmax < 0.2 and max(drifts) < 10.0 else 1
+    pty_ok = pty_runs(args.pty) if args.pty > 0 else True
+    return 0 if cmax < 0.2 and max(drifts) < 10.0 and pty_ok else 1
 
 
 if __name__ == "__main__":

@@ -154,11 +154,13 @@ class SimulatedArduino:
         line = read_line_matching(self.proc.stdout, r"boot \d+\.\d+", timeout_s)
         return float(line.split()[1])
 
-    def lag(self, timeout_s: float = 5.0) -> float:
-        """The most the real-time simulation fell behind its paced clock since the reset (s)."""
+    def lag(self, timeout_s: float = 5.0) -> tuple[float, float]:
+        """How the real-time simulation kept its paced clock since the reset: the most it fell
+        behind (s), and the fraction of the time it was over 100 us behind."""
         self.proc.stdin.write("lag\n")
         self.proc.stdin.flush()
-        return float(read_line_matching(self.proc.stdout, r"lag \d+\.\d+", timeout_s).split()[1])
+        fields = read_line_matching(self.proc.stdout, r"lag \d+\.\d+ behind \d+\.\d+", timeout_s).split()
+        return float(fields[1]), float(fields[3])
 
 
 @pytest.fixture

@@ -11,11 +11,11 @@ import pytest
 from hardware.fsr.driver import FsrBoard
 from orchestrator.control.clock import MonotonicClock
 
-pytestmark = [pytest.mark.avr, pytest.mark.stall_guard]
+pytestmark = [pytest.mark.avr]
 
 DRIFT_PPM = 200.0
 FIT_S = 10.0
-MAX_LAG_S = 0.1e-3  # the simulation kept its clock: never more than this behind it
+MIN_ON_CLOCK = 0.2  # the share of the time the simulation must be on its clock (0.1 ms)
 
 
 def test_the_firmware_on_its_own_clock_is_fitted_within_10ppm_and_0_2ms(simavr):
@@ -31,19 +31,26 @@ def test_the_firmware_on_its_own_clock_is_fitted_within_10ppm_and_0_2ms(simavr):
     clock.sleep_until(start + FIT_S + 2.0)
     samples = board.drain()
     board.close()
-    lag = arduino.lag()
-    if lag > MAX_LAG_S:  # then its clock was not the one set, and the truth below is not it
-        pytest.skip(f"simavr fell {lag * 1e3:.2f} ms behind the wall clock on this host (a "
-                    f"busy machine): its clock was not {DRIFT_PPM:g} ppm fast, so there is no "
-                    "truth to judge the fit by")
+    lag, behind = arduino.lag()
+    print(f"simavr kept its clock {1 - behind:.1%} of the time (most behind {lag * 1e3:.2f} ms)")
+    # Never ahead of its paced clock, simavr falls behind when a wake-up comes late on a busy
+    # host and then catches up at its full speed (about twice real time here even under load):
+    # those frames are only late, as a delayed frame is, and the truth below holds for the
+    # others, which the fit rests on. Seldom on its clock, it has no floor to fit, and if it
+    # cannot keep up at all its clock is not the one set: then there is nothing to judge.
+    if 1.0 - behind < MIN_ON_CLOCK:
+        pytest.skip(f"simavr was on its paced clock only {1 - behind:.0%} of the time on this "
+                    f"host (at most {lag * 1e3:.1f} ms behind): too seldom for its clock to be "
+                    f"the {DRIFT_PPM:g} ppm fast one set")
     assert fit is not None and abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
     truth = [boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
     late = [s.t_sample - t for s, t in zip(samples, truth, strict=True)]
-    # what one-way stamps cannot see: the time from micros() to the frame's last byte
+    # what one-way stamps cannot see: the time from micros() to the frame's first byte (three
+    # analogRead()s) and simavr's pty thread, which polls every 0.5 ms
     latency = statistics.median(late)
     print(f"simavr: drift {fit.drift_ppm:.1f} ppm (set {DRIFT_PPM:g}), jitter "
           f"{fit.jitter_ms:.3f} ms, fixed latency {latency * 1e3:.3f} ms, corrected times "
           f"within {max(abs(x - latency) for x in late) * 1e3:.3f} ms of truth + latency")
     assert len(samples) >= 150
-    assert 0.0 < latency < 10e-3  # a frame takes a few ms at 115200 baud, never less than 0
+    assert 0.0 < latency < 10e-3
     assert max(abs(x - latency) for x in late) < 0.2e-3

@@ -16,8 +16,11 @@
  *   a sample's simulated time is its wall time to within that; each reset on open prints
  *   "boot <CLOCK_MONOTONIC seconds>" on stdout, the wall time of the AVR's cycle 0, so a test
  *   knows the truth a host's clock fit should find, and a stdin line "lag" is answered with
- *   "lag <seconds>": the most the simulation fell behind that clock since the reset (after
- *   its first 0.5 s), since only while it keeps up is its clock the one asked for;
+ *   "lag <seconds> behind <fraction>": the most the simulation fell behind that clock since
+ *   the reset (after its first 0.5 s), and the fraction of its pacing checks that found it
+ *   over 100 us behind; only while it keeps up is its clock the one asked for (a moment
+ *   behind, it catches up at its full speed, several times real time: those frames are late,
+ *   as a delayed frame is, never early);
  * - like an Uno's DTR auto-reset, the AVR is reset when the host opens the pty (seen as the
  *   master's POLLHUP clearing), after a 20 ms "bootloader" pause, so every open gets a fresh
  *   banner after pyserial has flushed its input. While no host has the port open the AVR is
@@ -60,6 +63,8 @@ static struct timespec wall_start;
 static double drift = 0.0; /* --drift-ppm / 1e6: simulated seconds per wall second, minus 1 */
 static avr_cycle_count_t pace_cycles = 16000; /* cycles between pacing checks */
 static volatile double max_behind = 0.0; /* the most the simulation lagged the paced clock */
+static volatile unsigned long paced = 0, behind = 0; /* pacing checks since the reset, and those
+                                                       that found it over 100 us behind */
 static avr_t *avr;
 static uart_pty_t uart_pty;
 
@@ -91,7 +96,11 @@ static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)param;
 	double sim_s = (double)(when - cycle_base) / (double)a->frequency;
 	double ahead = sim_s / (1.0 + drift) - wall_seconds();
-	if (sim_s > 0.5 && -ahead > max_behind) max_behind = -ahead;
+	if (sim_s > 0.5) {
+		if (-ahead > max_behind) max_behind = -ahead;
+		paced++;
+		if (-ahead > 100e-6) behind++;
+	}
 	if (ahead > 20e-6) { /* shorter sleeps cost more than they keep */
 		struct timespec ts = {.tv_sec = (time_t)ahead, .tv_nsec = (long)((ahead - (time_t)ahead) * 1e9)};
 		nanosleep(&ts, NULL);
@@ -106,7 +115,7 @@ static void *read_stdin(void *arg) {
 		int channel, mv;
 		if (strncmp(line, "quit", 4) == 0) break;
 		if (strncmp(line, "lag", 3) == 0) {
-			printf("lag %.9f\n", max_behind);
+			printf("lag %.9f behind %.6f\n", max_behind, paced ? (double)behind / (double)paced : 0.0);
 			fflush(stdout);
 			continue;
 		}
@@ -228,6 +237,7 @@ int main(int argc, char **argv) {
 			clock_gettime(CLOCK_MONOTONIC, &wall_start);
 			cycle_base = avr->cycle;
 			max_behind = 0.0;
+			paced = behind = 0;
 			if (realtime) {
 				avr_cycle_timer_cancel(avr, pace, NULL);
 				avr_cycle_timer_register(avr, pace_cycles, pace, NULL);

@@ -258,10 +258,12 @@ class FsrBoard:
         while not self._stopping and port is not None:
             try:
                 data = port.read(max(1, port.in_waiting))  # waits in select() for bytes
-                now = clock.now()  # their arrival: stamped before anything else is done
-                waiting = port.in_waiting  # the rest of a burst, already here
+                waiting = port.in_waiting  # the rest of the burst, already here
                 if waiting:
                     data += port.read(waiting)
+                # stamped after the last read, so no byte can be newer than its stamp, and
+                # before decoding, whose time is not the wire's
+                now = clock.now()
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if not self._stopping:
                     with self._cond:
