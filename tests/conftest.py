@@ -159,7 +159,8 @@ class SimulatedArduino:
         behind (s), and the fraction of the time it was over 100 us behind."""
         self.proc.stdin.write("lag\n")
         self.proc.stdin.flush()
-        fields = read_line_matching(self.proc.stdout, r"lag \d+\.\d+ behind \d+\.\d+", timeout_s).split()
+        line = read_line_matching(self.proc.stdout, r"lag \d+\.\d+ behind \d+\.\d+", timeout_s)
+        fields = line.split()
         return float(fields[1]), float(fields[3])
 
 

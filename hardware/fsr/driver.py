@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import math
+import select
 import threading
 from collections.abc import Callable
 from typing import Literal, overload
@@ -255,14 +256,24 @@ class FsrBoard:
     def _reader(self) -> None:
         port = self._serial
         clock = self.clock
+        # A device's own descriptor (pyserial's posix port) is waited on here, and then read
+        # without blocking: one read takes all that arrived, so the stamp is its arrival.
+        fd = getattr(port, "fd", None) if isinstance(port, serial.Serial) else None
+        if fd is not None and port is not None:
+            port.timeout = 0
         while not self._stopping and port is not None:
             try:
-                data = port.read(max(1, port.in_waiting))  # waits in select() for bytes
-                waiting = port.in_waiting  # the rest of the burst, already here
-                if waiting:
-                    data += port.read(waiting)
-                # stamped after the last read, so no byte can be newer than its stamp, and
-                # before decoding, whose time is not the wire's
+                if fd is not None:
+                    if not select.select([fd], [], [], THREAD_READ_TIMEOUT_S)[0]:
+                        continue
+                    data = port.read(READ_CHUNK)
+                else:  # an in-process port: its read waits for the bytes
+                    data = port.read(max(1, port.in_waiting))
+                    waiting = port.in_waiting  # the rest of the burst, already here
+                    if waiting:
+                        data += port.read(waiting)
+                # stamped after the last read, so no byte is newer than its stamp, and before
+                # decoding, whose time is not the wire's
                 now = clock.now()
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if not self._stopping:
