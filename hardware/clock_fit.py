@@ -21,6 +21,7 @@ is the offset's uncertainty, the difference of their slopes the drift's.
 
 from __future__ import annotations
 
+import heapq
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -32,7 +33,7 @@ REFIT_BLOCKS = 4  # the window's line is refitted every this many blocks (a fram
 KEEP = 2  # frames of least delay kept per block
 LOW_FRACTION = 0.01  # of the window's frames, this many may lie under the line
 SEARCH_PPM = 50.0  # the robust line's slope is sought this far either side of the hull's
-SEARCH_TOL = 1e-8  # ... to this (0.01 ppm)
+SEARCH_TOL = 5e-8  # ... to this (0.05 ppm)
 NEAR_S = 1e-3  # only points this close above the hull shape the robust line
 STARTUP_BLOCKS = 8  # until then every frame under the line moves it at once
 
@@ -109,10 +110,12 @@ def envelope_line(points: list[tuple[float, float]], slope: float = 1.0) -> _Lin
 def _below_cost(points: list[tuple[float, float]], s: float, m: int) -> tuple[float, float]:
     """For slope ``s``: the offset that leaves ``m`` points under the line, and the quantile
     regression's loss there (``tau`` = the share of points under it)."""
-    r = sorted(h - s * b for b, h in points)
-    a = r[m]
+    r = [h - s * b for b, h in points]
+    low = heapq.nsmallest(m + 1, r)
+    a = low[m]
     tau = (m + 0.5) / len(r)
-    return sum(tau * (x - a) if x >= a else (tau - 1.0) * (x - a) for x in r), a
+    # sum of tau * (x - a) over all x, plus (a - x) over the m under the line
+    return tau * (sum(r) - len(r) * a) + (m * a - sum(low[:m])), a
 
 
 def robust_line(points: list[tuple[float, float]], below: int, slope: float = 1.0) -> _Line | None:
