@@ -55,8 +55,8 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
 
 
 @pytest.mark.xfail(strict=False, reason="known open gap, measured: on this project's shared "
-                   "2-core machine at load 4-7 the drift after 10 s missed 10 ppm in 2 of 20 "
-                   "runs (worst 12.0 ppm, median error 3.5 ppm); the fastest frame of each second "
+                   "2-core machine at load 4-7 the drift after 10 s missed 10 ppm in 3 of 30 "
+                   "runs (worst 12.0 ppm, median error 3.8 ppm); the fastest frame of each second "
                    "comes 0.05-0.2 ms after it was sent, wandering with the load (the pty's "
                    "work-queue hand-off and the reader's wake-up), which one-way stamps cannot "
                    "tell from drift. The corrected times held 0.2 ms in every run")
