@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import math
+import select
 import threading
 from collections.abc import Callable
 from typing import Literal, overload
@@ -81,6 +82,7 @@ class FsrBoard:
         self._last_t_raw = 0
         self._t_epoch = 0
         self._clock_sync = ClockSync()  # the board's clock on ours, fitted frame by frame
+        self._wire_s_per_byte = 0.0  # a UART byte's time (8N1: 10 bits), 0 for an instant port
         self._accepted = 0  # samples ever accepted: drain()'s cursor survives board resets
         self._drained = 0
         self._frames = 0
@@ -120,6 +122,9 @@ class FsrBoard:
                     "other program (a serial monitor) holds it"),
             ) from exc
         exclusive.forbid_other_opens(self._serial)
+        # an in-process emulator says whether its bytes take a wire's time; a port does
+        instant = not getattr(self._serial, "wire_time", True)
+        self._wire_s_per_byte = 0.0 if instant else 10.0 / self.baudrate
         try:
             self._sync()
             self._configure()
@@ -250,9 +255,26 @@ class FsrBoard:
 
     def _reader(self) -> None:
         port = self._serial
+        clock = self.clock
+        # A device's own descriptor (pyserial's posix port) is waited on here, and then read
+        # without blocking: one read takes all that arrived, so the stamp is its arrival.
+        fd = getattr(port, "fd", None) if isinstance(port, serial.Serial) else None
+        if fd is not None and port is not None:
+            port.timeout = 0
         while not self._stopping and port is not None:
             try:
-                data = port.read(max(1, port.in_waiting))
+                if fd is not None:
+                    if not select.select([fd], [], [], THREAD_READ_TIMEOUT_S)[0]:
+                        continue
+                    data = port.read(READ_CHUNK)
+                else:  # an in-process port: its read waits for the bytes
+                    data = port.read(max(1, port.in_waiting))
+                    waiting = port.in_waiting  # the rest of the burst, already here
+                    if waiting:
+                        data += port.read(waiting)
+                # stamped after the last read, so no byte is newer than its stamp, and before
+                # decoding, whose time is not the wire's
+                now = clock.now()
             except (serial.SerialException, OSError, TypeError, AttributeError) as exc:
                 if not self._stopping:
                     with self._cond:
@@ -260,7 +282,7 @@ class FsrBoard:
                         self._cond.notify_all()
                 return
             if data:
-                self._ingest(data)
+                self._ingest(data, now)
 
     def _lost(self, exc: BaseException) -> DeviceLostError:
         return DeviceLostError(
@@ -269,11 +291,13 @@ class FsrBoard:
             f"the port went away ({exc}); check the USB cable and that the board is powered",
         )
 
-    def _ingest(self, data: bytes) -> None:
+    def _ingest(self, data: bytes, now: float | None = None) -> None:
+        """Decode ``data``, which arrived at clock time ``now`` (default: the clock's now)."""
         frames = self._decoder.feed(data)
         if not frames:
             return
-        now = self.clock.now()
+        if now is None:
+            now = self.clock.now()
         with self._cond:
             for frame in frames:
                 if type(frame) is codec.DataFrame:
@@ -301,7 +325,10 @@ class FsrBoard:
         self._frames += 1
         self._last_frame_time = now
         board_us = self._t_epoch + t_raw
-        t_sample = self._clock_sync.add(board_us * 1e-6, now)
+        # the fit takes when the frame's first byte was sent: its length is known, and a
+        # frame grows a byte each time a counter gains a digit (at 115200 baud, 87 us)
+        sent = now - self._wire_s_per_byte * codec.data_frame_size(frame)
+        t_sample = self._clock_sync.add(board_us * 1e-6, sent)
         sample = SensorSample(frame.raw, seq, board_us, now, t_sample)
         self._latest = sample
         self._recent.append(sample)
