@@ -57,8 +57,9 @@ def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
     from orchestrator import preflight
     from orchestrator.commands import loaded_registry
-    from orchestrator.commands.options import check_host, lab_options, sim_run_options
+    from orchestrator.commands.options import check_host, lab_options
     from orchestrator.commands.rig_option import cli_values, rig_of
+    from orchestrator.commands.sim_options import sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers

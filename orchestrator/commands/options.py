@@ -2,9 +2,9 @@
 
 argparse stays in ``orchestrator.commands`` (an import-linter contract): each command adds its
 options here, and turns the parsed Namespace into the frozen dataclasses the core takes
-(``preflight.HostOptions``, ``lab.options.LabOptions``, ``simrig.SimRunOptions``). The argparse
-types make a bad value argparse's one-line error (exit 2) naming the option, before anything
-runs.
+(``preflight.HostOptions``, ``lab.options.LabOptions``; a dry run's own are in
+``commands/sim_options.py``). The argparse types make a bad value argparse's one-line error
+(exit 2) naming the option, before anything runs.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ if TYPE_CHECKING:
     from orchestrator.lab.options import LabOptions
     from orchestrator.preflight import HostCheck, HostOptions
     from orchestrator.realtime import RealtimeRequest
-    from orchestrator.simrig import SimRunOptions
 
 
 # ------------------------------------------------------------------ argparse types
@@ -141,16 +140,3 @@ def lab_options(args: argparse.Namespace) -> LabOptions:
                       listen=tuple(getattr(args, "lsl_listen", None) or ()),
                       wait_s=getattr(args, "lsl_wait", None),
                       hand=getattr(args, "hand", None), sensors=getattr(args, "sensors", None))
-
-
-# ------------------------------------------------------------------ the simulated rig
-def sim_run_options(args: argparse.Namespace) -> SimRunOptions:
-    """How a dry run is shown and driven, from its options."""
-    from orchestrator.simrig import SimRunOptions
-
-    sessions = getattr(args, "sessions", None)
-    return SimRunOptions(realtime=bool(getattr(args, "realtime", False)),
-                         operator=getattr(args, "operator", None),
-                         quiet=bool(getattr(args, "quiet", False)),
-                         sessions=Path(sessions) if sessions is not None else None,
-                         realtime_plan=getattr(args, "realtime_plan", None))

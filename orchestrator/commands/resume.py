@@ -35,8 +35,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Reopen the session and run its remaining trials."""
     from orchestrator.commands import loaded_registry
-    from orchestrator.commands.options import lab_options, sim_run_options
+    from orchestrator.commands.options import lab_options
     from orchestrator.commands.rig_option import cli_values
+    from orchestrator.commands.sim_options import sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
