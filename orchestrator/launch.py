@@ -382,6 +382,23 @@ def execute(
         release_held(session.path)  # a clean end: the next process may take the session
 
 
+def refuse_unopened(session: Any, exc: Exception) -> NoReturn:
+    """A device kind's own code failed before any device was connected (its ``open``, its
+    ``channels``, its emulator: ``devices.hooks``): record why, keep no session folder when
+    nothing was recorded, and end with the plug-in's one line (exit 2)."""
+    from orchestrator.storage import discard_unstarted
+
+    try:
+        session.journal("safety", "device_not_ready", error=str(exc))
+        session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
+    except OSError:
+        pass
+    kept = ("no session folder was kept" if discard_unstarted(session)
+            else f"the session folder is kept: {session.path}")
+    raise LaunchError(f"not started (no port was opened): {exc}; {kept}",
+                      EXIT_BAD_INPUT) from None
+
+
 def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
                        exc: Exception, guardian: Any = None) -> NoReturn:
     """The hand was activated but the run could not be set up: open it, record why, and end

@@ -44,12 +44,27 @@ def namer(protocol: Any, reg: Registry) -> Callable[[object], str]:
             kind = str(getattr(owner.plan, "kind", "?"))
             return (f"phase kind '{kind}' (from "
                     f"{source.get(('phase kind', kind), 'an unknown package')})")
+        if callable(getattr(owner, "evaluate", None)):  # the sensor kind's ForceModel
+            return _model_name(protocol)
         label = getattr(owner, "name", None)
         if isinstance(label, str) and callable(getattr(owner, STEP, None)):
             return f"control mode {label} ({_module_package(type(owner))})"
         return f"{type(owner).__name__} ({_module_package(type(owner))})"
 
     return name
+
+
+def _model_name(protocol: Any) -> str:
+    """``force sensor 'NAME' model (from PACKAGE VERSION)`` for the run's sensor kind."""
+    from orchestrator.devices import SENSOR_WHAT, device_registry
+    from orchestrator.devices.chosen import rig_devices
+
+    kind = rig_devices(protocol).sensor_kind
+    try:
+        package, version = device_registry().source(SENSOR_WHAT, kind)
+    except KeyError:
+        package, version = "an unknown package", ""
+    return f"force sensor '{kind}' model (from {package} {version})".replace(" )", ")")
 
 
 def _module_package(cls: type) -> str:

@@ -48,9 +48,11 @@ _TYPE_NAME = re.compile(r"^[a-z][a-z0-9_]{0,63}$")
 class PluginError(Exception):
     """A plug-in was refused; the message names the package and says what is wrong."""
 
-    def __init__(self, package: str, message: str) -> None:
-        super().__init__(f"plug-in package '{package}': {message}")
+    def __init__(self, package: str, message: str, version: str = "") -> None:
+        super().__init__(f"plug-in package '{package}'{' ' + version if version else ''}: "
+                         f"{message}")
         self.package = package
+        self.version = version
 
 
 @dataclass(frozen=True)

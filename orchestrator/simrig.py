@@ -63,9 +63,21 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
     ``wiretap`` (a file path) records every frame the emulated hand receives, time-stamped
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
+    from orchestrator.launch import refuse_unopened
+    from orchestrator.registry import PluginError
+
+    try:
+        return _build(prepared, clock, seed, wiretap)
+    except PluginError as exc:  # a device kind's own code failed: one line, no empty folder
+        refuse_unopened(prepared.session, exc)
+
+
+def _build(prepared: Prepared, clock: Clock, seed: int | None, wiretap: str | None
+           ) -> SimRigParts:
     from hardware.sim.world import SimWorld
-    from orchestrator.devices import device_registry
-    from orchestrator.devices.chosen import open_rig_devices, rig_devices
+    from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
+    from orchestrator.devices.chosen import open_rig_devices, rig_devices, sensor_channels
+    from orchestrator.devices.hooks import kind_call
     from orchestrator.simulation import population
     from orchestrator.simulation.participant import SimulatedParticipant
 
@@ -73,8 +85,8 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     d = rig_devices(protocol)
     reg = device_registry()
     hand_kind, sensor_kind = reg.hand(d.hand_kind), reg.sensor(d.sensor_kind)
-    hand_kind.emulator.register()  # the kinds' in-process emulators, below
-    sensor_kind.emulator.register()
+    kind_call(HAND_WHAT, d.hand_kind, "emulator.register()", hand_kind.emulator.register)
+    kind_call(SENSOR_WHAT, d.sensor_kind, "emulator.register()", sensor_kind.emulator.register)
     # The simulated person depends on the id and --seed only, so the same participant has the
     # same hand in every protocol and on resume.
     if seed is None:
@@ -83,16 +95,20 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     profile = population.draw(prepared.participant, seed)
     participant = SimulatedParticipant(profile)
     # the world's FSR counts (a sensor reporting newtons samples its true force instead)
-    channels = sensor_kind.channels(d.sensor_settings) if sensor_kind.reports == "counts" else 3
+    channels = (sensor_channels(d.sensor_kind, d.sensor_settings)
+                if sensor_kind.reports == "counts" else 3)
     world = SimWorld(clock, participant, channels=max(3, channels))
     name = unique_rig_name()
     world.register(name)
-    hand_url = hand_kind.emulator.sim_url(name, d.hand_settings)
+    hand_url = kind_call(HAND_WHAT, d.hand_kind, "emulator.sim_url()",
+                         hand_kind.emulator.sim_url, name, d.hand_settings)
     if wiretap:
         hand_url += ("&" if "?" in hand_url else "?") + "wiretap=" + urllib.parse.quote(
             str(wiretap), safe="")
     hand, board = open_rig_devices(d.hand_kind, hand_url, d.hand_settings, d.sensor_kind,
-                                   sensor_kind.emulator.sim_url(name, d.sensor_settings),
+                                   kind_call(SENSOR_WHAT, d.sensor_kind,
+                                             "emulator.sim_url()", sensor_kind.emulator.sim_url,
+                                             name, d.sensor_settings),
                                    d.sensor_settings, clock)
     return SimRigParts(name, world, participant, hand, board)
 

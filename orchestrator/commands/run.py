@@ -90,16 +90,20 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     """Open the real devices and run, with the checklist, the live panel and the keys;
     ``lab`` taps the run for the LSL streams."""
     from orchestrator.lab.options import compose
-    from orchestrator.launch import execute
+    from orchestrator.launch import execute, refuse_unopened
     from orchestrator.operator.checklist import defers_calibration
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.late_checklist import GatedBox, GatedInput, LateChecklist
     from orchestrator.operator.snapshot import SnapshotBox
     from orchestrator.realtime import wrap_around
+    from orchestrator.registry import PluginError
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
 
-    hand, board = open_devices(prepared.protocol, clock, hand_url=getattr(args, "hand", None),
-                               sensors_url=getattr(args, "sensors", None))
+    try:
+        hand, board = open_devices(prepared.protocol, clock, hand_url=getattr(args, "hand", None),
+                                   sensors_url=getattr(args, "sensors", None))
+    except PluginError as exc:  # a device kind's own code failed: one line, no empty folder
+        refuse_unopened(prepared.session, exc)
     # a protocol that calibrates q0 asks "calibration is loaded" after that phase
     late = LateChecklist(prepared.session) if defers_calibration(prepared.protocol) else None
     inputs, box = ((GatedInput(late), GatedBox(late)) if late is not None else

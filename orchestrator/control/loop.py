@@ -229,7 +229,9 @@ class ControlLoop:
         board, env = self.board, self.envelope
         board.poll()  # cheap no-op when the board has its own reader thread
         sample = board.latest()
-        reading = self.chain.evaluate(sample.raw) if sample is not None else _NO_READING
+        # the sensor kind's model is a plug-in's code: a raise names its package (Calls)
+        reading = (self.calls.call(self.chain, "evaluate", self.chain.evaluate, sample.raw)
+                   if sample is not None else _NO_READING)
         if sample is not None and sample.seq != last_seq:
             # when the board took it (on the host clock, after the clock fit), so late or
             # uneven frames are delayed correctly

@@ -54,6 +54,10 @@ class DeviceRegistry:
         """The package that registered the ``what`` (hand driver / force sensor) ``name``."""
         return self._source[(what, name)][0]
 
+    def source(self, what: str, name: str) -> tuple[str, str]:
+        """``(package, version)`` that registered the ``what`` ``name`` (KeyError if none)."""
+        return self._source[(what, name)]
+
     def entries(self) -> list[Entry]:
         """What is installed, built-ins first (lines of ``handshake plugins``)."""
         out = []

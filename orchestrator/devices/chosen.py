@@ -14,7 +14,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from orchestrator.api import JSON, Clock, ForceModel, ForceSensor, GuardianOpen, Hand
-from orchestrator.devices import device_registry
+from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
+from orchestrator.devices.hooks import kind_call
 from orchestrator.devices.settings import settings_for
 
 DEFAULT_HAND = "softhand"
@@ -67,16 +68,19 @@ def open_rig_devices(hand_kind: str, hand_url: str, hand_settings: dict[str, JSO
         raise ValueError(exc.args[0]) from None
     hs = settings_for(hk.settings, hand_settings, f"hand driver '{hand_kind}'")
     ss = settings_for(sk.settings, sensor_settings, f"force sensor '{sensor_kind}'")
-    hk.emulator.register()
-    sk.emulator.register()
-    return hk.open(hand_url, clock, hs), sk.open(sensor_url, clock, ss)
+    kind_call(HAND_WHAT, hand_kind, "emulator.register()", hk.emulator.register)
+    kind_call(SENSOR_WHAT, sensor_kind, "emulator.register()", sk.emulator.register)
+    return (kind_call(HAND_WHAT, hand_kind, "open()", hk.open, hand_url, clock, hs),
+            kind_call(SENSOR_WHAT, sensor_kind, "open()", sk.open, sensor_url, clock, ss))
 
 
 def guardian_open(devices: RigDevices) -> GuardianOpen:
     """The bytes the guardian writes to open the rig's hand."""
     kind = device_registry().hand(devices.hand_kind)
-    return kind.guardian_open(settings_for(kind.settings, devices.hand_settings,
-                                           f"hand driver '{devices.hand_kind}'"))
+    settings = settings_for(kind.settings, devices.hand_settings,
+                            f"hand driver '{devices.hand_kind}'")
+    return kind_call(HAND_WHAT, devices.hand_kind, "guardian_open()", kind.guardian_open,
+                     settings)
 
 
 def force_model(devices: RigDevices) -> ForceModel:
@@ -84,4 +88,11 @@ def force_model(devices: RigDevices) -> ForceModel:
     kind = device_registry().sensor(devices.sensor_kind)
     calibration = settings_for(kind.model_params, devices.sensor_model,
                                f"force sensor '{devices.sensor_kind}' model")
-    return kind.model(calibration, devices.contact_threshold_n)
+    return kind_call(SENSOR_WHAT, devices.sensor_kind, "model()", kind.model, calibration,
+                     devices.contact_threshold_n)
+
+
+def sensor_channels(kind_name: str, settings: dict[str, JSON]) -> int:
+    """How many force channels the sensor kind ``kind_name`` gives with ``settings``."""
+    kind = device_registry().sensor(kind_name)
+    return int(kind_call(SENSOR_WHAT, kind_name, "channels()", kind.channels, settings))

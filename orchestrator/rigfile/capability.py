@@ -50,7 +50,15 @@ def sensor_gives(rig: RigProfile) -> SensorGives | None:
     if found is None:
         return None
     channels, reports = found
-    return SensorGives(rig.sensors.driver, int(channels(rig.sensors.settings)),
+    if channels is not _builtin_fsr:  # the kind's own code: a raise is its package's fault
+        from orchestrator.devices import SENSOR_WHAT
+        from orchestrator.devices.hooks import kind_call
+
+        count = kind_call(SENSOR_WHAT, rig.sensors.driver, "channels()", channels,
+                          rig.sensors.settings)
+    else:
+        count = channels(rig.sensors.settings)
+    return SensorGives(rig.sensors.driver, int(count),
                        "newtons" if reports == "newtons" else "counts")
 
 
