@@ -34,4 +34,5 @@ def kind_fault(what: str, name: str, hook: str, exc: BaseException) -> PluginErr
     except KeyError:
         package, version = "?", ""
     return PluginError(package, f"{what} '{name}': {hook} raised {type(exc).__name__} at "
-                       f"{raised_at(exc)}: {str(exc)[:120]}; fix or uninstall the package", version=version)
+                       f"{raised_at(exc)}: {str(exc)[:120]}; fix or uninstall the package",
+                       version=version)
