@@ -155,7 +155,9 @@ class SensorKind:
     are ADC counts (a model such as the FSR cubic turns them into newtons) or already
     force (``"newtons"``: raw values are millinewtons). ``model`` builds the :class:`ForceModel`
     from the rig's calibration of the sensor (its ``calibration: sensor_model:`` mapping, after
-    ``model_params`` were applied) and the contact threshold in newtons."""
+    ``model_params`` were applied) and the contact threshold in newtons. ``rate_hz`` is the
+    frame rate in Hz the sensor streams at with these settings (validate checks the sensor
+    watchdog against it); left out, it is the ``rate_hz`` setting (see :meth:`frame_rate`)."""
 
     name: str
     description: str
@@ -167,6 +169,16 @@ class SensorKind:
     settings: tuple[Param, ...] = ()
     model_params: tuple[Param, ...] = ()
     requires_api: str = API_VERSION
+    rate_hz: Callable[[Settings], float] | None = None
+
+    def frame_rate(self, settings: Settings) -> float | None:
+        """Frames per second with ``settings`` (the declared defaults filled in): the kind's
+        ``rate_hz``, else its ``rate_hz`` setting; None when neither says."""
+        full = {**{p.name: p.default for p in self.settings}, **settings}
+        if self.rate_hz is not None:
+            return float(self.rate_hz(full))
+        value = full.get("rate_hz")
+        return float(value) if isinstance(value, int | float) else None
 
 
 class SimulatedWorld(Protocol):

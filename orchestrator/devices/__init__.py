@@ -90,6 +90,8 @@ class DeviceRegistry:
         self._check(kind, SENSOR_WHAT, self.sensors, package)
         for field in ("open", "model", "channels"):
             _callable(package, SENSOR_WHAT, kind.name, field, getattr(kind, field))
+        if kind.rate_hz is not None:
+            _callable(package, SENSOR_WHAT, kind.name, "rate_hz", kind.rate_hz)
         if kind.reports not in ("counts", "newtons"):
             raise PluginError(package, f"force sensor '{kind.name}': reports={kind.reports!r}; "
                               "allowed: 'counts' or 'newtons'")

@@ -104,6 +104,9 @@ def _rechecked(protocol: Protocol, rig: RigProfile, data: dict[str, Any], doc: A
     from orchestrator.protocol.checks import semantic_problems
 
     settings = {k: v for k, v in rig.sensors.settings.items() if k in ("channels", "rate_hz")}
+    rate = _frame_rate(rig)
+    if rate is not None:  # the kind says its frame rate, whatever its setting is called
+        settings["rate_hz"] = rate
     mine = dict((data.get("hardware") or {}).get("sensors") or {})
     overlay_sensors = {**settings, **mine}
     if overlay_sensors == mine:
@@ -113,6 +116,19 @@ def _rechecked(protocol: Protocol, rig: RigProfile, data: dict[str, Any], doc: A
     where = rig.at(("devices", "sensors", "settings"))
     return [Problem(p.file, p.line, p.col, f"{p.message} (the rig's sensor settings: {where})")
             for p in semantic_problems(doc, overlay) if p not in before]
+
+
+def _frame_rate(rig: RigProfile) -> float | None:
+    """The rig's sensor frame rate as its kind states it (``SensorKind.frame_rate``)."""
+    try:
+        from orchestrator.devices import SENSOR_WHAT, device_registry
+        from orchestrator.devices.hooks import kind_call
+    except ImportError:
+        return None
+    kind = device_registry().sensors.get(rig.sensors.driver)
+    if kind is None:
+        return None
+    return kind_call(SENSOR_WHAT, kind.name, "rate_hz()", kind.frame_rate, rig.sensors.settings)
 
 
 def rig_problems_for(protocol: Protocol, rig: RigProfile) -> list[Problem]:
