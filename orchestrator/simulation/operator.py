@@ -4,7 +4,10 @@
 It starts each trial after a short pause, jogs the hand closed for q0 in coarse then fine steps,
 moves the delay slider the way the participant asks, ends a user-study trial when the
 participant has made their handshakes, types the participant's Likert answers (once with a slip
-that it corrects, as operators do), and confirms suspensions.
+that it corrects, as operators do), and confirms suspensions; a trial suspended
+``MAX_SUSPENSIONS`` times in a row, or one that cannot resume within ``MAX_SUSPENDED_S`` (a
+sensor that is never fresh enough, say), ends the run with that reason, so a dry run never
+spins on it for hours of simulated time.
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ from orchestrator.machine import trial_state
 from orchestrator.registry import registry
 
 SOURCE = "simulated-operator"
+MAX_SUSPENSIONS = 5  # in a row in one trial: a person at the rig would stop there too
+MAX_SUSPENDED_S = 60.0  # simulated seconds one suspension may wait for its resume
 
 
 def start_participant_task(participant: Any, orch: Any, plan: Any, t: float) -> None:
@@ -102,6 +107,8 @@ class SimulatedOperator:
         self._orch: Any = None
         self._t = 0.0
         self._operating: Operating | None = None  # what the running trial's kind sees
+        self._suspended: tuple[Any, int] = (None, 0)  # (trial index, suspensions in a row)
+        self._suspended_at = 0.0  # when the current suspension began
 
     # The calls a phase kind's ``operate`` makes.
     def send(self, kind: str, value: Any = None) -> None:
@@ -120,6 +127,9 @@ class SimulatedOperator:
         self._sub = parts[2] if parts else None
         self._kind = getattr(plan, "kind", None)
         self._due = t + self.start_pause_s
+        if self._sub == "suspended":
+            self._suspended_at = t
+            self._count_suspension(orch, getattr(plan, "index", None))
         if self._sub == "running":
             start_participant_task(self.participant, orch, plan, t)
             self._operating = Operating(self, orch)
@@ -150,8 +160,28 @@ class SimulatedOperator:
         elif self._sub == "questions":
             self._questions(t, send)
         elif self._sub == "suspended":
+            if t - self._suspended_at > MAX_SUSPENDED_S:
+                self._give_up(orch, f"{MAX_SUSPENDED_S:g} s without resuming")
+                return
             send("confirm", source=SOURCE)
             self._due = t + 1.0
+
+    def _count_suspension(self, orch: Any, trial: Any) -> None:
+        """One more suspension of ``trial``; the ``MAX_SUSPENSIONS``-th in a row stops the run
+        (the reason names the trial and what suspended it)."""
+        last, n = self._suspended
+        n = n + 1 if last == trial else 1
+        self._suspended = (trial, n)
+        if n >= MAX_SUSPENSIONS:
+            self._give_up(orch, f"{n} times in a row")
+
+    def _give_up(self, orch: Any, how: str) -> None:
+        """Stop the run as a person at the rig would: the hand opens, the reason is said."""
+        trial, _n = self._suspended
+        why = getattr(orch, "_suspended_by", None) or "suspended"
+        orch.inputs.emergency(f"dry run stopped: trial {trial} suspended {how} ({why}); check "
+                              "the sensor's frame rate against safety.sensor_watchdog_s",
+                              "operator")
 
     def _questions(self, t: float, send: Any) -> None:
         self._due = t + self.answer_interval_s
