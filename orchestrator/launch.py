@@ -352,8 +352,8 @@ def execute(
                 if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
         raise LaunchError(f"not started: {exc}{hint}", code) from None
     identity = dict(hardware_identity or {})
-    identity.setdefault("hand", getattr(hand, "identity", hand.port))
-    identity.setdefault("sensors", getattr(board, "identity", board.port))
+    identity.setdefault("hand", _identity(hand))
+    identity.setdefault("sensors", _identity(board))
     identity["hand_limits"] = [hand.limits.q_min, hand.limits.q_max]
     if getattr(hand, "details", None):
         identity["hand_device"] = hand.details  # firmware version and device type
@@ -380,6 +380,16 @@ def execute(
         from orchestrator.session_lock import release_held
 
         release_held(session.path)  # a clean end: the next process may take the session
+
+
+def _identity(device: Any) -> str:
+    """What the manifest calls a device: its own identity (the SoftHand's serial number),
+    else its device name on its port (``strain2 board on /dev/ttyACM0``)."""
+    own = getattr(device, "identity", None)
+    if isinstance(own, str) and own:
+        return own
+    name = getattr(device, "device", None)
+    return f"{name} on {device.port}" if name else str(device.port)
 
 
 def refuse_unopened(session: Any, exc: Exception) -> NoReturn:

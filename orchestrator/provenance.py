@@ -1,7 +1,8 @@
 """Where a session's software came from: the git commit (when running from a checkout), the
-versions of the key packages, every phase kind and controller type the protocol uses with the
-distribution it came from, the Python and the OS. Stored in every manifest and printed by
-``handshake doctor``, so a result can be traced to the code that produced it."""
+versions of the key packages, every phase kind, controller type and device kind (hand driver,
+force sensor) the run uses with the distribution it came from, the Python and the OS. Stored
+in every manifest and printed by ``handshake doctor``, so a result can be traced to the code
+that produced it."""
 
 from __future__ import annotations
 
@@ -111,6 +112,25 @@ def plugins_used(protocol: Any, reg: Any) -> list[dict[str, Any]]:
     return used
 
 
+def devices_used(protocol: Any) -> list[dict[str, Any]]:
+    """The hand driver and force sensor the run's rig names, each with its distribution
+    (``distribution_source``), as :func:`plugins_used` gives phase kinds."""
+    from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
+    from orchestrator.devices.chosen import rig_devices
+
+    reg, d = device_registry(), rig_devices(protocol)
+    used: list[dict[str, Any]] = []
+    for what, name, kinds in ((HAND_WHAT, d.hand_kind, reg.hands),
+                              (SENSOR_WHAT, d.sensor_kind, reg.sensors)):
+        kind = kinds.get(name)
+        if kind is None:
+            continue
+        package, version = reg.source(what, name)
+        used.append({"role": what, "name": name, **distribution_source(
+            package, version, _source_file(kind.open))})
+    return used
+
+
 @lru_cache(maxsize=16)
 def _commit_of(checkout: Path) -> dict[str, Any] | None:
     return git_commit(checkout)  # once per checkout and process: most entries share one
@@ -130,10 +150,13 @@ def collect(protocol: Any = None) -> dict[str, Any]:
     if protocol is not None:
         from orchestrator.registry import registry
 
-        extra["plugins"] = plugins_used(protocol, registry())
+        extra["plugins"] = plugins_used(protocol, registry()) + devices_used(protocol)
+    packages = package_versions()
+    for entry in extra.get("plugins", ()):  # the plug-ins' own distributions, named too
+        packages.setdefault(entry["distribution"], entry["version"])
     return {
         "git": git_commit(),
-        "packages": package_versions(),
+        "packages": packages,
         **extra,
         "python": {"version": platform.python_version(),
                    "implementation": platform.python_implementation(),

@@ -78,7 +78,9 @@ def test_the_manifest_names_every_kind_and_controller_type_used_with_its_distrib
         ("phase kind", "calibrate_q0", "handshake-orchestrator"),
         ("phase kind", "user_study", "handshake-orchestrator"),
         ("controller type", "hostile", "hostile-lab"),
-        ("controller type", "preset", "handshake-orchestrator")]
+        ("controller type", "preset", "handshake-orchestrator"),
+        ("hand driver", "softhand", "handshake-orchestrator"),
+        ("force sensor", "fsr_board", "handshake-orchestrator")]
     lab = used[2]
     assert lab["version"] == "3.1" and lab["editable"] is True and lab["url"] == site.as_uri()
     assert lab["loaded_from"] == str(site / "hostile_controller.py")
