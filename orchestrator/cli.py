@@ -72,10 +72,16 @@ def main(argv: list[str] | None = None) -> ExitCode:
     """Entry point of the ``handshake`` console script."""
     from orchestrator.registry import PluginError
 
+    words = list(sys.argv[1:] if argv is None else argv)
+    first = next((w for w in words if not w.startswith("-")), None)
     try:  # a command's options may read the registry (the analysis's kinds)
+        if first == "emulate":  # its choices are the device plug-ins: a broken one is named
+            from orchestrator.devices import device_registry
+
+            device_registry()
         parser = build_parser()
     except PluginError as exc:  # a broken plug-in: refused before anything else
-        print(f"handshake: {exc}", file=sys.stderr)
+        print(f"handshake{' ' + first if first == 'emulate' else ''}: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
     args = parser.parse_args(argv)
     if args.command is None:

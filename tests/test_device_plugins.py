@@ -123,6 +123,17 @@ def test_a_broken_device_plug_in_is_refused_in_one_line_before_any_port_opens(
     assert not sessions.exists(), "a refused plug-in must stop the run before the session"
 
 
+def test_emulate_of_a_broken_plug_in_device_names_the_package_not_invalid_choice(
+        tmp_path: Path) -> None:
+    site = make_dist(tmp_path / "site", "lab-device", {SENSOR_GROUP: {
+        "fake_board": "brokenhand:KIND"}}, {"brokenhand.py": "import no_such_driver_library\n"})
+    proc = handshake(["emulate", "fake_board", "--rate", "5"], pythonpath=site)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith("handshake emulate: plug-in package 'lab-device'"), line
+    assert "failed to import (ModuleNotFoundError" in line and "invalid choice" not in line
+
+
 def test_handshake_plugins_lists_the_built_in_devices() -> None:
     from orchestrator.cli import main
 
