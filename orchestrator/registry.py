@@ -10,6 +10,7 @@ before any port opens. docs/plugins.md says how to write one.
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import re
 from collections.abc import Callable, Iterable
@@ -30,6 +31,9 @@ T = TypeVar("T")
 
 PHASE_GROUP = "handshake.phases"
 CONTROLLER_GROUP = "handshake.controllers"
+HAND_GROUP = "handshake.hands"  # read by orchestrator.devices
+SENSOR_GROUP = "handshake.sensors"
+GROUPS = (PHASE_GROUP, CONTROLLER_GROUP, HAND_GROUP, SENSOR_GROUP)
 CORE_PACKAGE = "handshake-orchestrator"
 # the built-in experiment kinds, one module each (order: the thesis's)
 BUILTIN_PHASE_MODULES = (
@@ -221,6 +225,26 @@ def _check_schema(package: str, what: str, properties: dict[str, Any]) -> None:
 def _entry_points(group: str) -> Iterable[metadata.EntryPoint]:
     return sorted(metadata.entry_points(group=group),
                   key=lambda ep: (ep.name, ep.dist.name if ep.dist is not None else ""))
+
+
+def stray_entry_points() -> list[str]:
+    """One line per installed entry point in a ``handshake.*`` group that nothing reads (a
+    typo such as ``handshake.sensor``), naming its package and the group it may have meant."""
+    out: dict[tuple[str, str, str], str] = {}
+    for dist in metadata.distributions():
+        for ep in dist.entry_points:
+            if ep.group.startswith("handshake.") and ep.group not in GROUPS:
+                name = dist.metadata["Name"] or "?"
+                out.setdefault((name, ep.group, ep.name), _stray(name, ep))
+    return [out[k] for k in sorted(out)]
+
+
+def _stray(package: str, ep: metadata.EntryPoint) -> str:
+    close = difflib.get_close_matches(ep.group, GROUPS, n=1)
+    meant = f" (did you mean '{close[0]}'?)" if close else ""
+    return (f"package '{package}' declares the entry point '{ep.name} = {ep.value}' in the "
+            f"group '{ep.group}', which handshake does not read{meant}; allowed groups: "
+            f"{', '.join(GROUPS)}")
 
 
 def _load(ep: metadata.EntryPoint) -> tuple[Any, str, str]:

@@ -52,8 +52,8 @@ def test_every_problem_of_a_bad_profile_is_at_its_file_line_and_column(tmp_path)
     with pytest.raises(RigError) as err:
         load_rig(bad)
     lines = [str(p) for p in err.value.problems]
-    assert f"{bad}:3:18: devices.hand.driver is a string ('softhnd') (did you mean " \
-           "'softhand'?); allowed: softhand" in lines[0]
+    assert f"{bad}:3:18: devices.hand.driver: unknown driver 'softhnd' (did you mean " \
+           "'softhand'?); installed: softhand" in lines[0]
     assert any(ln.startswith(f"{bad}:4:") and "channels is 7" in ln for ln in lines)
     assert any(ln.startswith(f"{bad}:6:") and "lacks the key 'source'" in ln for ln in lines)
 

@@ -26,9 +26,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print what is installed."""
     from orchestrator.devices import device_registry
-    from orchestrator.registry import registry
+    from orchestrator.registry import registry, stray_entry_points
 
     entries = registry().entries() + device_registry().entries()
+    for line in stray_entry_points():  # a typo in a group: its package is named, not lost
+        print(f"handshake plugins: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
                            "version": e.version, "description": e.description}

@@ -18,10 +18,17 @@ from typing import Any
 
 from orchestrator import __version__
 from orchestrator.api import Emulator, HandKind, Param, SensorKind
-from orchestrator.registry import CORE_PACKAGE, Entry, PluginError, _check_api, _entry_points, _load
+from orchestrator.registry import (
+    CORE_PACKAGE,
+    HAND_GROUP,
+    SENSOR_GROUP,
+    Entry,
+    PluginError,
+    _check_api,
+    _entry_points,
+    _load,
+)
 
-HAND_GROUP = "handshake.hands"
-SENSOR_GROUP = "handshake.sensors"
 BUILTIN_HAND_MODULES = ("orchestrator.devices.softhand", "orchestrator.devices.softhand2")
 BUILTIN_SENSOR_MODULES = ("orchestrator.devices.fsr_board",)
 HAND_WHAT = "hand driver"

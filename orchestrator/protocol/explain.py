@@ -88,6 +88,11 @@ def explain(doc: Doc, err: ValidationError) -> Iterator[Problem]:
         close = difflib.get_close_matches(inst, [str(o) for o in options], n=1) if isinstance(
             inst, str) else []
         hint = f" (did you mean '{close[0]}'?)" if close else ""
+        if kw == "enum" and "x-unknown" in sch and isinstance(inst, str):  # a name to install
+            yield doc.problem(path, f"{where}: unknown {sch['x-unknown']} '{inst}'{hint}; "
+                              f"installed: {', '.join(str(o) for o in options)}"
+                              f"{sch.get('x-hint', '')}")
+            return
         yield doc.problem(path, f"{where} is {show(inst)}{hint}; allowed: "
                           f"{', '.join(str(o) for o in options)}")
         return

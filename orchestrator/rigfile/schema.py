@@ -47,10 +47,17 @@ SOURCE = {
 }
 
 
+def _stray_hint() -> str:
+    """A note on an entry point declared in a group nothing reads (``handshake.sensor``)."""
+    from orchestrator.registry import stray_entry_points
+
+    return "".join(f"; note: {line}" for line in stray_entry_points())
+
+
 def _device(what: str, drivers: list[str]) -> dict[str, Any]:
     return obj({
-        "driver": {"enum": drivers, "description": f"the {what}'s driver (`handshake "
-                                                   "plugins` lists them)"},
+        "driver": {"enum": drivers, "x-unknown": "driver", "x-hint": _stray_hint(),
+                   "description": f"the {what}'s driver (`handshake plugins` lists them)"},
         "port": {"type": "string", "minLength": 1,
                  "description": "serial port or URL; prefer /dev/serial/by-id/... on a real "
                                 "rig (stable across replugging)"},
