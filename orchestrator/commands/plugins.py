@@ -33,8 +33,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"handshake plugins: warning: {line}", file=sys.stderr)
     if args.json:
         print(json.dumps([{"name": e.name, "what": e.what, "package": e.package,
-                           "version": e.version, "description": e.description}
-                          for e in entries], indent=1))
+                           "version": e.version, "description": e.description,
+                           **_declared(e.what, e.name)} for e in entries], indent=1))
         return ExitCode.OK
     from rich.console import Console
     from rich.table import Table
@@ -44,6 +44,30 @@ def run(args: argparse.Namespace) -> int:
         table.add_column(col, no_wrap=True)  # names must stay whole to be copied
     table.add_column("description")
     for e in entries:
-        table.add_row(e.name, e.what, e.package, e.version, e.description)
+        declared = _declared(e.what, e.name)
+        said = "; ".join(f"{key}: " + ", ".join(f"{p['name']}={p['default']}" for p in params)
+                         for key, params in declared.items() if params)
+        table.add_row(e.name, e.what, e.package, e.version,
+                      e.description + (f" ({said})" if said else ""))
     Console(file=sys.stdout, width=max(120, Console().width)).print(table)
     return ExitCode.OK
+
+
+def _declared(what: str, name: str) -> dict[str, list[dict[str, object]]]:
+    """A device kind's ``settings`` (and a sensor's ``model_params``), each with its default,
+    unit and help, as a rig profile may set them; nothing for a phase kind or controller."""
+    from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
+
+    reg = device_registry()
+    kinds: dict[str, object] = {HAND_WHAT: reg.hands, SENSOR_WHAT: reg.sensors}.get(what, {})
+    kind = kinds.get(name) if isinstance(kinds, dict) else None
+    if kind is None:
+        return {}
+    out = {}
+    for field in ("settings", "model_params"):
+        params = getattr(kind, field, None)
+        if params is not None:
+            out[field] = [{"name": p.name, "default": list(p.default) if isinstance(
+                p.default, tuple) else p.default, "unit": p.unit, "help": p.help}
+                for p in params]
+    return out

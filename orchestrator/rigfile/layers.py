@@ -190,20 +190,31 @@ def _sensor_model(values: dict[str, Value], rig: RigProfile | None) -> None:
         for k, v in getattr(rig, device).settings.items():  # settings of another kind's
             values.setdefault(f"hardware.{device}.{k}", Value(
                 v, "rig", rig.at(("devices", device, "settings", k))))
-        declared = _declared(device, getattr(rig, device).driver)
+        driver = getattr(rig, device).driver
+        declared = _declared(device, driver)
         for k in keys:
             if declared is not None and k not in declared and (
                     values[f"hardware.{device}.{k}"].layer == "default"):
                 del values[f"hardware.{device}.{k}"]
+        for prefix, params in ((f"hardware.{device}", declared or {}),
+                               ("calibration.sensor_model",
+                                _declared(device, driver, "model_params") or {})):
+            for name, default in params.items():  # what the run uses when the rig is silent
+                values.setdefault(f"{prefix}.{name}", Value(
+                    list(default) if isinstance(default, tuple) else default, "default",
+                    f"the {driver} driver's declared default"))
 
 
-def _declared(device: str, driver: str) -> set[str] | None:
-    """The settings the driver's kind declares (None when it is not installed)."""
+def _declared(device: str, driver: str, field: str = "settings") -> dict[str, Any] | None:
+    """The settings (or ``model_params``) the driver's kind declares, name -> default (None
+    when it is not installed)."""
     from orchestrator.devices import device_registry
 
     reg = device_registry()
     kind = (reg.hands if device == "hand" else reg.sensors).get(driver)
-    return None if kind is None else {p.name for p in kind.settings if p.name}
+    if kind is None:
+        return None
+    return {p.name: p.default for p in getattr(kind, field, ()) if p.name}
 
 
 def _safety(protocol: Protocol, rig: RigProfile | None, data: dict[str, Any],
