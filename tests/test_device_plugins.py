@@ -152,8 +152,10 @@ def test_a_plug_in_device_is_listed_and_its_emulator_runs_as_handshake_emulate_n
                      {"fakehand.py": _hand_module(), "fakeemu.py": _FAKE_EMULATOR})
     listed = handshake(["plugins", "--json"], pythonpath=site)
     assert listed.returncode == 0, listed.stderr
+    rows = [{k: r[k] for k in ("name", "what", "package", "version", "description")}
+            for r in json.loads(listed.stdout)]
     assert {"name": "fake_hand", "what": "hand driver", "package": "lab-device",
-            "version": "1.0", "description": "a lab's own hand"} in json.loads(listed.stdout)
+            "version": "1.0", "description": "a lab's own hand"} in rows
     helped = handshake(["emulate", "--help"], pythonpath=site)
     assert "fake_hand" in helped.stdout and "lab-device" in helped.stdout, helped.stdout
     served = handshake(["emulate", "fake_hand", "--rate", "50"], pythonpath=site)
