@@ -81,7 +81,8 @@ def test_a_run_on_the_load_cell_over_a_pty_records_it_and_x_opens_the_hand(
     assert "EXIT=3" in screen.raw and "operator pressed x" in ANSI.sub("", screen.raw)
     folder = next(sessions.glob("P01/*"))
     manifest = json.loads((folder / "manifest.json").read_text())
-    assert manifest["hardware"]["sensors"] == board and manifest["status"] == "aborted"
+    assert manifest["hardware"]["sensors"] == f"load-cell board on {board}"  # its device, named
+    assert manifest["status"] == "aborted"
     end = [json.loads(line) for line in (folder / "journal.jsonl").read_text().splitlines()]
     assert any(e.get("event") == "run_ended" and e.get("hand_opened") for e in end)
     with (folder / "01-calibrate_q0.csv").open(newline="") as f:
