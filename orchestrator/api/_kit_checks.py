@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
 from collections.abc import Callable
@@ -11,10 +12,12 @@ from orchestrator.api._kit_ports import (
     SENSOR_MEMBERS,
     Fail,
     FuzzProxy,
+    FuzzStats,
     OwnProcessEmulator,
     SilentPort,
     bounded,
     expect,
+    fuzz_script,
     lacks,
     quiet,
 )
@@ -31,6 +34,7 @@ from orchestrator.api.params import JSON
 
 Figures = dict[str, float]
 FUZZ_S = 0.6
+TEMPLATE_S = 0.3  # the device's clean bytes a sensor's fuzz script is made from
 MODEL_TOLERANCE_N = 0.5  # the model's F_h against the world's true force: this or ...
 MODEL_TOLERANCE = 0.2  # ... this share of it, whichever is larger
 
@@ -202,18 +206,26 @@ def sensor_lost(kind: SensorKind, settings: dict[str, JSON], options: tuple[str,
 def sensor_fuzz(kind: SensorKind, settings: dict[str, JSON], options: tuple[str, ...],
                 seed: int, figures: Figures, fail: Fail) -> None:
     """Random and mutated bytes between the emulator and the driver: poll/latest/heartbeat
-    raise at most DeviceError, never hang; the board streams again once the bytes are clean."""
+    raise at most DeviceError, never hang; the board streams again once the bytes are clean.
+    The fuzzed bytes are a script made from ``seed`` and the device's first clean bytes
+    (``fuzz_script``), written in a fixed order; a failure names the seed and their hash."""
     emu = OwnProcessEmulator(kind.emulator.command, options)
     proxy = FuzzProxy(emu.path, seed)
     try:
         board = _streaming(kind, settings, proxy.path, fail, 5.0)
         errors = [0]
         try:
-            proxy.fuzzing.set()
+            proxy.capturing.set()  # the device's own clean frames, the script's material
+            time.sleep(TEMPLATE_S)
+            proxy.capturing.clear()
+            stats = FuzzStats()
+            script = fuzz_script(seed, bytes(proxy.captured), stats=stats)
+            digest = hashlib.sha256(b"".join(script)).hexdigest()[:12]
+            said = f"seed {seed}, fuzzed bytes sha256 {digest}"
+            proxy.play(script)
 
             def fuzzed() -> None:
-                end = time.monotonic() + FUZZ_S
-                while time.monotonic() < end:
+                while not proxy.played.is_set():
                     try:
                         board.poll()
                         board.latest()
@@ -225,19 +237,20 @@ def sensor_fuzz(kind: SensorKind, settings: dict[str, JSON], options: tuple[str,
                     except DeviceError:
                         errors[0] += 1
                     time.sleep(0.002)
+                board.poll()  # the last scripted bytes, before the clean ones
 
-            out = bounded(fuzzed, FUZZ_S + 5.0)
-            proxy.fuzzing.clear()
+            out = bounded(fuzzed, FUZZ_S + 10.0)
             if out.hung:
-                raise fail("fuzz", f"poll()/latest() hung on fuzzed bytes (seed {seed})")
+                raise fail("fuzz", f"poll()/latest() hung on fuzzed bytes ({said})")
             if out.error is not None:
-                raise fail("fuzz", f"raised {out.error!r} on fuzzed bytes (seed {seed}); "
+                raise fail("fuzz", f"raised {out.error!r} on fuzzed bytes ({said}); "
                            "allowed: DeviceError, or frames counted as corrupt")
             time.sleep(0.05)
             last = board.latest()
             if _fresh(board, last.seq if last else None, 1.0) is None:
                 raise fail("fuzz", f"no new sample within 1 s once the bytes were clean "
-                           f"(seed {seed})")
+                           f"({said})")
+            proxy.stats = stats
             figures.update(fuzz_mutated=float(proxy.stats.mutated),
                            fuzz_injected=float(proxy.stats.injected),
                            fuzz_corrupt=float(board.stats.corrupt),

@@ -115,7 +115,9 @@ class FuzzProxy(_Pty):
     """Relays between the driver (on ``path``) and the emulator (on ``device_path``); while
     ``fuzzing`` is set it mutates what the emulator sends (bit flips, dropped, doubled and
     inserted bytes, whole chunks replaced by random bytes) and injects random bursts of its
-    own. Seeded: a failure names the seed that reproduces it."""
+    own. Seeded: a failure names the seed that reproduces it. For a sensor the stream is
+    scripted instead (``capturing`` then ``play(fuzz_script(seed, captured))``): fixed bytes
+    per seed, written in a fixed order, so the verdict does not depend on the port's timing."""
 
     def __init__(self, device_path: str, seed: int, rate: float = 0.3) -> None:
         super().__init__()
@@ -125,6 +127,10 @@ class FuzzProxy(_Pty):
         self.rate = rate
         self.fuzzing = threading.Event()
         self.stats = FuzzStats()
+        self.captured = bytearray()  # clean bytes of the device while ``capturing`` is set
+        self.capturing = threading.Event()
+        self.played = threading.Event()  # the script given to ``play`` was all written
+        self._script: list[bytes] = []
         self._thread = threading.Thread(target=self._relay, daemon=True, name="kit-fuzz")
         self._thread.start()
 
@@ -146,9 +152,18 @@ class FuzzProxy(_Pty):
                 if self.device in ready:
                     data = os.read(self.device, 4096)
                     self.stats.chunks += 1
-                    if self.fuzzing.is_set() and self.rng.random() < self.rate:
-                        data = self._mutate(data)
-                    _write_all(self.master, data)
+                    if not self._script:  # a scripted stream replaces the device's for now
+                        if self.capturing.is_set() and len(self.captured) < TEMPLATE_BYTES:
+                            self.captured += data
+                        if self.fuzzing.is_set() and self.rng.random() < self.rate:
+                            data = self._mutate(data)
+                        _write_all(self.master, data)
+                if self._script:
+                    _write_all(self.master, self._script.pop(0))
+                    if not self._script:
+                        self.played.set()
+                    time.sleep(0.002)
+                    continue
                 if self.fuzzing.is_set() and time.monotonic() - last_burst > 0.02:
                     last_burst = time.monotonic()
                     self.stats.injected += 1
@@ -156,25 +171,60 @@ class FuzzProxy(_Pty):
             except (OSError, ValueError):
                 return
 
+    def play(self, script: list[bytes]) -> None:
+        """Write ``script``'s chunks to the driver in order, instead of the device's bytes,
+        then relay the device again (``played`` is set when the last chunk was written)."""
+        self.played.clear()
+        self._script = list(script) or [b""]
+
     def _mutate(self, data: bytes) -> bytes:
-        rng, b = self.rng, bytearray(data)
-        how = rng.choice(("flip", "drop", "double", "insert", "replace", "truncate"))
-        self.stats.mutated += 1
-        self.stats.kinds[how] = self.stats.kinds.get(how, 0) + 1
-        i = rng.randrange(len(b)) if b else 0
-        if how == "flip" and b:
-            b[i] ^= 1 << rng.randrange(8)
-        elif how == "drop" and b:
-            del b[i]
-        elif how == "double" and b:
-            b.insert(i, b[i])
-        elif how == "insert":
-            b[i:i] = rng.randbytes(rng.randint(1, 8))
-        elif how == "replace":
-            b = bytearray(rng.randbytes(max(1, len(b))))
-        elif how == "truncate":
-            b = b[:i]
-        return bytes(b)
+        return mutate(self.rng, data, self.stats)
+
+
+TEMPLATE_BYTES = 4096  # the clean bytes a scripted fuzz stream is made from, at most
+SCRIPT_CHUNK = 48  # bytes per chunk of a scripted stream
+
+
+def fuzz_script(seed: int, template: bytes, rounds: int = 3, rate: float = 0.3,
+                stats: FuzzStats | None = None) -> list[bytes]:
+    """The fuzzed stream for ``seed``: ``template`` (the device's clean bytes) ``rounds``
+    times, cut into fixed chunks, each mutated with probability ``rate`` and every fourth
+    followed by a burst of random bytes. Pure: the same seed and template give the same
+    chunks, whatever the timing of the port."""
+    rng, stats = random.Random(seed), stats if stats is not None else FuzzStats()
+    out: list[bytes] = []
+    for _ in range(rounds):
+        for k, i in enumerate(range(0, len(template), SCRIPT_CHUNK)):
+            data = template[i:i + SCRIPT_CHUNK]
+            stats.chunks += 1
+            out.append(mutate(rng, data, stats) if rng.random() < rate else data)
+            if k % 4 == 3:
+                stats.injected += 1
+                out.append(rng.randbytes(rng.randint(1, 40)))
+    return out
+
+
+def mutate(rng: random.Random, data: bytes, stats: FuzzStats) -> bytes:
+    """``data`` with one of: a bit flipped, a byte dropped or doubled, bytes inserted, the
+    whole replaced by random bytes, or cut short (the choice and place from ``rng``)."""
+    b = bytearray(data)
+    how = rng.choice(("flip", "drop", "double", "insert", "replace", "truncate"))
+    stats.mutated += 1
+    stats.kinds[how] = stats.kinds.get(how, 0) + 1
+    i = rng.randrange(len(b)) if b else 0
+    if how == "flip" and b:
+        b[i] ^= 1 << rng.randrange(8)
+    elif how == "drop" and b:
+        del b[i]
+    elif how == "double" and b:
+        b.insert(i, b[i])
+    elif how == "insert":
+        b[i:i] = rng.randbytes(rng.randint(1, 8))
+    elif how == "replace":
+        b = bytearray(rng.randbytes(max(1, len(b))))
+    elif how == "truncate":
+        b = b[:i]
+    return bytes(b)
 
 
 def _write_all(fd: int, data: bytes) -> None:
