@@ -59,8 +59,8 @@ def _declared(what: str, name: str) -> dict[str, list[dict[str, object]]]:
     from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
 
     reg = device_registry()
-    kinds: dict[str, object] = {HAND_WHAT: reg.hands, SENSOR_WHAT: reg.sensors}.get(what, {})
-    kind = kinds.get(name) if isinstance(kinds, dict) else None
+    kind: object = (reg.hands.get(name) if what == HAND_WHAT else
+                    reg.sensors.get(name) if what == SENSOR_WHAT else None)
     if kind is None:
         return {}
     out = {}
