@@ -25,6 +25,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import Orchestrator, RunOutcome
 from orchestrator.provenance import collect as collect_provenance
+from orchestrator.registry import PluginError
 from orchestrator.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
@@ -338,6 +339,9 @@ def execute(
                 raise
         guardian = _start_guardian(prepared, hand, board, clock, inputs)  # before the motor
         hand.activate()
+    except PluginError as exc:  # the hand kind's own code (guardian_open): nothing moved
+        _close_quietly(guardian, hand, board)
+        refuse_unopened(session, exc)
     except DeviceError as exc:
         session.journal("safety", "device_not_ready", device=exc.device, port=exc.port,
                         error=str(exc))
@@ -405,7 +409,7 @@ def refuse_unopened(session: Any, exc: Exception) -> NoReturn:
         pass
     kept = ("no session folder was kept" if discard_unstarted(session)
             else f"the session folder is kept: {session.path}")
-    raise LaunchError(f"not started (no port was opened): {exc}; {kept}",
+    raise LaunchError(f"not started: {exc}; the hand was not activated; {kept}",
                       EXIT_BAD_INPUT) from None
 
 
@@ -414,7 +418,6 @@ def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
     """The hand was activated but the run could not be set up: open it, record why, and end
     with one line (a plug-in's own failure names its package; exit 2 as for bad input)."""
     from orchestrator.control.release import open_and_release
-    from orchestrator.registry import PluginError
 
     why = str(exc) if isinstance(exc, PluginError) else f"{type(exc).__name__}: {exc}"
     opened = open_and_release(hand, clock, session.journal)

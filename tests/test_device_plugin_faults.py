@@ -33,6 +33,7 @@ channels_raise = dataclasses.replace(fsr_board.KIND, name="channels_raise", chan
 evaluate_raises = dataclasses.replace(fsr_board.KIND, name="evaluate_raises",
                                       model=lambda calibration, threshold: BadModel())
 hand_open_raises = dataclasses.replace(softhand.KIND, name="hand_open_raises", open=_boom)
+guardian_raises = dataclasses.replace(softhand.KIND, name="guardian_raises", guardian_open=_boom)
 '''
 SENSORS = ("open_raises", "channels_raise", "evaluate_raises")
 
@@ -42,7 +43,8 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("faulty-site")
     return make_dist(root, "handshake-faulty", {
         "handshake.sensors": {n: f"faultysensor:{n}" for n in SENSORS},
-        "handshake.hands": {"hand_open_raises": "faultysensor:hand_open_raises"},
+        "handshake.hands": {n: f"faultysensor:{n}" for n in ("hand_open_raises",
+                                                             "guardian_raises")},
     }, {"faultysensor.py": FAULTY}, version="0.3.1")
 
 
@@ -65,6 +67,8 @@ def _one_line(err: str) -> str:
     ("open_raises", "softhand", "force sensor 'open_raises': open() raised KeyError"),
     ("fsr_board", "hand_open_raises", "hand driver 'hand_open_raises': open() raised KeyError"),
     ("channels_raise", "softhand", "force sensor 'channels_raise': channels() raised KeyError"),
+    ("fsr_board", "guardian_raises",
+     "hand driver 'guardian_raises': guardian_open() raised KeyError"),
 ])
 def test_a_raising_device_hook_is_one_line_with_exit_2_and_no_session_folder(
         site: Path, tmp_path: Path, sensor: str, hand: str, hook: str) -> None:
