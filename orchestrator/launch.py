@@ -25,6 +25,7 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import Orchestrator, RunOutcome
 from orchestrator.provenance import collect as collect_provenance
+from orchestrator.registry import PluginError
 from orchestrator.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
@@ -340,6 +341,9 @@ def execute(
                 raise
         guardian = _start_guardian(prepared, hand, board, clock, inputs)  # before the motor
         hand.activate()
+    except PluginError as exc:  # the hand kind's own code (guardian_open): nothing moved
+        _close_quietly(guardian, hand, board)
+        refuse_unopened(session, exc)
     except DeviceError as exc:
         session.journal("safety", "device_not_ready", device=exc.device, port=exc.port,
                         error=str(exc))
@@ -354,8 +358,8 @@ def execute(
                 if isinstance(exc, SwappedPortsError) and exc.port == hand.port else "")
         raise LaunchError(f"not started: {exc}{hint}", code) from None
     identity = dict(hardware_identity or {})
-    identity.setdefault("hand", getattr(hand, "identity", hand.port))
-    identity.setdefault("sensors", getattr(board, "identity", board.port))
+    identity.setdefault("hand", _identity(hand))
+    identity.setdefault("sensors", _identity(board))
     identity["hand_limits"] = [hand.limits.q_min, hand.limits.q_max]
     if getattr(hand, "details", None):
         identity["hand_device"] = hand.details  # firmware version and device type
@@ -384,12 +388,38 @@ def execute(
         release_held(session.path)  # a clean end: the next process may take the session
 
 
+def _identity(device: Any) -> str:
+    """What the manifest calls a device: its own identity (the SoftHand's serial number),
+    else its device name on its port (``strain2 board on /dev/ttyACM0``)."""
+    own = getattr(device, "identity", None)
+    if isinstance(own, str) and own:
+        return own
+    name = getattr(device, "device", None)
+    return f"{name} on {device.port}" if name else str(device.port)
+
+
+def refuse_unopened(session: Any, exc: Exception) -> NoReturn:
+    """A device kind's own code failed before any device was connected (its ``open``, its
+    ``channels``, its emulator: ``devices.hooks``): record why, keep no session folder when
+    nothing was recorded, and end with the plug-in's one line (exit 2)."""
+    from orchestrator.storage import discard_unstarted
+
+    try:
+        session.journal("safety", "device_not_ready", error=str(exc))
+        session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
+    except OSError:
+        pass
+    kept = ("no session folder was kept" if discard_unstarted(session)
+            else f"the session folder is kept: {session.path}")
+    raise LaunchError(f"not started: {exc}; the hand was not activated; {kept}",
+                      EXIT_BAD_INPUT) from None
+
+
 def _release_unstarted(session: Any, hand: Any, board: Any, clock: Clock,
                        exc: Exception, guardian: Any = None) -> NoReturn:
     """The hand was activated but the run could not be set up: open it, record why, and end
     with one line (a plug-in's own failure names its package; exit 2 as for bad input)."""
     from orchestrator.control.release import open_and_release
-    from orchestrator.registry import PluginError
 
     why = str(exc) if isinstance(exc, PluginError) else f"{type(exc).__name__}: {exc}"
     opened = open_and_release(hand, clock, session.journal)

@@ -123,6 +123,17 @@ def test_a_broken_device_plug_in_is_refused_in_one_line_before_any_port_opens(
     assert not sessions.exists(), "a refused plug-in must stop the run before the session"
 
 
+def test_emulate_of_a_broken_plug_in_device_names_the_package_not_invalid_choice(
+        tmp_path: Path) -> None:
+    site = make_dist(tmp_path / "site", "lab-device", {SENSOR_GROUP: {
+        "fake_board": "brokenhand:KIND"}}, {"brokenhand.py": "import no_such_driver_library\n"})
+    proc = handshake(["emulate", "fake_board", "--rate", "5"], pythonpath=site)
+    assert proc.returncode == 2, proc.stderr
+    (line,) = proc.stderr.strip().splitlines()
+    assert line.startswith("handshake emulate: plug-in package 'lab-device'"), line
+    assert "failed to import (ModuleNotFoundError" in line and "invalid choice" not in line
+
+
 def test_handshake_plugins_lists_the_built_in_devices() -> None:
     from orchestrator.cli import main
 
@@ -141,8 +152,10 @@ def test_a_plug_in_device_is_listed_and_its_emulator_runs_as_handshake_emulate_n
                      {"fakehand.py": _hand_module(), "fakeemu.py": _FAKE_EMULATOR})
     listed = handshake(["plugins", "--json"], pythonpath=site)
     assert listed.returncode == 0, listed.stderr
+    rows = [{k: r[k] for k in ("name", "what", "package", "version", "description")}
+            for r in json.loads(listed.stdout)]
     assert {"name": "fake_hand", "what": "hand driver", "package": "lab-device",
-            "version": "1.0", "description": "a lab's own hand"} in json.loads(listed.stdout)
+            "version": "1.0", "description": "a lab's own hand"} in rows
     helped = handshake(["emulate", "--help"], pythonpath=site)
     assert "fake_hand" in helped.stdout and "lab-device" in helped.stdout, helped.stdout
     served = handshake(["emulate", "fake_hand", "--rate", "50"], pythonpath=site)

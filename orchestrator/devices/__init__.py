@@ -18,10 +18,17 @@ from typing import Any
 
 from orchestrator import __version__
 from orchestrator.api import Emulator, HandKind, Param, SensorKind
-from orchestrator.registry import CORE_PACKAGE, Entry, PluginError, _check_api, _entry_points, _load
+from orchestrator.registry import (
+    CORE_PACKAGE,
+    HAND_GROUP,
+    SENSOR_GROUP,
+    Entry,
+    PluginError,
+    _check_api,
+    _entry_points,
+    _load,
+)
 
-HAND_GROUP = "handshake.hands"
-SENSOR_GROUP = "handshake.sensors"
 BUILTIN_HAND_MODULES = ("orchestrator.devices.softhand", "orchestrator.devices.softhand2")
 BUILTIN_SENSOR_MODULES = ("orchestrator.devices.fsr_board",)
 HAND_WHAT = "hand driver"
@@ -53,6 +60,10 @@ class DeviceRegistry:
     def package(self, what: str, name: str) -> str:
         """The package that registered the ``what`` (hand driver / force sensor) ``name``."""
         return self._source[(what, name)][0]
+
+    def source(self, what: str, name: str) -> tuple[str, str]:
+        """``(package, version)`` that registered the ``what`` ``name`` (KeyError if none)."""
+        return self._source[(what, name)]
 
     def entries(self) -> list[Entry]:
         """What is installed, built-ins first (lines of ``handshake plugins``)."""
@@ -86,6 +97,8 @@ class DeviceRegistry:
         self._check(kind, SENSOR_WHAT, self.sensors, package)
         for field in ("open", "model", "channels"):
             _callable(package, SENSOR_WHAT, kind.name, field, getattr(kind, field))
+        if kind.rate_hz is not None:
+            _callable(package, SENSOR_WHAT, kind.name, "rate_hz", kind.rate_hz)
         if kind.reports not in ("counts", "newtons"):
             raise PluginError(package, f"force sensor '{kind.name}': reports={kind.reports!r}; "
                               "allowed: 'counts' or 'newtons'")

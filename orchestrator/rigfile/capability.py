@@ -50,7 +50,15 @@ def sensor_gives(rig: RigProfile) -> SensorGives | None:
     if found is None:
         return None
     channels, reports = found
-    return SensorGives(rig.sensors.driver, int(channels(rig.sensors.settings)),
+    if channels is not _builtin_fsr:  # the kind's own code: a raise is its package's fault
+        from orchestrator.devices import SENSOR_WHAT
+        from orchestrator.devices.hooks import kind_call
+
+        count = kind_call(SENSOR_WHAT, rig.sensors.driver, "channels()", channels,
+                          rig.sensors.settings)
+    else:
+        count = channels(rig.sensors.settings)
+    return SensorGives(rig.sensors.driver, int(count),
                        "newtons" if reports == "newtons" else "counts")
 
 
@@ -93,6 +101,9 @@ def _rechecked(protocol: Protocol, rig: RigProfile, data: dict[str, Any], doc: A
     from orchestrator.protocol.checks import semantic_problems
 
     settings = {k: v for k, v in rig.sensors.settings.items() if k in ("channels", "rate_hz")}
+    rate = _frame_rate(rig)
+    if rate is not None:  # the kind says its frame rate, whatever its setting is called
+        settings["rate_hz"] = rate
     mine = dict((data.get("hardware") or {}).get("sensors") or {})
     overlay_sensors = {**settings, **mine}
     if overlay_sensors == mine:
@@ -102,6 +113,19 @@ def _rechecked(protocol: Protocol, rig: RigProfile, data: dict[str, Any], doc: A
     where = rig.at(("devices", "sensors", "settings"))
     return [Problem(p.file, p.line, p.col, f"{p.message} (the rig's sensor settings: {where})")
             for p in semantic_problems(doc, overlay, protocol.plugins) if p not in before]
+
+
+def _frame_rate(rig: RigProfile) -> float | None:
+    """The rig's sensor frame rate as its kind states it (``SensorKind.frame_rate``)."""
+    try:
+        from orchestrator.devices import SENSOR_WHAT, device_registry
+        from orchestrator.devices.hooks import kind_call
+    except ImportError:
+        return None
+    kind = device_registry().sensors.get(rig.sensors.driver)
+    if kind is None:
+        return None
+    return kind_call(SENSOR_WHAT, kind.name, "rate_hz()", kind.frame_rate, rig.sensors.settings)
 
 
 def rig_problems_for(protocol: Protocol, rig: RigProfile) -> list[Problem]:
