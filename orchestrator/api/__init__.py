@@ -40,8 +40,6 @@ from orchestrator.api.devices import (
     SensorKind,
     SensorSample,
     Settings,
-    SimulatedWorld,
-    simulated_world,
 )
 from orchestrator.api.handler import HandshakeCounter, HoldSequence, TrialHandler, TrialOutcome
 from orchestrator.api.kind import (
@@ -90,7 +88,6 @@ __all__ = [
     "HandKind", "SensorKind", "Hand", "ForceSensor", "ForceModel", "ForceReading",
     "GuardianOpen", "Emulator", "Settings", "HandLimits", "HandState", "SensorSample",
     "BoardStats", "Clock", "DeviceError", "DeviceTimeoutError", "DeviceLostError",
-    "SimulatedWorld", "simulated_world",
     # a controller type
     "ControllerType", "ControllerLaw", "ControllerInputs",
 ]

@@ -40,7 +40,6 @@ __all__ = [
     "BoardStats", "Clock", "DeviceError", "DeviceLostError", "DeviceTimeoutError",
     "Emulator", "ForceModel", "ForceReading", "ForceSensor", "GuardianOpen", "Hand",
     "HandKind", "HandLimits", "HandState", "SensorKind", "SensorSample", "Settings",
-    "SimulatedWorld", "simulated_world",
 ]
 
 Settings = Mapping[str, JSON]
@@ -179,33 +178,3 @@ class SensorKind:
             return float(self.rate_hz(full))
         value = full.get("rate_hz")
         return float(value) if isinstance(value, int | float) else None
-
-
-class SimulatedWorld(Protocol):
-    """What a plug-in's in-process emulator may sample of a dry run's simulated world: its
-    clock and the true force the participant's palm sees (newtons)."""
-
-    @property
-    def clock(self) -> Clock: ...
-    def true_F_h(self, t: float) -> float: ...
-
-
-def simulated_world(name: str) -> SimulatedWorld:
-    """The simulated world registered under ``name`` (the ``world`` of ``Emulator.sim_url``);
-    ``serial.SerialException`` naming the known worlds when there is none."""
-    from hardware.sim import registry  # a dry run's business: the real rig never gets here
-
-    rig = registry.lookup(name)
-    world = rig.sensors
-    if world is None or not hasattr(world, "true_F_h"):
-        raise LookupError(f"the simulated rig {name!r} has no simulated world")
-    return _World(rig.clock, world)
-
-
-@dataclass(frozen=True, slots=True)
-class _World:
-    clock: Clock
-    _world: object
-
-    def true_F_h(self, t: float) -> float:
-        return float(self._world.true_F_h(t))  # type: ignore[attr-defined]
