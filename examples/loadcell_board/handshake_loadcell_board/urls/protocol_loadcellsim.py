@@ -2,10 +2,11 @@
 
 ``WORLD`` names a dry run's simulated world (``orchestrator.api.emulation.simulated_world``):
 the board converts its ``true_F_h(t)`` on its clock. Without a name
-(``loadcellsim://?force_n=2.5``) the board reads a constant force on the wall clock. ``amplifier=0`` is a board whose HX711 is
-unplugged. Opening the port resets the board (banner first), as the Uno's DTR reset does. A
-read returns the bytes sent by ``clock.now()``; on a virtual clock it never blocks, on a real
-one it waits for the next frame up to the port's timeout.
+(``loadcellsim://?force_n=2.5``) the board reads a constant force on the wall clock.
+``amplifier=0`` is a board whose HX711 is unplugged. Opening the port resets the board (banner
+first), as the Uno's DTR reset does. A read returns the bytes sent by ``clock.now()``; on a
+virtual clock it never blocks, on a real one it waits for the next frame up to the port's
+timeout.
 """
 
 from __future__ import annotations
