@@ -1,21 +1,22 @@
 """The fast path: a simulated participant's whole session without the byte-level devices.
 
-It steps the same ``SimulatedParticipant``, the same controllers (``ControllerMode``,
-``HoldPosition``), the same delay line, safety envelope and sensor chain as a dry run, and the
+Each trial runs its kind's own handler (``PhaseKind.handler``) and its kind's own simulated
+operator (``PhaseKind.operate``), as a dry run does, through a fast context
+(``orchestrator.population.fastctx``). Around them tick the same ``SimulatedParticipant``,
+the same controllers and modes, the same delay line, safety envelope and sensor chain, and the
 same motor plant and palm physics as ``SimWorld``, at the loop's rate -- but no emulated port,
-driver, state machine or session writer. It yields the analysis's own ``Trial``, ``Response``
-and ``Session`` objects, so ``orchestrator.analysis.report.analyse`` runs on it unchanged.
+driver, state machine or session writer. So a plug-in kind gets the fast path (and ``study
+power``) for free. It yields the analysis's own ``Trial``, ``Response`` and ``Session``
+objects, so ``orchestrator.analysis.report.analyse`` runs on it unchanged.
 
-Two shortcuts, both exact for the trial files the analysis reads: the q0 calibration is the
-simulated operator's jog rule applied to the participant's hand (no trial is recorded), and
-while the hand is out between handshakes the ticks are filled in at once (hand open, nothing
-felt, F_h = 0) instead of being stepped one by one.
+One shortcut, exact for what the handlers and the analysis see: while the hand is out between
+handshakes and the controller waits open, the world is not stepped (nothing is felt, F_h = 0,
+the command stays 0); the handler and the operator are still asked every tick.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -29,26 +30,25 @@ from hardware.sim.motor import MotorPlant
 from hardware.sim.world import palm_contact
 from orchestrator.analysis import readers
 from orchestrator.analysis.dataset import Session, Trial
+from orchestrator.api.kind import PhaseKind
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
-from orchestrator.control.modes import Command, ControllerMode, HoldPosition, TickInputs
+from orchestrator.control.modes import Command, ControllerMode, OpenHand, TickInputs
+from orchestrator.control.record import TickRecord
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.population.fastctx import FastEvent, FastOperating, FastRunContext
 from orchestrator.registry import registry
 from orchestrator.schedule import TrialPlan, build_schedule
+from orchestrator.simulation.operator import SimulatedOperator, on_scale
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 
-# the simulated operator's pacing (orchestrator/simulation/operator.py defaults)
-START_PAUSE_S = 0.5
-SLIDER_INTERVAL_S = 0.5
-
-
-def behaviour_of(plan: TrialPlan) -> tuple[str, bool]:
-    """What the participant is asked to do in ``plan``'s trial (the phase kind declares it),
-    and whether the trial has a planned number of handshakes."""
-    roles = registry().phase(plan.kind).roles
-    return roles.behaviour, roles.planned
+# the simulated operator's pacing, as in a dry run (orchestrator/simulation/operator.py)
+_OPERATOR = SimulatedOperator(None)
+START_PAUSE_S = _OPERATOR.start_pause_s
+_OPEN = Command(0.0)  # what a tripped tick commands
+_NOTHING = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -75,16 +75,28 @@ class ParticipantRun:
     session: Session
 
 
-def jog_q0(true_q0: float, coarse: int, fine: int, contact_ticks: float) -> int:
-    """Where the simulated operator's manual q0 search stops: coarse steps until contact, one
-    coarse step back, fine steps until contact (contact ``contact_ticks`` past the hand)."""
-    q = 0
-    while q - true_q0 < contact_ticks:
-        q += coarse
-    q -= coarse
-    while q - true_q0 < contact_ticks:
-        q += fine
-    return q
+@dataclass
+class TrialRun:
+    """One trial as the fast path ran it: its columns and how it ended."""
+
+    columns: dict[str, np.ndarray]
+    trigger: str | None  # the handler's (``"finish"``), or None when the run failed
+    handshakes: int | None  # the handler's own count, when it keeps one
+    details: dict[str, Any]
+
+
+def _quiet_out_of_contact(mode: Any) -> bool:
+    """Whether ``mode`` commands 0 whenever there is no contact (so a gap can be skipped)."""
+    return isinstance(mode, OpenHand) or (isinstance(mode, ControllerMode)
+                                          and mode.waiting_q == 0.0)
+
+
+def _column(values: list[Any]) -> np.ndarray:
+    """An extra column as numbers (a text cell, e.g. an empty one, is NaN)."""
+    try:
+        return np.array(values, float)
+    except (TypeError, ValueError):
+        return np.array([v if isinstance(v, int | float) else math.nan for v in values], float)
 
 
 class FastSession:
@@ -95,9 +107,9 @@ class FastSession:
                  force_controllers: set[str] | None = None,
                  repeats_cap: int | None = None, order_seed: int | None = None) -> None:
         """``phases``: the phase kinds to simulate (None: all); ``force_controllers``: the
-        user-study controllers whose forces are needed (None: all; the others only answer);
-        ``repeats_cap``: at most this many repetitions of each step/pseudorandom trial;
-        ``order_seed``: the user-study order's seed, as ``dry-run --seed`` sets it (None: the
+        controllers of a study's conditions whose forces are needed (None: all; the others
+        only answer); ``repeats_cap``: at most this many repetitions of each hold trial;
+        ``order_seed``: the conditions' order seed, as ``dry-run --seed`` sets it (None: the
         protocol's, per participant)."""
         self.protocol = protocol
         self.profile = profile
@@ -123,87 +135,163 @@ class FastSession:
         types = registry().controllers
         self.controllers = {name: controller_from_spec(name, spec.mapping(), types)
                             for name, spec in protocol.controllers.items()}
+        self.ctx = FastRunContext(protocol, self.force_map, self.delay, self.controllers,
+                                  profile)
         self.phases = phases
         self.repeats_cap = repeats_cap
         self.order_seed = order_seed
         self.force_controllers = force_controllers
         self.t = 0.0
-        self.q0: int | None = None
         self._per_tick = world.palm_preload_n / max(world.preload_ticks, 1e-9)
+        # one record and one inputs object, filled in each tick (no allocation per tick)
+        self._inp = TickInputs(0.0, None, _NOTHING, 0.0, 0.0, False, 0, 0)
+        self._rec = TickRecord(self._inp, 0, None, None, 0.0)
 
-    # -- the closed loop -------------------------------------------------------------------
+    @property
+    def q0(self) -> int | None:
+        """The participant's q0 once calibrated (or set by a caller who knows it)."""
+        return self.ctx.q0
 
-    def _loop(self, envelope: SafetyEnvelope, mode_at: Callable[[float], Any],
-              stop: Callable[[float, bool], bool], max_s: float | None,
-              skip_gaps: bool) -> dict[str, np.ndarray]:
-        """Tick from ``self.t`` until ``stop(t, contact)`` or ``max_s``; the trial's columns."""
-        p, motor, fsr, chain, delay = self.participant, self.motor, self.fsr, self.chain, self.delay
+    @q0.setter
+    def q0(self, value: int | None) -> None:
+        self.ctx.q0 = None if value is None else int(value)
+
+    # -- one trial: the kind's handler, driven tick by tick -----------------------------------
+
+    def run_trial(self, plan: TrialPlan, kind: PhaseKind, spec: Any) -> TrialRun:  # type: ignore[type-arg]
+        """Run ``plan``'s trial with ``kind``'s handler from ``self.t`` until the handler ends
+        it (or the run fails); ``self.t`` is then the trial's last tick."""
+        ctx, p, delay, motor = self.ctx, self.participant, self.delay, self.motor
+        env = SafetyEnvelope(self.limits, HandLimits(0, self.limits.q_max))
+        if ctx.q0 is not None:
+            env.set_participant(ctx.q0, self.force_map)
+        ctx.envelope, ctx.t = env, self.t
+        handler = kind.handler(ctx, plan, spec)
+        mode = handler.start(self.t)
+        ctx.next_mode = None  # the loop runs what start returns
+        roles = kind.roles
+        p.set_task(roles.behaviour, self.t, controller=handler.controller,
+                   planned=roles.planned)
+        ended: list[str] = []
+
+        def press(event: FastEvent) -> None:
+            if not ended:  # after a trigger the trial is over: later keys go elsewhere
+                trigger = handler.on_event(event, ctx.t)
+                if trigger:
+                    ended.append(trigger)
+
+        op = FastOperating(handler, p, delay, self.dt, press,
+                           jog_interval_s=_OPERATOR.jog_interval_s,
+                           slider_interval_s=_OPERATOR.slider_interval_s)
+        op.due = self.t + START_PAUSE_S
+        operate = kind.operate if type(kind).operate is not PhaseKind.operate else None
+        cols = self._ticks(handler, mode, operate, op, env, ended)
+        motor.set_reference(0, self.t)  # the loop opens the hand once the trial is over
+        p.set_task("idle", self.t)
+        counter = getattr(handler, "handshakes", None)
+        return TrialRun(cols, ended[0] if ended else None,
+                        getattr(counter, "count", None), dict(handler.outcome.details))
+
+    def _ticks(self, handler: Any, mode: Any, operate: Any, op: FastOperating,
+               env: SafetyEnvelope, ended: list[str]) -> dict[str, np.ndarray]:
+        """The closed loop, one tick at a time; the trial's columns."""
+        ctx, p, motor, fsr, chain, delay = (self.ctx, self.participant, self.motor, self.fsr,
+                                            self.chain, self.delay)
+        inp, rec = self._inp, self._rec
         prof = self.profile
         q0_true = float(prof.q0)
         fr_of, c, preload, per_tick = self.fr_of, self.world.palm_coupling, \
             self.world.palm_preload_n, self._per_tick
         share1, share3 = prof.fsr1_share, prof.fsr3_share
         dt = self.dt
+        on_tick = handler.on_tick
+        extra = handler.extra if handler.extra_columns else None
         k0 = round(self.t / dt)
         ts: list[float] = []
         fh: list[float] = []
         contact: list[bool] = []
         qref: list[int] = []
+        xs: list[tuple[Any, ...]] = []
         k = 0
         q_cmd = 0
-        t_end = self.t + max_s if max_s else math.inf
-        while True:
+        in_contact = False
+        inp.q_output = 0
+        while not ended and ctx.failed is None:
             k += 1
             t = (k0 + k) * dt
+            if ctx.next_mode is not None:  # set_mode takes effect at the next tick
+                mode, ctx.next_mode = ctx.next_mode, None
             hand_in = p.hand_in(t)
-            if skip_gaps and not hand_in and q_cmd == 0 and not contact[-1:] == [True]:
+            if not hand_in and q_cmd == 0 and not in_contact and _quiet_out_of_contact(mode):
                 nxt = p.next_hand_in(t)
                 if nxt is not None and nxt - t > 2 * dt:
                     # the hand is out and the robot open until the next handshake: every tick
-                    # reads 0 and commands 0, and ``stop`` is asked as each tick would ask it
-                    n = int((nxt - t) / dt) - 1
-                    done = False
-                    for _ in range(n):
+                    # reads 0 and commands 0; the handler and the operator still see each one
+                    inp.fsr_n, inp.F_h, inp.F_h_delayed, inp.contact = _NOTHING, 0.0, 0.0, False
+                    rec.q_ref, rec.F_r = 0, None
+                    last = t
+                    for _ in range(int((nxt - t) / dt) - 1):
+                        last = t
+                        inp.t = ctx.t = t
                         ts.append(t)
                         fh.append(0.0)
                         contact.append(False)
                         qref.append(0)
-                        if stop(t, False) or t >= t_end:
-                            done = True
+                        if extra is not None:
+                            xs.append(extra(rec))
+                        if operate is not None and t >= op.due:
+                            op.now = t
+                            operate(op, rec)
+                        if not ended:
+                            trigger = on_tick(rec)
+                            if trigger:
+                                ended.append(trigger)
+                        if ended or ctx.failed is not None or ctx.next_mode is not None:
                             break
                         k += 1
                         t = (k0 + k) * dt
-                    delay.push(t - dt, 0.0)
-                    p.rest(t - dt)
-                    if done:
-                        break
+                    delay.push(last, 0.0)
+                    p.rest(last)
+                    if ended or ctx.failed is not None or ctx.next_mode is not None:
+                        continue
                     hand_in = p.hand_in(t)
             q = motor.position(t)
             fr, press = palm_contact(q - q0_true, hand_in, fr_of, c, preload, per_tick)
             squeeze = p.step(t, fr, hand_in)
-            F_palm = squeeze + press if hand_in else 0.0
-            reading = chain.evaluate(fsr.counts(F_palm, share1, share3))
+            reading = chain.evaluate(fsr.counts(squeeze + press if hand_in else 0.0,
+                                                share1, share3))
             delay.push(t, reading.F_h)
-            inp = TickInputs(t, None, reading.fsr_n, reading.F_h, delay.value_at(t),
-                             reading.contact, int(q), 0)
-            wanted: Command = mode_at(t).step(inp)
-            q_cmd = envelope.command(wanted, t)
+            in_contact = reading.contact
+            inp.t = ctx.t = t
+            inp.fsr_n, inp.F_h, inp.contact = reading.fsr_n, reading.F_h, in_contact
+            inp.F_h_delayed = delay.value_at(t)
+            inp.q_output = int(q)
+            wanted = mode.step(inp) if env.check(inp, 0.0) is None else _OPEN
+            q_cmd = env.command(wanted, t)
             motor.set_reference(q_cmd, t)
+            rec.q_ref, rec.F_r, rec.trip = q_cmd, wanted.F_r, env.tripped
             ts.append(t)
             fh.append(reading.F_h)
-            contact.append(reading.contact)
+            contact.append(in_contact)
             qref.append(q_cmd)
-            if stop(t, reading.contact) or t >= t_end:
+            if extra is not None:
+                xs.append(extra(rec))
+            if env.tripped is not None:  # the hand opened: the run ends, as a dry run's does
+                ctx.fail(f"{env.tripped.source}: {env.tripped.reason}")
                 break
+            if operate is not None and t >= op.due:
+                op.now = t
+                operate(op, rec)
+            if not ended:
+                trigger = on_tick(rec)
+                if trigger:
+                    ended.append(trigger)
         self.t = ts[-1] if ts else self.t
-        return {"t": np.array(ts), "F_h": np.array(fh), "contact": np.array(contact, bool),
+        cols = {"t": np.array(ts), "F_h": np.array(fh), "contact": np.array(contact, bool),
                 "q_ref": np.array(qref, float)}
-
-    def _envelope(self) -> SafetyEnvelope:
-        env = SafetyEnvelope(self.limits, HandLimits(0, self.limits.q_max))
-        if self.q0 is not None:
-            env.set_participant(self.q0, self.force_map)
-        return env
+        for i, name in enumerate(handler.extra_columns):
+            cols[name] = _column([x[i] for x in xs])
+        return cols
 
     def _trial(self, plan: TrialPlan, cols: dict[str, np.ndarray]) -> Trial:
         name = f"{plan.index:02d}-{plan.kind}" + (f"-{plan.controller}" if plan.controller else "")
@@ -212,153 +300,61 @@ class FastSession:
                      cols["F_h"], cols["contact"], self.rate_hz, t=cols["t"], q_ref=cols["q_ref"],
                      q0=float(self.q0) if self.q0 is not None else None, columns=cols)
 
-    # -- the phases ------------------------------------------------------------------------
-
-    def calibrate_q0(self, spec: Any) -> None:
-        """The manual (or automatic) q0 search, as the simulated operator ends it."""
-        share = max(self.profile.fsr1_share, 1.0 - self.profile.fsr1_share,
-                    self.profile.fsr3_share)
-        contact_ticks = self.chain.contact_threshold_n / share / max(self._per_tick, 1e-12)
-        if spec.mode == "hand_size":
-            self.q0 = int(self.protocol.calibration.q0_by_hand_size[self.profile.hand_size])
-        elif spec.mode == "auto":
-            self.q0 = int(math.ceil(self.profile.q0 + contact_ticks))
-        else:
-            self.q0 = jog_q0(self.profile.q0, int(spec.coarse_step), int(spec.fine_step),
-                             contact_ticks)
-
-    def holds(self, plan: TrialPlan, spec: Any) -> Trial | None:
-        """A step or pseudorandom trial: rest, each level for ``hold_s``, rest; mirroring."""
-        p = self.participant
-        t0 = self.t
-        levels = [int(q) for q in plan.levels]
-        if self.repeats_cap is not None and plan.repetition > self.repeats_cap:
-            return None
-        rest, hold = float(spec.rest_s), float(plan.hold_s or spec.hold_s)
-        total = 2 * rest + len(levels) * hold
-        p.set_task(behaviour_of(plan)[0], t0)
-        modes = {q: HoldPosition(q) for q in {0, *levels}}
-        level_col: list[int] = []
-        current = {"mode": modes[0], "level": 0}
-
-        def level_at(elapsed: float) -> int:
-            if elapsed < rest:
-                return 0
-            k = int((elapsed - rest) // hold)
-            return levels[k] if k < len(levels) else 0
-
-        def mode_at(t: float) -> Any:
-            mode = current["mode"]  # set_mode takes effect at the next tick, as in the loop
-            level = level_at(t - t0 + 1e-9)
-            if level != current["level"]:
-                current["level"], current["mode"] = level, modes[level]
-            level_col.append(level)  # the row's commanded level is already the new one
-            return mode
-
-        cols = self._loop(self._envelope(), mode_at, lambda t, c: t - t0 >= total - 1e-9,
-                          None, skip_gaps=False)
-        cols["level"] = np.array(level_col[:len(cols["t"])], float)
-        p.set_task("idle", self.t)
-        return self._trial(plan, cols)
-
-    def user_study(self, plan: TrialPlan, spec: Any) -> tuple[Trial | None, readers.Response]:
-        """One user-study trial until the participant is done (or a limit), then answers."""
-        p = self.participant
-        behaviour, planned = behaviour_of(plan)
-        p.set_task(behaviour, self.t, controller=plan.controller, planned=planned)
-        trial = None
-        if self.force_controllers is None or plan.controller in self.force_controllers:
-            mode = ControllerMode(self.controllers[plan.controller], self.force_map,
-                                  self.q0 or 0, waiting_q=0,
-                                  f_limit_n=self.protocol.safety.f_h_trip_n)
-            self.delay.tau_s = self.protocol.delay_s
-            self.delay.clear()
-            t_start = self.t + START_PAUSE_S
-            state = {"n": 0, "in": False}
-            limit = int(spec.max_handshakes or 0)
-
-            def stop(t: float, contact: bool) -> bool:
-                if state["in"] and not contact:
-                    state["n"] += 1
-                state["in"] = contact
-                if limit and state["n"] >= limit:
-                    return True
-                return t >= t_start and p.wants_trial_end(t)
-
-            cols = self._loop(self._envelope(), lambda t: mode, stop,
-                              float(spec.max_trial_s) if spec.max_trial_s else None,
-                              skip_gaps=True)
-            trial = self._trial(plan, cols)
-        answers = p.likert(plan.controller)
-        p.set_task("idle", self.t)
-        return trial, readers.Response(self.profile.participant_id, plan.index,
-                                       plan.controller or "", {k: float(v)
-                                                               for k, v in answers.items()})
-
-    def delay_preference(self, plan: TrialPlan, spec: Any) -> float:
-        """C1 (or the phase's controller) with the slider moved as the participant asks."""
-        p = self.participant
-        p.set_task("handshakes", self.t, controller=plan.controller)
-        mode = ControllerMode(self.controllers[plan.controller], self.force_map, self.q0 or 0,
-                              waiting_q=0, f_limit_n=self.protocol.safety.f_h_trip_n)
-        self.delay.clear()
-        self.delay.tau_s = float(spec.start_s)
-        state = {"due": self.t + START_PAUSE_S, "delay": float(spec.start_s)}
-
-        def stop(t: float, contact: bool) -> bool:
-            if t < state["due"]:
-                return False
-            state["due"] = t + SLIDER_INTERVAL_S
-            current = state["delay"]
-            move = p.delay_slider(current)
-            if move:
-                new = min(max(current + move * float(spec.step_s), spec.min_s), spec.max_s)
-                state["delay"] = round(new, 6)
-                self.delay.tau_s = state["delay"]
-                return False
-            return p.satisfied_with_delay(current)
-
-        self._loop(self._envelope(), lambda t: mode, stop, float(spec.max_duration_s),
-                   skip_gaps=False)
-        p.set_task("idle", self.t)
-        self.delay.tau_s = self.protocol.delay_s
-        return float(state["delay"])
+    def _answers(self, plan: TrialPlan, spec: Any) -> readers.Response:
+        """The questionnaire after ``plan``'s trial, as the simulated operator types it."""
+        ids = [q.id for q in spec.questions]
+        answers = on_scale(self.participant.likert(plan.controller), len(ids), int(spec.scale))
+        return readers.Response(self.profile.participant_id, plan.index, plan.controller or "",
+                                {q: float(a) for q, a in zip(ids, answers, strict=True)})
 
     # -- the session -----------------------------------------------------------------------
 
+    def _skipped(self, plan: TrialPlan, kind: PhaseKind) -> bool:  # type: ignore[type-arg]
+        """Whether ``plan``'s trial is left out: a kind not asked for (a q0 provider and a
+        questionnaire kind never are), a hold trial past ``repeats_cap``, a condition whose
+        forces are not needed (it only answers), or a kind whose trials need the raw board
+        counts the fast path does not make (the FSR calibration)."""
+        roles = kind.roles
+        if self.phases is not None and plan.kind not in self.phases and not (
+                roles.q0 == "provides" or roles.questionnaire):
+            return True
+        if roles.analysis == "fsr":
+            return True
+        if roles.analysis == "holds" and self.repeats_cap is not None and (
+                plan.repetition > self.repeats_cap):
+            return True
+        return bool(roles.conditions and self.force_controllers is not None
+                    and plan.controller not in self.force_controllers)
+
     def run(self) -> ParticipantRun:
-        """Every trial of the protocol's schedule for this participant, in order. A trial is
-        simulated by what its kind declares, not by its name: the q0 search if it provides
-        q0, else by its analysis role (holds, handshakes, delays); a kind of another role
-        (the FSR calibration) gives the analysis nothing here and is passed over."""
+        """Every trial of the protocol's schedule for this participant, in order, each by its
+        kind's handler; a trial whose kind the analysis reads (an analysis role, or a report
+        of its own) is kept, and a questionnaire kind's trial is followed by the answers."""
         pid = self.profile.participant_id
         schedule = build_schedule(self.protocol, pid, seed_override=self.order_seed)
         specs = {ph.name: ph for ph in self.protocol.phases}
         trials: list[Trial] = []
         responses: list[readers.Response] = []
-        journal: list[dict] = []
         kinds = registry()
+        ctx = self.ctx
         for plan in schedule.trials:
             spec = specs[plan.phase_name]
-            roles = kinds.phase(plan.kind).roles
-            self.t += START_PAUSE_S
-            if (self.phases is not None and plan.kind not in self.phases
-                    and not (roles.q0 == "provides" or roles.questionnaire)):
-                continue  # not measured (the q0 and a questionnaire's answers always are)
-            if roles.q0 == "provides":
-                self.calibrate_q0(spec)
-            elif roles.analysis == "holds":
-                trial = self.holds(plan, spec)
-                if trial is not None:
-                    trials.append(trial)
-            elif roles.analysis == "handshakes":
-                trial, response = self.user_study(plan, spec)
-                if trial is not None:
-                    trials.append(trial)
-                responses.append(response)
-            elif roles.analysis == "delays":
-                chosen = self.delay_preference(plan, spec)
-                journal.append({"event": "delay_chosen", "delay_s": chosen})
-        manifest = {"participant": pid, "q0": self.q0}
-        session = Session(Path("sim") / pid, manifest, journal)
+            kind = kinds.phase(plan.kind)
+            self.t += START_PAUSE_S  # the operator starts each trial after a short pause
+            if self._skipped(plan, kind):
+                if kind.roles.questionnaire:
+                    responses.append(self._answers(plan, spec))
+                continue
+            run = self.run_trial(plan, kind, spec)
+            ctx.note("machine", "trial_ended", trial=plan.index, completed=run.trigger == "finish",
+                     **run.details)
+            if ctx.failed is not None:
+                ctx.manifest.update(status="aborted", end_reason=ctx.failed)
+                break
+            if kind.roles.analysis is not None or type(kind).report is not PhaseKind.report:
+                trials.append(self._trial(plan, run.columns))
+            if kind.roles.questionnaire:
+                responses.append(self._answers(plan, spec))
+        ctx.manifest["q0"] = self.q0
+        session = Session(Path("sim") / pid, ctx.manifest, ctx.journal)
         return ParticipantRun(pid, self.profile, self.q0 or 0, trials, responses, session)
