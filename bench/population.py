@@ -5,7 +5,9 @@ first 8 the step and pseudorandom trials too (``protocols/full_study.yaml``), si
 the fast path and analysed by ``handshake analyze``'s code. The bench reports, for each band
 of the thesis's figures, how often a study falls in it, and for each effect the thesis
 reports, how often the same test finds it (targets: bands >= 80 %, effects >= 70 %, Q4 with
-no significant pair >= 80 %). Studies run in parallel over the cores.
+no significant pair >= 80 %). Studies run in parallel over the cores. Baseline measured in
+the same run: one participant's session of the protocol as a full dry run against the fast
+path, which must stay at least 10x faster.
 
     PYTHONPATH=. python bench/population.py                 # 20 studies of 15, all cores
     PYTHONPATH=. python bench/population.py --studies 4 -j 2 --seed 100
@@ -22,6 +24,8 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
+
+from _fast_vs_dry import TARGET_RATIO, describe, fast_vs_dry
 
 from orchestrator.population import bands
 from orchestrator.population.study import StudyDesign, analyse, simulate
@@ -64,7 +68,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--draws", choices=("stratified", "independent"), default="stratified",
                     help="participants balanced over their numbers, as in dry runs (default), "
                     "or drawn independently, as in `handshake study power`")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the dry run against the "
+                    "fast path")
     args = ap.parse_args(argv)
+    ratio_ok = True
+    if not args.no_baseline:
+        full, fast = fast_vs_dry(Path(args.protocol), seed=args.seed)
+        ratio_ok = full / fast >= TARGET_RATIO
+        print(describe(f"one participant's {Path(args.protocol).name}", full, fast) + "\n")
 
     jobs = [(args.protocol, args.seed + i, args.participants, args.open_loop, args.repeats,
              args.population, args.draws)
@@ -103,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         ok &= rate >= target
         label = "Q4: no significant pair" if e in bands.NULL_EFFECTS else e
         print(f"{label:58s} {100 * rate:7.0f}%{'' if rate >= target else ' <'}")
+    ok &= ratio_ok
     print(f"\nall targets met: {'yes' if ok else 'NO'}")
     return 0 if ok else 1
 

@@ -1,6 +1,7 @@
 """How long ``handshake study power`` takes: 100 studies of 15 participants on 2 cores must take
-under 10 minutes. Baseline measured in the same run: one participant's user study as a full
-dry run (emulated devices, state machine, session files) against the fast path.
+at most 434 s (the figure before the fast path ran the kinds' own handlers). Baseline measured
+in the same run: one participant's user study as a full dry run (emulated devices, state
+machine, session files) against the fast path, which must stay at least 10x faster.
 
     PYTHONPATH=. python bench/power.py                  # 100 studies x 15, 2 workers
     PYTHONPATH=. python bench/power.py --studies 10     # a quick look
@@ -9,21 +10,17 @@ dry run (emulated devices, state machine, session files) against the fast path.
 from __future__ import annotations
 
 import argparse
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
+from _fast_vs_dry import TARGET_RATIO, describe, fast_vs_dry
+
 from orchestrator.cli import main as cli
-from orchestrator.population.fastsim import FastSession
-from orchestrator.protocol import load_protocol
-from orchestrator.simulation import population
 
 ROOT = Path(__file__).resolve().parents[1]
 
 STUDY = ROOT / "protocols" / "user_study.yaml"
-TARGET_S = 600.0
+TARGET_S = 434.0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,17 +30,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("-j", "--jobs", type=int, default=2)
     args = ap.parse_args(argv)
 
-    with tempfile.TemporaryDirectory(prefix="power-bench-") as tmp:
-        t0 = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "orchestrator", "dry-run", str(STUDY),
-                        "--participant", "P01", "--seed", "1", "--sessions", tmp, "--quiet"],
-                       check=True, capture_output=True, cwd=ROOT)
-        full = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    FastSession(load_protocol(STUDY), population.draw("P01", 1), order_seed=1).run()
-    fast = time.perf_counter() - t0
-    print(f"one participant's user study: full dry run {full:.2f} s, fast path {fast:.2f} s "
-          f"(x{full / fast:.1f} faster)")
+    full, fast = fast_vs_dry(STUDY)
+    print(describe("one participant's user study", full, fast))
 
     t0 = time.perf_counter()
     code = cli(["study", "power", str(STUDY), "--participants", str(args.participants), "--studies",
@@ -52,9 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     scaled = wall * 100 / args.studies * args.participants / 15
     print(f"power: {args.studies} studies x {args.participants} participants on {args.jobs} "
           f"workers: {wall:.1f} s (100 x 15 scaled: {scaled:.0f} s; target {TARGET_S:.0f} s: "
-          f"{'met' if scaled < TARGET_S else 'MISSED'}); as full dry runs it would take about "
+          f"{'met' if scaled <= TARGET_S else 'MISSED'}); as full dry runs it would take about "
           f"{full * args.studies * args.participants / args.jobs:.0f} s")
-    return code
+    return code or int(scaled > TARGET_S or full / fast < TARGET_RATIO)
 
 
 if __name__ == "__main__":
