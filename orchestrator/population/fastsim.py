@@ -49,6 +49,10 @@ _OPERATOR = SimulatedOperator(None)
 START_PAUSE_S = _OPERATOR.start_pause_s
 _OPEN = Command(0.0)  # what a tripped tick commands
 _NOTHING = (0.0, 0.0, 0.0)
+# a trial with no time limit of its own that has not ended after this long never will (its
+# operator never presses the key that ends it): the run fails, as a stuck dry run would be
+# stopped, instead of spinning
+UNENDED_TRIAL_S = 3600.0
 
 
 @dataclass(frozen=True)
@@ -81,8 +85,7 @@ class TrialRun:
 
     columns: dict[str, np.ndarray]
     trigger: str | None  # the handler's (``"finish"``), or None when the run failed
-    handshakes: int | None  # the handler's own count, when it keeps one
-    details: dict[str, Any]
+    details: dict[str, Any]  # the handler's outcome (a study's handshake count, ...)
 
 
 def _quiet_out_of_contact(mode: Any) -> bool:
@@ -188,9 +191,7 @@ class FastSession:
         cols = self._ticks(handler, mode, operate, op, env, ended)
         motor.set_reference(0, self.t)  # the loop opens the hand once the trial is over
         p.set_task("idle", self.t)
-        counter = getattr(handler, "handshakes", None)
-        return TrialRun(cols, ended[0] if ended else None,
-                        getattr(counter, "count", None), dict(handler.outcome.details))
+        return TrialRun(cols, ended[0] if ended else None, dict(handler.outcome.details))
 
     def _ticks(self, handler: Any, mode: Any, operate: Any, op: FastOperating,
                env: SafetyEnvelope, ended: list[str]) -> dict[str, np.ndarray]:
@@ -213,10 +214,16 @@ class FastSession:
         qref: list[int] = []
         xs: list[tuple[Any, ...]] = []
         k = 0
+        limit = handler.total_s
+        k_max = int(((limit if limit is not None else 0.0) + UNENDED_TRIAL_S) / dt)
         q_cmd = 0
         in_contact = False
         inp.q_output = 0
         while not ended and ctx.failed is None:
+            if k >= k_max:
+                ctx.fail(f"trial {handler.plan.index} ({handler.plan.kind}) did not end within "
+                         f"{k_max * dt:.0f} simulated seconds")
+                break
             k += 1
             t = (k0 + k) * dt
             if ctx.next_mode is not None:  # set_mode takes effect at the next tick
@@ -230,7 +237,7 @@ class FastSession:
                     inp.fsr_n, inp.F_h, inp.F_h_delayed, inp.contact = _NOTHING, 0.0, 0.0, False
                     rec.q_ref, rec.F_r = 0, None
                     last = t
-                    for _ in range(int((nxt - t) / dt) - 1):
+                    for _ in range(min(int((nxt - t) / dt) - 1, k_max - k)):
                         last = t
                         inp.t = ctx.t = t
                         ts.append(t)
