@@ -219,6 +219,7 @@ class FastSession:
         q_cmd = 0
         in_contact = False
         inp.q_output = 0
+        last_palm, reading = 0.0, chain.evaluate(fsr.counts(0.0, share1, share3))
         while not ended and ctx.failed is None:
             if k >= k_max:
                 ctx.fail(f"trial {handler.plan.index} ({handler.plan.kind}) did not end within "
@@ -265,8 +266,10 @@ class FastSession:
             q = motor.position(t)
             fr, press = palm_contact(q - q0_true, hand_in, fr_of, c, preload, per_tick)
             squeeze = p.step(t, fr, hand_in)
-            reading = chain.evaluate(fsr.counts(squeeze + press if hand_in else 0.0,
-                                                share1, share3))
+            F_palm = squeeze + press if hand_in else 0.0
+            if F_palm != last_palm:  # the sensors are pure: a steady press reads the same
+                reading = chain.evaluate(fsr.counts(F_palm, share1, share3))
+                last_palm = F_palm
             delay.push(t, reading.F_h)
             in_contact = reading.contact
             inp.t = ctx.t = t
