@@ -58,11 +58,12 @@ def test_the_project_is_installed_into_the_ci_venv_not_the_first_python3(tmp_pat
     assert calls[0] == "host python3 -m venv .venv-ci"
     host_calls = [c for c in calls if c.startswith("host ")]
     assert host_calls == [calls[0]]  # the python3 on PATH only made the venv
-    # the project and the example; the wheel check installs its wheel into a venv of its own
+    # the project and the two examples; the wheel check installs its wheel into a venv of its own
     installs = [c for c in calls if " pip install " in c and ".whl" not in c]
-    assert len(installs) == 2
+    assert len(installs) == 3
     assert all(c.startswith("venv python3 -m pip install") for c in installs)
     assert any("-e examples/force_matching" in c for c in installs)
+    assert any("-e examples/loadcell_board" in c for c in installs)
     for check in ("venv python3 -m ruff check .", "venv python3 -m mypy orchestrator hardware",
                   "venv lint-imports", "venv python3 -m pytest -p no:cacheprovider"):
         assert any(c.startswith(check) for c in calls), check

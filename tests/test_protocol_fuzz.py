@@ -125,6 +125,18 @@ any_text = st.one_of(mutated_data_texts(), mutated_texts(), random_texts)
 # --- the properties -----------------------------------------------------------------------------
 
 
+def _channels(p: Protocol) -> int:
+    """How many channels the board streams: the protocol's own ``hardware:`` when it says,
+    else the rig's (the shipped simulated rig, on which a protocol without it runs)."""
+    given = (yaml.safe_load(p.text) or {}).get("hardware") or {}
+    if isinstance(given, dict) and "channels" in (given.get("sensors") or {}):
+        return int(p.hardware.sensors.channels)
+    from orchestrator.rigfile import load_rig
+    from orchestrator.shipped import rig_path
+
+    return int(load_rig(rig_path("sim")).sensors.settings["channels"])
+
+
 def protocol_is_sane(p: Protocol) -> None:
     """The rules of the format, re-stated without the validator's code."""
     q_max = p.safety.q_max
@@ -157,7 +169,7 @@ def protocol_is_sane(p: Protocol) -> None:
         elif ph.kind == "fsr_calibration":
             cell = ph.load_cell
             assert (cell.channel is None) != (cell.file is None)
-            assert cell.channel is None or 3 <= cell.channel < p.hardware.sensors.channels
+            assert cell.channel is None or 3 <= cell.channel < _channels(p)
 
 
 def check(text: str) -> None:

@@ -90,7 +90,10 @@ def recorded(tmp_path_factory):
             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
             stdin=subprocess.DEVNULL)
         assert run.stderr is not None  # the outlets are open once it says it waits
-        assert "waiting up to 30 s for an LSL inlet" in run.stderr.readline()
+        line = run.stderr.readline()
+        while line.startswith("note: "):  # the protocol's own hardware: block, reported
+            line = run.stderr.readline()
+        assert "waiting up to 30 s for an LSL inlet" in line
         os.environ["LSLAPICFG"] = env["LSLAPICFG"]  # LabRecorderCLI inherits this process's
         xdf = tmp_path / "rec.xdf"
         wanted = [{"name": f"{prefix}-{k}"} for k in ("sensors", "hand", "markers")]

@@ -109,7 +109,8 @@ def test_a_disk_that_fills_mid_trial_opens_the_hand_at_once_and_records_why(tmp_
 
 
 def test_storage_pulled_out_mid_trial_says_the_manifest_could_not_be_written(tmp_path):
-    disk = storage.FailingStorage.from_url("fault://disk?after=30000&errno=5")
+    # past the start (the manifest with every effective value, the rig profile's copy): mid-trial
+    disk = storage.FailingStorage.from_url("fault://disk?after=80000&errno=5")
     storage.inject(disk)
     try:
         rig = run_faulty(tmp_path, [])
