@@ -108,8 +108,10 @@ def _show(args: argparse.Namespace) -> int:
     title = f"rig {rig.name} ({rig.shown})" + (f" with {protocol.path}" if args.protocol
                                                else "")
     table = Table(title=title)
-    for col in ("key", "value", "layer", "from"):
-        table.add_column(col)
+    # a key is copied into a rig file as it is: never cut; the rest folds on a narrow screen
+    table.add_column("key", no_wrap=True, min_width=max(map(len, lay.values), default=3))
+    for col in ("value", "layer", "from"):
+        table.add_column(col, overflow="fold")
     for key, v in sorted(lay.values.items()):
         table.add_row(key, json.dumps(v.as_json()["value"]), v.layer, v.at)
     table_console().print(table)
