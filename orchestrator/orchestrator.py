@@ -31,6 +31,7 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.guardian_link import guarding
 from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControlMode, OpenHand
+from orchestrator.control.q0_rules import Q0Rules
 from orchestrator.control.release import open_and_release
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.stall_watch import StallWatch
@@ -67,7 +68,7 @@ class RunOutcome:
     every_trial_done: bool = False  # all trials recorded (an aborted end: only its record failed)
 
 
-class Orchestrator(RunRecord, RunStates):
+class Orchestrator(RunRecord, RunStates, Q0Rules):
     """Runs the trials of a frozen schedule on a hand and a sensor board."""
 
     def __init__(
@@ -203,19 +204,6 @@ class Orchestrator(RunRecord, RunStates):
     def controller(self, name: str) -> Any:
         """The controller object named in the protocol."""
         return self._controllers[name]
-
-    def require_q0(self) -> int:
-        """The participant's q0; a clear failure when there is none."""
-        if self.q0 is None:
-            self.fail("no q0 for this participant: run a calibrate_q0 phase first")
-            return 0
-        return self.q0
-
-    def q0_for(self, controller: str) -> int:
-        """q0 for a controller (P does not use it)."""
-        if not getattr(self._controllers[controller], "uses_q0", True):
-            return self.q0 or 0
-        return self.require_q0()
 
     def set_q0(self, q0: int, how: str) -> None:
         """Keep q0 for this run, this session and the participant's later sessions."""

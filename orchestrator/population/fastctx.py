@@ -19,6 +19,7 @@ from orchestrator.control.controllers import ControllerLaw
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import ControlMode
+from orchestrator.control.q0_rules import Q0Rules
 from orchestrator.control.safety import SafetyEnvelope
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 
@@ -37,7 +38,7 @@ class FastEvent:
         self.kind, self.value, self.source = kind, value, SOURCE
 
 
-class FastRunContext:
+class FastRunContext(Q0Rules):
     """The run as a handler sees it on the fast path (``orchestrator.api.RunContext``)."""
 
     def __init__(self, protocol: ProtocolSpec, force_map: ForceMap, delay: DelayLine,
@@ -70,17 +71,6 @@ class FastRunContext:
 
     def controller(self, name: str) -> ControllerLaw:
         return self.controllers[name]
-
-    def require_q0(self) -> int:
-        if self.q0 is None:
-            self.fail("no q0 for this participant: run a calibrate_q0 phase first")
-            return 0
-        return self.q0
-
-    def q0_for(self, controller: str) -> int:
-        if not getattr(self.controllers[controller], "uses_q0", True):
-            return self.q0 or 0
-        return self.require_q0()
 
     def set_q0(self, q0: int, how: str) -> None:
         self.q0 = int(q0)
