@@ -151,8 +151,10 @@ class BoardStats:
     corrupt: int = 0  # frames with a bad checksum or shape, never passed on
 
 
+@runtime_checkable
 class Hand(Protocol):
-    """A SoftHand as the orchestrator sees it."""
+    """A robot hand as the run sees it: one closure in wire ticks (``q_ref`` commanded,
+    ``q_output`` measured). A hand with several motors maps the closure onto them itself."""
 
     device: str
     port: str
@@ -162,17 +164,22 @@ class Hand(Protocol):
     def set_reference(self, q_ref: int) -> None: ...
     def read_state(self) -> HandState: ...
     def open(self) -> None:
-        """Send q_ref = 0 now. Must be safe to call from any thread, at any time."""
+        """Command the hand open now. Safe to call from any thread, at any time."""
         ...
 
     def deactivate(self) -> None: ...
     @property
-    def limits(self) -> HandLimits: ...
+    def limits(self) -> HandLimits:
+        """The limits read from the device at connect."""
+        ...
+
     def close(self) -> None: ...
 
 
+@runtime_checkable
 class SensorBoard(Protocol):
-    """The FSR board as the orchestrator sees it."""
+    """A force sensor as the run sees it: frames stamped with the device's own time (the
+    public API calls it ``orchestrator.api.ForceSensor``)."""
 
     device: str
     port: str

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import Literal, Protocol
 
 from hardware.base import (
     BoardStats,
@@ -29,10 +29,12 @@ from hardware.base import (
     DeviceLostError,
     DeviceTimeoutError,
     ForceReading,
+    Hand,
     HandLimits,
     HandState,
     SensorSample,
 )
+from hardware.base import SensorBoard as ForceSensor  # one definition: the loop's
 from orchestrator.api.kind import API_VERSION
 from orchestrator.api.params import JSON, Param
 
@@ -74,55 +76,6 @@ class Emulator:
     register: Callable[[], None]
     sim_url: Callable[[str, Settings], str]
     command: tuple[str, ...] = ()
-
-
-@runtime_checkable
-class Hand(Protocol):
-    """A robot hand as the run sees it: one closure in wire ticks (``q_ref`` commanded,
-    ``q_output`` measured). A hand with several motors maps the closure onto them itself."""
-
-    device: str
-    port: str
-
-    def connect(self) -> None: ...
-    def activate(self) -> None: ...
-    def set_reference(self, q_ref: int) -> None: ...
-    def read_state(self) -> HandState: ...
-    def open(self) -> None:
-        """Command the hand open now. Safe to call from any thread, at any time."""
-        ...
-
-    def deactivate(self) -> None: ...
-    @property
-    def limits(self) -> HandLimits:
-        """The limits read from the device at connect."""
-        ...
-
-    def close(self) -> None: ...
-
-
-@runtime_checkable
-class ForceSensor(Protocol):
-    """A force sensor as the run sees it: frames stamped with the device's own time."""
-
-    device: str
-    port: str
-
-    def connect(self) -> None: ...
-    def poll(self) -> None:
-        """Parse whatever bytes are waiting, without blocking (used on the virtual clock)."""
-        ...
-
-    def latest(self) -> SensorSample | None: ...
-    @property
-    def rate_hz(self) -> float: ...
-    def heartbeat_age(self) -> float:
-        """Seconds since the last good frame arrived (inf before the first)."""
-        ...
-
-    @property
-    def stats(self) -> BoardStats: ...
-    def close(self) -> None: ...
 
 
 class ForceModel(Protocol):
