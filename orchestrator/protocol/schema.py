@@ -6,8 +6,6 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
-from jsonschema import Draft202012Validator, validators
-
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
@@ -16,10 +14,9 @@ from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import (
     CONTROLLER_NAME,
     NAME,
+    YamlValidator,
     cubic,
     integer,
-    is_integer,
-    is_number,
     number,
     obj,
     positive,
@@ -191,17 +188,11 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
     }
 
 
-_Validator = validators.extend(
-    Draft202012Validator,
-    type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
-        {"number": is_number, "integer": is_integer}
-    ),
-)
 
 
 @lru_cache(maxsize=4)
 def _validator_for(reg: Registry) -> Any:
-    return _Validator(json_schema(reg))
+    return YamlValidator(json_schema(reg))
 
 
 def validator(reg: Registry) -> Any:

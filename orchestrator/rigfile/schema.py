@@ -10,15 +10,12 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Any
 
-from jsonschema import Draft202012Validator, validators
-
 from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import (
     NAME,
+    YamlValidator,
     cubic,
     integer,
-    is_integer,
-    is_number,
     number,
     obj,
     positive,
@@ -150,13 +147,8 @@ def rig_schema() -> dict[str, Any]:
     }
 
 
-_Validator = validators.extend(
-    Draft202012Validator,
-    type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
-        {"number": is_number, "integer": is_integer}),
-)
 
 
 @lru_cache(maxsize=1)
 def rig_validator() -> Any:
-    return _Validator(rig_schema())
+    return YamlValidator(rig_schema())

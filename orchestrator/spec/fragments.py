@@ -6,6 +6,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from jsonschema import Draft202012Validator, validators
+
 from hardware.base import DEVICE_Q_MAX
 
 
@@ -65,3 +67,11 @@ def is_number(_checker: Any, x: Any) -> bool:
 def is_integer(_checker: Any, x: Any) -> bool:
     return isinstance(x, int) and not isinstance(x, bool)
 
+
+# Draft 2020-12 with YAML's numbers: a bool is neither a number nor an integer, and a number is
+# finite (protocols and rig profiles are checked by it alike)
+YamlValidator = validators.extend(
+    Draft202012Validator,
+    type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
+        {"number": is_number, "integer": is_integer}),
+)
