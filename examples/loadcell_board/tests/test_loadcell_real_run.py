@@ -67,8 +67,9 @@ def test_a_run_on_the_load_cell_over_a_pty_records_it_and_x_opens_the_hand(
     rig.write_text(RIG.read_text().replace('"qbsim://rig"', f'"{hand}"')
                    .replace('"loadcellsim://rig"', f'"{board}"'))
     sessions = tmp_path / "sessions"
+    # --force as the other terminal tests: a VM's timer check is not what this test is about
     screen = Screen(f"{sys.executable} -m orchestrator run user_study --rig {rig} "
-                    f"--participant P01 --sessions {sessions}")
+                    f"--participant P01 --sessions {sessions} --force")
     for n in (1, 2, 3):
         screen.wait(rf"\[{n}/3\]")
         screen.child.send("y")
