@@ -4,7 +4,7 @@ Each command module defines ``configure(parser)`` and ``run(args) -> int``. Modu
 imported lazily so ``handshake --help`` is instant and a broken optional piece cannot stop
 the emergency-relevant commands from starting.
 
-Exit codes (``orchestrator.exit_codes.ExitCode``): 0 done, 1 failed, 2 bad input (protocol,
+Exit codes (``orchestrator.core.exit_codes.ExitCode``): 0 done, 1 failed, 2 bad input (protocol,
 participant id, arguments), 3 emergency stop (``x``), 130 interrupted (Ctrl-C / SIGTERM).
 """
 
@@ -15,7 +15,7 @@ import importlib
 import sys
 
 from orchestrator import __version__
-from orchestrator.exit_codes import ExitCode, legend
+from orchestrator.core.exit_codes import ExitCode, legend
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {

@@ -19,8 +19,8 @@ from hardware.base import Clock, DeviceError, UnsupportedDeviceError
 from hardware.exclusive import PortBusyError
 from hardware.swap import SwappedPortsError
 from orchestrator import __version__
-from orchestrator.errors import LaunchError  # re-exported: commands catch it here
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.errors import LaunchError  # re-exported: commands catch it here
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import Orchestrator, RunOutcome

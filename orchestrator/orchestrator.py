@@ -35,8 +35,8 @@ from orchestrator.control.q0_rules import Q0Rules
 from orchestrator.control.release import open_and_release
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.stall_watch import StallWatch
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.devices.chosen import force_model, rig_devices
-from orchestrator.exit_codes import ExitCode
 from orchestrator.machine import (
     COMPLETED,
     FINAL_STATES,

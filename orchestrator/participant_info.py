@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from orchestrator.seeds import made_up_answer_seed
+from orchestrator.core.seeds import made_up_answer_seed
 
 SCHEMA: dict[str, Any] = {
     "type": "array",

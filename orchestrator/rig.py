@@ -100,7 +100,7 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
 
 def _refuse(session: Any, item: Any, answer: str) -> None:
     """End the checklist with ``answer`` at ``item``: LaunchError (1; 3 for x, 130 Ctrl-C)."""
-    from orchestrator.exit_codes import ExitCode
+    from orchestrator.core.exit_codes import ExitCode
     from orchestrator.launch import LaunchError
 
     code = {"x": ExitCode.EMERGENCY, "ctrl-c": ExitCode.INTERRUPTED}.get(answer,

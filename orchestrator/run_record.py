@@ -14,7 +14,7 @@ from typing import Any
 
 from hardware.base import DeviceError
 from orchestrator import storage
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED

@@ -17,8 +17,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from orchestrator.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE
-from orchestrator.seeds import schedule_seed as participant_seed
+from orchestrator.core.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE
+from orchestrator.core.seeds import schedule_seed as participant_seed
 from orchestrator.spec.draws import pseudorandom_levels, study_order  # noqa: F401 - re-exported
 
 if TYPE_CHECKING:

@@ -28,9 +28,10 @@ from hardware.base import Clock
 from orchestrator import __version__, storage
 from orchestrator.control.clock import MonotonicClock
 from orchestrator.control.record import TickRecord
-from orchestrator.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE, is_participant_id
+from orchestrator.core.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE, is_participant_id
 
-PARTICIPANT_RE = PARTICIPANT_ID  # the rule lives in orchestrator/ids.py (this name: old callers)
+# the rule lives in orchestrator/core/ids.py (this name: old callers)
+PARTICIPANT_RE = PARTICIPANT_ID
 PROTOCOL_NAME_RE = re.compile(r"^[a-z0-9_-]+$")
 TRIAL_COLUMNS: list[str] = [
     "FSR1", "FSR2", "FSR3", "q_output", "q_ref",  # the thesis format: first five, in order

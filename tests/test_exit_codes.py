@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 from orchestrator.cli import main
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from orchestrator.ids import PARTICIPANT_ID_RULE, is_participant_id
-from orchestrator.seeds import schedule_seed, sim_participant_seed
+from orchestrator.core.ids import PARTICIPANT_ID_RULE, is_participant_id
+from orchestrator.core.seeds import schedule_seed, sim_participant_seed
 
 
 @pytest.mark.parametrize("good", ["P01", "ref01", "a", "x" * 32, "S-1_b", "9z"])

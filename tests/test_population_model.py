@@ -91,7 +91,7 @@ def test_answers_average_the_observed_means_of_the_file():
 
 
 def test_the_participant_seed_is_the_one_dry_runs_use():
-    from orchestrator.seeds import sim_participant_seed
+    from orchestrator.core.seeds import sim_participant_seed
 
     for pid, seed in (("P01", 0), ("ref01", 7), ("x", 123)):
         assert population.profile_seed(pid, seed) == sim_participant_seed(pid, seed)

@@ -13,7 +13,7 @@ from hardware.base import SensorSample
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.loop import TickRecord
 from orchestrator.control.modes import TickInputs
-from orchestrator.ids import is_participant_id
+from orchestrator.core.ids import is_participant_id
 from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, Session
 
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=UTC)

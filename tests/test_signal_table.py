@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 
 from hardware import exclusive
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator import signals
 from orchestrator.resume_state import UNKNOWN, previous_end
 from orchestrator.session_lock import LOCK_NAME, SessionBusyError, SessionLock

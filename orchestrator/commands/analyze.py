@@ -8,7 +8,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def positive_seconds(text: str) -> float:

@@ -10,7 +10,7 @@ import sys
 import warnings
 from pathlib import Path
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

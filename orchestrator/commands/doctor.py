@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -15,7 +15,7 @@ from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.scripting import next_simulated_id as next_simulated_id  # re-exported
 
 

@@ -15,7 +15,7 @@ import argparse
 import sys
 
 from hardware.base import DEVICE_Q_MAX
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def serial_number(text: str) -> int:

@@ -8,7 +8,7 @@ import argparse
 import json
 import sys
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -9,7 +9,7 @@ from rich.console import Console
 from rich.table import Table
 
 from hardware.ports import ARDUINO, SOFTHAND, PortGuess, scan
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.table_console import table_console
 
 _LABEL = {SOFTHAND: "SoftHand", ARDUINO: "Arduino"}

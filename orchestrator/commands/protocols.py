@@ -9,7 +9,7 @@ import shutil
 import sys
 from pathlib import Path
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

@@ -13,7 +13,7 @@ from typing import Any
 
 from orchestrator.commands import refuses_on_launch_error
 from orchestrator.commands.options import add_host_arguments, add_lsl_arguments
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

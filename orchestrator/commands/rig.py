@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 from orchestrator.commands import refuses_on_launch_error
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

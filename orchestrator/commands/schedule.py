@@ -15,7 +15,7 @@ import json
 import sys
 from pathlib import Path
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

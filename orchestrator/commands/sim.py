@@ -12,7 +12,7 @@ import sys
 
 from orchestrator.control.controllers import PRESETS, Controller
 from orchestrator.control.robot_vs_robot import HANDSHAKE_S, HandResponse, simulate
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 _FORCE_PRESETS = [name for name, c in PRESETS.items() if isinstance(c, Controller)]
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from orchestrator.commands.options import add_host_arguments, int_between
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS
 from orchestrator.study.roster import StudyError
 

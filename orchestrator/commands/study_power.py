@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 
 from orchestrator.commands.options import int_between
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.population import power
 from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS
 

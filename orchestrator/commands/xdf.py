@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

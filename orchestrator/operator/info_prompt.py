@@ -14,8 +14,8 @@ import sys
 from collections.abc import Callable, Mapping, Sequence
 from typing import TextIO
 
-from orchestrator.errors import LaunchError
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.errors import LaunchError
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.participant_info import InfoError, InfoField
 
 WHERE = "at the participant information; nothing was started"

@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 EMERGENCY = "emergency"
 IGNORED = "ignored"

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.population import bands
 from orchestrator.spec.bounds import MAX_PARTICIPANTS
 

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from orchestrator import shipped
-from orchestrator.errors import LaunchError
+from orchestrator.core.errors import LaunchError
 from orchestrator.rigfile.profile import RigError, RigProfile, load_rig
 
 ENV = "HANDSHAKE_RIG"

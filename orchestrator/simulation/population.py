@@ -23,7 +23,7 @@ from collections.abc import Mapping
 from statistics import NormalDist
 from typing import Any
 
-from orchestrator.seeds import sim_participant_seed
+from orchestrator.core.seeds import sim_participant_seed
 from orchestrator.simulation.participant import ParticipantProfile
 from orchestrator.simulation.population_file import DEFAULT_PATH, PopulationError, load
 
@@ -44,7 +44,7 @@ def participant_number(participant_id: str) -> int | None:
 
 def profile_seed(participant_id: str, study_seed: int) -> int:
     """The participant's own seed (their random streams): stable for an id, changed by the
-    study seed — the one derivation of ``orchestrator/seeds.py``."""
+    study seed — the one derivation of ``orchestrator/core/seeds.py``."""
     return sim_participant_seed(participant_id, study_seed)
 
 

@@ -31,7 +31,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from orchestrator.seeds import schedule_seed as participant_seed
+from orchestrator.core.seeds import schedule_seed as participant_seed
 from orchestrator.spec.draws import study_order
 
 DESIGNS = ("williams", "latin", "shuffled")

@@ -24,7 +24,7 @@ from orchestrator.analysis.report_text import (
     force_weighting,
     markdown_table,
 )
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 from orchestrator.registry import Registry, or_installed
 from orchestrator.study import order_effect
 from orchestrator.study.roster import Study, StudyError, load_study

@@ -4,7 +4,7 @@ importing the launch path."""
 
 from __future__ import annotations
 
-from orchestrator.exit_codes import ExitCode
+from orchestrator.core.exit_codes import ExitCode
 
 
 class LaunchError(Exception):
