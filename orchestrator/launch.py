@@ -93,9 +93,9 @@ def prepare_new(
     (default: the one ``rigfile.locate`` chooses for ``mode``); ``cli``: the command line's
     values (``{"--hand": ...}``), the top layer; ``registry``: the command's (left out: the
     installed plug-ins')."""
-    from orchestrator.participant_info import InfoError, collect
     from orchestrator.schedule import build_schedule
     from orchestrator.session import Session
+    from orchestrator.spec.participant_info import InfoError, collect
 
     protocol = load_checked_protocol(protocol_path, registry)
     check_participant(participant)

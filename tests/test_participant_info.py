@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cli import main as handshake
-from orchestrator.participant_info import InfoError, InfoField
 from orchestrator.protocol import validate_text
+from orchestrator.spec.participant_info import InfoError, InfoField
 
 PROTOCOL = """\
 name: info
@@ -96,7 +96,7 @@ def test_a_refused_answer_at_the_terminal_is_asked_again_saying_why() -> None:
     import io
 
     from orchestrator.operator.info_prompt import ask_missing
-    from orchestrator.participant_info import fields_from
+    from orchestrator.spec.participant_info import fields_from
 
     fields = fields_from([{"id": "handedness", "label": "Handedness",
                            "choices": ["left", "right", "both"]},

@@ -64,8 +64,8 @@ from orchestrator.control.modes import (
     TickInputs,
 )
 from orchestrator.control.record import TickRecord
-from orchestrator.participant_info import InfoField
 from orchestrator.spec.draws import pseudorandom_levels, study_order
+from orchestrator.spec.participant_info import InfoField
 from orchestrator.spec.questions import THESIS_QUESTIONS, Question
 from orchestrator.spec.yamldoc import Path_, label
 

@@ -32,8 +32,8 @@ from orchestrator.api.params import (
 )
 from orchestrator.api.roles import AnalysisRole, Behaviour, Roles
 from orchestrator.control.record import TickRecord
-from orchestrator.participant_info import InfoField
 from orchestrator.spec.fragments import NAME, is_integer, is_number, obj
+from orchestrator.spec.participant_info import InfoField
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_, label
 

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     clock = clock_for(args.realtime)
     # --rt refused: exit 2 before any folder or port (the protocol's realtime: with --realtime)
     check = check_host(args, args.protocol, real_rig=False, registry=reg)
-    from orchestrator.participant_info import InfoError, parse_assignments
+    from orchestrator.spec.participant_info import InfoError, parse_assignments
 
     try:
         info = parse_assignments(args.info)

@@ -78,7 +78,7 @@ def _info(args: argparse.Namespace, registry: Any) -> dict[str, str]:
 
     from orchestrator.launch import LaunchError, load_checked_protocol
     from orchestrator.operator.info_prompt import ask_missing
-    from orchestrator.participant_info import InfoError, parse_assignments
+    from orchestrator.spec.participant_info import InfoError, parse_assignments
 
     try:
         given = parse_assignments(args.info)

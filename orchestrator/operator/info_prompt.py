@@ -16,7 +16,7 @@ from typing import TextIO
 
 from orchestrator.core.errors import LaunchError
 from orchestrator.core.exit_codes import ExitCode
-from orchestrator.participant_info import InfoError, InfoField
+from orchestrator.spec.participant_info import InfoError, InfoField
 
 WHERE = "at the participant information; nothing was started"
 POLL_S = 0.1

@@ -8,7 +8,6 @@ from typing import TYPE_CHECKING, Any
 
 from orchestrator.control.controllers import shorthand_type
 from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
-from orchestrator.participant_info import InfoField, fields_from
 from orchestrator.protocol.model import (
     CORE_DEFAULTS,
     CalibrationSpec,
@@ -22,6 +21,7 @@ from orchestrator.protocol.model import (
 )
 from orchestrator.spec.defaults import merged
 from orchestrator.spec.lsl import build_lsl  # the `lsl:` block (docs/lab-integration.md)
+from orchestrator.spec.participant_info import InfoField, fields_from
 
 if TYPE_CHECKING:
     from orchestrator.api import PhaseKind

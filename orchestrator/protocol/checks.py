@@ -12,9 +12,9 @@ from jsonschema import Draft202012Validator, validators
 from hardware.base import DEVICE_Q_MAX
 from hardware.fsr.model import OriginCubic
 from orchestrator.control.controllers import PRESETS, shorthand_type
-from orchestrator.participant_info import field_problems
 from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import is_integer, is_number, obj
+from orchestrator.spec.participant_info import field_problems
 from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_
 

@@ -9,9 +9,9 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from orchestrator.control.realtime import RealtimeSettings  # the `realtime:` section
-from orchestrator.participant_info import InfoField
 from orchestrator.spec.defaults import CORE_DEFAULTS  # noqa: F401 - re-exported
 from orchestrator.spec.lsl import LslSettings  # the `lsl:` block
+from orchestrator.spec.participant_info import InfoField
 
 if TYPE_CHECKING:
     from orchestrator.api import PhaseKind

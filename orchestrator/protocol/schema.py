@@ -9,7 +9,6 @@ from typing import TYPE_CHECKING, Any
 from orchestrator.control.controllers import PRESETS
 from orchestrator.control.realtime import SCHEMA as REALTIME_SCHEMA
 from orchestrator.control.safety import HARD_BOUNDS
-from orchestrator.participant_info import SCHEMA as INFO_SCHEMA
 from orchestrator.spec.defaults import CORE_DEFAULTS
 from orchestrator.spec.fragments import (
     CONTROLLER_NAME,
@@ -23,6 +22,7 @@ from orchestrator.spec.fragments import (
     tick,
 )
 from orchestrator.spec.lsl import LSL_SCHEMA  # the `lsl:` block (docs/lab-integration.md)
+from orchestrator.spec.participant_info import SCHEMA as INFO_SCHEMA
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry
