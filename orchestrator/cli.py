@@ -70,7 +70,7 @@ DEVICE_COMMANDS = ("run", "dry-run", "resume", "emulate", "validate")
 
 def main(argv: list[str] | None = None) -> ExitCode:
     """Entry point of the ``handshake`` console script."""
-    from orchestrator.registry import PluginError
+    from orchestrator.protocol.registry import PluginError
 
     words = list(sys.argv[1:] if argv is None else argv)
     first = next((w for w in words if not w.startswith("-")), None)

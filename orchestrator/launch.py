@@ -24,8 +24,8 @@ from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import Orchestrator, RunOutcome
+from orchestrator.protocol.registry import PluginError
 from orchestrator.provenance import collect as collect_provenance
-from orchestrator.registry import PluginError
 from orchestrator.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
@@ -93,7 +93,7 @@ def prepare_new(
     (default: the one ``rigfile.locate`` chooses for ``mode``); ``cli``: the command line's
     values (``{"--hand": ...}``), the top layer; ``registry``: the command's (left out: the
     installed plug-ins')."""
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
     from orchestrator.session import Session
     from orchestrator.spec.participant_info import InfoError, collect
 
@@ -157,7 +157,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str,
                    cli: Mapping[str, Any] | None = None, registry: Any = None) -> Prepared:
     """Reopen an interrupted session at its first unfinished trial, schedule unchanged, on
     the session's copy of its rig profile (``rig.yaml``) with ``cli`` on top."""
-    from orchestrator.schedule import Schedule
+    from orchestrator.protocol.schedule import Schedule
     from orchestrator.session import Session
 
     session_dir = Path(session_dir)

@@ -23,7 +23,7 @@ from orchestrator.control.modes import ControllerMode
 from orchestrator.control.plugin_calls import STEP, PluginFault
 from orchestrator.control.where import raised_at
 from orchestrator.phases.base import TrialHandler
-from orchestrator.registry import Registry
+from orchestrator.protocol.registry import Registry
 
 TRACEBACK_FILE = "traceback.txt"
 

@@ -63,7 +63,7 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
     ``wiretap`` (a file path) records every frame the emulated hand receives, time-stamped
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
     from orchestrator.launch import refuse_unopened
-    from orchestrator.registry import PluginError
+    from orchestrator.protocol.registry import PluginError
 
     try:
         return _build(prepared, clock, seed, wiretap)

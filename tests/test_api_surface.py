@@ -14,7 +14,7 @@ from pathlib import Path
 
 import orchestrator.api as api
 from orchestrator.protocol import json_schema
-from orchestrator.registry import BUILTIN_PHASE_MODULES, build_registry
+from orchestrator.protocol.registry import BUILTIN_PHASE_MODULES, build_registry
 
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLE = ROOT / "examples" / "force_matching" / "handshake_force_matching"

@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.devices import HAND_GROUP, SENSOR_GROUP, build_device_registry
-from orchestrator.registry import PluginError
+from orchestrator.protocol.registry import PluginError
 from tests.plugin_dists import ROOT, handshake, make_dist
 
 STEP = str(ROOT / "protocols" / "step.yaml")

@@ -12,7 +12,7 @@ import pytest
 
 from orchestrator.machine import diagram
 from orchestrator.protocol import load_protocol
-from orchestrator.schedule import build_schedule
+from orchestrator.protocol.schedule import build_schedule
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -18,10 +18,10 @@ import ast
 import re
 from pathlib import Path
 
-from orchestrator.registry import build_registry
+from orchestrator.protocol.registry import build_registry
 
 ROOT = Path(__file__).resolve().parent.parent
-ALLOWED = {"orchestrator/registry.py"}
+ALLOWED = {"orchestrator/protocol/registry.py"}
 # data fields that merely share a kind's name: the thesis calls each level of a hold sequence
 # a step, and the step-means rows number them under "step" (orchestrator/analysis/transient.py;
 # columns.py declares those tables' columns)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from orchestrator.machine import RunModel, build_machine
 from orchestrator.protocol import load_protocol
-from orchestrator.schedule import build_schedule
+from orchestrator.protocol.schedule import build_schedule
 
 PROTOCOLS = Path(__file__).resolve().parents[1] / "protocols"
 

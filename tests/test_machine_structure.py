@@ -20,7 +20,7 @@ from orchestrator.machine import (
     trial_nodes,
 )
 from orchestrator.protocol import load_protocol
-from orchestrator.schedule import build_schedule
+from orchestrator.protocol.schedule import build_schedule
 from tests.test_protocol_shipped import SHIPPED as PROTOCOLS  # noqa: E402
 
 

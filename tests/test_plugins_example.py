@@ -111,7 +111,7 @@ def test_the_core_never_names_the_example() -> None:
 
 def test_lead_then_follow_ramps_w_from_lead_to_follow_over_t_switch() -> None:
     from orchestrator.control.controllers import ControllerInputs, controller_from_spec
-    from orchestrator.registry import build_registry
+    from orchestrator.protocol.registry import build_registry
 
     ensure_example_installed()
     types = build_registry().controllers

@@ -7,7 +7,7 @@ import pytest
 
 from orchestrator.control.controllers import FAMILY
 from orchestrator.phases.kind import PhaseKind
-from orchestrator.registry import PluginError, build_registry
+from orchestrator.protocol.registry import PluginError, build_registry
 
 
 def test_the_built_ins_are_registered_in_the_thesis_order() -> None:

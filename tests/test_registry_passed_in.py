@@ -8,17 +8,17 @@ from pathlib import Path
 
 import pytest
 
-import orchestrator.registry as registry_module
+import orchestrator.protocol.registry as registry_module
 from orchestrator.machine import RunModel, build_machine
 from orchestrator.protocol import load_protocol
-from orchestrator.registry import build_registry
-from orchestrator.schedule import build_schedule
+from orchestrator.protocol.registry import build_registry
+from orchestrator.protocol.schedule import build_schedule
 
 ROOT = Path(__file__).resolve().parents[1]
 PROTOCOLS = ROOT / "protocols"
 # where the process's registry may be fetched: the commands (which load it once) and the
 # registry module itself (its compatibility path for scripts on the older signatures)
-ALLOWED = ("orchestrator/commands/", "orchestrator/cli.py", "orchestrator/registry.py")
+ALLOWED = ("orchestrator/commands/", "orchestrator/cli.py", "orchestrator/protocol/registry.py")
 
 
 def _global_calls(path: Path) -> list[int]:
@@ -29,8 +29,8 @@ def _global_calls(path: Path) -> list[int]:
             name = node.func.id if isinstance(node.func, ast.Name) else node.func.attr
             if name == "registry" and not node.args and not node.keywords:
                 lines.append(node.lineno)
-        if isinstance(node, ast.ImportFrom) and node.module == "orchestrator.registry" and any(
-                a.name == "registry" for a in node.names):
+        if (isinstance(node, ast.ImportFrom) and node.module == "orchestrator.protocol.registry"
+                and any(a.name == "registry" for a in node.names)):
             lines.append(node.lineno)
     return lines
 

@@ -124,7 +124,7 @@ def one_cell_rig(monkeypatch):
 
 def test_validate_refuses_a_three_channel_phase_on_a_one_channel_newton_sensor(
         one_cell_rig, tmp_path, capsys) -> None:
-    from orchestrator.registry import registry
+    from orchestrator.protocol.registry import registry
 
     assert registry().phase("fsr_calibration").roles.needs == Needs(3, True)
     rig = tmp_path / "cell.yaml"

@@ -12,7 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from orchestrator.protocol import load_protocol, parse_text
-from orchestrator.schedule import (
+from orchestrator.protocol.schedule import (
     Schedule,
     TrialPlan,
     build_schedule,

@@ -8,7 +8,7 @@ from collections import Counter
 import pytest
 
 from orchestrator.protocol import parse_text
-from orchestrator.schedule import build_schedule
+from orchestrator.protocol.schedule import build_schedule
 from orchestrator.study.design import (
     latin_rows,
     neighbour_counts,

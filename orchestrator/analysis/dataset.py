@@ -22,7 +22,7 @@ import numpy as np
 
 from orchestrator.analysis import legacy, likert, readers, selection, values
 from orchestrator.analysis.errors import AnalysisInputError, natural_key
-from orchestrator.registry import Registry, or_installed
+from orchestrator.protocol.registry import Registry, or_installed
 
 LEGACY_RATE_HZ = 1000.0
 LEGACY_NAME = legacy.LEGACY_NAME

@@ -13,7 +13,7 @@ import yaml
 from orchestrator.analysis.errors import AnalysisInputError
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 DEFAULT_SCALE = 7  # the thesis's 1-7 items
 
@@ -30,7 +30,7 @@ class PhaseQuestions:
 def questionnaire_phases(doc: Any, reg: Registry | None = None) -> list[PhaseQuestions]:
     """The phases of a protocol document that ask a questionnaire, with their kind's defaults
     where the phase leaves ``questions`` or ``scale`` out (a user_study asks Q1..Q5 on 1-7)."""
-    from orchestrator.registry import or_installed
+    from orchestrator.protocol.registry import or_installed
 
     kinds = or_installed(reg).phases
     out: list[PhaseQuestions] = []

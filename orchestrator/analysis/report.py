@@ -27,7 +27,7 @@ from orchestrator.analysis import (
 )
 from orchestrator.analysis.dataset import Dataset
 from orchestrator.analysis.report_text import markdown_table, write_report  # noqa: F401
-from orchestrator.registry import or_installed
+from orchestrator.protocol.registry import or_installed
 
 QUESTIONNAIRE_FIGURE = "Questionnaire (Fig. 6.3)"
 

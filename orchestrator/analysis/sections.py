@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 from orchestrator.analysis.errors import AnalysisInputError
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 #: how many files a message names before "and N more"
 NAMED_FILES = 3
@@ -49,7 +49,7 @@ def add_kind_sections(trials: Sequence[Any], summary: dict[str, Any],
     """Ask every registered kind about its trials; keep its sections in ``summary["sections"]``
     and its tables beside the others. A report that raises is refused (AnalysisInputError),
     or with ``keep_going`` listed in ``summary["skipped_sections"]`` and under absent."""
-    from orchestrator.registry import or_installed
+    from orchestrator.protocol.registry import or_installed
 
     by_kind: dict[str, list[Any]] = {}
     for t in trials:

@@ -17,7 +17,7 @@ from scipy.signal import lfilter
 
 from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.analysis.readers import TRIAL_COLUMNS
-from orchestrator.registry import Registry, or_installed
+from orchestrator.protocol.registry import Registry, or_installed
 
 #: ground-truth force map (F_r [N] -> q_ref - q0 [ticks]); deliberately not the thesis's
 TRUE_FORCE_MAP = OriginCubic(0.025, -3.2, 170.0)

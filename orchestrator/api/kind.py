@@ -199,7 +199,7 @@ _Validator = validators.extend(  # type: ignore[no-untyped-call]
 class PhaseKind(Generic[S, H]):
     """Everything about one experiment kind. Subclass ``PhaseKind[MySpec, MyHandler]``, set
     the class attributes, override what the kind needs; register an instance through the
-    ``handshake.phases`` entry point group (built-ins in ``orchestrator/registry.py``)."""
+    ``handshake.phases`` entry point group (built-ins in ``orchestrator/protocol/registry.py``)."""
 
     name: ClassVar[str]  # the ``kind:`` in YAML
     title: ClassVar[str] = ""  # e.g. "step trial (4.2)"

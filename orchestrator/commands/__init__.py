@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING
 from orchestrator.core.exit_codes import ExitCode
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 Command = Callable[[argparse.Namespace], int]
 
@@ -20,7 +20,7 @@ def loaded_registry() -> Registry:
     """The built-in and installed phase kinds and controller types, loaded once per process
     (a broken plug-in is refused here, in one line, before any protocol is read). A command
     takes it here and passes it down; the core never fetches it."""
-    from orchestrator.registry import registry
+    from orchestrator.protocol.registry import registry
 
     return registry()
 

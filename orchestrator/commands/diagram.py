@@ -22,7 +22,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError, load_checked_protocol
     from orchestrator.machine import diagram
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
 
     try:
         protocol = load_checked_protocol(args.protocol, loaded_registry())

@@ -131,7 +131,7 @@ def plugin_emulators() -> dict[str, tuple[str, tuple[str, ...]]]:
     """Each plug-in device kind with an own-process emulator: name -> (package, command).
     A broken plug-in adds nothing here; the command itself refuses it (cli.DEVICE_COMMANDS)."""
     from orchestrator.devices import HAND_WHAT, SENSOR_WHAT, device_registry
-    from orchestrator.registry import CORE_PACKAGE, PluginError
+    from orchestrator.protocol.registry import CORE_PACKAGE, PluginError
 
     try:
         reg = device_registry()

@@ -27,7 +27,7 @@ def run(args: argparse.Namespace) -> int:
     """Print what is installed."""
     from orchestrator.commands import loaded_registry
     from orchestrator.devices import device_registry
-    from orchestrator.registry import stray_entry_points
+    from orchestrator.protocol.registry import stray_entry_points
 
     entries = loaded_registry().entries() + device_registry().entries()
     for line in stray_entry_points():  # a typo in a group: its package is named, not lost

@@ -98,8 +98,8 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.late_checklist import GatedBox, GatedInput, LateChecklist
     from orchestrator.operator.snapshot import SnapshotBox
+    from orchestrator.protocol.registry import PluginError
     from orchestrator.realtime import wrap_around
-    from orchestrator.registry import PluginError
     from orchestrator.rig import open_devices, operator_terminal, run_checklist
 
     try:

@@ -33,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     """Print the schedule; exit 2 on bad input."""
     from orchestrator.commands import loaded_registry
     from orchestrator.launch import LaunchError, check_participant, load_checked_protocol
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
     from orchestrator.study.roster import StudyError
 
     reg = loaded_registry()

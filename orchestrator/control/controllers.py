@@ -9,7 +9,7 @@ refuses what is not finite or out of range); a controller has no other path to t
 
 The thesis's controllers are the family ``F_r = w*F_h + (1 - w)*F_int`` (C1..C5) and the
 empirical P (``q_ref = k*F_h``, 5.1). Other packages add controller types through the
-``handshake.controllers`` entry points (``orchestrator/registry.py``, docs/plugins.md).
+``handshake.controllers`` entry points (``orchestrator/protocol/registry.py``, docs/plugins.md).
 """
 
 from __future__ import annotations

@@ -3,9 +3,10 @@
 Built-ins first (``softhand``, ``fsr_board``), then every package's ``handshake.hands`` and
 ``handshake.sensors`` entry points (read with ``importlib.metadata``, as the phase registry
 does). A plug-in that fails to import, names its entry point unlike its kind, needs a newer
-API or is not a well-formed kind is refused with a :class:`~orchestrator.registry.PluginError`
-naming its package; the commands that open devices build this registry first, so that happens
-before any port opens. docs/devices.md says how to write a device package.
+API or is not a well-formed kind is refused with a
+:class:`~orchestrator.protocol.registry.PluginError` naming its package; the commands that
+open devices build this registry first, so that happens before any port opens.
+docs/devices.md says how to write a device package.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from typing import Any
 
 from orchestrator import __version__
 from orchestrator.api import Emulator, HandKind, Param, SensorKind
-from orchestrator.registry import (
+from orchestrator.protocol.registry import (
     CORE_PACKAGE,
     HAND_GROUP,
     SENSOR_GROUP,

@@ -1,6 +1,6 @@
 """Calls into a device kind's own code before a run starts (its ``open``, ``channels``,
 ``guardian_open``, ``model``, its emulator's ``register`` and ``sim_url``): a raise becomes a
-:class:`~orchestrator.registry.PluginError`, one line naming the package, its version, the
+:class:`~orchestrator.protocol.registry.PluginError`, one line naming the package, its version, the
 hook and the file:line that raised (``orchestrator.control.where``), so every command
 refuses it like any broken plug-in (exit 2) instead of printing a traceback."""
 
@@ -10,7 +10,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 from orchestrator.control.where import raised_at
-from orchestrator.registry import PluginError
+from orchestrator.protocol.registry import PluginError
 
 T = TypeVar("T")
 

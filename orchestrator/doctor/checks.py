@@ -237,7 +237,7 @@ def needed_bytes(protocol: Any) -> int:
     """The free space ``run`` will insist on: the same estimate and factor as its own
     refusal (``storage.space_problem``), so the doctor and the run never disagree."""
     from orchestrator import storage
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
 
     trials = build_schedule(protocol, "doctor").trials
     return storage.SAFETY_FACTOR * storage.estimate_session_bytes(protocol, trials)

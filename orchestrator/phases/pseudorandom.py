@@ -1,7 +1,7 @@
 """Pseudorandom trial (thesis 4.3): 44 distinct references in a seeded order, 3 s each.
 
-The order comes from the frozen schedule (``orchestrator.schedule``), written into the session
-before the first trial, and is the same for every participant.
+The order comes from the frozen schedule (``orchestrator.protocol.schedule``), written into
+the session before the first trial, and is the same for every participant.
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hardware.fsr.model import THESIS_FORCE_MAP
-from orchestrator.registry import Registry, or_installed
+from orchestrator.protocol.registry import Registry, or_installed
 
 if TYPE_CHECKING:  # only a type here: importing the analysis (scipy, statsmodels) costs ~0.8 s
     from orchestrator.analysis import report

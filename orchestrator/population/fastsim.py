@@ -39,7 +39,7 @@ from orchestrator.control.record import TickRecord
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
 from orchestrator.population.fastctx import FastEvent, FastOperating, FastRunContext
-from orchestrator.schedule import TrialPlan, build_schedule
+from orchestrator.protocol.schedule import TrialPlan, build_schedule
 from orchestrator.simulation.operator import SimulatedOperator, on_scale
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 

@@ -39,7 +39,7 @@ from orchestrator.spec.yamldoc import Doc
 from orchestrator.spec.yamlfile import UnreadableFile, analyse, read_text
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 __all__ = [
     "CORE_DEFAULTS", "CalibrationSpec", "ControllerSpec", "FsrSpec", "HandPortSpec",
@@ -63,7 +63,7 @@ def _analyse(text: str, filename: str,
 def validate_text(text: str, filename: str, registry: Registry | None = None) -> list[Problem]:
     """Every problem in a protocol's text (empty when it is valid). Never raises for bad text.
     ``registry``: the kinds and controller types to check against (left out: the installed)."""
-    from orchestrator.registry import or_installed
+    from orchestrator.protocol.registry import or_installed
 
     return _analyse(text, filename, or_installed(registry))[0]
 
@@ -71,7 +71,7 @@ def validate_text(text: str, filename: str, registry: Registry | None = None) ->
 def parse_text(text: str, filename: str = "<protocol>", path: Path | None = None,
                registry: Registry | None = None) -> Protocol:
     """A Protocol from text (raises ProtocolError); ``path`` defaults to ``filename``."""
-    from orchestrator.registry import or_installed
+    from orchestrator.protocol.registry import or_installed
 
     reg = or_installed(registry)
     problems, data = _analyse(text, filename, reg)
@@ -85,7 +85,7 @@ def load_protocol(path: str | Path, registry: Registry | None = None) -> Protoco
     """Read, validate and type a protocol file; raises ProtocolError. Never opens a port.
     Each phase's kind is resolved here, once, from ``registry`` (left out: the installed
     plug-ins'), and the Protocol carries it (``Protocol.kind_of``)."""
-    from orchestrator.registry import or_installed
+    from orchestrator.protocol.registry import or_installed
 
     reg = or_installed(registry)
     p = shipped.resolve(path)  # a bare name such as user_study: the shipped protocol

@@ -25,7 +25,7 @@ from orchestrator.spec.participant_info import InfoField, fields_from
 
 if TYPE_CHECKING:
     from orchestrator.api import PhaseKind
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 
 def _controller(name: str, c: dict[str, Any]) -> ControllerSpec:

@@ -19,7 +19,7 @@ from orchestrator.spec.problems import Problem
 from orchestrator.spec.yamldoc import Doc, Path_
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 _Validator = validators.extend(Draft202012Validator,
                                type_checker=Draft202012Validator.TYPE_CHECKER.redefine_many(
@@ -110,7 +110,7 @@ def semantic_problems(doc: Doc, data: Any, reg: Registry) -> list[Problem]:
 
     # phases: each kind checks its own
     from orchestrator.phases.kind import CheckContext  # lazy: the phases import this package
-    from orchestrator.registry import guarded
+    from orchestrator.protocol.registry import guarded
 
     phases = data.get("phases")
     if not isinstance(phases, list):

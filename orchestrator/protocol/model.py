@@ -15,7 +15,7 @@ from orchestrator.spec.participant_info import InfoField
 
 if TYPE_CHECKING:
     from orchestrator.api import PhaseKind
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 
 @dataclass(frozen=True, slots=True)

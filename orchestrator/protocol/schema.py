@@ -25,7 +25,7 @@ from orchestrator.spec.lsl import LSL_SCHEMA  # the `lsl:` block (docs/lab-integ
 from orchestrator.spec.participant_info import SCHEMA as INFO_SCHEMA
 
 if TYPE_CHECKING:
-    from orchestrator.registry import Registry
+    from orchestrator.protocol.registry import Registry
 
 
 def bounded(desc: str, default: float, bound: str) -> dict[str, Any]:
@@ -47,7 +47,7 @@ def json_schema(reg: Registry | None = None) -> dict[str, Any]:
     """The JSON Schema (Draft 2020-12) of the protocol format, for editors and validation:
     the core keys, then every registered phase kind's and controller type's fragment
     (``reg`` left out: the installed plug-ins', for scripts)."""
-    from orchestrator.registry import or_installed  # lazy: the registry imports the phases
+    from orchestrator.protocol.registry import or_installed  # lazy: the registry imports the phases
 
     reg = or_installed(reg)
     d = CORE_DEFAULTS

@@ -46,7 +46,7 @@ SOURCE = {
 
 def _stray_hint() -> str:
     """A note on an entry point declared in a group nothing reads (``handshake.sensor``)."""
-    from orchestrator.registry import stray_entry_points
+    from orchestrator.protocol.registry import stray_entry_points
 
     return "".join(f"; note: {line}" for line in stray_entry_points())
 

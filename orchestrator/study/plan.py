@@ -53,7 +53,7 @@ def create_study(study_dir: Path, protocol_path: str | Path, n: int, *, prefix: 
                  registry: Any = None) -> Study:
     """Check everything, then write ``study.yaml``, ``sessions/`` and the journal's first
     event. Nothing is written when a check fails."""
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
     from orchestrator.study.roster import ID_RE
 
     study_dir = Path(study_dir)

@@ -25,7 +25,7 @@ from orchestrator.analysis.report_text import (
     markdown_table,
 )
 from orchestrator.core.exit_codes import ExitCode
-from orchestrator.registry import Registry, or_installed
+from orchestrator.protocol.registry import Registry, or_installed
 from orchestrator.study import order_effect
 from orchestrator.study.roster import Study, StudyError, load_study
 from orchestrator.study.state import ParticipantState, participant_states

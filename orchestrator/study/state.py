@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.registry import Registry, or_installed
+from orchestrator.protocol.registry import Registry, or_installed
 from orchestrator.study.lock import live_holder
 from orchestrator.study.roster import Study
 

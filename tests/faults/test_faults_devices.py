@@ -9,7 +9,7 @@ import pytest
 
 from hardware.sim.faults import OverCurrent, Squeeze
 from orchestrator.phases.step import StepTrial
-from orchestrator.registry import registry
+from orchestrator.protocol.registry import registry
 from tests.faults.harness import (
     FaultAt,
     check_contiguous,

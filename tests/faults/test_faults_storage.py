@@ -355,7 +355,7 @@ def test_study_next_refuses_too_little_free_space_before_any_port_opens(tmp_path
 
 def test_the_estimate_bounds_what_a_shipped_protocol_writes(tmp_path):
     from orchestrator.launch import load_checked_protocol
-    from orchestrator.schedule import build_schedule
+    from orchestrator.protocol.schedule import build_schedule
 
     protocol = load_checked_protocol(REPO / "protocols/step.yaml")
     trials = build_schedule(protocol, "sim01").trials
