@@ -277,7 +277,7 @@ def part_row(folder: Path) -> Callable[[int], None]:
     from orchestrator.control.clock import VirtualClock
     from orchestrator.control.loop import TickRecord
     from orchestrator.control.modes import TickInputs
-    from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
+    from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
 
     clock = VirtualClock()
     writer = TrialWriter(folder / "bench-row.csv", [*TRIAL_COLUMNS, *CLOCK_COLUMNS],

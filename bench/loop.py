@@ -49,7 +49,7 @@ from orchestrator.control.loop import ControlLoop, TickRecord
 from orchestrator.control.modes import ControllerMode, TickInputs
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
+from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
 
 
 class BenchHand:

@@ -25,8 +25,8 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.orchestrator import Orchestrator, RunOutcome
 from orchestrator.protocol.registry import PluginError
-from orchestrator.provenance import collect as collect_provenance
-from orchestrator.session import load_stored_q0
+from orchestrator.recording.provenance import collect as collect_provenance
+from orchestrator.recording.session import load_stored_q0
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
 EMERGENCY_GIL_SLICE_S = 0.0005
@@ -62,7 +62,7 @@ def load_checked_protocol(path: str | Path, registry: Any = None) -> Any:
 
 def check_participant(participant: str) -> str:
     """A pseudonymous participant id, or LaunchError saying what is allowed."""
-    from orchestrator.session import PARTICIPANT_RE
+    from orchestrator.recording.session import PARTICIPANT_RE
 
     if not PARTICIPANT_RE.fullmatch(participant or ""):
         raise LaunchError(
@@ -94,7 +94,7 @@ def prepare_new(
     values (``{"--hand": ...}``), the top layer; ``registry``: the command's (left out: the
     installed plug-ins')."""
     from orchestrator.protocol.schedule import build_schedule
-    from orchestrator.session import Session
+    from orchestrator.recording.session import Session
     from orchestrator.spec.participant_info import InfoError, collect
 
     protocol = load_checked_protocol(protocol_path, registry)
@@ -107,8 +107,8 @@ def prepare_new(
     except InfoError as exc:
         raise LaunchError(f"{protocol.path}: {exc}") from None
     q0 = load_stored_q0(sessions_root, participant)
+    from orchestrator.recording.session import q0_store_path
     from orchestrator.rigfile.layers import participant_values
-    from orchestrator.session import q0_store_path
 
     rig = rig if rig is not None else rig_for_mode(mode)
     lay = on_rig(protocol, rig, cli=cli, participant=participant_values(
@@ -158,7 +158,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str,
     """Reopen an interrupted session at its first unfinished trial, schedule unchanged, on
     the session's copy of its rig profile (``rig.yaml``) with ``cli`` on top."""
     from orchestrator.protocol.schedule import Schedule
-    from orchestrator.session import Session
+    from orchestrator.recording.session import Session
 
     session_dir = Path(session_dir)
     if not (session_dir / "manifest.json").is_file():
@@ -182,7 +182,7 @@ def prepare_resume(session_dir: Path, clock: Clock, mode: str,
     lock.record()  # from here on the session is this process's
     if lock.stale is not None:  # its owner died without its clean end
         session.journal("machine", "session_lock_taken_over", previous_owner=lock.stale)
-    from orchestrator.resume_state import previous_end
+    from orchestrator.recording.resume_state import previous_end
 
     status, reason = previous_end(session_dir, m)  # as found: manifest, guardian, or unknown
     resumes = list(m.get("resumes", []))
@@ -230,7 +230,7 @@ def record_rig(session: Any, lay: Any) -> None:
     """Keep the rig profile beside the protocol (``rig.yaml``, for resume), name it in the
     manifest with every effective value's layer and source, and report a protocol that
     overrides the rig (stderr and the journal)."""
-    from orchestrator.storage import atomic_write_text
+    from orchestrator.recording.storage import atomic_write_text
 
     rig = lay.rig
     if rig is not None:
@@ -263,7 +263,7 @@ def session_rig(session_dir: Path, protocol: Any, cli: Mapping[str, Any] | None)
 
 def take_session_lock(folder: Path) -> Any:
     """This process's hold on the session, or LaunchError (exit 2) naming the live owner."""
-    from orchestrator.session_lock import SessionBusyError, SessionLock
+    from orchestrator.recording.session_lock import SessionBusyError, SessionLock
 
     try:
         return SessionLock.take(folder)
@@ -275,7 +275,7 @@ def refuse_without_space(sessions_root: str | Path, protocol: Any, trials: Any,
                          elsewhere: str = "or choose another --sessions folder") -> None:
     """LaunchError (exit 2) when the disk holds less than twice what ``trials`` may write;
     called before any port opens (``storage.space_problem`` has the estimate)."""
-    from orchestrator.storage import space_problem
+    from orchestrator.recording.storage import space_problem
 
     problem = space_problem(sessions_root, protocol, trials, elsewhere)
     if problem is not None:
@@ -328,7 +328,7 @@ def execute(
     try:
         hand.connect()
         if prepared.start_index is not None:  # a resume: the hand may still be closed
-            from orchestrator.resume_state import release_before_checklist
+            from orchestrator.recording.resume_state import release_before_checklist
 
             release_before_checklist(hand, clock, session)
         board.connect()
@@ -349,7 +349,7 @@ def execute(
                         error=str(exc))
         session.update_manifest(status="aborted", reason=f"device not ready: {exc}")
         _close_quietly(guardian, hand, board)
-        from orchestrator.storage import discard_unstarted
+        from orchestrator.recording.storage import discard_unstarted
 
         discard_unstarted(session)  # nothing was recorded: leave no empty session behind
         code = EXIT_BAD_INPUT if isinstance(exc, UnsupportedDeviceError | SwappedPortsError
@@ -383,7 +383,7 @@ def execute(
             return orch.run()
     finally:
         _close_quietly(guardian, hand, board)
-        from orchestrator.session_lock import release_held
+        from orchestrator.recording.session_lock import release_held
 
         release_held(session.path)  # a clean end: the next process may take the session
 
@@ -402,7 +402,7 @@ def refuse_unopened(session: Any, exc: Exception) -> NoReturn:
     """A device kind's own code failed before any device was connected (its ``open``, its
     ``channels``, its emulator: ``devices.hooks``): record why, keep no session folder when
     nothing was recorded, and end with the plug-in's one line (exit 2)."""
-    from orchestrator.storage import discard_unstarted
+    from orchestrator.recording.storage import discard_unstarted
 
     try:
         session.journal("safety", "device_not_ready", error=str(exc))
@@ -440,7 +440,7 @@ def _check_device_limits(prepared: Prepared, hand: Any, board: Any) -> None:
         _close_quietly(hand, board)
         prepared.session.update_manifest(status="aborted", reason="current trip above the "
                                          "device's current limit")
-        from orchestrator.storage import discard_unstarted
+        from orchestrator.recording.storage import discard_unstarted
 
         discard_unstarted(prepared.session)  # nothing was recorded: leave no folder behind
         raise LaunchError(
@@ -462,7 +462,7 @@ def _start_guardian(prepared: Prepared, hand: Any, board: Any, clock: Clock,
     except GuardianError as exc:
         _close_quietly(hand, board)
         prepared.session.update_manifest(status="aborted", reason=str(exc))
-        from orchestrator.storage import discard_unstarted
+        from orchestrator.recording.storage import discard_unstarted
 
         discard_unstarted(prepared.session)
         raise LaunchError(f"not started: {exc}; the hand was not activated", 1) from None

@@ -24,7 +24,6 @@ from typing import Any
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from hardware.fsr.model import OriginCubic
 from orchestrator import plugin_faults as faults
-from orchestrator.clock_record import note_trial_clock
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -49,9 +48,10 @@ from orchestrator.operator.panel_state import PanelFeed, RunView
 from orchestrator.operator.prompts import Questionnaire
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
+from orchestrator.recording.clock_record import note_trial_clock
+from orchestrator.recording.session import JOURNAL_SOURCES, store_q0
 from orchestrator.run_record import RunRecord
 from orchestrator.run_states import RunStates
-from orchestrator.session import JOURNAL_SOURCES, store_q0
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 EXIT_EMERGENCY, EXIT_INTERRUPTED = ExitCode.EMERGENCY, ExitCode.INTERRUPTED

@@ -115,7 +115,7 @@ def _refuse(session: Any, item: Any, answer: str) -> None:
 
 def _discard_unstarted(session: Any, item: str, answer: str) -> str:
     """Remove the session folder of a run that never started; the tail of the message."""
-    from orchestrator.storage import discard_unstarted
+    from orchestrator.recording.storage import discard_unstarted
 
     try:
         session.journal("operator", "checklist_refused", item=item, answer=answer)

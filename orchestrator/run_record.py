@@ -13,9 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import DeviceError
-from orchestrator import storage
 from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator.snapshot import Snapshot
+from orchestrator.recording import storage
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 FAILED = "session storage failed"

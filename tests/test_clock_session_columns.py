@@ -15,7 +15,7 @@ import pytest
 
 from orchestrator.analysis import dataset
 from orchestrator.lab.export_mcap import rows
-from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS
+from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -261,8 +261,8 @@ def test_a_pseudo_terminal_is_not_held_by_its_emulator(tmp_path):
 
 @pytest.mark.parametrize("margin", [-1, 0])
 def test_the_doctor_and_the_run_refuse_at_the_same_free_space(tmp_path, monkeypatch, margin):
-    from orchestrator import storage
     from orchestrator.protocol.schedule import build_schedule
+    from orchestrator.recording import storage
 
     protocol = load_protocol(ROOT / "protocols/step.yaml")
     trials = build_schedule(protocol, "doctor").trials

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy
 
-from orchestrator import provenance
 from orchestrator.cli import main
+from orchestrator.recording import provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -14,7 +14,7 @@ from orchestrator.control.clock import VirtualClock
 from orchestrator.control.loop import TickRecord
 from orchestrator.control.modes import TickInputs
 from orchestrator.core.ids import is_participant_id
-from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, Session
+from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS, Session
 
 WHEN = datetime(2026, 3, 4, 5, 6, 7, tzinfo=UTC)
 

@@ -13,7 +13,7 @@ from hardware.base import SensorSample
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.loop import TickRecord
 from orchestrator.control.modes import TickInputs
-from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
+from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS, TrialWriter
 
 floats = st.floats(allow_nan=False, allow_infinity=False, width=64)
 ints = st.integers(-40000, 40000)

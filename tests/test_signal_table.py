@@ -18,8 +18,8 @@ import pytest
 from hardware import exclusive
 from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator import signals
-from orchestrator.resume_state import UNKNOWN, previous_end
-from orchestrator.session_lock import LOCK_NAME, SessionBusyError, SessionLock
+from orchestrator.recording.resume_state import UNKNOWN, previous_end
+from orchestrator.recording.session_lock import LOCK_NAME, SessionBusyError, SessionLock
 
 ROOT = Path(__file__).resolve().parent.parent
 # default action "ignore" or "continue": the only ones a run may leave alone
@@ -93,7 +93,7 @@ def test_sigcont_calls_the_continue_listeners():
 
 HOLD = r"""
 import sys, time
-from orchestrator.session_lock import SessionLock
+from orchestrator.recording.session_lock import SessionLock
 SessionLock.take(sys.argv[1]).record()
 print("held", flush=True)
 sys.stdin.read()

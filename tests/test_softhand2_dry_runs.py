@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from orchestrator.session import CLOCK_COLUMNS, TRIAL_COLUMNS, motor_columns
+from orchestrator.recording.session import CLOCK_COLUMNS, TRIAL_COLUMNS, motor_columns
 from tests.reference_trials import PROTOCOLS
 
 ROOT = Path(__file__).resolve().parents[1]

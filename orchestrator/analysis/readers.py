@@ -23,7 +23,7 @@ import numpy as np
 from orchestrator.analysis.errors import AnalysisInputError, shown
 
 try:  # the writer's own list of columns, when the writer is installed
-    from orchestrator.session import TRIAL_COLUMNS as _WRITER_COLUMNS
+    from orchestrator.recording.session import TRIAL_COLUMNS as _WRITER_COLUMNS
 except ImportError:  # mirror docs/design.md ("Trial CSV")
     _WRITER_COLUMNS = (
         "FSR1,FSR2,FSR3,q_output,q_ref,t,F_h,contact,F_r,current_mA,"
@@ -31,7 +31,7 @@ except ImportError:  # mirror docs/design.md ("Trial CSV")
     ).split(",")
 
 try:
-    from orchestrator.session import RESPONSES_FILE as _RESPONSES_FILE
+    from orchestrator.recording.session import RESPONSES_FILE as _RESPONSES_FILE
 except ImportError:  # mirror docs/design.md ("Session folder")
     _RESPONSES_FILE = re.compile(r"^responses(?:-(?P<phase>[^/]+))?\.csv$")
 

@@ -59,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
                              where={"--hand": lay.values["hardware.hand.port"].at,
                                     "--sensors": lay.values["hardware.sensors.port"].at})
             from orchestrator.control.clock import MonotonicClock
-            from orchestrator.resume_state import open_at_once
+            from orchestrator.recording.resume_state import open_at_once
             from orchestrator.rig import open_devices
 
             once = MonotonicClock()

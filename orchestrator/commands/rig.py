@@ -51,9 +51,9 @@ def run(args: argparse.Namespace) -> int:
 def _init(args: argparse.Namespace) -> int:
     from hardware.ports import ARDUINO, SOFTHAND, scan
     from orchestrator.launch import LaunchError
+    from orchestrator.recording.storage import atomic_write_text
     from orchestrator.rigfile import RigError, parse_rig
     from orchestrator.rigfile.init import by_id_links, pick, profile_text, stable
-    from orchestrator.storage import atomic_write_text
 
     if args.out.exists() and not args.force:
         raise LaunchError(f"{args.out} exists; pass --force to overwrite it, or --out FILE")

@@ -236,8 +236,8 @@ def check_timer(result: ProbeResult, rate_hz: float = 1000.0, *,
 def needed_bytes(protocol: Any) -> int:
     """The free space ``run`` will insist on: the same estimate and factor as its own
     refusal (``storage.space_problem``), so the doctor and the run never disagree."""
-    from orchestrator import storage
     from orchestrator.protocol.schedule import build_schedule
+    from orchestrator.recording import storage
 
     trials = build_schedule(protocol, "doctor").trials
     return storage.SAFETY_FACTOR * storage.estimate_session_bytes(protocol, trials)
@@ -245,7 +245,7 @@ def needed_bytes(protocol: Any) -> int:
 
 def check_disk(host: Host, sessions: Path, protocol: Any | None) -> Check:
     """Free space where the session folders go, against what the protocol will write."""
-    from orchestrator.storage import folder_problem
+    from orchestrator.recording.storage import folder_problem
 
     not_a_folder = folder_problem(sessions)
     if not_a_folder is not None:
@@ -292,7 +292,7 @@ def check_clock(host: Host) -> list[Check]:
 
 def extras() -> tuple[list[str], list[str]]:
     """(installed, missing) optional extras of the handshake distribution."""
-    from orchestrator.provenance import DISTRIBUTION
+    from orchestrator.recording.provenance import DISTRIBUTION
 
     try:
         reqs = metadata.requires(DISTRIBUTION) or []
@@ -322,7 +322,7 @@ def _installed(requirement: str) -> bool:
 
 def check_python(version: tuple[int, ...] = tuple(sys.version_info[:3])) -> list[Check]:
     """The Python version, and which extras are installed."""
-    from orchestrator.provenance import git_commit
+    from orchestrator.recording.provenance import git_commit
 
     out = []
     text = ".".join(map(str, version))

@@ -104,7 +104,7 @@ def _with_history(lines: list[str], rig: RigProfile, entry: dict[str, Any]) -> l
 
 def write_fit(rig: RigProfile, key: str, fit: dict[str, Any], replaced: str) -> RigProfile:
     """Write the new fit into the rig's file atomically; the written profile, checked."""
-    from orchestrator.storage import atomic_write_text
+    from orchestrator.recording.storage import atomic_write_text
 
     text = with_fit(rig, key, fit, replaced)
     checked = parse_rig(text, rig.shown, rig.path, rig.shown)  # RigError: nothing written

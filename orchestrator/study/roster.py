@@ -23,8 +23,8 @@ from typing import Any
 
 import yaml
 
+from orchestrator.recording.storage import atomic_write_text
 from orchestrator.spec.yamldoc import show
-from orchestrator.storage import atomic_write_text
 from orchestrator.study.design import DESIGNS, order_sha256
 
 STUDY_FILE = "study.yaml"

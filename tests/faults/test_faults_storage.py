@@ -19,8 +19,8 @@ import pytest
 
 from hardware.qb import codec
 from hardware.qb.wiretap import read_tap
-from orchestrator import storage
 from orchestrator.launch import report
+from orchestrator.recording import storage
 from tests.faults.harness import (
     FaultAt,
     check_files_parse,

@@ -16,7 +16,7 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 DISTRIBUTION = "handshake-orchestrator"
 KEY_PACKAGES = ("transitions", "pyserial", "numpy", "pyyaml", "rich", "scipy", "matplotlib",
                 "jsonschema", "graphviz", "pandas", "statsmodels", "pylsl", "mcap")

@@ -25,10 +25,11 @@ from pathlib import Path
 from typing import Any
 
 from hardware.base import Clock
-from orchestrator import __version__, storage
+from orchestrator import __version__
 from orchestrator.control.clock import MonotonicClock
 from orchestrator.control.record import TickRecord
 from orchestrator.core.ids import PARTICIPANT_ID, PARTICIPANT_ID_RULE, is_participant_id
+from orchestrator.recording import storage
 
 # the rule lives in orchestrator/core/ids.py (this name: old callers)
 PARTICIPANT_RE = PARTICIPANT_ID
