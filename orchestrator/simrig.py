@@ -216,7 +216,7 @@ def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interacti
             stack.enter_context(KeyReader(inputs, stream=sys.stdin, keymap={},
                                           prompt_keymap={}))
         if not quiet:
-            from orchestrator.progress import TrialProgress
+            from orchestrator.operator.progress import TrialProgress
 
             stack.enter_context(TrialProgress(orch))
         yield

@@ -38,7 +38,7 @@ def test_study_status_into_a_file_keeps_long_paths_and_ids_whole(tmp_path: Path,
 
 
 def test_columns_still_sets_the_width(monkeypatch) -> None:
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     monkeypatch.setenv("COLUMNS", "70")
     assert table_console().width == 70

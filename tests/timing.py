@@ -36,7 +36,8 @@ def times_the_wall(path: Path) -> bool:
 def pytest_configure(config: pytest.Config) -> None:
     if os.environ.get("PYTEST_XDIST_WORKER"):
         # an xdist worker is given COLUMNS=80, which the commands read as the user's chosen
-        # width (orchestrator/table_console.py), so a table would be cut as on a narrow terminal
+        # width (orchestrator/operator/table_console.py), so a table would be cut as on a
+        # narrow terminal
         os.environ.pop("COLUMNS", None)
     config.addinivalue_line("markers", "timing: depends on wall-clock timing; run alone "
                                        "(tests/timing.py)")

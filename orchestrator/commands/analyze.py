@@ -119,7 +119,7 @@ def choice_options(args: argparse.Namespace, fmt: str = "auto"):
 def _print_summary(summary: dict, out: Path) -> None:
     from rich.table import Table
 
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     console = table_console()
     h = summary["handshakes"]

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from hardware.ports import ARDUINO, SOFTHAND, PortGuess, scan
 from orchestrator.core.exit_codes import ExitCode
-from orchestrator.table_console import table_console
+from orchestrator.operator.table_console import table_console
 
 _LABEL = {SOFTHAND: "SoftHand", ARDUINO: "Arduino"}
 

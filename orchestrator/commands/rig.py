@@ -103,7 +103,7 @@ def _show(args: argparse.Namespace) -> int:
         return ExitCode.OK
     from rich.table import Table
 
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     title = f"rig {rig.name} ({rig.shown})" + (f" with {protocol.path}" if args.protocol
                                                else "")

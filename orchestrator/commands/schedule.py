@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         return ExitCode.OK
     from rich.table import Table
 
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     source = f"study {args.study}" if args.study else (
         f"seed {schedule.seed}" if schedule.seed is not None else "no seeded order")

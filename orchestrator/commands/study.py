@@ -171,7 +171,7 @@ def _status(args: argparse.Namespace) -> int:
     from rich.progress_bar import ProgressBar
     from rich.table import Table
 
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     console = table_console()
     table = Table(title=f"Study {study.path} ({study.protocol_name}, {study.design})")

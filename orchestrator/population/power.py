@@ -221,7 +221,7 @@ def _print_table(rows: list[dict], sizes: list[int], effects: list[str], seconds
                  studies: int) -> None:
     from rich.table import Table
 
-    from orchestrator.table_console import table_console
+    from orchestrator.operator.table_console import table_console
 
     table = Table(title=f"Power: {studies} simulated studies per size ({seconds:.0f} s)")
     table.add_column("effect")
