@@ -21,8 +21,9 @@ loop thread sits inside a serial read that is timing out). Baseline, in the same
 within 20 ms; with ``--load 2 --rt 80`` (docs/rig-pc.md) the max under 5 ms.
 
 ``--load N`` runs N CPU-hog processes throughout. ``--rt PRIO`` runs each press as ``--rt``
-does (``orchestrator.realtime``): the loop thread SCHED_FIFO at PRIO and the presser -- named
-like the key reader it stands for -- one above it, so the product itself gives the priorities.
+does (``orchestrator.run.realtime_request``): the loop thread SCHED_FIFO at PRIO and the
+presser -- named like the key reader it stands for -- one above it, so the product itself
+gives the priorities.
 """
 
 from __future__ import annotations
@@ -49,10 +50,10 @@ from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.control.realtime import RealtimeSettings
 from orchestrator.core.seeds import sim_participant_seed
-from orchestrator.launch import execute, prepare_new, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.realtime import KEY_READER_THREAD, RealtimePlan, wrap_around
+from orchestrator.run.launch import execute, prepare_new, unique_rig_name
+from orchestrator.run.realtime_request import KEY_READER_THREAD, RealtimePlan, wrap_around
 from orchestrator.simulation import population
 from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.simulation.participant import SimulatedParticipant

@@ -20,11 +20,11 @@ from pathlib import Path
 from rich.console import Console
 
 from orchestrator.control.clock import MonotonicClock
-from orchestrator.launch import execute, prepare_new
 from orchestrator.operator.display import render
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.rig import operator_terminal, run_checklist
+from orchestrator.run.launch import execute, prepare_new
+from orchestrator.run.rig import operator_terminal, run_checklist
 from orchestrator.simrig import build_sim_rig
 from orchestrator.simulation.operator import SimulatedOperator
 

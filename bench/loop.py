@@ -17,7 +17,8 @@ change in the machine's load hits both), pooled. Target: p99 lateness with it <=
 ``--load N`` starts N CPU-hog processes for the measurement (stopped afterwards) and prints, at
 1 kHz, side by side: the ControlLoop at normal priority, the ControlLoop as ``--rt PRIO`` runs
 it (SCHED_FIFO loop thread, garbage collection only in its idle slack:
-``orchestrator.realtime``), and cyclictest at the same load without and with ``-p PRIO``.
+``orchestrator.run.realtime_request``), and cyclictest at the same load without and with
+``-p PRIO``.
 Targets with ``--rt``: missed deadlines < 0.5 %, p99 lateness <= 2x cyclictest's at PRIO.
 """
 
@@ -219,7 +220,8 @@ def _beat_cost_ns(n=200_000):
 
 def run_rt_loop(rate, seconds, tmpdir, prio):
     """The ControlLoop as ``--rt PRIO`` runs it, on a thread of its own: SCHED_FIFO, setup
-    frozen and garbage collected only in the loop's idle slack (orchestrator.realtime)."""
+    frozen and garbage collected only in the loop's idle slack
+    (orchestrator.run.realtime_request)."""
     out: dict = {}
 
     def body() -> None:

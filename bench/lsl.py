@@ -70,8 +70,8 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     from hardware.sim.world import SimWorld
     from orchestrator.control.clock import MonotonicClock, VirtualClock
     from orchestrator.lab.lsl import LabStreams
-    from orchestrator.launch import execute, prepare_new, unique_rig_name
     from orchestrator.operator.inputs import OperatorInput
+    from orchestrator.run.launch import execute, prepare_new, unique_rig_name
     from orchestrator.simulation import population
     from orchestrator.simulation.operator import SimulatedOperator
     from orchestrator.simulation.participant import SimulatedParticipant
@@ -115,7 +115,7 @@ def one_run(tmp: Path, k: int, *, lsl: bool, realtime: bool, press: bool,
     around = None
     if RT_PRIORITY is not None:  # as --rt PRIO runs it: the loop on SCHED_FIFO
         from orchestrator.control.realtime import RealtimeSettings
-        from orchestrator.realtime import RealtimePlan, wrap_around
+        from orchestrator.run.realtime_request import RealtimePlan, wrap_around
 
         rt_plan: object = RealtimePlan(RealtimeSettings(priority=RT_PRIORITY))
     else:

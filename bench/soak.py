@@ -29,8 +29,8 @@ from hardware.sim import registry
 from hardware.sim.world import SimWorld
 from orchestrator.control.clock import VirtualClock
 from orchestrator.core.seeds import sim_participant_seed
-from orchestrator.launch import execute, prepare_new, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
+from orchestrator.run.launch import execute, prepare_new, unique_rig_name
 from orchestrator.simulation import population
 from orchestrator.simulation.operator import SimulatedOperator
 from orchestrator.simulation.participant import SimulatedParticipant

@@ -64,8 +64,8 @@ def dry_run(protocol: str | Path, participant: str | None = None, *,
     devices, a simulated participant (drawn from ``participant`` and ``seed``) and a
     simulated operator. ``participant`` defaults to the next free ``simNN``."""
     from orchestrator.core.errors import LaunchError
-    from orchestrator.launch import prepare_new
-    from orchestrator.rig import run_checklist
+    from orchestrator.run.launch import prepare_new
+    from orchestrator.run.rig import run_checklist
     from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     root = Path(sessions)

@@ -16,11 +16,11 @@ from typing import Any
 
 from hardware.base import Clock
 from orchestrator.control.clock import MonotonicClock, VirtualClock
-from orchestrator.launch import Prepared, execute, unique_rig_name
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.orchestrator import RunOutcome
-from orchestrator.realtime import RealtimePlan, wrap_around
+from orchestrator.run.launch import Prepared, execute, unique_rig_name
+from orchestrator.run.orchestrator import RunOutcome
+from orchestrator.run.realtime_request import RealtimePlan, wrap_around
 from orchestrator.simulation.operator import SimulatedOperator
 
 
@@ -45,7 +45,7 @@ def simulated_answers(protocol_path: str | Path, participant: str, seed: int | N
     """``info`` plus the simulated participant's own answer to each field a phase asks of
     them (``InfoField.simulated_by``, e.g. their hand size), so a dry run uses the same person
     the world simulates (drawn from the id and ``seed``, as ``build_sim_rig`` does)."""
-    from orchestrator.launch import load_checked_protocol
+    from orchestrator.run.launch import load_checked_protocol
     from orchestrator.simulation import population
 
     fields = [f for f in load_checked_protocol(protocol_path, registry).participant_info
@@ -62,8 +62,8 @@ def build_sim_rig(prepared: Prepared, clock: Clock, seed: int | None = None,
 
     ``wiretap`` (a file path) records every frame the emulated hand receives, time-stamped
     (``qbsim://...&wiretap=``), for measuring press-to-wire latencies."""
-    from orchestrator.launch import refuse_unopened
     from orchestrator.protocol.registry import PluginError
+    from orchestrator.run.launch import refuse_unopened
 
     try:
         return _build(prepared, clock, seed, wiretap)
@@ -200,7 +200,7 @@ def _profile_dict(participant: Any) -> dict[str, Any]:
 def _operator_terminal(inputs: OperatorInput, box: SnapshotBox | None, interactive: bool,
                        realtime: bool, orch: Any, quiet: bool) -> Iterator[None]:
     """The live panel and keys for ``--realtime``; a progress bar for fast runs."""
-    from orchestrator.rig import operator_terminal
+    from orchestrator.run.rig import operator_terminal
 
     if realtime and box is not None and not (quiet and not _stdout_is_terminal()):
         # --quiet without a terminal: no status line each second (the panel's plain form)

@@ -1,5 +1,6 @@
 """A wall-clock dry run with every thread of a real run: the loop (this thread), the threaded
-sensor reader, the key reader on a pty and the live panel, under ``orchestrator.realtime``."""
+sensor reader, the key reader on a pty and the live panel, under
+``orchestrator.run.realtime_request``."""
 
 from __future__ import annotations
 
@@ -14,11 +15,11 @@ from rich.console import Console
 
 from orchestrator.control import realtime as rt
 from orchestrator.control.clock import MonotonicClock
-from orchestrator.launch import execute, prepare_new
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.realtime import RealtimeRequest, plan_for, wrap_around
-from orchestrator.rig import operator_terminal
+from orchestrator.run.launch import execute, prepare_new
+from orchestrator.run.realtime_request import RealtimeRequest, plan_for, wrap_around
+from orchestrator.run.rig import operator_terminal
 from orchestrator.simrig import build_sim_rig
 from orchestrator.simulation.operator import SimulatedOperator
 
@@ -64,7 +65,7 @@ def realtime_dry_run(tmp: Path, protocol: Path, probe: Any, *, prio: int = PRIO,
     clock = MonotonicClock()
     request = RealtimeRequest(rt=prio, lock_memory=lock_memory)
     prepared = prepare_new(protocol, "rt01", tmp / "sessions", clock, mode="dry-run")
-    from orchestrator.launch import load_checked_protocol
+    from orchestrator.run.launch import load_checked_protocol
 
     plan = plan_for(request, load_checked_protocol(protocol))
     plan.record(prepared.session)

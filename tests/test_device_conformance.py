@@ -175,6 +175,6 @@ def test_the_kit_needs_an_emulator_it_can_run_in_its_own_process() -> None:
 
 def test_the_kit_holds_open_to_the_switch_interval_a_run_uses() -> None:
     from orchestrator.api._kit_open import RUN_GIL_SLICE_S
-    from orchestrator.launch import EMERGENCY_GIL_SLICE_S
+    from orchestrator.run.launch import EMERGENCY_GIL_SLICE_S
 
     assert RUN_GIL_SLICE_S == EMERGENCY_GIL_SLICE_S

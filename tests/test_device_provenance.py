@@ -78,7 +78,7 @@ def test_handshake_plugins_shows_each_devices_settings_with_their_defaults(
 def test_a_real_run_names_a_device_without_an_identity_by_its_device_and_port() -> None:
     from orchestrator.control.clock import VirtualClock
     from orchestrator.devices import fsr_board
-    from orchestrator.launch import _identity
+    from orchestrator.run.launch import _identity
 
     board = fsr_board.KIND.open("/dev/ttyACM9", VirtualClock(), {})
     assert _identity(board) == f"{board.device} on /dev/ttyACM9"

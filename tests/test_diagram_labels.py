@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.machine import diagram
 from orchestrator.protocol import load_protocol
 from orchestrator.protocol.schedule import build_schedule
+from orchestrator.run.machine import diagram
 
 ROOT = Path(__file__).resolve().parent.parent
 TEXT = re.compile(r'<text text-anchor="(\w+)" x="([-\d.]+)" y="([-\d.]+)"[^>]*>([^<]*)</text>')

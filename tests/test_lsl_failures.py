@@ -16,8 +16,8 @@ import pytest
 from orchestrator.control.clock import VirtualClock
 from orchestrator.lab.lsl import LabStreams
 from orchestrator.lab.options import LabOptions, lab_streams
-from orchestrator.launch import prepare_new
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 

@@ -16,7 +16,7 @@ import pytest
 from orchestrator.cli import main
 from orchestrator.control.clock import VirtualClock
 from orchestrator.lab.options import LabOptions, lab_streams
-from orchestrator.launch import prepare_new
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 from tests.lsl_ports import own_ports

@@ -21,7 +21,7 @@ from orchestrator.lab import lsl_publisher as pub
 from orchestrator.lab.lsl import LabStreams
 from orchestrator.lab.options import LabOptions, compose, lab_streams
 from orchestrator.lab.ring import Ring
-from orchestrator.launch import prepare_new
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from orchestrator.machine import RunModel, build_machine
 from orchestrator.protocol import load_protocol
 from orchestrator.protocol.schedule import build_schedule
+from orchestrator.run.machine import RunModel, build_machine
 
 PROTOCOLS = Path(__file__).resolve().parents[1] / "protocols"
 

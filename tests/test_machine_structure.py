@@ -10,7 +10,9 @@ import pytest
 from transitions import MachineError
 
 from orchestrator.cli import main as handshake
-from orchestrator.machine import (
+from orchestrator.protocol import load_protocol
+from orchestrator.protocol.schedule import build_schedule
+from orchestrator.run.machine import (
     ABORTED,
     COMPLETED,
     EMERGENCY,
@@ -19,8 +21,6 @@ from orchestrator.machine import (
     machine_definition,
     trial_nodes,
 )
-from orchestrator.protocol import load_protocol
-from orchestrator.protocol.schedule import build_schedule
 from tests.test_protocol_shipped import SHIPPED as PROTOCOLS  # noqa: E402
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import csv
 import json
 
-from orchestrator.launch import prepare_new
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 

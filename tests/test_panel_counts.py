@@ -8,8 +8,8 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.control.clock import VirtualClock
-from orchestrator.launch import prepare_new
 from orchestrator.operator.panel_state import snapshot
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 

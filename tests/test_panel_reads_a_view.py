@@ -11,8 +11,8 @@ from typing import Any
 import pytest
 
 from orchestrator.control.clock import VirtualClock
-from orchestrator.launch import prepare_new
 from orchestrator.operator.panel_state import PanelFeed, RunView
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 

@@ -11,8 +11,8 @@ from typing import Any
 from rich.console import Console
 
 from orchestrator.control.clock import VirtualClock
-from orchestrator.launch import prepare_new
 from orchestrator.operator import progress
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
 

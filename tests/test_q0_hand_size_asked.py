@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 
 from orchestrator.control.clock import MonotonicClock
-from orchestrator.launch import LaunchError, prepare_new
 from orchestrator.operator.info_prompt import ask_missing
 from orchestrator.protocol import load_protocol
+from orchestrator.run.launch import LaunchError, prepare_new
 from orchestrator.simulation import population
 from tests.plugin_dists import handshake
 

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from orchestrator.control.clock import VirtualClock
-from orchestrator.launch import prepare_new
+from orchestrator.run.launch import prepare_new
 from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from tests.test_q0_rules import ROOT, ConfirmAtOnce
 

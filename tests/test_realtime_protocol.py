@@ -9,7 +9,7 @@ import pytest
 
 from orchestrator.control.realtime import RealtimeSettings
 from orchestrator.protocol import ProtocolError, parse_text, validate_text
-from orchestrator.realtime import RealtimeRequest, settings_from
+from orchestrator.run.realtime_request import RealtimeRequest, settings_from
 
 ROOT = Path(__file__).resolve().parents[1]
 BASE = (ROOT / "protocols/step.yaml").read_text()

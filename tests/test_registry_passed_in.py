@@ -9,10 +9,10 @@ from pathlib import Path
 import pytest
 
 import orchestrator.protocol.registry as registry_module
-from orchestrator.machine import RunModel, build_machine
 from orchestrator.protocol import load_protocol
 from orchestrator.protocol.registry import build_registry
 from orchestrator.protocol.schedule import build_schedule
+from orchestrator.run.machine import RunModel, build_machine
 
 ROOT = Path(__file__).resolve().parents[1]
 PROTOCOLS = ROOT / "protocols"

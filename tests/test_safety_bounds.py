@@ -9,8 +9,8 @@ import pytest
 
 from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
-from orchestrator.launch import LaunchError, execute, prepare_new
 from orchestrator.protocol import validate_text
+from orchestrator.run.launch import LaunchError, execute, prepare_new
 from orchestrator.simrig import build_sim_rig
 
 UNSAFE = """\
@@ -76,7 +76,7 @@ def test_a_run_that_cannot_be_set_up_once_the_hand_is_on_opens_it_and_says_why(
 ) -> None:
     import json
 
-    import orchestrator.launch as launch
+    import orchestrator.run.launch as launch
 
     prepared, clock, rig, emu = _one_step_session(tmp_path, "B02")
     seen: list[bool] = []

@@ -169,7 +169,7 @@ def test_a_resume_stopped_at_its_checklist_leaves_the_session_aborted_never_resu
     getting past its checklist: neither leaves ``resuming``, and each journals the end it
     found."""
     from orchestrator.control.clock import VirtualClock
-    from orchestrator.launch import prepare_new, prepare_resume
+    from orchestrator.run.launch import prepare_new, prepare_resume
 
     clock = VirtualClock()
     prepared = prepare_new(ROOT / "protocols" / "step.yaml", "R01", tmp_path, clock,

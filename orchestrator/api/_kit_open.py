@@ -28,7 +28,7 @@ OPEN_QUANTILE = 0.9  # ... for this share of the calls of each phase (the worst 
 CALLS = 100  # per phase
 SPACING_S = 0.002
 PHASE_BUDGET_S = 3.0  # a phase's calls stop after this long
-# a run shortens the interpreter's switch interval to this (orchestrator.launch:
+# a run shortens the interpreter's switch interval to this (orchestrator.run.launch:
 # short_gil_slices), so a waking thread is not queued 5 ms behind the loop; so does the check
 RUN_GIL_SLICE_S = 0.0005
 

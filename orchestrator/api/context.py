@@ -83,7 +83,7 @@ class Trial(Protocol):
 
 
 class RunContext(Protocol):
-    """The run as a trial handler sees it (``orchestrator.orchestrator.Orchestrator``)."""
+    """The run as a trial handler sees it (``orchestrator.run.orchestrator.Orchestrator``)."""
 
     protocol: ProtocolSpec
     force_map: ForceMap

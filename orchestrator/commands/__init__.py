@@ -31,7 +31,7 @@ def refuses_on_launch_error(command: Command) -> Command:
 
     @functools.wraps(command)
     def wrapper(args: argparse.Namespace) -> int:
-        from orchestrator.launch import LaunchError  # lazy: keeps `handshake --help` quick
+        from orchestrator.run.launch import LaunchError  # lazy: keeps `handshake --help` quick
 
         try:
             return command(args)

@@ -20,9 +20,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the diagram of the protocol's machine."""
     from orchestrator.commands import loaded_registry
-    from orchestrator.launch import LaunchError, load_checked_protocol
-    from orchestrator.machine import diagram
     from orchestrator.protocol.schedule import build_schedule
+    from orchestrator.run.launch import LaunchError, load_checked_protocol
+    from orchestrator.run.machine import diagram
 
     try:
         protocol = load_checked_protocol(args.protocol, loaded_registry())

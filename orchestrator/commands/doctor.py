@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.commands import loaded_registry
     from orchestrator.doctor import MARKS, failures
     from orchestrator.doctor.diagnose import diagnose
-    from orchestrator.launch import load_checked_protocol
+    from orchestrator.run.launch import load_checked_protocol
 
     protocol = (load_checked_protocol(args.protocol, loaded_registry()) if args.protocol
                 else None)

@@ -55,13 +55,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the simulated rig."""
-    from orchestrator import preflight
     from orchestrator.commands import loaded_registry
     from orchestrator.commands.options import check_host, lab_options
     from orchestrator.commands.rig_option import cli_values, rig_of
     from orchestrator.commands.sim_options import sim_run_options
+    from orchestrator.doctor import preflight
     from orchestrator.lab.options import check_extra, lab_streams
-    from orchestrator.launch import LaunchError, prepare_new, report
+    from orchestrator.run.launch import LaunchError, prepare_new, report
     from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
 
     if args.participant is None:
@@ -108,7 +108,7 @@ def _checklist(prepared: object, args: argparse.Namespace) -> object:
     part is returned (None when there is none)."""
     from orchestrator.operator.checklist import defers_calibration
     from orchestrator.operator.late_checklist import LateChecklist
-    from orchestrator.rig import run_checklist
+    from orchestrator.run.rig import run_checklist
 
     session = prepared.session  # type: ignore[attr-defined]
     protocol = prepared.protocol  # type: ignore[attr-defined]

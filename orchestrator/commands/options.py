@@ -17,9 +17,9 @@ from typing import TYPE_CHECKING, Any
 from orchestrator.control import realtime as rt
 
 if TYPE_CHECKING:
+    from orchestrator.doctor.preflight import HostCheck, HostOptions
     from orchestrator.lab.options import LabOptions
-    from orchestrator.preflight import HostCheck, HostOptions
-    from orchestrator.realtime import RealtimeRequest
+    from orchestrator.run.realtime_request import RealtimeRequest
 
 
 # ------------------------------------------------------------------ argparse types
@@ -85,7 +85,7 @@ def add_host_arguments(parser: argparse.ArgumentParser, *, real_rig: bool) -> No
 
 def realtime_request(args: argparse.Namespace) -> RealtimeRequest:
     """``--rt``, ``--rt-optional`` and ``--lock-memory``, typed."""
-    from orchestrator.realtime import RealtimeRequest
+    from orchestrator.run.realtime_request import RealtimeRequest
 
     return RealtimeRequest(rt=args.rt, rt_optional=bool(args.rt_optional),
                            lock_memory=bool(args.lock_memory))
@@ -93,7 +93,7 @@ def realtime_request(args: argparse.Namespace) -> RealtimeRequest:
 
 def host_options(args: argparse.Namespace) -> HostOptions:
     """What the host checks need from a session-starting command's options."""
-    from orchestrator.preflight import HostOptions
+    from orchestrator.doctor.preflight import HostOptions
 
     return HostOptions(request=realtime_request(args),
                        realtime=bool(getattr(args, "realtime", False)),
@@ -106,7 +106,7 @@ def check_host(args: argparse.Namespace, protocol_path: str | Path, *, real_rig:
                registry: Any) -> HostCheck:
     """``preflight.check_host`` on this command's options; the real-time plan is kept as
     ``args.realtime_plan`` for the run."""
-    from orchestrator import preflight
+    from orchestrator.doctor import preflight
 
     check = preflight.check_host(host_options(args), protocol_path, real_rig=real_rig,
                                  registry=registry)

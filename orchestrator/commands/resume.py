@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.commands.rig_option import cli_values
     from orchestrator.commands.sim_options import sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
-    from orchestrator.launch import prepare_resume, report
+    from orchestrator.run.launch import prepare_resume, report
     from orchestrator.simrig import clock_for
 
     lab = lab_options(args)
@@ -47,8 +47,8 @@ def run(args: argparse.Namespace) -> int:
     reg = loaded_registry()
     dry = args.dry_run or _was_dry_run(args.session)
     if not dry:
-        from orchestrator.launch import load_checked_protocol, session_rig
-        from orchestrator.rig import check_real_ports
+        from orchestrator.run.launch import load_checked_protocol, session_rig
+        from orchestrator.run.rig import check_real_ports
 
         protocol = Path(args.session) / "protocol.yaml"
         if protocol.is_file():  # else prepare_resume says what is missing
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
                                     "--sensors": lay.values["hardware.sensors.port"].at})
             from orchestrator.control.clock import MonotonicClock
             from orchestrator.recording.resume_state import open_at_once
-            from orchestrator.rig import open_devices
+            from orchestrator.run.rig import open_devices
 
             once = MonotonicClock()
             hand, _board = open_devices(lay.protocol, once, hand_url=args.hand)  # not opened yet
@@ -69,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     check = _check_host(args, dry, reg)  # exit 2 here leaves the session untouched
     prepared = prepare_resume(args.session, clock, "dry-run" if dry else "run",
                               cli=cli_values(args), registry=reg)
-    from orchestrator import preflight
+    from orchestrator.doctor import preflight
 
     preflight.record(check, prepared.session)
     args.sessions = Path(args.session).resolve().parent.parent
@@ -92,7 +92,7 @@ def _check_host(args: argparse.Namespace, dry: bool, registry: Any) -> Any:
     """As ``run`` does (real rig) or ``dry-run`` (simulated), on the session's protocol copy."""
     protocol_copy = Path(args.session) / "protocol.yaml"
     from orchestrator.commands.options import check_host
-    from orchestrator.preflight import HostCheck
+    from orchestrator.doctor.preflight import HostCheck
 
     if not protocol_copy.is_file():
         return HostCheck()  # prepare_resume says what is wrong with the folder

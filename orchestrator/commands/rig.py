@@ -50,10 +50,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _init(args: argparse.Namespace) -> int:
     from hardware.ports import ARDUINO, SOFTHAND, scan
-    from orchestrator.launch import LaunchError
     from orchestrator.recording.storage import atomic_write_text
     from orchestrator.rigfile import RigError, parse_rig
     from orchestrator.rigfile.init import by_id_links, pick, profile_text, stable
+    from orchestrator.run.launch import LaunchError
 
     if args.out.exists() and not args.force:
         raise LaunchError(f"{args.out} exists; pass --force to overwrite it, or --out FILE")
@@ -88,8 +88,8 @@ def _init(args: argparse.Namespace) -> int:
 
 def _show(args: argparse.Namespace) -> int:
     from orchestrator.commands.rig_option import cli_values, rig_of
-    from orchestrator.launch import load_checked_protocol, on_rig
     from orchestrator.protocol import parse_text
+    from orchestrator.run.launch import load_checked_protocol, on_rig
 
     rig = rig_of(args, real=True)
     protocol = (load_checked_protocol(args.protocol) if args.protocol else

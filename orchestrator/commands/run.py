@@ -40,14 +40,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 @refuses_on_launch_error
 def run(args: argparse.Namespace) -> int:
     """Run the protocol on the real rig."""
-    from orchestrator import preflight
     from orchestrator.commands import loaded_registry
     from orchestrator.commands.options import check_host, lab_options
     from orchestrator.commands.rig_option import cli_values, rig_of
     from orchestrator.control.clock import MonotonicClock
+    from orchestrator.doctor import preflight
     from orchestrator.lab.options import check_extra, lab_streams
-    from orchestrator.launch import load_checked_protocol, on_rig, prepare_new, report
-    from orchestrator.rig import check_real_ports
+    from orchestrator.run.launch import load_checked_protocol, on_rig, prepare_new, report
+    from orchestrator.run.rig import check_real_ports
 
     lab = lab_options(args)
     check_extra(lab)  # --lsl without the extra: exit 2 before any folder or port
@@ -76,8 +76,8 @@ def _info(args: argparse.Namespace, registry: Any) -> dict[str, str]:
     (before any port opens; ``x`` and Ctrl-C stop there too: ``operator.info_prompt``)."""
     import sys
 
-    from orchestrator.launch import LaunchError, load_checked_protocol
     from orchestrator.operator.info_prompt import ask_missing
+    from orchestrator.run.launch import LaunchError, load_checked_protocol
     from orchestrator.spec.participant_info import InfoError, parse_assignments
 
     try:
@@ -93,14 +93,14 @@ def run_on_rig(prepared: Any, clock: Any, args: argparse.Namespace, lab: Any = N
     """Open the real devices and run, with the checklist, the live panel and the keys;
     ``lab`` taps the run for the LSL streams."""
     from orchestrator.lab.options import compose
-    from orchestrator.launch import execute, refuse_unopened
     from orchestrator.operator.checklist import defers_calibration
     from orchestrator.operator.inputs import OperatorInput
     from orchestrator.operator.late_checklist import GatedBox, GatedInput, LateChecklist
     from orchestrator.operator.snapshot import SnapshotBox
     from orchestrator.protocol.registry import PluginError
-    from orchestrator.realtime import wrap_around
-    from orchestrator.rig import open_devices, operator_terminal, run_checklist
+    from orchestrator.run.launch import execute, refuse_unopened
+    from orchestrator.run.realtime_request import wrap_around
+    from orchestrator.run.rig import open_devices, operator_terminal, run_checklist
 
     try:
         hand, board = open_devices(prepared.protocol, clock, hand_url=getattr(args, "hand", None),

@@ -32,8 +32,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Print the schedule; exit 2 on bad input."""
     from orchestrator.commands import loaded_registry
-    from orchestrator.launch import LaunchError, check_participant, load_checked_protocol
     from orchestrator.protocol.schedule import build_schedule
+    from orchestrator.run.launch import LaunchError, check_participant, load_checked_protocol
     from orchestrator.study.roster import StudyError
 
     reg = loaded_registry()

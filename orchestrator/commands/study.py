@@ -124,7 +124,7 @@ def _accept(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     """Dispatch to the step; StudyError and LaunchError leave with their one-line reason."""
     from orchestrator.commands import loaded_registry
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     if args.study_command == "power":
         from orchestrator.commands import study_power
@@ -273,9 +273,9 @@ def _next(args: argparse.Namespace) -> int:
 
 
 def _run_one(study: Any, state: Any, args: argparse.Namespace) -> int:
-    from orchestrator import preflight
     from orchestrator.commands.options import check_host
-    from orchestrator.launch import report
+    from orchestrator.doctor import preflight
+    from orchestrator.run.launch import report
     from orchestrator.study.sessions import (
         journal_not_started,
         journal_start,

@@ -42,11 +42,11 @@ def _is_rig(name: str) -> bool:
 def run(args: argparse.Namespace) -> int:
     """Validate each file; report all problems of all files."""
     from orchestrator.commands import loaded_registry
-    from orchestrator.launch import LaunchError
     from orchestrator.protocol import ProtocolError, load_protocol
     from orchestrator.rigfile import RigError, load_rig
     from orchestrator.rigfile.capability import rig_problems_for
     from orchestrator.rigfile.locate import choose, load_chosen
+    from orchestrator.run.launch import LaunchError
 
     reg = loaded_registry()
     bad = 0

@@ -2,7 +2,8 @@
 permission checks that say how to grant them.
 
 The protocol's ``realtime:`` section (``SCHEMA``, built into ``RealtimeSettings``) and the
-command line's ``--rt PRIO`` ask for them; ``orchestrator.realtime`` applies them to a run.
+command line's ``--rt PRIO`` ask for them; ``orchestrator.run.realtime_request`` applies them
+to a run.
 Everything here works on native thread ids (``threading.get_native_id``), so the hardware
 drivers never need to know about priorities.
 """

@@ -13,7 +13,7 @@ from orchestrator.doctor.host import Host
 from orchestrator.doctor.probe import ProbeResult, timer_probe
 
 if TYPE_CHECKING:
-    from orchestrator.preflight import HostOptions
+    from orchestrator.doctor.preflight import HostOptions
 
 PROBE_S = 2.0
 RUN_PROBE_S = 0.5  # before a run: enough to catch a machine that cannot keep 1 kHz
@@ -52,7 +52,7 @@ def preflight(options: HostOptions, protocol: Any,
               settings: rt.RealtimeSettings | None = None) -> list[str]:
     """Before ``run`` opens a port: print the doctor's ✗ lines and refuse (exit 2) unless
     ``--force``. Returns the ✗ lines a forced start must record (empty when none)."""
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     found = failures(diagnose(hand=options.hand, sensors=options.sensors, protocol=protocol,
                               sessions=Path(options.sessions),

@@ -42,7 +42,7 @@ def check_extra(options: LabOptions) -> None:
 
 def _require() -> Any:
     from orchestrator.lab.lsl import LslMissing, load_pylsl
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     try:
         return load_pylsl()
@@ -57,7 +57,7 @@ def lab_streams(options: LabOptions, prepared: Any, clock: Any, mode: str, *,
     devices connect), yield the ``around`` hook that taps the run, and close them after.
     Yields None when LSL is off. ``outlet_factory`` replaces ``pylsl.StreamOutlet`` (the
     tests pass one whose push fails)."""
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     settings = with_command_line(getattr(prepared.protocol, "lsl", None) or _off(),
                                  lsl=options.lsl, listen=list(options.listen),
@@ -86,7 +86,7 @@ def _opened(pylsl: Any, settings: Any, options: LabOptions, prepared: Any, clock
     """The outlets and listeners of ``lab_streams``, open for the body."""
     from orchestrator.lab.lsl import LabStreams
     from orchestrator.lab.lsl_listen import MarkerListener, wait_connected
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     session = prepared.session
     streams = LabStreams(pylsl, session, prepared.protocol, clock, prefix=settings.prefix,

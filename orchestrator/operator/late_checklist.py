@@ -38,7 +38,7 @@ class LateChecklist:
         return self.checklist is not None and self.item.id in {
             i.id for i in self.checklist.pending}
 
-    # agent hooks (orchestrator.orchestrator calls them in the loop thread)
+    # agent hooks (orchestrator.run.orchestrator calls them in the loop thread)
     def on_state(self, orch: Any, sub: str, plan: Any) -> None:
         self.q0 = orch.q0
         self.armed = bool(self.pending and sub == "ready" and orch.q0 is not None

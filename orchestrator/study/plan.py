@@ -21,7 +21,7 @@ from orchestrator.study.roster import (
 
 def load_protocol_or_refuse(path: str | Path, registry: Any = None) -> Any:
     """The validated protocol, or StudyError with its problems (file:line:col)."""
-    from orchestrator.launch import LaunchError, load_checked_protocol
+    from orchestrator.run.launch import LaunchError, load_checked_protocol
 
     try:
         return load_checked_protocol(path, registry)

@@ -40,7 +40,7 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
     the rig profile), or a new session whose user-study order is the participant's frozen one,
     on ``rig`` (default: the one ``rigfile.locate`` chooses for ``mode``) with the command
     line's ``cli`` values on top. LaunchError becomes StudyError."""
-    from orchestrator.launch import LaunchError, prepare_new, prepare_resume
+    from orchestrator.run.launch import LaunchError, prepare_new, prepare_resume
 
     entry = study.participant(state.id)
     try:
@@ -98,7 +98,7 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     ``realtime_plan`` (``preflight.check_host``'s) is recorded and applied as in ``dry-run``."""
     import sys
 
-    from orchestrator.rig import run_checklist
+    from orchestrator.run.rig import run_checklist
     from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(realtime)

@@ -19,8 +19,8 @@ import pytest
 
 from hardware.qb import codec
 from hardware.qb.wiretap import read_tap
-from orchestrator.launch import report
 from orchestrator.recording import storage
+from orchestrator.run.launch import report
 from tests.faults.harness import (
     FaultAt,
     check_files_parse,
@@ -323,7 +323,7 @@ def test_resume_refuses_too_little_free_space_and_leaves_the_session_as_it_was(t
 
     from orchestrator.cli import main as handshake
     from orchestrator.control.clock import VirtualClock
-    from orchestrator.launch import prepare_new
+    from orchestrator.run.launch import prepare_new
     from tests.study_helpers import tree
 
     prepared = prepare_new(REPO / "protocols/step.yaml", "P01", tmp_path / "s", VirtualClock(),
@@ -354,8 +354,8 @@ def test_study_next_refuses_too_little_free_space_before_any_port_opens(tmp_path
 
 
 def test_the_estimate_bounds_what_a_shipped_protocol_writes(tmp_path):
-    from orchestrator.launch import load_checked_protocol
     from orchestrator.protocol.schedule import build_schedule
+    from orchestrator.run.launch import load_checked_protocol
 
     protocol = load_checked_protocol(REPO / "protocols/step.yaml")
     trials = build_schedule(protocol, "sim01").trials

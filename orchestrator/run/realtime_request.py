@@ -88,7 +88,7 @@ def plan_for(request: RealtimeRequest, protocol: Any, *,
 
     A refusal raises ``LaunchError`` (exit 2) with the exact way to grant the permission,
     unless ``--rt-optional``: then it is printed as a warning and kept for the manifest."""
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     settings = settings_from(request, protocol, use_protocol)
     if not settings.wanted:

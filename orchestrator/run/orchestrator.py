@@ -23,7 +23,6 @@ from typing import Any
 
 from hardware.base import Clock, DeviceError, Hand, SensorBoard
 from hardware.fsr.model import OriginCubic
-from orchestrator import plugin_faults as faults
 from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
@@ -36,13 +35,6 @@ from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.stall_watch import StallWatch
 from orchestrator.core.exit_codes import ExitCode
 from orchestrator.devices.chosen import force_model, rig_devices
-from orchestrator.machine import (
-    COMPLETED,
-    FINAL_STATES,
-    SETUP,
-    RunModel,
-    build_machine,
-)
 from orchestrator.operator.inputs import OperatorEvent, OperatorInput
 from orchestrator.operator.panel_state import PanelFeed, RunView
 from orchestrator.operator.prompts import Questionnaire
@@ -50,8 +42,16 @@ from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.phases.base import TrialHandler
 from orchestrator.recording.clock_record import note_trial_clock
 from orchestrator.recording.session import JOURNAL_SOURCES, store_q0
-from orchestrator.run_record import RunRecord
-from orchestrator.run_states import RunStates
+from orchestrator.run import plugin_faults as faults
+from orchestrator.run.machine import (
+    COMPLETED,
+    FINAL_STATES,
+    SETUP,
+    RunModel,
+    build_machine,
+)
+from orchestrator.run.run_record import RunRecord
+from orchestrator.run.run_states import RunStates
 
 EXIT_OK, EXIT_FAILED = ExitCode.OK, ExitCode.FAILED
 EXIT_EMERGENCY, EXIT_INTERRUPTED = ExitCode.EMERGENCY, ExitCode.INTERRUPTED

@@ -22,7 +22,7 @@ def check_real_ports(hw: Any, *, hand_url: str | None, sensors_url: str | None,
     """LaunchError (exit 2) before anything opens when a device would be the simulated rig's:
     ``handshake run`` needs the real ports (the shipped sim rig names ``qbsim://rig``).
     ``where``: option -> the ``file:line`` the port came from (``rigfile.layers``)."""
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     for option, given, url, what in (("--hand", hand_url, hw.hand.url, "hand's"),
                                      ("--sensors", sensors_url, hw.sensors.url,
@@ -101,7 +101,7 @@ def run_checklist(session: Any, *, skip: bool = False, skip_reason: str | None =
 def _refuse(session: Any, item: Any, answer: str) -> None:
     """End the checklist with ``answer`` at ``item``: LaunchError (1; 3 for x, 130 Ctrl-C)."""
     from orchestrator.core.exit_codes import ExitCode
-    from orchestrator.launch import LaunchError
+    from orchestrator.run.launch import LaunchError
 
     code = {"x": ExitCode.EMERGENCY, "ctrl-c": ExitCode.INTERRUPTED}.get(answer,
                                                                       ExitCode.FAILED)

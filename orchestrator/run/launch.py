@@ -23,10 +23,10 @@ from orchestrator.core.errors import LaunchError  # re-exported: commands catch 
 from orchestrator.core.exit_codes import ExitCode
 from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
-from orchestrator.orchestrator import Orchestrator, RunOutcome
 from orchestrator.protocol.registry import PluginError
 from orchestrator.recording.provenance import collect as collect_provenance
 from orchestrator.recording.session import load_stored_q0
+from orchestrator.run.orchestrator import Orchestrator, RunOutcome
 
 EXIT_BAD_INPUT = ExitCode.BAD_INPUT
 EMERGENCY_GIL_SLICE_S = 0.0005

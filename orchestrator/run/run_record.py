@@ -1,7 +1,7 @@
 """What the orchestrator does when a session write fails, and how it writes a run's end so a
 full disk or a vanished drive still ends in one clear line (docs/safety.md, "full disk").
 
-A mixin of :class:`orchestrator.orchestrator.Orchestrator`: it uses the orchestrator's envelope,
+A mixin of :class:`orchestrator.run.orchestrator.Orchestrator`: it uses the orchestrator's envelope,
 hand, clock, session, box and ``note``/``_stop``; it keeps the first failed write in
 ``_storage_error``.
 """

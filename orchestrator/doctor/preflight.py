@@ -8,9 +8,10 @@
     record(check, prepared.session)             # the request, refusals, a forced start
     ... execute(..., around=wrap_around(check.plan, around))
 
-On the real rig it checks the real-time permission (``orchestrator.realtime``) and runs the
-doctor (``orchestrator.doctor``), refusing on a ✗ unless ``--force``; on the simulated rig only
-the real-time permission (the protocol's ``realtime:`` section applies with ``--realtime``).
+On the real rig it checks the real-time permission (``orchestrator.run.realtime_request``)
+and runs the doctor (``orchestrator.doctor``), refusing on a ✗ unless ``--force``; on the
+simulated rig only the real-time permission (the protocol's ``realtime:`` section applies
+with ``--realtime``).
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from orchestrator.realtime import RealtimePlan, RealtimeRequest
+from orchestrator.run.realtime_request import RealtimePlan, RealtimeRequest
 
 
 @dataclass(frozen=True)
@@ -48,8 +49,8 @@ class HostCheck:
 def check_host(options: HostOptions, protocol_path: str | Path, *,
                real_rig: bool, registry: Any = None) -> HostCheck:
     """Check before anything opens (LaunchError, exit 2, on a refusal)."""
-    from orchestrator.launch import load_checked_protocol
-    from orchestrator.realtime import plan_for
+    from orchestrator.run.launch import load_checked_protocol
+    from orchestrator.run.realtime_request import plan_for
 
     protocol = load_checked_protocol(protocol_path, registry)
     use_protocol = real_rig or options.realtime

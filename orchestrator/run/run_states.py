@@ -1,6 +1,6 @@
 """The machine's callbacks in a run: what entering each state asks of the loop.
 
-A mixin of :class:`orchestrator.orchestrator.Orchestrator`, which is the listener of its
+A mixin of :class:`orchestrator.run.orchestrator.Orchestrator`, which is the listener of its
 ``machine.RunModel``: the machine calls these from its own ``on_enter`` callbacks, transition
 callbacks and guards (``machine.RunListener``), so no one parses a state's name. Inside a
 trigger they only queue the loop's work; ``_apply_changes`` does it once the trigger has

@@ -1,7 +1,7 @@
 """A run's faults in code it calls: whose code it was, one line for the operator, the
 tracebacks in the session's ``traceback.txt``, and the end of a run whose loop thread is stuck.
 
-Used by :class:`orchestrator.orchestrator.Orchestrator`. A trial handler hook or a control
+Used by :class:`orchestrator.run.orchestrator.Orchestrator`. A trial handler hook or a control
 mode that raises, returns what its hook may not, or overruns its wall-clock bound ends the
 run: the hand is opened first, the journal gets a ``plugin_failed`` (or ``plugin_stalled``)
 event naming the package, its version and the place, and the operator gets one line, the
