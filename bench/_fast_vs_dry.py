@@ -11,9 +11,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from orchestrator.population.fastsim import FastSession
 from orchestrator.protocol import load_protocol
 from orchestrator.simulation import population
+from orchestrator.simulation.fastsim import FastSession
 
 ROOT = Path(__file__).resolve().parents[1]
 TARGET_RATIO = 10.0

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.analysis import dataset, report, rules
-from orchestrator.analysis.synthetic import format_legacy, legacy_rows
+from orchestrator.simulation.synthetic import format_legacy, legacy_rows
 
 TARGET = 1.0
 

@@ -25,8 +25,8 @@ from orchestrator.operator.inputs import OperatorInput
 from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.run.launch import execute, prepare_new
 from orchestrator.run.rig import operator_terminal, run_checklist
-from orchestrator.simrig import build_sim_rig
 from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.rig import build_sim_rig
 
 PROTOCOL = """\
 name: bench_display

@@ -27,9 +27,9 @@ from pathlib import Path
 
 from _fast_vs_dry import TARGET_RATIO, describe, fast_vs_dry
 
-from orchestrator.population import bands
-from orchestrator.population.study import StudyDesign, analyse, simulate
 from orchestrator.protocol import load_protocol
+from orchestrator.simulation import bands
+from orchestrator.simulation.fast_study import StudyDesign, analyse, simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 

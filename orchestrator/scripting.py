@@ -66,7 +66,7 @@ def dry_run(protocol: str | Path, participant: str | None = None, *,
     from orchestrator.core.errors import LaunchError
     from orchestrator.run.launch import prepare_new
     from orchestrator.run.rig import run_checklist
-    from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
+    from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     root = Path(sessions)
     who = participant if participant is not None else next_simulated_id(root)

@@ -20,8 +20,8 @@ from orchestrator.operator.snapshot import SnapshotBox
 from orchestrator.run.launch import execute, prepare_new
 from orchestrator.run.realtime_request import RealtimeRequest, plan_for, wrap_around
 from orchestrator.run.rig import operator_terminal
-from orchestrator.simrig import build_sim_rig
 from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.rig import build_sim_rig
 
 PRIO = 80
 

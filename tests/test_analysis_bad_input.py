@@ -13,8 +13,8 @@ from hypothesis import strategies as st
 
 from orchestrator.analysis import dataset, handshakes, readers
 from orchestrator.analysis.errors import AnalysisInputError
-from orchestrator.analysis.synthetic import format_legacy, legacy_rows, write_session
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import format_legacy, legacy_rows, write_session
 
 
 def _legacy(tmp_path: Path, name: str = "id_1_n1.csv", n: int = 3) -> tuple[Path, str]:

@@ -9,13 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.analysis.synthetic import (
+from orchestrator.cli import main
+from orchestrator.simulation.synthetic import (
     format_legacy,
     legacy_rows,
     write_legacy_study,
     write_session,
 )
-from orchestrator.cli import main
 
 
 def _tree(tmp_path: Path) -> Path:

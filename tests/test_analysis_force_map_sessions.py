@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.analysis.synthetic import pseudorandom_levels, write_session
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import pseudorandom_levels, write_session
 
 
 def _no_q0(folder: Path, q0=None) -> None:

@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.analysis import dataset, handshakes, readers, report, rules
-from orchestrator.analysis.synthetic import format_legacy, legacy_rows, write_legacy_study
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import format_legacy, legacy_rows, write_legacy_study
 
 #: every stretch a handshake, every sample weighted alike: the rules the truth is written in
 RAW = rules.Rules(min_handshake_s=0.0, merge_gap_s=0.0, weight="samples")

@@ -10,8 +10,8 @@ import pytest
 from scipy import stats as sps
 
 from orchestrator.analysis import ordinal
-from orchestrator.analysis.synthetic import likert_answers, write_session
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import likert_answers, write_session
 
 CONTROLLERS = ("C1", "C2", "C3", "C4")
 

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.analysis.synthetic import write_rig_tree
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import write_rig_tree
 
 PARTICIPANTS = ["1", "2", "10", "11", "3"]
 

@@ -10,8 +10,8 @@ import pytest
 
 from orchestrator.analysis import handshakes, rules
 from orchestrator.analysis.dataset import Trial
-from orchestrator.analysis.synthetic import write_session
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import write_session
 
 RATE = 100.0
 

@@ -12,14 +12,14 @@ import pytest
 from hardware.fsr.model import OriginCubic
 from orchestrator.analysis import dataset, fits, handshakes, report, transient
 from orchestrator.analysis.dataset import Trial
-from orchestrator.analysis.synthetic import (
+from orchestrator.cli import main
+from orchestrator.simulation.synthetic import (
     TRUE_FORCE_MAP,
     TRUE_FSR_CUBIC,
     likert_answers,
     pseudorandom_levels,
     write_session,
 )
-from orchestrator.cli import main
 
 CONTROLLERS = ("C1", "C2", "C3", "C4", "C5")
 Q0 = {"P01": 8500.0, "P02": 10000.0, "P03": 11000.0}

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.analysis.synthetic import likert_answers, write_session
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import likert_answers, write_session
 
 SHA_A, SHA_B = "a" * 64, "b" * 64
 

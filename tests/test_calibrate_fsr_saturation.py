@@ -14,8 +14,8 @@ import yaml
 from hardware.fsr.model import FsrConversion, OriginCubic
 from orchestrator.analysis import fits
 from orchestrator.analysis.saturation import find_ceiling, saturated_samples
-from orchestrator.analysis.synthetic import TRUE_FSR_CUBIC, write_fsr_calibration
 from orchestrator.cli import main
+from orchestrator.simulation.synthetic import TRUE_FSR_CUBIC, write_fsr_calibration
 
 
 def _fitted(out: str) -> OriginCubic:

@@ -18,7 +18,7 @@ from orchestrator.lab.lsl import LabStreams
 from orchestrator.lab.options import LabOptions, lab_streams
 from orchestrator.operator.snapshot import Snapshot, SnapshotBox
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -17,8 +17,8 @@ from orchestrator.cli import main
 from orchestrator.control.clock import VirtualClock
 from orchestrator.lab.options import LabOptions, lab_streams
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_ports import own_ports
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 

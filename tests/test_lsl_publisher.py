@@ -22,7 +22,7 @@ from orchestrator.lab.lsl import LabStreams
 from orchestrator.lab.options import LabOptions, compose, lab_streams
 from orchestrator.lab.ring import Ring
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 

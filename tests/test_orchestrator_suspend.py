@@ -8,8 +8,8 @@ import csv
 import json
 
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
 PROTOCOL = """\
 name: short_step

@@ -10,8 +10,8 @@ from typing import Any
 from orchestrator.control.clock import VirtualClock
 from orchestrator.operator.panel_state import snapshot
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
 from orchestrator.simulation.operator import SimulatedOperator
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -10,11 +10,10 @@ import yaml
 
 from orchestrator.analysis import dataset, report
 from orchestrator.cli import main
-from orchestrator.population import bands
-from orchestrator.population.fastsim import FastSession
-from orchestrator.population.study import dataset as fast_dataset
 from orchestrator.protocol import load_protocol
-from orchestrator.simulation import population
+from orchestrator.simulation import bands, population
+from orchestrator.simulation.fast_study import dataset as fast_dataset
+from orchestrator.simulation.fastsim import FastSession
 
 ROOT = Path(__file__).resolve().parents[1]
 PARTICIPANTS = ("P01", "P02", "P03")

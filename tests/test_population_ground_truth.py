@@ -11,9 +11,9 @@ import pytest
 
 from hardware.fsr.model import OriginCubic
 from orchestrator.analysis import report
-from orchestrator.population.fastsim import FastSession, World
-from orchestrator.population.study import dataset
 from orchestrator.protocol import load_protocol
+from orchestrator.simulation.fast_study import dataset
+from orchestrator.simulation.fastsim import FastSession, World
 from orchestrator.simulation.participant import ParticipantProfile
 
 ROOT = Path(__file__).resolve().parents[1]

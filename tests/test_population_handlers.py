@@ -14,9 +14,9 @@ import pytest
 from orchestrator import api
 from orchestrator.analysis import dataset
 from orchestrator.cli import main
-from orchestrator.population.fastsim import FastSession
 from orchestrator.protocol import load_protocol
 from orchestrator.simulation import population
+from orchestrator.simulation.fastsim import FastSession
 from tests.plugin_dists import EXAMPLE, ensure_example_installed, handshake, make_dist
 
 PROTOCOL = EXAMPLE / "force_matching.yaml"
@@ -147,7 +147,7 @@ KIND = PacedKind()
 """
 FAST_RUN = """
 import json, sys
-from orchestrator.population.fastsim import FastSession
+from orchestrator.simulation.fastsim import FastSession
 from orchestrator.protocol import load_protocol
 from orchestrator.simulation import population
 run = FastSession(load_protocol(sys.argv[1]), population.draw("P02", 3)).run()

@@ -8,7 +8,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-from orchestrator.population.power import figure, tabulate  # noqa: E402
+from orchestrator.simulation.power import figure, tabulate  # noqa: E402
 
 SIZES = [6, 10, 15]
 EFFECTS = ["Q2:C2-C4", "Q3:C2-C4", "Q5:C2-C3", "F_h:C2-C3", "Q4:none"]

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.analysis.synthetic import write_session
 from orchestrator.cli import main as handshake
+from orchestrator.simulation.synthetic import write_session
 from tests.study_helpers import MINI, make_study
 
 SHA_A, SHA_B = "a1" * 32, "b2" * 32

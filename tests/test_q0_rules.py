@@ -10,7 +10,7 @@ from typing import Any
 from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -8,7 +8,7 @@ from pathlib import Path
 
 from orchestrator.control.clock import VirtualClock
 from orchestrator.run.launch import prepare_new
-from orchestrator.simrig import SimRunOptions, build_sim_rig, run_prepared
+from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, run_prepared
 from tests.test_q0_rules import ROOT, ConfirmAtOnce
 
 

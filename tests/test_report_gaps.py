@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from orchestrator.analysis import columns
-from orchestrator.analysis.synthetic import likert_answers, write_session
 from orchestrator.cli import main as handshake
+from orchestrator.simulation.synthetic import likert_answers, write_session
 
 
 def _sessions(root: Path, controllers=("C1", "C3"), people=("P1", "P2", "P3"),

@@ -10,10 +10,10 @@ from pathlib import Path
 from serial.tools.list_ports_common import ListPortInfo
 
 from hardware import ports
-from orchestrator.analysis.synthetic import write_fsr_calibration
 from orchestrator.cli import main
 from orchestrator.rigfile import init as rig_init
 from orchestrator.rigfile import load_rig
+from orchestrator.simulation.synthetic import write_fsr_calibration
 
 SIM = Path(__file__).resolve().parents[1] / "rigs" / "sim.yaml"
 

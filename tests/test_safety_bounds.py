@@ -11,7 +11,7 @@ from orchestrator.cli import main as handshake
 from orchestrator.control.clock import VirtualClock
 from orchestrator.protocol import validate_text
 from orchestrator.run.launch import LaunchError, execute, prepare_new
-from orchestrator.simrig import build_sim_rig
+from orchestrator.simulation.rig import build_sim_rig
 
 UNSAFE = """\
 name: unsafe

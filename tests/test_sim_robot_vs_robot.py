@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from orchestrator.cli import main
 from orchestrator.control.controllers import PRESETS, Controller
-from orchestrator.control.robot_vs_robot import HandResponse, equilibrium, simulate
+from orchestrator.simulation.robot_vs_robot import HandResponse, equilibrium, simulate
 
 A10 = Controller("A", 0.5, 10.0)
 B100 = Controller("B", 0.5, 100.0)

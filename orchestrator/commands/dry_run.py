@@ -62,7 +62,12 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.doctor import preflight
     from orchestrator.lab.options import check_extra, lab_streams
     from orchestrator.run.launch import LaunchError, prepare_new, report
-    from orchestrator.simrig import build_sim_rig, clock_for, run_prepared, simulated_answers
+    from orchestrator.simulation.rig import (
+        build_sim_rig,
+        clock_for,
+        run_prepared,
+        simulated_answers,
+    )
 
     if args.participant is None:
         args.participant = next_simulated_id(args.sessions)

@@ -40,7 +40,7 @@ def run(args: argparse.Namespace) -> int:
     from orchestrator.commands.sim_options import sim_run_options
     from orchestrator.lab.options import check_extra, lab_streams, resume_wait
     from orchestrator.run.launch import prepare_resume, report
-    from orchestrator.simrig import clock_for
+    from orchestrator.simulation.rig import clock_for
 
     lab = lab_options(args)
     check_extra(lab)
@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     lab = resume_wait(lab, args.session)
     with lab_streams(lab, prepared, clock, "dry-run" if dry else "run") as tap:
         if dry:
-            from orchestrator.simrig import build_sim_rig, run_prepared
+            from orchestrator.simulation.rig import build_sim_rig, run_prepared
 
             rig = build_sim_rig(prepared, clock)
             outcome = run_prepared(prepared, rig, clock, sim_run_options(args), lab=tap)

@@ -11,8 +11,8 @@ import json
 import sys
 
 from orchestrator.control.controllers import PRESETS, Controller
-from orchestrator.control.robot_vs_robot import HANDSHAKE_S, HandResponse, simulate
 from orchestrator.core.exit_codes import ExitCode
+from orchestrator.simulation.robot_vs_robot import HANDSHAKE_S, HandResponse, simulate
 
 _FORCE_PRESETS = [name for name, c in PRESETS.items() if isinstance(c, Controller)]
 

@@ -1,4 +1,4 @@
-"""A dry run's options, typed (``simrig.SimRunOptions``): a module of its own, so the real
+"""A dry run's options, typed (``simulation.rig.SimRunOptions``): a module of its own, so the real
 rig's commands, which import ``commands/options.py``, never import the simulation (an import
 contract in pyproject.toml)."""
 
@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from orchestrator.simrig import SimRunOptions
+from orchestrator.simulation.rig import SimRunOptions
 
 
 def sim_run_options(args: argparse.Namespace) -> SimRunOptions:

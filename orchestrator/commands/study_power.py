@@ -1,4 +1,4 @@
-"""``handshake study power``'s options, and their typed form (``population.power.PowerOptions``)."""
+"""``handshake study power``'s options, and their typed form (``simulation.power.PowerOptions``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 from orchestrator.commands.options import int_between
 from orchestrator.core.exit_codes import ExitCode
-from orchestrator.population import power
+from orchestrator.simulation import power
 from orchestrator.spec.bounds import MAX_JOBS, MAX_PARTICIPANTS
 
 

@@ -1,5 +1,5 @@
 """The q0 rules every run context keeps alike: the orchestrator's (a run) and the fast path's
-(``population/fastctx.py``). Each class gives ``q0``, ``controller(name)`` and ``fail``; how q0
+(``simulation/fastctx.py``). Each class gives ``q0``, ``controller(name)`` and ``fail``; how q0
 is then kept (the session, the participant's store) is each one's own."""
 
 from __future__ import annotations

@@ -48,7 +48,7 @@ def prepare(study: Study, state: ParticipantState, clock: Any, mode: str,
             prepared = prepare_resume(state.resume, clock, mode, cli=cli, registry=registry)
         else:
             if mode == "dry-run":  # the simulated participant answers about themselves
-                from orchestrator.simrig import simulated_answers
+                from orchestrator.simulation.rig import simulated_answers
 
                 info = simulated_answers(study.protocol_file, state.id, None, info or {},
                                          registry)
@@ -99,7 +99,7 @@ def run_simulated(study: Study, state: ParticipantState, *, quiet: bool = True,
     import sys
 
     from orchestrator.run.rig import run_checklist
-    from orchestrator.simrig import SimRunOptions, build_sim_rig, clock_for, run_prepared
+    from orchestrator.simulation.rig import SimRunOptions, build_sim_rig, clock_for, run_prepared
 
     clock = clock_for(realtime)
     prepared = prepare(study, state, clock, "dry-run")

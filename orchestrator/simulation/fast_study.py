@@ -9,8 +9,8 @@ from typing import Any
 
 from orchestrator.analysis import report
 from orchestrator.analysis.dataset import Dataset
-from orchestrator.population.fastsim import FastSession, ParticipantRun, World
 from orchestrator.simulation import population as _population
+from orchestrator.simulation.fastsim import FastSession, ParticipantRun, World
 
 
 @dataclass(frozen=True)

@@ -23,7 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from orchestrator.core.exit_codes import ExitCode
-from orchestrator.population import bands
+from orchestrator.simulation import bands
 from orchestrator.spec.bounds import MAX_PARTICIPANTS
 
 DEFAULT_SIZES = "8,10,15,20"
@@ -62,8 +62,8 @@ def _protocol(path: str) -> Any:
 
 def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, str]) -> dict:
     """One simulated study (worker): which effects it finds."""
-    from orchestrator.population.study import StudyDesign, analyse, simulate
     from orchestrator.simulation import population
+    from orchestrator.simulation.fast_study import StudyDesign, analyse, simulate
 
     protocol_path, n, seed, effects, alpha, population_path, draws = job
     protocol = _protocol(protocol_path)

@@ -2,7 +2,7 @@
 
 Each trial runs its kind's own handler (``PhaseKind.handler``) and its kind's own simulated
 operator (``PhaseKind.operate``), as a dry run does, through a fast context
-(``orchestrator.population.fastctx``). Around them tick the same ``SimulatedParticipant``,
+(``orchestrator.simulation.fastctx``). Around them tick the same ``SimulatedParticipant``,
 the same controllers and modes, the same delay line, safety envelope and sensor chain, and the
 same motor plant and palm physics as ``SimWorld``, at the loop's rate -- but no emulated port,
 driver, state machine or session writer. So a plug-in kind gets the fast path (and ``study
@@ -38,8 +38,8 @@ from orchestrator.control.modes import Command, ControllerMode, OpenHand, TickIn
 from orchestrator.control.record import TickRecord
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import SensorChain
-from orchestrator.population.fastctx import FastEvent, FastOperating, FastRunContext
 from orchestrator.protocol.schedule import TrialPlan, build_schedule
+from orchestrator.simulation.fastctx import FastEvent, FastOperating, FastRunContext
 from orchestrator.simulation.operator import SimulatedOperator, on_scale
 from orchestrator.simulation.participant import ParticipantProfile, SimulatedParticipant
 

@@ -1,1 +1,0 @@
-"""Simulated studies of a whole population: the fast path, the bands, study power."""
