@@ -19,7 +19,7 @@ OPTION = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]*")
 ANALYSIS = sorted((ROOT / "orchestrator" / "analysis").glob("*.py"))
 # the original-rig reader's messages only arise from a tree of original-rig files, which
 # study analyze never reads (its sessions are the study's own)
-RIG_ONLY = {"legacy.py", "synthetic.py"}
+RIG_ONLY = {"legacy.py"}
 SOURCES = {
     ("analyze",): [ROOT / "orchestrator" / "commands" / "analyze.py", *ANALYSIS],
     ("study", "analyze"): [ROOT / "orchestrator" / "study" / "report.py",
