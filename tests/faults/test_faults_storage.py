@@ -232,7 +232,7 @@ def test_a_full_disk_under_the_command_line_exits_1_with_one_line_and_no_traceba
     tap = tmp_path / "hand.tap"
     code = (
         "import sys\n"
-        "from orchestrator import storage\n"
+        "from orchestrator.recording import storage\n"
         "storage.inject(storage.FailingStorage.from_url('fault://disk?after=120000'))\n"
         "from orchestrator.cli import main\n"
         f"sys.exit(main(['dry-run', {str(protocol)!r}, '--quiet', '--sessions', "
