@@ -3,17 +3,27 @@ frames and tracebacks only); the one-line messages of plug-in faults use it."""
 
 from __future__ import annotations
 
+import site
 import sysconfig
 from types import FrameType, TracebackType
 
 _STDLIB = tuple({sysconfig.get_path("stdlib"), sysconfig.get_path("platstdlib")})
+# installed packages live under the standard library's folder (site-packages inside
+# lib/python3.X, of the interpreter or of a venv): a plug-in installed from a wheel is the
+# caller's own code, not the standard library's
+_INSTALLED = tuple({sysconfig.get_path("purelib"), sysconfig.get_path("platlib"),
+                    *site.getsitepackages(), site.getusersitepackages()})
+
+
+def _in_stdlib(filename: str) -> bool:
+    return filename.startswith(_STDLIB) and not filename.startswith(_INSTALLED)
 
 
 def own_code(frame: FrameType | None) -> FrameType | None:
     """The innermost frame outside the standard library, from ``frame`` outwards: the line
     of the caller's own code that sleeps, waits or parses (``frame`` if there is none)."""
     f = frame
-    while f is not None and f.f_code.co_filename.startswith(_STDLIB):
+    while f is not None and _in_stdlib(f.f_code.co_filename):
         f = f.f_back
     return f if f is not None else frame
 
