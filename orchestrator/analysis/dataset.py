@@ -187,8 +187,8 @@ def session_trial(path: Path, session: Session | None, data: bytes | None = None
         index = int(trial_text)
     entry: dict = {}
     manifest = session.manifest if session else {}
-    for e in manifest.get("schedule", []) or []:
-        if isinstance(e, dict) and e.get("index") == index:
+    for e in readers.schedule_trials(manifest):  # the phase's kind, whatever its name
+        if e.get("index") == index:
             entry = e
             break
     kind = _kind(str(entry.get("kind", "")), names) or _kind(table.strings.get("phase", ""),

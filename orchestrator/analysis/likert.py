@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from orchestrator.analysis.errors import AnalysisInputError
+from orchestrator.analysis.readers import schedule_trials
 
 if TYPE_CHECKING:
     from orchestrator.registry import Registry
@@ -70,11 +71,9 @@ def phase_of_trial(manifest: dict, phases: Iterable[PhaseQuestions]
     """trial number -> (phase, question ids), from the schedule a session's manifest keeps:
     how a legacy ``responses.csv`` row is read as it was written."""
     by_name = {p.phase: p.ids for p in phases}
-    sched = manifest.get("schedule") or {}
-    trials = sched.get("trials", []) if isinstance(sched, dict) else sched
     out: dict[int, tuple[str, tuple[str, ...]]] = {}
-    for t in trials if isinstance(trials, list) else []:
-        if isinstance(t, dict) and isinstance(t.get("index"), int) and t.get("phase") in by_name:
+    for t in schedule_trials(manifest):
+        if isinstance(t.get("index"), int) and t.get("phase") in by_name:
             out[t["index"]] = (str(t["phase"]), by_name[str(t["phase"])])
     return out
 

@@ -356,6 +356,14 @@ def read_manifest(path: Path) -> dict:
         raise AnalysisInputError(path, exc.lineno, f"not valid JSON: {exc.msg}") from exc
 
 
+def schedule_trials(manifest: dict) -> list[dict]:
+    """The frozen schedule's trials a manifest keeps (``schedule: {trials: [...]}``; a bare
+    list in older manifests): each with its ``index``, ``phase``, ``kind`` and ``controller``."""
+    sched = manifest.get("schedule") or {}
+    trials = sched.get("trials", []) if isinstance(sched, dict) else sched
+    return [t for t in trials if isinstance(t, dict)] if isinstance(trials, list) else []
+
+
 def read_journal(path: Path) -> list[dict]:
     """``journal.jsonl``: one event a line; a torn last line is dropped with a warning."""
     text = read_text(path)
