@@ -102,12 +102,15 @@ def _validate(args: PowerOptions) -> tuple[PowerOptions, list[int], list[str]] |
         protocol = _protocol(str(args.protocol))
     except ProtocolError as exc:
         return str(exc).splitlines()[0] if str(exc) else f"{args.protocol}: invalid protocol"
-    study = [ph for ph in protocol.phases if ph.kind in protocol.plugins.kinds("handshakes")]
+    # the phase whose kind declares the conditions a study counterbalances (Roles)
+    study = [ph for ph in protocol.phases if protocol.plugins.counterbalanced(ph.kind)]
     if not study:
-        return f"{args.protocol}: no user_study phase to estimate power for"
+        return (f"{args.protocol}: no user_study phase to estimate power for (no phase whose "
+                "kind counterbalances conditions); allowed: a protocol with one")
     effects = list(args.effect) or [*bands.THESIS_EFFECTS, *bands.NULL_EFFECTS]
     known = set(study[0].controllers)
-    questions = {q.id for q in study[0].questions}
+    asked = protocol.plugins.has_questionnaire(study[0].kind)
+    questions = {q.id for q in study[0].questions} if asked else set()
     for e in effects:
         try:
             measure, a, b = bands.parse_effect(e)
