@@ -24,6 +24,7 @@ from jsonschema.exceptions import SchemaError
 
 from orchestrator import __version__
 from orchestrator.api import API_VERSION, PhaseKind, TrialHandler
+from orchestrator.api.params import schema_of, to_json
 from orchestrator.api.roles import role_problems
 from orchestrator.control.controllers import BUILTIN_TYPES, ControllerType
 
@@ -145,6 +146,7 @@ class Registry:
                       guarded(package, f"phase kind '{name}': properties()", kind.properties))
         for problem in role_problems(name, kind.roles, getattr(kind, "spec", None)):
             raise PluginError(package, f"phase kind '{name}' {problem}")
+        _check_declared(kind, package)
         kind.package, kind.version = package, version
         self.phases[name] = kind
 
@@ -208,6 +210,28 @@ def _check_handler(kind: PhaseKind, package: str) -> None:
         raise PluginError(package, f"phase kind '{kind.name}': handler {handler.__name__} lacks "
                           f"{', '.join(sorted(set(missing)))}; allowed: a TrialHandler that "
                           "defines start(t) and returns a control mode")
+
+
+def _check_declared(kind: PhaseKind, package: str) -> None:
+    """Refuse a declared parameter whose range is empty (every value written would be
+    refused) or whose default its own range refuses (a phase leaving it out would run it)."""
+    what = f"phase kind '{kind.name}'"
+    for d in guarded(package, f"{what}: its declared parameters", kind.declared):
+        p = d.param
+        low = p.above if p.above is not None else p.minimum
+        if low is not None and p.maximum is not None and (
+                low > p.maximum or (p.above is not None and p.above >= p.maximum)):
+            bound = f"above={p.above:g}" if p.above is not None else f"minimum={low:g}"
+            raise PluginError(package, f"{what}: parameter '{d.name}' declares an empty range "
+                              f"({bound}, maximum={p.maximum:g}); allowed: a lower bound "
+                              "below the maximum")
+        if d.has_default and d.default is not None:
+            value = guarded(package, f"{what}: the default of '{d.name}'", to_json, d.default)
+            error = next(iter(Draft202012Validator(schema_of(d)).iter_errors(value)), None)
+            if error is not None:
+                raise PluginError(package, f"{what}: the default of '{d.name}' ({value!r}) "
+                                  f"breaks its own declaration: {error.message[:120]}; "
+                                  "allowed: a default the parameter's Param accepts")
 
 
 def _check_schema(package: str, what: str, properties: dict[str, Any]) -> None:

@@ -33,6 +33,12 @@ REFUSED = {
         "grip_survey", "declares the conditions role but its spec has no 'controllers' field"),
     "an entry point named unlike its kind": (SURVEY, "gripsurvey",
                                              "names an object called 'grip_survey'"),
+    "a parameter with an empty range": (
+        SURVEY.replace("minimum=2, maximum=11)] = 5", "minimum=12, maximum=11)] = 5"),
+        "grip_survey", "parameter 'scale' declares an empty range (minimum=12, maximum=11)"),
+    "a default its own range refuses": (
+        SURVEY.replace("minimum=2, maximum=11)] = 5", "minimum=2, maximum=11)] = 1"),
+        "grip_survey", "the default of 'scale' (1) breaks its own declaration"),
     "a kind that needs a newer API": (
         SURVEY.replace('    name = "grip_survey"\n',
                        '    name = "grip_survey"\n    requires_api = "1.99"\n'),
