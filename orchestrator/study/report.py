@@ -207,8 +207,11 @@ def analyse_study(study_dir: Path, *, out: Path | None = None, pdf: bool = False
               + "".join(f"\n  {e['participant']}: {e['reason']}" for e in excluded))
         for e in effects:
             if "position_p" in e:
+                warned = " (the fit warned, so read these p with care: see the report's " \
+                         "note)" if e.get("note") else ""
                 print(f"order effect on {e['outcome']}: position p = {e['position_p']:.3g}, "
-                      f"previous controller p = {e.get('previous_p', float('nan')):.3g}")
+                      f"previous controller p = {e.get('previous_p', float('nan')):.3g}"
+                      f"{warned}")
         print(f"report: {path}")
     left_out = provenance.left_out(data, res.summary, "handshake study analyze")
     for line in left_out:
