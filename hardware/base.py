@@ -115,8 +115,9 @@ class HandState:
 
 @dataclass(frozen=True, slots=True)
 class SensorSample:
-    """One frame from the sensor board. ``raw`` holds the ADC counts (0..1023) per channel:
-    FSR1, FSR2, FSR3 and, when the board streams it, the load cell as a fourth channel."""
+    """One frame from a force sensor. ``raw`` holds one int per channel: for the FSR board
+    (``reports="counts"``) the ADC counts (0..1023) of FSR1, FSR2, FSR3 and, when it streams
+    it, the load cell; for a sensor with ``reports="newtons"``, millinewtons."""
 
     raw: tuple[int, ...]
     seq: int
