@@ -47,7 +47,9 @@ def test_copy_writes_an_editable_copy_and_never_overwrites_one_unasked(
     dest = tmp_path / "protocols" / "local"
     assert main(["protocols", "copy", "user_study", f"{dest}/"]) == 0
     copy = dest / "user_study.yaml"
-    assert capsys.readouterr().out.strip() == str(copy)
+    said = capsys.readouterr()
+    assert said.out.strip() == str(copy)
+    assert "its name: is still 'user_study'" in said.err  # the copy's sessions would look shipped
     assert copy.read_bytes() == (PROTOCOLS / "user_study.yaml").read_bytes()
     assert main(["protocols", "copy", "user_study", f"{dest}/"]) == 2
     assert "already exists; allowed: another name, or --force" in capsys.readouterr().err

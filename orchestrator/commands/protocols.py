@@ -90,7 +90,8 @@ def _copy(args: argparse.Namespace) -> int:
         print(f"handshake protocols copy: cannot write {dest} ({exc.strerror or exc})",
               file=sys.stderr)
         return ExitCode.FAILED
-    print(f"copied {args.name} to {dest}; check your edits with: handshake validate {dest}",
-          file=sys.stderr)
+    print(f"copied {args.name} to {dest}; its name: is still '{args.name}', which names the "
+          f"session folders: give your edited study a name of its own, then check it with: "
+          f"handshake validate {dest}", file=sys.stderr)
     print(dest)
     return ExitCode.OK
