@@ -108,6 +108,7 @@ def build_schedule(
     into trials (``PhaseKind.plans``); a phase without repeats still gets one plan, since each
     trial writes a file. ``controller_order`` is a study's frozen, counterbalanced order."""
     from orchestrator.phases.kind import PlanContext  # lazy: the phases import this module
+    from orchestrator.registry import guarded  # a plug-in's plans: one line naming it
 
     if not PARTICIPANT_ID.fullmatch(participant_id):
         raise ValueError(f"participant id {participant_id!r}: {PARTICIPANT_ID_RULE}")
@@ -115,7 +116,10 @@ def build_schedule(
     seeds: dict[str, int] = {}
     ctx = PlanContext(participant_id, seed_override, participant_seed, seeds, controller_order)
     for ph, kind in zip(protocol.phases, protocol.kinds, strict=True):  # resolved at build
-        for d in kind.plans(ph, ctx):
+        drafts = guarded(getattr(kind, "package", "unknown"),
+                         f"phase kind '{ph.kind}': plans() of phase '{ph.name}'", kind.plans,
+                         ph, ctx)
+        for d in drafts:
             plans.append(TrialPlan(len(plans) + 1, ph.name, ph.kind, d.controller,
                                    tuple(int(q) for q in d.levels), d.hold_s, d.repetition))
     first = next(iter(seeds.values()), None)
