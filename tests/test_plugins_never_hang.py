@@ -137,7 +137,10 @@ def test_ctrl_c_and_sigterm_end_a_run_stuck_in_plugin_code_within_a_second(
     ("start", "garbage", f"{K} returned 42 from start; allowed: a control mode"),
     ("on_event", "garbage", f"{K} returned 42 from on_event; allowed: None or a trigger"),
     ("on_event", "spins", f"{K} stuck in on_event for 0."),
-], ids=["on_tick-raises", "start-returns-42", "on_event-returns-42", "on_event-spins"])
+    ("operate", "raises", f"{K} raised ValueError in operate at hostile_kind.py:"),
+    ("operate", "spins", f"{K} stuck in operate for 0."),
+], ids=["on_tick-raises", "start-returns-42", "on_event-returns-42", "on_event-spins",
+        "operate-raises", "operate-spins"])
 def test_a_handler_hook_that_raises_returns_garbage_or_hangs_ends_in_one_line(
     hook: str, does: str, expected: str, site: Path, tmp_path: Path
 ) -> None:

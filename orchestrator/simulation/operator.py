@@ -152,7 +152,15 @@ class SimulatedOperator:
             self._orch, self._t = orch, t
             if self._operating is None:
                 self._operating = Operating(self, orch)
-            self._kind.operate(self._operating, rec)
+            calls = getattr(orch, "calls", None)
+            if calls is None:
+                self._kind.operate(self._operating, rec)
+            else:  # the kind's code: a fault in it names the kind, not the simulated operator
+                outer = calls.current
+                try:
+                    calls.call(orch.handler, "operate", self._kind.operate, self._operating, rec)
+                finally:
+                    calls.current = outer  # back in the operator's own call
         elif self._sub == "questions":
             self._questions(t, send)
         elif self._sub == "suspended":

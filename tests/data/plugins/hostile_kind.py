@@ -15,7 +15,7 @@ from orchestrator.control.modes import ControlMode, HoldPosition
 from orchestrator.phases.base import TrialHandler
 from orchestrator.phases.kind import PhaseKind
 
-HOOKS = ("start", "on_tick", "on_event")
+HOOKS = ("start", "on_tick", "on_event", "operate")
 DOES = ("raises", "garbage", "spins", "blocks")
 
 
@@ -77,6 +77,8 @@ class HostileKind(PhaseKind):
 
     def operate(self, op: Any, rec: Any) -> None:
         if rec.inputs.t - op.trial.t_start > 0.1:
+            if op.trial.spec.hook == "operate":  # the kind's own dry-run code misbehaves
+                op.trial._misbehave()
             op.send("jog", 1)  # reaches the handler's on_event
 
 
