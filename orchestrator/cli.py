@@ -99,6 +99,9 @@ def main(argv: list[str] | None = None) -> ExitCode:
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
+    except KeyboardInterrupt:  # Ctrl-C outside a run's own handling (loading, planning, ...)
+        print(f"\nhandshake {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
+        return ExitCode.INTERRUPTED
     finally:
         if argv is None:  # the program itself, about to exit: see _skip_last_collection
             _skip_last_collection()
