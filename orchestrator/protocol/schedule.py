@@ -108,7 +108,7 @@ def build_schedule(
     into trials (``PhaseKind.plans``); a phase without repeats still gets one plan, since each
     trial writes a file. ``controller_order`` is a study's frozen, counterbalanced order."""
     from orchestrator.phases.kind import PlanContext  # lazy: the phases import this module
-    from orchestrator.registry import guarded  # a plug-in's plans: one line naming it
+    from orchestrator.protocol.registry import guarded  # a plug-in's plans: one line naming it
 
     if not PARTICIPANT_ID.fullmatch(participant_id):
         raise ValueError(f"participant id {participant_id!r}: {PARTICIPANT_ID_RULE}")
