@@ -9,8 +9,9 @@ import sys
 
 import pytest
 
+from hardware.fsr import codec
 from hardware.fsr.driver import FsrBoard
-from hardware.fsr.emulator import ConstantCounts
+from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
 from hardware.urls import register
 from orchestrator.control.clock import MonotonicClock, VirtualClock
@@ -100,3 +101,39 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     assert 0.0 <= latency < 0.5e-3
     assert max(abs(e - latency) for e in errors) < 0.2e-3
     assert all(s.t_sample <= s.host_time + 1e-9 for s in samples)  # never after it arrived
+
+
+@pytest.mark.parametrize("stamp_on_send", [False, True])
+def test_an_emulator_handing_frames_over_late_stamps_them_when_sent_only_if_asked(stamp_on_send):
+    """A board reads micros() right before its UART sends: an emulator in a process of its own
+    that is scheduled 5 ms late says its frames left 5 ms later, so each still arrives within
+    its USB delay of its stamp; in process (the host's own lateness) the stamps stay."""
+    clock = VirtualClock(1.0)
+    board = FsrBoardEmulator(ConstantCounts((1, 2, 3)), clock, 100, 3, drift_ppm=DRIFT_PPM,
+                             usb_delay_s=USB_DELAY_MS / 1e3, seed=4, wire_baud=115200,
+                             stamp_on_send=stamp_on_send)
+    board.reset()
+    decoder = codec.FrameDecoder()
+    decoder.feed(board.read(4096))  # the banner
+    frames, delays = [], []
+    for k in range(1, 40):
+        clock.sleep_until(1.0 + k * 0.05)  # handed over every 50 ms: up to 5 frames late
+        new = [f for f in decoder.feed(board.read(4096)) if type(f) is codec.DataFrame]
+        for f in new:  # from its stamp to its last byte's arrival, less its time on the wire
+            wire = len(codec.encode_data(f.seq, f.t_us, f.raw)) * 10 / 115200
+            delays.append(clock.now() - board.host_time_of(f.t_us) - wire)
+        frames += new
+    assert [f.seq for f in frames] == list(range(len(frames)))
+    assert min(delays) >= -1e-6  # never stamped after it left
+    if stamp_on_send:  # each arrives within its USB delay of its stamp
+        assert max(delays) <= USB_DELAY_MS / 1e3 + 1e-6
+    else:
+        assert max(delays) > 0.04
+    stamps = [f.t_us for f in frames]
+    assert stamps == sorted(set(stamps))
+    on_time = [f.seq * 10_000 for f in frames]
+    if stamp_on_send:
+        assert all(s >= t for s, t in zip(stamps, on_time, strict=True))
+        assert statistics.mean(s - t for s, t in zip(stamps, on_time, strict=True)) > 15_000
+    else:
+        assert stamps == on_time

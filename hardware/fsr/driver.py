@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import collections
 import math
+import os
 import select
 import threading
 from collections.abc import Callable
@@ -257,7 +258,10 @@ class FsrBoard:
         port = self._serial
         clock = self.clock
         # A device's own descriptor (pyserial's posix port) is waited on here, and then read
-        # without blocking: one read takes all that arrived, so the stamp is its arrival.
+        # at once by the system call pyserial's read would make after a second select and its
+        # timeout bookkeeping: one read takes all that arrived, so the stamp is its arrival,
+        # and the tens of microseconds of Python between wake-up and stamp, which wander with
+        # the load, are not in the frames' delay (docs/model.md, "One clock").
         fd = getattr(port, "fd", None) if isinstance(port, serial.Serial) else None
         if fd is not None and port is not None:
             port.timeout = 0
@@ -266,7 +270,13 @@ class FsrBoard:
                 if fd is not None:
                     if not select.select([fd], [], [], THREAD_READ_TIMEOUT_S)[0]:
                         continue
-                    data = port.read(READ_CHUNK)
+                    try:
+                        data = os.read(fd, READ_CHUNK)
+                    except BlockingIOError:
+                        continue
+                    if not data:  # readable yet empty: the device is gone (as pyserial says)
+                        raise serial.SerialException("device reports readiness to read but "
+                                                     "returned no data (device disconnected?)")
                 else:  # an in-process port: its read waits for the bytes
                     data = port.read(max(1, port.in_waiting))
                     waiting = port.in_waiting  # the rest of the burst, already here

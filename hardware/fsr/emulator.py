@@ -58,6 +58,11 @@ class FsrBoardEmulator:
     bits later, as on the board's UART at that baud rate (a longer frame later). Replies and
     banners are not held back, so a host waiting on a virtual clock for one still gets it. All
     0 (the default): board time is clock time and bytes leave when sent.
+
+    ``stamp_on_send``: a held-back frame's board time is set when its bytes are handed over,
+    as the board it stands for reads ``micros()`` right before its UART sends: if the process
+    is scheduled late, the frame says it left the board that much later, rather than arriving
+    later than its ``usb_delay_s`` allows (a process of its own on a busy host, ``serve_pty``).
     """
 
     def __init__(
@@ -72,6 +77,7 @@ class FsrBoardEmulator:
         usb_delay_s: float = 0.0,
         seed: int = 0,
         wire_baud: int = 0,
+        stamp_on_send: bool = False,
     ) -> None:
         if channels not in (3, 4):
             raise ValueError(f"channels must be 3 or 4, not {channels}")
@@ -83,7 +89,12 @@ class FsrBoardEmulator:
         self.usb_delay_s = float(usb_delay_s)
         self.wire_baud = int(wire_baud)
         self._rng = random.Random(seed)
-        self._in_flight: collections.deque[tuple[float, bytes]] = collections.deque()
+        self.stamp_on_send = stamp_on_send
+        # per frame: arrival time, bytes, and (seq, board us) to stamp it again
+        self._in_flight: collections.deque[
+            tuple[float, bytes, tuple[int, int] | None]]
+        self._in_flight = collections.deque()
+        self._last_stamp_us = -1
         self._last_release = -float("inf")
         self.physics = physics
         self.clock = clock
@@ -143,16 +154,17 @@ class FsrBoardEmulator:
             t = boot + due / 1e6 if not slow else self.host_time_of(due)
             frame = codec.encode_data(self.seq, due % codec.U32, sense(t)[:channels])
             if slow:
-                self._send_at(frame, t)
+                self._send_at(frame, t, (self.seq, due))
             else:
                 out += frame
             self.seq = (self.seq + 1) % codec.U32
             due += period
         self._next_due_us = due
 
-    def _send_at(self, data: bytes, t: float) -> None:
+    def _send_at(self, data: bytes, t: float,
+                 sample: tuple[int, int] | None = None) -> None:
         """Bytes the board sent at clock time ``t``, arriving after their time on the wire and
-        the USB delay, in order."""
+        the USB delay, in order; ``sample`` (seq, board us) is the frame's."""
         if self.usb_delay_s <= 0.0 and self.wire_baud <= 0:
             self._out += data
             return
@@ -162,7 +174,7 @@ class FsrBoardEmulator:
             t += self._rng.uniform(0.0, self.usb_delay_s)
         arrive = max(self._last_release, t)
         self._last_release = arrive
-        self._in_flight.append((arrive, data))
+        self._in_flight.append((arrive, data, sample))
 
     def _arrived(self) -> None:
         """Move the bytes whose delay is over to the host's side (caller holds the lock)."""
@@ -170,7 +182,30 @@ class FsrBoardEmulator:
         if flight:
             now = self.clock.now()
             while flight and flight[0][0] <= now:
-                self._out += flight.popleft()[1]
+                arrive, data, sample = flight.popleft()
+                if self.stamp_on_send and sample is not None:
+                    data = self._stamped_late(data, sample, now - arrive)
+                self._out += data
+
+    def _stamped_late(self, data: bytes, sample: tuple[int, int],
+                      late_s: float) -> bytes:
+        """The frame ``data`` handed over ``late_s`` after its arrival time, sampled and stamped
+        as if the board had sent it that much later (never before the previous frame's stamp);
+        a frame a digit longer takes a byte's wire time more, so it is stamped that much
+        earlier."""
+        seq, due_us = sample
+        grown = 0.0
+        while True:
+            stamp = max(due_us + round((late_s - grown) * 1e6 * self.rate),
+                        self._last_stamp_us + 1)
+            counts = self.physics.adc_counts(self.host_time_of(stamp))[:self.channels]
+            frame = codec.encode_data(seq, stamp % codec.U32, counts)
+            longer = (len(frame) - len(data)) * 10.0 / self.wire_baud if self.wire_baud else 0.0
+            if longer <= grown:
+                break
+            grown = longer
+        self._last_stamp_us = stamp
+        return frame
 
     # -- the port's two directions -------------------------------------------------------------
 
@@ -181,6 +216,7 @@ class FsrBoardEmulator:
             self._out.clear()
             self._in_flight.clear()
             self._last_release = -float("inf")
+            self._last_stamp_us = -1
             self._cmd.clear()
             self._cmd_overflow = False
             self._set_power_on_state()
@@ -298,7 +334,7 @@ def serve_pty(
     pty = PtyLink(link=link, mode=mode)
     board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts),
                              drift_ppm=drift_ppm, usb_delay_s=usb_delay_s, seed=seed,
-                             wire_baud=wire_baud)
+                             wire_baud=wire_baud, stamp_on_send=True)
     master, path = pty.master, pty.path
     os.set_blocking(master, False)
     stop = threading.Event()
