@@ -72,9 +72,11 @@ def one_board(seed: int, seconds: float) -> dict[str, Any]:
                           if t >= start + SETTLE_S]}
 
 
-def one_pty_board(seed: int) -> tuple[float, float, float]:
-    """The emulator in its own process through a pty: (drift error ppm after SETTLE_S, median
-    and max spread around it of the next 2 s of corrected times - truth, in ms)."""
+def one_pty_board(seed: int) -> dict[str, float]:
+    """The emulator in its own process through a pty: the drift error (ppm) after SETTLE_S
+    and, over the next 2 s, the corrected times - truth (their median, the path's fixed
+    latency, and the p99 and max around it, in ms) against the baseline, the arrival times'
+    spread around their own median."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "orchestrator", "emulate", "fsr-board", "--drift-ppm",
          f"{DRIFT_PPM:g}", "--usb-delay-ms", f"{USB_DELAY_MS:g}", "--seed", str(seed)],
@@ -97,28 +99,41 @@ def one_pty_board(seed: int) -> tuple[float, float, float]:
     finally:
         proc.terminate()
         proc.wait(timeout=5)
-    errors = [s.t_sample - boot - s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6)
-              for s in samples]
+    truth = [boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
+    errors = [s.t_sample - t for s, t in zip(samples, truth, strict=True)]
+    arrivals = [s.host_time - t for s, t in zip(samples, truth, strict=True)]
     latency = statistics.median(errors)
-    drift = fit.drift_ppm - DRIFT_PPM if fit is not None else float("nan")
-    return drift, latency * 1e3, max(abs(e - latency) for e in errors) * 1e3
+    around = sorted(abs(e - latency) * 1e3 for e in errors)
+    raw_median = statistics.median(arrivals)
+    return {"drift": fit.drift_ppm - DRIFT_PPM if fit is not None else float("nan"),
+            "latency": latency * 1e3, "p99": around[min(len(around) - 1, int(0.99 * len(around)))],
+            "max": around[-1], "raw_max": max(abs(a - raw_median) for a in arrivals) * 1e3}
 
 
 def pty_runs(runs: int) -> bool:
     """Print RUNS runs of the real path; whether every one met 10 ppm and 0.2 ms."""
     print(f"\nover a pty, in its own process, on the wall clock ({runs} runs of 12 s)")
-    print(f"{'run':>4}{'load 1 min':>12}{'drift error':>14}{'latency':>10}{'spread':>10}")
-    ok = True
-    drifts = []
+    print(f"{'run':>4}{'load 1 min':>12}{'drift error':>14}{'latency':>10}{'p99':>9}{'max':>9}"
+          f"{'baseline':>10}")
+    results, loads = [], []
     for k in range(1, runs + 1):
-        load = os.getloadavg()[0]
-        drift, latency, spread_ms = one_pty_board(k)
-        drifts.append(abs(drift))
-        ok = ok and abs(drift) < 10.0 and spread_ms < 0.2
-        print(f"{k:4d}{load:12.2f}{drift:+11.2f} ppm{latency:7.3f} ms{spread_ms:7.3f} ms")
-    print(f"drift error: median {statistics.median(drifts):.2f} ppm, max {max(drifts):.2f} ppm "
-          f"(target < 10 ppm); {os.cpu_count()} cores")
-    return ok
+        loads.append(os.getloadavg()[0])
+        r = one_pty_board(k)
+        results.append(r)
+        print(f"{k:4d}{loads[-1]:12.2f}{r['drift']:+11.2f} ppm{r['latency']:7.3f} ms"
+              f"{r['p99']:6.3f} ms{r['max']:6.3f} ms{r['raw_max']:7.3f} ms", flush=True)
+    drifts = sorted(abs(r["drift"]) for r in results)
+    passed = sum(abs(r["drift"]) < 10.0 and r["max"] < 0.2 for r in results)
+    p99 = sorted(r["p99"] for r in results)
+    print(f"passed {passed}/{runs} (drift < 10 ppm and every corrected time within 0.2 ms of "
+          f"truth + the fixed latency); load {min(loads):.2f}..{max(loads):.2f}, "
+          f"{os.cpu_count()} cores")
+    print(f"drift error: median {statistics.median(drifts):.2f} ppm, worst {drifts[-1]:.2f} ppm; "
+          f"corrected time around the latency: p99 median {statistics.median(p99):.3f} ms, "
+          f"worst {p99[-1]:.3f} ms, worst max {max(r['max'] for r in results):.3f} ms")
+    ratio = statistics.median(r["max"] / r["raw_max"] for r in results)
+    print(f"ratio corrected / baseline (arrival) spread, max per run: median {ratio:.3f}")
+    return passed == runs
 
 
 def spread(errors: list[float]) -> tuple[float, float, float]:

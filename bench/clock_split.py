@@ -152,13 +152,21 @@ def main() -> int:
     parser.add_argument("--usb-delay-ms", type=float, default=3.0)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--fifo", action="store_true", help="the reader at SCHED_FIFO 10")
+    parser.add_argument("--emulator-cpu", type=int, help="pin the emulator to this CPU")
+    parser.add_argument("--host-cpu", type=int, help="pin the reader to this CPU")
     parser.add_argument("--child", metavar="LOG", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
+        if args.emulator_cpu is not None:
+            os.sched_setaffinity(0, {args.emulator_cpu})
         return child(args.child, args.usb_delay_ms, args.seed)
+    if args.host_cpu is not None:
+        os.sched_setaffinity(0, {args.host_cpu})
     log_path = f"/tmp/clock_split_{os.getpid()}.json"
     proc = subprocess.Popen([sys.executable, __file__, "--child", log_path, "--usb-delay-ms",
-                             str(args.usb_delay_ms), "--seed", str(args.seed)],
+                             str(args.usb_delay_ms), "--seed", str(args.seed)]
+                            + ([] if args.emulator_cpu is None
+                               else ["--emulator-cpu", str(args.emulator_cpu)]),
                             stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     path = proc.stdout.readline().strip()
