@@ -91,6 +91,13 @@ static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
 		avr_raise_irq(adc_irq_base + ADC_IRQ_ADC0 + e.mux.src, (uint32_t)millivolts[e.mux.src]);
 }
 
+/* The AVR's SLEEP: no wall-clock sleep of simavr's own (its default usleeps the simulated
+ * idle time on top of what the run has already taken); --realtime paces by itself. */
+static void no_sleep(avr_t *a, avr_cycle_count_t how_long) {
+	(void)a;
+	(void)how_long;
+}
+
 /* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
 static avr_cycle_count_t pace(avr_t *a, avr_cycle_count_t when, void *param) {
 	(void)param;
@@ -190,6 +197,7 @@ int main(int argc, char **argv) {
 	avr_load_firmware(avr, &fw);
 	avr->frequency = 16000000;
 	avr->vcc = avr->avcc = avr->aref = 5000;
+	avr->sleep = no_sleep;
 
 	adc_irq_base = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
 	avr_irq_register_notify(adc_irq_base + ADC_IRQ_OUT_TRIGGER, on_adc_trigger, NULL);
