@@ -56,11 +56,13 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
 
 
 @pytest.mark.xfail(strict=False, reason="known open gap, measured: on this project's shared "
-                   "2-core machine at load 4-7 the drift after 10 s missed 10 ppm in 3 of 30 "
-                   "runs (worst 12.0 ppm, median error 3.8 ppm); the fastest frame of each second "
-                   "comes 0.05-0.2 ms after it was sent, wandering with the load (the pty's "
-                   "work-queue hand-off and the reader's wake-up), which one-way stamps cannot "
-                   "tell from drift. The corrected times held 0.2 ms in every run")
+                   "2-core machine at load 2.3-6.5, 28 of 30 runs held 10 ppm after 10 s "
+                   "(drift error median 2.9 ppm, worst 15.2); the corrected times held 0.2 ms "
+                   "in all 30 (worst 0.084 ms). From the emulator's write() to the driver's "
+                   "stamp a frame takes 35-80 us at its fastest 1% and 70-160 us for half: "
+                   "only the few tens of frames of 10 s whose USB delay fell within that width "
+                   "of zero say where the floor is, which bounds the drift (replaying 28 "
+                   "recorded runs, over 10 ppm in 1-3% whatever the estimator)")
 def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     """The emulator in a process of its own, on the wall clock, through a real pty: the truth
     is the emulator's own (it prints the CLOCK_MONOTONIC time of its board time 0 at reset)."""

@@ -9,8 +9,9 @@
  * - ADC inputs from stdin lines "<channel> <millivolts>" (e.g. "0 2500"), answered on every
  *   conversion through ADC_IRQ_OUT_TRIGGER;
  * - --realtime: a 1 ms cycle timer sleeps while simulated time is ahead of the wall clock
- *   (simavr only paces itself on SLEEP, and Arduino busy-waits, so it would otherwise run
- *   several times faster than real time);
+ *   (simavr would otherwise run several times faster than real time; its own wall-clock
+ *   sleep on the AVR's SLEEP is turned off, since the firmware idles between samples and
+ *   that sleep would come on top of the pacing);
  * - --drift-ppm N (with --realtime): the AVR's clock runs N ppm fast against the wall clock
  *   (negative: slow), as a real board's resonator does, paced every 100 us instead of 1 ms so
  *   a sample's simulated time is its wall time to within that; each reset on open prints
