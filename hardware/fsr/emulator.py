@@ -62,7 +62,8 @@ class FsrBoardEmulator:
     ``stamp_on_send``: a held-back frame's board time is set when its bytes are handed over,
     as the board it stands for reads ``micros()`` right before its UART sends: if the process
     is scheduled late, the frame says it left the board that much later, rather than arriving
-    later than its ``usb_delay_s`` allows (a process of its own on a busy host, ``serve_pty``).
+    later than its ``usb_delay_s`` allows (a process of its own on a busy host, ``serve_pty``
+    with a drift or a USB delay). The price: such a frame's period is off by that lateness.
     """
 
     def __init__(
@@ -332,9 +333,12 @@ def serve_pty(
         return 2
     # any number of successive hosts, TIOCEXCL or not (hardware.pty_link)
     pty = PtyLink(link=link, mode=mode)
+    own_clock = drift_ppm != 0.0 or usb_delay_s > 0.0
+    # a board with a clock of its own keeps its USB delay: a frame handed over late says so in
+    # its stamp; otherwise the stamps keep the period, as the host's tests of rate expect
     board = FsrBoardEmulator(ConstantCounts(tuple(counts)), clock, rate_hz, len(counts),
                              drift_ppm=drift_ppm, usb_delay_s=usb_delay_s, seed=seed,
-                             wire_baud=wire_baud, stamp_on_send=True)
+                             wire_baud=wire_baud, stamp_on_send=own_clock)
     master, path = pty.master, pty.path
     os.set_blocking(master, False)
     stop = threading.Event()
@@ -347,7 +351,6 @@ def serve_pty(
     if pty.watch is not None:
         poller.register(pty.watch, select.POLLIN)
     readable = [master] if pty.watch is None else [master, pty.watch]
-    own_clock = drift_ppm != 0.0 or usb_delay_s > 0.0
     pending = b""
     boot_at: float | None = None  # clock time the pending reset completes
     host_open = False
