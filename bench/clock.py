@@ -12,7 +12,9 @@ the arrival delays, the fitted line and the corrected times' error. ``--pty RUNS
 the real path RUNS times: ``handshake emulate fsr-board`` in a process of its own on the wall
 clock (it prints its boot time, the truth), read through its pty by the real driver; per run
 the machine's load, the drift error after 10 s, and how far the next 2 s of corrected times
-are from the truth (their median, the path's fixed latency, and their spread around it).
+are from the truth (their median, the path's fixed latency, and their p99 and max around it,
+against the baseline: the arrival times' spread around their own median); then how many runs
+met both 10 ppm and 0.2 ms. ``bench/clock_split.py`` shows where the pty path's delay goes.
 """
 
 from __future__ import annotations
