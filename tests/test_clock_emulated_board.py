@@ -24,14 +24,14 @@ JUDGED_S = 2.0  # ... on the frames of the next two seconds
 # Over a pty the corrected times hold 0.2 ms, always; the drift after 10 s does not always
 # hold 10 ppm, and only that miss is excused, with what was measured (docs/model.md)
 PTY_DRIFT_GAP = ("known open gap, measured on this project's shared 2-core machine "
-                 "(bench/clock.py --pty 30): 30 of 30 runs held 10 ppm after 10 s at load "
-                 "1.6-2.6 (median 2.9 ppm, worst 7.1), and with the 1% envelope before it 28 of "
-                 "30 at load 2.3-6.5 (worst 15.2); the corrected times held 0.2 ms in all 60. "
-                 "From the emulator's write() to the driver's stamp a frame takes 35-80 us at "
-                 "its fastest 1% and 70-160 us for half: only the few tens of frames of 10 s "
+                 "(bench/clock.py --pty 30): 28 of 30 runs held 10 ppm after 10 s at load "
+                 "2.3-6.5 (median 2.9 ppm, worst 15.2); the corrected times held 0.2 ms in all "
+                 "30. From the emulator's write() to the driver's stamp a frame takes 35-80 us "
+                 "at its fastest 1% and 70-160 us for half: only the few tens of frames of 10 s "
                  "whose USB delay fell within that width of zero say where the floor is, which "
-                 "bounds the drift (560 replays of 28 recorded runs: over 10 ppm in 2% with the "
-                 "fit's 0.3% envelope, 3-6% with the hull, 1% or band lines)")
+                 "bounds the drift (560 replays of 28 recorded runs: over 10 ppm in 6% with the "
+                 "fit's 1% envelope, 2-4% with a 0.3-0.5% one or the hull, which the firmware "
+                 "in simavr fits worse)")
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -10,7 +10,6 @@
 // Plain Arduino C++: builds with the Arduino IDE, arduino-cli, or ../build.py.
 
 #include <Arduino.h>
-#include <avr/sleep.h>
 #include <util/crc16.h>
 
 static const char FW_VERSION[] = "1.0.0";
@@ -159,16 +158,6 @@ static void sample() {
   seq++;
 }
 
-// Between samples the CPU idles until the next interrupt: Timer0's overflow (millis()'s, every
-// 1024 us), a received byte or the UART wanting its next byte to send. The last stretch before
-// a deadline is busy-waited, so every sample is still taken on time.
-static const long IDLE_MARGIN_US = 1100;
-
-static void idle() {
-  set_sleep_mode(SLEEP_MODE_IDLE);
-  sleep_mode();
-}
-
 void setup() {
   Serial.begin(BAUD);
   sendBanner();
@@ -177,10 +166,9 @@ void setup() {
 
 void loop() {
   pollCommands();
-  if (!streaming) return idle();
-  long wait = (long)(nextDueUs - micros());
-  if (wait > IDLE_MARGIN_US) return idle();
-  if (wait > 0) return;
+  if (!streaming) return;
+  unsigned long now = micros();
+  if ((long)(now - nextDueUs) < 0) return;
   sample();
   nextDueUs += periodUs;
   // More than a period behind (serial back-pressure): skip the missed deadlines and count them

@@ -9,9 +9,8 @@
  * - ADC inputs from stdin lines "<channel> <millivolts>" (e.g. "0 2500"), answered on every
  *   conversion through ADC_IRQ_OUT_TRIGGER;
  * - --realtime: a 1 ms cycle timer sleeps while simulated time is ahead of the wall clock
- *   (simavr would otherwise run several times faster than real time; its own wall-clock
- *   sleep on the AVR's SLEEP is turned off, since the firmware idles between samples and
- *   that sleep would come on top of the pacing);
+ *   (simavr only paces itself on SLEEP, and Arduino busy-waits, so it would otherwise run
+ *   several times faster than real time);
  * - --drift-ppm N (with --realtime): the AVR's clock runs N ppm fast against the wall clock
  *   (negative: slow), as a real board's resonator does, paced every 100 us instead of 1 ms so
  *   a sample's simulated time is its wall time to within that; each reset on open prints
@@ -90,13 +89,6 @@ static void on_adc_trigger(struct avr_irq_t *irq, uint32_t value, void *param) {
 	} e = {.v = value};
 	if (e.mux.kind == ADC_MUX_SINGLE && e.mux.src < N_CHANNELS)
 		avr_raise_irq(adc_irq_base + ADC_IRQ_ADC0 + e.mux.src, (uint32_t)millivolts[e.mux.src]);
-}
-
-/* The AVR's SLEEP: no wall-clock sleep of simavr's own (its default usleeps the simulated
- * idle time on top of what the run has already taken); --realtime paces by itself. */
-static void no_sleep(avr_t *a, avr_cycle_count_t how_long) {
-	(void)a;
-	(void)how_long;
 }
 
 /* Real-time pacing: hold the simulation back while it is ahead of the wall clock. */
@@ -198,7 +190,6 @@ int main(int argc, char **argv) {
 	avr_load_firmware(avr, &fw);
 	avr->frequency = 16000000;
 	avr->vcc = avr->avcc = avr->aref = 5000;
-	avr->sleep = no_sleep;
 
 	adc_irq_base = avr_io_getirq(avr, AVR_IOCTL_ADC_GETIRQ, 0);
 	avr_irq_register_notify(adc_irq_base + ADC_IRQ_OUT_TRIGGER, on_adc_trigger, NULL);
