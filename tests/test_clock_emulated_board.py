@@ -9,8 +9,9 @@ import sys
 
 import pytest
 
+from hardware.fsr import codec
 from hardware.fsr.driver import FsrBoard
-from hardware.fsr.emulator import ConstantCounts
+from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
 from hardware.urls import register
 from orchestrator.control.clock import MonotonicClock, VirtualClock
@@ -20,6 +21,17 @@ DRIFT_PPM = 200.0
 USB_DELAY_MS = 3.0
 FIT_S = 10.0  # the fit is judged after this long
 JUDGED_S = 2.0  # ... on the frames of the next two seconds
+# Over a pty the corrected times hold 0.2 ms, always; the drift after 10 s does not always
+# hold 10 ppm, and only that miss is excused, with what was measured (docs/model.md)
+PTY_DRIFT_GAP = ("known open gap, measured on this project's shared 2-core machine "
+                 "(bench/clock.py --pty 30): 28 of 30 runs held 10 ppm after 10 s at load "
+                 "2.3-6.5 (median 2.9 ppm, worst 15.2); the corrected times held 0.2 ms in all "
+                 "30. From the emulator's write() to the driver's stamp a frame takes 35-80 us "
+                 "at its fastest 1% and 70-160 us for half: only the few tens of frames of 10 s "
+                 "whose USB delay fell within that width of zero say where the floor is, which "
+                 "bounds the drift (560 replays of 28 recorded runs: over 10 ppm in 6% with the "
+                 "fit's 1% envelope, 2-4% with a 0.3-0.5% one or the hull, which the firmware "
+                 "in simavr fits worse)")
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -54,12 +66,6 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
     assert fit_after_10s.jitter_ms == pytest.approx(USB_DELAY_MS / 12 ** 0.5, rel=0.2)
 
 
-@pytest.mark.xfail(strict=False, reason="known open gap, measured: on this project's shared "
-                   "2-core machine at load 4-7 the drift after 10 s missed 10 ppm in 3 of 30 "
-                   "runs (worst 12.0 ppm, median error 3.8 ppm); the fastest frame of each second "
-                   "comes 0.05-0.2 ms after it was sent, wandering with the load (the pty's "
-                   "work-queue hand-off and the reader's wake-up), which one-way stamps cannot "
-                   "tell from drift. The corrected times held 0.2 ms in every run")
 def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     """The emulator in a process of its own, on the wall clock, through a real pty: the truth
     is the emulator's own (it prints the CLOCK_MONOTONIC time of its board time 0 at reset)."""
@@ -91,7 +97,7 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
           f"{DRIFT_PPM:g}), corrected times {min(errors) * 1e3:+.3f}..{max(errors) * 1e3:+.3f} "
           f"ms from the truth (arrivals {min(delays) * 1e3:.3f}..{max(delays) * 1e3:.3f} ms "
           f"late), jitter {fit.jitter_ms if fit else float('nan'):.3f} ms")
-    assert fit is not None and abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
+    assert fit is not None
     assert len(samples) >= 150
     assert max(delays) > 2e-3  # the delays were there to be removed
     # what one-way stamps cannot see: the path's fixed latency (pty, wake-ups), the same for
@@ -100,3 +106,43 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     assert 0.0 <= latency < 0.5e-3
     assert max(abs(e - latency) for e in errors) < 0.2e-3
     assert all(s.t_sample <= s.host_time + 1e-9 for s in samples)  # never after it arrived
+    miss = abs(fit.drift_ppm - DRIFT_PPM)
+    assert miss < 20.0, fit  # past the worst the path's width gave (15.2 ppm): a broken fit
+    if miss >= 10.0:
+        pytest.xfail(f"drift {fit.drift_ppm - DRIFT_PPM:+.1f} ppm off after 10 s: {PTY_DRIFT_GAP}")
+
+
+@pytest.mark.parametrize("stamp_on_send", [False, True])
+def test_an_emulator_handing_frames_over_late_stamps_them_when_sent_only_if_asked(stamp_on_send):
+    """A board reads micros() right before its UART sends: an emulator in a process of its own
+    that is scheduled 5 ms late says its frames left 5 ms later, so each still arrives within
+    its USB delay of its stamp; in process (the host's own lateness) the stamps stay."""
+    clock = VirtualClock(1.0)
+    board = FsrBoardEmulator(ConstantCounts((1, 2, 3)), clock, 100, 3, drift_ppm=DRIFT_PPM,
+                             usb_delay_s=USB_DELAY_MS / 1e3, seed=4, wire_baud=115200,
+                             stamp_on_send=stamp_on_send)
+    board.reset()
+    decoder = codec.FrameDecoder()
+    decoder.feed(board.read(4096))  # the banner
+    frames, delays = [], []
+    for k in range(1, 40):
+        clock.sleep_until(1.0 + k * 0.05)  # handed over every 50 ms: up to 5 frames late
+        new = [f for f in decoder.feed(board.read(4096)) if type(f) is codec.DataFrame]
+        for f in new:  # from its stamp to its last byte's arrival, less its time on the wire
+            wire = len(codec.encode_data(f.seq, f.t_us, f.raw)) * 10 / 115200
+            delays.append(clock.now() - board.host_time_of(f.t_us) - wire)
+        frames += new
+    assert [f.seq for f in frames] == list(range(len(frames)))
+    assert min(delays) >= -1e-6  # never stamped after it left
+    if stamp_on_send:  # each arrives within its USB delay of its stamp
+        assert max(delays) <= USB_DELAY_MS / 1e3 + 1e-6
+    else:
+        assert max(delays) > 0.04
+    stamps = [f.t_us for f in frames]
+    assert stamps == sorted(set(stamps))
+    on_time = [f.seq * 10_000 for f in frames]
+    if stamp_on_send:
+        assert all(s >= t for s, t in zip(stamps, on_time, strict=True))
+        assert statistics.mean(s - t for s, t in zip(stamps, on_time, strict=True)) > 15_000
+    else:
+        assert stamps == on_time
