@@ -12,6 +12,11 @@ path, which must stay at least 10x faster.
     PYTHONPATH=. python bench/population.py                 # 20 studies of 15, all cores
     PYTHONPATH=. python bench/population.py --studies 4 -j 2 --seed 100
     PYTHONPATH=. python bench/population.py --protocol protocols/user_study.yaml --draws independent
+    PYTHONPATH=. python bench/population.py --against main --no-baseline --studies 0
+
+``--against REV`` also measures, in pairs, ``study power``'s small workload (3 studies of 15,
+one worker) under REV's code and this checkout's, interleaved on the same load, and prints the
+old/new ratio (bench/_paired.py); the two must give the same power figures.
 
 A protocol without some phases (user_study.yaml has no step, pseudorandom or delay trials)
 leaves their bands unjudged.
@@ -25,6 +30,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import _paired
 from _fast_vs_dry import TARGET_RATIO, describe, fast_vs_dry
 
 from orchestrator.population import bands
@@ -70,12 +76,20 @@ def main(argv: list[str] | None = None) -> int:
                     "or drawn independently, as in `handshake study power`")
     ap.add_argument("--no-baseline", action="store_true", help="skip the dry run against the "
                     "fast path")
+    ap.add_argument("--against", metavar="REV", default=None, help="also time study power's "
+                    "small workload under git revision REV and this checkout, in pairs")
+    ap.add_argument("--rounds", type=int, default=3, help="pairs for --against (default 3)")
     args = ap.parse_args(argv)
     ratio_ok = True
+    if args.against is not None:
+        pair = _paired.paired(args.against, rounds=args.rounds)
+        print(_paired.describe(args.against, pair, 3, 15) + "\n")
     if not args.no_baseline:
         full, fast = fast_vs_dry(Path(args.protocol), seed=args.seed)
         ratio_ok = full / fast >= TARGET_RATIO
         print(describe(f"one participant's {Path(args.protocol).name}", full, fast) + "\n")
+    if args.studies < 1:  # only the timings
+        return 0 if ratio_ok else 1
 
     jobs = [(args.protocol, args.seed + i, args.participants, args.open_loop, args.repeats,
              args.population, args.draws)

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +38,7 @@ from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, OpenHand, TickInputs
 from orchestrator.control.record import TickRecord
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
-from orchestrator.control.sensor_chain import SensorChain
+from orchestrator.control.sensor_chain import ChainReading, SensorChain
 from orchestrator.population.fastctx import FastEvent, FastOperating, FastRunContext
 from orchestrator.schedule import TrialPlan, build_schedule
 from orchestrator.simulation.operator import SimulatedOperator, on_scale
@@ -87,6 +88,24 @@ class TrialRun:
     details: dict[str, Any]  # the handler's outcome (a study's handshake count, ...)
 
 
+# The sensor chains and the tabulated inverses are pure once built, and every participant of a
+# protocol uses the same ones: built once per process, not once per participant (each
+# inverse tabulates 400,001 points).
+_tabulated = lru_cache(maxsize=16)(TabulatedInverse)
+_inverse_chain = lru_cache(maxsize=16)(InverseFsrChain)
+
+
+_MEMO_MAX = 200_000  # readings kept per chain (tens of MB at most)
+
+
+@lru_cache(maxsize=16)
+def _chain_of(conv: FsrConversion, cubic: OriginCubic, threshold_n: float
+              ) -> tuple[SensorChain, dict[tuple[int, int, int], ChainReading]]:
+    """The forward chain and its memo of readings by ADC counts: the chain is pure, and the
+    fast path meets the same few thousand count triples again and again."""
+    return SensorChain(conv, cubic, contact_threshold_n=threshold_n), {}
+
+
 def _quiet_out_of_contact(mode: Any) -> bool:
     """Whether ``mode`` commands 0 whenever there is no contact (so a gap can be skipped)."""
     return isinstance(mode, OpenHand) or (isinstance(mode, ControllerMode)
@@ -121,10 +140,10 @@ class FastSession:
         self.participant = SimulatedParticipant(profile, step_s=self.dt)
         cal = protocol.calibration
         conv = FsrConversion(rm_ohm=cal.fsr.rm_ohm, noise_counts=cal.fsr.noise_counts)
-        self.chain = SensorChain(conv, OriginCubic(*cal.fsr.cubic),
-                                 contact_threshold_n=cal.contact_threshold_n)
-        self.fsr = InverseFsrChain(FsrConversion(), OriginCubic(*cal.fsr.cubic),
-                                   saturation_gf=world.saturation_gf)
+        self.chain, self._readings = _chain_of(conv, OriginCubic(*cal.fsr.cubic),
+                                               float(cal.contact_threshold_n))
+        self.fsr = _inverse_chain(FsrConversion(), OriginCubic(*cal.fsr.cubic),
+                                  saturation_gf=float(world.saturation_gf))
         self.force_map = ForceMap(OriginCubic(*cal.force_map))
         s = protocol.safety
         self.limits = SafetyLimits(q_max=s.q_max, f_max_n=s.f_max_n,
@@ -132,7 +151,7 @@ class FastSession:
                                    f_h_trip_n=s.f_h_trip_n, current_trip_ma=s.current_trip_ma,
                                    sensor_watchdog_s=s.sensor_watchdog_s)
         self.motor = MotorPlant(q_max=s.q_max)
-        self.fr_of = TabulatedInverse(world.force_map, float(s.q_max), 1.0)
+        self.fr_of = _tabulated(world.force_map, float(s.q_max), 1.0)
         self.delay = DelayLine(protocol.delay_s)
         types = protocol.plugins.controllers
         self.controllers = {name: controller_from_spec(name, spec.mapping(), types)
@@ -218,6 +237,7 @@ class FastSession:
         q_cmd = 0
         in_contact = False
         inp.q_output = 0
+        readings = self._readings
         last_palm, reading = 0.0, chain.evaluate(fsr.counts(0.0, share1, share3))
         while not ended and ctx.failed is None:
             if k >= k_max:
@@ -267,7 +287,12 @@ class FastSession:
             squeeze = p.step(t, fr, hand_in)
             F_palm = squeeze + press if hand_in else 0.0
             if F_palm != last_palm:  # the sensors are pure: a steady press reads the same
-                reading = chain.evaluate(fsr.counts(F_palm, share1, share3))
+                counts = fsr.counts(F_palm, share1, share3)
+                reading = readings.get(counts)
+                if reading is None:
+                    if len(readings) >= _MEMO_MAX:
+                        readings.clear()
+                    reading = readings[counts] = chain.evaluate(counts)
                 last_palm = F_palm
             delay.push(t, reading.F_h)
             in_contact = reading.contact

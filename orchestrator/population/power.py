@@ -14,6 +14,7 @@ docs/simulation.md for what that changes).
 from __future__ import annotations
 
 import functools
+import gc
 import json
 import sys
 import time
@@ -60,6 +61,17 @@ def _protocol(path: str) -> Any:
     return load_protocol(path)
 
 
+@functools.cache
+def _settle() -> None:
+    """Once per process, after the imports and the protocol: move what lives for the whole
+    process (modules, scipy's tables, the protocol) out of the garbage collector's sight. The
+    analysis's Holm correction (statsmodels' ``multipletests``) calls ``gc.collect()`` each
+    time, which otherwise walks every object of scipy and statsmodels: about a tenth of a
+    simulated study's time. Nothing is freed or kept differently, so the figures are the same.
+    """
+    gc.freeze()
+
+
 def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, str]) -> dict:
     """One simulated study (worker): which effects it finds."""
     from orchestrator.population.study import StudyDesign, analyse, simulate
@@ -67,6 +79,7 @@ def study_effects(job: tuple[str, int, int, tuple[str, ...], float, str | None, 
 
     protocol_path, n, seed, effects, alpha, population_path, draws = job
     protocol = _protocol(protocol_path)
+    _settle()
     pop = population.load(population_path) if population_path else None
     pairs = bands.force_pairs(list(effects))
     forced = frozenset(c for pair in pairs for c in pair)
