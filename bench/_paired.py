@@ -40,6 +40,7 @@ class Paired:
 
 def _export(rev: str, into: Path) -> Path:
     """``rev``'s tree, written out under ``into``."""
+    into.mkdir(parents=True)
     archive = into / "tree.tar"
     subprocess.run(["git", "-C", str(ROOT), "archive", "-o", str(archive), rev], check=True)
     tree = into / "tree"
@@ -61,16 +62,18 @@ def _power(tree: Path, protocol: str, studies: int, participants: int, seed: int
     return json.loads(proc.stdout)
 
 
-def paired(rev: str, *, protocol: str = "protocols/user_study.yaml", studies: int = 3,
-           participants: int = 15, seed: int = 1, rounds: int = 3) -> Paired:
-    """``rounds`` interleaved pairs of ``rev``'s ``study power`` and this checkout's."""
+def paired(rev: str, *, new: str | None = None, protocol: str = "protocols/user_study.yaml",
+           studies: int = 3, participants: int = 15, seed: int = 1, rounds: int = 3) -> Paired:
+    """``rounds`` interleaved pairs of ``rev``'s ``study power`` and this checkout's (or, with
+    ``new``, that revision's: the checkout may then change while the bench runs)."""
     old_s: list[float] = []
     new_s: list[float] = []
     rows: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="paired-") as tmp:
-        old_tree = _export(rev, Path(tmp))
+        old_tree = _export(rev, Path(tmp) / "old")
+        new_tree = ROOT if new is None else _export(new, Path(tmp) / "new")
         for i in range(rounds):
-            order = [(old_tree, old_s), (ROOT, new_s)]
+            order = [(old_tree, old_s), (new_tree, new_s)]
             for tree, times in order if i % 2 == 0 else order[::-1]:  # neither always first
                 out = _power(tree, protocol, studies, participants, seed)
                 times.append(float(out["seconds"]))
@@ -81,9 +84,10 @@ def paired(rev: str, *, protocol: str = "protocols/user_study.yaml", studies: in
     return Paired(old_s, new_s, rows)
 
 
-def describe(rev: str, result: Paired, studies: int, participants: int) -> str:
+def describe(rev: str, result: Paired, studies: int, participants: int,
+             new: str | None = None) -> str:
     """One line: each side's median study time and the paired ratio."""
-    old, new = statistics.median(result.old_s), statistics.median(result.new_s)
+    old, mine = statistics.median(result.old_s), statistics.median(result.new_s)
     return (f"paired ({len(result.old_s)} rounds of study power, {studies} x {participants}, "
-            f"one worker): {rev} {old:.2f} s, this checkout {new:.2f} s; old/new "
+            f"one worker): {rev} {old:.2f} s, {new or 'this checkout'} {mine:.2f} s; old/new "
             f"x{result.ratio:.2f} (same power figures)")

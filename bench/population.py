@@ -78,12 +78,14 @@ def main(argv: list[str] | None = None) -> int:
                     "fast path")
     ap.add_argument("--against", metavar="REV", default=None, help="also time study power's "
                     "small workload under git revision REV and this checkout, in pairs")
+    ap.add_argument("--new", metavar="REV", default=None, help="with --against: time git "
+                    "revision REV as the new code instead of this checkout as it is")
     ap.add_argument("--rounds", type=int, default=3, help="pairs for --against (default 3)")
     args = ap.parse_args(argv)
     ratio_ok = True
     if args.against is not None:
-        pair = _paired.paired(args.against, rounds=args.rounds)
-        print(_paired.describe(args.against, pair, 3, 15) + "\n")
+        pair = _paired.paired(args.against, new=args.new, rounds=args.rounds)
+        print(_paired.describe(args.against, pair, 3, 15, args.new) + "\n")
     if not args.no_baseline:
         full, fast = fast_vs_dry(Path(args.protocol), seed=args.seed)
         ratio_ok = full / fast >= TARGET_RATIO
