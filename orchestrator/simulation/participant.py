@@ -142,7 +142,10 @@ class _Task:
 class SimulatedParticipant:
     """The participant the dry run shakes hands with; stepped by ``SimWorld``."""
 
-    def __init__(self, profile: ParticipantProfile, step_s: float = 0.005) -> None:
+    def __init__(self, profile: ParticipantProfile, step_s: float = 0.005, *,
+                 alone: bool = False) -> None:
+        """``alone``: only one thread ever asks this participant (the fast path), so the
+        methods asked every tick skip the lock that a dry run's threads share."""
         if step_s <= 0:
             raise ValueError(f"step must be positive, got {step_s!r}")
         self.profile = profile
@@ -181,6 +184,9 @@ class SimulatedParticipant:
         self._aim_n = 0.0
         self._lock = threading.RLock()
         self._advance_world: Callable[[float], None] | None = None
+        if alone:
+            for name in _LOCKED:
+                setattr(self, name, getattr(type(self), name).__wrapped__.__get__(self))
 
     def bind(self, advance_world: Callable[[float], None]) -> threading.RLock:
         """Called by ``SimWorld``: ``set_task`` first brings the world up to its time (so the
@@ -448,3 +454,8 @@ class SimulatedParticipant:
         if perceived == 0.0:
             perceived = diff
         return 1 if perceived > 0 else -1
+
+
+# the methods under the participant's lock (``_locked``), which ``alone`` binds without it
+_LOCKED = tuple(name for name, value in vars(SimulatedParticipant).items()
+                if callable(value) and hasattr(value, "__wrapped__"))
