@@ -17,10 +17,11 @@ the command stays 0); the handler and the operator are still asked every tick.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import lru_cache, partial
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from hardware.fsr.model import THESIS_FORCE_MAP, FsrConversion, OriginCubic
 from hardware.sim.fsr_physics import InverseFsrChain, TabulatedInverse
 from hardware.sim.motor import MotorPlant
 from hardware.sim.world import palm_contact
+from orchestrator import plugin_faults
 from orchestrator.analysis import readers
 from orchestrator.analysis.dataset import Session, Trial
 from orchestrator.api.kind import PhaseKind
@@ -36,9 +38,11 @@ from orchestrator.control.controllers import controller_from_spec
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.force_map import ForceMap
 from orchestrator.control.modes import Command, ControllerMode, OpenHand, TickInputs
+from orchestrator.control.plugin_calls import Calls, PluginFault
 from orchestrator.control.record import TickRecord
 from orchestrator.control.safety import SafetyEnvelope, SafetyLimits
 from orchestrator.control.sensor_chain import ChainReading, SensorChain
+from orchestrator.population import guard
 from orchestrator.population.fastctx import FastEvent, FastOperating, FastRunContext
 from orchestrator.schedule import TrialPlan, build_schedule
 from orchestrator.simulation.operator import SimulatedOperator, on_scale
@@ -120,6 +124,15 @@ def _column(values: list[Any]) -> np.ndarray:
         return np.array([v if isinstance(v, int | float) else math.nan for v in values], float)
 
 
+class _Hooks(NamedTuple):
+    """A trial handler's per-tick hooks as the loop calls them (through ``Calls`` for a
+    plug-in kind); ``extra`` and ``operate`` are None when the kind has none."""
+
+    on_tick: Callable[[TickRecord], str | None]
+    extra: Callable[[TickRecord], tuple[Any, ...]] | None
+    operate: Callable[[FastOperating, TickRecord], None] | None
+
+
 class FastSession:
     """One participant on the fast path, for one protocol."""
 
@@ -137,7 +150,7 @@ class FastSession:
         self.world = world
         self.rate_hz = float(protocol.rate_hz)
         self.dt = 1.0 / self.rate_hz
-        self.participant = SimulatedParticipant(profile, step_s=self.dt)
+        self.participant = SimulatedParticipant(profile, step_s=self.dt, alone=True)
         cal = protocol.calibration
         conv = FsrConversion(rm_ohm=cal.fsr.rm_ohm, noise_counts=cal.fsr.noise_counts)
         self.chain, self._readings = _chain_of(conv, OriginCubic(*cal.fsr.cubic),
@@ -162,6 +175,7 @@ class FastSession:
         self.repeats_cap = repeats_cap
         self.order_seed = order_seed
         self.force_controllers = force_controllers
+        self._calls: Calls | None = None
         self.t = 0.0
         self._per_tick = world.palm_preload_n / max(world.preload_ticks, 1e-9)
         # one record and one inputs object, filled in each tick (no allocation per tick)
@@ -179,25 +193,49 @@ class FastSession:
 
     # -- one trial: the kind's handler, driven tick by tick -----------------------------------
 
+    @property
+    def calls(self) -> Calls:
+        """The record of this participant's calls into plug-in code (made when first needed:
+        a protocol of built-in kinds and controllers never needs one)."""
+        if self._calls is None:
+            self._calls = guard.calls_for(self.protocol)
+            guard.watch(self._calls)
+        return self._calls
+
+    def _stepper(self, mode: Any) -> tuple[Callable[[TickInputs], Command], bool]:
+        """``mode``'s step as the loop calls it, and whether it is plug-in code (then timed
+        and checked, as the control loop does: ``Calls.step``)."""
+        if guard.ours(mode):
+            return mode.step, False
+        return partial(self.calls.step, mode), True
+
     def run_trial(self, plan: TrialPlan, kind: PhaseKind, spec: Any) -> TrialRun:  # type: ignore[type-arg]
         """Run ``plan``'s trial with ``kind``'s handler from ``self.t`` until the handler ends
-        it (or the run fails); ``self.t`` is then the trial's last tick."""
+        it (or the run fails); ``self.t`` is then the trial's last tick. A plug-in kind's hooks
+        are called through ``self.calls``: a raise or a refused return is a PluginFault."""
         ctx, p, delay, motor = self.ctx, self.participant, self.delay, self.motor
         env = SafetyEnvelope(self.limits, HandLimits(0, self.limits.q_max))
         if ctx.q0 is not None:
             env.set_participant(ctx.q0, self.force_map)
         ctx.envelope, ctx.t = env, self.t
-        handler = kind.handler(ctx, plan, spec)
-        mode = handler.start(self.t)
+        builtin = guard.ours(kind) and guard.ours(kind.handler)
+        calls = None if builtin else self.calls
+        cls = kind.handler
+        handler = cls(ctx, plan, spec) if calls is None else calls.call(
+            cls, "__init__", cls, ctx, plan, spec)
+        mode = handler.start(self.t) if calls is None else calls.call(
+            handler, "start", handler.start, self.t, check=plugin_faults.mode_check)
         ctx.next_mode = None  # the loop runs what start returns
         roles = kind.roles
         p.set_task(roles.behaviour, self.t, controller=handler.controller,
                    planned=roles.planned)
         ended: list[str] = []
+        on_event = handler.on_event if calls is None else partial(
+            calls.call, handler, "on_event", handler.on_event, check=guard.trigger_check)
 
         def press(event: FastEvent) -> None:
             if not ended:  # after a trigger the trial is over: later keys go elsewhere
-                trigger = handler.on_event(event, ctx.t)
+                trigger = on_event(event, ctx.t)
                 if trigger:
                     ended.append(trigger)
 
@@ -206,12 +244,17 @@ class FastSession:
                            slider_interval_s=_OPERATOR.slider_interval_s)
         op.due = self.t + START_PAUSE_S
         operate = kind.operate if type(kind).operate is not PhaseKind.operate else None
-        cols = self._ticks(handler, mode, operate, op, env, ended)
+        on_tick, extra = handler.on_tick, handler.extra if handler.extra_columns else None
+        if calls is not None:
+            on_tick = partial(calls.call, handler, "on_tick", on_tick, check=guard.trigger_check)
+            extra = extra and partial(calls.call, handler, "extra", extra)
+            operate = operate and partial(calls.call, handler, "operate", operate)
+        cols = self._ticks(handler, mode, _Hooks(on_tick, extra, operate), op, env, ended)
         motor.set_reference(0, self.t)  # the loop opens the hand once the trial is over
         p.set_task("idle", self.t)
         return TrialRun(cols, ended[0] if ended else None, dict(handler.outcome.details))
 
-    def _ticks(self, handler: Any, mode: Any, operate: Any, op: FastOperating,
+    def _ticks(self, handler: Any, mode: Any, hooks: _Hooks, op: FastOperating,
                env: SafetyEnvelope, ended: list[str]) -> dict[str, np.ndarray]:
         """The closed loop, one tick at a time; the trial's columns."""
         ctx, p, motor, fsr, chain, delay = (self.ctx, self.participant, self.motor, self.fsr,
@@ -223,8 +266,8 @@ class FastSession:
             self.world.palm_preload_n, self._per_tick
         share1, share3 = prof.fsr1_share, prof.fsr3_share
         dt = self.dt
-        on_tick = handler.on_tick
-        extra = handler.extra if handler.extra_columns else None
+        on_tick, extra, operate = hooks
+        step, plugin_step = self._stepper(mode)
         k0 = round(self.t / dt)
         ts: list[float] = []
         fh: list[float] = []
@@ -248,6 +291,7 @@ class FastSession:
             t = (k0 + k) * dt
             if ctx.next_mode is not None:  # set_mode takes effect at the next tick
                 mode, ctx.next_mode = ctx.next_mode, None
+                step, plugin_step = self._stepper(mode)
             hand_in = p.hand_in(t)
             if not hand_in and q_cmd == 0 and not in_contact and _quiet_out_of_contact(mode):
                 nxt = p.next_hand_in(t)
@@ -288,11 +332,12 @@ class FastSession:
             F_palm = squeeze + press if hand_in else 0.0
             if F_palm != last_palm:  # the sensors are pure: a steady press reads the same
                 counts = fsr.counts(F_palm, share1, share3)
-                reading = readings.get(counts)
-                if reading is None:
+                known = readings.get(counts)
+                if known is None:
                     if len(readings) >= _MEMO_MAX:
                         readings.clear()
-                    reading = readings[counts] = chain.evaluate(counts)
+                    known = readings[counts] = chain.evaluate(counts)
+                reading = known
                 last_palm = F_palm
             delay.push(t, reading.F_h)
             in_contact = reading.contact
@@ -300,7 +345,7 @@ class FastSession:
             inp.fsr_n, inp.F_h, inp.contact = reading.fsr_n, reading.F_h, in_contact
             inp.F_h_delayed = delay.value_at(t)
             inp.q_output = int(q)
-            wanted = mode.step(inp) if env.check(inp, 0.0) is None else _OPEN
+            wanted = step(inp) if env.check(inp, 0.0) is None else _OPEN
             q_cmd = env.command(wanted, t)
             motor.set_reference(q_cmd, t)
             rec.q_ref, rec.F_r, rec.trip = q_cmd, wanted.F_r, env.tripped
@@ -311,6 +356,8 @@ class FastSession:
             if extra is not None:
                 xs.append(extra(rec))
             if env.tripped is not None:  # the hand opened: the run ends, as a dry run's does
+                if plugin_step and wanted.fault is not None:  # names the plug-in and where
+                    raise PluginFault(wanted.fault)
                 ctx.fail(f"{env.tripped.source}: {env.tripped.reason}")
                 break
             if operate is not None and t >= op.due:

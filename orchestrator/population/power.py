@@ -13,21 +13,29 @@ docs/simulation.md for what that changes).
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import gc
 import json
+import multiprocessing
+import os
+import signal
 import sys
+import tempfile
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from orchestrator.exit_codes import ExitCode
-from orchestrator.population import bands
+from orchestrator.population import bands, guard
 from orchestrator.spec.bounds import MAX_PARTICIPANTS
 
 DEFAULT_SIZES = "8,10,15,20"
+PROG = "handshake study power"
 
 
 @dataclass(frozen=True)
@@ -50,7 +58,7 @@ class PowerOptions:
 
 
 def _fail(message: str) -> ExitCode:
-    print(f"handshake study power: {message}", file=sys.stderr)
+    print(f"{PROG}: {message}", file=sys.stderr)
     return ExitCode.BAD_INPUT
 
 
@@ -262,10 +270,14 @@ def run(args: PowerOptions) -> ExitCode:
     t0 = time.perf_counter()
     results: list[dict] = []
     try:
-        results = _run_jobs(jobs, max(1, int(args.jobs)), quiet=args.quiet or args.json)
-    except KeyboardInterrupt:
-        print("handshake study power: interrupted", file=sys.stderr)
+        with _sigterm_interrupts():
+            results = _run_jobs(jobs, max(1, int(args.jobs)), quiet=args.quiet or args.json)
+    except KeyboardInterrupt as exc:
+        print(f"handshake study power: interrupted ({str(exc) or 'Ctrl-C'})", file=sys.stderr)
         return ExitCode.INTERRUPTED
+    except guard.PluginFault as exc:  # one line: the plug-in, its hook, file:line
+        print(f"{PROG}: {exc}", file=sys.stderr)
+        return ExitCode.FAILED
     seconds = time.perf_counter() - t0
     rows = tabulate(results, sizes, effects)
     out = {"protocol": str(args.protocol), "studies": args.studies, "alpha": args.alpha,
@@ -291,20 +303,74 @@ def run(args: PowerOptions) -> ExitCode:
 
 
 def _run_jobs(jobs: list[tuple], workers: int, quiet: bool) -> list[dict]:
-    """Run the studies over ``workers`` processes, with a progress bar unless ``quiet``."""
+    """Run the studies over ``workers`` processes, with a progress bar unless ``quiet``. A
+    fault in plug-in code is a PluginFault here, whichever process met it; on any way out the
+    workers are ended at once (Ctrl-C does not wait for the studies they are in)."""
     from rich.progress import Progress
 
     results: list[dict] = []
     with Progress(disable=quiet, transient=True) as progress:
         task = progress.add_task("simulated studies", total=len(jobs))
         if workers == 1:
+            guard.on_stuck = functools.partial(_stuck, None)
             for job in jobs:
                 results.append(study_effects(job))
                 progress.advance(task)
-        else:
-            with ProcessPoolExecutor(workers) as pool:
+            return results
+        with tempfile.TemporaryDirectory(prefix="handshake-power-") as tmp:
+            fault = Path(tmp) / "fault.txt"
+            pool = ProcessPoolExecutor(workers, initializer=_worker, initargs=(str(fault),))
+            try:
                 for r in pool.map(study_effects, jobs, chunksize=max(1, len(jobs) // (
                         workers * 20))):
                     results.append(r)
                     progress.advance(task)
+            except BrokenProcessPool:
+                text = fault.read_text(encoding="utf-8") if fault.exists() else ""
+                raise guard.PluginFault(text.strip() or "a worker process ended without "
+                                        "saying why (killed, or out of memory?)") from None
+            finally:
+                _end(pool)
     return results
+
+
+def _worker(fault: str) -> None:
+    """A worker's start: Ctrl-C is the parent's to handle (it ends the workers), SIGTERM (the
+    parent's way to end it) ends it silently, and a call stuck in plug-in code hands its one
+    line to the parent through ``fault``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the parent's handler came with the fork
+    guard.on_stuck = functools.partial(_stuck, fault)
+
+
+def _stuck(fault: str | None, line: str) -> None:
+    """End this process, stuck in plug-in code: the one line to the parent, or printed."""
+    if fault is None:
+        print(f"{PROG}: {line}", file=sys.stderr, flush=True)
+    else:
+        Path(fault).write_text(line + "\n", encoding="utf-8")
+    os._exit(ExitCode.FAILED)
+
+
+def _end(pool: ProcessPoolExecutor) -> None:
+    """Stop the pool now: its workers are killed, not waited for (each may be in a study)."""
+    for child in multiprocessing.active_children():
+        child.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts() -> Iterator[None]:
+    """SIGTERM ends the studies as Ctrl-C does (one line, the workers ended)."""
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt("SIGTERM")
+
+    try:
+        before = signal.signal(signal.SIGTERM, interrupt)
+    except ValueError:  # not the main thread: leave SIGTERM as it is
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, before)
