@@ -20,7 +20,7 @@ from collections.abc import Callable
 from typing import TypeVar
 
 from orchestrator.control.modes import Command, ControlMode, TickInputs
-from orchestrator.control.where import raised_at, where
+from orchestrator.control.where import defined_at, raised_at, where
 
 T = TypeVar("T")
 STEP = ControlMode.step.__name__  # the hook a mode has, by the method's own name
@@ -75,7 +75,8 @@ class Calls:
             self.leave()
         why = check(result) if check is not None else None
         if why is not None:
-            line = f"{self.name_of(owner)} returned {result!r:.60} from {hook}; allowed: {why}"
+            line = (f"{self.name_of(owner)} returned {result!r:.60} from {hook}; allowed: {why} "
+                    f"(returned by {defined_at(fn)})")
             self.failures.append((line, ""))
             raise PluginFault(line)
         return result
@@ -93,7 +94,7 @@ class Calls:
             self.leave()
         if not isinstance(wanted, Command):
             line = (f"{self.name_of(mode)} returned {wanted!r:.60} from {STEP}; allowed: a "
-                    "Command")
+                    f"Command (returned by {defined_at(mode.step)})")
             self.failures.append((line, ""))
             return Command(0.0, None, False, line)
         if wanted.error is not None:  # a controller's raise, turned into a fault by its mode
@@ -101,7 +102,9 @@ class Calls:
         if wanted.fault is not None:  # its mode refused what it returned: name its package
             short, full = f"controller {getattr(mode, 'name', '')} ", self.name_of(mode)
             if wanted.fault.startswith(short) and full.startswith(short):
-                return Command(0.0, None, False, full + wanted.fault[len(short) - 1:])
+                law = getattr(getattr(mode, "controller", None), STEP, None)
+                return Command(0.0, None, False, full + wanted.fault[len(short) - 1:] + (
+                    f" (returned by {defined_at(law)})" if law is not None else ""))
         took = time.monotonic() - started
         if took > self.limit_s and wanted.fault is None:
             return Command(0.0, None, False, f"{self.name_of(mode)} took {took:.2f} s in one "

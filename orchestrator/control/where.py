@@ -41,3 +41,16 @@ def innermost(tb: TracebackType | None) -> FrameType | None:
 def raised_at(exc: BaseException) -> str:
     """Where ``exc`` was raised (``where`` of its innermost frame)."""
     return where(innermost(exc.__traceback__))
+
+
+def defined_at(fn: object) -> str:
+    """``package/module.py:line in function`` where ``fn`` (a function, a bound method or a
+    class, by its ``__init__``) is defined: the place a refused return came from."""
+    target = getattr(fn, "__init__", None) if isinstance(fn, type) else fn
+    code = getattr(getattr(target, "__func__", target), "__code__", None)
+    if code is None:
+        return "an unknown place"
+    module = str(getattr(target, "__module__", "") or "")
+    path = (module.replace(".", "/") + ".py" if module and module != "__main__"
+            else code.co_filename.rsplit("/", 1)[-1])
+    return f"{path}:{code.co_firstlineno} in {code.co_name}"
