@@ -9,11 +9,12 @@ before ``run`` returns or re-raises.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
 from array import array
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -22,7 +23,7 @@ import numpy as np
 from hardware.base import Clock, DeviceError, ForceReading, Hand, SensorBoard
 from orchestrator.control.delay import DelayLine
 from orchestrator.control.modes import Command, ControlMode, TickInputs
-from orchestrator.control.plugin_calls import Calls
+from orchestrator.control.plugin_calls import Calls, built_in
 from orchestrator.control.record import TickRecord as TickRecord  # re-exported: its old home
 from orchestrator.control.safety import SafetyEnvelope, Trip
 
@@ -119,6 +120,12 @@ class ControlLoop:
         # each mode's step is timed on the wall clock (plugin_calls.Calls); the run's own
         # hooks use the same record, so the watchdog sees any call into outside code
         self.calls = Calls(envelope.limits.sensor_watchdog_s)
+        # the sensor kind's model runs every tick: a plug-in's through ``calls`` (a raise names
+        # its package, a stall is timed), the built-in FSR chain directly (it is pure and ours;
+        # a raise there ends the run through the loop's own error path, in one line too)
+        self._evaluate: Callable[[Sequence[int]], ForceReading] = (
+            chain.evaluate if built_in(chain) else
+            functools.partial(self.calls.call, chain, "evaluate", chain.evaluate))
         self.stop_requested_at: float | None = None  # wall clock, when stop() was first called
         # stamps the guardian's heartbeat at each tick's start (control.guardian_link)
         self.beat: Callable[[], None] | None = None
@@ -229,9 +236,7 @@ class ControlLoop:
         board, env = self.board, self.envelope
         board.poll()  # cheap no-op when the board has its own reader thread
         sample = board.latest()
-        # the sensor kind's model is a plug-in's code: a raise names its package (Calls)
-        reading = (self.calls.call(self.chain, "evaluate", self.chain.evaluate, sample.raw)
-                   if sample is not None else _NO_READING)
+        reading = self._evaluate(sample.raw) if sample is not None else _NO_READING
         if sample is not None and sample.seq != last_seq:
             # when the board took it (on the host clock, after the clock fit), so late or
             # uneven frames are delayed correctly

@@ -27,6 +27,17 @@ STEP = ControlMode.step.__name__  # the hook a mode has, by the method's own nam
 Check = Callable[[object], str | None]  # what a hook returned -> why it is refused, or None
 
 
+BUILT_IN = ("orchestrator", "hardware")  # the top-level packages whose code is handshake's
+
+
+def built_in(obj: object) -> bool:
+    """Whether ``obj`` (a class, or an object by its class) comes with handshake rather than
+    from a plug-in package: hot paths call built-in code directly, plug-in code through
+    :class:`Calls`."""
+    module = obj.__module__ if isinstance(obj, type) else type(obj).__module__
+    return module.split(".", 1)[0] in BUILT_IN
+
+
 class PluginFault(Exception):
     """Code the run called raised, or returned what its hook may not; ``str()`` is one line."""
 

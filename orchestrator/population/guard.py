@@ -19,19 +19,15 @@ from collections.abc import Callable
 from typing import Any
 
 from orchestrator.control.modes import ControllerMode
-from orchestrator.control.plugin_calls import Calls, PluginFault
+from orchestrator.control.plugin_calls import Calls, PluginFault, built_in
 from orchestrator.exit_codes import ExitCode
 
 __all__ = ["PluginFault", "calls_for", "on_stuck", "ours", "trigger_check", "watch"]
 
-BUILT_IN = ("orchestrator", "hardware")  # the top-level packages whose code is ours
-
-
 def ours(obj: object) -> bool:
     """Whether ``obj`` (a class, or an object by its class) comes with handshake; a controller
     mode only with its controller."""
-    module = obj.__module__ if isinstance(obj, type) else type(obj).__module__
-    if module.split(".", 1)[0] not in BUILT_IN:
+    if not built_in(obj):
         return False
     return not isinstance(obj, ControllerMode) or ours(obj.controller)
 
