@@ -317,6 +317,8 @@ def _run_jobs(jobs: list[tuple], workers: int, quiet: bool) -> list[dict]:
                 results.append(study_effects(job))
                 progress.advance(task)
             return results
+        import orchestrator.population.study  # noqa: F401 - the workers fork with it loaded
+
         with tempfile.TemporaryDirectory(prefix="handshake-power-") as tmp:
             fault = Path(tmp) / "fault.txt"
             pool = ProcessPoolExecutor(workers, initializer=_worker, initargs=(str(fault),))
