@@ -97,3 +97,34 @@ def test_load_cell_counts_round_trip_and_clip_at_full_scale():
     rng = random.Random(1)
     readings = {noisy.counts(20.0, rng) for _ in range(50)}
     assert len(readings) > 1 and all(190 <= c <= 210 for c in readings)
+
+
+def test_the_count_table_gives_the_conversions_own_counts_bit_for_bit() -> None:
+    import math
+    import random
+
+    from hardware.fsr.model import FsrConversion
+    from hardware.sim.fsr_physics import StepTable
+
+    exact = FsrConversion().counts_for_gram_force
+    table = StepTable(exact, 1e-6, 1600.0)
+    assert table.monotone
+    rng = random.Random(7)
+    grams = [rng.uniform(1e-6, 1600.0) for _ in range(20_000)]
+    grams += [1e-6 + rng.random() ** 8 * 10 for _ in range(5_000)]  # near the noise floor
+    for th in table.thresholds:  # each step, and the floats on either side of it
+        grams += [g for g in (math.nextafter(th, 0.0), th, math.nextafter(th, 2e3))
+                  if 1e-6 <= g <= 1600.0]
+    assert [table(g) for g in grams] == [exact(g) for g in grams]
+    chain = InverseFsrChain(FsrConversion(), THESIS_FSR_CUBIC)
+    for f in (0.0, 1e-9, 0.3, 2.0, 17.5, 61.0, 149.0):
+        x = chain.x_of_force(f)
+        assert chain.counts(f, 0.55, 0.2) == (
+            (0, 0, 0) if f <= 0 else tuple(exact(min(s * x, 1600.0)) for s in (0.55, 0.45, 0.2)))
+
+
+def test_a_conversion_whose_inverse_falls_is_not_tabulated() -> None:
+    from hardware.sim.fsr_physics import StepTable
+
+    table = StepTable(lambda x: 5 if x < 1.0 else 3, 0.5, 2.0)
+    assert not table.monotone

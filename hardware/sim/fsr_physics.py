@@ -22,6 +22,9 @@ Only the tables are built with numpy; the per-sample path is plain Python.
 from __future__ import annotations
 
 import random
+import struct
+from bisect import bisect_right
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -73,6 +76,49 @@ class TabulatedInverse:
         return lo + (self._table[i + 1] - lo) * (pos - i)
 
 
+def _float_at(bits: int) -> float:
+    return float(struct.unpack("<d", struct.pack("<q", bits))[0])
+
+
+def _bits_of(x: float) -> int:
+    return int(struct.unpack("<q", struct.pack("<d", x))[0])
+
+
+_TABLE_FROM_GF = 1e-6  # the table starts here: below, the product with the slope underflows
+
+
+class StepTable:
+    """A non-decreasing integer function of a float on ``[start, limit]`` as its thresholds:
+    ``table(x) == fn(x)`` bit for bit, found by one C-level bisection instead of the float
+    work of ``fn``. Each threshold is the smallest float where ``fn`` reaches a value, found by
+    bisecting the floats themselves; so it is exact wherever ``fn`` does not decrease.
+    ``monotone`` says whether it does not on the whole range (checked at every threshold and
+    between them on a fine grid); when it does decrease somewhere, use ``fn`` itself."""
+
+    def __init__(self, fn: Callable[[float], int], start: float, limit: float) -> None:
+        lo_bits, hi_bits = _bits_of(float(start)), _bits_of(float(limit))
+        first, last = fn(float(start)), fn(float(limit))
+        self.start, self.limit = float(start), float(limit)
+        self.values = list(range(first, last + 1))
+        self.thresholds: list[float] = []
+        for value in self.values:
+            lo, hi = lo_bits, hi_bits  # fn(hi) >= value; the smallest such float is wanted
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if fn(_float_at(mid)) >= value:
+                    hi = mid
+                else:
+                    lo = mid + 1
+            self.thresholds.append(_float_at(lo))
+        grid = np.linspace(self.start, self.limit, 20_001).tolist()
+        self.monotone = first <= last and all(
+            self(x) == fn(x) for x in [*self.thresholds, *grid])
+
+    def __call__(self, x: float) -> int:
+        """``fn(x)`` for ``start <= x <= limit``."""
+        return self.values[bisect_right(self.thresholds, x) - 1]
+
+
 @dataclass(frozen=True, slots=True)
 class LoadCell:
     """The sensorized palm's load cell as a 4th ADC channel: ``counts = F / newton_per_count``.
@@ -112,6 +158,7 @@ class InverseFsrChain:
         self.cubic = cubic
         self.saturation_gf = float(saturation_gf)
         self.x_of_force = TabulatedInverse(cubic, f_max, f_step)
+        self._to_counts: Callable[[float], int] | None = None  # built at the first sample
 
     def counts(
         self,
@@ -126,13 +173,27 @@ class InverseFsrChain:
             return (0, 0, 0)
         x = self.x_of_force(F_palm)
         sat = self.saturation_gf
-        to_counts = self.conversion.counts_for_gram_force
+        to_counts = self._to_counts or self._counts_of_grams()
         c1 = to_counts(min(share1 * x, sat))
         c2 = to_counts(min((1.0 - share1) * x, sat))
         c3 = to_counts(min(share3 * x, sat))
         if noise_counts and rng is not None:
             c1, c2, c3 = (_jitter(c, noise_counts, rng) for c in (c1, c2, c3))
         return (c1, c2, c3)
+
+    def _counts_of_grams(self) -> Callable[[float], int]:
+        """The conversion's inverse on ``[0, saturation_gf]``: a threshold table when the
+        inverse does not decrease there (the maker's fit: it only does past its branch, at
+        about 2600 gf), else the conversion's own method."""
+        exact = self.conversion.counts_for_gram_force
+        start = _TABLE_FROM_GF
+        table = (StepTable(exact, start, self.saturation_gf) if self.saturation_gf > start
+                 else None)
+        if table is not None and table.monotone:  # below start (and 0): the method itself
+            self._to_counts = lambda g: table(g) if g >= start else exact(g)
+        else:
+            self._to_counts = exact
+        return self._to_counts
 
     def saturation_force(self, share1: float) -> float:
         """F_h above which the forward chain's estimate stops rising (first sensor saturates)."""
