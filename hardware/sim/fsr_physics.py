@@ -190,7 +190,12 @@ class InverseFsrChain:
         table = (StepTable(exact, start, self.saturation_gf) if self.saturation_gf > start
                  else None)
         if table is not None and table.monotone:  # below start (and 0): the method itself
-            self._to_counts = lambda g: table(g) if g >= start else exact(g)
+            values, thresholds = table.values, table.thresholds
+
+            def to_counts(g: float) -> int:  # StepTable.__call__, one frame less a call
+                return values[bisect_right(thresholds, g) - 1] if g >= start else exact(g)
+
+            self._to_counts = to_counts
         else:
             self._to_counts = exact
         return self._to_counts
