@@ -90,4 +90,6 @@ def describe(rev: str, result: Paired, studies: int, participants: int,
     old, mine = statistics.median(result.old_s), statistics.median(result.new_s)
     return (f"paired ({len(result.old_s)} rounds of study power, {studies} x {participants}, "
             f"one worker): {rev} {old:.2f} s, {new or 'this checkout'} {mine:.2f} s; old/new "
-            f"x{result.ratio:.2f} (same power figures)")
+            f"x{result.ratio:.2f} (same power figures); rounds old/new: "
+            + ", ".join(f"{o:.2f}/{n:.2f}" for o, n in zip(result.old_s, result.new_s,
+                                                          strict=True)))
