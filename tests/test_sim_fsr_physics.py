@@ -116,7 +116,7 @@ def test_the_count_table_gives_the_conversions_own_counts_bit_for_bit() -> None:
         grams += [g for g in (math.nextafter(th, 0.0), th, math.nextafter(th, 2e3))
                   if 1e-6 <= g <= 1600.0]
     assert [table(g) for g in grams] == [exact(g) for g in grams]
-    chain = InverseFsrChain(FsrConversion(), THESIS_FSR_CUBIC)
+    chain = InverseFsrChain(FsrConversion(), THESIS_FSR_CUBIC, tabulated=True)
     for f in (0.0, 1e-9, 0.3, 2.0, 17.5, 61.0, 149.0):
         x = chain.x_of_force(f)
         assert chain.counts(f, 0.55, 0.2) == (

@@ -153,12 +153,18 @@ class InverseFsrChain:
         saturation_gf: float = 1600.0,
         f_max: float = 150.0,
         f_step: float = 0.005,
+        *,
+        tabulated: bool = False,
     ) -> None:
+        """``tabulated``: look each count up in a threshold table (:class:`StepTable`), built
+        here (about 0.1 s), which gives the same counts faster: for the fast path, which
+        builds one chain per process and asks it millions of times."""
         self.conversion = conversion
         self.cubic = cubic
         self.saturation_gf = float(saturation_gf)
         self.x_of_force = TabulatedInverse(cubic, f_max, f_step)
-        self._to_counts: Callable[[float], int] | None = None  # built at the first sample
+        self._to_counts = (self._counts_of_grams() if tabulated
+                           else conversion.counts_for_gram_force)
 
     def counts(
         self,
@@ -173,7 +179,7 @@ class InverseFsrChain:
             return (0, 0, 0)
         x = self.x_of_force(F_palm)
         sat = self.saturation_gf
-        to_counts = self._to_counts or self._counts_of_grams()
+        to_counts = self._to_counts
         c1 = to_counts(min(share1 * x, sat))
         c2 = to_counts(min((1.0 - share1) * x, sat))
         c3 = to_counts(min(share3 * x, sat))
@@ -195,10 +201,8 @@ class InverseFsrChain:
             def to_counts(g: float) -> int:  # StepTable.__call__, one frame less a call
                 return values[bisect_right(thresholds, g) - 1] if g >= start else exact(g)
 
-            self._to_counts = to_counts
-        else:
-            self._to_counts = exact
-        return self._to_counts
+            return to_counts
+        return exact
 
     def saturation_force(self, share1: float) -> float:
         """F_h above which the forward chain's estimate stops rising (first sensor saturates)."""

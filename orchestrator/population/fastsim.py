@@ -156,7 +156,7 @@ class FastSession:
         self.chain, self._readings = _chain_of(conv, OriginCubic(*cal.fsr.cubic),
                                                float(cal.contact_threshold_n))
         self.fsr = _inverse_chain(FsrConversion(), OriginCubic(*cal.fsr.cubic),
-                                  saturation_gf=float(world.saturation_gf))
+                                  saturation_gf=float(world.saturation_gf), tabulated=True)
         self.force_map = ForceMap(OriginCubic(*cal.force_map))
         s = protocol.safety
         self.limits = SafetyLimits(q_max=s.q_max, f_max_n=s.f_max_n,
