@@ -65,11 +65,12 @@ def _ended(proc: subprocess.CompletedProcess[str], code: int = 1) -> tuple[Path,
     return session, manifest, journal
 
 
-def _dry_run(tmp_path: Path, site: Path, text: str) -> subprocess.CompletedProcess[str]:
+def _dry_run(tmp_path: Path, site: Path, text: str, *more: str
+             ) -> subprocess.CompletedProcess[str]:
     protocol = tmp_path / "hostile.yaml"
     protocol.write_text(text)
     return handshake(["dry-run", str(protocol), "--participant", "H01", "--sessions",
-                      str(tmp_path / "s"), "--quiet"], pythonpath=site)
+                      str(tmp_path / "s"), "--quiet", *more], pythonpath=site)
 
 
 def test_a_step_that_never_returns_on_the_virtual_clock_ends_the_run_and_resume_knows_why(
@@ -139,8 +140,12 @@ def test_ctrl_c_and_sigterm_end_a_run_stuck_in_plugin_code_within_a_second(
     ("on_event", "spins", f"{K} stuck in on_event for 0."),
     ("operate", "raises", f"{K} raised ValueError in operate at hostile_kind.py:"),
     ("operate", "spins", f"{K} stuck in operate for 0."),
+    ("status", "raises", f"{K} raised ValueError in status at hostile_kind.py:"),
+    ("status", "garbage", f"{K} returned 42 from status; allowed: a str"),
+    ("status", "spins", f"{K} stuck in status for 0."),
 ], ids=["on_tick-raises", "start-returns-42", "on_event-returns-42", "on_event-spins",
-        "operate-raises", "operate-spins"])
+        "operate-raises", "operate-spins", "status-raises", "status-returns-42",
+        "status-spins"])
 def test_a_handler_hook_that_raises_returns_garbage_or_hangs_ends_in_one_line(
     hook: str, does: str, expected: str, site: Path, tmp_path: Path
 ) -> None:
@@ -153,6 +158,17 @@ def test_a_handler_hook_that_raises_returns_garbage_or_hangs_ends_in_one_line(
         failed = next(e for e in journal if e["event"] == "plugin_failed")
         assert failed["error"].startswith(expected) and failed["traceback"] == "traceback.txt"
         assert 'raise ValueError("the kind\'s own bug")' in (session / "traceback.txt").read_text()
+
+
+def test_a_status_that_raises_on_the_wall_clock_names_the_kind_and_hook_as_on_the_virtual(
+    site: Path, tmp_path: Path
+) -> None:
+    # with --realtime (as on the rig) the panel refreshes: its status is the same bounded call
+    proc = _dry_run(tmp_path, site, KIND.format(hook="status", does="raises"), "--realtime")
+    session, manifest, _journal = _ended(proc)
+    expected = f"{K} raised ValueError in status at hostile_kind.py:"
+    assert manifest["reason"].startswith(expected), manifest["reason"]
+    assert 'raise ValueError("the kind\'s own bug")' in (session / "traceback.txt").read_text()
 
 
 def test_a_bug_in_a_built_in_handler_ends_in_one_line_with_the_traceback_in_the_session(

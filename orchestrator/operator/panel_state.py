@@ -18,12 +18,14 @@ TRACE_POINTS = 200  # the F_h / F_r plot's points (at 20 snapshots a second: the
 
 @dataclass(frozen=True, slots=True)
 class RunView:
-    """What the panel may read of a run at one tick (``Orchestrator.view``): values, and the
-    trial's handler and questionnaire to ask for their status, keys and prompt."""
+    """What the panel may read of a run at one tick (``Orchestrator.view``): values, the
+    running trial's status, and its handler and questionnaire to ask for keys and prompt."""
 
     plan: Any  # the trial in progress (a schedule.TrialPlan), None before the first
     handler: Any  # the running trial's TrialHandler, None between trials
     sub_state: str | None  # ready | running | questions | suspended; None outside trials
+    status: str  # the running handler's status(), asked once through the run's bounded
+    # calls (plug-in code: the panel never calls it), else the sub-state
     trial_in_phase: tuple[int, int]  # (k, n): the k-th of the phase's n trials
     state_since: float  # when the current state was entered
     last_handshakes: int  # the handshakes of the trial just ended (shown with its questions)
@@ -61,7 +63,7 @@ def snapshot(view: RunView, rec: Any, trace: tuple[tuple[float, float, float], .
         path = [plan.phase_name, f"trial {k}/{n}"]
         if handler is not None and handler.controller:
             path.append(handler.controller)
-        path.append(handler.status() if (handler and sub == "running") else (sub or ""))
+        path.append(view.status)
     total = handler.total_s if (handler and sub == "running") else None
     elapsed = inp.t - (handler.t_start if handler else view.state_since)
     keys = keys_for(sub, handler, view.questionnaire)

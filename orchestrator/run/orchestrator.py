@@ -331,8 +331,10 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
         if self._journal:
             self._flush_journal()
         self._ticks += 1
-        if self.box is not None and self._ticks % self._snapshot_every == 0:
-            self.box.value = self._panel.snapshot(self.view(), rec)
+        if self._ticks % self._snapshot_every == 0:  # a dry run asks the kind's status too:
+            view = self.view()  # a fault in it shows here, not first on the rig
+            if self.box is not None:
+                self.box.value = self._panel.snapshot(view, rec)
         if self.model.state in FINAL_STATES:
             self._stop("machine", "completed" if self.model.state == COMPLETED else
                        (self._end_reason or "aborted"), self._exit_code)
@@ -480,8 +482,11 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
     # ------------------------------------------------------------------ display
     def view(self) -> RunView:
         """The run as the panel may read it (a frozen copy of what it shows)."""
-        plan = self.plan
-        return RunView(plan, self.handler, self.sub_state,
+        plan, handler = self.plan, self.handler
+        running = handler is not None and self.sub_state == "running"
+        status = (self.calls.call(handler, "status", handler.status, check=faults.status_check)
+                  if running and handler is not None else self.sub_state or "")
+        return RunView(plan, handler, self.sub_state, status,
                        self._in_phase[int(plan.index)] if plan is not None else (0, 0),
                        self._state_since, self._last_handshakes, self.questionnaire,
                        self.paused, self.board.stats, self.delay.tau_s,

@@ -95,6 +95,11 @@ def mode_check(value: object) -> str | None:
     return None if callable(getattr(value, STEP, None)) else f"a control mode (with {STEP})"
 
 
+def status_check(value: object) -> str | None:
+    """A return check for ``status``: the few words the panel's state path shows."""
+    return None if isinstance(value, str) else "a str"
+
+
 def escaped(orch: Any, exc: Exception) -> str:
     """The one line for an exception that ended the loop (a PluginFault already is one); its
     traceback is kept with the others, and the journal gets a ``plugin_failed`` event."""

@@ -15,7 +15,7 @@ from orchestrator.control.modes import ControlMode, HoldPosition
 from orchestrator.phases.base import TrialHandler
 from orchestrator.phases.kind import PhaseKind
 
-HOOKS = ("start", "on_tick", "on_event", "operate")
+HOOKS = ("start", "on_tick", "on_event", "operate", "status")
 DOES = ("raises", "garbage", "spins", "blocks")
 
 
@@ -62,6 +62,11 @@ class HostileTrial(TrialHandler):
 
     def on_event(self, event: Any, t: float) -> str | None:
         return self._misbehave()  # type: ignore[no-any-return]
+
+    def status(self) -> str:  # asked only for the panel, never by the trial's own logic
+        if self.spec.hook == "status":
+            return self._misbehave()  # type: ignore[no-any-return]
+        return "holding"
 
 
 class HostileKind(PhaseKind):
