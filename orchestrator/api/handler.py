@@ -72,6 +72,13 @@ class TrialHandler(Generic[S]):
         """A few words for the display's state path (e.g. ``handshaking``)."""
         return "running"
 
+    def handshake_count(self) -> int:
+        """The trial's handshakes so far, for the panel's count (kept on the questions screen).
+        It reads a :class:`HandshakeCounter` kept as ``self.handshakes``, as the built-in
+        kinds keep theirs; a handler that counts otherwise overrides this; else 0."""
+        counter = getattr(self, "handshakes", None)
+        return counter.count if isinstance(counter, HandshakeCounter) else 0
+
 
 class HandshakeCounter:
     """Counts handshakes online: a handshake is a run of Contact = 1 (thesis 6.1.1).

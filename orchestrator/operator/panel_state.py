@@ -26,9 +26,10 @@ class RunView:
     sub_state: str | None  # ready | running | questions | suspended; None outside trials
     status: str  # the running handler's status(), asked once through the run's bounded
     # calls (plug-in code: the panel never calls it), else the sub-state
+    handshakes: int  # the trial's handshake_count(), a bounded call; on its questions, the
+    # count the trial ended with; else 0
     trial_in_phase: tuple[int, int]  # (k, n): the k-th of the phase's n trials
     state_since: float  # when the current state was entered
-    last_handshakes: int  # the handshakes of the trial just ended (shown with its questions)
     questionnaire: Questionnaire | None
     paused: bool
     sensor_stats: Any  # the board's frame counters (dropped, corrupt)
@@ -85,8 +86,7 @@ def snapshot(view: RunView, rec: Any, trace: tuple[tuple[float, float, float], .
         controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
         q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
         contact=inp.contact,
-        handshakes=(getattr(getattr(handler, "handshakes", None), "count", 0) if handler
-                    else view.last_handshakes if sub == "questions" else 0),
+        handshakes=view.handshakes,
         phase_elapsed_s=elapsed, phase_total_s=total, delay_s=view.delay_s,
         late_ticks=view.late_ticks, dropped_frames=stats.dropped,
         corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,

@@ -461,7 +461,7 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
         if handler is None:
             return
         # the questions screen still shows how many handshakes the trial had
-        self._last_handshakes = getattr(getattr(handler, "handshakes", None), "count", 0)
+        self._last_handshakes = self._handshakes(handler)
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
@@ -486,11 +486,18 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
         running = handler is not None and self.sub_state == "running"
         status = (self.calls.call(handler, "status", handler.status, check=faults.status_check)
                   if running and handler is not None else self.sub_state or "")
-        return RunView(plan, handler, self.sub_state, status,
+        shown = (self._handshakes(handler) if handler is not None
+                 else self._last_handshakes if self.sub_state == "questions" else 0)
+        return RunView(plan, handler, self.sub_state, status, shown,
                        self._in_phase[int(plan.index)] if plan is not None else (0, 0),
-                       self._state_since, self._last_handshakes, self.questionnaire,
+                       self._state_since, self.questionnaire,
                        self.paused, self.board.stats, self.delay.tau_s,
                        self.loop.stats.late_ticks, self.protocol.safety.f_h_trip_n)
+
+    def _handshakes(self, handler: TrialHandler) -> int:
+        """The handler's own count (``TrialHandler.handshake_count``), a bounded call."""
+        return self.calls.call(handler, "handshake_count", handler.handshake_count,
+                               check=faults.count_check)
 
     # ------------------------------------------------------------------ the end
     def _finish(self, result: Any) -> RunOutcome:

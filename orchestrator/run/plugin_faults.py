@@ -100,6 +100,12 @@ def status_check(value: object) -> str | None:
     return None if isinstance(value, str) else "a str"
 
 
+def count_check(value: object) -> str | None:
+    """A return check for ``handshake_count``: a whole number, not negative."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return None if ok else "an int >= 0"
+
+
 def escaped(orch: Any, exc: Exception) -> str:
     """The one line for an exception that ended the loop (a PluginFault already is one); its
     traceback is kept with the others, and the journal gets a ``plugin_failed`` event."""
