@@ -70,10 +70,27 @@ DEVICE_COMMANDS = ("run", "dry-run", "resume", "emulate", "validate")
 
 def main(argv: list[str] | None = None) -> ExitCode:
     """Entry point of the ``handshake`` console script."""
-    from orchestrator.protocol.registry import PluginError
+    from orchestrator.operator.signals import Terminated, sigterm_as_interrupt
 
     words = list(sys.argv[1:] if argv is None else argv)
     first = next((w for w in words if not w.startswith("-")), None)
+    try:
+        with sigterm_as_interrupt():  # SIGTERM before a run's own handling ends as Ctrl-C
+            return _command(argv, first)
+    except KeyboardInterrupt as exc:  # outside a run's own handling (loading, planning, ...)
+        how = "SIGTERM" if isinstance(exc, Terminated) else "Ctrl-C"
+        print(f"\nhandshake{' ' + first if first else ''}: interrupted ({how})",
+              file=sys.stderr)
+        return ExitCode.INTERRUPTED
+    finally:
+        if argv is None:  # the program itself, about to exit: see _skip_last_collection
+            _skip_last_collection()
+
+
+def _command(argv: list[str] | None, first: str | None) -> ExitCode:
+    """Parse ``argv`` and run its command; a broken plug-in is one line, exit 2."""
+    from orchestrator.protocol.registry import PluginError
+
     try:  # a command's options may read the registry (the analysis's kinds)
         if first == "emulate":  # its choices are the device plug-ins: a broken one is named
             from orchestrator.devices import device_registry
@@ -99,12 +116,6 @@ def main(argv: list[str] | None = None) -> ExitCode:
     except PluginError as exc:  # a broken plug-in: refused before any port opens
         print(f"handshake {args.command}: {exc}", file=sys.stderr)
         return ExitCode.BAD_INPUT
-    except KeyboardInterrupt:  # Ctrl-C outside a run's own handling (loading, planning, ...)
-        print(f"\nhandshake {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
-        return ExitCode.INTERRUPTED
-    finally:
-        if argv is None:  # the program itself, about to exit: see _skip_last_collection
-            _skip_last_collection()
 
 
 def _skip_last_collection() -> None:

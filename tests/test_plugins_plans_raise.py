@@ -47,7 +47,11 @@ SPINNING = SOURCE.replace("        return [api.PlanDraft(levels=(spec.level,)",
                           "        return [api.PlanDraft(levels=(spec.level,)")
 
 
-def test_ctrl_c_while_plug_in_code_plans_is_one_line_and_exit_130(tmp_path: Path) -> None:
+@pytest.mark.parametrize(("signum", "name"), [(signal.SIGINT, "Ctrl-C"),
+                                            (signal.SIGTERM, "SIGTERM")], ids=["SIGINT", "SIGTERM"])
+def test_ctrl_c_or_sigterm_while_plug_in_code_plans_is_one_line_and_exit_130(
+    signum: int, name: str, tmp_path: Path
+) -> None:
     assert SPINNING != SOURCE
     site = make_dist(tmp_path / "site", "grip-lab",
                      {"handshake.phases": {"grip_hold": "grip_hold:KIND"}},
@@ -64,7 +68,25 @@ def test_ctrl_c_while_plug_in_code_plans_is_one_line_and_exit_130(tmp_path: Path
     while not mark.exists() and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
     assert mark.exists(), proc.communicate(timeout=5)
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(signum)
     _out, err = proc.communicate(timeout=10)
-    assert proc.returncode == 130, err
-    assert "Traceback" not in err and err.strip() == "handshake schedule: interrupted (Ctrl-C)"
+    assert proc.returncode == 130, err  # not 143, death by SIGTERM, as the README's table says
+    assert "Traceback" not in err and err.strip() == f"handshake schedule: interrupted ({name})"
+
+
+def test_a_worker_forked_under_the_commands_sigterm_handling_dies_of_sigterm_as_usual() -> None:
+    # a pool's worker (fork) inherits the parent's handler: it must not raise there
+    script = (
+        "import multiprocessing as mp, os, signal, time\n"
+        "from orchestrator.operator.signals import sigterm_as_interrupt\n"
+        "with sigterm_as_interrupt():\n"
+        "    child = mp.get_context('fork').Process(target=time.sleep, args=(30,))\n"
+        "    child.start()\n"
+        "    time.sleep(0.2)\n"
+        "    child.terminate()\n"
+        "    child.join(10)\n"
+        "    print(child.exitcode)\n")
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True,
+                          text=True, timeout=60, check=False)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == str(-signal.SIGTERM) and "Traceback" not in proc.stderr

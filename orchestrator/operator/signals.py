@@ -212,3 +212,33 @@ def signals_to_emergency(emergency: Callable[[str, str], None]) -> Iterator[list
         thread.join(timeout=1.0)
         os.close(write_fd)
         os.close(read_fd)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM outside a run's own handling: the command ends as for Ctrl-C (every cleanup
+    that Ctrl-C gets runs), with one line and exit 130."""
+
+
+@contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """For the length of a command, in this process only: SIGTERM raises :class:`Terminated`
+    in the main thread (a run replaces this with its emergency path while the hand is on). A
+    process forked meanwhile (a worker pool) inherits the handler, so there it puts the
+    default action back and dies of the signal, as a worker is expected to."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    parent = os.getpid()
+
+    def on_sigterm(signum: int, _frame: Any) -> None:
+        if os.getpid() != parent:
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise Terminated
+
+    old = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old if old is not None else signal.SIG_DFL)
