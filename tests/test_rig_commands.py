@@ -98,6 +98,22 @@ def test_calibrate_fsr_into_the_rig_keeps_its_comments_and_the_old_fit_in_histor
     assert "# q_ref - q0 = a3 F^3 + a2 F^2 + a1 F (4.6)" in text  # the other fits untouched
 
 
+def test_calibrate_fsr_from_several_files_records_a_list_of_files_each_with_its_hash(
+        tmp_path, capsys) -> None:
+    import hashlib
+
+    rig = tmp_path / "lab.yaml"
+    rig.write_text(SIM.read_text())
+    data = [tmp_path / "a.csv", tmp_path / "b.csv"]
+    for f in data:
+        write_fsr_calibration(f)
+    assert main(["calibrate", "fsr", *map(str, data), "--rig", str(rig)]) == 0
+    source = load_rig(rig).calibration["sensor_model"]["source"]  # the profile still validates
+    assert source["file"] == [{"path": str(f), "sha256": hashlib.sha256(f.read_bytes())
+                               .hexdigest()} for f in data]
+    assert len(source["sha256"]) == 64  # all inputs together, as for one file
+
+
 def test_a_first_force_map_goes_under_calibration_and_a_second_starts_the_history() -> None:
     from orchestrator.rigfile import parse_rig
     from orchestrator.rigfile.edit import with_fit

@@ -188,13 +188,19 @@ def _into_rig(args: argparse.Namespace, key: str, fit) -> int:
     from orchestrator.rigfile import RigError, load_rig
     from orchestrator.rigfile.edit import write_fit
 
-    digest = hashlib.sha256()
-    for f in _inputs(args.files):
-        digest.update(f.read_bytes())
+    def sha256(files: list[Path]) -> str:
+        digest = hashlib.sha256()
+        for f in _inputs(files):
+            digest.update(f.read_bytes())
+        return digest.hexdigest()
+
     today = datetime.date.today().isoformat()
     origin = "session" if args.files[0].is_dir() else "file"
-    source = {origin: ", ".join(str(f) for f in args.files), "date": today,
-              "sha256": digest.hexdigest(), "command": f"handshake calibrate {args.what}",
+    named: str | list[dict[str, str]] = str(args.files[0])  # one input: a path, as ever
+    if len(args.files) > 1:  # a YAML list, each input with its own hash
+        named = [{"path": str(f), "sha256": sha256([f])} for f in args.files]
+    source = {origin: named, "date": today,
+              "sha256": sha256(args.files), "command": f"handshake calibrate {args.what}",
               "points": int(len(fit.x)), "r2": round(float(fit.r2), 6)}
     coefficients = [float(f"{c:.6g}") for c in fit.coefficients]
     if key == "fsr":

@@ -26,13 +26,24 @@ SHA256 = {"type": "string", "pattern": "^[0-9a-f]{64}$", "description": "SHA-256
 DATE = {"type": "string", "pattern": "^[0-9]{4}-[0-9]{2}-[0-9]{2}([T ].*)?$",
         "description": "ISO date (YYYY-MM-DD), optionally with a time"}
 
+
+
+def _inputs(what: str) -> dict[str, Any]:
+    """One path (as written before lists were), or a list of paths each with its hash."""
+    path = {"type": "string", "minLength": 1}
+    item = {"type": "object", "properties": {"path": path, "sha256": SHA256},
+            "required": ["path"], "additionalProperties": False}
+    return {"description": f"the fit's {what}: one path, or a list of {{path, sha256}}",
+            "anyOf": [path, {"type": "array", "minItems": 1, "items": item}]}
+
+
 SOURCE = {
     "type": "object",
     "description": "where a fit came from: the fit file or the session, when, and its hash; "
                    "or a published reference",
     "properties": {
-        "file": {"type": "string", "minLength": 1, "description": "fit input file"},
-        "session": {"type": "string", "minLength": 1, "description": "session folder"},
+        "file": _inputs("input file"),
+        "session": _inputs("session folder"),
         "reference": {"type": "string", "minLength": 1, "description": "a published value"},
         "date": DATE,
         "sha256": SHA256,
