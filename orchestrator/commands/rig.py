@@ -105,8 +105,7 @@ def _show(args: argparse.Namespace) -> int:
 
     from orchestrator.operator.table_console import table_console
 
-    title = f"rig {rig.name} ({rig.shown})" + (f" with {protocol.path}" if args.protocol
-                                               else "")
+    title = rig.title + (f" with {protocol.path}" if args.protocol else "")
     table = Table(title=title)
     # a key is copied into a rig file as it is: never cut; the rest folds on a narrow screen
     table.add_column("key", no_wrap=True, min_width=max(map(len, lay.values), default=3))
@@ -118,4 +117,7 @@ def _show(args: argparse.Namespace) -> int:
     note = lay.override_note()
     if note:
         print(note, file=sys.stderr)
+    from orchestrator import shipped
+
+    print(f"shipped rigs (--rig NAME): {', '.join(shipped.rig_names())}")
     return ExitCode.OK

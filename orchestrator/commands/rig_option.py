@@ -6,18 +6,22 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-REAL_HELP = ("rig profile (docs/rig.md): its devices, calibration and safety bounds "
-             "(default: $HANDSHAKE_RIG, else ./rig.yaml, else ~/.config/handshake/rig.yaml, "
-             "else the shipped simulated rig rigs/sim.yaml)")
+REAL_HELP = ("rig profile (docs/rig.md): its devices, calibration and safety bounds; a file, "
+             "or a shipped rig's name ({names}) (default: $HANDSHAKE_RIG, else ./rig.yaml, "
+             "else ~/.config/handshake/rig.yaml, else the shipped simulated rig 'sim')")
 DRY_HELP = ("rig profile (docs/rig.md) whose settings and calibration the simulated devices "
-            "use (default: $HANDSHAKE_RIG, else the shipped simulated rig rigs/sim.yaml)")
+            "use; a file, or a shipped rig's name ({names}) (default: $HANDSHAKE_RIG, else "
+            "the shipped simulated rig 'sim')")
 
 
 def add_argument(parser: argparse.ArgumentParser, *, real: bool) -> None:
     """``--rig FILE``; ``real``: the command may drive the real rig (the help says where the
     default profile is looked for)."""
-    parser.add_argument("--rig", metavar="FILE", default=None,
-                        help=REAL_HELP if real else DRY_HELP)
+    from orchestrator import shipped
+
+    names = ", ".join(shipped.rig_names())
+    parser.add_argument("--rig", metavar="FILE|NAME", default=None,
+                        help=(REAL_HELP if real else DRY_HELP).format(names=names))
 
 
 def rig_of(args: argparse.Namespace, *, real: bool) -> Any:

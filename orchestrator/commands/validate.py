@@ -29,9 +29,14 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 
 def _is_rig(name: str) -> bool:
-    """A rig profile rather than a protocol: a mapping with ``devices:`` and no ``phases:``."""
+    """A rig profile rather than a protocol: a mapping with ``devices:`` and no ``phases:``;
+    or the bare name of a shipped rig profile (``sim``)."""
     import yaml
 
+    from orchestrator import shipped
+
+    if not Path(name).exists() and len(Path(name).parts) == 1:
+        return shipped.rig_path(name) is not None and shipped.protocol_path(name) is None
     try:
         data = yaml.safe_load(Path(name).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError, RecursionError):
@@ -61,7 +66,7 @@ def run(args: argparse.Namespace) -> int:
                     print(problem, file=sys.stderr)
                 continue
             if not args.quiet:
-                print(f"{name}: ok: rig {r.name}, hand {r.hand.driver} on {r.hand.port}, "
+                print(f"{name}: ok: {r.title}, hand {r.hand.driver} on {r.hand.port}, "
                       f"sensors {r.sensors.driver} on {r.sensors.port}, sha256 "
                       f"{r.sha256[:12]}")
             continue
@@ -87,5 +92,5 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             kinds = ", ".join(ph.name for ph in p.phases)
             print(f"{name}: ok: {p.name}, {len(p.phases)} phase(s) [{kinds}], "
-                  f"sha256 {p.sha256[:12]}, on rig {rig.name} ({rig.shown})")
+                  f"sha256 {p.sha256[:12]}, on {rig.title}")
     return ExitCode.BAD_INPUT if bad else ExitCode.OK

@@ -92,7 +92,7 @@ def load_protocol(path: str | Path, registry: Registry | None = None) -> Protoco
     name = str(p)
     try:
         text, raw = read_text(p, "a readable YAML file, or a shipped protocol's name "
-                                 "(`handshake protocols` lists them)")
+                                 "(`handshake protocols` lists them)" + shipped.missing_hint(p))
     except UnreadableFile as exc:
         raise ProtocolError([exc.problem]) from None
     problems, data = _analyse(text, name, reg)

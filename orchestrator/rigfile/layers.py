@@ -99,7 +99,7 @@ class Layered:
         """The one line a run prints when its protocol overrides the rig, or None."""
         if not self.overrides:
             return None
-        rig = self.rig.shown if self.rig else "the rig profile"
+        rig = self.rig.described if self.rig else "the rig profile"
         blocks = sorted({k.split(".", 1)[0] + ":" for k in self.overrides})
         first = self.values[self.overrides[0]].at
         return (f"note: the protocol carries {' and '.join(blocks)} (from {first}); its "

@@ -36,7 +36,7 @@ class Choice:
 def sim_rig() -> Choice:
     path = shipped.rig_path("sim")
     if path is None:  # a broken install: the package data is missing
-        raise LaunchError("the shipped simulated rig rigs/sim.yaml is missing from the "
+        raise LaunchError("the shipped simulated rig 'sim' is missing from the "
                           "installation; reinstall handshake, or pass --rig FILE")
     return Choice(path, "rigs/sim.yaml", "the shipped simulated rig")
 
@@ -45,7 +45,7 @@ def _given(arg: str, how: str) -> Choice:
     path = Path(arg).expanduser()
     if not path.exists() and len(path.parts) == 1:  # a bare name: a shipped profile
         found = shipped.rig_path(arg)
-        if found is not None:
+        if found is not None:  # shown as in manifests; messages say "the shipped rig 'sim'"
             return Choice(found, f"rigs/{found.name}", how)
     return Choice(path, str(arg), how)
 

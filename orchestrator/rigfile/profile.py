@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from orchestrator import shipped
 from orchestrator.protocol.explain import schema_problems
 from orchestrator.rigfile.schema import rig_validator
 from orchestrator.spec.problems import Problem, ProtocolError
@@ -76,6 +77,19 @@ class RigProfile:
     def line(self, path: Path_) -> int:
         return self.doc.locate(path, key=True)[0]
 
+    @property
+    def described(self) -> str:
+        """How messages name the profile's file: ``the shipped rig 'sim'`` for package data
+        (an installed wheel has no ``rigs/`` folder to open), else its path."""
+        name = shipped.rig_name_of(self.path)
+        return f"the shipped rig '{name}'" if name else self.shown
+
+    @property
+    def title(self) -> str:
+        """``the shipped rig 'sim'``, or ``rig NAME (path)``."""
+        shown = self.described
+        return shown if shown != self.shown else f"rig {self.name} ({self.shown})"
+
     def at(self, path: Path_) -> str:
         """``file:line`` of the key at ``path`` (its nearest given ancestor when absent)."""
         return f"{self.shown}:{self.line(path)}"
@@ -116,11 +130,16 @@ def parse_rig(text: str, filename: str, path: Path | None = None,
 
 
 def load_rig(path: str | Path, shown: str | None = None) -> RigProfile:
-    """Read and check a rig profile file; raises RigError. Never opens a port."""
+    """Read and check a rig profile file, or the shipped profile a bare name such as ``sim``
+    names; raises RigError. Never opens a port."""
     p = Path(path)
+    if not p.exists() and len(p.parts) == 1 and shipped.rig_path(p.name) is not None:
+        p = shipped.rig_path(p.name) or p
+        shown = shown or f"rigs/{p.name}"
     try:
         text, _raw = read_text(p, "a readable rig profile (YAML; `handshake rig init` writes "
-                                  "one)")
+                                  "one), or a shipped rig's name (" + ", ".join(
+                                      shipped.rig_names()) + ")" + shipped.missing_hint(p))
     except UnreadableFile as exc:
         raise RigError([exc.problem]) from None
     return parse_rig(text, shown or str(p), p, shown)

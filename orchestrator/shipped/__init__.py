@@ -64,6 +64,28 @@ def rig_names() -> list[str]:
                   if f.is_file() and f.name.endswith(SUFFIX))
 
 
+def rig_name_of(path: Path) -> str | None:
+    """The name of the shipped rig profile at ``path``, or None for any other file."""
+    found = rig_path(path.name) if path.name.endswith(SUFFIX) else None
+    try:
+        return path.name[: -len(SUFFIX)] if found and found.samefile(path) else None
+    except OSError:
+        return None
+
+
+def missing_hint(path: str | Path) -> str:
+    """For a missing ``rigs/sim.yaml``-like path whose file name is a shipped rig's or
+    protocol's: ``; the shipped rig 'sim' is named by its name alone: sim`` (an installed
+    wheel has no ``rigs/`` or ``protocols/`` folder, only the names); else ``""``."""
+    name = Path(path).name
+    stem = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
+    if Path(path).exists() or len(Path(path).parts) == 1:
+        return ""
+    what = ("rig" if stem in rig_names() else "protocol" if stem in protocol_names()
+            else None)
+    return f"; for the shipped {what} '{stem}', give its name alone: {stem}" if what else ""
+
+
 def rig_path(name: str = "sim") -> Path | None:
     """The shipped rig profile called ``name`` (``sim`` or ``sim.yaml``), or None."""
     stem = name[: -len(SUFFIX)] if name.endswith(SUFFIX) else name
