@@ -151,6 +151,11 @@ class Calls:
         return "Stack of the stuck thread (most recent call last):\n" + "".join(
             traceback.format_stack(frame))
 
+    @property
+    def parked(self) -> bool:
+        """Another thread ended the run for a stuck loop thread: call no outside code now."""
+        return self._parked.is_set()
+
     def park(self) -> None:
         """From now on the loop's thread stops when it comes back from outside code."""
         self._parked.set()

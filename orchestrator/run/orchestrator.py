@@ -495,7 +495,11 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
                        self.loop.stats.late_ticks, self.protocol.safety.f_h_trip_n)
 
     def _handshakes(self, handler: TrialHandler) -> int:
-        """The handler's own count (``TrialHandler.handshake_count``), a bounded call."""
+        """The handler's own count (``TrialHandler.handshake_count``), a bounded call; 0 once
+        the run was taken over from a stuck loop thread (its end is written without asking
+        plug-in code, which may be stuck too)."""
+        if self.calls.parked:
+            return 0
         return self.calls.call(handler, "handshake_count", handler.handshake_count,
                                check=faults.count_check)
 
