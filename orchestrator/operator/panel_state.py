@@ -18,15 +18,18 @@ TRACE_POINTS = 200  # the F_h / F_r plot's points (at 20 snapshots a second: the
 
 @dataclass(frozen=True, slots=True)
 class RunView:
-    """What the panel may read of a run at one tick (``Orchestrator.view``): values, and the
-    trial's handler and questionnaire to ask for their status, keys and prompt."""
+    """What the panel may read of a run at one tick (``Orchestrator.view``): values, the
+    running trial's status, and its handler and questionnaire to ask for keys and prompt."""
 
     plan: Any  # the trial in progress (a schedule.TrialPlan), None before the first
     handler: Any  # the running trial's TrialHandler, None between trials
     sub_state: str | None  # ready | running | questions | suspended; None outside trials
+    status: str  # the running handler's status(), asked once through the run's bounded
+    # calls (plug-in code: the panel never calls it), else the sub-state
+    handshakes: int  # the trial's handshake_count(), a bounded call; on its questions, the
+    # count the trial ended with; else 0
     trial_in_phase: tuple[int, int]  # (k, n): the k-th of the phase's n trials
     state_since: float  # when the current state was entered
-    last_handshakes: int  # the handshakes of the trial just ended (shown with its questions)
     questionnaire: Questionnaire | None
     paused: bool
     sensor_stats: Any  # the board's frame counters (dropped, corrupt)
@@ -61,7 +64,7 @@ def snapshot(view: RunView, rec: Any, trace: tuple[tuple[float, float, float], .
         path = [plan.phase_name, f"trial {k}/{n}"]
         if handler is not None and handler.controller:
             path.append(handler.controller)
-        path.append(handler.status() if (handler and sub == "running") else (sub or ""))
+        path.append(view.status)
     total = handler.total_s if (handler and sub == "running") else None
     elapsed = inp.t - (handler.t_start if handler else view.state_since)
     keys = keys_for(sub, handler, view.questionnaire)
@@ -83,8 +86,7 @@ def snapshot(view: RunView, rec: Any, trace: tuple[tuple[float, float, float], .
         controller=handler.controller if handler else None, F_h=inp.F_h, F_r=rec.F_r,
         q_ref=rec.q_ref, q_output=inp.q_output, current_ma=inp.current_ma,
         contact=inp.contact,
-        handshakes=(getattr(getattr(handler, "handshakes", None), "count", 0) if handler
-                    else view.last_handshakes if sub == "questions" else 0),
+        handshakes=view.handshakes,
         phase_elapsed_s=elapsed, phase_total_s=total, delay_s=view.delay_s,
         late_ticks=view.late_ticks, dropped_frames=stats.dropped,
         corrupt_frames=stats.corrupt, warnings=tuple(warnings), keys=keys,

@@ -331,8 +331,10 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
         if self._journal:
             self._flush_journal()
         self._ticks += 1
-        if self.box is not None and self._ticks % self._snapshot_every == 0:
-            self.box.value = self._panel.snapshot(self.view(), rec)
+        if self._ticks % self._snapshot_every == 0:  # a dry run asks the kind's status too:
+            view = self.view()  # a fault in it shows here, not first on the rig
+            if self.box is not None:
+                self.box.value = self._panel.snapshot(view, rec)
         if self.model.state in FINAL_STATES:
             self._stop("machine", "completed" if self.model.state == COMPLETED else
                        (self._end_reason or "aborted"), self._exit_code)
@@ -459,7 +461,7 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
         if handler is None:
             return
         # the questions screen still shows how many handshakes the trial had
-        self._last_handshakes = getattr(getattr(handler, "handshakes", None), "count", 0)
+        self._last_handshakes = self._handshakes(handler)
         details = dict(handler.outcome.details)
         self.note("machine", "trial_ended", trial=self.plan.index, completed=completed,
                   duration_s=round(t - handler.t_start, 4), **details)
@@ -480,12 +482,26 @@ class Orchestrator(RunRecord, RunStates, Q0Rules):
     # ------------------------------------------------------------------ display
     def view(self) -> RunView:
         """The run as the panel may read it (a frozen copy of what it shows)."""
-        plan = self.plan
-        return RunView(plan, self.handler, self.sub_state,
+        plan, handler = self.plan, self.handler
+        running = handler is not None and self.sub_state == "running"
+        status = (self.calls.call(handler, "status", handler.status, check=faults.status_check)
+                  if running and handler is not None else self.sub_state or "")
+        shown = (self._handshakes(handler) if handler is not None
+                 else self._last_handshakes if self.sub_state == "questions" else 0)
+        return RunView(plan, handler, self.sub_state, status, shown,
                        self._in_phase[int(plan.index)] if plan is not None else (0, 0),
-                       self._state_since, self._last_handshakes, self.questionnaire,
+                       self._state_since, self.questionnaire,
                        self.paused, self.board.stats, self.delay.tau_s,
                        self.loop.stats.late_ticks, self.protocol.safety.f_h_trip_n)
+
+    def _handshakes(self, handler: TrialHandler) -> int:
+        """The handler's own count (``TrialHandler.handshake_count``), a bounded call; 0 once
+        the run was taken over from a stuck loop thread (its end is written without asking
+        plug-in code, which may be stuck too)."""
+        if self.calls.parked:
+            return 0
+        return self.calls.call(handler, "handshake_count", handler.handshake_count,
+                               check=faults.count_check)
 
     # ------------------------------------------------------------------ the end
     def _finish(self, result: Any) -> RunOutcome:

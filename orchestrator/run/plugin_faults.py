@@ -95,6 +95,17 @@ def mode_check(value: object) -> str | None:
     return None if callable(getattr(value, STEP, None)) else f"a control mode (with {STEP})"
 
 
+def status_check(value: object) -> str | None:
+    """A return check for ``status``: the few words the panel's state path shows."""
+    return None if isinstance(value, str) else "a str"
+
+
+def count_check(value: object) -> str | None:
+    """A return check for ``handshake_count``: a whole number, not negative."""
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return None if ok else "an int >= 0"
+
+
 def escaped(orch: Any, exc: Exception) -> str:
     """The one line for an exception that ended the loop (a PluginFault already is one); its
     traceback is kept with the others, and the journal gets a ``plugin_failed`` event."""
