@@ -197,3 +197,15 @@ def pty_rig(tmp_path: Path) -> Iterator[tuple[str, str, Path]]:
 
     with pty_emulators(tmp_path) as ports:
         yield ports
+
+
+def one_line(done: subprocess.CompletedProcess) -> str:
+    """Our message is one line; a forced start's doctor findings (machine-dependent, e.g. the
+    timer check on a loaded VM) come before it and end with the --force warning."""
+    assert "Traceback" not in done.stderr
+    lines = done.stderr.strip().splitlines()
+    if "warning: started with --force despite the problems above" in lines:
+        lines = lines[lines.index("warning: started with --force despite the problems "
+                                  "above") + 1:]
+    assert len(lines) == 1, lines
+    return lines[0]

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from hardware.qb import codec
 from hardware.qb.wiretap import read_tap
-from tests.conftest import read_line_matching, stop_process
+from tests.conftest import one_line, read_line_matching, stop_process
 
 REPO = Path(__file__).resolve().parents[1]
 ENV = {**os.environ, "PYTHONPATH": str(REPO)}
@@ -27,18 +27,6 @@ def emulate(*args: str) -> tuple[subprocess.Popen, str]:
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "emulate", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, cwd=REPO, env=ENV)
     return proc, read_line_matching(proc.stdout, r"/dev/pts/\d+", 10)
-
-
-def one_line(done: subprocess.CompletedProcess) -> str:
-    """Our message is one line; a forced start's doctor findings (machine-dependent, e.g. the
-    timer check on a loaded VM) come before it and end with the --force warning."""
-    assert "Traceback" not in done.stderr
-    lines = done.stderr.strip().splitlines()
-    if "warning: started with --force despite the problems above" in lines:
-        lines = lines[lines.index("warning: started with --force despite the problems "
-                                  "above") + 1:]
-    assert len(lines) == 1, lines
-    return lines[0]
 
 
 def test_run_without_hand_asks_for_the_port_and_suggests_ports_or_dry_run(tmp_path):

@@ -23,6 +23,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tests.conftest import one_line
 from tests.terminal_drive import (
     LATENCIES_MS,
     PTY_REALTIME,
@@ -338,8 +339,7 @@ def test_a_second_resume_or_run_is_refused_and_x_is_one_key_after_stop_and_conti
         other = subprocess.run(run_args(rig, tmp_path / "other", "W06"), capture_output=True,
                                text=True, stdin=subprocess.DEVNULL, cwd=tmp_path, timeout=60)
         assert other.returncode == 2, other.stderr
-        refusal = other.stderr.strip().splitlines()
-        assert len(refusal) == 1 and f"in use by pid {pid}" in refusal[0], refusal
+        assert f"in use by pid {pid}" in one_line(other)
         assert not list((tmp_path / "other").glob("*/*/manifest.json"))
         assert json.loads((folder / "manifest.json").read_text())["status"] == "running"
         assert refs(tap)[-1][1] > HIGH_Q  # the live run still drives the hand
