@@ -29,6 +29,17 @@ def make_dist(root: Path, name: str, entry_points: dict[str, dict[str, str]],
     return root
 
 
+def hostile_site(root: Path, dist: str, kind: str, module: str, version: str) -> Path:
+    """A site holding the hostile controller (``hostile-lab``, type ``hostile``) and the
+    hostile kind ``kind`` of distribution ``dist``, from ``tests/data/plugins/MODULE.py``."""
+    plugins = ROOT / "tests" / "data" / "plugins"
+    make_dist(root, "hostile-lab",
+              {"handshake.controllers": {"hostile": "hostile_controller:HOSTILE"}},
+              {"hostile_controller.py": (plugins / "hostile_controller.py").read_text()})
+    return make_dist(root, dist, {"handshake.phases": {kind: f"{module}:KIND"}},
+                     {f"{module}.py": (plugins / f"{module}.py").read_text()}, version=version)
+
+
 def handshake(args: list[str], pythonpath: Path | None = None, cwd: Path = ROOT,
               timeout: float = 120) -> subprocess.CompletedProcess[str]:
     """Run the ``handshake`` command in a fresh interpreter (so entry points are read anew)."""

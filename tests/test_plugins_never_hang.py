@@ -17,7 +17,7 @@ from typing import Any
 
 import pytest
 
-from tests.plugin_dists import ROOT, handshake, make_dist
+from tests.plugin_dists import ROOT, handshake, hostile_site
 
 CONTROLLER = """\
 name: hostile
@@ -39,14 +39,8 @@ K = "phase kind 'hostile_hold' (from hostile-kinds 2.3)"
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    plugins = ROOT / "tests" / "data" / "plugins"
-    root = tmp_path_factory.mktemp("site")
-    make_dist(root, "hostile-lab",
-              {"handshake.controllers": {"hostile": "hostile_controller:HOSTILE"}},
-              {"hostile_controller.py": (plugins / "hostile_controller.py").read_text()})
-    return make_dist(root, "hostile-kinds",
-                     {"handshake.phases": {"hostile_hold": "hostile_kind:KIND"}},
-                     {"hostile_kind.py": (plugins / "hostile_kind.py").read_text()}, version="2.3")
+    return hostile_site(tmp_path_factory.mktemp("site"), "hostile-kinds", "hostile_hold",
+                        "hostile_kind", "2.3")
 
 
 def _ended(proc: subprocess.CompletedProcess[str], code: int = 1) -> tuple[Path, dict[str, Any],

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.plugin_dists import ROOT, handshake, make_dist
+from tests.plugin_dists import ROOT, handshake, hostile_site
 
 CONTROLLER = """\
 name: hostile_power
@@ -41,15 +41,8 @@ K = "phase kind 'hostile_study' (from hostile-study 0.3)"
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    plugins = ROOT / "tests" / "data" / "plugins"
-    root = tmp_path_factory.mktemp("site")
-    make_dist(root, "hostile-lab",
-              {"handshake.controllers": {"hostile": "hostile_controller:HOSTILE"}},
-              {"hostile_controller.py": (plugins / "hostile_controller.py").read_text()})
-    return make_dist(root, "hostile-study",
-                     {"handshake.phases": {"hostile_study": "hostile_study:KIND"}},
-                     {"hostile_study.py": (plugins / "hostile_study.py").read_text()},
-                     version="0.3")
+    return hostile_site(tmp_path_factory.mktemp("site"), "hostile-study", "hostile_study",
+                        "hostile_study", "0.3")
 
 
 def _power(protocol: Path, effect: str, jobs: int) -> list[str]:
