@@ -7,6 +7,7 @@ clones the repository. Facts from them live in docs/model.md, docs/architecture.
 docs/hardware.md and docs/protocol-qb.md.
 """
 
+# not timing: reads files; 'realtime' is only in a quoted sample
 from __future__ import annotations
 
 import re

@@ -1,5 +1,6 @@
 """The sensor-board frame codec: exact bytes, and robustness against any damage on the wire."""
 
+# not timing: pure codec tests; 'simavr' is only in a test's name
 from __future__ import annotations
 
 import pytest

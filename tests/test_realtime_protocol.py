@@ -1,6 +1,7 @@
 """A protocol's ``realtime:`` section: validated by the schema, built into RealtimeSettings, and
 overridden by ``--rt`` on the command line."""
 
+# not timing: parses the realtime: section; no thread runs
 from __future__ import annotations
 
 from pathlib import Path

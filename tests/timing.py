@@ -22,13 +22,16 @@ _WALL_CLOCK = re.compile(
     r"stall_guard|perf_counter|monotonic\(|realtime|latency|lateness|MonotonicClock"
     r"|check_hand|check_sensor|OPEN_BOUND|pty_emulators|serve_pty|openpty|tmux|pexpect"
     r"|simavr|SimulatedArduino")
+# a module the patterns catch by a word alone (a test's name, a quoted sample) says so, and why
+_NOT_TIMING = re.compile(r"^# not timing: \S", re.M)
 
 
 @cache
 def times_the_wall(path: Path) -> bool:
     """Whether the test module at ``path`` depends on wall-clock timing."""
     try:
-        return _WALL_CLOCK.search(path.read_text(encoding="utf-8")) is not None
+        text = path.read_text(encoding="utf-8")
+        return _WALL_CLOCK.search(text) is not None and _NOT_TIMING.search(text) is None
     except OSError:  # not a file pytest can read back: keep it alone, to be safe
         return True
 
