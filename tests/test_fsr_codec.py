@@ -22,11 +22,13 @@ replies = st.one_of(
     st.builds(lambda r: codec.Reply("R", (str(r),)), st.integers(1, 200)),
     st.builds(lambda v: codec.Reply("S", (str(v),)), st.integers(0, 1)),
     st.builds(lambda c: codec.Reply("C", (str(c),)), st.integers(3, 4)),
+    st.builds(lambda k: codec.Reply("K", (str(k),)), st.integers(0, codec.MAX_BEACON_HZ)),
     st.sampled_from([codec.Reply("E", ("rate",)), codec.Reply("E", ("command",))]),
     st.builds(codec.Banner, st.sampled_from(["1.0.0", "2.3.4"]), st.integers(1, 200),
               st.integers(3, 4)),
 )
-frames = st.one_of(data_frames, replies)
+beacons = st.builds(codec.Beacon, u32)
+frames = st.one_of(data_frames, beacons, replies)
 
 
 def test_crc_is_ccitt_false_as_the_firmware_computes_it():
@@ -40,8 +42,17 @@ def test_banner_bytes_match_what_the_real_firmware_sent_in_simavr():
     )
 
 
+def test_beacon_bytes_match_what_the_real_firmware_sent_in_simavr():
+    assert codec.encode_beacon(583152) == b"$T,583152*0235\n"
+    assert codec.decode_line(b"$T,583152*0235\n") == codec.Beacon(583152)
+    assert codec.beacon_size(codec.Beacon(583152)) == len(b"$T,583152*0235\n")
+    assert codec.decode_line(b"$K,500*" + b"%04X\n" % codec.crc16(b"K,500")) == codec.Reply(
+        "K", ("500",))
+
+
 def test_commands_are_plain_lines():
     assert codec.encode_command("R", 100) == b"R100\n"
+    assert codec.encode_command("K", 500) == b"K500\n"
     assert codec.encode_command("S", 0) == b"S0\n"
     assert codec.encode_command("P") == b"P\n"
     with pytest.raises(FrameError):
@@ -64,6 +75,8 @@ def test_every_frame_round_trips(frame):
         b"$D,1,2,3,4,1024*" + b"%04X" % codec.crc16(b"D,1,2,3,4,1024"),  # 11-bit reading
         b"$D,+1,2,3,4,5*" + b"%04X" % codec.crc16(b"D,+1,2,3,4,5"),  # a sign int() would take
         b"$X,1*" + b"%04X" % codec.crc16(b"X,1"),
+        b"$T,1,2*" + b"%04X" % codec.crc16(b"T,1,2"),  # a beacon carries one number
+        b"$T,4294967296*" + b"%04X" % codec.crc16(b"T,4294967296"),  # past 32 bits
         b"D,1,2,3,4,5*CBCD",
         b"",
     ],
@@ -78,6 +91,8 @@ def test_encoders_refuse_values_the_wire_cannot_carry():
         codec.encode_data(codec.U32, 0, (0, 0, 0))
     with pytest.raises(FrameError):
         codec.encode_data(0, 0, (0, 0, 1024))
+    with pytest.raises(FrameError):
+        codec.encode_beacon(codec.U32)
 
 
 @given(st.lists(frames, min_size=1, max_size=20), st.lists(st.integers(1, 40), max_size=30))

@@ -4,8 +4,9 @@
 //   board -> host  $<body>*<CRC-16/CCITT-FALSE of body, 4 upper-case hex>\n
 //     $B,fsr_board,<version>,<rate_hz>,<channels>  banner, at reset and on "V"
 //     $D,<seq>,<t_us>,<a0>,<a1>,<a2>[,<a3>]        one sample
-//     $P,<t_us>,<seq>  $R,<hz>  $S,<0|1>  $C,<n>  $E,<what>   replies
-//   host -> board  R<hz>\n  S0\n  S1\n  C3\n  C4\n  P\n  V\n
+//     $T,<t_us>                                    a time beacon (after "K<hz>", hz > 0)
+//     $P,<t_us>,<seq>  $R,<hz>  $S,<0|1>  $C,<n>  $K,<hz>  $E,<what>   replies
+//   host -> board  R<hz>\n  S0\n  S1\n  C3\n  C4\n  K<hz>\n  P\n  V\n
 //
 // Plain Arduino C++: builds with the Arduino IDE, arduino-cli, or ../build.py.
 
@@ -18,6 +19,10 @@ static const unsigned int DEFAULT_RATE_HZ = 100;
 // 200 Hz x a 50-byte worst-case 4-channel frame is 10 kB/s, under 115200 baud's 11.5 kB/s.
 static const unsigned int MAX_RATE_HZ = 200;
 static const uint8_t PINS[4] = {A0, A1, A2, A3};
+static const unsigned int MAX_BEACON_HZ = 1000;
+// The longest beacon, $T,4294967295*XXXX\n, is 19 bytes: 1.65 ms at 115200 baud. A beacon is
+// only sent if it is out before the next sample is due, so it never delays one.
+static const unsigned long BEACON_WIRE_US = 1700;
 
 static unsigned int rateHz = DEFAULT_RATE_HZ;
 static unsigned long periodUs = 1000000UL / DEFAULT_RATE_HZ;
@@ -25,6 +30,9 @@ static unsigned long nextDueUs = 0;  // absolute deadline: no drift from loop ji
 static unsigned long seq = 0;
 static uint8_t channels = 3;
 static bool streaming = true;  // stream from reset so the Serial Plotter works out of the box
+static unsigned int beaconHz = 0;  // off from reset: a host that never asks sees no beacon
+static unsigned long beaconGapUs = 0;
+static unsigned long lastBeaconUs = 0;
 
 static char cmd[16];
 static uint8_t cmdLen = 0;
@@ -115,6 +123,12 @@ static void handleCommand() {
       if (!hasNumber || v < 3 || v > 4) return sendError("channels");
       channels = (uint8_t)v;
       return sendReply('C', channels);
+    case 'K':
+      if (!hasNumber || v > MAX_BEACON_HZ) return sendError("beacon");
+      beaconHz = (unsigned int)v;
+      beaconGapUs = beaconHz ? 1000000UL / beaconHz : 0;
+      lastBeaconUs = micros() - beaconGapUs;
+      return sendReply('K', beaconHz);
     case 'P':
       bodyStart('P');
       bodyNum(micros());
@@ -158,6 +172,19 @@ static void sample() {
   seq++;
 }
 
+// A beacon carries only micros(), read as it goes out on an idle line (the transmit buffer
+// empty): between samples, a frame that waited behind nothing, for the host's clock fit.
+static void maybeBeacon(unsigned long now) {
+  if (beaconGapUs == 0 || now - lastBeaconUs < beaconGapUs) return;
+  if ((long)(nextDueUs - now) <= (long)BEACON_WIRE_US) return;
+  if (Serial.availableForWrite() < SERIAL_TX_BUFFER_SIZE - 1) return;
+  unsigned long t = micros();
+  bodyStart('T');
+  bodyNum(t);
+  bodySend();
+  lastBeaconUs = t;
+}
+
 void setup() {
   Serial.begin(BAUD);
   sendBanner();
@@ -168,7 +195,7 @@ void loop() {
   pollCommands();
   if (!streaming) return;
   unsigned long now = micros();
-  if ((long)(now - nextDueUs) < 0) return;
+  if ((long)(now - nextDueUs) < 0) return maybeBeacon(now);
   sample();
   nextDueUs += periodUs;
   // More than a period behind (serial back-pressure): skip the missed deadlines and count them

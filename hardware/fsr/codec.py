@@ -9,17 +9,21 @@ kind        fields                                            when
 ==========  ================================================  =========================
 ``D``       seq, t_us, a0, a1, a2 [, a3]                      each sample
 ``B``       ``fsr_board``, version, rate_hz, channels         at reset and on ``V``
+``T``       t_us                                              a time beacon (``K<hz>``)
 ``P``       t_us, seq                                         reply to ``P``
 ``R``       rate_hz                                           reply to ``R<hz>``
 ``S``       0 or 1                                            reply to ``S0`` / ``S1``
 ``C``       channels (3 or 4)                                 reply to ``C3`` / ``C4``
+``K``       beacon rate limit in Hz (0: off)                  reply to ``K<hz>``
 ``E``       what was refused (``rate``, ``command``, ...)     a refused command
 ==========  ================================================  =========================
 
 ``seq`` and ``t_us`` are the board's unsigned 32-bit counters (``t_us`` is ``micros()``, which
 wraps after 71.6 min); readings are 10-bit counts. Host commands are plain lines
 (``R100\\n``, ``S1\\n``, ``C4\\n``, ``P\\n``, ``V\\n``) without a checksum: the board answers
-every accepted one, so the host sees whether it arrived.
+every accepted one, so the host sees whether it arrived. A beacon carries only the board's
+time, stamped as it goes out on an idle line: between samples it gives the host's clock fit
+more frames that nothing held back (docs/model.md, "One clock").
 """
 
 from __future__ import annotations
@@ -36,8 +40,9 @@ ADC_MAX = 1023
 MAX_LINE = 96  # longest valid frame is ~56 bytes; a longer line without '\n' is garbage
 BOARD_NAME = "fsr_board"
 _HEX = frozenset(b"0123456789ABCDEF")
-_REPLY_KINDS = frozenset("PRSCE")
-_REPLY_FIELDS = {"P": 2, "R": 1, "S": 1, "C": 1, "E": 1}
+_REPLY_KINDS = frozenset("PRSCKE")
+_REPLY_FIELDS = {"P": 2, "R": 1, "S": 1, "C": 1, "K": 1, "E": 1}
+MAX_BEACON_HZ = 1000  # as the firmware: K0..K1000
 # a sample line that is well formed; its checksum and ranges are still to be checked. Bytes
 # patterns: \d is ASCII digits only, as bytes.isdigit. Anything else takes the general path.
 _DATA_LINE = re.compile(
@@ -54,6 +59,12 @@ class DataFrame(NamedTuple):
     seq: int
     t_us: int
     raw: tuple[int, ...]
+
+
+class Beacon(NamedTuple):
+    """A time beacon: the board's ``micros()`` as the frame went out on an idle line."""
+
+    t_us: int
 
 
 @dataclass(frozen=True, slots=True)
@@ -73,7 +84,7 @@ class Reply:
     fields: tuple[str, ...]
 
 
-Frame = DataFrame | Banner | Reply
+Frame = DataFrame | Beacon | Banner | Reply
 
 
 def crc16(body: bytes) -> int:
@@ -104,6 +115,18 @@ def data_frame_size(frame: DataFrame) -> int:
     return 8 + len(fields) + sum(len(str(v)) for v in fields)
 
 
+def encode_beacon(t_us: int) -> bytes:
+    """The bytes of one time beacon, as the firmware sends them."""
+    if not 0 <= t_us < U32:
+        raise FrameError(f"t_us {t_us} outside 32 bits")
+    return _frame(b"T,%d" % t_us)
+
+
+def beacon_size(beacon: Beacon) -> int:
+    """How many bytes ``beacon`` takes on the wire (``$T,<t_us>*CRC\n``)."""
+    return 9 + len(str(beacon.t_us))
+
+
 def encode_banner(version: str, rate_hz: int, channels: int) -> bytes:
     """The reset banner."""
     return _frame(b"B,%s,%s,%d,%d" % (BOARD_NAME.encode(), version.encode("ascii"), rate_hz,
@@ -118,8 +141,8 @@ def encode_reply(kind: str, *fields: object) -> bytes:
 
 
 def encode_command(letter: str, value: int | None = None) -> bytes:
-    """A host command line: ``R100\\n``, ``S1\\n``, ``C4\\n``, ``P\\n``, ``V\\n``."""
-    if letter not in ("R", "S", "C", "P", "V"):
+    """A host command line: ``R100\\n``, ``S1\\n``, ``C4\\n``, ``K500\\n``, ``P\\n``, ``V\\n``."""
+    if letter not in ("R", "S", "C", "K", "P", "V"):
         raise FrameError(f"unknown command {letter!r}")
     return f"{letter}{'' if value is None else int(value)}\n".encode("ascii")
 
@@ -128,6 +151,8 @@ def encode(frame: Frame) -> bytes:
     """The bytes of any frame (the inverse of ``decode_line``)."""
     if isinstance(frame, DataFrame):
         return encode_data(frame.seq, frame.t_us, frame.raw)
+    if isinstance(frame, Beacon):
+        return encode_beacon(frame.t_us)
     if isinstance(frame, Banner):
         return encode_banner(frame.version, frame.rate_hz, frame.channels)
     return encode_reply(frame.kind, *frame.fields)
@@ -193,6 +218,10 @@ def _decode_general(line: bytes) -> Frame:
         if channels not in (3, 4):
             raise FrameError(f"banner with {channels} channels")
         return Banner(fields[2].decode("ascii", "replace"), _uint(fields[3], 100_000), channels)
+    if kind == b"T":
+        if len(fields) != 2:
+            raise FrameError(f"bad beacon {body!r}")
+        return Beacon(_uint(fields[1], U32))
     name = kind.decode("ascii", "replace")
     if name not in _REPLY_KINDS or len(fields) - 1 != _REPLY_FIELDS[name]:
         raise FrameError(f"unknown frame {body!r}")
