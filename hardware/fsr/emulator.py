@@ -28,6 +28,7 @@ FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
 BAUD = 115200  # the firmware's UART
 MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz
 MAX_COMMAND = 15  # the firmware's command buffer (16 bytes with the terminator)
+BEACON_WIRE_US = 1700  # as the firmware: a beacon goes out only if it is through by the next sample
 SPIN_S = 0.0002  # on a pty, the last this much before a frame is due is spun, not slept
 
 
@@ -64,6 +65,10 @@ class FsrBoardEmulator:
     is scheduled late, the frame says it left the board that much later, rather than arriving
     later than its ``usb_delay_s`` allows (a process of its own on a busy host, ``serve_pty``
     with a drift or a USB delay). The price: such a frame's period is off by that lateness.
+
+    After ``K<hz>`` the board also sends time beacons, as the firmware does: at most ``hz`` a
+    second, each when the line has sent the last frame and only if it is through before the
+    next sample is due.
     """
 
     def __init__(
@@ -96,6 +101,7 @@ class FsrBoardEmulator:
             tuple[float, bytes, tuple[int, int] | None]]
         self._in_flight = collections.deque()
         self._last_stamp_us = -1
+        self._last_busy_us = 0  # board us the line took to send the last stamped frame
         self._last_release = -float("inf")
         self.physics = physics
         self.clock = clock
@@ -116,6 +122,20 @@ class FsrBoardEmulator:
         self.seq = 0
         self._period_us = 1_000_000 // self.rate_hz
         self._next_due_us = 0
+        self.beacon_hz = 0
+        self._beacon_gap_us = 0
+        self._last_beacon_us = 0
+        self._line_free_us = 0  # board time the UART has sent the last frame's bytes
+
+    def _next_beacon_us(self) -> int | None:
+        """Board time of the next beacon, if one goes out before the next sample is due."""
+        if not self._beacon_gap_us:
+            return None
+        at = max(self._line_free_us, self._last_beacon_us + self._beacon_gap_us)
+        return at if at < self._next_due_us - BEACON_WIRE_US else None
+
+    def _line_busy_us(self, size: int) -> int:
+        return round(size * 10e6 / self.wire_baud) if self.wire_baud else 0
 
     # -- board time ---------------------------------------------------------------------------
 
@@ -135,37 +155,48 @@ class FsrBoardEmulator:
                 return self._in_flight[0][0]
         if not self.streaming:
             return None
-        return self.host_time_of(self._next_due_us)
+        beacon = self._next_beacon_us()
+        return self.host_time_of(self._next_due_us if beacon is None else beacon)
 
     def _advance(self) -> None:
-        """Send every sample whose deadline has passed (caller holds the lock)."""
+        """Send every sample and beacon whose time has passed (caller holds the lock)."""
         if not self.streaming:
             return
         now_us = round((self.clock.now() - self._boot_t) * 1e6 * self.rate)  # _now_us, inline
-        if now_us < self._next_due_us:
+        if now_us < self._next_due_us and not self._beacon_gap_us:
             return  # nothing due yet
-        due, period = self._next_due_us, self._period_us
-        if now_us - due > self.max_backlog_us:
-            skipped = (now_us - self.max_backlog_us - due) // period + 1
+        if now_us - self._next_due_us > self.max_backlog_us:
+            skipped = (now_us - self.max_backlog_us - self._next_due_us) // self._period_us + 1
             self.seq = (self.seq + skipped) % codec.U32
-            due += skipped * period
+            self._next_due_us += skipped * self._period_us
+            self._last_beacon_us = max(self._last_beacon_us, now_us - self.max_backlog_us)
         out, sense, boot, channels = self._out, self.physics.adc_counts, self._boot_t, self.channels
         slow = self.rate != 1.0 or self.usb_delay_s > 0.0 or self.wire_baud > 0
-        while due <= now_us:
+        while True:
+            due = self._next_due_us
+            beacon = self._next_beacon_us() if self._beacon_gap_us else None
+            if beacon is not None and beacon <= now_us:
+                frame = codec.encode_beacon(beacon % codec.U32)
+                self._send_at(frame, self.host_time_of(beacon), (-1, beacon))
+                self._last_beacon_us = beacon
+                self._line_free_us = beacon + self._line_busy_us(len(frame))
+                continue
+            if due > now_us:
+                break
             t = boot + due / 1e6 if not slow else self.host_time_of(due)
             frame = codec.encode_data(self.seq, due % codec.U32, sense(t)[:channels])
             if slow:
                 self._send_at(frame, t, (self.seq, due))
             else:
                 out += frame
+            self._line_free_us = due + self._line_busy_us(len(frame))
             self.seq = (self.seq + 1) % codec.U32
-            due += period
-        self._next_due_us = due
+            self._next_due_us = due + self._period_us
 
     def _send_at(self, data: bytes, t: float,
                  sample: tuple[int, int] | None = None) -> None:
         """Bytes the board sent at clock time ``t``, arriving after their time on the wire and
-        the USB delay, in order; ``sample`` (seq, board us) is the frame's."""
+        the USB delay, in order; ``sample`` (seq, board us) is the frame's (seq -1: a beacon)."""
         if self.usb_delay_s <= 0.0 and self.wire_baud <= 0:
             self._out += data
             return
@@ -183,29 +214,43 @@ class FsrBoardEmulator:
         if flight:
             now = self.clock.now()
             while flight and flight[0][0] <= now:
-                arrive, data, sample = flight.popleft()
+                arrive, data, sample = flight[0]
                 if self.stamp_on_send and sample is not None:
-                    data = self._stamped_late(data, sample, now - arrive)
+                    stamped = self._stamped_late(data, sample, now - arrive, now)
+                    if isinstance(stamped, tuple):  # not through the wire yet: later, in order
+                        flight[0] = (stamped[0], data, stamped[1])
+                        break
+                    data = stamped
+                flight.popleft()
                 self._out += data
 
-    def _stamped_late(self, data: bytes, sample: tuple[int, int],
-                      late_s: float) -> bytes:
+    def _stamped_late(self, data: bytes, sample: tuple[int, int], late_s: float,
+                      now: float) -> bytes | tuple[float, tuple[int, int]]:
         """The frame ``data`` handed over ``late_s`` after its arrival time, sampled and stamped
-        as if the board had sent it that much later (never before the previous frame's stamp);
-        a frame a digit longer takes a byte's wire time more, so it is stamped that much
-        earlier."""
+        as if the board had sent it that much later; a frame a digit longer takes a byte's wire
+        time more, so it is stamped that much earlier. A board sends one frame after another:
+        a stamp that would fall while the line still sent the last frame is moved past it, and
+        if the frame then cannot have come through the wire by ``now``, the time it can and
+        its new (seq, stamp) are returned instead, so no frame arrives before it was sent."""
         seq, due_us = sample
+        floor = self._last_stamp_us + max(1, self._last_busy_us)
         grown = 0.0
         while True:
-            stamp = max(due_us + round((late_s - grown) * 1e6 * self.rate),
-                        self._last_stamp_us + 1)
-            counts = self.physics.adc_counts(self.host_time_of(stamp))[:self.channels]
-            frame = codec.encode_data(seq, stamp % codec.U32, counts)
+            stamp = max(due_us + round((late_s - grown) * 1e6 * self.rate), floor)
+            if seq < 0:
+                frame = codec.encode_beacon(stamp % codec.U32)
+            else:
+                counts = self.physics.adc_counts(self.host_time_of(stamp))[:self.channels]
+                frame = codec.encode_data(seq, stamp % codec.U32, counts)
             longer = (len(frame) - len(data)) * 10.0 / self.wire_baud if self.wire_baud else 0.0
             if longer <= grown:
                 break
             grown = longer
+        through = self.host_time_of(stamp) + self._line_busy_us(len(frame)) / 1e6 / self.rate
+        if stamp == floor and through > now:
+            return through, (seq, stamp)
         self._last_stamp_us = stamp
+        self._last_busy_us = self._line_busy_us(len(frame))
         return frame
 
     # -- the port's two directions -------------------------------------------------------------
@@ -218,6 +263,7 @@ class FsrBoardEmulator:
             self._in_flight.clear()
             self._last_release = -float("inf")
             self._last_stamp_us = -1
+            self._last_busy_us = 0
             self._cmd.clear()
             self._cmd_overflow = False
             self._set_power_on_state()
@@ -293,6 +339,14 @@ class FsrBoardEmulator:
                 return
             self.channels = value
             self._out += reply("C", value)
+        elif letter == b"K":
+            if value is None or value > codec.MAX_BEACON_HZ:
+                self._out += reply("E", "beacon")
+                return
+            self.beacon_hz = value
+            self._beacon_gap_us = 1_000_000 // value if value else 0
+            self._last_beacon_us = self._now_us() - self._beacon_gap_us
+            self._out += reply("K", value)
         elif letter == b"P":
             self._out += reply("P", self._now_us() % codec.U32, self.seq)
         elif letter == b"V":
