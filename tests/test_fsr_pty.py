@@ -116,7 +116,7 @@ class HandPlayedBoard:
 
 
 def test_a_board_that_did_not_reset_is_found_by_a_ping():
-    expected = [b"S0\n", b"P\n", b"C3\n", b"R100\n", b"S1\n"]
+    expected = [b"S0\n", b"P\n", b"C3\n", b"R100\n", b"K500\n", b"S1\n"]
     wire = HandPlayedBoard(banner=False, expected=expected)
     board = FsrBoard(wire.path, clock=MonotonicClock(), threaded=False, banner_timeout_s=0.3)
     board.connect()
@@ -127,7 +127,7 @@ def test_a_board_that_did_not_reset_is_found_by_a_ping():
 
 
 def test_corrupt_frames_on_the_wire_are_counted_and_never_passed_on():
-    wire = HandPlayedBoard(banner=True, expected=[b"R100\n", b"S1\n"])
+    wire = HandPlayedBoard(banner=True, expected=[b"R100\n", b"K500\n", b"S1\n"])
     clock = MonotonicClock()
     board = FsrBoard(wire.path, clock=clock, threaded=False, banner_timeout_s=1.0)
     board.connect()

@@ -39,6 +39,7 @@ READ_CHUNK = 4096
 THREAD_READ_TIMEOUT_S = 0.05  # how long close() may wait for the reader thread to notice
 SYNC_READ_TIMEOUT_S = 0.01  # blocking read slice while connect() waits in synchronous mode
 WRITE_TIMEOUT_S = 1.0
+BEACON_HZ = 500  # time beacons asked of a board with a wire: about four between 100 Hz samples
 
 
 class FsrBoard:
@@ -57,6 +58,7 @@ class FsrBoard:
         reply_timeout_s: float = 0.5,
         device: str = "FSR board",
         history: int = 8192,
+        beacon_hz: int | None = None,
     ) -> None:
         if channels not in (3, 4):
             raise ValueError(f"channels must be 3 or 4, not {channels}")
@@ -71,6 +73,12 @@ class FsrBoard:
         self.banner: codec.Banner | None = None
         self.board_resets = 0  # banners seen after connect (brown-out, watchdog, re-plug)
         self._want_rate = self._check_rate(rate_hz)
+        if beacon_hz is not None and not 0 <= beacon_hz <= codec.MAX_BEACON_HZ:
+            raise ValueError(f"beacon rate {beacon_hz} Hz outside the board's "
+                             f"0..{codec.MAX_BEACON_HZ} Hz")
+        self._beacon_choice = beacon_hz
+        self.beacon_hz = 0  # what the board confirmed
+        self.beacons = 0  # beacons received since connect
         self._rate = float(self._want_rate)
         self._serial: serial.Serial | None = None
         self._decoder = codec.FrameDecoder()
@@ -126,6 +134,10 @@ class FsrBoard:
         # an in-process emulator says whether its bytes take a wire's time; a port does
         instant = not getattr(self._serial, "wire_time", True)
         self._wire_s_per_byte = 0.0 if instant else 10.0 / self.baudrate
+        # beacons only help a clock that is not the host's: a port with a wire (a real board,
+        # an emulator with a clock of its own); the simulated rig's board sends none
+        self._want_beacons = (self._beacon_choice if self._beacon_choice is not None
+                              else 0 if instant else BEACON_HZ)
         try:
             self._sync()
             self._configure()
@@ -190,13 +202,28 @@ class FsrBoard:
             self._request("C", self.channels, required=True)
         reply = self._request("R", self._want_rate, required=True)
         self._rate = float(reply.fields[0])
+        self.beacon_hz = self._start_beacons()
         self._request("S", 1, required=True)
         self._configured = True
+
+    def _start_beacons(self) -> int:
+        """Ask for time beacons; a board whose firmware predates them refuses ``K``, and the
+        clock fit then rests on the samples alone."""
+        if not self._want_beacons:
+            return 0
+        try:
+            reply = self._request("K", self._want_beacons, required=True)
+        except DeviceTimeoutError:
+            raise
+        except DeviceError:
+            return 0
+        return int(reply.fields[0])
 
     def _reset_counters(self) -> None:
         with self._cond:
             self._frames = 0
             self._dropped = 0
+            self.beacons = 0
             self._corrupt_base = self._decoder.corrupt
             self._last_seq = None
             self._recent.clear()  # samples from before the board was configured are not ours
@@ -312,6 +339,10 @@ class FsrBoard:
             for frame in frames:
                 if type(frame) is codec.DataFrame:
                     self._accept(frame, now)
+                elif type(frame) is codec.Beacon:
+                    self._clock_sync.add(self._board_us(frame.t_us) * 1e-6,
+                                         now - self._wire_s_per_byte * codec.beacon_size(frame))
+                    self.beacons += 1
                 elif type(frame) is codec.Reply:
                     self._replies[frame.kind] = frame
                 elif type(frame) is codec.Banner:
@@ -328,13 +359,10 @@ class FsrBoard:
                 self._dropped += gap
             else:
                 return  # an old or repeated sequence number: not a new sample
-        if t_raw < self._last_t_raw and self._last_t_raw - t_raw > codec.U32 // 2:
-            self._t_epoch += codec.U32  # micros() wrapped (every 71.6 min)
-        self._last_t_raw = t_raw
         self._last_seq = seq
         self._frames += 1
         self._last_frame_time = now
-        board_us = self._t_epoch + t_raw
+        board_us = self._board_us(t_raw)
         # the fit takes when the frame's first byte was sent: its length is known, and a
         # frame grows a byte each time a counter gains a digit (at 115200 baud, 87 us)
         sent = now - self._wire_s_per_byte * codec.data_frame_size(frame)
@@ -343,6 +371,13 @@ class FsrBoard:
         self._latest = sample
         self._recent.append(sample)
         self._accepted += 1
+
+    def _board_us(self, t_raw: int) -> int:
+        """A frame's 32-bit ``micros()`` on the board's unwrapped time line."""
+        if t_raw < self._last_t_raw and self._last_t_raw - t_raw > codec.U32 // 2:
+            self._t_epoch += codec.U32  # micros() wrapped (every 71.6 min)
+        self._last_t_raw = t_raw
+        return self._t_epoch + t_raw
 
     def _on_banner(self, banner: codec.Banner) -> None:
         self.banner = banner
@@ -355,6 +390,8 @@ class FsrBoard:
             if banner.channels != self.channels:
                 self._send(codec.encode_command("C", self.channels))
             self._send(codec.encode_command("R", self._want_rate))
+            if self.beacon_hz:
+                self._send(codec.encode_command("K", self.beacon_hz))
             self._send(codec.encode_command("S", 1))
 
     def latest(self) -> SensorSample | None:
