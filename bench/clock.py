@@ -14,7 +14,8 @@ clock (it prints its boot time, the truth), read through its pty by the real dri
 the machine's load, the drift error after 10 s, and how far the next 2 s of corrected times
 are from the truth (their median, the path's fixed latency, and their p99 and max around it,
 against the baseline: the arrival times' spread around their own median); then how many runs
-met both 10 ppm and 0.2 ms. ``bench/clock_split.py`` shows where the pty path's delay goes.
+met both 10 ppm and 0.2 ms. Each run is followed by one whose driver asks for no time
+beacons, the baseline of the drift error. ``bench/clock_split.py`` shows where the pty path's delay goes.
 """
 
 from __future__ import annotations
@@ -74,11 +75,11 @@ def one_board(seed: int, seconds: float) -> dict[str, Any]:
                           if t >= start + SETTLE_S]}
 
 
-def one_pty_board(seed: int) -> dict[str, float]:
+def one_pty_board(seed: int, beacon_hz: int | None) -> dict[str, float]:
     """The emulator in its own process through a pty: the drift error (ppm) after SETTLE_S
     and, over the next 2 s, the corrected times - truth (their median, the path's fixed
     latency, and the p99 and max around it, in ms) against the baseline, the arrival times'
-    spread around their own median."""
+    spread around their own median. ``beacon_hz`` None: the driver's default."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "orchestrator", "emulate", "fsr-board", "--drift-ppm",
          f"{DRIFT_PPM:g}", "--usb-delay-ms", f"{USB_DELAY_MS:g}", "--seed", str(seed)],
@@ -87,7 +88,7 @@ def one_pty_board(seed: int) -> dict[str, float]:
         assert proc.stdout is not None
         path = proc.stdout.readline().strip()  # the first line: the pty's path
         clock = MonotonicClock()
-        board = FsrBoard(path, clock=clock, history=4096)
+        board = FsrBoard(path, clock=clock, history=4096, beacon_hz=beacon_hz)
         board.connect()
         boot_line = proc.stdout.readline().split()  # "boot SECONDS" once the port opened
         boot = float(boot_line[1]) - clock._t0  # both on CLOCK_MONOTONIC
@@ -113,18 +114,24 @@ def one_pty_board(seed: int) -> dict[str, float]:
 
 
 def pty_runs(runs: int) -> bool:
-    """Print RUNS runs of the real path; whether every one met 10 ppm and 0.2 ms."""
-    print(f"\nover a pty, in its own process, on the wall clock ({runs} runs of 12 s)")
+    """Print RUNS runs of the real path with the driver's beacons, each followed by one
+    without (the baseline: the samples alone, as from firmware before beacons); whether
+    every run with beacons met 10 ppm and 0.2 ms."""
+    print(f"\nover a pty, in its own process, on the wall clock ({runs} runs of 12 s with the "
+          "driver's beacons, each followed by one without)")
     print(f"{'run':>4}{'load 1 min':>12}{'drift error':>14}{'latency':>10}{'p99':>9}{'max':>9}"
-          f"{'baseline':>10}")
-    results, loads = [], []
+          f"{'baseline':>10}{'no beacons':>14}")
+    results, bare, loads = [], [], []
     for k in range(1, runs + 1):
         loads.append(os.getloadavg()[0])
-        r = one_pty_board(k)
+        r = one_pty_board(k, None)
         results.append(r)
+        bare.append(one_pty_board(k, 0))
         print(f"{k:4d}{loads[-1]:12.2f}{r['drift']:+11.2f} ppm{r['latency']:7.3f} ms"
-              f"{r['p99']:6.3f} ms{r['max']:6.3f} ms{r['raw_max']:7.3f} ms", flush=True)
+              f"{r['p99']:6.3f} ms{r['max']:6.3f} ms{r['raw_max']:7.3f} ms"
+              f"{bare[-1]['drift']:+10.2f} ppm", flush=True)
     drifts = sorted(abs(r["drift"]) for r in results)
+    bare_drifts = sorted(abs(r["drift"]) for r in bare)
     passed = sum(abs(r["drift"]) < 10.0 and r["max"] < 0.2 for r in results)
     p99 = sorted(r["p99"] for r in results)
     print(f"passed {passed}/{runs} (drift < 10 ppm and every corrected time within 0.2 ms of "
@@ -133,6 +140,11 @@ def pty_runs(runs: int) -> bool:
     print(f"drift error: median {statistics.median(drifts):.2f} ppm, worst {drifts[-1]:.2f} ppm; "
           f"corrected time around the latency: p99 median {statistics.median(p99):.3f} ms, "
           f"worst {p99[-1]:.3f} ms, worst max {max(r['max'] for r in results):.3f} ms")
+    print(f"baseline without beacons: drift error median {statistics.median(bare_drifts):.2f} "
+          f"ppm, worst {bare_drifts[-1]:.2f} ppm, {sum(d >= 10.0 for d in bare_drifts)}/{runs} "
+          f"over 10 ppm; ratio with / without beacons: median "
+          f"{statistics.median(drifts) / statistics.median(bare_drifts):.2f}, worst "
+          f"{drifts[-1] / bare_drifts[-1]:.2f}")
     ratio = statistics.median(r["max"] / r["raw_max"] for r in results)
     print(f"ratio corrected / baseline (arrival) spread, max per run: median {ratio:.3f}")
     return passed == runs
@@ -213,6 +225,9 @@ def main() -> int:
     add_us, dec_us = fit_cost_us()
     print(f"fit per frame {add_us:.2f} us CPU, against decoding the frame {dec_us:.2f} us: "
           f"{add_us / dec_us:.2f}x")
+    frames_s = sum(r["fit"].frames for r in runs) / (args.seeds * args.seconds)
+    print(f"frames a second with the driver's beacons: {frames_s:.0f} (100 samples), so the fit "
+          f"takes {frames_s * add_us / 1e3:.2f} ms of CPU a second")
     if args.figure is not None:
         draw(runs[0], args.figure)
     pty_ok = pty_runs(args.pty) if args.pty > 0 else True

@@ -46,7 +46,8 @@ def child(log: str, usb_delay_ms: float, seed: int) -> int:
     def send_at(self: Any, data: bytes, t: float, sample: Any = None) -> None:
         original(self, data, t, sample)
         frame = codec.FrameDecoder().feed(data)[0]
-        sends.append((frame.seq, self._in_flight[-1][0] + clock._t0, len(data), frame.t_us))
+        if type(frame) is codec.DataFrame:  # the samples' split; beacons go the same way
+            sends.append((frame.seq, self._in_flight[-1][0] + clock._t0, len(data), frame.t_us))
 
     decoder = codec.FrameDecoder()
 

@@ -31,7 +31,7 @@ MIN_SLOPE_SPAN_S = 1.0  # below this span of device time only the offset is fitt
 BELOW_S = 1e-6  # a frame this far under the line moves it at once (finer is rounding noise)
 REFIT_BLOCKS = 4  # the window's line is refitted every this many blocks (a frame below it: at once)
 KEEP = 2  # frames of least delay kept per block
-LOW_FRACTION = 0.01  # of the window's frames, this many may lie under the line
+LOW_FRACTION = 0.05  # of the kept points (each block's fastest), this many may lie under the line
 SEARCH_PPM = 50.0  # the robust line's slope is sought this far either side of the hull's
 SEARCH_TOL = 5e-8  # ... to this (0.05 ppm)
 NEAR_S = 1e-3  # only points this close above the hull shape the robust line
@@ -222,18 +222,19 @@ class ClockSync:
     def _points(self) -> list[tuple[float, float]]:
         return [p for kept in self._kept for p in kept]
 
-    def _below(self, share: float = 1.0) -> int:
-        """How many points the robust line may leave under it (none while starting up)."""
+    def _below(self, points: list[tuple[float, float]]) -> int:
+        """How many of ``points`` the robust line may leave under it (none while starting
+        up)."""
         if len(self._kept) < STARTUP_BLOCKS:
             return 0
-        return int(LOW_FRACTION * share * sum(n for n, _, _ in self._sums))
+        return int(LOW_FRACTION * len(points))
 
     def _refit(self, extra: tuple[float, float] | None = None) -> None:
         points = self._points()
         if extra is not None:
             points.append(extra)
         slope = self._line.s if self._line is not None else 1.0
-        self._line = robust_line(points, self._below(), slope)
+        self._line = robust_line(points, self._below(points), slope)
 
     def _summary(self, newest_b: float) -> ClockFit:
         line = self._line
@@ -242,8 +243,8 @@ class ClockSync:
         off_u = drift_u = 0.0
         half = len(points) // 2
         if half >= 2 and points[-1][0] - points[0][0] >= 2 * MIN_SLOPE_SPAN_S:
-            first = robust_line(points[:half], self._below(0.5), line.s)
-            second = robust_line(points[half:], self._below(0.5), line.s)
+            first = robust_line(points[:half], self._below(points[:half]), line.s)
+            second = robust_line(points[half:], self._below(points[half:]), line.s)
             if first is not None and second is not None:
                 off_u = abs(first.at(newest_b) - second.at(newest_b)) / 2 * 1e3
                 drift_u = abs(1.0 / first.s - 1.0 / second.s) / 2 / PPM

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from hardware.fsr import codec
-from hardware.fsr.driver import FsrBoard
+from hardware.fsr.driver import BEACON_HZ, FsrBoard
 from hardware.fsr.emulator import ConstantCounts, FsrBoardEmulator
 from hardware.sim import registry
 from hardware.urls import register
@@ -21,17 +21,6 @@ DRIFT_PPM = 200.0
 USB_DELAY_MS = 3.0
 FIT_S = 10.0  # the fit is judged after this long
 JUDGED_S = 2.0  # ... on the frames of the next two seconds
-# Over a pty the corrected times hold 0.2 ms, always; the drift after 10 s does not always
-# hold 10 ppm, and only that miss is excused, with what was measured (docs/model.md)
-PTY_DRIFT_GAP = ("known open gap, measured on this project's shared 2-core machine "
-                 "(bench/clock.py --pty 30): 28 of 30 runs held 10 ppm after 10 s at load "
-                 "2.3-6.5 (median 2.9 ppm, worst 15.2); the corrected times held 0.2 ms in all "
-                 "30. From the emulator's write() to the driver's stamp a frame takes 35-80 us "
-                 "at its fastest 1% and 70-160 us for half: only the few tens of frames of 10 s "
-                 "whose USB delay fell within that width of zero say where the floor is, which "
-                 "bounds the drift (560 replays of 28 recorded runs: over 10 ppm in 6% with the "
-                 "fit's 1% envelope, 2-4% with a 0.3-0.5% one or the hull, which the firmware "
-                 "in simavr fits worse)")
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -66,7 +55,7 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
     assert fit_after_10s.jitter_ms == pytest.approx(USB_DELAY_MS / 12 ** 0.5, rel=0.2)
 
 
-def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
+def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_within_10ppm_and_0_2ms_over_its_pty():
     """The emulator in a process of its own, on the wall clock, through a real pty: the truth
     is the emulator's own (it prints the CLOCK_MONOTONIC time of its board time 0 at reset)."""
     proc = subprocess.Popen(
@@ -106,10 +95,9 @@ def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_over_its_pty():
     assert 0.0 <= latency < 0.5e-3
     assert max(abs(e - latency) for e in errors) < 0.2e-3
     assert all(s.t_sample <= s.host_time + 1e-9 for s in samples)  # never after it arrived
-    miss = abs(fit.drift_ppm - DRIFT_PPM)
-    assert miss < 20.0, fit  # past the worst the path's width gave (15.2 ppm): a broken fit
-    if miss >= 10.0:
-        pytest.xfail(f"drift {fit.drift_ppm - DRIFT_PPM:+.1f} ppm off after 10 s: {PTY_DRIFT_GAP}")
+    # the fit rests on the time beacons the driver asked for, four between samples
+    assert board.beacon_hz == BEACON_HZ and fit.frames > 3 * FIT_S * 100
+    assert abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
 
 
 @pytest.mark.parametrize("stamp_on_send", [False, True])

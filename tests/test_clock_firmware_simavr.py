@@ -1,6 +1,7 @@
 """The real sketch in simavr on a clock of its own (200 ppm fast against the wall clock), read
-by the real driver: the host's clock fit finds the drift, and the corrected sample times keep
-one offset to the truth, the frame's fixed transmission time (docs/model.md, "One clock")."""
+by the real driver, which asks it for time beacons: the host's clock fit finds the drift, and
+the corrected sample times keep one offset to the truth, the beacons' fixed transmission time
+(docs/model.md, "One clock")."""
 
 from __future__ import annotations
 
@@ -45,11 +46,12 @@ def test_the_firmware_on_its_own_clock_is_fitted_within_10ppm_and_0_2ms(simavr):
         pytest.skip(f"simavr was on its paced clock only {1 - behind:.0%} of the time on this "
                     f"host (at most {lag * 1e3:.1f} ms behind; {MIN_ON_CLOCK:.0%} needed): too "
                     f"seldom for its clock to be the {DRIFT_PPM:g} ppm fast one set")
-    assert fit is not None and abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
+    assert board.beacon_hz == 500 and fit is not None and fit.frames > 3 * FIT_S * 100
+    assert abs(fit.drift_ppm - DRIFT_PPM) < 10.0, fit
     truth = [boot + s.board_time_us * 1e-6 / (1 + DRIFT_PPM * 1e-6) for s in samples]
     late = [s.t_sample - t for s, t in zip(samples, truth, strict=True)]
-    # what one-way stamps cannot see: the time from micros() to the frame's first byte (three
-    # analogRead()s) and simavr's pty thread, which polls every 0.5 ms
+    # what one-way stamps cannot see: the time from a beacon's micros() to its first byte and
+    # simavr's pty thread, which polls every 0.5 ms
     latency = statistics.median(late)
     print(f"simavr: drift {fit.drift_ppm:.1f} ppm (set {DRIFT_PPM:g}), jitter "
           f"{fit.jitter_ms:.3f} ms, fixed latency {latency * 1e3:.3f} ms, corrected times "

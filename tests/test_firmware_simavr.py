@@ -54,7 +54,7 @@ def test_paced_frames_arrive_at_the_set_rate_and_a_rate_change_takes_effect(sima
     clock = MonotonicClock()
     board = FsrBoard(arduino.path, clock=clock, banner_timeout_s=1.0)
     board.connect()
-    assert board.banner is not None and board.banner.version == "1.0.0"
+    assert board.banner is not None and board.banner.version == "1.1.0"
     assert arrival_interval(board, clock, 0.010) == pytest.approx(0.010, rel=0.05)  # 100 Hz
     samples = collect(board, clock, 0.2)
     steps = [b.board_time_us - a.board_time_us for a, b in itertools.pairwise(samples)]
@@ -98,7 +98,7 @@ def test_refused_commands_are_reported_by_the_board(simavr):
 
 
 COMMAND_SCRIPT = [b"V", b"R50", b"C4", b"V", b"X", b"R0", b"R201", b"S2", b"C5", b"P", b"S0", b"S1",
-                  b"C3", b"R100", b"R" + b"9" * 20]
+                  b"C3", b"R100", b"R" + b"9" * 20, b"K1001", b"K", b"K250", b"K0"]
 
 
 def replies_to_script(port, wait_s: float) -> tuple[list, list[int]]:
@@ -112,6 +112,8 @@ def replies_to_script(port, wait_s: float) -> tuple[list, list[int]]:
         reply = None
         while reply is None and clock.now() < end:
             for frame in decoder.feed(port.read(port.in_waiting or 1)):
+                if isinstance(frame, codec.Beacon):
+                    continue  # between K250 and K0; their times are the next test's
                 if isinstance(frame, codec.DataFrame):
                     widths.append(len(frame.raw))
                 elif isinstance(frame, codec.Banner) and command != b"V":
@@ -144,6 +146,46 @@ def test_the_python_emulator_answers_commands_exactly_as_the_firmware_does(simav
         registry.unregister("equivalence")
     assert None not in firmware
     assert firmware == emulated
-    assert firmware[0] == codec.Banner("1.0.0", 100, 3)
-    assert firmware[3] == codec.Banner("1.0.0", 50, 4)  # the banner tells the current settings
+    assert firmware[0] == codec.Banner("1.1.0", 100, 3)
+    assert firmware[3] == codec.Banner("1.1.0", 50, 4)  # the banner tells the current settings
     assert 4 in firmware_widths and 3 in firmware_widths  # C4 / C3 changed the frames
+
+
+def test_after_k500_the_firmware_sends_beacons_between_samples_on_an_idle_line(simavr):
+    """Each beacon goes out once the last frame has left the transmit buffer, at least 2 ms
+    after the last beacon, and only if it is through before the next sample is due."""
+    import serial
+
+    arduino = simavr(realtime=True)
+    clock = MonotonicClock()
+    with serial.Serial(arduino.path, 115200, timeout=0.05) as port:
+        clock.sleep_until(clock.now() + 0.3)  # the reset and its banner
+        port.write(b"K500\n")
+        decoder = codec.FrameDecoder()
+        frames: list = []
+        end = clock.now() + 0.8
+        while clock.now() < end:
+            frames += decoder.feed(port.read(port.in_waiting or 1))
+        port.write(b"K0\n")
+        clock.sleep_until(clock.now() + 0.1)
+        decoder.feed(port.read(port.in_waiting or 1))
+        port.reset_input_buffer()
+        clock.sleep_until(clock.now() + 0.2)
+        after = decoder.feed(port.read(port.in_waiting or 1))
+    assert codec.Reply("K", ("500",)) in frames
+    timed = [f for f in frames if type(f) in (codec.DataFrame, codec.Beacon)]
+    timed = timed[next(i for i, f in enumerate(timed) if type(f) is codec.Beacon) - 1:]
+    samples = [f for f in timed if type(f) is codec.DataFrame]
+    beacons = [f for f in timed if type(f) is codec.Beacon]
+    assert len(samples) >= 50
+    assert 2.5 * len(samples) <= len(beacons) <= 4 * len(samples)  # three between 100 Hz samples
+    byte_us = 10e6 / 115200
+    for prev, frame in itertools.pairwise(timed):
+        if type(frame) is codec.Beacon:  # its line was idle: the last frame had been sent
+            assert frame.t_us - prev.t_us >= (len(codec.encode(prev)) - 2) * byte_us
+    for a, b in itertools.pairwise(beacons):
+        assert b.t_us - a.t_us >= 2_000
+    for beacon in beacons:
+        following = next((s.t_us for s in samples if s.t_us > beacon.t_us), None)
+        assert following is None or following - beacon.t_us > 1_700
+    assert not any(type(f) is codec.Beacon for f in after)  # K0 stopped them

@@ -36,7 +36,7 @@ def test_crc_is_ccitt_false_as_the_firmware_computes_it():
 
 
 def test_banner_bytes_match_what_the_real_firmware_sent_in_simavr():
-    assert codec.encode_banner("1.0.0", 100, 3) == b"$B,fsr_board,1.0.0,100,3*E75C\n"
+    assert codec.encode_banner("1.1.0", 100, 3) == b"$B,fsr_board,1.1.0,100,3*0C7F\n"
     assert codec.decode_line(b"$D,1,10428,204,511,1020*3B2F\n") == codec.DataFrame(
         1, 10428, (204, 511, 1020)
     )

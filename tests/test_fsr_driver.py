@@ -45,7 +45,7 @@ def test_connect_reads_the_banner_and_streams_at_the_requested_rate(rig):
     board = FsrBoard("fsrsim://fsr-test", clock=rig, rate_hz=50)
     board.connect()
     assert not board.threaded  # a virtual clock means the loop polls
-    assert board.banner.version == "1.0.0" and board.rate_hz == 50.0
+    assert board.banner.version == "1.1.0" and board.rate_hz == 50.0
     board.drain()
     samples = run_ticks(board, rig, 1.0)
     assert len(samples) == 50

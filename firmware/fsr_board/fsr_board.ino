@@ -13,7 +13,7 @@
 #include <Arduino.h>
 #include <util/crc16.h>
 
-static const char FW_VERSION[] = "1.0.0";
+static const char FW_VERSION[] = "1.1.0";  // 1.1.0: time beacons (K<hz>, $T)
 static const unsigned long BAUD = 115200UL;
 static const unsigned int DEFAULT_RATE_HZ = 100;
 // 200 Hz x a 50-byte worst-case 4-channel frame is 10 kB/s, under 115200 baud's 11.5 kB/s.
@@ -57,6 +57,29 @@ static void bodyNum(unsigned long v) {
   char digits[11];
   ultoa(v, digits, 10);
   bodyText(digits);
+}
+
+// A time stamp, formatted in the same time whatever its value: ultoa() takes longer the more
+// digits a number has, so a beacon's micros() would leave later each time it gains a digit (in
+// simavr, 80 us at 1 s), a step in the host's clock-fit floor. Ten digits are always worked
+// out, by subtracting powers of ten, and the leading zeros are then left out.
+static void bodyStamp(unsigned long v) {
+  static const unsigned long POWERS[10] = {1000000000UL, 100000000UL, 10000000UL, 1000000UL,
+                                           100000UL, 10000UL, 1000UL, 100UL, 10UL, 1UL};
+  char digits[11];
+  uint8_t start = 9;  // the first digit that is not a leading zero (the last one always counts)
+  for (uint8_t i = 0; i < 10; i++) {
+    char d = '0';
+    for (uint8_t k = 0; k < 9; k++) {
+      bool fits = v >= POWERS[i];
+      v -= fits ? POWERS[i] : 0;
+      d += fits;
+    }
+    digits[i] = d;
+    if (d != '0' && i < start) start = i;
+  }
+  digits[10] = 0;
+  bodyText(digits + start);
 }
 
 static void bodySend() {
@@ -180,7 +203,7 @@ static void maybeBeacon(unsigned long now) {
   if (Serial.availableForWrite() < SERIAL_TX_BUFFER_SIZE - 1) return;
   unsigned long t = micros();
   bodyStart('T');
-  bodyNum(t);
+  bodyStamp(t);
   bodySend();
   lastBeaconUs = t;
 }

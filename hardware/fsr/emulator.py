@@ -24,7 +24,7 @@ from hardware.clock import MonotonicClock
 from hardware.fsr import codec
 from hardware.pty_link import PtyLink
 
-FIRMWARE_VERSION = "1.0.0"  # keep in step with FW_VERSION in fsr_board.ino
+FIRMWARE_VERSION = "1.1.0"  # keep in step with FW_VERSION in fsr_board.ino
 BAUD = 115200  # the firmware's UART
 MAX_RATE_HZ = 200  # as the firmware: 115200 baud carries a 4-channel frame at 200 Hz
 MAX_COMMAND = 15  # the firmware's command buffer (16 bytes with the terminator)

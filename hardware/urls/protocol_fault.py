@@ -74,6 +74,11 @@ class Serial(InProcessPort):
             raise SerialException(_GONE)
 
     @property
+    def wire_time(self) -> bool:
+        """The inner port's (a drill changes nothing about the wire the driver expects)."""
+        return bool(getattr(self.inner, "wire_time", True))
+
+    @property
     def in_waiting(self) -> int:
         """Bytes ready (none while the device is silent)."""
         self._check()
