@@ -15,7 +15,8 @@ the machine's load, the drift error after 10 s, and how far the next 2 s of corr
 are from the truth (their median, the path's fixed latency, and their p99 and max around it,
 against the baseline: the arrival times' spread around their own median); then how many runs
 met both 10 ppm and 0.2 ms. Each run is followed by one whose driver asks for no time
-beacons, the baseline of the drift error. ``bench/clock_split.py`` shows where the pty path's delay goes.
+beacons, the baseline of the drift error. ``bench/clock_split.py`` shows where the pty
+path's delay goes.
 """
 
 from __future__ import annotations

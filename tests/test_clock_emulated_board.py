@@ -55,7 +55,7 @@ def test_a_fast_board_behind_usb_delays_is_on_the_host_clock_within_0_2ms_after_
     assert fit_after_10s.jitter_ms == pytest.approx(USB_DELAY_MS / 12 ** 0.5, rel=0.2)
 
 
-def test_handshake_emulate_fsr_board_with_a_fast_clock_is_fitted_within_10ppm_and_0_2ms_over_its_pty():
+def test_handshake_emulate_fsr_board_fast_is_fitted_within_10ppm_and_0_2ms_over_its_pty():
     """The emulator in a process of its own, on the wall clock, through a real pty: the truth
     is the emulator's own (it prints the CLOCK_MONOTONIC time of its board time 0 at reset)."""
     proc = subprocess.Popen(

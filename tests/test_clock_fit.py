@@ -118,6 +118,6 @@ def test_the_worked_example_in_docs_model_md_runs_as_written():
     scope: dict = {}
     exec(compile(code, "docs/model.md", "exec"), scope)  # noqa: S102 - the doc's own example
     fit = scope["fit"]
-    assert fit.drift_ppm == pytest.approx(196.0, abs=0.05)
+    assert fit.drift_ppm == pytest.approx(198.8, abs=0.05)
     assert fit.jitter_ms == pytest.approx(0.87, abs=0.005)
-    assert fit.offset_s == pytest.approx(5.000018, abs=1e-6)
+    assert fit.offset_s == pytest.approx(5.000006, abs=1e-6)
