@@ -161,3 +161,48 @@ def test_liblsl_stderr_goes_to_the_session_log_and_ours_to_the_terminal(tmp_path
     assert done.returncode == 0, done.stderr
     assert done.stderr == "our own one-line message\nafter the run\n"
     assert (tmp_path / "lsl.log").read_text() == "[liblsl] stream went away\n"
+
+
+COMES_BACK = """
+import json, sys, time, pylsl
+from orchestrator.lab.lsl_listen import MarkerListener
+name = sys.argv[1]
+events, got = [], []
+listener = MarkerListener(pylsl, name, got.append, lambda t: t,
+                          lambda event, details, panel: events.append([event, panel]),
+                          not_found_after_s=10)
+def outlet():  # a new outlet is a new stream (uid) with the same name and source id
+    return pylsl.StreamOutlet(pylsl.StreamInfo(name, "Markers", 1, 0, "string", name + "-id"))
+def wait(what, seconds=10):
+    end = time.monotonic() + seconds
+    while not what():
+        assert time.monotonic() < end, (events, [m["marker"] for m in got])
+        time.sleep(0.01)
+out = outlet()
+listener.start()
+wait(listener.connected.is_set)
+out.push_sample(["before"])
+wait(lambda: len(got) == 1)
+del out  # the source's program ends: the inlet breaks
+wait(lambda: events)
+out = outlet()  # started again while the resolver still lists the one that went away
+wait(lambda: len(events) > 1 and listener.connected.is_set())
+out.push_sample(["after"])
+wait(lambda: len(got) == 2)
+listener.stop()
+print(json.dumps({"events": events, "markers": [m["marker"] for m in got]}))
+"""
+
+
+def test_a_listened_stream_that_breaks_and_comes_back_is_journaled_back_not_failed(
+        tmp_path: Path) -> None:
+    pylsl_or_skip()
+    env = own_ports(lsl_environment(tmp_path))
+    name = f"restarts{uuid.uuid4().hex[:8]}"
+    done = subprocess.run([sys.executable, "-c", COMES_BACK, name], env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    told = json.loads(done.stdout)
+    assert [e for e, _panel in told["events"]] == ["lsl_stream_lost", "lsl_stream_back"]
+    assert told["events"][1][1] == f"LSL {name}: back (was lost)"
+    assert told["markers"] == ["before", "after"]

@@ -24,6 +24,7 @@ PULL_S = 0.2  # a pull waits at most this long, so a stop is noticed quickly
 CORRECTION_EVERY = 50  # markers between two time_correction() refreshes
 NOT_FOUND_GRACE_S = 2.0  # with no --lsl-wait: how long before a missing stream is reported
 FORGET_S = 2.0  # the resolver forgets a stream that stopped answering for this long
+RETRY_S = 1.0  # a listed stream whose inlet would not open is tried again after this long
 
 Report = Callable[[str, dict[str, Any], str], None]  # event, journal details, panel line
 
@@ -49,6 +50,8 @@ class MarkerListener:
         util = getattr(pylsl, "util", None)
         self._lost: type[BaseException] = getattr(pylsl, "LostError", None) or getattr(
             util, "LostError", RuntimeError)
+        self._timeout: type[BaseException] = getattr(pylsl, "TimeoutError", None) or getattr(
+            util, "TimeoutError", RuntimeError)
 
     def start(self) -> None:
         self._started = time.monotonic()
@@ -87,20 +90,26 @@ class MarkerListener:
         """An open inlet on the stream, or None when stopped first. Reports a stream not
         found within the wait once, and a lost one that came back."""
         warned = False
+        failed: dict[str, float] = {}  # uid -> when its inlet would not open (gone, listed)
         while not self._stop.is_set():
             found = resolver.results()
-            if found:
-                inlet = self.pylsl.StreamInlet(found[0], max_buflen=360, recover=False)
-                inlet.open_stream(timeout=5.0)
+            now = time.monotonic()
+            failed = {uid: at for uid, at in failed.items()
+                      if uid in {info.uid() for info in found} and now - at < RETRY_S}
+            live = [info for info in found if info.uid() not in failed]
+            inlet = self._open(live[0]) if live else None
+            if live and inlet is None:
+                failed[live[0].uid()] = now
+            if inlet is not None:
                 self.connected.set()
                 if lost_at is not None:
                     self.report("lsl_stream_back",
-                                {"stream": self.name, "source_id": found[0].source_id(),
+                                {"stream": self.name, "source_id": live[0].source_id(),
                                  "gone_s": round(time.monotonic() - lost_at, 3)},
                                 f"LSL {self.name}: back (was lost)")
                 elif warned:
                     self.report("lsl_listen_found",
-                                {"stream": self.name, "source_id": found[0].source_id(),
+                                {"stream": self.name, "source_id": live[0].source_id(),
                                  "after_s": round(time.monotonic() - self._started, 3)},
                                 f"LSL {self.name}: found late; earlier markers are missing")
                 return inlet
@@ -115,10 +124,25 @@ class MarkerListener:
             self._stop.wait(POLL_S)
         return None
 
+    def _open(self, info: Any) -> Any:
+        """An open inlet on ``info``'s stream, or None when it cannot be opened: after a
+        break the resolver still lists the stream that went away until it forgets it
+        (FORGET_S), and a restarted source is a new stream beside it."""
+        inlet = self.pylsl.StreamInlet(info, max_buflen=360, recover=False)
+        try:
+            inlet.open_stream(timeout=5.0)
+        except (self._lost, self._timeout):
+            inlet.close_stream()
+            return None
+        return inlet
+
     def _pull(self, inlet: Any) -> None:
         """Pull until stopped or the stream is lost (returns in both cases)."""
         source_id = inlet.info().source_id()
-        correction = inlet.time_correction(timeout=2.0)
+        try:
+            correction = inlet.time_correction(timeout=2.0)
+        except self._lost:
+            return
         while not self._stop.is_set():
             try:
                 sample, ts = inlet.pull_sample(timeout=PULL_S)
