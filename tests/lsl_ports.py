@@ -14,7 +14,8 @@ from pathlib import Path
 
 CONFIG = ("[ports]\nIPv6 = disable\nBasePort = {base}\nPortRange = 64\n"
           "[multicast]\nResolveScope = machine\nMulticastPort = {mcast}\n"
-          "[lab]\nKnownPeers = {{127.0.0.1}}\n[log]\nlevel = {level}\n")
+          "[lab]\nKnownPeers = {{127.0.0.1}}\n[tuning]\nMulticastMinRTT = 0.05\n"
+          "[log]\nlevel = {level}\n")
 
 
 def own_ports(env: dict[str, str], log_level: int = -2) -> dict[str, str]:
