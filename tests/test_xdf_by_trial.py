@@ -219,3 +219,19 @@ def test_a_session_not_in_the_recording_is_named_with_what_is(recorded, tmp_path
     assert "no marker stream of session sim01/20260101T000000Z-other" in run.stderr
     assert f"{recorded['prefix']}-markers (handshake:sim01/" in run.stderr  # what it holds
     assert not (other / f"xdf-{recorded['xdf'].stem}").exists()
+    assert run.stderr.rstrip().endswith("record the session's <prefix>-markers stream with "
+                                        "LabRecorder)")  # how to fix
+
+
+def test_a_truncated_recording_is_cut_as_far_as_it_goes_and_said_damaged_in_one_line(
+        recorded, tmp_path: Path) -> None:
+    whole = recorded["xdf"].read_bytes()
+    cut_short = tmp_path / "cut-short.xdf"  # LabRecorder killed, or the disk full
+    cut_short.write_bytes(whole[:int(len(whole) * 0.9)])
+    run = subprocess.run([sys.executable, "-m", "orchestrator", "xdf", str(cut_short),
+                          str(recorded["session"]), "--out", str(tmp_path / "o"), "--no-plots"],
+                         env=recorded["env"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 0 and "Traceback" not in run.stderr
+    (line,) = run.stderr.splitlines()  # pyxdf's own log lines stay off the terminal
+    assert line.endswith(")") and " (the file is damaged: pyxdf: " in line
+    assert run.stdout.strip() == str(tmp_path / "o")

@@ -101,8 +101,28 @@ def test_xdf_without_pyxdf_or_with_a_bad_file_says_so_in_one_line(tmp_path) -> N
     assert len(damaged.stderr.strip().splitlines()) == 1
     nosession = _cli("xdf", str(bad), str(tmp_path / "P1" / "nope"))
     assert nosession.returncode == 2
-    assert nosession.stderr.strip() == (f"{tmp_path / 'P1' / 'nope'}: not a session folder "
-                                        "(no manifest.json)")
+    assert nosession.stderr.strip() == (f"{tmp_path / 'P1' / 'nope'}: no such session folder; "
+                                        "give the folder a run or dry run printed on its last "
+                                        "line (sessions/<participant>/<time>-<protocol>)")
+
+
+def test_xdf_bad_input_is_one_line_saying_how_to_fix_and_no_pyxdf_traceback(tmp_path) -> None:
+    session = tmp_path / "P1" / "S"
+    session.mkdir(parents=True)
+    (session / "manifest.json").write_text("{}")
+    chunked = tmp_path / "chunked.xdf"  # the magic, then a chunk length pyxdf cannot read
+    chunked.write_bytes(b"XDF:" + b"\xff" * 64)
+    cases = {tmp_path / "nope.xdf": "no such file", tmp_path: "a folder, not an XDF file",
+             chunked: "not a readable XDF file (no stream in it; pyxdf: Error reading chunk"}
+    for path, what in cases.items():
+        done = _cli("xdf", str(path), str(session))
+        assert done.returncode == 2, done.stderr
+        assert "Traceback" not in done.stderr and len(done.stderr.splitlines()) == 1, done.stderr
+        assert done.stderr.startswith(f"{path}: {what}")
+        assert done.stderr.rstrip().endswith("give the .xdf file LabRecorder wrote)")
+    folder = _cli("xdf", str(chunked), str(tmp_path))  # a folder, but not a session's
+    assert folder.returncode == 2
+    assert folder.stderr.startswith(f"{tmp_path}: not a session folder (no manifest.json); give")
 
 
 def _sensors(t0: float, t1: float) -> dict:

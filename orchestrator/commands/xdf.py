@@ -38,15 +38,19 @@ def run(args: argparse.Namespace) -> ExitCode:
 
     for session in args.sessions:
         if not (session / "manifest.json").is_file():
-            print(f"{session}: not a session folder (no manifest.json)", file=sys.stderr)
+            what = ("not a session folder (no manifest.json)" if session.is_dir()
+                    else "no such session folder")
+            print(f"{session}: {what}; give the folder a run or dry run printed on its last "
+                  "line (sessions/<participant>/<time>-<protocol>)", file=sys.stderr)
             return ExitCode.BAD_INPUT
     try:
         if sys.stderr.isatty():  # a long recording takes a while to read
             print(f"reading {args.recording} ...", file=sys.stderr, flush=True)
-        streams = read(args.recording, dejitter=args.dejitter)
+        recording = read(args.recording, dejitter=args.dejitter)
     except XdfError as exc:
         print(exc, file=sys.stderr)
         return ExitCode.BAD_INPUT
+    damage = "" if recording.damage is None else f" (the file is damaged: {recording.damage})"
     plot = None
     if not args.no_plots:
         from orchestrator.lab.xdf_plot import plot_trial
@@ -55,15 +59,16 @@ def run(args: argparse.Namespace) -> ExitCode:
     for session in args.sessions:
         out = _out_for(args, session)
         try:
-            written = write_session(streams, session, out, plot)
+            written = write_session(recording.streams, session, out, plot)
         except XdfError as exc:
-            print(f"{args.recording}: {exc}", file=sys.stderr)
+            print(f"{args.recording}: {exc}{damage}", file=sys.stderr)
             return ExitCode.BAD_INPUT
         except OSError as exc:
             print(f"{out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
             return ExitCode.FAILED
         skipped = f", {written.skipped} aborted attempt(s) skipped" if written.skipped else ""
-        print(f"{written.trials} trials, {len(written.files)} files{skipped}", file=sys.stderr)
+        print(f"{written.trials} trials, {len(written.files)} files{skipped}{damage}",
+              file=sys.stderr)
         print(written.folder, flush=True)
     return ExitCode.OK
 

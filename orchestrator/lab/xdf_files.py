@@ -10,6 +10,7 @@ LSL time (as pyxdf gives it) and the same instant on the session's clock (the tr
 from __future__ import annotations
 
 import csv
+import logging
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from orchestrator.lab.xdf_trials import (
 )
 
 PIP_HINT = "pip install 'handshake-orchestrator[xdf]'  (in a checkout: pip install pyxdf)"
+FIX_RECORDING = "give the .xdf file LabRecorder wrote"
 
 
 @dataclass
@@ -53,17 +55,53 @@ def load_pyxdf() -> Any:
     return pyxdf
 
 
-def read(path: Path, *, dejitter: bool = False) -> list[Stream]:
+@dataclass
+class Recording:
+    """The streams of an XDF file, and what pyxdf said of a damaged part (None if nothing)."""
+
+    streams: list[Stream]
+    damage: str | None
+
+
+def read(path: Path, *, dejitter: bool = False) -> Recording:
     """The recording's streams. Clocks are synchronised (pyxdf's default); time stamps are
-    kept as recorded unless ``dejitter`` (pyxdf then re-grids regular streams)."""
+    kept as recorded unless ``dejitter`` (pyxdf then re-grids regular streams). pyxdf's log
+    lines (a traceback among them, for a damaged chunk) are kept off the terminal: the first
+    error is ``damage``."""
     pyxdf = load_pyxdf()
+    if not path.exists():
+        raise XdfError(f"{path}: no such file ({FIX_RECORDING})")
+    if path.is_dir():
+        raise XdfError(f"{path}: a folder, not an XDF file ({FIX_RECORDING})")
+    told = _Told()
+    log = logging.getLogger("pyxdf")
+    saved = log.propagate
+    log.addHandler(told)
+    log.propagate = False
     try:
         loaded, _header = pyxdf.load_xdf(str(path), dejitter_timestamps=dejitter)
-    except FileNotFoundError:
-        raise XdfError(f"{path}: no such file") from None
     except Exception as exc:  # noqa: BLE001 - a damaged or foreign file: say which
-        raise XdfError(f"{path}: not a readable XDF file ({type(exc).__name__}: {exc})") from None
-    return streams_of(loaded)
+        raise XdfError(f"{path}: not a readable XDF file ({type(exc).__name__}: {exc}; "
+                       f"{FIX_RECORDING})") from None
+    finally:
+        log.removeHandler(told)
+        log.propagate = saved
+    if not loaded:
+        raise XdfError(f"{path}: not a readable XDF file (no stream in it"
+                       f"{'' if told.first is None else '; ' + told.first}; {FIX_RECORDING})")
+    return Recording(streams_of(loaded), told.first)
+
+
+class _Told(logging.Handler):
+    """Keeps the first error pyxdf logs (it logs and reads on past a damaged chunk)."""
+
+    def __init__(self) -> None:
+        super().__init__(logging.ERROR)
+        self.first: str | None = None
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if self.first is None:
+            self.first = f"pyxdf: {record.getMessage()}"
 
 
 def session_id(session: Path) -> str:
@@ -79,7 +117,8 @@ def write_session(streams: list[Stream], session: Path, out: Path,
     own = session_streams(streams, session_id(session))
     every = attempts(own["markers"])
     if not every:
-        raise XdfError(f"session {session_id(session)}: its markers hold no trial_started")
+        raise XdfError(f"session {session_id(session)}: its markers in the recording hold no "
+                       "trial_started (was LabRecorder recording while its trials ran?)")
     chosen = kept(every)
     lab = others(streams)
     out.mkdir(parents=True, exist_ok=True)

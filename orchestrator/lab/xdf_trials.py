@@ -80,7 +80,9 @@ def session_streams(streams: list[Stream], session_id: str) -> dict[str, Stream]
     if "markers" not in own:
         seen = ", ".join(f"{s.name} ({s.source_id})" for s in streams) or "none"
         raise XdfError(f"no marker stream of session {session_id} (source id "
-                       f"handshake:{session_id}:markers) in the recording; its streams: {seen}")
+                       f"handshake:{session_id}:markers) in the recording; its streams: {seen}"
+                       " (give the session recorded in it, or record the session's "
+                       "<prefix>-markers stream with LabRecorder)")
     return own
 
 
