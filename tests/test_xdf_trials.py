@@ -120,9 +120,10 @@ def test_xdf_bad_input_is_one_line_saying_how_to_fix_and_no_pyxdf_traceback(tmp_
         assert "Traceback" not in done.stderr and len(done.stderr.splitlines()) == 1, done.stderr
         assert done.stderr.startswith(f"{path}: {what}")
         assert done.stderr.rstrip().endswith("give the .xdf file LabRecorder wrote)")
-    folder = _cli("xdf", str(chunked), str(tmp_path))  # a folder, but not a session's
-    assert folder.returncode == 2
-    assert folder.stderr.startswith(f"{tmp_path}: not a session folder (no manifest.json); give")
+    for path in (tmp_path, chunked):  # a folder, but not a session's; a file
+        other = _cli("xdf", str(chunked), str(path))
+        assert other.returncode == 2
+        assert other.stderr.startswith(f"{path}: not a session folder (no manifest.json); give")
 
 
 def _sensors(t0: float, t1: float) -> dict:

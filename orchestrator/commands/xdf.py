@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> ExitCode:
 
     for session in args.sessions:
         if not (session / "manifest.json").is_file():
-            what = ("not a session folder (no manifest.json)" if session.is_dir()
+            what = ("not a session folder (no manifest.json)" if session.exists()
                     else "no such session folder")
             print(f"{session}: {what}; give the folder a run or dry run printed on its last "
                   "line (sessions/<participant>/<time>-<protocol>)", file=sys.stderr)
