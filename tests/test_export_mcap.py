@@ -160,6 +160,19 @@ def test_the_log_level_says_what_went_wrong() -> None:
     assert msg["timestamp"] == {"sec": 1, "nsec": 250_000_000}
 
 
+def test_a_trip_and_what_the_panel_warns_of_are_log_warnings() -> None:
+    from orchestrator.lab.export_mcap import log_message
+
+    def level(**line) -> int:
+        return log_message({"t": 1.25, **line}, 1)["level"]
+
+    assert level(event="trip", source="operator", reason="interrupted (SIGTERM)") == 3
+    assert level(event="lsl_listen_not_found", source="lsl", stream="EMG-trigers") == 3
+    assert level(event="lsl_stream_lost", source="lsl", stream="EMG-triggers") == 3
+    assert level(event="lsl_stream_back", source="lsl", stream="EMG-triggers") == 2
+    assert level(event="external_marker", source="lsl", marker="trigger-7") == 2
+
+
 def test_a_participant_id_of_digits_reads_back_as_text(tmp_path: Path) -> None:
     root = tmp_path / "sessions"
     assert main(["dry-run", str(ROOT / "protocols/step.yaml"), "--sessions", str(root),

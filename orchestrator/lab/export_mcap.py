@@ -169,13 +169,14 @@ def journal(session: Path) -> Iterator[dict[str, Any]]:
 
 def log_level(line: dict[str, Any]) -> int:
     """The foxglove.LogLevel of a journal line: errors for failures and runs that did not
-    complete, warnings for the safety envelope and anything refused or dropped."""
+    complete, warnings for the safety envelope (a trip, whoever caused it), anything refused
+    or dropped, and what the panel warns of (a listened LSL stream not found or lost)."""
     event = str(line.get("event", ""))
     if "failed" in event or "emergency" in event or (
             event == "run_ended" and line.get("status") not in (None, "completed")):
         return ERROR
-    if line.get("source") == "safety" or event.endswith(("_refused", "_dropped",
-                                                        "_unavailable", "ignored_trigger")):
+    if line.get("source") == "safety" or event == "trip" or event.endswith(
+            ("_refused", "_dropped", "_unavailable", "ignored_trigger", "_lost", "_not_found")):
         return WARNING
     return INFO
 
