@@ -56,3 +56,13 @@ def test_study_yaml_and_the_study_folder_follow_the_umask(tmp_path: Path, mask: 
     found = modes(folder)
     assert "study.yaml" in found
     assert set(found.values()) == {0o666 & ~mask}, found
+
+
+@pytest.mark.parametrize("mask", [0o002, 0o077])
+def test_the_session_lsl_log_follows_the_umask(tmp_path: Path, mask: int) -> None:
+    from orchestrator.lab.lsl_log import liblsl_stderr_to
+
+    with umask(mask), liblsl_stderr_to(tmp_path) as log:
+        os.write(2, b"[liblsl] a line\n")
+    assert log.read_bytes() == b"[liblsl] a line\n"
+    assert modes(tmp_path) == {"lsl.log": 0o666 & ~mask}

@@ -29,7 +29,7 @@ def liblsl_stderr_to(folder: Path) -> Iterator[Path]:
     except (OSError, ValueError):  # no descriptor 2 at all: nothing to keep off the panel
         yield path
         return
-    log = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+    log = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o666)  # as open(): the umask
     saved_stderr = sys.stderr
     ours = open(original, "w", buffering=1, encoding="utf-8", errors="replace",  # noqa: SIM115
                 closefd=False)
