@@ -235,3 +235,18 @@ def test_a_truncated_recording_is_cut_as_far_as_it_goes_and_said_damaged_in_one_
     (line,) = run.stderr.splitlines()  # pyxdf's own log lines stay off the terminal
     assert line.endswith(")") and " (the file is damaged: pyxdf: " in line
     assert run.stdout.strip() == str(tmp_path / "o")
+
+
+def test_with_one_session_not_in_the_recording_nothing_is_written_for_any(
+        recorded, tmp_path: Path) -> None:
+    other = tmp_path / "sim01" / "20260101T000000Z-other"
+    other.mkdir(parents=True)
+    (other / "manifest.json").write_text("{}")
+    out = tmp_path / "both"
+    run = subprocess.run([sys.executable, "-m", "orchestrator", "xdf", str(recorded["xdf"]),
+                          str(recorded["session"]), str(other), "--out", str(out)],
+                         env=recorded["env"], capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and run.stdout == ""
+    assert len(run.stderr.splitlines()) == 1
+    assert "no marker stream of session sim01/20260101T000000Z-other" in run.stderr
+    assert not out.exists()  # the session that is in it was not cut either

@@ -33,7 +33,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> ExitCode:
     """Cut the recording for each session; the output folders are printed, one a line."""
-    from orchestrator.lab.xdf_files import read, write_session
+    from orchestrator.lab.xdf_files import read, session_attempts, write_session
     from orchestrator.lab.xdf_trials import XdfError
 
     for session in args.sessions:
@@ -51,6 +51,12 @@ def run(args: argparse.Namespace) -> ExitCode:
         print(exc, file=sys.stderr)
         return ExitCode.BAD_INPUT
     damage = "" if recording.damage is None else f" (the file is damaged: {recording.damage})"
+    for session in args.sessions:  # every session is in the recording, or nothing is written
+        try:
+            session_attempts(recording.streams, session)
+        except XdfError as exc:
+            print(f"{args.recording}: {exc}{damage}", file=sys.stderr)
+            return ExitCode.BAD_INPUT
     plot = None
     if not args.no_plots:
         from orchestrator.lab.xdf_plot import plot_trial
@@ -60,9 +66,6 @@ def run(args: argparse.Namespace) -> ExitCode:
         out = _out_for(args, session)
         try:
             written = write_session(recording.streams, session, out, plot)
-        except XdfError as exc:
-            print(f"{args.recording}: {exc}{damage}", file=sys.stderr)
-            return ExitCode.BAD_INPUT
         except OSError as exc:
             print(f"{out}: cannot write: {exc.strerror or exc}", file=sys.stderr)
             return ExitCode.FAILED

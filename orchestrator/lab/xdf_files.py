@@ -110,15 +110,24 @@ def session_id(session: Path) -> str:
     return f"{path.parent.name}/{path.name}"
 
 
-def write_session(streams: list[Stream], session: Path, out: Path,
-                  plot: Callable[[Path, Attempt, Stream | None, list[Stream]], None] | None
-                  ) -> Written:
-    """The session's trials cut out of ``streams`` into ``out`` (created)."""
+def session_attempts(streams: list[Stream], session: Path
+                     ) -> tuple[dict[str, Stream], list[Attempt]]:
+    """The session's own streams by kind and every attempt at a trial its markers hold, or
+    XdfError saying what the recording lacks (checked for every session before any is
+    written)."""
     own = session_streams(streams, session_id(session))
     every = attempts(own["markers"])
     if not every:
         raise XdfError(f"session {session_id(session)}: its markers in the recording hold no "
                        "trial_started (was LabRecorder recording while its trials ran?)")
+    return own, every
+
+
+def write_session(streams: list[Stream], session: Path, out: Path,
+                  plot: Callable[[Path, Attempt, Stream | None, list[Stream]], None] | None
+                  ) -> Written:
+    """The session's trials cut out of ``streams`` into ``out`` (created)."""
+    own, every = session_attempts(streams, session)
     chosen = kept(every)
     lab = others(streams)
     out.mkdir(parents=True, exist_ok=True)
