@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tests.lsl_ports import own_ports
 from tests.lsl_support import lsl_environment, pylsl_or_skip, short_protocol
 
 HERE = Path(__file__).resolve().parent
@@ -137,3 +138,17 @@ def test_a_stalled_or_crashed_consumer_does_not_stop_the_run(tmp_path: Path, how
     # the run completed with every row streamed; its lateness next to a run without LSL is
     # measured by bench/lsl.py (on a shared machine a single run's late ticks are noise)
     assert ended["status"] == "completed" and ended["hand_opened"]
+
+
+def test_a_wait_that_ends_without_inlets_names_the_streams_left_without_one(
+        tmp_path: Path) -> None:
+    pylsl_or_skip()
+    env = own_ports(lsl_environment(tmp_path))
+    protocol, prefix = short_protocol(tmp_path)
+    run = subprocess.run(
+        [sys.executable, "-m", "orchestrator", "dry-run", str(protocol), "--sessions",
+         str(tmp_path / "s"), "--quiet", "--lsl", "--lsl-wait", "0.5"],
+        env=env, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
+    assert run.returncode == 0, run.stderr
+    names = ", ".join(f"{prefix}-{k}" for k in ("sensors", "hand", "markers"))
+    assert f"no inlet yet on {names}; going on (the streams stay open" in run.stderr

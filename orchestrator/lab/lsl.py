@@ -226,7 +226,10 @@ class LabStreams:
             if all(self._consumers().values()):
                 return True
             pause.wait(0.05)  # wall time on purpose: the run has not started
-        tell("no inlet on every stream yet; going on (streams are open for late inlets)")
+        missing = [self.outlets[k] for k, on in self._consumers().items() if not on]
+        tell(f"no inlet yet on {', '.join(missing)}; going on (the streams stay open for late "
+             "inlets; LabRecorder on this computer: see the loopback file in "
+             "docs/lab-integration.md)")
         return False
 
     def start_markers(self) -> None:
