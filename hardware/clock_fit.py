@@ -16,7 +16,8 @@ pulled up by the delayed frames (docs/model.md, "One clock: the board's time on 
 A delay every frame has (the line's own transmission time) cannot be told from an offset by
 one-way stamps: it stays in ``offset_s``. The uncertainty is the split-half disagreement: the
 window's two halves are fitted on their own, and how far their lines part at the newest frame
-is the offset's uncertainty, the difference of their slopes the drift's.
+is the offset's uncertainty, the difference of their slopes the drift's; where the line's
+standard errors from the kept points' scatter about it are larger, they are taken instead.
 """
 
 from __future__ import annotations
@@ -150,6 +151,18 @@ def robust_line(points: list[tuple[float, float]], below: int, slope: float = 1.
     return _Line(a, s) if cost < best_cost * (1.0 - 1e-9) else hull
 
 
+def _standard_errors(points: list[tuple[float, float]], line: _Line,
+                      at_b: float) -> tuple[float, float]:
+    """(offset at ``at_b`` in ms, drift in ppm): a regression line's standard errors, from the
+    points' scatter about ``line``."""
+    n = len(points)
+    mean_b = sum(b for b, _ in points) / n
+    sxx = sum((b - mean_b) ** 2 for b, _ in points)
+    rms = math.sqrt(sum((h - line.at(b)) ** 2 for b, h in points) / (n - 2))
+    return (rms * math.sqrt(1.0 / n + (at_b - mean_b) ** 2 / sxx) * 1e3,
+            rms / math.sqrt(sxx) / line.s / line.s / PPM)
+
+
 class ClockSync:
     """The online fit of one device clock. ``add(b, h)`` for every frame returns its sample
     time on the host clock, from the fit made so far; ``fit`` is the latest fit."""
@@ -248,6 +261,10 @@ class ClockSync:
             if first is not None and second is not None:
                 off_u = abs(first.at(newest_b) - second.at(newest_b)) / 2 * 1e3
                 drift_u = abs(1.0 / first.s - 1.0 / second.s) / 2 / PPM
+            # the two halves can agree and both be off (a floor that moves within the window):
+            # the line's standard error from the kept points' scatter about it bounds them
+            se_off, se_drift = _standard_errors(points, line, newest_b)
+            off_u, drift_u = max(off_u, se_off), max(drift_u, se_drift)
         n = sum(k for k, _, _ in self._sums)
         if n > 1:
             mean = sum(m for _, m, _ in self._sums) / n

@@ -121,3 +121,28 @@ def test_the_worked_example_in_docs_model_md_runs_as_written():
     assert fit.drift_ppm == pytest.approx(198.8, abs=0.05)
     assert fit.jitter_ms == pytest.approx(0.87, abs=0.005)
     assert fit.offset_s == pytest.approx(5.000006, abs=1e-6)
+
+
+def test_the_stated_drift_uncertainty_covers_the_error_on_a_floor_with_a_wake_up_scatter():
+    """A host path's floor is not sharp: over 5 s of frames with a scatter of wake-ups under
+    their USB delay, the stated uncertainty covers the drift's error twice in every run and
+    is never under half of it (the halves' disagreement alone was, 11 times under, when
+    they happened to agree), without growing far past it."""
+    import random
+    import statistics
+
+    errors, stated = [], []
+    for seed in range(40):
+        rng, sync = random.Random(seed), ClockSync()
+        for k in range(2500):
+            board_s = k / 500
+            truth = 1.0 + board_s / (1 + 200e-6)
+            delay = rng.uniform(0, 3e-3) + abs(rng.gauss(0, 60e-6))
+            sync.add(board_s, truth + delay)
+        fit = sync.fit
+        assert fit is not None
+        errors.append(abs(fit.drift_ppm - 200.0))
+        stated.append(fit.drift_uncertainty_ppm)
+    assert all(e <= 2 * u for e, u in zip(errors, stated, strict=True))
+    assert all(u >= 0.5 * e for e, u in zip(errors, stated, strict=True))
+    assert statistics.median(stated) < 5 * statistics.median(errors)
