@@ -34,8 +34,10 @@ from pathlib import Path
 
 import numpy as np
 
-LSL_CONFIG = "[ports]\nIPv6 = disable\n[multicast]\nResolveScope = machine\n" \
-             "[lab]\nKnownPeers = {127.0.0.1}\n[log]\nlevel = -2\n"
+# docs/lab-integration.md's loopback file, quiet
+LSL_CONFIG = ("[ports]\nIPv6 = disable\nPortRange = 64\n[multicast]\nResolveScope = machine\n"
+              "[lab]\nKnownPeers = {127.0.0.1}\n[tuning]\nMulticastMinRTT = 0.05\n"
+              "[log]\nlevel = -2\n")
 TARGET_RATIO = 1.1
 CONSUMER = """
 import sys, time, pylsl

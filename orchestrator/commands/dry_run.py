@@ -35,7 +35,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--operator", choices=("simulated", "keyboard"), default=None,
                         help="who presses the keys (default: simulated; keyboard lets you "
                              "play the operator at a terminal, and implies --realtime)")
-    parser.add_argument("--quiet", action="store_true", help="print only the session path")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only the session path (a --realtime run at a terminal "
+                             "still shows the live panel: the operator's x key is on it)")
     parser.add_argument("--info", action="append", default=[], metavar="ID=VALUE",
                         help="participant information the protocol asks for; what is not given "
                              "is made up for the simulated participant")

@@ -26,7 +26,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--hand", help="hand port or URL (real rig; default: the session's "
                                        "rig profile's, kept in the session as rig.yaml)")
     parser.add_argument("--sensors", help="sensor board port or URL (real rig)")
-    parser.add_argument("--quiet", action="store_true", help="print only the session path")
+    parser.add_argument("--quiet", action="store_true",
+                        help="print only the session path (a --realtime run at a terminal "
+                             "still shows the live panel: the operator's x key is on it)")
     add_host_arguments(parser, real_rig=True)
     add_lsl_arguments(parser)
 
