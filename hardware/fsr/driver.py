@@ -134,10 +134,6 @@ class FsrBoard:
         # an in-process emulator says whether its bytes take a wire's time; a port does
         instant = not getattr(self._serial, "wire_time", True)
         self._wire_s_per_byte = 0.0 if instant else 10.0 / self.baudrate
-        # beacons only help a clock that is not the host's: a port with a wire (a real board,
-        # an emulator with a clock of its own); the simulated rig's board sends none
-        self._want_beacons = (self._beacon_choice if self._beacon_choice is not None
-                              else 0 if instant else BEACON_HZ)
         try:
             self._sync()
             self._configure()
@@ -209,10 +205,15 @@ class FsrBoard:
     def _start_beacons(self) -> int:
         """Ask for time beacons; a board whose firmware predates them refuses ``K``, and the
         clock fit then rests on the samples alone."""
-        if not self._want_beacons:
+        # beacons only help a clock that is not the host's: a port with a wire (a real board,
+        # an emulator with a clock of its own); the simulated rig's board sends none
+        want = self._beacon_choice
+        if want is None:
+            want = BEACON_HZ if self._wire_s_per_byte else 0
+        if not want:
             return 0
         try:
-            reply = self._request("K", self._want_beacons, required=True)
+            reply = self._request("K", want, required=True)
         except DeviceTimeoutError:
             raise
         except DeviceError:
